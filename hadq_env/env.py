@@ -1,0 +1,249 @@
+"""The PettingZoo ParallelEnv: a thin adapter over :mod:`hadq_env.core`.
+
+It turns agent-id dicts into the core's per-index lists and back, checks actions, and
+builds observations, infos and renders. No rule of the world is decided here.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils import EzPickle
+from pettingzoo import ParallelEnv
+
+from hadq_env import core, scenarios
+from hadq_env.core import Event, State, World
+from hadq_env.observations import ObservationEncoder, global_state, state_space
+from hadq_env.scenario import Scenario
+
+__all__ = ["RescueParallelEnv", "resolve_scenario"]
+
+RENDER_MODES = ("human", "rgb_array", "ansi")
+
+
+def resolve_scenario(scenario: str | Path | Scenario, overrides: dict[str, Any]) -> Scenario:
+    """A preset name, a ``.toml`` path or a :class:`Scenario`, with field overrides applied.
+    An unknown override is a ``TypeError`` naming it."""
+    if isinstance(scenario, Scenario):
+        base = scenario
+    elif isinstance(scenario, Path) or (isinstance(scenario, str) and scenario.endswith(".toml")):
+        base = Scenario.from_toml(Path(scenario))
+    elif isinstance(scenario, str):
+        base = scenarios.get(scenario)
+    else:
+        kind = type(scenario).__name__
+        raise ValueError(f"scenario must be a preset name, a path to a .toml file or a Scenario, got {kind}")
+    if not overrides:
+        return base
+    try:
+        return base.replace(**overrides)
+    except TypeError as err:
+        raise TypeError(
+            f"rescue_v0: unexpected keyword argument(s): {err}".replace("Scenario has no field(s): ", "")
+        ) from None
+
+
+class RescueParallelEnv(ParallelEnv, EzPickle):
+    """The heterogeneous rescue grid as a PettingZoo ParallelEnv (see ``docs/rescue.md``)."""
+
+    metadata: ClassVar[dict[str, Any]] = {
+        "name": "rescue_v0",
+        "render_modes": list(RENDER_MODES),
+        "render_fps": 10,
+        "is_parallelizable": True,
+    }
+
+    def __init__(
+        self,
+        scenario: str | Path | Scenario = "experiment2",
+        *,
+        obs_mode: str = "flat",
+        view_radius: int | None = None,
+        render_mode: str | None = None,
+        **overrides: Any,
+    ) -> None:
+        EzPickle.__init__(
+            self,
+            scenario=scenario,
+            obs_mode=obs_mode,
+            view_radius=view_radius,
+            render_mode=render_mode,
+            **overrides,
+        )
+        if render_mode is not None and render_mode not in RENDER_MODES:
+            raise ValueError(
+                f"render_mode must be None or one of {', '.join(RENDER_MODES)}; got {render_mode!r}"
+            )
+        self.scenario = resolve_scenario(scenario, overrides)
+        self.obs_mode = obs_mode
+        self.view_radius = view_radius
+        self.render_mode = render_mode
+        self._build(self.scenario)
+        self._window: Any = None
+
+    def _build(self, scenario: Scenario) -> None:
+        self.scenario = scenario
+        self.world = World.from_scenario(scenario)
+        self._encoder = ObservationEncoder(self.world, self.obs_mode, self.view_radius)
+        self.possible_agents = list(scenario.agent_ids)
+        self.agents: list[str] = []
+        self._index = {a: i for i, a in enumerate(self.possible_agents)}
+        self._action_space = spaces.Discrete(self.world.n_actions)
+        self._state_space = state_space(self.world)
+        w = self.world
+        self._position_info = [_frozen(np.array(divmod(c, w.cols), np.int64)) for c in range(w.n_cells)]
+        self._mask_info = [_frozen(np.array(w.action_mask(c), np.int8)) for c in range(w.n_cells)]
+        self._state: State = core.reset(w)
+
+    # ------------------------------------------------------------------ PettingZoo API
+
+    @property
+    def max_cycles(self) -> int:
+        return self.scenario.max_cycles
+
+    @max_cycles.setter
+    def max_cycles(self, value: int) -> None:
+        """Change the truncation horizon (``parallel_api_test`` sets it); spaces are kept."""
+        self.scenario = self.scenario.replace(max_cycles=value)
+        self.world = dataclasses.replace(self.world, scenario=self.scenario)
+
+    @property
+    def state_space(self) -> spaces.Box:
+        return self._state_space
+
+    def observation_space(self, agent: str) -> spaces.Space[Any]:
+        self._check_agent_id(agent)
+        return self._encoder.space
+
+    def action_space(self, agent: str) -> spaces.Discrete:
+        self._check_agent_id(agent)
+        return self._action_space
+
+    def reset(
+        self, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, Any], dict[str, dict[str, Any]]]:
+        if seed is not None:
+            self._action_space.seed(seed)
+            self._encoder.space.seed(seed)
+        self._state = core.reset(self.world)
+        self.agents = self.possible_agents.copy()
+        observations = {a: self._encoder.encode(self._state, i) for i, a in enumerate(self.agents)}
+        infos = {a: self._info(i) for i, a in enumerate(self.agents)}
+        if self.render_mode == "human":
+            self.render()
+        return observations, infos
+
+    def step(
+        self, actions: dict[str, Any]
+    ) -> tuple[dict[str, Any], dict[str, float], dict[str, bool], dict[str, bool], dict[str, dict[str, Any]]]:
+        indices = self._check_actions(actions)
+        live = self.agents
+        rewards, terminated, truncated = core.step(self.world, self._state, indices)
+        state = self._state
+        obs, rew, term, trunc, infos = {}, {}, {}, {}, {}
+        for a in live:
+            i = self._index[a]
+            obs[a] = self._encoder.encode(state, i)
+            rew[a] = rewards[i]
+            term[a] = terminated[i]
+            trunc[a] = truncated[i]
+            infos[a] = self._info(i)
+        self.agents = [a for a in live if state.active[self._index[a]]]
+        if self.render_mode == "human":
+            self.render()
+        return obs, rew, term, trunc, infos
+
+    def state(self) -> np.ndarray:
+        return global_state(self.world, self._state)
+
+    def render(self) -> Any:
+        from hadq_env import render
+
+        if self.render_mode is None:
+            import gymnasium
+
+            gymnasium.logger.warn("You are calling render() without specifying a render_mode.")
+            return None
+        if self.render_mode == "ansi":
+            return render.ansi(self.world, self._state)
+        frame = render.rgb_array(self.world, self._state)
+        if self.render_mode == "rgb_array":
+            return frame
+        if self._window is None:
+            self._window = render.Window(frame.shape[1], frame.shape[0], int(self.metadata["render_fps"]))
+        self._window.show(frame)
+        return None
+
+    def close(self) -> None:
+        if self._window is not None:
+            self._window.close()
+            self._window = None
+
+    # ------------------------------------------------------------------ helpers
+
+    @property
+    def core_state(self) -> State:
+        """The core's state of the current episode (read it, do not change it)."""
+        return self._state
+
+    def _info(self, i: int) -> dict[str, Any]:
+        cell = self._state.pos[i]
+        return {
+            "position": self._position_info[cell],
+            "action_mask": self._mask_info[cell],
+            "event": Event(self._state.events[i]),
+        }
+
+    def _check_agent_id(self, agent: str) -> None:
+        if agent not in self._index:
+            raise ValueError(f"unknown agent {agent!r}; agents are {', '.join(self.possible_agents)}")
+
+    def _check_actions(self, actions: dict[str, Any]) -> list[int]:
+        if not isinstance(actions, dict):
+            raise ValueError(f"step() takes a dict of agent id -> action, got {type(actions).__name__}")
+        n_actions = self.world.n_actions
+        indices = [0] * len(self.possible_agents)
+        live = set(self.agents)
+        for agent, action in actions.items():
+            if agent not in live:
+                where = (
+                    "not an agent of this env"
+                    if agent not in self._index
+                    else "not in env.agents (it is done)"
+                )
+                raise ValueError(f"action for agent {agent!r}, which is {where}")
+            value = _as_action(action)
+            if value is None:
+                raise ValueError(
+                    f"action for agent {agent!r} must be an integer in [0, {n_actions}), got {action!r} "
+                    f"of type {type(action).__name__}"
+                )
+            if not 0 <= value < n_actions:
+                raise ValueError(
+                    f"action for agent {agent!r} is out of range: {value} not in [0, {n_actions})"
+                )
+            indices[self._index[agent]] = value
+        if len(actions) != len(live):
+            missing = [a for a in self.agents if a not in actions]
+            raise ValueError(f"missing action for live agent(s): {', '.join(missing)}")
+        return indices
+
+
+def _as_action(action: Any) -> int | None:
+    """The integer an action stands for, or None if it is not an integer."""
+    if isinstance(action, (bool, np.bool_)):
+        return None
+    if isinstance(action, (int, np.integer)):
+        return int(action)
+    if isinstance(action, np.ndarray) and action.size == 1 and np.issubdtype(action.dtype, np.integer):
+        return int(action.reshape(()))
+    return None
+
+
+def _frozen(array: np.ndarray) -> np.ndarray:
+    array.setflags(write=False)
+    return array

@@ -1,0 +1,79 @@
+"""The paper's presets on the paper map (SPEC section 4).
+
+The paper's figure of the scene is not available, so the 10 x 10 map is ours: starts
+top-left, exit bottom-right, walls between them, one target of each kind.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Any
+
+from hadq_env.scenario import Scenario
+
+__all__ = ["PAPER_MAP", "PRESETS", "experiment1", "experiment2", "experiment3", "get"]
+
+PAPER_MAP = """\
+H.........
+M...#.....
+....#..h..
+.m..#.....
+....###...
+.........x
+..#....#..
+.h#..m.#..
+..#....#..
+.........@
+"""
+
+
+def _without(text: str, kinds: str) -> str:
+    return "".join("." if ch in kinds else ch for ch in text)
+
+
+def experiment1(**fields: Any) -> Scenario:
+    """Paper Experiment 1, homogeneous: any agent clears ``h``/``m`` for 7; ``x`` joint (10)."""
+    fields.setdefault("name", "experiment1")
+    return Scenario.from_ascii(PAPER_MAP, rule="homogeneous", homogeneous_reward=7, joint_reward=10, **fields)
+
+
+def experiment2(**fields: Any) -> Scenario:
+    """Paper Experiment 2 (Table I), heterogeneous: own kind 10, the other's 4 (partial
+    help), ``x`` joint (10). The paper's eqs. 2-3 say 5 for partial help; pass
+    ``partial_reward=5`` to :meth:`Scenario.from_ascii` for that reading."""
+    fields.setdefault("name", "experiment2")
+    return Scenario.from_ascii(PAPER_MAP, own_reward=10, partial_reward=4, joint_reward=10, **fields)
+
+
+def experiment3(n_targets: int = 6, layout_seed: int = 0, **fields: Any) -> Scenario:
+    """Paper Experiment 3 (Table II): the paper map without its ``h``/``m``, ``x`` kept, and
+    ``ceil(n/2)`` ``h`` plus ``floor(n/2)`` ``m`` placed at random with ``layout_seed``;
+    rewards as experiment 2."""
+    if isinstance(n_targets, bool) or not isinstance(n_targets, int) or n_targets < 0:
+        raise ValueError(f"experiment3: n_targets must be a non-negative integer, got {n_targets!r}")
+    fields.setdefault("name", f"experiment3-{n_targets}")
+    return Scenario.from_ascii(
+        _without(PAPER_MAP, "hm"),
+        own_reward=10,
+        partial_reward=4,
+        joint_reward=10,
+        target_kinds={"h": {"clear_by": ("H",)}, "m": {"clear_by": ("M",)}},
+        random_targets={"h": math.ceil(n_targets / 2), "m": n_targets // 2},
+        layout_seed=layout_seed,
+        **fields,
+    )
+
+
+PRESETS: dict[str, Callable[..., Scenario]] = {
+    "experiment1": experiment1,
+    "experiment2": experiment2,
+    "experiment3": experiment3,
+}
+
+
+def get(name: str) -> Scenario:
+    """A preset by name."""
+    if name not in PRESETS:
+        raise ValueError(f"unknown scenario preset {name!r}; presets: {', '.join(PRESETS)}")
+    return PRESETS[name]()
