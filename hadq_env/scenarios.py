@@ -8,11 +8,15 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 from hadq_env.scenario import Scenario
 
-__all__ = ["PAPER_MAP", "PRESETS", "experiment1", "experiment2", "experiment3", "get"]
+__all__ = ["MAPS_DIR", "PAPER_MAP", "PRESETS", "experiment1", "experiment2", "experiment3", "get"]
+
+MAPS_DIR = Path(__file__).parent / "maps"
+"""The example scenario files shipped with the package (load one by path)."""
 
 PAPER_MAP = """\
 H.........
