@@ -100,8 +100,9 @@ def test_env_card_arguments_match_the_code():
 def test_env_card_signature_block_matches_the_code():
     block = re.search(r"``` python\n(rescue_v0\.parallel_env\(.*?\))\n", section(RESCUE, "Arguments"), re.S)
     assert block, "rescue.md: no signature block for rescue_v0.parallel_env"
-    call = ast.parse(block.group(1).replace("*, ", "").replace("**overrides", "_overrides=0"))
-    keywords = {k.arg: ast.literal_eval(k.value) for k in call.body[0].value.keywords}  # type: ignore[attr-defined]
+    call = ast.parse(block.group(1).replace("*, ", "").replace("**overrides", "_overrides=0"), mode="eval")
+    assert isinstance(call.body, ast.Call)
+    keywords = {k.arg: ast.literal_eval(k.value) for k in call.body.keywords}
     signature = inspect.signature(rescue_v0.parallel_env).parameters
     assert keywords.pop("_overrides") == 0
     assert keywords == {name: p.default for name, p in signature.items() if p.default is not p.empty}
@@ -139,12 +140,12 @@ def test_env_card_observation_shapes_match_the_code():
     assert len(rows) == 6
     for row in rows:
         cells = [c.strip() for c in row.strip("|").split("|")]
-        mode = re.match(r'`"(\w+)"`', cells[0]).group(1)  # type: ignore[union-attr]
+        mode = re.findall(r'`"(\w+)"`', cells[0])[0]
         radius = 2 if "view_radius" in cells[0] else None
         if radius is not None:
             assert "`r=2`" in cells[-1]
         space = rescue_v0.parallel_env(obs_mode=mode, view_radius=radius).observation_space("H_0")
-        documented = re.match(r"`([^`]+)`", cells[-1]).group(1)  # type: ignore[union-attr]
+        documented = re.findall(r"`([^`]+)`", cells[-1])[0]
         actual = str(space.shape) if mode in ("flat", "grid") else str(space)
         assert documented == actual, f"rescue.md obs_mode {mode} (view_radius={radius})"
 

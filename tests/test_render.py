@@ -15,6 +15,7 @@ from pettingzoo.test import render_test
 from hadq_env import Scenario, TargetKind, render, rescue_v0, scenarios
 from hadq_env.core import World
 from hadq_env.core import reset as core_reset
+from hadq_env.env import RescueParallelEnv
 
 UP, DOWN, LEFT, RIGHT, STAY = 0, 1, 2, 3, 4
 
@@ -49,9 +50,11 @@ def small_env(render_mode: str | None = "rgb_array", **kw):
 
 @pytest.fixture
 def headless(monkeypatch):
-    """No display: SDL's dummy video driver, set before pygame initialises its display."""
+    """No display: SDL's dummy video driver, set before pygame initialises its display; and
+    no waiting between frames, so human mode costs no wall time in tests."""
     monkeypatch.setenv("SDL_VIDEODRIVER", "dummy")
     monkeypatch.setenv("SDL_AUDIODRIVER", "dummy")
+    monkeypatch.setitem(RescueParallelEnv.metadata, "render_fps", 1000)
 
 
 @pytest.mark.parametrize(
