@@ -230,9 +230,16 @@ class Window:
         self._pygame: Any = pygame
         self.size = (int(width), int(height))
         self.fps = int(fps)
-        pygame.display.init()
-        pygame.display.set_caption("hadq-env rescue_v0")
-        self._screen = pygame.display.set_mode(self.size)
+        try:
+            pygame.display.init()
+            pygame.display.set_caption("hadq-env rescue_v0")
+            self._screen = pygame.display.set_mode(self.size)
+        except pygame.error as err:
+            pygame.display.quit()
+            raise RuntimeError(
+                f'render_mode="human" could not open a pygame window: {err}. Without a display use '
+                'render_mode="rgb_array", or set SDL_VIDEODRIVER=dummy'
+            ) from err
         self._clock = pygame.time.Clock()
         self.open = True
 

@@ -223,6 +223,15 @@ def test_window_closed_by_the_user_drops_frames():
     window.close()
 
 
+def test_human_mode_without_a_display_says_what_to_do(monkeypatch):
+    monkeypatch.setenv("SDL_VIDEODRIVER", "no-such-driver")
+    with pytest.raises(RuntimeError, match="could not open a pygame window: no-such-driver not available"):
+        render.Window(80, 40, fps=10)
+    import pygame
+
+    assert not pygame.display.get_init()
+
+
 def test_human_mode_without_pygame_says_what_to_install(monkeypatch):
     monkeypatch.setitem(sys.modules, "pygame", None)  # makes `import pygame` fail
     env = small_env(render_mode="human")
