@@ -324,6 +324,10 @@ def _derive(
     """Fill in kinds and find-rewards that are not given, by the from_ascii rules."""
     if rule not in ("heterogeneous", "homogeneous"):
         raise ValueError(f"rule must be 'heterogeneous' or 'homogeneous', got {rule!r}")
+    own_reward = _number(own_reward, "own_reward")
+    partial_reward = _number(partial_reward, "partial_reward")
+    joint_reward = _number(joint_reward, "joint_reward")
+    homogeneous_reward = _number(homogeneous_reward, "homogeneous_reward")
     agent_list, kind_list = _scan(layout)
     types = list(dict.fromkeys(agent_list))
     kinds: dict[str, TargetKind] = {}
@@ -333,22 +337,26 @@ def _derive(
     derived_find: dict[str, dict[str, float]] = {t: {} for t in types}
     for k in present:
         own_type = k.upper()
-        joint = own_type not in types
         if k not in kinds:
-            if joint:
+            if own_type not in types:
                 kinds[k] = TargetKind(tuple(types), needs=2)
             elif rule == "homogeneous":
                 kinds[k] = TargetKind(tuple(types))
             else:
                 kinds[k] = TargetKind((own_type,))
+        # Rewards follow the kind's rule (given or derived), so a given kind with an unusual
+        # clear_by still pays partial help to the types that cannot clear it.
+        spec = kinds[k]
         for t in types:
-            if joint:
+            if t not in spec.clear_by:
+                value = partial_reward
+            elif spec.needs >= 2:
                 value = joint_reward
             elif rule == "homogeneous":
                 value = homogeneous_reward
             else:
-                value = own_reward if t == own_type else partial_reward
-            derived_find[t][k] = float(value)
+                value = own_reward
+            derived_find[t][k] = value
     rewards = dict(given_rewards)
     given_find = rewards.pop("find", {}) or {}
     for t, row in dict(given_find).items():
