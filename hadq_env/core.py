@@ -321,8 +321,8 @@ def _blocked_movers(
             blocked.add(i)
             continue
         j = occupant.get(dest[i], -1)
-        if j >= 0 and moving[j] and dest[j] == pos[i]:
-            blocked.add(i)  # swap
+        if j >= 0 and moving[j] and dest[j] == pos[i] and dest[j] != free_cell:
+            blocked.add(i)  # swap (one that leaves through the open exit does not conflict)
     for i in blocked:
         moving[i] = False
     changed = True
