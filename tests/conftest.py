@@ -15,8 +15,8 @@ import numpy as np
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 os.environ.setdefault("MPLBACKEND", "Agg")
 
-from hadq_env import Event, Scenario, rescue_v0  # noqa: E402
-from hadq_env.env import RescueParallelEnv  # noqa: E402
+from hadq_env import Event, Scenario, rescue_v0
+from hadq_env.env import RescueParallelEnv
 
 UP, DOWN, LEFT, RIGHT, STAY = 0, 1, 2, 3, 4
 

@@ -1,0 +1,393 @@
+"""SPEC section 7: every bad input is a ValueError (TypeError for an unknown keyword) whose
+message names the problem and where; nothing crashes with a bare KeyError/IndexError."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from hadq_env import Rewards, Scenario, TargetKind, rescue_v0, scenarios
+
+# ---------------------------------------------------------------------- maps
+
+
+def test_ragged_rows() -> None:
+    with pytest.raises(ValueError, match=r"map row 1: ragged rows, length 4 but row 0 has length 3"):
+        Scenario.from_ascii("H..\n..@.")
+
+
+def test_unknown_map_character() -> None:
+    with pytest.raises(ValueError, match=r"map row 1, column 2: unknown map character '\?'"):
+        Scenario.from_ascii("H...\n..?@")
+
+
+def test_space_inside_a_row_is_an_unknown_character() -> None:
+    with pytest.raises(ValueError, match=r"map row 0, column 1: unknown map character ' '"):
+        Scenario.from_ascii("H .@")
+
+
+def test_empty_map() -> None:
+    with pytest.raises(ValueError, match=r"map: the map is empty"):
+        Scenario.from_ascii("\n   \n")
+
+
+def test_no_exit() -> None:
+    with pytest.raises(ValueError, match=r"map: no exit \('@'\)"):
+        Scenario.from_ascii("H..\n...")
+
+
+def test_several_exits() -> None:
+    with pytest.raises(ValueError, match=r"map: several exits \('@'\) at \[\(0, 2\), \(1, 3\)\]"):
+        Scenario.from_ascii("H.@.\n...@")
+
+
+def test_no_agent() -> None:
+    with pytest.raises(ValueError, match=r"map: no agent"):
+        Scenario.from_ascii("....\n..h@")
+
+
+def test_target_unreachable() -> None:
+    with pytest.raises(ValueError, match=r"map row 0, column 3: target 'h' is unreachable from every start"):
+        Scenario.from_ascii("H.#h\n..#.\n@.#.")
+
+
+def test_target_reachable_only_through_the_exit() -> None:
+    with pytest.raises(ValueError, match=r"map row 0, column 3: target 'h' is unreachable from every start"):
+        Scenario.from_ascii("H.@h\n##..")
+
+
+def test_exit_unreachable() -> None:
+    with pytest.raises(ValueError, match=r"map: the exit at row 1, column 3 is unreachable from every start"):
+        Scenario.from_ascii("H.#.\n..#@")
+
+
+# ---------------------------------------------------------------------- kinds and rewards
+
+
+def test_kind_with_no_rule() -> None:
+    with pytest.raises(ValueError, match=r"map row 0, column 1: target kind 'h' has no rule in target_kinds"):
+        Scenario(layout="Hh.@", target_kinds={}, rewards=Rewards(find={"H": {}}))
+
+
+def test_random_kind_with_no_rule() -> None:
+    with pytest.raises(ValueError, match=r"random_targets: kind 'z' has no rule in target_kinds"):
+        Scenario(layout="H..@", target_kinds={}, rewards=Rewards(), random_targets={"z": 1})
+
+
+def test_missing_reward_for_a_used_kind() -> None:
+    with pytest.raises(ValueError, match=r"rewards.find.H.h: no reward given for agent type 'H' on kind 'h'"):
+        Scenario(layout="Hh.@", target_kinds={"h": TargetKind(("H",))}, rewards=Rewards())
+
+
+def test_rewards_for_unknown_type() -> None:
+    with pytest.raises(ValueError, match=r"rewards.find: unknown agent type 'Z'"):
+        Scenario.from_ascii("Hh.@", rewards={"find": {"Z": {"h": 1}}})
+
+
+def test_rewards_for_unknown_kind() -> None:
+    with pytest.raises(ValueError, match=r"rewards.find.H: unknown target kind 'z'"):
+        Scenario.from_ascii("Hh.@", rewards={"find": {"H": {"z": 1}}})
+
+
+def test_reward_not_a_number() -> None:
+    with pytest.raises(ValueError, match=r"rewards.bump must be a number, got 'a'"):
+        Scenario.from_ascii("Hh.@", rewards={"bump": "a"})
+
+
+def test_reward_not_finite() -> None:
+    with pytest.raises(ValueError, match=r"rewards.find.H.h must be finite, got inf"):
+        Scenario.from_ascii("Hh.@", rewards={"find": {"H": {"h": float("inf")}}})
+
+
+def test_needs_larger_than_the_agents_able_to_clear() -> None:
+    with pytest.raises(
+        ValueError, match=r"target kind 'x': needs=3 but only 2 agent\(s\) on the map can clear"
+    ):
+        Scenario.from_ascii("HMx@\nH...", target_kinds={"x": TargetKind(("H",), needs=3)})
+
+
+def test_needs_not_positive() -> None:
+    with pytest.raises(ValueError, match=r"target kind 'h': needs must be a positive integer, got 0"):
+        Scenario.from_ascii("Hh.@", target_kinds={"h": TargetKind(("H",), needs=0)})
+
+
+def test_clear_by_names_a_type_not_on_the_map() -> None:
+    with pytest.raises(ValueError, match=r"target kind 'h': clear_by names agent type 'Q', which is not on"):
+        Scenario.from_ascii("Hh.@", target_kinds={"h": TargetKind(("Q",))})
+
+
+def test_clear_by_empty() -> None:
+    with pytest.raises(ValueError, match=r"target kind 'h': clear_by names no agent type"):
+        Scenario.from_ascii("Hh.@", target_kinds={"h": TargetKind(())})
+
+
+def test_kind_name_not_a_lowercase_letter() -> None:
+    with pytest.raises(ValueError, match=r"target kind 'hh': kinds are single lowercase letters"):
+        Scenario.from_ascii("Hh.@", target_kinds={"hh": TargetKind(("H",))})
+
+
+def test_more_random_targets_than_free_cells() -> None:
+    with pytest.raises(ValueError, match=r"random_targets: 5 random targets but only 4 free reachable cells"):
+        Scenario.from_ascii("H...@\n##.##", random_targets={"h": 5})
+
+
+def test_random_target_count_negative() -> None:
+    with pytest.raises(ValueError, match=r"random_targets.h: count must be a non-negative integer, got -1"):
+        Scenario.from_ascii("H...@", random_targets={"h": -1})
+
+
+def test_random_targets_not_a_table() -> None:
+    with pytest.raises(ValueError, match=r"random_targets must be a table of kind -> count, got list"):
+        Scenario(layout="H..@", target_kinds={}, rewards=Rewards(), random_targets=["h"])  # type: ignore[arg-type]
+
+
+def test_experiment3_n_targets_negative() -> None:
+    with pytest.raises(ValueError, match=r"experiment3: n_targets must be a non-negative integer, got -2"):
+        scenarios.experiment3(n_targets=-2)
+
+
+def test_experiment3_more_targets_than_cells() -> None:
+    with pytest.raises(
+        ValueError, match=r"random_targets: 100 random targets but only 84 free reachable cells"
+    ):
+        scenarios.experiment3(n_targets=100)
+
+
+# ---------------------------------------------------------------------- scenario fields
+
+
+@pytest.mark.parametrize(
+    ("field", "value", "message"),
+    [
+        ("max_cycles", 0, r"max_cycles must be a positive integer, got 0"),
+        ("max_cycles", 2.5, r"max_cycles must be a positive integer, got 2.5"),
+        ("layout_seed", -1, r"layout_seed must be a non-negative integer, got -1"),
+        ("joint_payout", "both", r"joint_payout must be 'clear' or 'visit', got 'both'"),
+        ("reward_mode", "shared", r"reward_mode must be 'individual' or 'team', got 'shared'"),
+        ("allow_stay", 1, r"allow_stay must be true or false, got 1"),
+        ("partial_once", "yes", r"partial_once must be true or false, got 'yes'"),
+        ("exit_requires_clear", None, r"exit_requires_clear must be true or false, got None"),
+        ("shaping", "1", r"shaping must be a number, got '1'"),
+        ("shaping", float("nan"), r"shaping must be finite, got nan"),
+        ("name", 3, r"name must be a string, got 3"),
+    ],
+)
+def test_bad_scenario_field(field: str, value: Any, message: str) -> None:
+    with pytest.raises(ValueError, match=message):
+        Scenario.from_ascii("H..@", **{field: value})
+    with pytest.raises(ValueError, match=message):
+        scenarios.experiment2().replace(**{field: value})
+
+
+def test_bad_derivation_rule() -> None:
+    with pytest.raises(ValueError, match=r"rule must be 'heterogeneous' or 'homogeneous', got 'mixed'"):
+        Scenario.from_ascii("H..@", rule="mixed")  # type: ignore[arg-type]
+
+
+def test_bad_derivation_reward() -> None:
+    with pytest.raises(ValueError, match=r"partial_reward must be a number, got 'x'"):
+        Scenario.from_ascii("H..@", partial_reward="x")  # type: ignore[arg-type]
+
+
+def test_from_ascii_unknown_keyword() -> None:
+    with pytest.raises(TypeError, match=r"from_ascii\(\) got unknown keyword\(s\): colour"):
+        Scenario.from_ascii("H..@", colour="red")
+
+
+def test_replace_unknown_field() -> None:
+    with pytest.raises(TypeError, match=r"Scenario has no field\(s\): colour"):
+        scenarios.experiment2().replace(colour="red")
+
+
+# ---------------------------------------------------------------------- env construction
+
+
+def test_unknown_keyword_names_it() -> None:
+    with pytest.raises(TypeError, match=r"unexpected keyword argument\(s\): colour"):
+        rescue_v0.parallel_env(colour="red")
+    with pytest.raises(TypeError, match=r"unexpected keyword argument\(s\): colour"):
+        rescue_v0.env(colour="red")
+
+
+def test_unknown_preset() -> None:
+    with pytest.raises(ValueError, match=r"unknown scenario preset 'experiment9'; presets: experiment1"):
+        rescue_v0.parallel_env("experiment9")
+
+
+def test_scenario_of_a_wrong_type() -> None:
+    with pytest.raises(
+        ValueError, match=r"scenario must be a preset name, a path to a .toml file or a Scenario"
+    ):
+        rescue_v0.parallel_env(3)  # type: ignore[arg-type]
+
+
+def test_bad_obs_mode() -> None:
+    with pytest.raises(
+        ValueError, match=r"obs_mode must be one of flat, grid, position, position_targets; got"
+    ):
+        rescue_v0.parallel_env(obs_mode="pixels")
+
+
+def test_bad_render_mode() -> None:
+    with pytest.raises(
+        ValueError, match=r"render_mode must be None or one of human, rgb_array, ansi; got 'rgb'"
+    ):
+        rescue_v0.parallel_env(render_mode="rgb")
+
+
+def test_view_radius_with_a_tabular_mode() -> None:
+    with pytest.raises(ValueError, match=r"view_radius applies to obs_mode 'flat' or 'grid', not 'position'"):
+        rescue_v0.parallel_env(obs_mode="position", view_radius=2)
+
+
+def test_view_radius_negative() -> None:
+    with pytest.raises(ValueError, match=r"view_radius must be a non-negative integer, got -1"):
+        rescue_v0.parallel_env(obs_mode="grid", view_radius=-1)
+
+
+def test_position_targets_with_more_than_16_targets() -> None:
+    with pytest.raises(ValueError, match=r"at most 16 targets; scenario 'experiment3-16' has 17"):
+        rescue_v0.parallel_env(scenarios.experiment3(n_targets=16), obs_mode="position_targets")
+
+
+def test_unknown_agent_id_for_spaces() -> None:
+    env = rescue_v0.parallel_env()
+    with pytest.raises(ValueError, match=r"unknown agent 'R_0'; agents are H_0, M_0"):
+        env.observation_space("R_0")
+    with pytest.raises(ValueError, match=r"unknown agent 'R_0'; agents are H_0, M_0"):
+        env.action_space("R_0")
+
+
+# ---------------------------------------------------------------------- actions
+
+
+@pytest.fixture
+def env() -> Any:
+    env = rescue_v0.parallel_env()
+    env.reset(seed=0)
+    return env
+
+
+@pytest.mark.parametrize("value", [4, -1, 99, np.int64(7)])
+def test_action_out_of_range(env: Any, value: Any) -> None:
+    with pytest.raises(
+        ValueError, match=rf"action for agent 'M_0' is out of range: {int(value)} not in \[0, 4\)"
+    ):
+        env.step({"H_0": 0, "M_0": value})
+
+
+@pytest.mark.parametrize(
+    ("value", "shown"),
+    [
+        (1.0, r"1.0 of type float"),
+        ("up", r"'up' of type str"),
+        (None, r"None of type NoneType"),
+        (True, r"True of type bool"),
+        (np.array([1, 2]), r"array\(\[1, 2\]\) of type ndarray"),
+        (np.float32(1), r".*1.* of type float32"),
+    ],
+)
+def test_action_of_the_wrong_type(env: Any, value: Any, shown: str) -> None:
+    with pytest.raises(
+        ValueError, match=rf"action for agent 'H_0' must be an integer in \[0, 4\), got {shown}"
+    ):
+        env.step({"H_0": value, "M_0": 0})
+
+
+def test_integer_like_actions_are_accepted(env: Any) -> None:
+    _, rewards, *_ = env.step({"H_0": np.int32(1), "M_0": np.array([1])})
+    assert set(rewards) == {"H_0", "M_0"}
+
+
+def test_action_for_an_unknown_agent(env: Any) -> None:
+    with pytest.raises(ValueError, match=r"action for agent 'R_0', which is not an agent of this env"):
+        env.step({"H_0": 0, "M_0": 0, "R_0": 0})
+
+
+def test_action_for_an_agent_that_is_done() -> None:
+    env = rescue_v0.parallel_env(Scenario.from_ascii(".H@\nM.."))
+    env.reset()
+    env.step({"H_0": 3, "M_0": 0})
+    assert env.agents == ["M_0"]
+    with pytest.raises(ValueError, match=r"action for agent 'H_0', which is not in env.agents \(it is done"):
+        env.step({"H_0": 3, "M_0": 0})
+
+
+def test_action_before_reset() -> None:
+    env = rescue_v0.parallel_env()
+    with pytest.raises(
+        ValueError, match=r"agent 'H_0', which is not in env.agents .*reset\(\) was not called"
+    ):
+        env.step({"H_0": 0, "M_0": 0})
+
+
+def test_missing_action_for_a_live_agent(env: Any) -> None:
+    with pytest.raises(ValueError, match=r"missing action for live agent\(s\): M_0"):
+        env.step({"H_0": 0})
+    with pytest.raises(ValueError, match=r"missing action for live agent\(s\): H_0, M_0"):
+        env.step({})
+
+
+def test_actions_not_a_dict(env: Any) -> None:
+    with pytest.raises(ValueError, match=r"step\(\) takes a dict of agent id -> action, got list"):
+        env.step([0, 0])
+
+
+def test_a_rejected_step_changes_nothing(env: Any) -> None:
+    before = env.state().copy()
+    with pytest.raises(ValueError, match="missing action"):
+        env.step({"H_0": 1})
+    assert np.array_equal(env.state(), before)
+    env.step({"H_0": 1, "M_0": 3})
+    assert env.core_state.t == 1
+
+
+# ---------------------------------------------------------------------- TOML files
+
+
+def write(tmp_path: Path, text: str) -> Path:
+    path = tmp_path / "bad.toml"
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("layout = '''H.@\n", r"malformed TOML"),
+        ("max_cycles = 3\n", r"missing key 'layout'"),
+        ("layout = 'H.@'\ncolour = 1\n", r"unknown key 'colour'"),
+        ("layout = 3\n", r"key 'layout' must be a string or a list of strings"),
+        ("layout = 'H.@'\nmax_cycles = 'a'\n", r"max_cycles must be a positive integer, got 'a'"),
+        ("layout = 'Hh@'\ntargets = 3\n", r"key 'targets' must be a table"),
+        ("layout = 'Hh.@'\n[targets.h]\nneeds = 1\n", r"missing key 'targets.h.clear_by'"),
+        ("layout = 'Hh.@'\n[targets.h]\nclear_by = 'H'\n", r"key 'targets.h.clear_by' must be a list"),
+        ("layout = 'Hh.@'\n[targets.h]\nclear_by = ['H']\nneed = 1\n", r"unknown key 'targets.h.need'"),
+        ("layout = 'Hh.@'\n[targets.h]\nclear_by = ['H']\nneeds = '2'\n", r"key 'targets.h.needs' must be"),
+        ("layout = 'Hh.@'\nrewards = 3\n", r"key 'rewards' must be a table"),
+        ("layout = 'Hh.@'\n[rewards]\nstepp = 1\n", r"unknown key 'rewards.stepp'"),
+        ("layout = 'Hh.@'\n[rewards]\nstep = 'x'\n", r"rewards.step must be a number"),
+        ("layout = 'Hh.@'\n[rewards]\nfind = 2\n", r"key 'rewards.find' must be a table"),
+        ("layout = 'Hh.@'\n[rewards.find]\nH = 3\n", r"key 'rewards.find.H' must be a table"),
+        ("layout = 'Hh.@'\n[rewards.find.H]\nh = 'x'\n", r"rewards.find.H.h must be a number"),
+        ("layout = 'Hh.@'\n[rewards.find.Q]\nh = 1\n", r"rewards.find: unknown agent type 'Q'"),
+        ("layout = 'H..@'\nrandom_targets = 3\n", r"key 'random_targets' must be a table"),
+        ("layout = 'H..@'\nown_reward = 'x'\n", r"own_reward must be a number"),
+        ("layout = '''\nH.@\n..\n'''\n", r"map row 1: ragged rows"),
+    ],
+)
+def test_malformed_toml_names_file_and_key(tmp_path: Path, text: str, message: str) -> None:
+    path = write(tmp_path, text)
+    with pytest.raises(ValueError, match=rf"^{path}: .*{message}"):
+        Scenario.from_toml(path)
+    with pytest.raises(ValueError, match=rf"^{path}: .*{message}"):
+        rescue_v0.parallel_env(str(path))
+
+
+def test_missing_toml_file(tmp_path: Path) -> None:
+    path = tmp_path / "nothere.toml"
+    with pytest.raises(ValueError, match=rf"{path}: cannot read scenario file"):
+        rescue_v0.parallel_env(path)
