@@ -213,7 +213,7 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
                 where = (
                     "not an agent of this env"
                     if agent not in self._index
-                    else "not in env.agents (it is done)"
+                    else "not in env.agents (it is done, or reset() was not called)"
                 )
                 raise ValueError(f"action for agent {agent!r}, which is {where}")
             value = _as_action(action)

@@ -121,6 +121,10 @@ class Scenario:
         object.__setattr__(self, "target_kinds", kinds)
         if not isinstance(self.rewards, Rewards):
             object.__setattr__(self, "rewards", Rewards(**dict(self.rewards)))
+        if not isinstance(self.random_targets, Mapping):
+            raise ValueError(
+                f"random_targets must be a table of kind -> count, got {type(self.random_targets).__name__}"
+            )
         object.__setattr__(self, "random_targets", dict(self.random_targets))
         object.__setattr__(self, "shaping", _number(self.shaping, "shaping"))
         self._validate()
@@ -242,8 +246,14 @@ class Scenario:
     def _validate(self) -> None:
         if not isinstance(self.max_cycles, int) or isinstance(self.max_cycles, bool) or self.max_cycles < 1:
             raise ValueError(f"max_cycles must be a positive integer, got {self.max_cycles!r}")
-        if not isinstance(self.layout_seed, int) or isinstance(self.layout_seed, bool):
-            raise ValueError(f"layout_seed must be an integer, got {self.layout_seed!r}")
+        if (
+            not isinstance(self.layout_seed, int)
+            or isinstance(self.layout_seed, bool)
+            or self.layout_seed < 0
+        ):
+            raise ValueError(f"layout_seed must be a non-negative integer, got {self.layout_seed!r}")
+        if not isinstance(self.name, str):
+            raise ValueError(f"name must be a string, got {self.name!r}")
         if self.joint_payout not in ("clear", "visit"):
             raise ValueError(f"joint_payout must be 'clear' or 'visit', got {self.joint_payout!r}")
         if self.reward_mode not in ("individual", "team"):
@@ -258,8 +268,6 @@ class Scenario:
                 raise ValueError(
                     f"target kind {kind!r}: needs must be a positive integer, got {spec.needs!r}"
                 )
-            if not spec.clear_by:
-                raise ValueError(f"target kind {kind!r}: clear_by names no agent type")
         for kind, count in self.random_targets.items():
             if kind not in self.target_kinds:
                 raise ValueError(f"random_targets: kind {kind!r} has no rule in target_kinds")
@@ -350,7 +358,7 @@ def _derive(
         for t in types:
             if t not in spec.clear_by:
                 value = partial_reward
-            elif spec.needs >= 2:
+            elif isinstance(spec.needs, int) and spec.needs >= 2:  # a bad needs is reported later
                 value = joint_reward
             elif rule == "homogeneous":
                 value = homogeneous_reward
@@ -406,6 +414,8 @@ def _parse_layout(scn: Scenario) -> Layout:
                 f"map row {where[0]}, column {where[1]}: target kind {k!r} has no rule in target_kinds"
             )
     for k, spec in scn.target_kinds.items():
+        if not spec.clear_by:
+            raise ValueError(f"target kind {k!r}: clear_by names no agent type")
         for t in spec.clear_by:
             if t not in type_set:
                 raise ValueError(
@@ -431,7 +441,7 @@ def _parse_layout(scn: Scenario) -> Layout:
                 raise ValueError(f"rewards.find.{t}.{k}: no reward given for agent type {t!r} on kind {k!r}")
 
     rows, cols = obstacles.shape
-    reach = _reachable(obstacles, starts, exits[0])
+    reach = _reachable(obstacles, starts, None if scn.exit_requires_clear else exits[0])
     total_random = sum(scn.random_targets.values())
     if total_random:
         taken = set(starts) | set(targets) | {exits[0]}
@@ -474,9 +484,10 @@ def _parse_layout(scn: Scenario) -> Layout:
 
 
 def _reachable(
-    obstacles: np.ndarray, starts: list[tuple[int, int]], exit_cell: tuple[int, int]
+    obstacles: np.ndarray, starts: list[tuple[int, int]], exit_cell: tuple[int, int] | None
 ) -> np.ndarray:
-    """Cells some agent can walk to; agents leave at the exit, so paths do not pass it."""
+    """Cells some agent can walk to. Agents leave at an open exit, so paths do not pass it;
+    ``exit_cell=None`` (``exit_requires_clear``: a free cell while targets remain) lets them."""
     rows, cols = obstacles.shape
     seen = np.zeros_like(obstacles)
     queue = deque(starts)
@@ -534,7 +545,10 @@ def _scenario_from_mapping(data: Mapping[str, Any], where: str) -> Scenario:
         clear_by = spec["clear_by"]
         if not isinstance(clear_by, list) or not all(isinstance(t, str) for t in clear_by):
             raise ValueError(f"{where}: key 'targets.{kind}.clear_by' must be a list of agent types")
-        kinds[kind] = TargetKind(tuple(clear_by), spec.get("needs", 1))
+        needs = spec.get("needs", 1)
+        if not isinstance(needs, int) or isinstance(needs, bool) or needs < 1:
+            raise ValueError(f"{where}: key 'targets.{kind}.needs' must be a positive integer, got {needs!r}")
+        kinds[kind] = TargetKind(tuple(clear_by), needs)
     rewards = data.pop("rewards", {})
     if not isinstance(rewards, dict):
         raise ValueError(f"{where}: key 'rewards' must be a table")
