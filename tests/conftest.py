@@ -67,3 +67,45 @@ class Runner:
             for r, c in zip(*np.nonzero(state[first + k]), strict=True):
                 found.append((int(r), int(c), kind))
         return sorted(found)
+
+
+def random_map(rng: np.random.Generator, *, max_agents: int = 4, max_targets: int = 3) -> str:
+    """A random valid text map: a non-square grid, some obstacles, agents, one exit and targets
+    in one connected region (tries again until ``Scenario.from_ascii`` accepts it)."""
+    while True:
+        rows = int(rng.integers(2, 6))
+        cols = int(rng.integers(2, 7))
+        if rows == cols:
+            cols += 1
+        grid = [["#" if rng.random() < 0.2 else "." for _ in range(cols)] for _ in range(rows)]
+        free = [(r, c) for r in range(rows) for c in range(cols) if grid[r][c] == "."]
+        if len(free) < 2:
+            continue
+        seed_cell = free[int(rng.integers(len(free)))]
+        region, frontier = {seed_cell}, [seed_cell]
+        while frontier:
+            r, c = frontier.pop()
+            for nr, nc in ((r - 1, c), (r + 1, c), (r, c - 1), (r, c + 1)):
+                if 0 <= nr < rows and 0 <= nc < cols and grid[nr][nc] == "." and (nr, nc) not in region:
+                    region.add((nr, nc))
+                    frontier.append((nr, nc))
+        cells = sorted(region)
+        if len(cells) < 2:
+            continue
+        n_agents = int(rng.integers(1, min(max_agents, len(cells) - 1) + 1))
+        n_targets = int(rng.integers(0, min(max_targets, len(cells) - 1 - n_agents) + 1))
+        picks = rng.permutation(len(cells))[: 1 + n_agents + n_targets]
+        er, ec = cells[int(picks[0])]
+        grid[er][ec] = "@"
+        for k in picks[1 : 1 + n_agents]:
+            r, c = cells[int(k)]
+            grid[r][c] = "HMR"[int(rng.integers(3))]
+        for k in picks[1 + n_agents :]:
+            r, c = cells[int(k)]
+            grid[r][c] = "hmrx"[int(rng.integers(4))]
+        text = "\n".join("".join(row) for row in grid)
+        try:
+            Scenario.from_ascii(text)
+        except ValueError:
+            continue  # e.g. a target reachable only through the exit
+        return text
