@@ -434,9 +434,10 @@ def _parse_layout(scn: Scenario) -> Layout:
         for k in find_row:
             if k not in scn.target_kinds:
                 raise ValueError(f"rewards.find.{atype}: unknown target kind {k!r}")
-    used_kinds = set(tkinds) | {k for k, n in scn.random_targets.items() if n > 0}
-    for t in type_set:
-        for k in used_kinds:
+    # Every type needs a reward on every kind, even one not on this map, so that a TOML file
+    # (which derives missing rewards) reads back exactly this scenario.
+    for t in dict.fromkeys(types):
+        for k in scn.target_kinds:
             if k not in scn.rewards.find.get(t, {}):
                 raise ValueError(f"rewards.find.{t}.{k}: no reward given for agent type {t!r} on kind {k!r}")
 
