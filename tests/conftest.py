@@ -42,10 +42,14 @@ class Step:
 class Runner:
     """An env built from a text map, reset, with a terse ``step(H_0=RIGHT, ...)``."""
 
-    def __init__(self, text: str, *, obs_mode: str = "position", **fields: Any) -> None:
+    def __init__(
+        self, text: str, *, obs_mode: str = "position", view_radius: int | None = None, **fields: Any
+    ) -> None:
         fields.setdefault("shaping", 0.0)
         self.scenario = Scenario.from_ascii(text, **fields)
-        self.env: RescueParallelEnv = rescue_v0.parallel_env(scenario=self.scenario, obs_mode=obs_mode)
+        self.env: RescueParallelEnv = rescue_v0.parallel_env(
+            scenario=self.scenario, obs_mode=obs_mode, view_radius=view_radius
+        )
         self.obs, self.infos = self.env.reset(seed=0)
 
     def step(self, **actions: int) -> Step:
