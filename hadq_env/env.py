@@ -107,9 +107,11 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
 
     @max_cycles.setter
     def max_cycles(self, value: int) -> None:
-        """Change the truncation horizon (``parallel_api_test`` sets it); spaces are kept."""
+        """Change the truncation horizon (``parallel_api_test`` sets it); spaces are kept, and
+        a pickled or copied env keeps the new value."""
         self.scenario = self.scenario.replace(max_cycles=value)
         self.world = dataclasses.replace(self.world, scenario=self.scenario)
+        self._ezpickle_kwargs = {**self._ezpickle_kwargs, "max_cycles": value}
 
     @property
     def state_space(self) -> spaces.Box:
