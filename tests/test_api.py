@@ -445,3 +445,22 @@ def test_max_cycles_set_on_the_env_survives_pickle_and_copy() -> None:
         assert set(truncated.values()) == {False}
     _, _, _, truncated, _ = env.step(dict.fromkeys(env.agents, 0))
     assert truncated == {"H_0": True, "M_0": True}
+
+
+def test_numpy_numbers_from_a_sweep_are_accepted() -> None:
+    env = rescue_v0.parallel_env(
+        scenarios.experiment3(n_targets=np.int64(4), layout_seed=np.int64(2)),
+        obs_mode="grid",
+        view_radius=np.int32(2),
+        max_cycles=np.int64(50),
+        shaping=np.float32(0.5),
+        allow_stay=np.bool_(True),
+    )
+    scn = env.scenario
+    assert scn == scenarios.experiment3(
+        n_targets=4, layout_seed=2, max_cycles=50, shaping=0.5, allow_stay=True
+    )
+    assert type(scn.max_cycles) is int
+    assert type(scn.allow_stay) is bool
+    assert env.observation_space("H_0").shape == (9, 5, 5)
+    assert Scenario.from_toml(scn.to_toml()) == scn
