@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import numbers
 from typing import Any, Literal
 
 import numpy as np
@@ -48,6 +49,8 @@ class ObservationEncoder:
         if view_radius is not None:
             if mode not in ("flat", "grid"):
                 raise ValueError(f"view_radius applies to obs_mode 'flat' or 'grid', not {mode!r}")
+            if isinstance(view_radius, numbers.Integral) and not isinstance(view_radius, bool):
+                view_radius = int(view_radius)
             if isinstance(view_radius, bool) or not isinstance(view_radius, int) or view_radius < 0:
                 raise ValueError(f"view_radius must be a non-negative integer, got {view_radius!r}")
         if mode == "position_targets" and world.n_targets > MAX_MASKED_TARGETS:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 import string
 import sys
 from collections import deque
@@ -48,6 +49,7 @@ class TargetKind:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "clear_by", tuple(self.clear_by))
+        object.__setattr__(self, "needs", _plain(self.needs))
 
 
 @dataclass(frozen=True)
@@ -125,8 +127,10 @@ class Scenario:
             raise ValueError(
                 f"random_targets must be a table of kind -> count, got {type(self.random_targets).__name__}"
             )
-        object.__setattr__(self, "random_targets", dict(self.random_targets))
+        object.__setattr__(self, "random_targets", {k: _plain(v) for k, v in self.random_targets.items()})
         object.__setattr__(self, "shaping", _number(self.shaping, "shaping"))
+        for name in ("max_cycles", "layout_seed", "allow_stay", "partial_once", "exit_requires_clear"):
+            object.__setattr__(self, name, _plain(getattr(self, name)))
         self._validate()
         _ = self.parsed  # places random targets and checks reachability now
 
@@ -283,8 +287,18 @@ _FIELD_NAMES = frozenset(f.name for f in dataclasses.fields(Scenario))
 # ---------------------------------------------------------------------- helpers
 
 
+def _plain(value: Any) -> Any:
+    """NumPy integers and booleans (from a sweep, say) as Python ones, so that validation
+    accepts them and TOML can write them; anything else unchanged, for validation to judge."""
+    if isinstance(value, np.bool_):
+        return bool(value)
+    if isinstance(value, numbers.Integral) and not isinstance(value, bool):
+        return int(value)
+    return value
+
+
 def _number(value: Any, where: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
         raise ValueError(f"{where} must be a number, got {value!r}")
     if not math.isfinite(value):
         raise ValueError(f"{where} must be finite, got {value!r}")

@@ -7,6 +7,7 @@ top-left, exit bottom-right, walls between them, one target of each kind.
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -54,6 +55,8 @@ def experiment3(n_targets: int = 6, layout_seed: int = 0, **fields: Any) -> Scen
     """Paper Experiment 3 (Table II): the paper map without its ``h``/``m``, ``x`` kept, and
     ``ceil(n/2)`` ``h`` plus ``floor(n/2)`` ``m`` placed at random with ``layout_seed``;
     rewards as experiment 2."""
+    if isinstance(n_targets, numbers.Integral) and not isinstance(n_targets, bool):
+        n_targets = int(n_targets)
     if isinstance(n_targets, bool) or not isinstance(n_targets, int) or n_targets < 0:
         raise ValueError(f"experiment3: n_targets must be a non-negative integer, got {n_targets!r}")
     fields.setdefault("name", f"experiment3-{n_targets}")
