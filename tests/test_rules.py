@@ -489,3 +489,25 @@ def test_custom_reward_table_is_used_for_every_row() -> None:
     assert s.pos("H_0") == (1, 4)
     s = run.step(H_0=UP, M_0=RIGHT)
     assert s.rewards == {"H_0": 50.0, "M_0": -2.0}
+
+
+def test_exit_requires_clear_without_targets_is_open_from_the_start() -> None:
+    run = Runner(".H@\n...", exit_requires_clear=True)
+    s = run.step(H_0=RIGHT)
+    assert s.event("H_0") is Event.EXIT
+    assert s.terminated == {"H_0": True}
+
+
+def test_event_names() -> None:
+    assert [e.name for e in Event] == [
+        "NONE",
+        "MOVE",
+        "STAY",
+        "BUMP",
+        "COLLISION",
+        "CLEAR",
+        "PARTIAL",
+        "VISIT",
+        "EXIT",
+    ]
+    assert all(isinstance(e, int) for e in Event)
