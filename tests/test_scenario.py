@@ -436,3 +436,15 @@ def test_env_pickle_round_trip() -> None:
         assert a[1:4] == b[1:4]
         for agent in a[0]:
             assert np.array_equal(a[0][agent], b[0][agent])
+
+
+def test_from_toml_path_with_equals_signs(tmp_path: Path) -> None:
+    # sweep tools (Ray Tune, Hydra) name run directories like "seed=3"
+    folder = tmp_path / "lr=0.1,seed=3"
+    folder.mkdir()
+    scn = scenarios.experiment3(n_targets=3, layout_seed=3)
+    for name in ("scenario.toml", "scenario"):
+        path = folder / name
+        path.write_text(scn.to_toml(), encoding="utf-8")
+        assert Scenario.from_toml(str(path)) == scn
+    assert Scenario.from_toml('layout = "H.@"') == Scenario.from_ascii("H.@")
