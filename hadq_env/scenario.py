@@ -521,8 +521,12 @@ def _reachable(
 
 
 def _read_toml_source(source: str | Path) -> tuple[str, str]:
-    """(where, text): a path is read; a string with a newline or '=' is TOML text."""
-    if isinstance(source, Path) or ("\n" not in source and "=" not in source):
+    """(where, text): a path is read; a string is a path if it is one line that names a
+    ``.toml`` file or an existing file or has no '=' (paths like ``runs/seed=3/s.toml`` from
+    sweep tools contain '='), otherwise TOML text."""
+    if isinstance(source, Path) or (
+        "\n" not in source and (source.endswith(".toml") or "=" not in source or Path(source).is_file())
+    ):
         path = Path(source)
         try:
             return str(path), path.read_text(encoding="utf-8")
