@@ -52,6 +52,15 @@ CONFIGS: list[tuple[str, dict[str, Any]]] = [
         {"scenario": scenarios.experiment3(n_targets=8, layout_seed=3), "obs_mode": "grid", "view_radius": 1},
     ),
     (
+        "map-large-three-types",
+        {"scenario": str(scenarios.MAPS_DIR / "large_three_types.toml"), "view_radius": 2},
+    ),
+    (
+        "map-ordered-exit",
+        {"scenario": scenarios.MAPS_DIR / "ordered_exit.toml", "obs_mode": "position_targets"},
+    ),
+    ("map-corridor", {"scenario": scenarios.MAPS_DIR / "corridor.toml", "obs_mode": "grid"}),
+    (
         "custom-three-types",
         {
             "scenario": Scenario.from_ascii("M.H#..r\n.R..M..\nH..xR.@\n", allow_stay=True),
@@ -110,7 +119,7 @@ def test_spaces_cached_identical_and_dtypes(kwargs: dict[str, Any]) -> None:
         for obs in observations.values():
             assert obs_space.contains(obs)
             assert np.asarray(obs).dtype == obs_space.dtype
-            assert type(obs) is type(observations[first])
+            assert type(obs) is type(next(iter(observations.values())))
         state = env.state()
         assert state.dtype == env.state_space.dtype == np.float32
         assert env.state_space.contains(state)
