@@ -511,3 +511,18 @@ def test_event_names() -> None:
         "EXIT",
     ]
     assert all(isinstance(e, int) for e in Event)
+
+
+def test_joint_payout_clear_reaches_an_agent_leaving_in_the_same_step() -> None:
+    run = Runner("""
+        .x@..
+        HM...
+        """)
+    run.step(H_0=LEFT, M_0=UP)
+    run.step(H_0=UP, M_0=DOWN)
+    run.step(H_0=LEFT, M_0=RIGHT)
+    assert (run.pos("H_0"), run.pos("M_0")) == ((0, 0), (1, 2))
+    s = run.step(H_0=RIGHT, M_0=UP)
+    assert s.event("H_0") is Event.CLEAR
+    assert s.event("M_0") is Event.EXIT
+    assert s.rewards == {"H_0": 10.0, "M_0": 100.0 + 10.0}
