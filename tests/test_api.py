@@ -23,7 +23,14 @@ from hadq_env.env import RescueParallelEnv
 
 with warnings.catch_warnings():  # pettingzoo.test imports a classic env through a deprecated path
     warnings.simplefilter("ignore", DeprecationWarning)
-    from pettingzoo.test import api_test, max_cycles_test, parallel_api_test, state_test
+    from pettingzoo.test import (
+        api_test,
+        max_cycles_test,
+        parallel_api_test,
+        parallel_seed_test,
+        seed_test,
+        state_test,
+    )
 
 # PettingZoo's checks warn about anything odd; here every warning fails the test, except the
 # advice to name agents "<lowercase>_<n>": SPEC fixes the names as "H_0", "M_0".
@@ -99,6 +106,12 @@ def test_max_cycles_on_the_module() -> None:
 @pytest.mark.parametrize("kwargs", KWARGS, ids=IDS)
 def test_state(kwargs: dict[str, Any]) -> None:
     state_test(rescue_v0.env(**kwargs), rescue_v0.parallel_env(**kwargs), num_cycles=50)
+
+
+@pytest.mark.parametrize("kwargs", KWARGS, ids=IDS)
+def test_seeding(kwargs: dict[str, Any]) -> None:
+    parallel_seed_test(partial(rescue_v0.parallel_env, **kwargs))
+    seed_test(partial(rescue_v0.env, **kwargs), num_cycles=50)
 
 
 @pytest.mark.parametrize("kwargs", KWARGS, ids=IDS)
