@@ -107,9 +107,11 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
 
     @max_cycles.setter
     def max_cycles(self, value: int) -> None:
-        """Change the truncation horizon (``parallel_api_test`` sets it); spaces are kept."""
+        """Change the truncation horizon (``parallel_api_test`` sets it); spaces are kept, and
+        a pickled or copied env keeps the new value."""
         self.scenario = self.scenario.replace(max_cycles=value)
         self.world = dataclasses.replace(self.world, scenario=self.scenario)
+        self._ezpickle_kwargs = {**self._ezpickle_kwargs, "max_cycles": value}
 
     @property
     def state_space(self) -> spaces.Box:
@@ -213,7 +215,7 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
                 where = (
                     "not an agent of this env"
                     if agent not in self._index
-                    else "not in env.agents (it is done)"
+                    else "not in env.agents (it is done, or reset() was not called)"
                 )
                 raise ValueError(f"action for agent {agent!r}, which is {where}")
             value = _as_action(action)

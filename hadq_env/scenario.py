@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 import string
 import sys
 from collections import deque
@@ -48,6 +49,7 @@ class TargetKind:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "clear_by", tuple(self.clear_by))
+        object.__setattr__(self, "needs", _plain(self.needs))
 
 
 @dataclass(frozen=True)
@@ -121,8 +123,14 @@ class Scenario:
         object.__setattr__(self, "target_kinds", kinds)
         if not isinstance(self.rewards, Rewards):
             object.__setattr__(self, "rewards", Rewards(**dict(self.rewards)))
-        object.__setattr__(self, "random_targets", dict(self.random_targets))
+        if not isinstance(self.random_targets, Mapping):
+            raise ValueError(
+                f"random_targets must be a table of kind -> count, got {type(self.random_targets).__name__}"
+            )
+        object.__setattr__(self, "random_targets", {k: _plain(v) for k, v in self.random_targets.items()})
         object.__setattr__(self, "shaping", _number(self.shaping, "shaping"))
+        for name in ("max_cycles", "layout_seed", "allow_stay", "partial_once", "exit_requires_clear"):
+            object.__setattr__(self, name, _plain(getattr(self, name)))
         self._validate()
         _ = self.parsed  # places random targets and checks reachability now
 
@@ -242,8 +250,14 @@ class Scenario:
     def _validate(self) -> None:
         if not isinstance(self.max_cycles, int) or isinstance(self.max_cycles, bool) or self.max_cycles < 1:
             raise ValueError(f"max_cycles must be a positive integer, got {self.max_cycles!r}")
-        if not isinstance(self.layout_seed, int) or isinstance(self.layout_seed, bool):
-            raise ValueError(f"layout_seed must be an integer, got {self.layout_seed!r}")
+        if (
+            not isinstance(self.layout_seed, int)
+            or isinstance(self.layout_seed, bool)
+            or self.layout_seed < 0
+        ):
+            raise ValueError(f"layout_seed must be a non-negative integer, got {self.layout_seed!r}")
+        if not isinstance(self.name, str):
+            raise ValueError(f"name must be a string, got {self.name!r}")
         if self.joint_payout not in ("clear", "visit"):
             raise ValueError(f"joint_payout must be 'clear' or 'visit', got {self.joint_payout!r}")
         if self.reward_mode not in ("individual", "team"):
@@ -258,8 +272,6 @@ class Scenario:
                 raise ValueError(
                     f"target kind {kind!r}: needs must be a positive integer, got {spec.needs!r}"
                 )
-            if not spec.clear_by:
-                raise ValueError(f"target kind {kind!r}: clear_by names no agent type")
         for kind, count in self.random_targets.items():
             if kind not in self.target_kinds:
                 raise ValueError(f"random_targets: kind {kind!r} has no rule in target_kinds")
@@ -275,8 +287,18 @@ _FIELD_NAMES = frozenset(f.name for f in dataclasses.fields(Scenario))
 # ---------------------------------------------------------------------- helpers
 
 
+def _plain(value: Any) -> Any:
+    """NumPy integers and booleans (from a sweep, say) as Python ones, so that validation
+    accepts them and TOML can write them; anything else unchanged, for validation to judge."""
+    if isinstance(value, np.bool_):
+        return bool(value)
+    if isinstance(value, numbers.Integral) and not isinstance(value, bool):
+        return int(value)
+    return value
+
+
 def _number(value: Any, where: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
         raise ValueError(f"{where} must be a number, got {value!r}")
     if not math.isfinite(value):
         raise ValueError(f"{where} must be finite, got {value!r}")
@@ -324,6 +346,10 @@ def _derive(
     """Fill in kinds and find-rewards that are not given, by the from_ascii rules."""
     if rule not in ("heterogeneous", "homogeneous"):
         raise ValueError(f"rule must be 'heterogeneous' or 'homogeneous', got {rule!r}")
+    own_reward = _number(own_reward, "own_reward")
+    partial_reward = _number(partial_reward, "partial_reward")
+    joint_reward = _number(joint_reward, "joint_reward")
+    homogeneous_reward = _number(homogeneous_reward, "homogeneous_reward")
     agent_list, kind_list = _scan(layout)
     types = list(dict.fromkeys(agent_list))
     kinds: dict[str, TargetKind] = {}
@@ -333,22 +359,26 @@ def _derive(
     derived_find: dict[str, dict[str, float]] = {t: {} for t in types}
     for k in present:
         own_type = k.upper()
-        joint = own_type not in types
         if k not in kinds:
-            if joint:
+            if own_type not in types:
                 kinds[k] = TargetKind(tuple(types), needs=2)
             elif rule == "homogeneous":
                 kinds[k] = TargetKind(tuple(types))
             else:
                 kinds[k] = TargetKind((own_type,))
+        # Rewards follow the kind's rule (given or derived), so a given kind with an unusual
+        # clear_by still pays partial help to the types that cannot clear it.
+        spec = kinds[k]
         for t in types:
-            if joint:
+            if t not in spec.clear_by:
+                value = partial_reward
+            elif isinstance(spec.needs, int) and spec.needs >= 2:  # a bad needs is reported later
                 value = joint_reward
             elif rule == "homogeneous":
                 value = homogeneous_reward
             else:
-                value = own_reward if t == own_type else partial_reward
-            derived_find[t][k] = float(value)
+                value = own_reward
+            derived_find[t][k] = value
     rewards = dict(given_rewards)
     given_find = rewards.pop("find", {}) or {}
     for t, row in dict(given_find).items():
@@ -398,6 +428,8 @@ def _parse_layout(scn: Scenario) -> Layout:
                 f"map row {where[0]}, column {where[1]}: target kind {k!r} has no rule in target_kinds"
             )
     for k, spec in scn.target_kinds.items():
+        if not spec.clear_by:
+            raise ValueError(f"target kind {k!r}: clear_by names no agent type")
         for t in spec.clear_by:
             if t not in type_set:
                 raise ValueError(
@@ -416,14 +448,15 @@ def _parse_layout(scn: Scenario) -> Layout:
         for k in find_row:
             if k not in scn.target_kinds:
                 raise ValueError(f"rewards.find.{atype}: unknown target kind {k!r}")
-    used_kinds = set(tkinds) | {k for k, n in scn.random_targets.items() if n > 0}
-    for t in type_set:
-        for k in used_kinds:
+    # Every type needs a reward on every kind, even one not on this map, so that a TOML file
+    # (which derives missing rewards) reads back exactly this scenario.
+    for t in dict.fromkeys(types):
+        for k in scn.target_kinds:
             if k not in scn.rewards.find.get(t, {}):
                 raise ValueError(f"rewards.find.{t}.{k}: no reward given for agent type {t!r} on kind {k!r}")
 
     rows, cols = obstacles.shape
-    reach = _reachable(obstacles, starts, exits[0])
+    reach = _reachable(obstacles, starts, None if scn.exit_requires_clear else exits[0])
     total_random = sum(scn.random_targets.values())
     if total_random:
         taken = set(starts) | set(targets) | {exits[0]}
@@ -466,9 +499,10 @@ def _parse_layout(scn: Scenario) -> Layout:
 
 
 def _reachable(
-    obstacles: np.ndarray, starts: list[tuple[int, int]], exit_cell: tuple[int, int]
+    obstacles: np.ndarray, starts: list[tuple[int, int]], exit_cell: tuple[int, int] | None
 ) -> np.ndarray:
-    """Cells some agent can walk to; agents leave at the exit, so paths do not pass it."""
+    """Cells some agent can walk to. Agents leave at an open exit, so paths do not pass it;
+    ``exit_cell=None`` (``exit_requires_clear``: a free cell while targets remain) lets them."""
     rows, cols = obstacles.shape
     seen = np.zeros_like(obstacles)
     queue = deque(starts)
@@ -487,8 +521,12 @@ def _reachable(
 
 
 def _read_toml_source(source: str | Path) -> tuple[str, str]:
-    """(where, text): a path is read; a string with a newline or '=' is TOML text."""
-    if isinstance(source, Path) or ("\n" not in source and "=" not in source):
+    """(where, text): a path is read; a string is a path if it is one line that names a
+    ``.toml`` file or an existing file or has no '=' (paths like ``runs/seed=3/s.toml`` from
+    sweep tools contain '='), otherwise TOML text."""
+    if isinstance(source, Path) or (
+        "\n" not in source and (source.endswith(".toml") or "=" not in source or Path(source).is_file())
+    ):
         path = Path(source)
         try:
             return str(path), path.read_text(encoding="utf-8")
@@ -526,7 +564,10 @@ def _scenario_from_mapping(data: Mapping[str, Any], where: str) -> Scenario:
         clear_by = spec["clear_by"]
         if not isinstance(clear_by, list) or not all(isinstance(t, str) for t in clear_by):
             raise ValueError(f"{where}: key 'targets.{kind}.clear_by' must be a list of agent types")
-        kinds[kind] = TargetKind(tuple(clear_by), spec.get("needs", 1))
+        needs = spec.get("needs", 1)
+        if not isinstance(needs, int) or isinstance(needs, bool) or needs < 1:
+            raise ValueError(f"{where}: key 'targets.{kind}.needs' must be a positive integer, got {needs!r}")
+        kinds[kind] = TargetKind(tuple(clear_by), needs)
     rewards = data.pop("rewards", {})
     if not isinstance(rewards, dict):
         raise ValueError(f"{where}: key 'rewards' must be a table")
