@@ -1,0 +1,179 @@
+"""Backends: how a batch of training runs gets executed.
+
+The experiment scripts never train anything themselves. They build a list of
+:class:`RunSpec` (one per experiment, configuration and seed), drop those already saved in
+``--out``, hand the rest to a backend, and save every :class:`RunResult` the backend yields,
+as soon as it is yielded. So a backend only has to turn specs into results.
+
+The interface, for whoever adds a backend (``--backend vector``, ``--backend ray``)::
+
+    @dataclass(frozen=True)
+    class Backend:
+        name: str      # the --backend value
+        learner: str   # identity of the numbers it computes (see below)
+        run: Callable[[Sequence[RunSpec], BackendOptions], Iterator[tuple[RunSpec, RunResult]]]
+        add_arguments: Callable[[argparse.ArgumentParser], None] | None = None
+
+- ``run(specs, options)`` must yield exactly one ``(spec, result)`` per spec, in any order,
+  each as soon as it is finished (the caller saves it at once, which is what makes an
+  interrupted call lose only the runs in progress). It must not write to ``--out``.
+- A result must depend only on its spec (never on ``options.jobs``, on batching or on
+  scheduling), so that the same seeds give the same numbers whatever the parallelism.
+- ``learner`` names the numerical procedure. Saved runs are keyed by it: a run saved by a
+  backend with the same ``learner`` is reused, one with another ``learner`` is not. A backend
+  that produces bit-identical results to ``scalar`` (e.g. Ray tasks calling
+  :func:`run_spec`) uses ``learner="scalar"``; a batched learner with its own random
+  streams (e.g. the vector backend) uses its own name, e.g. ``"vector-v1"``.
+- ``options.jobs`` is ``--jobs`` (worker processes; default all cores); ``options.extra``
+  holds the parsed values of the options ``add_arguments`` added (e.g. ``--address``).
+  ``add_arguments`` is called for every registered backend when a CLI builds its parser,
+  so backend modules must import their heavy dependencies (ray, ...) inside ``run`` only.
+
+Registering: add one line to :data:`BACKENDS` mapping the name to ``"module:attribute"``;
+the module is imported only when that backend is used or a parser is built. The
+experiment scripts need no change: ``--backend`` offers every key of :data:`BACKENDS`.
+
+The ``scalar`` backend here runs :func:`run_spec` (the readable learner of
+:mod:`baselines.qlearning` plus a greedy evaluation) in worker processes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import os
+import time
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from dataclasses import dataclass, field
+from multiprocessing import get_context
+from typing import Any
+
+from baselines.qlearning import QConfig, greedy_rollout, train
+from hadq_env.scenario import Scenario
+
+__all__ = [
+    "BACKENDS",
+    "Backend",
+    "BackendOptions",
+    "RunResult",
+    "RunSpec",
+    "get_backend",
+    "run_spec",
+]
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One training run: everything its result depends on."""
+
+    experiment: str  # "experiment1", "experiment2", "experiment3"
+    key: str  # the configuration within the experiment, e.g. "heterogeneous", "targets-6"
+    scenario_toml: str  # Scenario.to_toml() of the exact world
+    seed: int  # seeds the learners' numpy Generator (and the env's reset)
+    config: QConfig
+    episodes: int
+
+    @property
+    def run_id(self) -> str:
+        return f"{self.experiment}/{self.key}/seed-{self.seed}"
+
+    def scenario(self) -> Scenario:
+        return Scenario.from_toml(self.scenario_toml)
+
+
+@dataclass
+class RunResult:
+    """What a backend computed for one :class:`RunSpec`."""
+
+    totals: list[float]  # per training episode: reward summed over agents and steps
+    lengths: list[int]  # per training episode: joint steps
+    greedy_total: float  # total reward of one episode of the greedy policy (deterministic ties)
+    greedy_length: int
+    greedy_trajectory: list[list[tuple[int, int]]]  # per agent: (row, col) cells of the greedy episode
+    greedy_events: list[list[int]]  # per agent: Event value of each of its greedy steps
+    agents: list[str]  # possible_agents order of the per-agent lists
+    wall_time: float = 0.0  # seconds spent on this run (not part of the result's identity)
+    q_tables: list[Any] | None = None  # optional per-agent numpy arrays; not saved
+
+
+@dataclass
+class BackendOptions:
+    jobs: int = 1
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+RunFn = Callable[[Sequence[RunSpec], BackendOptions], Iterator[tuple[RunSpec, RunResult]]]
+
+
+@dataclass(frozen=True)
+class Backend:
+    name: str
+    learner: str
+    run: RunFn
+    add_arguments: Callable[[argparse.ArgumentParser], None] | None = None
+
+
+def run_spec(spec: RunSpec, keep_q_tables: bool = False) -> RunResult:
+    """Train with the scalar learner and evaluate the greedy policy once."""
+    start = time.perf_counter()
+    scenario = spec.scenario()
+    trained = train(scenario, spec.config, spec.seed, episodes=spec.episodes)
+    greedy = greedy_rollout(scenario, trained.q_tables, spec.config)
+    return RunResult(
+        totals=trained.totals,
+        lengths=trained.lengths,
+        greedy_total=greedy.total,
+        greedy_length=greedy.length,
+        greedy_trajectory=greedy.trajectory,
+        greedy_events=greedy.events,
+        agents=trained.agents,
+        wall_time=time.perf_counter() - start,
+        q_tables=trained.q_tables if keep_q_tables else None,
+    )
+
+
+def _run_scalar(specs: Sequence[RunSpec], options: BackendOptions) -> Iterator[tuple[RunSpec, RunResult]]:
+    """In this process for ``jobs == 1``, else a pool of ``jobs`` spawned worker processes
+    (spawn, not fork: the caller may hold threads, e.g. tqdm's monitor)."""
+    jobs = max(1, min(options.jobs, len(specs)))
+    if jobs == 1:
+        for spec in specs:
+            yield spec, run_spec(spec)
+        return
+    pool = ProcessPoolExecutor(max_workers=jobs, mp_context=get_context("spawn"))
+    try:
+        pending: dict[Future[RunResult], RunSpec] = {pool.submit(run_spec, s): s for s in specs}
+        while pending:
+            done, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for fut in done:
+                yield pending.pop(fut), fut.result()
+    finally:
+        # On an interrupt do not start the queued runs; the ones in progress are lost.
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+SCALAR = Backend(name="scalar", learner="scalar", run=_run_scalar)
+
+# name -> "module:attribute" of a Backend; imported on use.
+BACKENDS: dict[str, str] = {
+    "scalar": "baselines.backends:SCALAR",
+}
+
+
+def get_backend(name: str) -> Backend:
+    if name not in BACKENDS:
+        raise ValueError(f"unknown backend {name!r}; backends: {', '.join(BACKENDS)}")
+    module, _, attr = BACKENDS[name].partition(":")
+    backend = getattr(importlib.import_module(module), attr)
+    if not isinstance(backend, Backend):
+        raise ValueError(f"backend {name!r}: {BACKENDS[name]} is not a baselines.backends.Backend")
+    return backend
+
+
+def default_jobs() -> int:
+    """All cores this process may use."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1

@@ -1,0 +1,196 @@
+"""The figures: learning curves (paper Fig. 6), reward per target (Fig. 7) and the learned
+joint plan on the map (Fig. 3). matplotlib with the Agg backend, small PNGs."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.axes import Axes
+
+from baselines.stats import curve_ci, diff_ci
+from hadq_env import core
+from hadq_env.core import Event, World
+
+__all__ = ["plot_learning_curves", "plot_plan", "plot_targets", "smooth"]
+
+DPI = 100
+AGENT_COLOURS = ("#e6b800", "#2ca02c", "#1f77b4", "#d62728", "#9467bd", "#8c564b")
+KIND_COLOURS = ("#d62728", "#1f77b4", "#ff7f0e", "#9467bd", "#17becf", "#8c564b")
+
+
+def smooth(curves: np.ndarray, window: int) -> np.ndarray:
+    """Trailing moving average along the last axis; point ``i`` averages episodes
+    ``max(0, i-window+1) .. i`` (shorter at the start, so no episode is dropped)."""
+    c = np.cumsum(np.asarray(curves, dtype=np.float64), axis=-1)
+    out = c.copy()
+    out[..., window:] = c[..., window:] - c[..., :-window]
+    counts = np.minimum(np.arange(1, c.shape[-1] + 1), window)
+    return out / counts
+
+
+def _band(ax: Axes, x: np.ndarray, curves: np.ndarray, label: str, colour: str) -> None:
+    m, lo, hi = curve_ci(curves)
+    ax.plot(x, m, color=colour, lw=1.2, label=label)
+    ax.fill_between(x, lo, hi, color=colour, alpha=0.25, lw=0)
+
+
+def plot_learning_curves(
+    path: Path, series: Sequence[tuple[str, np.ndarray]], window: int, early: int, late: int
+) -> None:
+    """``series``: (label, totals as seeds x episodes). Panels: smoothed per-episode total,
+    its running accumulation, and (with two series) the accumulated difference."""
+    colours = ("#1f77b4", "#d62728", "#2ca02c")
+    n_panels = 3 if len(series) == 2 else 2
+    fig, axes = plt.subplots(1, n_panels, figsize=(4.2 * n_panels, 3.4), dpi=DPI)
+    episodes = series[0][1].shape[1]
+    x = np.arange(1, episodes + 1)
+    for (label, totals), colour in zip(series, colours, strict=False):
+        _band(axes[0], x, smooth(totals, window), label, colour)
+        _band(axes[1], x, np.cumsum(totals, axis=1), label, colour)
+    n_seeds = series[0][1].shape[0]
+    axes[0].set_title(f"total reward per episode\n(moving mean over {window} episodes)", fontsize=9)
+    axes[1].set_title("accumulated total reward", fontsize=9)
+    for ax in axes[:2]:
+        ax.axvspan(1, early, color="grey", alpha=0.12, lw=0)
+        ax.axvspan(episodes - late + 1, episodes, color="grey", alpha=0.12, lw=0)
+    if n_panels == 3:
+        (l1, a), (l2, b) = series
+        ca, cb = np.cumsum(a, axis=1), np.cumsum(b, axis=1)
+        idx = np.unique(np.linspace(0, episodes - 1, min(episodes, 300)).astype(int))
+        ivs = [diff_ci(ca[:, i], cb[:, i]) for i in idx]
+        m = np.array([iv.mean for iv in ivs])
+        axes[2].plot(x[idx], m, color="k", lw=1.2)
+        axes[2].fill_between(x[idx], [iv.lo for iv in ivs], [iv.hi for iv in ivs], color="k", alpha=0.2, lw=0)
+        axes[2].axhline(0, color="grey", lw=0.8)
+        axes[2].set_title(f"accumulated {l1} - {l2}", fontsize=9)
+        axes[2].axvspan(1, early, color="grey", alpha=0.12, lw=0)
+    for ax in axes:
+        ax.set_xlabel("episode", fontsize=9)
+        ax.tick_params(labelsize=8)
+    axes[0].set_ylabel("reward (sum over agents)", fontsize=9)
+    axes[0].legend(fontsize=8, loc="lower right")
+    fig.suptitle(f"Experiments 1 and 2 (cf. paper Fig. 6): mean and 95% CI over {n_seeds} seeds", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def plot_targets(
+    path: Path,
+    counts: Sequence[int],
+    per_target: Sequence[tuple[float, float, float]],
+    paper: dict[int, float],
+    n_seeds: int,
+) -> None:
+    """Greedy total reward / number of h+m targets (mean, 95% CI) beside the paper's Table II."""
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(8.4, 3.4), dpi=DPI)
+    m = np.array([p[0] for p in per_target])
+    lo = np.array([p[1] for p in per_target])
+    hi = np.array([p[2] for p in per_target])
+    ax.errorbar(counts, m, yerr=[m - lo, hi - m], fmt="o-", color="#d62728", capsize=3, lw=1.2)
+    ax.set_title(f"ours: greedy policy, mean and 95% CI over {n_seeds} seeds", fontsize=9)
+    xs = sorted(paper)
+    bx.plot(xs, [paper[k] for k in xs], "s--", color="#555555")
+    bx.set_title("paper, Table II (as printed)", fontsize=9)
+    for a in (ax, bx):
+        a.set_xlabel("number of h + m targets", fontsize=9)
+        a.set_ylabel("total reward / targets", fontsize=9)
+        a.set_xticks(sorted(set(counts) | set(xs)))
+        a.tick_params(labelsize=8)
+        a.grid(alpha=0.3)
+    fig.suptitle("Experiment 3 (cf. paper Fig. 7)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def _background(ax: Axes, world: World) -> None:
+    """The map at the start of an episode: ``hadq_env.render.rgb_array`` when it is available,
+    else the same look drawn with matplotlib from the world's tables."""
+    from hadq_env import render
+
+    state = core.reset(world)
+    extent = (-0.5, world.cols - 0.5, world.rows - 0.5, -0.5)
+    try:
+        frame: Any = render.rgb_array(world, state)
+    except NotImplementedError:
+        frame = None
+    if frame is not None:
+        ax.imshow(frame, extent=extent, interpolation="nearest")
+        return
+    ax.set_facecolor("white")
+    for cell in range(world.n_cells):
+        r, c = divmod(cell, world.cols)
+        if world.obstacle[cell]:
+            ax.add_patch(plt.Rectangle((c - 0.5, r - 0.5), 1, 1, color="black"))
+    er, ec = divmod(world.exit_cell, world.cols)
+    ax.add_patch(plt.Circle((ec, er), 0.38, color="#1f5fd6"))
+    for j, cell in enumerate(world.target_cell):
+        r, c = divmod(cell, world.cols)
+        kind = world.target_kind[j]
+        if world.needs[kind] > 1:
+            ax.add_patch(plt.Circle((c, r), 0.3, color="black"))
+        else:
+            tri = [(c, r - 0.35), (c - 0.33, r + 0.28), (c + 0.33, r + 0.28)]
+            ax.add_patch(plt.Polygon(tri, color=KIND_COLOURS[kind % len(KIND_COLOURS)]))
+        ax.text(c + 0.3, r - 0.3, world.kinds[kind], fontsize=7, ha="center", va="center")
+    for i, cell in enumerate(world.starts):
+        r, c = divmod(cell, world.cols)
+        colour = AGENT_COLOURS[world.agent_type[i] % len(AGENT_COLOURS)]
+        ax.add_patch(plt.Rectangle((c - 0.35, r - 0.35), 0.7, 0.7, color=colour, ec="black", lw=0.6))
+    ax.set_xlim(extent[0], extent[1])
+    ax.set_ylim(extent[2], extent[3])
+    ax.set_xticks(np.arange(-0.5, world.cols, 1), minor=True)
+    ax.set_yticks(np.arange(-0.5, world.rows, 1), minor=True)
+    ax.grid(which="minor", color="#cccccc", lw=0.5)
+
+
+def plot_plan(
+    path: Path,
+    world: World,
+    agents: Sequence[str],
+    trajectory: Sequence[Sequence[tuple[int, int]]],
+    events: Sequence[Sequence[int]],
+    title: str,
+) -> None:
+    """Each agent's greedy path as a line (offset a little per agent so shared cells stay
+    readable), with its clears (star) and partial/joint visits (diamond) marked."""
+    fig, ax = plt.subplots(figsize=(4.6, 4.9), dpi=DPI)
+    _background(ax, world)
+    n = len(agents)
+    for i, (name, cells) in enumerate(zip(agents, trajectory, strict=True)):
+        colour = AGENT_COLOURS[world.agent_type[i] % len(AGENT_COLOURS)]
+        off = (i - (n - 1) / 2) * 0.16
+        ys = np.array([r for r, _ in cells], dtype=float) + off
+        xs = np.array([c for _, c in cells], dtype=float) + off
+        ax.plot(xs, ys, "-", color=colour, lw=2.2, alpha=0.95, label=f"{name} ({len(cells) - 1} steps)")
+        ax.plot(xs, ys, "-", color="black", lw=0.5)
+        mid = max(1, len(xs) // 2)
+        if len(xs) > 1:
+            ax.annotate(
+                "",
+                xy=(xs[mid], ys[mid]),
+                xytext=(xs[mid - 1], ys[mid - 1]),
+                arrowprops={"arrowstyle": "->", "color": "black", "lw": 1.0},
+            )
+        for k, e in enumerate(events[i]):
+            x, y = xs[k + 1], ys[k + 1]
+            if e == Event.CLEAR:
+                ax.plot(x, y, "*", color=colour, mec="black", ms=11, mew=0.7)
+            elif e in (Event.PARTIAL, Event.VISIT):
+                ax.plot(x, y, "D", color=colour, mec="black", ms=6, mew=0.7)
+    ax.set_xticks(range(world.cols))
+    ax.set_yticks(range(world.rows))
+    ax.tick_params(labelsize=7)
+    ax.set_title(title, fontsize=9)
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.06), ncol=2, frameon=False)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
