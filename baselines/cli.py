@@ -51,7 +51,7 @@ def add_dataclass_arguments(parser: argparse.ArgumentParser, cls: type, title: s
                 f"add_dataclass_arguments: field {cls.__name__}.{f.name} has unsupported type {kind}"
             )
         flag = "--" + f.name.replace("_", "-")
-        help_text = f"{docs.get(f.name, '')} (default: {f.default!r})".strip()
+        help_text = docs.get(f.name, "")  # the parser's formatter appends the default
         if kind is bool:
             group.add_argument(flag, action=argparse.BooleanOptionalAction, default=f.default, help=help_text)
         else:

@@ -104,8 +104,8 @@ def make_parser(prog: str, description: str, with_targets: bool) -> argparse.Arg
     parser.add_argument(
         "--seeds",
         type=parse_seeds,
-        default=list(range(DEFAULT_SEEDS)),
-        help=f"seeds: a count N (seeds 0..N-1), a list a,b,c or a range a-b (default: {DEFAULT_SEEDS})",
+        default=str(DEFAULT_SEEDS),
+        help="seeds: a count N (seeds 0..N-1), a list a,b,c, or an inclusive range a-b",
     )
     parser.add_argument(
         "--episodes", type=_positive, default=DEFAULT_EPISODES, help="training episodes per run"
@@ -123,8 +123,8 @@ def make_parser(prog: str, description: str, with_targets: bool) -> argparse.Arg
         parser.add_argument(
             "--targets",
             type=_parse_targets,
-            default=list(TARGET_COUNTS),
-            help="experiment 3: numbers of h+m targets, a,b,c (default: 2,...,8 as in the paper)",
+            default=",".join(map(str, TARGET_COUNTS)),
+            help="experiment 3: numbers of h+m targets, a,b,c (the paper's 2..8 by default)",
         )
     add_dataclass_arguments(parser, QConfig, "Q-learning hyper-parameters")
     for name in BACKENDS:

@@ -10,6 +10,8 @@ from typing import Any
 import matplotlib
 
 matplotlib.use("Agg")
+import itertools
+
 import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.axes import Axes
@@ -18,21 +20,23 @@ from baselines.stats import curve_ci, diff_ci
 from hadq_env import core
 from hadq_env.core import Event, World
 
-__all__ = ["plot_learning_curves", "plot_plan", "plot_targets", "smooth"]
+__all__ = ["log_bins", "plot_learning_curves", "plot_plan", "plot_targets"]
 
 DPI = 100
 AGENT_COLOURS = ("#e6b800", "#2ca02c", "#1f77b4", "#d62728", "#9467bd", "#8c564b")
 KIND_COLOURS = ("#d62728", "#1f77b4", "#ff7f0e", "#9467bd", "#17becf", "#8c564b")
 
 
-def smooth(curves: np.ndarray, window: int) -> np.ndarray:
-    """Trailing moving average along the last axis; point ``i`` averages episodes
-    ``max(0, i-window+1) .. i`` (shorter at the start, so no episode is dropped)."""
-    c = np.cumsum(np.asarray(curves, dtype=np.float64), axis=-1)
-    out = c.copy()
-    out[..., window:] = c[..., window:] - c[..., :-window]
-    counts = np.minimum(np.arange(1, c.shape[-1] + 1), window)
-    return out / counts
+def log_bins(curves: np.ndarray, n_bins: int = 60) -> tuple[np.ndarray, np.ndarray]:
+    """Average each row of ``curves`` (seeds x episodes) over logarithmically spaced bins of
+    episodes: single episodes at the start, wide bins at the end. Returns (episode at the
+    bin's geometric centre, seeds x bins)."""
+    episodes = curves.shape[-1]
+    edges = np.unique(np.round(np.geomspace(1, episodes + 1, n_bins + 1)).astype(int)) - 1
+    edges[-1] = episodes
+    means = np.stack([curves[..., lo:hi].mean(axis=-1) for lo, hi in itertools.pairwise(edges)], -1)
+    centres = np.sqrt(edges[:-1] + 1.0) * np.sqrt(edges[1:] * 1.0)
+    return centres, means
 
 
 def _band(ax: Axes, x: np.ndarray, curves: np.ndarray, label: str, colour: str) -> None:
@@ -42,26 +46,29 @@ def _band(ax: Axes, x: np.ndarray, curves: np.ndarray, label: str, colour: str) 
 
 
 def plot_learning_curves(
-    path: Path, series: Sequence[tuple[str, np.ndarray]], window: int, early: int, late: int
+    path: Path, series: Sequence[tuple[str, str, np.ndarray]], early: int, late: int
 ) -> None:
-    """``series``: (label, totals as seeds x episodes). Panels: smoothed per-episode total,
-    its running accumulation, and (with two series) the accumulated difference."""
+    """``series``: (label, short label, totals as seeds x episodes). Panels: smoothed
+    per-episode total, its running accumulation, and (with two series) the accumulated
+    difference of the first minus the second."""
     colours = ("#1f77b4", "#d62728", "#2ca02c")
     n_panels = 3 if len(series) == 2 else 2
     fig, axes = plt.subplots(1, n_panels, figsize=(4.2 * n_panels, 3.4), dpi=DPI)
-    episodes = series[0][1].shape[1]
+    episodes = series[0][2].shape[1]
     x = np.arange(1, episodes + 1)
-    for (label, totals), colour in zip(series, colours, strict=False):
-        _band(axes[0], x, smooth(totals, window), label, colour)
+    for (label, _, totals), colour in zip(series, colours, strict=False):
+        centres, binned = log_bins(totals)
+        _band(axes[0], centres, binned, label, colour)
         _band(axes[1], x, np.cumsum(totals, axis=1), label, colour)
-    n_seeds = series[0][1].shape[0]
-    axes[0].set_title(f"total reward per episode\n(moving mean over {window} episodes)", fontsize=9)
+    n_seeds = series[0][2].shape[0]
+    axes[0].set_title("total reward per episode\n(mean over log-spaced bins of episodes)", fontsize=9)
+    axes[0].set_xscale("log")  # shows the early transient and the flat end in one panel
     axes[1].set_title("accumulated total reward", fontsize=9)
     for ax in axes[:2]:
         ax.axvspan(1, early, color="grey", alpha=0.12, lw=0)
         ax.axvspan(episodes - late + 1, episodes, color="grey", alpha=0.12, lw=0)
     if n_panels == 3:
-        (l1, a), (l2, b) = series
+        (_, l1, a), (_, l2, b) = series
         ca, cb = np.cumsum(a, axis=1), np.cumsum(b, axis=1)
         idx = np.unique(np.linspace(0, episodes - 1, min(episodes, 300)).astype(int))
         ivs = [diff_ci(ca[:, i], cb[:, i]) for i in idx]
@@ -72,7 +79,7 @@ def plot_learning_curves(
         axes[2].set_title(f"accumulated {l1} - {l2}", fontsize=9)
         axes[2].axvspan(1, early, color="grey", alpha=0.12, lw=0)
     for ax in axes:
-        ax.set_xlabel("episode", fontsize=9)
+        ax.set_xlabel("episode" + (" (log scale)" if ax is axes[0] else ""), fontsize=9)
         ax.tick_params(labelsize=8)
     axes[0].set_ylabel("reward (sum over agents)", fontsize=9)
     axes[0].legend(fontsize=8, loc="lower right")

@@ -39,10 +39,10 @@ SHORT = {"experiment1": "Award1", "experiment2": "Award2"}
 Results = dict[str, dict[str, list[tuple[RunSpec, RunResult]]]]
 
 
-def window_sizes(episodes: int) -> tuple[int, int, int]:
-    """(smoothing window of the plots, K early, K late)."""
+def window_sizes(episodes: int) -> tuple[int, int]:
+    """(K early, K late): the first and last tenth of training."""
     k = max(1, episodes // 10)
-    return max(1, episodes // 100), k, k
+    return k, k
 
 
 def targets_cleared(world: World, result: RunResult) -> dict[str, int]:
@@ -91,7 +91,7 @@ def write_outputs(
     spec0 = any_runs[0][0]
     seeds = sorted({s.seed for s, _ in any_runs})
     episodes = spec0.episodes
-    window, k_early, k_late = window_sizes(episodes)
+    k_early, k_late = window_sizes(episodes)
     lines += [
         f"Settings: {len(seeds)} seeds ({_seed_text(seeds)}), {episodes} training episodes per run, "
         f"hyper-parameters {json.dumps(spec0.config.to_dict())}.",
@@ -154,13 +154,14 @@ def write_outputs(
     }
     if pair:
         fig = out / "fig6_learning_curves.png"
-        plot_learning_curves(fig, [(LABELS[e], curves[e]) for e in pair], window, k_early, k_late)
+        plot_learning_curves(fig, [(LABELS[e], SHORT[e], curves[e]) for e in pair], k_early, k_late)
         written.append(fig)
         lines += [
             f"![learning curves]({fig.name})",
             "",
             f"Shaded grey: the first and last K = {k_early} episodes used by the tests below. "
-            f"The left panel is smoothed with a trailing {window}-episode mean per seed.",
+            "The left panel averages each seed's totals over log-spaced bins of episodes (x on a log "
+            "scale), so that both the early transient and the flat end are visible.",
             "",
             "| | accumulated total, first K episodes | mean total per episode, last K episodes "
             "| greedy policy total | mean episode length, last K |",

@@ -1,0 +1,357 @@
+"""The baselines: the Q-learner against exact value iteration, two independent learners, the
+statistics helpers, and every CLI end to end (outputs, resume, kill and resume, determinism)."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import runpy
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from baselines.backends import RunSpec, run_spec
+from baselines.cli import parse_seeds
+from baselines.experiments import build_specs
+from baselines.qlearning import QConfig, greedy_rollout, train
+from baselines.stats import diff_ci, mean_ci, t_quantile
+from hadq_env import Event, Scenario
+from hadq_env.core import World, reset, step
+
+ROOT = Path(__file__).resolve().parent.parent
+
+# ---------------------------------------------------------------- the learner vs value iteration
+
+ONE_AGENT_MAPS = {
+    # non-square, one own target that is worth a detour only via the top row
+    "target": ("H.h#.\n.#...\n...#@\n", "position_targets"),
+    # no target: the tabular position state is exactly Markov
+    "maze": ("H...\n.##.\n.#..\n...@\n", "position"),
+}
+
+
+def exact_q(scenario: Scenario, gamma: float, obs_mode: str) -> dict[int, list[float]]:
+    """Q* of the single-agent MDP over the learner's state, built from the core's rules on
+    copies of states, by value iteration to convergence (the horizon is ignored: the learner
+    bootstraps at truncation, so it estimates the infinite-horizon values)."""
+    world = World.from_scenario(scenario)
+
+    def key(s: object) -> int:
+        pos, present = s.pos[0], s.present  # type: ignore[attr-defined]
+        return pos + world.n_cells * present if obs_mode == "position_targets" else pos
+
+    start = reset(world)
+    model: dict[int, list[tuple[float, bool, int]]] = {}
+    frontier = [start]
+    seen = {key(start)}
+    while frontier:
+        s = frontier.pop()
+        model[key(s)] = []
+        for a in range(world.n_actions):
+            nxt = s.copy()
+            rewards, terminated, _ = step(world, nxt, [a])
+            model[key(s)].append((rewards[0], terminated[0], key(nxt)))
+            if not terminated[0] and key(nxt) not in seen:
+                seen.add(key(nxt))
+                frontier.append(nxt)
+    q = {k: [0.0] * world.n_actions for k in model}
+    for _ in range(10_000):
+        new = {
+            k: [r + (0.0 if done else gamma * max(q[k2])) for r, done, k2 in row] for k, row in model.items()
+        }
+        delta = max(abs(a - b) for k in q for a, b in zip(q[k], new[k], strict=True))
+        q = new
+        if delta < 1e-12:
+            break
+    return q
+
+
+@pytest.mark.parametrize("name", sorted(ONE_AGENT_MAPS))
+def test_learner_reaches_the_optimal_greedy_policy(name: str) -> None:
+    text, obs_mode = ONE_AGENT_MAPS[name]
+    scenario = Scenario.from_ascii(text, max_cycles=60)
+    config = QConfig(alpha=0.5, obs_mode=obs_mode)
+    q_star = exact_q(scenario, config.gamma, obs_mode)
+    trained = train(scenario, config, seed=3, episodes=400)
+    table = trained.q_tables[0]
+    world = World.from_scenario(scenario)
+    s = reset(world)
+    start_key = s.pos[0] + (world.n_cells * s.present if obs_mode == "position_targets" else 0)
+    assert table[start_key].max() == pytest.approx(max(q_star[start_key]), abs=0.5)
+    # Follow the learned greedy policy: every action must be optimal under Q*, until the exit.
+    while s.active[0]:
+        k = s.pos[0] + (world.n_cells * s.present if obs_mode == "position_targets" else 0)
+        a = int(np.argmax(table[k]))
+        assert q_star[k][a] >= max(q_star[k]) - 1e-9, (k, a, q_star[k])
+        step(world, s, [a])
+    assert s.events[0] == Event.EXIT
+    rollout = greedy_rollout(scenario, trained.q_tables, config)
+    assert rollout.events[0][-1] == Event.EXIT
+    assert len(rollout.trajectory[0]) == rollout.length + 1
+    if name == "target":
+        assert Event.CLEAR in rollout.events[0]  # the optimal plan takes the target
+
+
+TWO_AGENT_MAP = """
+H.h..
+.##..
+....@
+.##..
+M.m..
+"""
+
+
+def test_two_independent_learners_clear_their_own_targets_and_exit() -> None:
+    scenario = Scenario.from_ascii(TWO_AGENT_MAP, max_cycles=50)
+    config = QConfig(alpha=0.5)
+    trained = train(scenario, config, seed=0, episodes=300)
+    rollout = greedy_rollout(scenario, trained.q_tables, config)
+    world = World.from_scenario(scenario)
+    assert trained.agents == ["H_0", "M_0"]
+    for i, own in enumerate("hm"):
+        cells, events = rollout.trajectory[i], rollout.events[i]
+        cleared = [cells[k + 1] for k, e in enumerate(events) if e == Event.CLEAR]
+        kinds = [world.kinds[world.target_kind[world.target_at[r * world.cols + c]]] for r, c in cleared]
+        assert kinds == [own]
+        assert events[-1] == Event.EXIT
+        assert cells[-1] == (2, 4)
+
+
+def test_same_seed_same_result_other_seed_other_result() -> None:
+    scenario = Scenario.from_ascii(TWO_AGENT_MAP, max_cycles=50)
+    a = train(scenario, QConfig(), seed=5, episodes=30)
+    b = train(scenario, QConfig(), seed=5, episodes=30)
+    c = train(scenario, QConfig(), seed=6, episodes=30)
+    assert a.totals == b.totals
+    assert a.lengths == b.lengths
+    assert all(np.array_equal(x, y) for x, y in zip(a.q_tables, b.q_tables, strict=True))
+    assert a.totals != c.totals
+
+
+def _replay(scenario: Scenario, choose: object, episodes: int) -> tuple[list[float], list[int]]:
+    """Totals and lengths of episodes played on the core with ``choose(agent) -> action``."""
+    world = World.from_scenario(scenario)
+    totals, lengths = [], []
+    for _ in range(episodes):
+        s = reset(world)
+        total, n = 0.0, 0
+        while any(s.active):
+            actions = [choose(i) if s.active[i] else 0 for i in range(world.n_agents)]  # type: ignore[operator]
+            rewards, _, _ = step(world, s, actions)
+            total += sum(rewards)
+            n += 1
+        totals.append(total)
+        lengths.append(n)
+    return totals, lengths
+
+
+def test_training_totals_are_the_env_rewards_summed_over_agents() -> None:
+    """With epsilon=1 every action is uniformly random: each live agent (in agent order) draws
+    two uniforms per step, the second picking the action. A replay on the core with the same
+    stream must give the same per-episode totals and lengths."""
+    scenario = Scenario.from_ascii(TWO_AGENT_MAP, max_cycles=30)
+    trained = train(scenario, QConfig(epsilon=1.0), seed=1, episodes=5)
+    rng = np.random.default_rng(1)
+    stream = iter(rng.random(100_000).tolist())
+
+    def choose(i: int) -> int:
+        next(stream)
+        return int(next(stream) * 4)
+
+    totals, lengths = _replay(scenario, choose, 5)
+    assert trained.lengths == lengths
+    assert trained.totals == totals
+
+
+def test_greedy_rollout_breaks_ties_to_the_lowest_action() -> None:
+    """Zero tables: every agent always picks action 0 (up), deterministically."""
+    scenario = Scenario.from_ascii(TWO_AGENT_MAP, max_cycles=7)
+    zeros = [np.zeros((scenario.parsed.rows * scenario.parsed.cols, 4)) for _ in range(2)]
+    rollout = greedy_rollout(scenario, zeros, QConfig())
+    totals, lengths = _replay(scenario, lambda i: 0, 1)
+    assert rollout.length == lengths[0] == 7
+    assert rollout.total == totals[0]
+    assert rollout.events[0] == [Event.BUMP] * 7  # H_0 starts in the top row
+    assert rollout.trajectory[1][:4] == [(4, 0), (3, 0), (2, 0), (1, 0)]
+
+
+def test_config_is_validated() -> None:
+    with pytest.raises(ValueError, match="alpha"):
+        QConfig(alpha=0.0)
+    with pytest.raises(ValueError, match="obs_mode"):
+        QConfig(obs_mode="flat")
+    with pytest.raises(ValueError, match="episodes"):
+        train(Scenario.from_ascii(TWO_AGENT_MAP), QConfig(), seed=0, episodes=0)
+
+
+# ---------------------------------------------------------------- statistics and CLI helpers
+
+
+@pytest.mark.parametrize(("df", "q"), [(1, 12.7062), (2, 4.3027), (4, 2.7764), (9, 2.2622), (19, 2.0930)])
+def test_t_quantile_matches_tables(df: int, q: float) -> None:
+    assert t_quantile(0.975, df) == pytest.approx(q, abs=1e-4)
+    assert t_quantile(0.025, df) == pytest.approx(-q, abs=1e-4)
+
+
+def test_intervals() -> None:
+    iv = mean_ci([1.0, 2.0, 3.0])
+    assert iv.mean == 2.0
+    assert iv.hi - iv.mean == pytest.approx(4.3027 * 1.0 / np.sqrt(3), abs=1e-3)
+    d = diff_ci([10.0, 11.0, 12.0, 13.0], [0.0, 1.0, 2.0, 3.0])
+    assert d.mean == 10.0
+    assert d.lo > 0
+
+
+def test_parse_seeds() -> None:
+    assert parse_seeds("3") == [0, 1, 2]
+    assert parse_seeds("4,7") == [4, 7]
+    assert parse_seeds("7,") == [7]
+    assert parse_seeds("2-4") == [2, 3, 4]
+    for bad in ("0", "a", "1,1", "-3"):
+        with pytest.raises(Exception, match="--seeds"):
+            parse_seeds(bad)
+
+
+def test_help_text_comes_from_the_dataclass_docstrings(capsys: pytest.CaptureFixture[str]) -> None:
+    _cli("experiment1", ["--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert "--alpha ALPHA learning rate (paper: 0.01) (default: 0.01)" in text
+    assert "--obs-mode OBS_MODE tabular state" in text
+
+
+# ---------------------------------------------------------------- CLIs end to end
+
+TINY = ["--episodes", "20", "--seeds", "2", "--jobs", "1", "--no-progress"]
+
+
+def _cli(module: str, args: list[str]) -> None:
+    old = sys.argv
+    sys.argv = [f"baselines.{module}", *args]
+    try:
+        runpy.run_module(f"baselines.{module}", run_name="__main__", alter_sys=True)
+    except SystemExit as stop:
+        if stop.code not in (0, None):
+            raise
+    finally:
+        sys.argv = old
+
+
+def _run_files(out: Path) -> dict[str, int]:
+    return {str(p.relative_to(out)): p.stat().st_mtime_ns for p in sorted((out / "runs").rglob("*.json"))}
+
+
+EXPECTED = {
+    "experiment1": ["csv/experiment1_homogeneous_totals.csv", "fig6_learning_curves.png"],
+    "experiment2": ["csv/experiment2_heterogeneous_totals.csv", "fig6_learning_curves.png", "fig3_plan.png"],
+    "experiment3": [
+        "csv/experiment3_targets-2_totals.csv",
+        "csv/experiment3_targets-6_totals.csv",
+        "fig7_reward_per_target.png",
+    ],
+}
+EXPECTED["reproduce"] = sorted({f for files in EXPECTED.values() for f in files})
+
+
+@pytest.mark.parametrize("module", ["experiment1", "experiment2", "experiment3", "reproduce"])
+def test_cli_writes_every_output_and_resumes(
+    module: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    args = [*TINY, "--out", str(tmp_path)]
+    if module in ("experiment3", "reproduce"):
+        args += ["--targets", "2,6"]
+    _cli(module, args)
+    first = capsys.readouterr().out
+    n_runs = {"experiment1": 2, "experiment2": 2, "experiment3": 4, "reproduce": 8}[module]
+    assert f"trained {n_runs} runs, reused 0" in first
+    for name in [*EXPECTED[module], "csv/greedy.csv", "report.md"]:
+        assert (tmp_path / name).is_file(), name
+    runs = _run_files(tmp_path)
+    assert len(runs) == n_runs
+    report = (tmp_path / "report.md").read_text()
+    assert "## The paper's claims, tested here" in report
+    if module == "reproduce":
+        assert "not evaluated" not in report  # all three claims tested
+        assert "(a) homogeneous accumulates faster early" in report
+
+    # Every run file carries its provenance, and the CSV holds exactly the runs' totals.
+    for rel in runs:
+        data = json.loads((tmp_path / rel).read_text())
+        assert Scenario.from_toml(data["spec"]["scenario_toml"]).to_toml() == data["spec"]["scenario_toml"]
+        assert data["spec"]["config"] == QConfig().to_dict()
+        assert data["spec"]["episodes"] == 20
+        assert set(data["meta"]["versions"]) == {"hadq-env", "pettingzoo", "gymnasium", "numpy", "python"}
+        assert data["meta"]["git_commit"]
+        assert len(data["result"]["totals"]) == 20
+    experiment = "experiment1" if module in ("experiment1", "reproduce") else None
+    if experiment:
+        with (tmp_path / "csv/experiment1_homogeneous_totals.csv").open() as fh:
+            rows = list(csv.reader(fh))
+        assert rows[0] == ["episode", "seed_0", "seed_1"]
+        assert len(rows) == 21
+        seed1 = next(json.loads((tmp_path / r).read_text()) for r in runs if "homogeneous/seed-1_" in r)
+        assert [float(row[2]) for row in rows[1:]] == seed1["result"]["totals"]
+
+    # A second call trains nothing and leaves every run file untouched.
+    _cli(module, args)
+    second = capsys.readouterr().out
+    assert f"trained 0 runs, reused {n_runs}" in second
+    assert _run_files(tmp_path) == runs
+    # Other settings are other runs, never mistaken for these.
+    if module == "experiment1":
+        _cli(module, [*args, "--alpha", "0.2"])
+        assert "trained 2 runs, reused 0" in capsys.readouterr().out
+        _cli(module, [*args, "--force"])
+        assert "trained 2 runs, reused 0" in capsys.readouterr().out
+        assert _run_files(tmp_path).keys() == {**runs, **_run_files(tmp_path)}.keys()
+
+
+def _results(out: Path) -> dict[str, object]:
+    return {rel: json.loads((out / rel).read_text())["result"] for rel in _run_files(out)}
+
+
+def test_killed_call_resumes_to_the_same_results_as_an_uninterrupted_one(tmp_path: Path) -> None:
+    env = {**os.environ, "MPLBACKEND": "Agg", "PYTHONPATH": str(ROOT)}
+    base = [
+        sys.executable,
+        "-m",
+        "baselines.experiment2",
+        "--episodes",
+        "300",
+        "--seeds",
+        "6",
+        "--no-progress",
+    ]
+    killed = tmp_path / "killed"
+    proc = subprocess.Popen([*base, "--jobs", "1", "--out", str(killed)], cwd=ROOT, env=env)
+    try:
+        while proc.poll() is None and not list((killed / "runs").rglob("*.json")):
+            time.sleep(0.005)
+        proc.send_signal(signal.SIGKILL)
+    finally:
+        proc.wait()
+    partial = _run_files(killed)
+    assert 1 <= len(partial) <= 6
+    subprocess.run([*base, "--jobs", "1", "--out", str(killed)], cwd=ROOT, env=env, check=True)
+    assert len(_run_files(killed)) == 6
+    for rel, mtime in partial.items():
+        assert _run_files(killed)[rel] == mtime  # finished before the kill: not retrained
+    straight = tmp_path / "straight"
+    subprocess.run([*base, "--jobs", "2", "--out", str(straight)], cwd=ROOT, env=env, check=True)
+    assert _results(killed) == _results(straight)  # bitwise, whatever --jobs
+
+
+def test_build_specs_experiment3_layout_follows_the_seed() -> None:
+    specs = build_specs("experiment3", [0, 1], 5, QConfig(), targets=[4])
+    assert [s.key for s in specs] == ["targets-4", "targets-4"]
+    layouts = [Scenario.from_toml(s.scenario_toml) for s in specs]
+    assert [sc.layout_seed for sc in layouts] == [0, 1]
+    assert layouts[0].parsed.targets != layouts[1].parsed.targets
+    result = run_spec(RunSpec("experiment3", "targets-4", specs[0].scenario_toml, 0, QConfig(), 5))
+    assert len(result.totals) == 5
+    assert len(result.greedy_events) == 2
