@@ -129,6 +129,9 @@ def _background(ax: Axes, world: World) -> None:
         frame: Any = render.rgb_array(world, state)
     except NotImplementedError:
         frame = None
+    for j, cell in enumerate(world.target_cell):
+        r, c = divmod(cell, world.cols)
+        ax.text(c + 0.32, r - 0.3, world.kinds[world.target_kind[j]], fontsize=7, ha="center", va="center")
     if frame is not None:
         ax.imshow(frame, extent=extent, interpolation="nearest")
         return
@@ -147,7 +150,6 @@ def _background(ax: Axes, world: World) -> None:
         else:
             tri = [(c, r - 0.35), (c - 0.33, r + 0.28), (c + 0.33, r + 0.28)]
             ax.add_patch(plt.Polygon(tri, color=KIND_COLOURS[kind % len(KIND_COLOURS)]))
-        ax.text(c + 0.3, r - 0.3, world.kinds[kind], fontsize=7, ha="center", va="center")
     for i, cell in enumerate(world.starts):
         r, c = divmod(cell, world.cols)
         colour = AGENT_COLOURS[world.agent_type[i] % len(AGENT_COLOURS)]
