@@ -17,6 +17,8 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import datetime
+import json
 import sys
 import time
 from collections.abc import Sequence
@@ -178,7 +180,11 @@ def main(
         "wall_time_s": wall,
         "backend": backend.name,
         "jobs": args.jobs,
+        "finished_utc": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
     }
+    out.mkdir(parents=True, exist_ok=True)
+    with (out / "calls.jsonl").open("a") as fh:  # the history of calls, for the report's timings
+        fh.write(json.dumps(call) + "\n")
     metas = [
         load_meta(out, spec, backend.learner)
         for exp in results.values()

@@ -164,16 +164,20 @@ def write_outputs(
             "scale), so that both the early transient and the flat end are visible.",
             "",
             "| | accumulated total, first K episodes | mean total per episode, last K episodes "
-            "| greedy policy total | mean episode length, last K |",
-            "|---|---|---|---|---|",
+            "| greedy policy total | greedy: h + m cleared | greedy: x cleared "
+            "| mean episode length, last K |",
+            "|---|---|---|---|---|---|---|",
         ]
         for e in pair:
             c = curves[e]
             lengths = np.array([r.lengths for _, r in sorted(next(iter(results[e].values())), key=_seed)])
             greedy = [r.greedy_total for _, r in next(iter(results[e].values()))]
+            keys = [(sp.key, sp.seed) for sp, _ in next(iter(results[e].values()))]
             lines.append(
                 f"| {LABELS[e]} | {mean_ci(c[:, :k_early].sum(1))} | {mean_ci(c[:, -k_late:].mean(1))} "
-                f"| {mean_ci(greedy)} | {mean_ci(lengths[:, -k_late:].mean(1))} |"
+                f"| {mean_ci(greedy)} | {np.mean([greedy_by[(e, k, s)][7] for k, s in keys]):.2f} "
+                f"| {np.mean([greedy_by[(e, k, s)][8] for k, s in keys]):.2f} "
+                f"| {mean_ci(lengths[:, -k_late:].mean(1))} |"
             )
         lines += ["", "Values: mean [95% CI] over seeds.", ""]
     claims: list[tuple[str, str, str]] = []
@@ -298,9 +302,7 @@ def write_outputs(
         "## Provenance",
         "",
         f"- runs: {len(any_runs)}, their own compute time summed: {total_wall:.1f} s",
-        f"- this call: `{call.get('command', '')}`: trained {call.get('trained')} runs, reused "
-        f"{call.get('reused')}, backend {call.get('backend')}, jobs {call.get('jobs')}, "
-        f"{call.get('wall_time_s', 0.0):.1f} s before writing outputs",
+        *(f"- {_call_text(c)}" for c in _calls(out, call)),
         f"- git commit(s) of the runs: {', '.join(commits)}",
         *(f"- versions: {v}" for v in versions),
         "- every run's scenario (TOML), hyper-parameters, seed, versions and commit: `runs/**.json`",
@@ -310,6 +312,27 @@ def write_outputs(
     report.write_text("\n".join(lines))
     written.append(report)
     return written
+
+
+def _calls(out: Path, call: dict[str, Any]) -> list[dict[str, Any]]:
+    """The calls that trained runs in ``out`` (last five), then this call."""
+    history = []
+    try:
+        for line in (out / "calls.jsonl").read_text().splitlines():
+            entry = json.loads(line)
+            if entry.get("trained") and entry != call:
+                history.append(entry)
+    except (OSError, json.JSONDecodeError):
+        pass
+    return [*history[-5:], call]
+
+
+def _call_text(c: dict[str, Any]) -> str:
+    return (
+        f"call `{c.get('command', '')}` ({c.get('finished_utc', '?')}): trained {c.get('trained')} runs, "
+        f"reused {c.get('reused')}, backend {c.get('backend')}, jobs {c.get('jobs')}, "
+        f"{float(c.get('wall_time_s', 0.0)):.1f} s wall before writing outputs"
+    )
 
 
 def _seed(sr: tuple[RunSpec, RunResult]) -> int:
