@@ -355,3 +355,119 @@ def test_build_specs_experiment3_layout_follows_the_seed() -> None:
     result = run_spec(RunSpec("experiment3", "targets-4", specs[0].scenario_toml, 0, QConfig(), 5))
     assert len(result.totals) == 5
     assert len(result.greedy_events) == 2
+
+
+# ---------------------------------------------------------------- the claim tests of the report
+
+
+def _synthetic(
+    experiment: str, seeds: list[int], totals: object, greedy: object
+) -> list[tuple[RunSpec, object]]:
+    from baselines.backends import RunResult
+
+    out = []
+    for spec in build_specs(experiment, seeds, 20, QConfig(), targets=[2, 4, 6, 8]):
+        n = int(spec.key.split("-")[1]) if spec.key.startswith("targets-") else 0
+        world = World.from_scenario(spec.scenario())
+        starts = [divmod(c, world.cols) for c in world.starts]
+        result = RunResult(
+            totals=[float(t) for t in totals(spec.seed)],  # type: ignore[operator]
+            lengths=[10] * 20,
+            greedy_total=float(greedy(spec.seed, n)),  # type: ignore[operator]
+            greedy_length=1,
+            greedy_trajectory=[[s] for s in starts],
+            greedy_events=[[] for _ in starts],
+            agents=list(spec.scenario().agent_ids),
+        )
+        out.append((spec, result))
+    return out
+
+
+def _claims(tmp_path: Path, exp1: object, exp2: object, per_target: dict[int, float]) -> dict[str, str]:
+    from baselines.report import write_outputs
+
+    seeds = [0, 1, 2, 3]
+    results: dict[str, dict[str, list[tuple[RunSpec, object]]]] = {
+        "experiment1": {"homogeneous": _synthetic("experiment1", seeds, exp1, lambda s, n: 0)},
+        "experiment2": {"heterogeneous": _synthetic("experiment2", seeds, exp2, lambda s, n: 0)},
+        "experiment3": {},
+    }
+    for spec, r in _synthetic("experiment3", seeds, lambda s: [0] * 20, lambda s, n: n * (per_target[n] + s)):
+        results["experiment3"].setdefault(spec.key, []).append((spec, r))
+    write_outputs(tmp_path, results, call={"command": "test"}, metas=[])  # type: ignore[arg-type]
+    lines = (tmp_path / "report.md").read_text().splitlines()
+    rows = [line.strip("| ").split(" | ") for line in lines if line.startswith("| (")]
+    return {row[0][:3]: row[2] for row in rows}
+
+
+def test_report_claims_hold_when_the_data_say_so(tmp_path: Path) -> None:
+    # K = 2 of 20 episodes: experiment 1 leads early, experiment 2 leads late; peak at 6.
+    claims = _claims(
+        tmp_path,
+        lambda s: [50 + s] * 2 + [10 + s] * 18,
+        lambda s: [0 + s] * 2 + [30 + s] * 18,
+        {2: 14, 4: 19, 6: 30, 8: 15},
+    )
+    assert claims == {"(a)": "**holds**", "(b)": "**holds**", "(c)": "**holds**"}
+    for name in ("fig6_learning_curves.png", "fig3_plan.png", "fig7_reward_per_target.png"):
+        assert (tmp_path / name).stat().st_size > 0
+
+
+def test_report_claims_fail_when_the_data_say_so(tmp_path: Path) -> None:
+    claims = _claims(
+        tmp_path,
+        lambda s: [0 + s] * 20,
+        lambda s: [50 + s] * 2 + [s] * 18,  # equal late: (b) not shown; exp2 leads early: (a) opposite
+        {2: 40, 4: 19, 6: 20, 8: 15},  # peak at 2, far above 6
+    )
+    assert claims["(a)"].startswith("**opposite**")
+    assert claims["(b)"].startswith("**not shown**")
+    assert claims["(c)"] == "**does not hold**"
+
+
+# ---------------------------------------------------------------- the backend interface
+
+
+def test_a_registered_backend_plugs_into_the_scripts(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A backend registered in BACKENDS gets the specs and its own CLI option, may yield in any
+    order, and its runs are kept apart from the scalar learner's (another ``learner``)."""
+    import types
+
+    from baselines import backends
+
+    seen: dict[str, object] = {}
+
+    def run(specs: list[RunSpec], options: backends.BackendOptions) -> object:
+        seen["options"] = options
+        for spec in reversed(specs):
+            yield spec, run_spec(spec)
+
+    def add_arguments(parser: object) -> None:
+        parser.add_argument("--fake-level", type=int, default=1)  # type: ignore[attr-defined]
+
+    module = types.ModuleType("fake_backend_module")
+    module.BACKEND = backends.Backend("fake", "fake-v1", run, add_arguments)  # type: ignore[attr-defined]
+    monkeypatch.setitem(sys.modules, "fake_backend_module", module)
+    monkeypatch.setitem(backends.BACKENDS, "fake", "fake_backend_module:BACKEND")
+
+    args = [*TINY, "--out", str(tmp_path)]
+    _cli("experiment2", [*args, "--backend", "fake", "--fake-level", "3"])
+    assert "trained 2 runs, reused 0" in capsys.readouterr().out
+    options = seen["options"]
+    assert isinstance(options, backends.BackendOptions)
+    assert options.jobs == 1
+    assert options.extra == {"fake_level": 3}
+    saved = [json.loads((tmp_path / r).read_text()) for r in _run_files(tmp_path)]
+    assert {d["spec"]["learner"] for d in saved} == {"fake-v1"}
+    assert {d["meta"]["backend"] for d in saved} == {"fake"}
+    _cli("experiment2", [*args, "--backend", "scalar"])
+    assert "trained 2 runs, reused 0" in capsys.readouterr().out  # not the fake learner's runs
+    # Same computation, other learner name: the numbers agree run for run.
+    by_seed: dict[tuple[str, int], list[float]] = {}
+    for rel in _run_files(tmp_path):
+        data = json.loads((tmp_path / rel).read_text())
+        by_seed[(data["spec"]["learner"], data["spec"]["seed"])] = data["result"]["totals"]
+    assert by_seed[("fake-v1", 0)] == by_seed[("scalar", 0)]
+    assert by_seed[("fake-v1", 1)] == by_seed[("scalar", 1)]
