@@ -31,7 +31,9 @@ The interface, for whoever adds a backend (``--backend vector``, ``--backend ray
 
 Registering: add one line to :data:`BACKENDS` mapping the name to ``"module:attribute"``;
 the module is imported only when that backend is used or a parser is built. The
-experiment scripts need no change: ``--backend`` offers every key of :data:`BACKENDS`.
+experiment scripts need no change: ``--backend`` offers every key of :data:`BACKENDS`, and
+defaults to :data:`DEFAULT_BACKEND`. ``run`` receives every spec of a call at once, so a
+batched backend may group them freely (e.g. all seeds and target counts of one map).
 
 The ``scalar`` backend here runs :func:`run_spec` (the readable learner of
 :mod:`baselines.qlearning` plus a greedy evaluation) in worker processes.
@@ -54,6 +56,7 @@ from hadq_env.scenario import Scenario
 
 __all__ = [
     "BACKENDS",
+    "DEFAULT_BACKEND",
     "Backend",
     "BackendOptions",
     "RunResult",
@@ -159,6 +162,8 @@ SCALAR = Backend(name="scalar", learner="scalar", run=_run_scalar)
 BACKENDS: dict[str, str] = {
     "scalar": "baselines.backends:SCALAR",
 }
+# What --backend is when it is not given.
+DEFAULT_BACKEND = "scalar"
 
 
 def get_backend(name: str) -> Backend:

@@ -25,7 +25,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from baselines import backends
-from baselines.backends import BACKENDS, BackendOptions, RunResult, RunSpec, get_backend
+from baselines.backends import BACKENDS, DEFAULT_BACKEND, BackendOptions, RunResult, RunSpec, get_backend
 from baselines.cli import add_dataclass_arguments, dataclass_from_args, parse_seeds
 from baselines.qlearning import QConfig
 from baselines.store import load_meta, load_run, provenance, save_run
@@ -119,7 +119,9 @@ def make_parser(prog: str, description: str, with_targets: bool) -> argparse.Arg
         "--jobs", type=_positive, default=backends.default_jobs(), help="parallel worker processes"
     )
     parser.add_argument("--force", action="store_true", help="retrain runs that are already saved in --out")
-    parser.add_argument("--backend", choices=list(BACKENDS), default="scalar", help="how runs are executed")
+    parser.add_argument(
+        "--backend", choices=list(BACKENDS), default=DEFAULT_BACKEND, help="how runs are executed"
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     if with_targets:
         parser.add_argument(

@@ -353,7 +353,8 @@ def _plan_text(world: World, r: RunResult) -> str:
             if e in (Event.CLEAR, Event.PARTIAL, Event.VISIT):
                 row, col = cells[k + 1]
                 kind = world.kinds[world.target_kind[world.target_at[row * world.cols + col]]]
-                what.append(f"{Event(e).name.lower()} {kind} at ({row}, {col}) in step {k + 1}")
+                verb = {Event.CLEAR: "clears", Event.PARTIAL: "helps with", Event.VISIT: "visits"}[Event(e)]
+                what.append(f"{verb} {kind} at ({row}, {col}) in step {k + 1}")
         end = "exits" if events and events[-1] == Event.EXIT else "does not exit"
         parts.append(f"{name} {', '.join(what) or 'visits no target'} and {end} after {len(events)} steps")
     return "; ".join(parts)
