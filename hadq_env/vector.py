@@ -1,0 +1,564 @@
+"""A batched rescue world: ``num_envs`` copies stepped in lockstep with numpy.
+
+:class:`RescueVectorEnv` applies the rules of :mod:`hadq_env.core` (SPEC section 3) to
+every environment at once. It reads the same static tables (:class:`hadq_env.core.World`:
+``next_cell``, ``target_at``, ``counts_for``, ``needs``, ``find``, ``distance``) as numpy
+views and returns the same :class:`~hadq_env.core.Event` codes; ``tests/test_vector.py``
+checks it step for step against ``rescue_v0.parallel_env`` over random scenarios.
+
+Autoreset follows Gymnasium's ``AutoresetMode.NEXT_STEP``: the step in which the last
+agent of an environment terminates or truncates returns that environment's final
+observation; the *next* ``step`` call ignores its actions for that environment, resets
+it and returns the reset observation with reward 0, ``terminated = truncated = False``
+and the reset infos (``event`` = ``Event.NONE``). See ``docs/performance.md``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+from gymnasium import spaces
+
+from hadq_env.core import STAY, Event, World
+from hadq_env.env import resolve_scenario
+from hadq_env.observations import MAX_MASKED_TARGETS, _static_grid, grid_channels
+from hadq_env.scenario import Scenario
+
+__all__ = ["VECTOR_OBS_MODES", "RescueVectorEnv"]
+
+VECTOR_OBS_MODES = ("position", "position_targets", "flat", "grid")
+
+try:  # gymnasium >= 1.1 names the autoreset modes
+    from gymnasium.vector import AutoresetMode
+
+    _NEXT_STEP: Any = AutoresetMode.NEXT_STEP
+except ImportError:  # pragma: no cover - gymnasium 1.0
+    _NEXT_STEP = "NextStep"
+
+_E_NONE = int(Event.NONE)
+_E_MOVE = int(Event.MOVE)
+_E_STAY = int(Event.STAY)
+_E_BUMP = int(Event.BUMP)
+_E_COLLISION = int(Event.COLLISION)
+_E_CLEAR = int(Event.CLEAR)
+_E_PARTIAL = int(Event.PARTIAL)
+_E_VISIT = int(Event.VISIT)
+_E_EXIT = int(Event.EXIT)
+
+# Fields that every scenario of a batch must share; only the targets may differ.
+_SHARED_WORLD = (
+    "rows",
+    "cols",
+    "n_actions",
+    "types",
+    "kinds",
+    "agent_type",
+    "starts",
+    "exit_cell",
+    "obstacle",
+    "counts_for",
+    "needs",
+    "find",
+    "distance",
+)
+_SHARED_SCENARIO = (
+    "shaping",
+    "max_cycles",
+    "allow_stay",
+    "joint_payout",
+    "partial_once",
+    "exit_requires_clear",
+    "reward_mode",
+)
+
+
+class RescueVectorEnv:
+    """``num_envs`` rescue worlds in lockstep; arrays are ``(num_envs, n_agents, ...)``
+    with agents in ``possible_agents`` order.
+
+    ``scenario`` is what ``rescue_v0.parallel_env`` accepts, or a sequence of them with
+    one per environment: they must share the map, agents and rules and may differ only
+    in their targets (experiment 3's target counts), which are padded to the largest
+    count with targets that are never present."""
+
+    metadata: ClassVar[dict[str, Any]] = {"name": "rescue_v0_vector", "autoreset_mode": _NEXT_STEP}
+    # Dynamic state, one row per environment.
+    _pos: np.ndarray
+    _active: np.ndarray
+    _on_grid: np.ndarray
+    _present: np.ndarray
+    _visitors: np.ndarray
+    _helpers: np.ndarray
+    _vcount: np.ndarray
+    _t: np.ndarray
+    _events: np.ndarray
+    _needs_reset: np.ndarray
+
+    def __init__(
+        self,
+        scenario: str | Path | Scenario | Sequence[str | Path | Scenario],
+        num_envs: int,
+        *,
+        obs_mode: str = "position",
+        seed: int | None = None,
+        **overrides: Any,
+    ) -> None:
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+            raise ValueError(f"RescueVectorEnv: num_envs must be a positive integer, got {num_envs!r}")
+        if obs_mode not in VECTOR_OBS_MODES:
+            raise ValueError(
+                f"RescueVectorEnv: obs_mode must be one of {', '.join(VECTOR_OBS_MODES)}; got {obs_mode!r}"
+            )
+        self.num_envs = n_envs = int(num_envs)
+        self.obs_mode = obs_mode
+        scns, env_scn = _resolve_batch(scenario, n_envs, overrides)
+        worlds = [World.from_scenario(s) for s in scns]
+        _check_compatible(worlds)
+        self.scenarios: tuple[Scenario, ...] = tuple(scns)
+        self.worlds: tuple[World, ...] = tuple(worlds)
+        self.scenario = scns[0]
+        self.world = w = worlds[0]
+        self.possible_agents: list[str] = list(self.scenario.agent_ids)
+        self.n_agents = n = w.n_agents
+        self.n_actions = w.n_actions
+        self.n_cells = w.n_cells
+        self.n_targets_max = n_t = max(x.n_targets for x in worlds)
+        if obs_mode == "position_targets" and n_t > MAX_MASKED_TARGETS:
+            raise ValueError(
+                f"RescueVectorEnv: obs_mode 'position_targets' supports at most {MAX_MASKED_TARGETS} "
+                f"targets; scenario {scns[[x.n_targets for x in worlds].index(n_t)].name!r} has {n_t}"
+            )
+        scn = self.scenario
+        n_cells = w.n_cells
+
+        # Static tables: numpy views of the World tuples.
+        self._next = np.asarray(w.next_cell, np.int64).reshape(-1)  # cell * n_actions + action
+        self._dist = np.asarray(w.distance, np.float64)
+        self._agent_type = np.asarray(w.agent_type, np.int64)
+        self._counts_for = np.asarray(w.counts_for, bool).reshape(len(w.types), len(w.kinds))
+        self._needs = np.asarray(w.needs, np.int64)
+        self._find = np.asarray(w.find, np.float64).reshape(len(w.types), len(w.kinds))
+        self._starts = np.asarray(w.starts, np.int64)
+        self._exit = w.exit_cell
+        self._cell_rc = np.stack(np.divmod(np.arange(n_cells, dtype=np.int64), w.cols), axis=1)
+        self._cell_mask = np.array([w.action_mask(c) for c in range(n_cells)], np.int8)
+        # Per scenario: the target on each cell (n_t = "none", a column never present),
+        # each target's kind and cell, and which targets exist.
+        s_count = len(worlds)
+        self._cell_target = np.full((s_count, n_cells), n_t, np.int64)
+        self._target_kind = np.zeros((s_count, n_t + 1), np.int64)
+        self._target_cell = np.zeros((s_count, n_t + 1), np.int64)
+        self._init_present = np.zeros((s_count, n_t + 1), bool)
+        for s, ws in enumerate(worlds):
+            for j, cell in enumerate(ws.target_cell):
+                self._cell_target[s, cell] = j
+                self._target_kind[s, j] = ws.target_kind[j]
+                self._target_cell[s, j] = cell
+                self._init_present[s, j] = True
+        self._cell_target_flat = self._cell_target.reshape(-1)
+        self._env_scn = env_scn  # (E,) scenario index
+        self._single = s_count == 1
+        self._cell_off = (env_scn * n_cells)[:, None]
+        self._bits = (1 << np.arange(n_t, dtype=np.int64)) * n_cells
+
+        # Rules as numbers.
+        rw = scn.rewards
+        table = np.full(9, rw.step, np.float64)
+        table[_E_NONE] = 0.0
+        table[_E_BUMP] = rw.bump
+        table[_E_COLLISION] = rw.collision
+        table[_E_EXIT] = rw.exit
+        self._event_reward = table
+        self._shaping = float(scn.shaping)
+        self._max_cycles = scn.max_cycles
+        self._stay_allowed = scn.allow_stay
+        self._exit_requires_clear = scn.exit_requires_clear
+        self._partial_once = scn.partial_once
+        self._joint_clear = scn.joint_payout == "clear"
+        self._visit_pays = scn.joint_payout == "visit"
+        self._team = scn.reward_mode == "team"
+
+        # Observation layout (the ``grid`` channels of hadq_env.observations).
+        self._n_types = len(w.types)
+        self._n_channels = len(grid_channels(w))
+        self._static = _static_grid(w).reshape(self._n_channels, n_cells)
+        self._target_channel = 3 + self._n_types + self._target_kind  # (S, n_t + 1)
+        self._visited_channel = self._n_channels - 1
+
+        # Spaces.
+        self.single_action_space = spaces.Discrete(w.n_actions)
+        self.action_space = spaces.MultiDiscrete(np.full((n_envs, n), w.n_actions, np.int64), seed=seed)
+        self.single_observation_space: spaces.Space[Any]
+        self.observation_space: spaces.Space[Any]
+        if obs_mode == "position":
+            self.single_observation_space = spaces.Discrete(n_cells)
+            self.observation_space = spaces.MultiDiscrete(np.full((n_envs, n), n_cells, np.int64))
+        elif obs_mode == "position_targets":
+            size = n_cells * 2**n_t
+            self.single_observation_space = spaces.Discrete(size)
+            self.observation_space = spaces.MultiDiscrete(np.full((n_envs, n), size, np.int64))
+        else:
+            shape: tuple[int, ...] = (self._n_channels, w.rows, w.cols)
+            if obs_mode == "flat":
+                shape = (self._n_channels * n_cells,)
+            self.single_observation_space = spaces.Box(0.0, 1.0, shape, np.float32)
+            self.observation_space = spaces.Box(0.0, 1.0, (n_envs, n, *shape), np.float32)
+        self.single_observation_space.seed(seed)
+        self.observation_space.seed(seed)
+
+        self._eidx = np.arange(n_envs, dtype=np.int64)[:, None]
+        self._aidx = np.arange(n, dtype=np.int64)[None, :]
+        self._not_self = ~np.eye(n, dtype=bool)
+        self._alloc_state()
+        self._reset_all()
+
+    # ------------------------------------------------------------------ API
+
+    def reset(self, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict]:
+        """Reset every environment. The rules are deterministic: ``seed`` only seeds the
+        action and observation spaces (``action_space.sample()``)."""
+        if seed is not None:
+            self.action_space.seed(seed)
+            self.observation_space.seed(seed)
+            self.single_observation_space.seed(seed)
+        self._reset_all()
+        return self._observe(), self._infos()
+
+    def step(self, actions: Any) -> tuple[Any, np.ndarray, np.ndarray, np.ndarray, dict]:
+        """Advance every environment one step; ``actions`` is an integer array
+        ``(num_envs, n_agents)``. Done agents ignore their actions, and an environment
+        whose agents were all done after the previous step is reset instead (NEXT_STEP)."""
+        a = self._check_actions(actions)
+        act = self._active
+        pos = self._pos
+        resetting = self._needs_reset
+        n_act = self.n_actions
+
+        # 1. Bumps and stays; the rest want to move.
+        dest = self._next[pos * n_act + a]
+        if self._stay_allowed:
+            stay = act & (a == STAY)
+            bump = act & (dest < 0)
+            mover = act & (dest >= 0) & ~stay
+        else:
+            stay = None
+            bump = act & (dest < 0)
+            mover = act & (dest >= 0)
+
+        # 2. Collisions to a fixed point; moves onto an open exit never conflict.
+        if self._exit_requires_clear:
+            open_before = ~np.asarray(self._present.any(axis=1))
+            checked = mover & ~((dest == self._exit) & open_before[:, None])
+        else:
+            checked = mover & (dest != self._exit)
+        moving, collided = self._resolve(pos, act, dest, mover, checked, bump)
+
+        # 3. Unblocked agents move.
+        new_pos = np.where(moving, dest, pos)
+        events = np.where(moving, _E_MOVE, _E_NONE).astype(np.int8)
+        if stay is not None:
+            events[stay] = _E_STAY
+        events[bump] = _E_BUMP
+        if collided is not None:
+            events[collided] = _E_COLLISION
+
+        # 4. Targets: only agents that moved onto a present target matter.
+        if self._single:
+            tgt = self._cell_target_flat[new_pos]
+        else:
+            tgt = self._cell_target_flat[new_pos + self._cell_off]
+        hit = self._present[self._eidx, tgt] & moving
+        paid = extra = None
+        if hit.any():
+            paid, extra = self._targets(hit, tgt, act, events)
+
+        # 5. Exit.
+        on_exit = moving & (new_pos == self._exit)
+        if self._exit_requires_clear:
+            on_exit &= ~np.asarray(self._present.any(axis=1))[:, None]
+        events[on_exit] = _E_EXIT
+
+        # Base rewards by outcome, then distance shaping.
+        base = self._event_reward[events]
+        if paid is not None:
+            pe, pi, value = paid
+            base[pe, pi] = value
+        if self._shaping:
+            d0 = self._dist[pos]
+            d1 = self._dist[new_pos]
+            base += self._shaping * ((d1 < d0).astype(np.float64) - (d1 > d0))
+        rewards = base if extra is None else extra + base
+        if self._team:
+            rewards = np.where(act, rewards.sum(axis=1, keepdims=True), 0.0)
+
+        # 6. Truncation.
+        self._t += 1
+        if (self._t >= self._max_cycles).any():
+            truncated = act & ~on_exit & (self._t >= self._max_cycles)[:, None]
+        else:
+            truncated = np.zeros_like(act)
+        terminated = on_exit
+        self._active = act & ~on_exit & ~truncated
+        if on_exit.any():
+            self._on_grid = self._on_grid & ~on_exit
+        self._pos = new_pos
+        self._events = events
+        if resetting.any():
+            self._reset_envs(resetting)
+        self._needs_reset = ~np.asarray(self._active.any(axis=1))
+        return (
+            self._observe(),
+            rewards.astype(np.float32),
+            terminated,
+            truncated,
+            self._infos(),
+        )
+
+    def close(self) -> None:
+        """Nothing to release; present for the vector-env protocol."""
+
+    @property
+    def active(self) -> np.ndarray:
+        """``(num_envs, n_agents)`` bool: agents still in their episode (a copy)."""
+        return self._active.copy()
+
+    # ------------------------------------------------------------------ rules
+
+    def _resolve(
+        self,
+        pos: np.ndarray,
+        act: np.ndarray,
+        dest: np.ndarray,
+        mover: np.ndarray,
+        checked: np.ndarray,
+        bump: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray | None]:
+        """(moving, collided): movers that stay unblocked after same-cell, swap and
+        into-a-stationary-occupant conflicts are resolved to a fixed point, and every
+        agent that collides (blocked, or run into while standing still without bumping)."""
+        n = self.n_agents
+        if n == 1:
+            return mover, None
+        # Non-checked agents get distinct negative cells so that they match nothing.
+        dchk = np.where(checked, dest, -2 - self._aidx)
+        here = np.where(act, pos, -1)
+        same = (dchk[:, :, None] == dchk[:, None, :]) & self._not_self
+        occ = dchk[:, :, None] == here[:, None, :]  # occ[e, i, j]: j stands where i wants to go
+        swap = occ & mover[:, None, :] & (dest[:, None, :] == pos[:, :, None])
+        blocked = same.any(axis=2) | swap.any(axis=2)
+        moving = mover & ~blocked
+        for _ in range(n):
+            stuck = moving & (occ & ~moving[:, None, :]).any(axis=2)
+            if not stuck.any():
+                break
+            moving &= ~stuck
+            blocked |= stuck
+        if not blocked.any():
+            return moving, None
+        run_into = (occ & blocked[:, :, None]).any(axis=1) & ~moving & ~bump
+        return moving, blocked | run_into
+
+    def _targets(
+        self, hit: np.ndarray, tgt: np.ndarray, act: np.ndarray, events: np.ndarray
+    ) -> tuple[tuple[np.ndarray, np.ndarray, np.ndarray] | None, np.ndarray | None]:
+        """Counted visits, clears and partial help of the agents in ``hit`` (each on a
+        distinct present target of its env). Updates the target state and ``events``;
+        returns the (env, agent, find reward) of paid visits and the joint payouts."""
+        he, hi = np.nonzero(hit)
+        ht = tgt[he, hi]
+        kind = self._target_kind[0 if self._single else self._env_scn[he], ht]
+        ty = self._agent_type[hi]
+        counts = self._counts_for[ty, kind]
+        new_visit = counts & ~self._visitors[he, ht, hi]
+        ve, vt = he[new_visit], ht[new_visit]
+        self._visitors[ve, vt, hi[new_visit]] = True
+        self._vcount[ve, vt] += 1
+        cleared = new_visit & (self._vcount[he, ht] >= self._needs[kind])
+        self._present[he[cleared], ht[cleared]] = False
+        visit = new_visit & ~cleared
+        partial = ~counts
+        if self._partial_once:
+            partial &= ~self._helpers[he, ht, hi]
+        self._helpers[he[partial], ht[partial], hi[partial]] = True
+        events[he[cleared], hi[cleared]] = _E_CLEAR
+        events[he[visit], hi[visit]] = _E_VISIT
+        events[he[partial], hi[partial]] = _E_PARTIAL
+        paid = cleared | partial
+        if self._visit_pays:
+            paid |= visit
+        value = self._find[ty, kind]
+        extra = None
+        joint = cleared & (self._needs[kind] > 1)
+        if self._joint_clear and joint.any():
+            je, jt, ji, jk = he[joint], ht[joint], hi[joint], kind[joint]
+            others = self._visitors[je, jt, :] & act[je, :]
+            others[np.arange(len(je)), ji] = False
+            pay = np.where(others, self._find[self._agent_type[None, :], jk[:, None]], 0.0)
+            extra = np.zeros(act.shape, np.float64)
+            np.add.at(extra, je, pay)
+        return (he[paid], hi[paid], value[paid]), extra
+
+    # ------------------------------------------------------------------ state
+
+    def _alloc_state(self) -> None:
+        e, n, t1 = self.num_envs, self.n_agents, self.n_targets_max + 1
+        self._pos = np.zeros((e, n), np.int64)
+        self._active = np.zeros((e, n), bool)
+        self._on_grid = np.zeros((e, n), bool)
+        self._present = np.zeros((e, t1), bool)
+        self._visitors = np.zeros((e, t1, n), bool)
+        self._helpers = np.zeros((e, t1, n), bool)
+        self._vcount = np.zeros((e, t1), np.int64)
+        self._t = np.zeros(e, np.int64)
+        self._events = np.zeros((e, n), np.int8)
+        self._needs_reset = np.zeros(e, bool)
+
+    def _reset_all(self) -> None:
+        self._pos = np.broadcast_to(self._starts, self._pos.shape).copy()
+        self._active = np.ones_like(self._active)
+        self._on_grid = np.ones_like(self._on_grid)
+        self._present = self._init_present[self._env_scn].copy()
+        self._visitors = np.zeros_like(self._visitors)
+        self._helpers = np.zeros_like(self._helpers)
+        self._vcount = np.zeros_like(self._vcount)
+        self._t = np.zeros_like(self._t)
+        self._events = np.zeros_like(self._events)
+        self._needs_reset = np.zeros_like(self._needs_reset)
+
+    def _reset_envs(self, m: np.ndarray) -> None:
+        """Reset the environments in mask ``m`` (arrays of this step, not yet returned)."""
+        self._pos[m] = self._starts
+        self._active[m] = True
+        self._on_grid[m] = True
+        self._present[m] = self._init_present[self._env_scn[m]]
+        self._visitors[m] = False
+        self._helpers[m] = False
+        self._vcount[m] = 0
+        self._t[m] = 0
+        self._events[m] = _E_NONE
+
+    def _check_actions(self, actions: Any) -> np.ndarray:
+        a = np.asarray(actions)
+        shape = (self.num_envs, self.n_agents)
+        if a.shape != shape:
+            raise ValueError(f"RescueVectorEnv.step: actions must have shape {shape}, got {a.shape}")
+        if a.dtype == bool or not np.issubdtype(a.dtype, np.integer):
+            raise ValueError(f"RescueVectorEnv.step: actions must be integers, got dtype {a.dtype}")
+        if a.dtype != np.int64:
+            a = a.astype(np.int64)
+        if a.min() < 0 or a.max() >= self.n_actions:
+            live = self._active & ~self._needs_reset[:, None]
+            bad = live & ((a < 0) | (a >= self.n_actions))
+            if bad.any():
+                e, i = (int(x[0]) for x in np.nonzero(bad))
+                raise ValueError(
+                    f"RescueVectorEnv.step: action for agent {self.possible_agents[i]!r} in env {e} is out "
+                    f"of range: {int(a[e, i])} not in [0, {self.n_actions})"
+                )
+            a = np.where(live, a, 0)
+        return a
+
+    # ------------------------------------------------------------------ observations
+
+    def _observe(self) -> np.ndarray:
+        if self.obs_mode == "position":
+            return self._pos.copy()
+        if self.obs_mode == "position_targets":
+            return self._pos + (self._present[:, :-1] @ self._bits)[:, None]
+        flat = self._grids()
+        if self.obs_mode == "flat":
+            return flat
+        w = self.world
+        return flat.reshape(self.num_envs, self.n_agents, self._n_channels, w.rows, w.cols)
+
+    def _grids(self) -> np.ndarray:
+        """The ``grid`` observation of every agent, flattened: ``(E, N, C * cells)``."""
+        e, n, c, cells = self.num_envs, self.n_agents, self._n_channels, self.n_cells
+        obs = np.empty((e, n, c, cells), np.float32)
+        obs[...] = self._static
+        pos = self._pos
+        eidx, aidx = self._eidx, self._aidx
+        obs[eidx, aidx, 2, pos] = 1.0
+        if n > 1:
+            # Agent j as seen by agent i != j, while j is on the grid.
+            show = self._on_grid[:, None, :] & self._not_self[None, :, :]
+            se, si, sj = np.nonzero(show)
+            obs[se, si, 3 + self._agent_type[sj], pos[se, sj]] = 1.0
+        pe, pt = np.nonzero(self._present[:, :-1])
+        if len(pe):
+            s = 0 if self._single else self._env_scn[pe]
+            cell = self._target_cell[s, pt]
+            obs[pe, :, self._target_channel[s, pt], cell] = 1.0
+            seen = self._visitors[pe, pt, :] | self._helpers[pe, pt, :]
+            k, vi = np.nonzero(seen)
+            obs[pe[k], vi, self._visited_channel, cell[k]] = 1.0
+        return obs.reshape(e, n, c * cells)
+
+    def _infos(self) -> dict[str, np.ndarray]:
+        return {
+            "position": self._cell_rc[self._pos],
+            "event": self._events,
+            "action_mask": self._cell_mask[self._pos],
+        }
+
+
+def _resolve_batch(
+    scenario: Any, n_envs: int, overrides: dict[str, Any]
+) -> tuple[list[Scenario], np.ndarray]:
+    """Distinct scenarios and each environment's index into them."""
+    if isinstance(scenario, (str, Path, Scenario)):
+        return [resolve_scenario(scenario, overrides)], np.zeros(n_envs, np.int64)
+    if not isinstance(scenario, Sequence):
+        kind = type(scenario).__name__
+        raise ValueError(
+            "RescueVectorEnv: scenario must be a preset name, a .toml path, a Scenario or a sequence "
+            f"of them (one per env), got {kind}"
+        )
+    items = list(scenario)
+    if len(items) != n_envs:
+        raise ValueError(
+            f"RescueVectorEnv: got {len(items)} scenarios for num_envs={n_envs}; give one per env"
+        )
+    distinct: list[Scenario] = []
+    by_id: dict[int, int] = {}
+    index = np.zeros(n_envs, np.int64)
+    for e, item in enumerate(items):
+        key = id(item)
+        if key not in by_id:
+            resolved = resolve_scenario(item, overrides)
+            for s, known in enumerate(distinct):
+                if known == resolved:
+                    by_id[key] = s
+                    break
+            else:
+                by_id[key] = len(distinct)
+                distinct.append(resolved)
+        index[e] = by_id[key]
+    return distinct, index
+
+
+def _check_compatible(worlds: list[World]) -> None:
+    first = worlds[0]
+    for s, w in enumerate(worlds[1:], start=1):
+        for name in _SHARED_WORLD:
+            if getattr(w, name) != getattr(first, name):
+                raise ValueError(
+                    f"RescueVectorEnv: scenario {w.scenario.name!r} (distinct scenario {s}) differs from "
+                    f"{first.scenario.name!r} in {name}; a batch may differ only in its targets"
+                )
+        for name in _SHARED_SCENARIO:
+            if getattr(w.scenario, name) != getattr(first.scenario, name):
+                raise ValueError(
+                    f"RescueVectorEnv: scenario {w.scenario.name!r} (distinct scenario {s}) differs from "
+                    f"{first.scenario.name!r} in {name}; a batch may differ only in its targets"
+                )
+        r0, r1 = first.scenario.rewards, w.scenario.rewards
+        for name in ("step", "bump", "collision", "exit"):
+            if getattr(r0, name) != getattr(r1, name):
+                raise ValueError(
+                    f"RescueVectorEnv: scenario {w.scenario.name!r} (distinct scenario {s}) differs from "
+                    f"{first.scenario.name!r} in rewards.{name}; a batch may differ only in its targets"
+                )
