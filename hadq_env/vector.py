@@ -22,7 +22,7 @@ from typing import Any, ClassVar
 import numpy as np
 from gymnasium import spaces
 
-from hadq_env.core import STAY, Event, World
+from hadq_env.core import Event, World
 from hadq_env.env import resolve_scenario
 from hadq_env.observations import MAX_MASKED_TARGETS, _static_grid, grid_channels
 from hadq_env.scenario import Scenario
@@ -95,6 +95,8 @@ class RescueVectorEnv:
     _vcount: np.ndarray
     _t: np.ndarray
     _events: np.ndarray
+    _cell_present: np.ndarray
+    _pos_env: np.ndarray
     _needs_reset: np.ndarray
 
     def __init__(
@@ -143,8 +145,22 @@ class RescueVectorEnv:
         self._find = np.asarray(w.find, np.float64).reshape(len(w.types), len(w.kinds))
         self._starts = np.asarray(w.starts, np.int64)
         self._exit = w.exit_cell
-        self._cell_rc = np.stack(np.divmod(np.arange(n_cells, dtype=np.int64), w.cols), axis=1)
-        self._cell_mask = np.array([w.action_mask(c) for c in range(n_cells)], np.int8)
+        # Shaping per (cell, action) of a move: +shaping nearer the exit, -shaping farther.
+        nxt = np.asarray(w.next_cell, np.int64)
+        d0, d1 = self._dist[:, None], self._dist[np.maximum(nxt, 0)]
+        sign = np.where(nxt < 0, 0.0, (d1 < d0).astype(np.float64) - (d1 > d0))
+        self._shaping_move = (float(scn.shaping) * sign).reshape(-1)
+        # Info rows gathered as one machine word per cell ([row, col] as complex128 and
+        # the action mask as int32 when it has 4 entries), then viewed back.
+        cell_rc = np.stack(np.divmod(np.arange(n_cells, dtype=np.int64), w.cols), axis=1)
+        self._cell_rc = np.ascontiguousarray(cell_rc).view(np.complex128).reshape(-1)
+        mask = np.array([w.action_mask(c) for c in range(n_cells)], np.int8)
+        if mask.shape[1] == 4:
+            self._cell_mask: np.ndarray = mask.view(np.int32).reshape(-1)
+        else:
+            padded = np.zeros((n_cells, 8), np.int8)
+            padded[:, : mask.shape[1]] = mask
+            self._cell_mask = padded.view(np.int64).reshape(-1)
         # Per scenario: the target on each cell (n_t = "none", a column never present),
         # each target's kind and cell, and which targets exist.
         s_count = len(worlds)
@@ -161,7 +177,8 @@ class RescueVectorEnv:
         self._cell_target_flat = self._cell_target.reshape(-1)
         self._env_scn = env_scn  # (E,) scenario index
         self._single = s_count == 1
-        self._cell_off = (env_scn * n_cells)[:, None]
+        self._init_cell_present = self._cell_target < n_t  # (S, cells)
+        self._env_cell = np.arange(n_envs, dtype=np.int64)[None, :] * n_cells  # (1, E)
         self._bits = (1 << np.arange(n_t, dtype=np.int64)) * n_cells
 
         # Rules as numbers.
@@ -172,7 +189,7 @@ class RescueVectorEnv:
         table[_E_COLLISION] = rw.collision
         table[_E_EXIT] = rw.exit
         self._event_reward = table
-        self._shaping = float(scn.shaping)
+        self._shaping = bool(scn.shaping)
         self._max_cycles = scn.max_cycles
         self._stay_allowed = scn.allow_stay
         self._exit_requires_clear = scn.exit_requires_clear
@@ -211,7 +228,9 @@ class RescueVectorEnv:
 
         self._eidx = np.arange(n_envs, dtype=np.int64)[:, None]
         self._aidx = np.arange(n, dtype=np.int64)[None, :]
+        self._agent_col = np.arange(n, dtype=np.int64)[:, None]
         self._not_self = ~np.eye(n, dtype=bool)
+        self._not_self3 = self._not_self[:, :, None]
         self._alloc_state()
         self._reset_all()
 
@@ -230,90 +249,91 @@ class RescueVectorEnv:
     def step(self, actions: Any) -> tuple[Any, np.ndarray, np.ndarray, np.ndarray, dict]:
         """Advance every environment one step; ``actions`` is an integer array
         ``(num_envs, n_agents)``. Done agents ignore their actions, and an environment
-        whose agents were all done after the previous step is reset instead (NEXT_STEP)."""
-        a = self._check_actions(actions)
+        whose agents were all done after the previous step is reset instead (NEXT_STEP).
+
+        Internally agent arrays are ``(n_agents, num_envs)`` so that every operation
+        over agents runs along long contiguous rows."""
+        idx = self._pos * self.n_actions + self._check_actions(actions).T
         act = self._active
         pos = self._pos
         resetting = self._needs_reset
-        n_act = self.n_actions
 
         # 1. Bumps and stays; the rest want to move.
-        dest = self._next[pos * n_act + a]
+        dest = self._next[idx]
+        bump = (dest < 0) & act
         if self._stay_allowed:
-            stay = act & (a == STAY)
-            bump = act & (dest < 0)
-            mover = act & (dest >= 0) & ~stay
+            stay = (dest == pos) & act
+            mover = (dest >= 0) & act & ~stay
         else:
             stay = None
-            bump = act & (dest < 0)
-            mover = act & (dest >= 0)
+            mover = (dest >= 0) & act
 
         # 2. Collisions to a fixed point; moves onto an open exit never conflict.
         if self._exit_requires_clear:
             open_before = ~np.asarray(self._present.any(axis=1))
-            checked = mover & ~((dest == self._exit) & open_before[:, None])
+            checked = mover & ~((dest == self._exit) & open_before)
         else:
             checked = mover & (dest != self._exit)
         moving, collided = self._resolve(pos, act, dest, mover, checked, bump)
 
         # 3. Unblocked agents move.
         new_pos = np.where(moving, dest, pos)
-        events = np.where(moving, _E_MOVE, _E_NONE).astype(np.int8)
-        if stay is not None:
-            events[stay] = _E_STAY
-        events[bump] = _E_BUMP
-        if collided is not None:
-            events[collided] = _E_COLLISION
+        if collided is None and stay is None:
+            events = (moving * _E_MOVE + bump * _E_BUMP).astype(np.int8)
+        else:
+            events = np.where(moving, np.int8(_E_MOVE), np.int8(_E_NONE))
+            if stay is not None:
+                events[stay] = _E_STAY
+            events[bump] = _E_BUMP
+            if collided is not None:
+                events[collided] = _E_COLLISION
 
         # 4. Targets: only agents that moved onto a present target matter.
-        if self._single:
-            tgt = self._cell_target_flat[new_pos]
-        else:
-            tgt = self._cell_target_flat[new_pos + self._cell_off]
-        hit = self._present[self._eidx, tgt] & moving
+        hit = self._cell_present[new_pos + self._env_cell] & moving
         paid = extra = None
         if hit.any():
-            paid, extra = self._targets(hit, tgt, act, events)
+            paid, extra = self._targets(hit, new_pos, act, events)
 
         # 5. Exit.
-        on_exit = moving & (new_pos == self._exit)
+        on_exit = (new_pos == self._exit) & moving
         if self._exit_requires_clear:
-            on_exit &= ~np.asarray(self._present.any(axis=1))[:, None]
-        events[on_exit] = _E_EXIT
+            on_exit &= ~np.asarray(self._present.any(axis=1))
+        if on_exit.any():
+            events[on_exit] = _E_EXIT
 
         # Base rewards by outcome, then distance shaping.
         base = self._event_reward[events]
         if paid is not None:
-            pe, pi, value = paid
-            base[pe, pi] = value
+            base[paid[0], paid[1]] = paid[2]
         if self._shaping:
-            d0 = self._dist[pos]
-            d1 = self._dist[new_pos]
-            base += self._shaping * ((d1 < d0).astype(np.float64) - (d1 > d0))
+            base += self._shaping_move[idx] * moving
         rewards = base if extra is None else extra + base
         if self._team:
-            rewards = np.where(act, rewards.sum(axis=1, keepdims=True), 0.0)
+            rewards = np.where(act, rewards.sum(axis=0), 0.0)
 
         # 6. Truncation.
-        self._t += 1
-        if (self._t >= self._max_cycles).any():
-            truncated = act & ~on_exit & (self._t >= self._max_cycles)[:, None]
+        t = self._t
+        t += 1
+        late = t >= self._max_cycles
+        if late.any():
+            truncated = act & ~on_exit & late
+            done = on_exit | truncated
         else:
             truncated = np.zeros_like(act)
-        terminated = on_exit
-        self._active = act & ~on_exit & ~truncated
+            done = on_exit
+        self._active = act & ~done
         if on_exit.any():
             self._on_grid = self._on_grid & ~on_exit
         self._pos = new_pos
         self._events = events
         if resetting.any():
             self._reset_envs(resetting)
-        self._needs_reset = ~np.asarray(self._active.any(axis=1))
+        self._needs_reset = ~np.asarray(self._active.any(axis=0))
         return (
             self._observe(),
-            rewards.astype(np.float32),
-            terminated,
-            truncated,
+            np.ascontiguousarray(rewards.T, dtype=np.float32),
+            np.ascontiguousarray(on_exit.T),
+            np.ascontiguousarray(truncated.T),
             self._infos(),
         )
 
@@ -323,7 +343,7 @@ class RescueVectorEnv:
     @property
     def active(self) -> np.ndarray:
         """``(num_envs, n_agents)`` bool: agents still in their episode (a copy)."""
-        return self._active.copy()
+        return np.ascontiguousarray(self._active.T)
 
     # ------------------------------------------------------------------ rules
 
@@ -338,38 +358,46 @@ class RescueVectorEnv:
     ) -> tuple[np.ndarray, np.ndarray | None]:
         """(moving, collided): movers that stay unblocked after same-cell, swap and
         into-a-stationary-occupant conflicts are resolved to a fixed point, and every
-        agent that collides (blocked, or run into while standing still without bumping)."""
+        agent that collides (blocked, or run into while standing still without bumping).
+        Pairwise arrays are ``[i, j, env]``."""
         n = self.n_agents
         if n == 1:
             return mover, None
         # Non-checked agents get distinct negative cells so that they match nothing.
-        dchk = np.where(checked, dest, -2 - self._aidx)
+        dchk = np.where(checked, dest, -2 - self._agent_col)
         here = np.where(act, pos, -1)
-        same = (dchk[:, :, None] == dchk[:, None, :]) & self._not_self
-        occ = dchk[:, :, None] == here[:, None, :]  # occ[e, i, j]: j stands where i wants to go
-        swap = occ & mover[:, None, :] & (dest[:, None, :] == pos[:, :, None])
-        blocked = same.any(axis=2) | swap.any(axis=2)
-        moving = mover & ~blocked
-        for _ in range(n):
-            stuck = moving & (occ & ~moving[:, None, :]).any(axis=2)
-            if not stuck.any():
-                break
-            moving &= ~stuck
-            blocked |= stuck
+        same = (dchk[:, None, :] == dchk[None, :, :]) & self._not_self3
+        occ = dchk[:, None, :] == here[None, :, :]  # occ[i, j]: j stands where i wants to go
+        blocked = same.any(axis=1)
+        if occ.any():
+            # A swap with a checked mover (one leaving through the open exit does not count).
+            swap = occ & checked[None, :, :] & (dest[None, :, :] == pos[:, None, :])
+            blocked |= swap.any(axis=1)
+            moving = mover & ~blocked
+            for _ in range(n):
+                stuck = moving & (occ & ~moving[None, :, :]).any(axis=1)
+                if not stuck.any():
+                    break
+                moving &= ~stuck
+                blocked |= stuck
+        else:
+            moving = mover & ~blocked
         if not blocked.any():
             return moving, None
-        run_into = (occ & blocked[:, :, None]).any(axis=1) & ~moving & ~bump
+        run_into = (occ & blocked[:, None, :]).any(axis=0) & ~moving & ~bump
         return moving, blocked | run_into
 
     def _targets(
-        self, hit: np.ndarray, tgt: np.ndarray, act: np.ndarray, events: np.ndarray
-    ) -> tuple[tuple[np.ndarray, np.ndarray, np.ndarray] | None, np.ndarray | None]:
+        self, hit: np.ndarray, new_pos: np.ndarray, act: np.ndarray, events: np.ndarray
+    ) -> tuple[tuple[np.ndarray, np.ndarray, np.ndarray], np.ndarray | None]:
         """Counted visits, clears and partial help of the agents in ``hit`` (each on a
         distinct present target of its env). Updates the target state and ``events``;
-        returns the (env, agent, find reward) of paid visits and the joint payouts."""
-        he, hi = np.nonzero(hit)
-        ht = tgt[he, hi]
-        kind = self._target_kind[0 if self._single else self._env_scn[he], ht]
+        returns the (agent, env, find reward) of paid visits and the joint payouts."""
+        hi, he = np.nonzero(hit)
+        cell = new_pos[hi, he]
+        s = 0 if self._single else self._env_scn[he]
+        ht = self._cell_target[s, cell]
+        kind = self._target_kind[s, ht]
         ty = self._agent_type[hi]
         counts = self._counts_for[ty, kind]
         new_visit = counts & ~self._visitors[he, ht, hi]
@@ -377,15 +405,17 @@ class RescueVectorEnv:
         self._visitors[ve, vt, hi[new_visit]] = True
         self._vcount[ve, vt] += 1
         cleared = new_visit & (self._vcount[he, ht] >= self._needs[kind])
-        self._present[he[cleared], ht[cleared]] = False
+        ce = he[cleared]
+        self._present[ce, ht[cleared]] = False
+        self._cell_present[ce * self.n_cells + cell[cleared]] = False
         visit = new_visit & ~cleared
         partial = ~counts
         if self._partial_once:
             partial &= ~self._helpers[he, ht, hi]
         self._helpers[he[partial], ht[partial], hi[partial]] = True
-        events[he[cleared], hi[cleared]] = _E_CLEAR
-        events[he[visit], hi[visit]] = _E_VISIT
-        events[he[partial], hi[partial]] = _E_PARTIAL
+        events[hi[cleared], ce] = _E_CLEAR
+        events[hi[visit], he[visit]] = _E_VISIT
+        events[hi[partial], he[partial]] = _E_PARTIAL
         paid = cleared | partial
         if self._visit_pays:
             paid |= visit
@@ -394,33 +424,36 @@ class RescueVectorEnv:
         joint = cleared & (self._needs[kind] > 1)
         if self._joint_clear and joint.any():
             je, jt, ji, jk = he[joint], ht[joint], hi[joint], kind[joint]
-            others = self._visitors[je, jt, :] & act[je, :]
+            others = self._visitors[je, jt, :] & act[:, je].T
             others[np.arange(len(je)), ji] = False
             pay = np.where(others, self._find[self._agent_type[None, :], jk[:, None]], 0.0)
-            extra = np.zeros(act.shape, np.float64)
-            np.add.at(extra, je, pay)
-        return (he[paid], hi[paid], value[paid]), extra
+            extra_t = np.zeros((self.num_envs, self.n_agents), np.float64)
+            np.add.at(extra_t, je, pay)
+            extra = extra_t.T
+        return (hi[paid], he[paid], value[paid]), extra
 
     # ------------------------------------------------------------------ state
 
     def _alloc_state(self) -> None:
         e, n, t1 = self.num_envs, self.n_agents, self.n_targets_max + 1
-        self._pos = np.zeros((e, n), np.int64)
-        self._active = np.zeros((e, n), bool)
-        self._on_grid = np.zeros((e, n), bool)
+        self._pos = np.zeros((n, e), np.int64)
+        self._active = np.zeros((n, e), bool)
+        self._on_grid = np.zeros((n, e), bool)
         self._present = np.zeros((e, t1), bool)
+        self._cell_present = np.zeros(e * self.n_cells, bool)
         self._visitors = np.zeros((e, t1, n), bool)
         self._helpers = np.zeros((e, t1, n), bool)
         self._vcount = np.zeros((e, t1), np.int64)
         self._t = np.zeros(e, np.int64)
-        self._events = np.zeros((e, n), np.int8)
+        self._events = np.zeros((n, e), np.int8)
         self._needs_reset = np.zeros(e, bool)
 
     def _reset_all(self) -> None:
-        self._pos = np.broadcast_to(self._starts, self._pos.shape).copy()
+        self._pos = np.repeat(self._starts[:, None], self.num_envs, axis=1)
         self._active = np.ones_like(self._active)
         self._on_grid = np.ones_like(self._on_grid)
-        self._present = self._init_present[self._env_scn].copy()
+        self._present = self._init_present[self._env_scn]
+        self._cell_present = self._init_cell_present[self._env_scn].reshape(-1)
         self._visitors = np.zeros_like(self._visitors)
         self._helpers = np.zeros_like(self._helpers)
         self._vcount = np.zeros_like(self._vcount)
@@ -430,27 +463,29 @@ class RescueVectorEnv:
 
     def _reset_envs(self, m: np.ndarray) -> None:
         """Reset the environments in mask ``m`` (arrays of this step, not yet returned)."""
-        self._pos[m] = self._starts
-        self._active[m] = True
-        self._on_grid[m] = True
-        self._present[m] = self._init_present[self._env_scn[m]]
+        self._pos[:, m] = self._starts[:, None]
+        self._active[:, m] = True
+        self._on_grid[:, m] = True
+        scn = self._env_scn[m]
+        self._present[m] = self._init_present[scn]
+        self._cell_present.reshape(self.num_envs, self.n_cells)[m] = self._init_cell_present[scn]
         self._visitors[m] = False
         self._helpers[m] = False
         self._vcount[m] = 0
         self._t[m] = 0
-        self._events[m] = _E_NONE
+        self._events[:, m] = _E_NONE
 
     def _check_actions(self, actions: Any) -> np.ndarray:
         a = np.asarray(actions)
         shape = (self.num_envs, self.n_agents)
         if a.shape != shape:
             raise ValueError(f"RescueVectorEnv.step: actions must have shape {shape}, got {a.shape}")
-        if a.dtype == bool or not np.issubdtype(a.dtype, np.integer):
-            raise ValueError(f"RescueVectorEnv.step: actions must be integers, got dtype {a.dtype}")
         if a.dtype != np.int64:
+            if a.dtype == bool or not np.issubdtype(a.dtype, np.integer):
+                raise ValueError(f"RescueVectorEnv.step: actions must be integers, got dtype {a.dtype}")
             a = a.astype(np.int64)
-        if a.min() < 0 or a.max() >= self.n_actions:
-            live = self._active & ~self._needs_reset[:, None]
+        if (a.view(np.uint64) >= self.n_actions).any():  # negatives wrap to huge values
+            live = (self._active & ~self._needs_reset).T
             bad = live & ((a < 0) | (a >= self.n_actions))
             if bad.any():
                 e, i = (int(x[0]) for x in np.nonzero(bad))
@@ -464,27 +499,27 @@ class RescueVectorEnv:
     # ------------------------------------------------------------------ observations
 
     def _observe(self) -> np.ndarray:
+        self._pos_env = pos = np.ascontiguousarray(self._pos.T)  # (E, N), shared with infos
         if self.obs_mode == "position":
-            return self._pos.copy()
+            return pos.copy()
         if self.obs_mode == "position_targets":
-            return self._pos + (self._present[:, :-1] @ self._bits)[:, None]
-        flat = self._grids()
+            return pos + (self._present[:, :-1] @ self._bits)[:, None]
+        flat = self._grids(pos)
         if self.obs_mode == "flat":
             return flat
         w = self.world
         return flat.reshape(self.num_envs, self.n_agents, self._n_channels, w.rows, w.cols)
 
-    def _grids(self) -> np.ndarray:
+    def _grids(self, pos: np.ndarray) -> np.ndarray:
         """The ``grid`` observation of every agent, flattened: ``(E, N, C * cells)``."""
         e, n, c, cells = self.num_envs, self.n_agents, self._n_channels, self.n_cells
         obs = np.empty((e, n, c, cells), np.float32)
         obs[...] = self._static
-        pos = self._pos
         eidx, aidx = self._eidx, self._aidx
         obs[eidx, aidx, 2, pos] = 1.0
         if n > 1:
             # Agent j as seen by agent i != j, while j is on the grid.
-            show = self._on_grid[:, None, :] & self._not_self[None, :, :]
+            show = self._on_grid.T[:, None, :] & self._not_self[None, :, :]
             se, si, sj = np.nonzero(show)
             obs[se, si, 3 + self._agent_type[sj], pos[se, sj]] = 1.0
         pe, pt = np.nonzero(self._present[:, :-1])
@@ -498,10 +533,12 @@ class RescueVectorEnv:
         return obs.reshape(e, n, c * cells)
 
     def _infos(self) -> dict[str, np.ndarray]:
+        pos = self._pos_env
+        e, n = pos.shape
         return {
-            "position": self._cell_rc[self._pos],
-            "event": self._events,
-            "action_mask": self._cell_mask[self._pos],
+            "position": self._cell_rc.take(pos).view(np.int64).reshape(e, n, 2),
+            "event": np.ascontiguousarray(self._events.T),
+            "action_mask": self._cell_mask.take(pos).view(np.int8).reshape(e, n, -1)[:, :, : self.n_actions],
         }
 
 

@@ -324,3 +324,19 @@ def test_bad_input_is_a_clear_error() -> None:
         RescueVectorEnv([scenarios.experiment1(), scenarios.experiment2()], 2)
     with pytest.raises(TypeError, match="bogus"):
         RescueVectorEnv("experiment2", 1, bogus=1)
+
+
+def test_leaving_through_the_open_exit_is_no_swap_with_the_agent_on_it() -> None:
+    # M waits on the closed exit; H clears the last target, then they trade places:
+    # H leaves the grid through the now open exit, so M is not blocked.
+    vec = RescueVectorEnv(Scenario.from_ascii("M@H\n.h.", exit_requires_clear=True, shaping=0.0), 1)
+    vec.reset()
+    up, down, left, right = 0, 1, 2, 3
+    _, _, _, _, info = vec.step(np.array([[right, down]]))
+    assert info["event"].tolist() == [[Event.MOVE, Event.MOVE]]
+    _, _, _, _, info = vec.step(np.array([[up, left]]))
+    assert info["event"].tolist() == [[Event.BUMP, Event.CLEAR]]
+    obs, rew, term, _, info = vec.step(np.array([[down, up]]))
+    assert info["event"].tolist() == [[Event.MOVE, Event.EXIT]]
+    assert obs.tolist() == [[4, 1]]
+    assert term.tolist() == [[False, True]]
