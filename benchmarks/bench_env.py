@@ -1,0 +1,373 @@
+"""Benchmark hadq-env against its peers and two reference grids (issue 4).
+
+One command runs everything::
+
+    python -m benchmarks.bench_env                 # table + benchmarks/results/bench.json
+    python -m benchmarks.bench_env --skip-reproduce --skip-scaling --reps 3
+
+Every measurement runs in a fresh Python process (``--worker CASE``), repetitions are
+interleaved (rep 1 of every case, then rep 2, ...) so that a change in machine load
+hits all cases alike, and random actions are drawn before the clock starts. A case
+steps its env for about ``--seconds`` and reports env-steps per second: one joint step
+of one environment (all agents act once), so a vector env of E envs counts E per call.
+Episodes reset inside the timed loop, as in training.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+POOL = 4096  # distinct random joint actions per case, cycled
+
+CASES = [
+    "parallel_position",
+    "parallel_flat",
+    "aec_flat",
+    "vector_1",
+    "vector_64",
+    "vector_1024",
+    "vector_4096",
+    "lbforaging",
+    "plain_python",
+    "numpy_ref_4096",
+]
+
+# (name, numerator, denominator, target) -- the targets of issue 4.
+RATIOS = [
+    ("ParallelEnv position / lb-foraging", "parallel_position", "lbforaging", 10.0),
+    ("ParallelEnv position / plain-Python reference", "parallel_position", "plain_python", 0.5),
+    ("ParallelEnv flat / lb-foraging", "parallel_flat", "lbforaging", 5.0),
+    ("RescueVectorEnv 4096 position / numpy reference 4096", "vector_4096", "numpy_ref_4096", 0.5),
+]
+
+
+# ---------------------------------------------------------------------- workers
+
+
+def _time_dict_env(env: Any, seconds: float, seed: int) -> float:
+    """Env-steps/s of a PettingZoo-style dict env (ParallelEnv API)."""
+    env.reset(seed=seed)
+    agents = list(env.possible_agents)
+    n_actions = env.action_space(agents[0]).n
+    rng = np.random.default_rng(seed)
+    rows = rng.integers(0, n_actions, (POOL, len(agents))).tolist()
+    pool = [dict(zip(agents, row, strict=True)) for row in rows]
+    steps = 0
+    start = time.perf_counter()
+    deadline = start + seconds
+    while True:
+        for acts in pool:
+            if not env.agents:
+                env.reset()
+            live = env.agents
+            env.step(acts if len(live) == len(agents) else {a: acts[a] for a in live})
+        steps += POOL
+        now = time.perf_counter()
+        if now >= deadline:
+            return steps / (now - start)
+
+
+def _time_aec(seconds: float, seed: int) -> float:
+    """Env-steps/s of our AEC env: one env-step is one action of every agent."""
+    from hadq_env import rescue_v0
+
+    env = rescue_v0.env()
+    env.reset(seed=seed)
+    n_agents = len(env.possible_agents)
+    rng = np.random.default_rng(seed)
+    pool = rng.integers(0, 4, POOL).tolist()
+    agent_steps = 0
+    start = time.perf_counter()
+    deadline = start + seconds
+    while True:
+        for a in pool:
+            if not env.agents:
+                env.reset()
+            agent = env.agent_selection
+            done = env.terminations[agent] or env.truncations[agent]
+            env.step(None if done else a)
+        agent_steps += POOL
+        now = time.perf_counter()
+        if now >= deadline:
+            return agent_steps / n_agents / (now - start)
+
+
+def _time_batch(env: Any, num_envs: int, n_agents: int, n_actions: int, seconds: float, seed: int) -> float:
+    """Env-steps/s of a batched env whose ``step`` takes an ``(E, N)`` action array."""
+    env.reset()
+    rng = np.random.default_rng(seed)
+    chunk = max(1, min(256, POOL * 64 // num_envs))
+    pool = rng.integers(0, n_actions, (chunk, num_envs, n_agents))
+    calls = 0
+    start = time.perf_counter()
+    deadline = start + seconds
+    while True:
+        for acts in pool:
+            env.step(acts)
+        calls += chunk
+        now = time.perf_counter()
+        if now >= deadline:
+            return calls * num_envs / (now - start)
+
+
+def _time_lbforaging(seconds: float, seed: int) -> float:
+    import gymnasium as gym
+    import lbforaging  # noqa: F401  (registers the Foraging envs)
+
+    env = gym.make("Foraging-8x8-2p-2f-v3", disable_env_checker=True)
+    env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    pool = [tuple(row) for row in rng.integers(0, 6, (POOL, 2)).tolist()]
+    steps = 0
+    start = time.perf_counter()
+    deadline = start + seconds
+    while True:
+        for acts in pool:
+            _, _, terminated, truncated, _ = env.step(acts)
+            if terminated or truncated:
+                env.reset()
+        steps += POOL
+        now = time.perf_counter()
+        if now >= deadline:
+            return steps / (now - start)
+
+
+def run_case(case: str, seconds: float, seed: int = 0) -> float:
+    """Env-steps/s of one case, in this process."""
+    if case.startswith("parallel_"):
+        from hadq_env import rescue_v0
+
+        return _time_dict_env(rescue_v0.parallel_env(obs_mode=case.removeprefix("parallel_")), seconds, seed)
+    if case == "aec_flat":
+        return _time_aec(seconds, seed)
+    if case.startswith("vector_"):
+        from hadq_env.vector import RescueVectorEnv
+
+        e = int(case.removeprefix("vector_"))
+        return _time_batch(RescueVectorEnv("experiment2", e), e, 2, 4, seconds, seed)
+    if case == "lbforaging":
+        return _time_lbforaging(seconds, seed)
+    if case == "plain_python":
+        from benchmarks.ref_python import PlainGrid
+
+        return _time_dict_env(PlainGrid(), seconds, seed)
+    if case.startswith("numpy_ref_"):
+        from benchmarks.ref_numpy import NumpyGrid
+
+        e = int(case.removeprefix("numpy_ref_"))
+        return _time_batch(NumpyGrid(e), e, 2, 4, seconds, seed)
+    if case.startswith("scale_"):
+        return _run_scaling_case(case, seconds, seed)
+    raise ValueError(f"bench_env: unknown case {case!r}; cases: {', '.join(CASES)}")
+
+
+# ---------------------------------------------------------------------- scaling
+
+
+def scaling_map(rows: int, cols: int, n_agents: int) -> str:
+    """An open map: agents (types H and M alternating) along the top rows, one target of
+    each kind in the middle, the exit bottom-right."""
+    grid = [["."] * cols for _ in range(rows)]
+    for i in range(n_agents):
+        grid[i // cols][i % cols] = "HM"[i % 2]
+    mid_r, mid_c = rows // 2, cols // 2
+    for k, (dr, dc) in zip("hmx", ((0, 0), (0, 1), (1, 0)), strict=True):
+        grid[mid_r + dr][mid_c + dc] = k
+    grid[rows - 1][cols - 1] = "@"
+    return "\n".join("".join(row) for row in grid)
+
+
+def _run_scaling_case(case: str, seconds: float, seed: int) -> float:
+    from hadq_env import Scenario
+    from hadq_env.vector import RescueVectorEnv
+
+    _, side, n_agents, num_envs = case.split("_")
+    s, n, e = int(side), int(n_agents), int(num_envs)
+    scn = Scenario.from_ascii(scaling_map(s, s, n), name=f"open-{s}x{s}-{n}")
+    return _time_batch(RescueVectorEnv(scn, e), e, n, 4, seconds, seed)
+
+
+GRID_SIDES = (10, 25, 50, 100)
+AGENT_COUNTS = (2, 4, 8, 16, 32, 64)
+SCALING_ENVS_GRID = 1024
+SCALING_ENVS_AGENTS = 256
+
+
+def scaling_cases() -> list[str]:
+    grid = [f"scale_{s}_2_{SCALING_ENVS_GRID}" for s in GRID_SIDES]
+    agents = [f"scale_16_{n}_{SCALING_ENVS_AGENTS}" for n in AGENT_COUNTS]
+    return grid + agents
+
+
+# ---------------------------------------------------------------------- driver
+
+
+def _measure(case: str, seconds: float, seed: int) -> float | None:
+    """One measurement in a fresh process; None if the case cannot run here."""
+    cmd = [sys.executable, "-m", "benchmarks.bench_env", "--worker", case, "--seconds", str(seconds)]
+    cmd += ["--seed", str(seed)]
+    proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, check=False)
+    if proc.returncode != 0:
+        last = (proc.stderr.strip().splitlines() or ["?"])[-1]
+        print(f"  {case}: skipped ({last})", file=sys.stderr)
+        return None
+    return float(json.loads(proc.stdout.strip().splitlines()[-1])["steps_per_s"])
+
+
+def measure_reproduce(timeout: float) -> dict[str, Any]:
+    """Wall time and peak memory of ``python -m baselines.reproduce`` with its defaults,
+    in a scratch output directory. Peak memory is the largest resident set of any one
+    process of the run (getrusage of the waited children)."""
+    code = (
+        "import json, resource, subprocess, sys, time\n"
+        "t = time.perf_counter()\n"
+        "p = subprocess.run([sys.executable, '-m', 'baselines.reproduce', '--out', sys.argv[1]],"
+        " capture_output=True, text=True)\n"
+        "wall = time.perf_counter() - t\n"
+        "ru = resource.getrusage(resource.RUSAGE_CHILDREN)\n"
+        "print(json.dumps({'returncode': p.returncode, 'wall_s': wall, 'peak_rss_mb': ru.ru_maxrss / 1024,"
+        " 'cpu_s': ru.ru_utime + ru.ru_stime, 'stderr_tail': p.stderr[-400:]}))\n"
+    )
+    with tempfile.TemporaryDirectory(prefix="hadq-bench-") as out:
+        try:
+            proc = subprocess.run(
+                [sys.executable, "-c", code, out],
+                cwd=ROOT,
+                capture_output=True,
+                text=True,
+                timeout=timeout,
+                check=False,
+            )
+        except subprocess.TimeoutExpired:
+            return {"error": f"timed out after {timeout:.0f} s"}
+    if proc.returncode != 0 or not proc.stdout.strip():
+        return {"error": proc.stderr.strip()[-400:]}
+    result: dict[str, Any] = json.loads(proc.stdout.strip().splitlines()[-1])
+    if result["returncode"] != 0:
+        result["error"] = result["stderr_tail"]
+    return result
+
+
+def _fmt(x: float) -> str:
+    return f"{x / 1e6:.2f}M" if x >= 1e6 else f"{x / 1e3:.1f}k"
+
+
+def _machine() -> dict[str, Any]:
+    return {
+        "platform": platform.platform(),
+        "processor": platform.processor() or platform.machine(),
+        "cpus": os.cpu_count(),
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "load_average": list(os.getloadavg()),
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--reps", type=int, default=5, help="interleaved repetitions per case")
+    parser.add_argument("--seconds", type=float, default=1.0, help="timed stepping per measurement")
+    parser.add_argument("--cases", nargs="*", default=CASES, help="cases to run (default: all)")
+    parser.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results" / "bench.json")
+    parser.add_argument("--skip-reproduce", action="store_true", help="do not time baselines.reproduce")
+    parser.add_argument("--skip-scaling", action="store_true", help="do not measure grid/agent scaling")
+    parser.add_argument("--reproduce-timeout", type=float, default=1800.0)
+    parser.add_argument("--worker", help=argparse.SUPPRESS)
+    parser.add_argument("--seed", type=int, default=0, help=argparse.SUPPRESS)
+    args = parser.parse_args(argv)
+
+    if args.worker:
+        value = run_case(args.worker, args.seconds, args.seed)
+        print(json.dumps({"case": args.worker, "steps_per_s": value}))
+        return 0
+
+    machine = _machine()
+    samples: dict[str, list[float]] = {c: [] for c in args.cases}
+    skipped: set[str] = set()
+    for rep in range(args.reps):
+        print(f"rep {rep + 1}/{args.reps}", file=sys.stderr)
+        for case in args.cases:
+            if case in skipped:
+                continue
+            value = _measure(case, args.seconds, seed=rep)
+            if value is None:
+                skipped.add(case)
+            else:
+                samples[case].append(value)
+
+    summary = {
+        c: {"median": statistics.median(v), "min": min(v), "max": max(v), "samples": v}
+        for c, v in samples.items()
+        if v
+    }
+    print(f"\n{'case':<22} {'median':>10} {'min':>10} {'max':>10}   env-steps/s, {args.reps} reps")
+    for case, s in summary.items():
+        print(f"{case:<22} {_fmt(s['median']):>10} {_fmt(s['min']):>10} {_fmt(s['max']):>10}")
+    for case in skipped:
+        print(f"{case:<22} {'skipped':>10}")
+
+    ratios = []
+    print(f"\n{'ratio (medians)':<56} {'value':>8} {'target':>8}")
+    for name, num, den, target in RATIOS:
+        if num in summary and den in summary:
+            value = summary[num]["median"] / summary[den]["median"]
+            ok = value >= target
+            ratios.append({"name": name, "value": value, "target": target, "met": ok})
+            print(f"{name:<56} {value:>8.2f} {'>= ' + format(target, 'g'):>8} {'ok' if ok else 'MISSED'}")
+
+    result: dict[str, Any] = {
+        "machine": machine,
+        "settings": {"reps": args.reps, "seconds": args.seconds},
+        "cases": summary,
+        "ratios": ratios,
+    }
+    if not args.skip_scaling:
+        print("\nscaling of RescueVectorEnv (position obs, one measurement each)", file=sys.stderr)
+        scaling = {}
+        for case in scaling_cases():
+            value = _measure(case, args.seconds, seed=0)
+            if value is None:
+                continue
+            _, side, n, e = case.split("_")
+            us = int(e) / value * 1e6
+            scaling[case] = {
+                "grid": f"{side}x{side}",
+                "agents": int(n),
+                "num_envs": int(e),
+                "steps_per_s": value,
+                "us_per_call": us,
+            }
+            print(f"  grid {side}x{side}, {n} agents, {e} envs: {_fmt(value)} env-steps/s, {us:.0f} us/step")
+        result["scaling"] = scaling
+    if not args.skip_reproduce:
+        print("\ntiming python -m baselines.reproduce (defaults) ...", file=sys.stderr)
+        rep = measure_reproduce(args.reproduce_timeout)
+        result["reproduce"] = rep
+        if "error" in rep:
+            print(f"baselines.reproduce: failed: {rep['error']}")
+        else:
+            print(f"baselines.reproduce: {rep['wall_s']:.1f} s wall, peak RSS {rep['peak_rss_mb']:.0f} MB")
+    result["machine"]["load_average_after"] = list(os.getloadavg())
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(result, indent=2) + "\n")
+    print(f"\nwrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
