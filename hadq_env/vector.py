@@ -27,7 +27,7 @@ from hadq_env.env import resolve_scenario
 from hadq_env.observations import MAX_MASKED_TARGETS, _static_grid, grid_channels
 from hadq_env.scenario import Scenario
 
-__all__ = ["VECTOR_OBS_MODES", "RescueVectorEnv"]
+__all__ = ["VECTOR_OBS_MODES", "RescueVectorEnv", "compatible"]
 
 VECTOR_OBS_MODES = ("position", "position_targets", "flat", "grid")
 
@@ -176,6 +176,8 @@ class RescueVectorEnv:
                 self._init_present[s, j] = True
         self._cell_target_flat = self._cell_target.reshape(-1)
         self._env_scn = env_scn  # (E,) scenario index
+        self.env_scenario = env_scn.copy()  # per env: its index into ``scenarios``
+        self.env_scenario.setflags(write=False)
         self._single = s_count == 1
         self._init_cell_present = self._cell_target < n_t  # (S, cells)
         self._env_cell = np.arange(n_envs, dtype=np.int64)[None, :] * n_cells  # (1, E)
@@ -278,15 +280,12 @@ class RescueVectorEnv:
 
         # 3. Unblocked agents move.
         new_pos = np.where(moving, dest, pos)
-        if collided is None and stay is None:
-            events = (moving * _E_MOVE + bump * _E_BUMP).astype(np.int8)
-        else:
-            events = np.where(moving, np.int8(_E_MOVE), np.int8(_E_NONE))
-            if stay is not None:
-                events[stay] = _E_STAY
-            events[bump] = _E_BUMP
-            if collided is not None:
-                events[collided] = _E_COLLISION
+        events = moving.view(np.int8) * np.int8(_E_MOVE)  # the masks are disjoint
+        events += bump.view(np.int8) * np.int8(_E_BUMP)
+        if stay is not None:
+            events += stay.view(np.int8) * np.int8(_E_STAY)
+        if collided is not None:
+            np.putmask(events, collided, np.int8(_E_COLLISION))
 
         # 4. Targets: only agents that moved onto a present target matter.
         hit = self._cell_present[new_pos + self._env_cell] & moving
@@ -389,7 +388,7 @@ class RescueVectorEnv:
 
     def _targets(
         self, hit: np.ndarray, new_pos: np.ndarray, act: np.ndarray, events: np.ndarray
-    ) -> tuple[tuple[np.ndarray, np.ndarray, np.ndarray], np.ndarray | None]:
+    ) -> tuple[tuple[np.ndarray, np.ndarray, np.ndarray] | None, np.ndarray | None]:
         """Counted visits, clears and partial help of the agents in ``hit`` (each on a
         distinct present target of its env). Updates the target state and ``events``;
         returns the (agent, env, find reward) of paid visits and the joint payouts."""
@@ -401,6 +400,11 @@ class RescueVectorEnv:
         ty = self._agent_type[hi]
         counts = self._counts_for[ty, kind]
         new_visit = counts & ~self._visitors[he, ht, hi]
+        partial = ~counts
+        if self._partial_once:
+            partial &= ~self._helpers[he, ht, hi]
+        if not (new_visit.any() or partial.any()):
+            return None, None  # only repeated visits: nothing changes, nothing is paid
         ve, vt = he[new_visit], ht[new_visit]
         self._visitors[ve, vt, hi[new_visit]] = True
         self._vcount[ve, vt] += 1
@@ -409,9 +413,6 @@ class RescueVectorEnv:
         self._present[ce, ht[cleared]] = False
         self._cell_present[ce * self.n_cells + cell[cleared]] = False
         visit = new_visit & ~cleared
-        partial = ~counts
-        if self._partial_once:
-            partial &= ~self._helpers[he, ht, hi]
         self._helpers[he[partial], ht[partial], hi[partial]] = True
         events[hi[cleared], ce] = _E_CLEAR
         events[hi[visit], he[visit]] = _E_VISIT
@@ -575,6 +576,15 @@ def _resolve_batch(
                 distinct.append(resolved)
         index[e] = by_id[key]
     return distinct, index
+
+
+def compatible(a: Scenario, b: Scenario) -> bool:
+    """Whether two scenarios can share one RescueVectorEnv (they differ only in targets)."""
+    try:
+        _check_compatible([World.from_scenario(a), World.from_scenario(b)])
+    except ValueError:
+        return False
+    return True
 
 
 def _check_compatible(worlds: list[World]) -> None:

@@ -1,0 +1,221 @@
+"""Batched independent tabular Q-learning: many runs learn at once on one RescueVectorEnv.
+
+The algorithm is the scalar learner's (:mod:`baselines.qlearning`), run for ``R`` runs in
+lockstep: run ``r`` owns environment ``r`` of a :class:`~hadq_env.vector.RescueVectorEnv`,
+its Q-tables ``q[r]`` (``(n_agents, n_states, n_actions)``) and its own
+``numpy.random.default_rng(seed)``. Each step every live agent of every run picks an
+epsilon-greedy action (probability ``epsilon`` of a uniformly random action, else greedy
+with ties broken at random), all environments step, and every live agent updates
+
+    Q(s, a) += alpha * (r + gamma * max_a' Q(s', a') - Q(s, a))
+
+without the bootstrap term when it terminated and with it when it was truncated.
+
+A run consumes its random stream exactly as the scalar learner does (two uniforms per live
+agent per step, agents in order), and the environments implement the same rules, so a run
+here reproduces the scalar run of the same seed bit for bit whenever the rewards are exact
+in float32 (every preset: integer rewards and shaping 1). Runs that differ only in their
+targets (experiment 3's target counts and layouts) share one batched environment.
+
+The ``vector`` backend (``--backend vector``) groups the specs it is given into batches,
+trains the batches in ``--jobs`` worker processes and evaluates each run's greedy policy
+with the scalar :func:`~baselines.qlearning.greedy_rollout`.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterator, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from dataclasses import dataclass
+from multiprocessing import get_context
+
+import numpy as np
+from baselines.backends import Backend, BackendOptions, RunResult, RunSpec
+from baselines.qlearning import QConfig, greedy_rollout
+
+from hadq_env.scenario import Scenario
+from hadq_env.vector import RescueVectorEnv, compatible
+
+__all__ = ["MAX_BATCH", "VECTOR", "BatchResult", "train_batch"]
+
+MAX_BATCH = 80  # runs per batched environment; larger batches amortise more, smaller balance jobs
+_BLOCK = 8192  # uniforms drawn per refill of a run's buffer
+
+
+@dataclass
+class BatchResult:
+    """What :func:`train_batch` produced, one entry per run."""
+
+    totals: list[list[float]]  # [run][episode]: reward summed over agents and steps
+    lengths: list[list[int]]  # [run][episode]: joint steps
+    q_tables: list[list[np.ndarray]]  # [run][agent]: (n_states, n_actions) float64
+    agents: list[str]
+
+
+def train_batch(
+    scenarios: Sequence[Scenario], config: QConfig, seeds: Sequence[int], *, episodes: int
+) -> BatchResult:
+    """Train ``len(seeds)`` independent runs at once; run ``r`` learns on ``scenarios[r]``
+    with ``numpy.random.default_rng(seeds[r])`` for ``episodes`` episodes."""
+    if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
+        raise ValueError(f"train_batch: episodes must be a positive integer, got {episodes!r}")
+    if len(scenarios) != len(seeds) or not seeds:
+        raise ValueError(f"train_batch: got {len(scenarios)} scenarios for {len(seeds)} seeds")
+    n_runs = len(seeds)
+    env = RescueVectorEnv(list(scenarios), n_runs, obs_mode=config.obs_mode)
+    n_agents, n_actions = env.n_agents, env.n_actions
+    n_states = int(env.single_observation_space.n)  # type: ignore[attr-defined]
+    q = np.zeros((n_runs, n_agents, n_states, n_actions), np.float64)
+    rows = q.reshape(-1, n_actions)  # row (r * n_agents + i) * n_states + s
+    base_row = (np.arange(n_runs)[:, None] * n_agents + np.arange(n_agents)[None, :]) * n_states
+    alpha, gamma, epsilon = config.alpha, config.gamma, config.epsilon
+
+    rngs = [np.random.default_rng(s) for s in seeds]
+    buf = np.stack([g.random(_BLOCK) for g in rngs])
+    cursor = np.zeros(n_runs, np.int64)
+    run_idx = np.arange(n_runs)[:, None]
+
+    state, _ = env.reset()
+    live = np.ones((n_runs, n_agents), bool)
+    total = np.zeros(n_runs, np.float64)
+    steps = np.zeros(n_runs, np.int64)
+    totals: list[list[float]] = [[] for _ in range(n_runs)]
+    lengths: list[list[int]] = [[] for _ in range(n_runs)]
+    finished = np.zeros(n_runs, np.int64)
+    resetting = np.zeros(n_runs, bool)
+    while finished.min() < episodes:
+        # Two uniforms per live agent, in agent order, from each run's own stream.
+        need = 2 * n_agents
+        low = np.flatnonzero(cursor + need > _BLOCK)
+        for r in low:
+            rest = buf[r, cursor[r] :]
+            buf[r] = np.concatenate([rest, rngs[r].random(_BLOCK - len(rest))])
+            cursor[r] = 0
+        offset = cursor[:, None] + 2 * (np.cumsum(live, axis=1) - live)
+        u_explore = buf[run_idx, offset]
+        u_pick = buf[run_idx, offset + 1]
+        cursor += 2 * live.sum(axis=1)
+
+        row_id = base_row + state
+        values = rows[row_id]  # (R, N, A)
+        best = values.max(axis=2, keepdims=True)
+        ties = values == best
+        k = (u_pick * ties.sum(axis=2)).astype(np.int64)  # the k-th tied action, 0-based
+        greedy = (np.cumsum(ties, axis=2) > k[:, :, None]).argmax(axis=2)
+        explore = u_explore < epsilon
+        actions = np.where(explore, (u_pick * n_actions).astype(np.int64), greedy)
+        actions = np.where(live, actions, 0)
+
+        next_state, rewards, terminated, truncated, _ = env.step(actions)
+        r64 = rewards.astype(np.float64)
+        bootstrap = r64 + gamma * rows[base_row + next_state].max(axis=2)
+        target = np.where(terminated, r64, bootstrap)
+        li, ai = np.nonzero(live & (finished < episodes)[:, None])  # a finished run's tables stay
+        cells = row_id[li, ai]
+        taken = actions[li, ai]
+        old = rows[cells, taken]
+        rows[cells, taken] = old + alpha * (target[li, ai] - old)
+
+        stepped = ~resetting
+        for i in range(n_agents):
+            total += np.where(live[:, i], r64[:, i], 0.0)
+        steps += stepped
+        live = live & ~terminated & ~truncated
+        ended = stepped & ~live.any(axis=1)
+        for r in np.flatnonzero(ended):
+            if finished[r] < episodes:
+                totals[r].append(float(total[r]))
+                lengths[r].append(int(steps[r]))
+            finished[r] += 1
+        total[ended] = 0.0
+        steps[ended] = 0
+        # NEXT_STEP autoreset: an ended run's next step is its reset step (no learning).
+        live[resetting] = True
+        resetting = ended
+        state = next_state
+
+    tables = []
+    for r in range(n_runs):
+        # position_targets: the batch pads targets; a run's own states are the first ones.
+        world = env.worlds[int(env.env_scenario[r])]
+        keep = n_states if config.obs_mode == "position" else env.n_cells * 2**world.n_targets
+        tables.append([q[r, i, :keep].copy() for i in range(n_agents)])
+    return BatchResult(totals=totals, lengths=lengths, q_tables=tables, agents=list(env.possible_agents))
+
+
+# ---------------------------------------------------------------------- backend
+
+
+def _batches(specs: Sequence[RunSpec], max_batch: int) -> list[list[RunSpec]]:
+    """Specs that can share one batched env (same config, episodes and rules; targets may
+    differ), split into batches of at most ``max_batch``, largest first."""
+    groups: list[tuple[RunSpec, Scenario, list[RunSpec]]] = []
+    for spec in specs:
+        scn = spec.scenario()
+        for head, head_scn, members in groups:
+            if head.config == spec.config and head.episodes == spec.episodes and compatible(head_scn, scn):
+                members.append(spec)
+                break
+        else:
+            groups.append((spec, scn, [spec]))
+    batches = []
+    for _, _, members in groups:
+        count = -(-len(members) // max_batch)
+        size = -(-len(members) // count)
+        batches += [members[i : i + size] for i in range(0, len(members), size)]
+    return sorted(batches, key=len, reverse=True)
+
+
+def run_batch(batch: Sequence[RunSpec]) -> list[RunResult]:
+    """Train one batch and evaluate each run's greedy policy with the scalar rollout."""
+    start = time.perf_counter()
+    scns = [s.scenario() for s in batch]
+    config: QConfig = batch[0].config
+    trained = train_batch(scns, config, [s.seed for s in batch], episodes=batch[0].episodes)
+    share = (time.perf_counter() - start) / len(batch)
+    results = []
+    for r, scn in enumerate(scns):
+        t0 = time.perf_counter()
+        greedy = greedy_rollout(scn, trained.q_tables[r], config)
+        results.append(
+            RunResult(
+                totals=trained.totals[r],
+                lengths=trained.lengths[r],
+                greedy_total=greedy.total,
+                greedy_length=greedy.length,
+                greedy_trajectory=greedy.trajectory,
+                greedy_events=greedy.events,
+                agents=trained.agents,
+                wall_time=share + time.perf_counter() - t0,
+            )
+        )
+    return results
+
+
+def _run_vector(specs: Sequence[RunSpec], options: BackendOptions) -> Iterator[tuple[RunSpec, RunResult]]:
+    """Batches in this process for ``jobs == 1`` (or one batch), else in ``jobs`` spawned
+    worker processes; every run of a batch is yielded when the batch finishes."""
+    if not specs:
+        return
+    jobs = max(1, options.jobs)
+    per_job = -(-len(specs) // jobs)
+    batches = _batches(specs, max(8, min(MAX_BATCH, per_job)))
+    if jobs == 1 or len(batches) == 1:
+        for batch in batches:
+            yield from zip(batch, run_batch(batch), strict=True)
+        return
+    pool = ProcessPoolExecutor(max_workers=min(jobs, len(batches)), mp_context=get_context("spawn"))
+    try:
+        pending: dict[Future[list[RunResult]], list[RunSpec]] = {
+            pool.submit(run_batch, b): b for b in batches
+        }
+        while pending:
+            done, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for fut in done:
+                yield from zip(pending.pop(fut), fut.result(), strict=True)
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+VECTOR = Backend(name="vector", learner="vector-v1", run=_run_vector)

@@ -1,0 +1,101 @@
+"""The batched Q-learner (``--backend vector``) against the scalar one (``--backend scalar``)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from baselines.backends import BackendOptions, RunSpec, get_backend, run_spec
+from baselines.qlearning import QConfig, greedy_rollout, train
+
+from baselines.vector_qlearning import VECTOR, _batches, train_batch
+from hadq_env import Event, Scenario, scenarios
+
+SMALL = """
+H.h#
+M..m
+#..@
+"""
+
+
+def test_same_runs_and_greedy_policy_as_the_scalar_learner_on_a_small_map() -> None:
+    scn = Scenario.from_ascii(SMALL, max_cycles=40)
+    config = QConfig(alpha=0.1)
+    seeds = [0, 1, 2]
+    batch = train_batch([scn] * 3, config, seeds, episodes=400)
+    for r, seed in enumerate(seeds):
+        scalar = train(scn, config, seed, episodes=400)
+        # Same random stream, same rules: the same numbers, bit for bit.
+        assert batch.totals[r] == scalar.totals
+        assert batch.lengths[r] == scalar.lengths
+        for mine, theirs in zip(batch.q_tables[r], scalar.q_tables, strict=True):
+            assert np.array_equal(mine, theirs)
+        ours = greedy_rollout(scn, batch.q_tables[r], config)
+        ref = greedy_rollout(scn, scalar.q_tables, config)
+        assert ours.trajectory == ref.trajectory
+        assert ours.events == ref.events
+    # And the policy it learned reaches the exit with both agents.
+    greedy = greedy_rollout(scn, batch.q_tables[0], config)
+    assert [events[-1] for events in greedy.events] == [Event.EXIT, Event.EXIT]
+
+
+def test_target_counts_share_one_batch_and_match_their_own_runs() -> None:
+    config = QConfig(obs_mode="position_targets")
+    scns = [scenarios.experiment3(n_targets=n, layout_seed=n) for n in (2, 5)]
+    batch = train_batch(scns, config, [7, 8], episodes=30)
+    for r, (scn, seed) in enumerate(zip(scns, [7, 8], strict=True)):
+        scalar = train(scn, config, seed, episodes=30)
+        assert batch.totals[r] == scalar.totals
+        assert [t.shape for t in batch.q_tables[r]] == [t.shape for t in scalar.q_tables]
+
+
+def _spec(experiment: str, key: str, scn: Scenario, seed: int, config: QConfig, episodes: int) -> RunSpec:
+    return RunSpec(experiment, key, scn.to_toml(), seed, config, episodes)
+
+
+def test_backend_is_registered_batches_compatible_specs_and_does_not_depend_on_batching() -> None:
+    assert get_backend("vector") is VECTOR
+    config = QConfig()
+    e1, e2 = scenarios.experiment1(), scenarios.experiment2()
+    specs = [_spec("experiment1", "homogeneous", e1, s, config, 3) for s in range(3)]
+    specs += [_spec("experiment2", "heterogeneous", e2, s, config, 3) for s in range(3)]
+    specs += [
+        _spec("experiment3", f"targets-{n}", scenarios.experiment3(n, layout_seed=s), s, config, 3)
+        for n in (2, 4)
+        for s in range(2)
+    ]
+    # Experiment 3 is experiment 2's map and rules with other targets: they share a batch.
+    batches = _batches(specs, max_batch=80)
+    assert [[s.experiment for s in b] for b in batches] == [
+        ["experiment2"] * 3 + ["experiment3"] * 4,
+        ["experiment1"] * 3,
+    ]
+    assert [len(b) for b in _batches(specs, max_batch=4)] == [4, 3, 3]
+    together = dict(VECTOR.run(specs, BackendOptions(jobs=1)))
+    alone = dict(VECTOR.run(specs[3:4], BackendOptions(jobs=1)))
+    assert alone[specs[3]].totals == together[specs[3]].totals
+    scalar = run_spec(specs[3])
+    assert together[specs[3]].totals == scalar.totals
+    assert together[specs[3]].greedy_trajectory == scalar.greedy_trajectory
+
+
+def _welch_t(a: list[float], b: list[float]) -> float:
+    ma, mb = np.mean(a), np.mean(b)
+    va, vb = np.var(a, ddof=1), np.var(b, ddof=1)
+    return float((ma - mb) / math.sqrt(va / len(a) + vb / len(b)))
+
+
+def test_learning_curves_are_statistically_indistinguishable_on_experiment2() -> None:
+    """Disjoint seeds, so the two samples are independent: the mean per-episode total of the
+    last 100 of 400 episodes (the curve is flat there) must not differ between backends
+    (Welch |t| < 3), while the same statistic must flag a learner with epsilon 0.5."""
+    scn = scenarios.experiment2()
+    episodes, tail = 400, 100
+    config = QConfig()
+    scalar = [np.mean(train(scn, config, s, episodes=episodes).totals[-tail:]) for s in range(8)]
+    vec_seeds = list(range(100, 108))
+    vec = train_batch([scn] * 8, config, vec_seeds, episodes=episodes)
+    vector = [np.mean(t[-tail:]) for t in vec.totals]
+    assert abs(_welch_t(scalar, vector)) < 3.0
+    noisy = train_batch([scn] * 8, QConfig(epsilon=0.5), vec_seeds, episodes=episodes)
+    assert abs(_welch_t(scalar, [np.mean(t[-tail:]) for t in noisy.totals])) > 3.0
