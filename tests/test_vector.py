@@ -337,6 +337,7 @@ def test_leaving_through_the_open_exit_is_no_swap_with_the_agent_on_it() -> None
     _, _, _, _, info = vec.step(np.array([[up, left]]))
     assert info["event"].tolist() == [[Event.BUMP, Event.CLEAR]]
     obs, rew, term, _, info = vec.step(np.array([[down, up]]))
+    assert rew.tolist() == [[-1.0, 100.0]]
     assert info["event"].tolist() == [[Event.MOVE, Event.EXIT]]
     assert obs.tolist() == [[4, 1]]
     assert term.tolist() == [[False, True]]
