@@ -37,6 +37,11 @@ class Event(IntEnum):
     EXIT = 8  # reached the exit and left the grid
 
 
+# Module-level aliases: the step loop compares events by identity, without enum lookups.
+_NONE, _MOVE, _STAY, _BUMP, _COLLISION = Event.NONE, Event.MOVE, Event.STAY, Event.BUMP, Event.COLLISION
+_CLEAR, _PARTIAL, _VISIT, _EXIT = Event.CLEAR, Event.PARTIAL, Event.VISIT, Event.EXIT
+
+
 @dataclass(frozen=True, eq=False)
 class World:
     """Static tables compiled once from a scenario. Cells are numbered ``row * cols + col``."""
@@ -175,31 +180,44 @@ def step(world: World, state: State, actions: list[int]) -> tuple[list[float], l
     rewards_cfg = scn.rewards
     pos = state.pos
     active = state.active
-    events: list[Event] = [Event.NONE] * n
+    events: list[Event] = [_NONE] * n
     dest = [NO_CELL] * n
-    exit_open = state.exit_open(world)
+    exit_open = not scn.exit_requires_clear or state.present == 0  # State.exit_open, inlined
     exit_cell = world.exit_cell
+    free_cell = exit_cell if exit_open else NO_CELL
 
-    # 1. Bumps and stays; the rest want to move.
+    # 1. Bumps and stays; the rest want to move. ``wanted`` collects the destinations that
+    #    can conflict, so that the common case needs no collision bookkeeping.
+    next_cell = world.next_cell
     movers = []
+    wanted: set[int] = set()
+    may_conflict = False
     for i in range(n):
         if not active[i]:
             continue
         a = actions[i]
         if a == STAY:
-            events[i] = Event.STAY
+            events[i] = _STAY
             continue
-        d = world.next_cell[pos[i]][a]
+        d = next_cell[pos[i]][a]
         if d == NO_CELL:
-            events[i] = Event.BUMP
+            events[i] = _BUMP
         else:
             dest[i] = d
             movers.append(i)
+            if d != free_cell:
+                may_conflict = may_conflict or d in wanted
+                wanted.add(d)
 
     # 2. Collisions among the moves, to a fixed point. Moves onto an open exit never
     #    conflict: agents leave the grid there.
-    if movers:
-        blocked = _blocked_movers(n, pos, active, dest, movers, exit_cell if exit_open else NO_CELL)
+    if wanted and not may_conflict:
+        for i in range(n):
+            if active[i] and pos[i] in wanted:
+                may_conflict = True
+                break
+    if may_conflict:
+        blocked = _blocked_movers(n, pos, active, dest, movers, free_cell)
         if blocked:
             occupant = {pos[i]: i for i in range(n) if active[i]}
             for i in blocked:
@@ -213,16 +231,19 @@ def step(world: World, state: State, actions: list[int]) -> tuple[list[float], l
 
     rewards = [0.0] * n
     terminated = [False] * n
-    before = [pos[i] for i in range(n)]
+    before = pos.copy()
 
-    # 3. Unblocked agents move.
+    # 3. Unblocked agents move, and 4. targets (one loop: no target rule reads another
+    #    agent's position, and two movers never share a cell with a target).
+    target_at = world.target_at
+    at_exit = []
     for i in movers:
-        pos[i] = dest[i]
-        events[i] = Event.MOVE
-
-    # 4. Targets.
-    for i in movers:
-        j = world.target_at[pos[i]]
+        cell = pos[i] = dest[i]
+        events[i] = _MOVE
+        if cell == exit_cell:
+            at_exit.append(i)
+            continue
+        j = target_at[cell]
         if j == NO_CELL or not (state.present >> j) & 1:
             continue
         ty = world.agent_type[i]
@@ -249,30 +270,33 @@ def step(world: World, state: State, actions: list[int]) -> tuple[list[float], l
             events[i] = Event.PARTIAL
 
     # 5. Exit (open once every target is removed, if the scenario asks for that).
-    if state.exit_open(world):
-        for i in movers:
+    if at_exit and (not scn.exit_requires_clear or state.present == 0):
+        for i in at_exit:
             if pos[i] == exit_cell:
-                events[i] = Event.EXIT
+                events[i] = _EXIT
                 terminated[i] = True
 
     # Base rewards by outcome, then distance shaping.
     shaping = scn.shaping
+    distance = world.distance
     for i in range(n):
         if not active[i]:
             continue
         e = events[i]
-        if e == Event.BUMP:
+        if e is _MOVE or e is _STAY:
+            r = rewards_cfg.step
+        elif e is _BUMP:
             r = rewards_cfg.bump
-        elif e == Event.COLLISION:
+        elif e is _COLLISION:
             r = rewards_cfg.collision
-        elif e == Event.EXIT:
+        elif e is _EXIT:
             r = rewards_cfg.exit
-        elif e == Event.CLEAR or e == Event.PARTIAL or (e == Event.VISIT and scn.joint_payout == "visit"):
-            r = world.find[world.agent_type[i]][world.target_kind[world.target_at[pos[i]]]]
+        elif e is _CLEAR or e is _PARTIAL or (e is _VISIT and scn.joint_payout == "visit"):
+            r = world.find[world.agent_type[i]][world.target_kind[target_at[pos[i]]]]
         else:
             r = rewards_cfg.step
         if shaping:
-            d0, d1 = world.distance[before[i]], world.distance[pos[i]]
+            d0, d1 = distance[before[i]], distance[pos[i]]
             if d1 < d0:
                 r += shaping
             elif d1 > d0:
@@ -287,7 +311,7 @@ def step(world: World, state: State, actions: list[int]) -> tuple[list[float], l
     state.t += 1
     truncate = state.t >= scn.max_cycles
     truncated = [False] * n
-    for i in range(n):
+    for i in range(n) if truncate or True in terminated else ():
         if active[i]:
             if terminated[i]:
                 active[i] = False

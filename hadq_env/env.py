@@ -97,6 +97,10 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
         w = self.world
         self._position_info = [_frozen(np.array(divmod(c, w.cols), np.int64)) for c in range(w.n_cells)]
         self._mask_info = [_frozen(np.array(w.action_mask(c), np.int8)) for c in range(w.n_cells)]
+        # numpy scalars are immutable, so the ``position`` observation of each cell is made once.
+        self._cell_obs = [np.int64(c) for c in range(w.n_cells)] if self.obs_mode == "position" else None
+        self._live: set[str] = set()
+        self._live_source: list[str] = self.agents
         self._state: State = core.reset(w)
 
     # ------------------------------------------------------------------ PettingZoo API
@@ -133,6 +137,7 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
             self._encoder.space.seed(seed)
         self._state = core.reset(self.world)
         self.agents = self.possible_agents.copy()
+        self._live, self._live_source = set(self.agents), self.agents
         observations = {a: self._encoder.encode(self._state, i) for i, a in enumerate(self.agents)}
         infos = {a: self._info(i) for i, a in enumerate(self.agents)}
         if self.render_mode == "human":
@@ -146,15 +151,37 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
         live = self.agents
         rewards, terminated, truncated = core.step(self.world, self._state, indices)
         state = self._state
+        index = self._index
+        pos, events = state.pos, state.events
+        cell_obs, encode = self._cell_obs, self._encoder.encode
+        position_info, mask_info = self._position_info, self._mask_info
+        if cell_obs is not None and len(live) == len(pos):  # everyone was live: index order
+            obs = {a: cell_obs[c] for a, c in zip(live, pos, strict=False)}
+            infos = {
+                a: {"position": position_info[c], "action_mask": mask_info[c], "event": e}
+                for a, c, e in zip(live, pos, events, strict=False)
+            }
+            rew = dict(zip(live, rewards, strict=False))
+            term = dict(zip(live, terminated, strict=False))
+            trunc = dict(zip(live, truncated, strict=False))
+            if True in terminated or True in truncated:
+                self.agents = [a for a in live if state.active[index[a]]]
+                self._live, self._live_source = set(self.agents), self.agents
+            if self.render_mode == "human":
+                self.render()
+            return obs, rew, term, trunc, infos
         obs, rew, term, trunc, infos = {}, {}, {}, {}, {}
         for a in live:
-            i = self._index[a]
-            obs[a] = self._encoder.encode(state, i)
+            i = index[a]
+            cell = pos[i]
+            obs[a] = cell_obs[cell] if cell_obs is not None else encode(state, i)
             rew[a] = rewards[i]
             term[a] = terminated[i]
             trunc[a] = truncated[i]
-            infos[a] = self._info(i)
-        self.agents = [a for a in live if state.active[self._index[a]]]
+            infos[a] = {"position": position_info[cell], "action_mask": mask_info[cell], "event": events[i]}
+        if any(terminated) or any(truncated):
+            self.agents = [a for a in live if state.active[index[a]]]
+            self._live, self._live_source = set(self.agents), self.agents
         if self.render_mode == "human":
             self.render()
         return obs, rew, term, trunc, infos
@@ -205,6 +232,21 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
             raise ValueError(f"unknown agent {agent!r}; agents are {', '.join(self.possible_agents)}")
 
     def _check_actions(self, actions: dict[str, Any]) -> list[int]:
+        """The core's per-index actions. Fast path: a dict with one plain integer in range
+        for every live agent; anything else takes the checking path below."""
+        if self._live_source is not self.agents:  # env.agents was replaced from outside
+            self._live, self._live_source = set(self.agents), self.agents
+        if type(actions) is dict and len(actions) == len(self._live):
+            indices = [0] * len(self.possible_agents)
+            live, index, n_actions = self._live, self._index, self.world.n_actions
+            for agent, action in actions.items():
+                if agent not in live or type(action) not in _PLAIN_INTS or not 0 <= action < n_actions:
+                    return self._checked_actions(actions)
+                indices[index[agent]] = int(action)
+            return indices
+        return self._checked_actions(actions)
+
+    def _checked_actions(self, actions: dict[str, Any]) -> list[int]:
         if not isinstance(actions, dict):
             raise ValueError(f"step() takes a dict of agent id -> action, got {type(actions).__name__}")
         n_actions = self.world.n_actions
@@ -233,6 +275,9 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
             missing = [a for a in self.agents if a not in actions]
             raise ValueError(f"missing action for live agent(s): {', '.join(missing)}")
         return indices
+
+
+_PLAIN_INTS = frozenset({int, np.int64, np.int32, np.intp})
 
 
 def _as_action(action: Any) -> int | None:
