@@ -24,6 +24,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -227,14 +228,14 @@ def _measure(case: str, seconds: float, seed: int) -> float | None:
     return float(json.loads(proc.stdout.strip().splitlines()[-1])["steps_per_s"])
 
 
-def measure_reproduce(timeout: float) -> dict[str, Any]:
+def measure_reproduce(timeout: float, extra: Sequence[str] = ()) -> dict[str, Any]:
     """Wall time and peak memory of ``python -m baselines.reproduce`` with its defaults,
     in a scratch output directory. Peak memory is the largest resident set of any one
     process of the run (getrusage of the waited children)."""
     code = (
         "import json, resource, subprocess, sys, time\n"
         "t = time.perf_counter()\n"
-        "p = subprocess.run([sys.executable, '-m', 'baselines.reproduce', '--out', sys.argv[1]],"
+        "p = subprocess.run([sys.executable, '-m', 'baselines.reproduce', '--out', *sys.argv[1:]],"
         " capture_output=True, text=True)\n"
         "wall = time.perf_counter() - t\n"
         "ru = resource.getrusage(resource.RUSAGE_CHILDREN)\n"
@@ -244,7 +245,7 @@ def measure_reproduce(timeout: float) -> dict[str, Any]:
     with tempfile.TemporaryDirectory(prefix="hadq-bench-") as out:
         try:
             proc = subprocess.run(
-                [sys.executable, "-c", code, out],
+                [sys.executable, "-c", code, out, *extra],
                 cwd=ROOT,
                 capture_output=True,
                 text=True,
@@ -287,6 +288,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--skip-reproduce", action="store_true", help="do not time baselines.reproduce")
     parser.add_argument("--skip-scaling", action="store_true", help="do not measure grid/agent scaling")
     parser.add_argument("--reproduce-timeout", type=float, default=1800.0)
+    parser.add_argument(
+        "--reproduce-args",
+        default="",
+        help="extra arguments for baselines.reproduce, e.g. '--backend scalar' (default: none)",
+    )
     parser.add_argument("--worker", help=argparse.SUPPRESS)
     parser.add_argument("--seed", type=int, default=0, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
@@ -356,7 +362,8 @@ def main(argv: list[str] | None = None) -> int:
         result["scaling"] = scaling
     if not args.skip_reproduce:
         print("\ntiming python -m baselines.reproduce (defaults) ...", file=sys.stderr)
-        rep = measure_reproduce(args.reproduce_timeout)
+        rep = measure_reproduce(args.reproduce_timeout, args.reproduce_args.split())
+        rep["args"] = args.reproduce_args
         result["reproduce"] = rep
         if "error" in rep:
             print(f"baselines.reproduce: failed: {rep['error']}")
