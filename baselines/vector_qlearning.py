@@ -31,9 +31,9 @@ from dataclasses import dataclass
 from multiprocessing import get_context
 
 import numpy as np
+
 from baselines.backends import Backend, BackendOptions, RunResult, RunSpec
 from baselines.qlearning import QConfig, greedy_rollout
-
 from hadq_env.scenario import Scenario
 from hadq_env.vector import RescueVectorEnv, compatible
 
@@ -88,10 +88,10 @@ def train_batch(
         # Two uniforms per live agent, in agent order, from each run's own stream.
         need = 2 * n_agents
         low = np.flatnonzero(cursor + need > _BLOCK)
-        for r in low:
-            rest = buf[r, cursor[r] :]
-            buf[r] = np.concatenate([rest, rngs[r].random(_BLOCK - len(rest))])
-            cursor[r] = 0
+        for run in low:
+            rest = buf[run, cursor[run] :]
+            buf[run] = np.concatenate([rest, rngs[run].random(_BLOCK - len(rest))])
+            cursor[run] = 0
         offset = cursor[:, None] + 2 * (np.cumsum(live, axis=1) - live)
         u_explore = buf[run_idx, offset]
         u_pick = buf[run_idx, offset + 1]
@@ -123,11 +123,11 @@ def train_batch(
         steps += stepped
         live = live & ~terminated & ~truncated
         ended = stepped & ~live.any(axis=1)
-        for r in np.flatnonzero(ended):
-            if finished[r] < episodes:
-                totals[r].append(float(total[r]))
-                lengths[r].append(int(steps[r]))
-            finished[r] += 1
+        for run in np.flatnonzero(ended):
+            if finished[run] < episodes:
+                totals[run].append(float(total[run]))
+                lengths[run].append(int(steps[run]))
+            finished[run] += 1
         total[ended] = 0.0
         steps[ended] = 0
         # NEXT_STEP autoreset: an ended run's next step is its reset step (no learning).

@@ -5,9 +5,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
+
 from baselines.backends import BackendOptions, RunSpec, get_backend, run_spec
 from baselines.qlearning import QConfig, greedy_rollout, train
-
 from baselines.vector_qlearning import VECTOR, _batches, train_batch
 from hadq_env import Event, Scenario, scenarios
 
