@@ -37,9 +37,12 @@ from baselines.qlearning import QConfig, greedy_rollout
 from hadq_env.scenario import Scenario
 from hadq_env.vector import RescueVectorEnv, compatible
 
-__all__ = ["MAX_BATCH", "VECTOR", "BatchResult", "train_batch"]
+__all__ = ["MAX_BATCH", "MIN_SPLIT", "VECTOR", "BatchResult", "train_batch"]
 
-MAX_BATCH = 80  # runs per batched environment; larger batches amortise more, smaller balance jobs
+# Runs per batched environment. A lockstep step costs about 160 us plus 1.4 us per run on a
+# 2-core laptop, so batches are made as large as possible and split only to feed every job.
+MAX_BATCH = 256
+MIN_SPLIT = 16
 _BLOCK = 8192  # uniforms drawn per refill of a run's buffer
 
 
@@ -147,9 +150,10 @@ def train_batch(
 # ---------------------------------------------------------------------- backend
 
 
-def _batches(specs: Sequence[RunSpec], max_batch: int) -> list[list[RunSpec]]:
+def _batches(specs: Sequence[RunSpec], max_batch: int, jobs: int = 1) -> list[list[RunSpec]]:
     """Specs that can share one batched env (same config, episodes and rules; targets may
-    differ), split into batches of at most ``max_batch``, largest first."""
+    differ), split into batches of at most ``max_batch``; while there are fewer batches
+    than ``jobs``, the largest is halved (down to ``MIN_SPLIT`` runs). Largest first."""
     groups: list[tuple[RunSpec, Scenario, list[RunSpec]]] = []
     for spec in specs:
         scn = spec.scenario()
@@ -164,7 +168,13 @@ def _batches(specs: Sequence[RunSpec], max_batch: int) -> list[list[RunSpec]]:
         count = -(-len(members) // max_batch)
         size = -(-len(members) // count)
         batches += [members[i : i + size] for i in range(0, len(members), size)]
-    return sorted(batches, key=len, reverse=True)
+    batches.sort(key=len, reverse=True)
+    while len(batches) < jobs and len(batches[0]) >= 2 * MIN_SPLIT:
+        largest = batches.pop(0)
+        half = -(-len(largest) // 2)
+        batches += [largest[:half], largest[half:]]
+        batches.sort(key=len, reverse=True)
+    return batches
 
 
 def run_batch(batch: Sequence[RunSpec]) -> list[RunResult]:
@@ -199,8 +209,7 @@ def _run_vector(specs: Sequence[RunSpec], options: BackendOptions) -> Iterator[t
     if not specs:
         return
     jobs = max(1, options.jobs)
-    per_job = -(-len(specs) // jobs)
-    batches = _batches(specs, max(8, min(MAX_BATCH, per_job)))
+    batches = _batches(specs, MAX_BATCH, jobs)
     if jobs == 1 or len(batches) == 1:
         for batch in batches:
             yield from zip(batch, run_batch(batch), strict=True)

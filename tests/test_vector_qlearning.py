@@ -71,6 +71,11 @@ def test_backend_is_registered_batches_compatible_specs_and_does_not_depend_on_b
         ["experiment1"] * 3,
     ]
     assert [len(b) for b in _batches(specs, max_batch=4)] == [4, 3, 3]
+    many = [_spec("experiment2", "heterogeneous", e2, s, config, 3) for s in range(80)]
+    assert [len(b) for b in _batches(many, max_batch=256, jobs=2)] == [40, 40]
+    assert [len(b) for b in _batches(many, max_batch=256, jobs=4)] == [20, 20, 20, 20]
+    assert [len(b) for b in _batches(many, max_batch=256, jobs=8)] == [20, 20, 20, 20]  # MIN_SPLIT
+    assert [len(b) for b in _batches(many, max_batch=30, jobs=1)] == [27, 27, 26]
     together = dict(VECTOR.run(specs, BackendOptions(jobs=1)))
     alone = dict(VECTOR.run(specs[3:4], BackendOptions(jobs=1)))
     assert alone[specs[3]].totals == together[specs[3]].totals
