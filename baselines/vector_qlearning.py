@@ -34,15 +34,17 @@ import numpy as np
 
 from baselines.backends import Backend, BackendOptions, RunResult, RunSpec
 from baselines.qlearning import QConfig, greedy_rollout
+from hadq_env.core import World
 from hadq_env.scenario import Scenario
 from hadq_env.vector import RescueVectorEnv, compatible
 
-__all__ = ["MAX_BATCH", "MIN_SPLIT", "VECTOR", "BatchResult", "train_batch"]
+__all__ = ["MAX_BATCH", "MIN_SPLIT", "TABLE_BYTES", "VECTOR", "BatchResult", "train_batch"]
 
 # Runs per batched environment. A lockstep step costs about 160 us plus 1.4 us per run on a
 # 2-core laptop, so batches are made as large as possible and split only to feed every job.
 MAX_BATCH = 256
 MIN_SPLIT = 16
+TABLE_BYTES = 256 * 2**20  # Q-tables of one batch at most (position_targets tables are large)
 _BLOCK = 8192  # uniforms drawn per refill of a run's buffer
 
 
@@ -165,7 +167,8 @@ def _batches(specs: Sequence[RunSpec], max_batch: int, jobs: int = 1) -> list[li
             groups.append((spec, scn, [spec]))
     batches = []
     for _, _, members in groups:
-        count = -(-len(members) // max_batch)
+        limit = max(1, min(max_batch, TABLE_BYTES // _table_bytes(members)))
+        count = -(-len(members) // limit)
         size = -(-len(members) // count)
         batches += [members[i : i + size] for i in range(0, len(members), size)]
     batches.sort(key=len, reverse=True)
@@ -175,6 +178,16 @@ def _batches(specs: Sequence[RunSpec], max_batch: int, jobs: int = 1) -> list[li
         batches += [largest[:half], largest[half:]]
         batches.sort(key=len, reverse=True)
     return batches
+
+
+def _table_bytes(members: Sequence[RunSpec]) -> int:
+    """Bytes of one run's Q-tables in a batch of ``members`` (targets padded to the most)."""
+    worlds = [World.from_scenario(m.scenario()) for m in members]
+    w = worlds[0]
+    states = w.n_cells
+    if members[0].config.obs_mode == "position_targets":
+        states *= 2 ** max(x.n_targets for x in worlds)
+    return states * w.n_agents * w.n_actions * 8
 
 
 def run_batch(batch: Sequence[RunSpec]) -> list[RunResult]:

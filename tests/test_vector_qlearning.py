@@ -76,6 +76,12 @@ def test_backend_is_registered_batches_compatible_specs_and_does_not_depend_on_b
     assert [len(b) for b in _batches(many, max_batch=256, jobs=4)] == [20, 20, 20, 20]
     assert [len(b) for b in _batches(many, max_batch=256, jobs=8)] == [20, 20, 20, 20]  # MIN_SPLIT
     assert [len(b) for b in _batches(many, max_batch=30, jobs=1)] == [27, 27, 26]
+    # position_targets tables of experiment 3 with 8 targets (+ x): 100 * 2**9 states, so a
+    # run's tables take 3.3 MB and at most 81 runs fit TABLE_BYTES (256 MiB).
+    tabular = QConfig(obs_mode="position_targets")
+    e3 = scenarios.experiment3(8, layout_seed=0)
+    big = [_spec("experiment3", "targets-8", e3, s, tabular, 3) for s in range(100)]
+    assert [len(b) for b in _batches(big, max_batch=256)] == [50, 50]
     together = dict(VECTOR.run(specs, BackendOptions(jobs=1)))
     alone = dict(VECTOR.run(specs[3:4], BackendOptions(jobs=1)))
     assert alone[specs[3]].totals == together[specs[3]].totals
