@@ -341,3 +341,14 @@ def test_leaving_through_the_open_exit_is_no_swap_with_the_agent_on_it() -> None
     assert info["event"].tolist() == [[Event.MOVE, Event.EXIT]]
     assert obs.tolist() == [[4, 1]]
     assert term.tolist() == [[False, True]]
+
+
+def test_performance_doc_snippets_run() -> None:
+    import re
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "performance.md").read_text(encoding="utf-8")
+    blocks = re.findall(r"```python\n(.*?)```", text, re.S)
+    assert blocks, "docs/performance.md has no python snippet"
+    for i, code in enumerate(blocks):
+        exec(compile(code, f"performance.md snippet {i}", "exec"), {"__name__": "__doc_snippet__"})
