@@ -71,8 +71,9 @@ def train_batch(
     env = RescueVectorEnv(list(scenarios), n_runs, obs_mode=config.obs_mode)
     n_agents, n_actions = env.n_agents, env.n_actions
     n_states = int(env.single_observation_space.n)  # type: ignore[attr-defined]
-    q = np.zeros((n_runs, n_agents, n_states, n_actions), np.float64)
-    rows = q.reshape(-1, n_actions)  # row (r * n_agents + i) * n_states + s
+    # Action-major tables: q[a, (r * n_agents + i) * n_states + s], so that the max and the
+    # ties over actions are elementwise operations on long rows.
+    q = np.zeros((n_actions, n_runs * n_agents * n_states), np.float64)
     base_row = (np.arange(n_runs)[:, None] * n_agents + np.arange(n_agents)[None, :]) * n_states
     alpha, gamma, epsilon = config.alpha, config.gamma, config.epsilon
 
@@ -103,24 +104,24 @@ def train_batch(
         cursor += 2 * live.sum(axis=1)
 
         row_id = base_row + state
-        values = rows[row_id]  # (R, N, A)
-        best = values.max(axis=2, keepdims=True)
+        values = q[:, row_id]  # (A, R, N)
+        best = values.max(axis=0)
         ties = values == best
-        k = (u_pick * ties.sum(axis=2)).astype(np.int64)  # the k-th tied action, 0-based
-        greedy = (np.cumsum(ties, axis=2) > k[:, :, None]).argmax(axis=2)
+        k = (u_pick * ties.sum(axis=0)).astype(np.int64)  # the k-th tied action, 0-based
+        greedy = (np.cumsum(ties, axis=0) > k).argmax(axis=0)
         explore = u_explore < epsilon
         actions = np.where(explore, (u_pick * n_actions).astype(np.int64), greedy)
         actions = np.where(live, actions, 0)
 
         next_state, rewards, terminated, truncated, _ = env.step(actions)
         r64 = rewards.astype(np.float64)
-        bootstrap = r64 + gamma * rows[base_row + next_state].max(axis=2)
+        bootstrap = r64 + gamma * q[:, base_row + next_state].max(axis=0)
         target = np.where(terminated, r64, bootstrap)
         li, ai = np.nonzero(live & (finished < episodes)[:, None])  # a finished run's tables stay
         cells = row_id[li, ai]
         taken = actions[li, ai]
-        old = rows[cells, taken]
-        rows[cells, taken] = old + alpha * (target[li, ai] - old)
+        old = q[taken, cells]
+        q[taken, cells] = old + alpha * (target[li, ai] - old)
 
         stepped = ~resetting
         for i in range(n_agents):
@@ -145,7 +146,8 @@ def train_batch(
         # position_targets: the batch pads targets; a run's own states are the first ones.
         world = env.worlds[int(env.env_scenario[r])]
         keep = n_states if config.obs_mode == "position" else env.n_cells * 2**world.n_targets
-        tables.append([q[r, i, :keep].copy() for i in range(n_agents)])
+        start = base_row[r]
+        tables.append([np.ascontiguousarray(q[:, start[i] : start[i] + keep].T) for i in range(n_agents)])
     return BatchResult(totals=totals, lengths=lengths, q_tables=tables, agents=list(env.possible_agents))
 
 

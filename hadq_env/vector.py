@@ -464,17 +464,22 @@ class RescueVectorEnv:
 
     def _reset_envs(self, m: np.ndarray) -> None:
         """Reset the environments in mask ``m`` (arrays of this step, not yet returned)."""
-        self._pos[:, m] = self._starts[:, None]
-        self._active[:, m] = True
-        self._on_grid[:, m] = True
-        scn = self._env_scn[m]
-        self._present[m] = self._init_present[scn]
-        self._cell_present.reshape(self.num_envs, self.n_cells)[m] = self._init_cell_present[scn]
-        self._visitors[m] = False
-        self._helpers[m] = False
-        self._vcount[m] = 0
-        self._t[m] = 0
-        self._events[:, m] = _E_NONE
+        e = np.flatnonzero(m)
+        self._pos[:, e] = self._starts[:, None]
+        self._active[:, e] = True
+        self._on_grid[:, e] = True
+        self._events[:, e] = _E_NONE
+        if self._single:
+            self._present[e] = self._init_present[0]
+            self._cell_present.reshape(self.num_envs, self.n_cells)[e] = self._init_cell_present[0]
+        else:
+            scn = self._env_scn[e]
+            self._present[e] = self._init_present[scn]
+            self._cell_present.reshape(self.num_envs, self.n_cells)[e] = self._init_cell_present[scn]
+        self._visitors[e] = False
+        self._helpers[e] = False
+        self._vcount[e] = 0
+        self._t[e] = 0
 
     def _check_actions(self, actions: Any) -> np.ndarray:
         a = np.asarray(actions)
