@@ -2,7 +2,8 @@
 
 :class:`RescueVectorEnv` applies the rules of :mod:`hadq_env.core` (SPEC section 3) to
 every environment at once. It reads the same static tables (:class:`hadq_env.core.World`:
-``next_cell``, ``target_at``, ``counts_for``, ``needs``, ``find``, ``distance``) as numpy
+``next_cell``, ``target_cell``, ``target_kind``, ``counts_for``, ``needs``, ``find``,
+``distance``, ``action_mask``) as numpy
 views and returns the same :class:`~hadq_env.core.Event` codes; ``tests/test_vector.py``
 checks it step for step against ``rescue_v0.parallel_env`` over random scenarios.
 
@@ -174,7 +175,6 @@ class RescueVectorEnv:
                 self._target_kind[s, j] = ws.target_kind[j]
                 self._target_cell[s, j] = cell
                 self._init_present[s, j] = True
-        self._cell_target_flat = self._cell_target.reshape(-1)
         self._env_scn = env_scn  # (E,) scenario index
         self.env_scenario = env_scn.copy()  # per env: its index into ``scenarios``
         self.env_scenario.setflags(write=False)
