@@ -3,9 +3,9 @@
 :class:`RescueVectorEnv` applies the rules of :mod:`hadq_env.core` (SPEC section 3) to
 every environment at once. It reads the same static tables (:class:`hadq_env.core.World`:
 ``next_cell``, ``target_cell``, ``target_kind``, ``counts_for``, ``needs``, ``find``,
-``distance``, ``action_mask``) as numpy
-views and returns the same :class:`~hadq_env.core.Event` codes; ``tests/test_vector.py``
-checks it step for step against ``rescue_v0.parallel_env`` over random scenarios.
+``distance``, ``action_mask``) as numpy views and returns the same
+:class:`~hadq_env.core.Event` codes; ``tests/test_vector.py`` checks it step for step
+against ``rescue_v0.parallel_env`` over random scenarios.
 
 Autoreset follows Gymnasium's ``AutoresetMode.NEXT_STEP``: the step in which the last
 agent of an environment terminates or truncates returns that environment's final
