@@ -161,6 +161,7 @@ SCALAR = Backend(name="scalar", learner="scalar", run=_run_scalar)
 # name -> "module:attribute" of a Backend; imported on use.
 BACKENDS: dict[str, str] = {
     "scalar": "baselines.backends:SCALAR",
+    "vector": "baselines.vector_qlearning:VECTOR",
 }
 # What --backend is when it is not given.
 DEFAULT_BACKEND = "scalar"
