@@ -164,7 +164,7 @@ BACKENDS: dict[str, str] = {
     "vector": "baselines.vector_qlearning:VECTOR",
 }
 # What --backend is when it is not given.
-DEFAULT_BACKEND = "scalar"
+DEFAULT_BACKEND = "vector"  # issue 4: batched by default; --backend scalar is the readable learner
 
 
 def get_backend(name: str) -> Backend:
