@@ -161,9 +161,10 @@ SCALAR = Backend(name="scalar", learner="scalar", run=_run_scalar)
 # name -> "module:attribute" of a Backend; imported on use.
 BACKENDS: dict[str, str] = {
     "scalar": "baselines.backends:SCALAR",
+    "vector": "baselines.vector_qlearning:VECTOR",
 }
 # What --backend is when it is not given.
-DEFAULT_BACKEND = "scalar"
+DEFAULT_BACKEND = "vector"  # issue 4: batched by default; --backend scalar is the readable learner
 
 
 def get_backend(name: str) -> Backend:
