@@ -1,0 +1,201 @@
+"""Small adapters between the rescue environment and MARL libraries (``docs/integrations.md``).
+
+The environment itself follows the PettingZoo Parallel API; these helpers cover the few
+places where a library's PettingZoo bridge and the environment do not meet on their own:
+
+- :func:`agent_type`, :func:`agent_groups`, :func:`policy_mapping_fn`: one policy or group
+  per agent type, read from the agent id prefix (``"H_0"`` -> ``"H"``).
+- :class:`LiveActions` / :func:`torchrl_env`: TorchRL's ``PettingZooWrapper`` sends an action
+  for every agent of a group, also for agents that have already left through the exit; the
+  environment rejects those (SPEC section 7), so the wrapper drops them.
+- :func:`sb3_vec_env`: SuperSuit's ``concat_vec_envs_v1`` has no ``seed()``, which
+  Stable-Baselines3 >= 2 calls when a model gets ``seed=...``; the returned vector env has one.
+- :func:`rllib_env`: an RLlib env creator (``register_env``) taking ``rescue_v0`` keywords.
+- :func:`episode_returns`, :func:`random_policy`, :func:`summarize`: library-neutral
+  evaluation of any policy function through the Parallel API, so that every training
+  script compares its learned policy with a random one in the same way.
+
+No MARL library is imported at module import time: each helper imports what it needs.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from pettingzoo import ParallelEnv
+from pettingzoo.utils.wrappers import BaseParallelWrapper
+
+if TYPE_CHECKING:
+    from hadq_env.env import RescueParallelEnv
+
+__all__ = [
+    "LiveActions",
+    "agent_groups",
+    "agent_type",
+    "episode_returns",
+    "policy_mapping_fn",
+    "random_policy",
+    "rllib_env",
+    "sb3_vec_env",
+    "summarize",
+    "torchrl_env",
+]
+
+
+def agent_type(agent_id: str) -> str:
+    """The agent type of an id: ``"H_0"`` -> ``"H"`` (ids are ``"{type}_{i}"``, SPEC section 2)."""
+    kind, sep, index = agent_id.rpartition("_")
+    if not sep or not kind or not index.isdigit():
+        raise ValueError(f"agent id {agent_id!r} is not of the form '<type>_<index>'")
+    return kind
+
+
+def agent_groups(env: ParallelEnv) -> dict[str, list[str]]:
+    """Agents grouped by type, in ``possible_agents`` order: ``{"H": ["H_0"], "M": ["M_0"]}``.
+    This is TorchRL's ``group_map`` with one group per agent type."""
+    groups: dict[str, list[str]] = {}
+    for agent in env.possible_agents:
+        groups.setdefault(agent_type(agent), []).append(agent)
+    return groups
+
+
+def policy_mapping_fn(agent_id: str, episode: Any = None, **kwargs: Any) -> str:
+    """RLlib's ``policy_mapping_fn``: the module id of an agent is its type (``"H_1"`` -> ``"H"``)."""
+    return agent_type(agent_id)
+
+
+class LiveActions(BaseParallelWrapper):
+    """Drops actions for agents that have already finished (left ``env.agents``).
+
+    TorchRL's ``PettingZooWrapper`` (with ``use_mask=True``) steps a Parallel env with an
+    action for every agent of every group, including agents that have reached the exit.
+    The rescue environment treats such an action as a mistake (``ValueError``), so this
+    wrapper removes them before stepping. Actions for ids that are not agents of the
+    environment at all still reach the environment and raise there.
+    """
+
+    def step(self, actions: dict[str, Any]) -> Any:
+        live = set(self.env.agents)
+        finished = set(self.env.possible_agents) - live
+        return self.env.step({a: act for a, act in actions.items() if a not in finished})
+
+
+def torchrl_env(env: ParallelEnv, **kwargs: Any) -> Any:
+    """A TorchRL ``PettingZooWrapper`` with one group per agent type, ``use_mask=True``,
+    ``done_on_any=False`` (an episode ends when every agent is done) and categorical
+    actions; ``kwargs`` go to the wrapper (e.g. ``device``, ``return_state``)."""
+    from torchrl.envs.libs.pettingzoo import PettingZooWrapper
+
+    options: dict[str, Any] = {
+        "group_map": agent_groups(env),
+        "use_mask": True,
+        "done_on_any": False,
+        "categorical_actions": True,
+    }
+    options.update(kwargs)
+    return PettingZooWrapper(LiveActions(env), **options)
+
+
+def sb3_vec_env(env: ParallelEnv, n_copies: int = 1) -> Any:
+    """A Stable-Baselines3 ``VecEnv`` with one sub-environment per agent per copy (one shared
+    policy), built with SuperSuit: ``black_death_v3`` (finished agents see zeros and get 0
+    until the episode ends), ``pettingzoo_env_to_vec_env_v1`` and ``concat_vec_envs_v1``.
+
+    Unlike SuperSuit's own ``base_class="stable_baselines3"`` result, the returned env has
+    a working ``seed()`` (SB3 calls it for ``PPO(..., seed=...)``): the seed is passed to the
+    next ``reset``, as SB3's own vector envs do."""
+    import supersuit as ss
+
+    if n_copies < 1:
+        raise ValueError(f"sb3_vec_env: n_copies must be at least 1, got {n_copies}")
+    vec = ss.pettingzoo_env_to_vec_env_v1(ss.black_death_v3(env))
+    concat = ss.concat_vec_envs_v1(vec, n_copies, num_cpus=0, base_class="gymnasium")
+    return _seedable_sb3_wrapper()(concat)
+
+
+def _seedable_sb3_wrapper() -> type:
+    """SuperSuit's SB3 wrapper with ``seed()`` stored for the next reset (defined lazily so
+    that importing this module does not need SuperSuit or SB3)."""
+    from supersuit.vector.sb3_vector_wrapper import SB3VecEnvWrapper
+
+    class SeedableSB3VecEnv(SB3VecEnvWrapper):
+        _next_seed: int | None = None
+
+        def seed(self, seed: int | None = None) -> list[int | None]:
+            self._next_seed = seed
+            return [None if seed is None else seed + i for i in range(self.num_envs)]
+
+        def reset(self, seed: int | None = None, options: dict[str, Any] | None = None) -> Any:
+            if seed is None:
+                seed, self._next_seed = self._next_seed, None
+            observations, self.reset_infos = self.venv.reset(seed=seed, options=options)
+            return observations
+
+    return SeedableSB3VecEnv
+
+
+def rllib_env(config: Mapping[str, Any] | None = None) -> Any:
+    """An RLlib env creator: ``register_env("hadq_rescue", rllib_env)``; the ``env_config``
+    holds ``rescue_v0.parallel_env`` keywords (``scenario``, ``obs_mode``, ``max_cycles``...).
+    RLlib's ``ParallelPettingZooEnv`` reads the agent ids at construction (it resets once)."""
+    from ray.rllib.env.wrappers.pettingzoo_env import ParallelPettingZooEnv
+
+    return ParallelPettingZooEnv(_make_env(dict(config or {})))
+
+
+def _make_env(kwargs: dict[str, Any]) -> RescueParallelEnv:
+    from hadq_env import rescue_v0
+
+    return rescue_v0.parallel_env(**kwargs)
+
+
+# ---------------------------------------------------------------------- evaluation
+
+Policy = Callable[[str, Any, Mapping[str, Any]], int]
+"""A policy for evaluation: ``(agent_id, observation, info) -> action``."""
+
+
+def random_policy(env: ParallelEnv, seed: int = 0, *, legal_only: bool = False) -> Policy:
+    """Uniformly random actions; with ``legal_only`` only among the moves that
+    ``info["action_mask"]`` allows (the baseline for a learner that uses the mask)."""
+    rng = np.random.default_rng(seed)
+
+    def act(agent: str, observation: Any, info: Mapping[str, Any]) -> int:
+        n = int(env.action_space(agent).n)
+        if legal_only:
+            legal = np.flatnonzero(np.asarray(info["action_mask"]))
+            return int(rng.choice(legal))
+        return int(rng.integers(n))
+
+    return act
+
+
+def episode_returns(env: ParallelEnv, policy: Policy, episodes: int, seed: int = 0) -> list[dict[str, float]]:
+    """Play ``episodes`` episodes with ``policy`` and return each episode's return per agent."""
+    if episodes < 1:
+        raise ValueError(f"episode_returns: episodes must be at least 1, got {episodes}")
+    results = []
+    for episode in range(episodes):
+        observations, infos = env.reset(seed=seed + episode)
+        totals = dict.fromkeys(env.possible_agents, 0.0)
+        while env.agents:
+            actions = {a: policy(a, observations[a], infos[a]) for a in env.agents}
+            observations, rewards, _, _, infos = env.step(actions)
+            for agent, reward in rewards.items():
+                totals[agent] += float(reward)
+        results.append(totals)
+    return results
+
+
+def summarize(returns: list[dict[str, float]]) -> dict[str, Any]:
+    """Mean episode return of the team (sum over agents) and of each agent, as JSON-ready floats."""
+    team = [sum(r.values()) for r in returns]
+    agents = sorted(returns[0])
+    return {
+        "episodes": len(returns),
+        "mean_return": float(np.mean(team)),
+        "std_return": float(np.std(team)),
+        "mean_return_per_agent": {a: float(np.mean([r[a] for r in returns])) for a in agents},
+    }
