@@ -1,0 +1,182 @@
+"""PPO with one policy per agent type: Ray RLlib, new API stack (RLModule, EnvRunner, Learner).
+
+    python -m baselines.rllib_ppo --scenario experiment2 --iterations 50 --out results/rllib_ppo
+
+The heterogeneous case the environment exists for: every agent type (``H``, ``M``, ...) gets
+its own RLModule, and an agent is mapped to the module of its type through the id prefix
+(``hadq_env.integrations.policy_mapping_fn``: ``"H_0"`` -> ``"H"``). Agents that leave
+through the exit early simply stop stepping; RLlib's multi-agent episodes handle that.
+The env is built by ``hadq_env.integrations.rllib_env`` (RLlib's ``ParallelPettingZooEnv``
+around ``rescue_v0.parallel_env``, whose keywords are the ``env_config``).
+
+Writes to ``--out``: ``checkpoint/`` (the algorithm, ``Algorithm.from_checkpoint`` restores
+it) and ``results.json`` (the mean return of the learned greedy policies, re-loaded from the
+checkpoint, against uniformly random policies, plus the scenario, the config and versions).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import time
+from dataclasses import dataclass, field
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hadq_env import rescue_v0
+from hadq_env.integrations import (
+    agent_groups,
+    agent_type,
+    episode_returns,
+    policy_mapping_fn,
+    random_policy,
+    rllib_env,
+    summarize,
+)
+
+
+@dataclass
+class Config:
+    scenario: str = field(default="experiment2", metadata={"help": "preset name or path to a .toml"})
+    obs_mode: str = field(default="flat", metadata={"help": "observation mode (flat or grid)"})
+    max_cycles: int | None = field(default=None, metadata={"help": "override the scenario's horizon"})
+    iterations: int = field(default=50, metadata={"help": "RLlib training iterations"})
+    batch_size: int = field(default=2000, metadata={"help": "env steps per iteration (per learner)"})
+    minibatch_size: int = field(default=250, metadata={"help": "PPO minibatch size"})
+    num_epochs: int = field(default=5, metadata={"help": "PPO epochs per iteration"})
+    learning_rate: float = field(default=3e-4, metadata={"help": "Adam step size"})
+    gamma: float = field(default=0.99, metadata={"help": "discount"})
+    entropy_coeff: float = field(default=0.01, metadata={"help": "entropy bonus"})
+    env_runners: int = field(default=0, metadata={"help": "remote EnvRunners (0: sample in the driver)"})
+    num_cpus: int = field(default=2, metadata={"help": "CPUs of the local Ray instance"})
+    seed: int = field(default=0, metadata={"help": "seed of RLlib and the evaluation"})
+    eval_episodes: int = field(default=20, metadata={"help": "episodes per evaluated policy"})
+    out: str = field(default="results/rllib_ppo", metadata={"help": "output directory"})
+
+
+def env_config(config: Config) -> dict[str, Any]:
+    """Keywords of ``rescue_v0.parallel_env``; RLlib passes them to ``rllib_env``."""
+    kwargs: dict[str, Any] = {"scenario": config.scenario, "obs_mode": config.obs_mode}
+    if config.max_cycles is not None:
+        kwargs["max_cycles"] = config.max_cycles
+    return kwargs
+
+
+def make_env(config: Config) -> Any:
+    return rescue_v0.parallel_env(**env_config(config))
+
+
+def build_algorithm(config: Config) -> Any:
+    """The PPO algorithm with one RLModule per agent type."""
+    from ray.rllib.algorithms.ppo import PPOConfig
+    from ray.rllib.core.rl_module.multi_rl_module import MultiRLModuleSpec
+    from ray.rllib.core.rl_module.rl_module import RLModuleSpec
+    from ray.tune.registry import register_env
+
+    register_env("hadq_rescue", rllib_env)
+    types = sorted(agent_groups(make_env(config)))
+    ppo = (
+        PPOConfig()
+        .environment("hadq_rescue", env_config=env_config(config))
+        .multi_agent(policies=set(types), policy_mapping_fn=policy_mapping_fn)
+        .rl_module(rl_module_spec=MultiRLModuleSpec(rl_module_specs={t: RLModuleSpec() for t in types}))
+        .env_runners(num_env_runners=config.env_runners)
+        .training(
+            train_batch_size_per_learner=config.batch_size,
+            minibatch_size=config.minibatch_size,
+            num_epochs=config.num_epochs,
+            lr=config.learning_rate,
+            gamma=config.gamma,
+            entropy_coeff=config.entropy_coeff,
+        )
+        .debugging(seed=config.seed)
+    )
+    return ppo.build_algo()
+
+
+def train(config: Config, checkpoint: Path) -> list[float]:
+    """Train, save the checkpoint, and return the mean episode return of each iteration."""
+    import ray
+
+    ray.init(num_cpus=config.num_cpus, include_dashboard=False, log_to_driver=False, ignore_reinit_error=True)
+    algo = build_algorithm(config)
+    curve = []
+    for _ in range(config.iterations):
+        result = algo.train()
+        curve.append(float(result["env_runners"].get("episode_return_mean", float("nan"))))
+    algo.save_to_path(str(checkpoint.resolve()))
+    algo.stop()
+    return curve
+
+
+def evaluate(config: Config, checkpoint: Path) -> dict[str, Any]:
+    """Mean returns of the saved modules (greedy) and of random policies, same episodes."""
+    import torch
+    from ray.rllib.core.rl_module.multi_rl_module import MultiRLModule
+
+    modules = MultiRLModule.from_checkpoint(checkpoint.resolve() / "learner_group" / "learner" / "rl_module")
+    env = make_env(config)
+
+    def learned(agent: str, observation: Any, info: Any) -> int:
+        batch = {"obs": torch.as_tensor(np.asarray(observation)[None])}
+        with torch.no_grad():
+            logits = modules[agent_type(agent)].forward_inference(batch)["action_dist_inputs"]
+        return int(torch.argmax(logits[0]))
+
+    n, seed = config.eval_episodes, config.seed
+    return {
+        "learned": summarize(episode_returns(env, learned, n, seed)),
+        "random": summarize(episode_returns(env, random_policy(env, seed), n, seed)),
+        "random_legal": summarize(episode_returns(env, random_policy(env, seed, legal_only=True), n, seed)),
+    }
+
+
+def versions() -> dict[str, str]:
+    names = ("hadq-env", "pettingzoo", "gymnasium", "numpy", "torch", "ray")
+    return {name: metadata.version(name) for name in names}
+
+
+def run(config: Config) -> dict[str, Any]:
+    out = Path(config.out)
+    out.mkdir(parents=True, exist_ok=True)
+    start = time.perf_counter()
+    curve = train(config, out / "checkpoint")
+    train_seconds = time.perf_counter() - start
+    results = {
+        "algorithm": "PPO, one RLModule per agent type (Ray RLlib, new API stack)",
+        "evaluation": evaluate(config, out / "checkpoint"),
+        "training_episode_return_mean": curve,
+        "train_seconds": round(train_seconds, 1),
+        "config": dataclasses.asdict(config),
+        "scenario_toml": make_env(config).scenario.to_toml(),
+        "versions": versions(),
+    }
+    (out / "results.json").write_text(json.dumps(results, indent=2) + "\n", encoding="utf-8")
+    ev = results["evaluation"]
+    print(
+        f"rllib_ppo: mean return learned {ev['learned']['mean_return']:.1f}, "
+        f"random {ev['random']['mean_return']:.1f}, random legal {ev['random_legal']['mean_return']:.1f} "
+        f"({config.eval_episodes} episodes; {train_seconds:.0f}s training) -> {out / 'results.json'}"
+    )
+    return results
+
+
+def parse_args(argv: list[str] | None = None) -> Config:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    for f in dataclasses.fields(Config):
+        kind = {"int | None": int, "int": int, "float": float}.get(str(f.type), str)
+        flag = f"--{f.name.replace('_', '-')}"
+        parser.add_argument(flag, type=kind, default=f.default, help=f.metadata["help"])
+    return Config(**vars(parser.parse_args(argv)))
+
+
+def main(argv: list[str] | None = None) -> dict[str, Any]:
+    return run(parse_args(argv))
+
+
+if __name__ == "__main__":
+    main()
