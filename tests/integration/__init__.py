@@ -1,0 +1,1 @@
+"""Tests that train with external MARL libraries (marked ``integration``) and their helpers."""
