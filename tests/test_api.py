@@ -33,10 +33,13 @@ with warnings.catch_warnings():  # pettingzoo.test imports a classic env through
     )
 
 # PettingZoo's checks warn about anything odd; here every warning fails the test, except the
-# advice to name agents "<lowercase>_<n>": SPEC fixes the names as "H_0", "M_0".
+# advice to name agents "<lowercase>_<n>": SPEC fixes the names as "H_0", "M_0"; and, on
+# pettingzoo < 1.28 (the declared floor is older), api_test's false alarm that a Discrete
+# observation (a numpy integer, as gymnasium's Discrete samples it) is not a NumPy array.
 pytestmark = [
     pytest.mark.filterwarnings("error"),
     pytest.mark.filterwarnings("ignore:We recommend agents to be named"),
+    pytest.mark.filterwarnings("ignore:Observation is not a NumPy array"),
 ]
 
 PRESETS = ("experiment1", "experiment2", "experiment3")
