@@ -7,7 +7,8 @@ its own RLModule, and an agent is mapped to the module of its type through the i
 (``hadq_env.integrations.policy_mapping_fn``: ``"H_0"`` -> ``"H"``). Agents that leave
 through the exit early simply stop stepping; RLlib's multi-agent episodes handle that.
 The env is built by ``hadq_env.integrations.rllib_env`` (RLlib's ``ParallelPettingZooEnv``
-around ``rescue_v0.parallel_env``, whose keywords are the ``env_config``).
+around ``rescue_v0.parallel_env``, whose keywords are the ``env_config``); the modules are
+RLlib's default MLPs over the ``flat`` observation.
 
 Writes to ``--out``: ``checkpoint/`` (the algorithm, ``Algorithm.from_checkpoint`` restores
 it) and ``results.json`` (the mean return of the learned greedy policies, re-loaded from the
@@ -42,7 +43,6 @@ from hadq_env.integrations import (
 @dataclass
 class Config:
     scenario: str = field(default="experiment2", metadata={"help": "preset name or path to a .toml"})
-    obs_mode: str = field(default="flat", metadata={"help": "observation mode (flat or grid)"})
     max_cycles: int | None = field(default=None, metadata={"help": "override the scenario's horizon"})
     iterations: int = field(default=50, metadata={"help": "RLlib training iterations"})
     batch_size: int = field(default=2000, metadata={"help": "env steps per iteration (per learner)"})
@@ -60,7 +60,7 @@ class Config:
 
 def env_config(config: Config) -> dict[str, Any]:
     """Keywords of ``rescue_v0.parallel_env``; RLlib passes them to ``rllib_env``."""
-    kwargs: dict[str, Any] = {"scenario": config.scenario, "obs_mode": config.obs_mode}
+    kwargs: dict[str, Any] = {"scenario": config.scenario, "obs_mode": "flat"}
     if config.max_cycles is not None:
         kwargs["max_cycles"] = config.max_cycles
     return kwargs

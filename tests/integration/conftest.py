@@ -92,6 +92,5 @@ def doc_command() -> Callable[[str, Path], None]:
         argv = shlex.split(found[0])
         assert argv[:2] == ["python", "-m"], argv
         subprocess.run([sys.executable, *argv[1:], "--out", str(out)], cwd=ROOT, check=True, timeout=900)
-        assert (out / "results.json").is_file()
 
     return run

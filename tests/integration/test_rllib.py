@@ -36,7 +36,11 @@ def test_ppo_learns_the_corridor_with_one_module_per_type(
     argv += ["--minibatch-size", "125", "--learning-rate", "1e-3", "--eval-episodes", "5", "--out", str(out)]
     results = rllib_ppo.main(argv)
     learned = assert_beats_random(results)
-    print(f"rllib corridor: learned {learned}, random {results['evaluation']['random']['mean_return']}")
+    ev = results["evaluation"]
+    print(
+        f"rllib corridor: learned {learned}, random {ev['random']['mean_return']}, "
+        f"random legal {ev['random_legal']['mean_return']}"
+    )
     modules = out / "checkpoint" / "learner_group" / "learner" / "rl_module"
     assert sorted(p.name for p in modules.iterdir() if p.is_dir()) == ["H", "M"]
     assert json.loads((out / "results.json").read_text()) == results
@@ -78,3 +82,4 @@ def test_docs_example_runs(doc_examples, tmp_path, monkeypatch):
 
 def test_docs_command_runs(doc_command, tmp_path):
     doc_command("rllib-cli", tmp_path / "out")
+    assert (tmp_path / "out" / "results.json").is_file()

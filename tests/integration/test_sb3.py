@@ -26,7 +26,11 @@ def test_ppo_learns_the_corridor(corridor_toml, tmp_path, assert_beats_random):
     argv += ["--batch-size", "128", "--learning-rate", "1e-3", "--eval-episodes", "5", "--out", str(out)]
     results = sb3_ppo.main(argv)
     learned = assert_beats_random(results)
-    print(f"sb3 corridor: learned {learned}, random {results['evaluation']['random']['mean_return']}")
+    ev = results["evaluation"]
+    print(
+        f"sb3 corridor: learned {learned}, random {ev['random']['mean_return']}, "
+        f"random legal {ev['random_legal']['mean_return']}"
+    )
     assert (out / "model.zip").is_file()
     assert json.loads((out / "results.json").read_text()) == results
     assert results["versions"]["stable-baselines3"]
@@ -83,3 +87,4 @@ def test_docs_example_runs(doc_examples, tmp_path, monkeypatch):
 
 def test_docs_command_runs(doc_command, tmp_path):
     doc_command("sb3-cli", tmp_path / "out")
+    assert (tmp_path / "out" / "results.json").is_file()

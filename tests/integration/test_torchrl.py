@@ -88,7 +88,11 @@ def test_ippo_learns_the_corridor(corridor_toml, tmp_path, assert_beats_random):
     argv += ["--minibatch-size", "100", "--learning-rate", "1e-3", "--eval-episodes", "5", "--out", str(out)]
     results = torchrl_ippo.main(argv)
     learned = assert_beats_random(results)
-    print(f"torchrl corridor: learned {learned}, random {results['evaluation']['random']['mean_return']}")
+    ev = results["evaluation"]
+    print(
+        f"torchrl corridor: learned {learned}, random {ev['random']['mean_return']}, "
+        f"random legal {ev['random_legal']['mean_return']}"
+    )
     assert (out / "policy.pt").is_file()
     assert json.loads((out / "results.json").read_text()) == results
 
@@ -101,3 +105,4 @@ def test_docs_example_runs(doc_examples, tmp_path, monkeypatch):
 
 def test_docs_command_runs(doc_command, tmp_path):
     doc_command("torchrl-cli", tmp_path / "out")
+    assert (tmp_path / "out" / "results.json").is_file()
