@@ -458,7 +458,7 @@ def test_a_registered_backend_plugs_into_the_scripts(
     options = seen["options"]
     assert isinstance(options, backends.BackendOptions)
     assert options.jobs == 1
-    assert options.extra == {"fake_level": 3}
+    assert options.extra["fake_level"] == 3  # (other backends add their own options too)
     saved = [json.loads((tmp_path / r).read_text()) for r in _run_files(tmp_path)]
     assert {d["spec"]["learner"] for d in saved} == {"fake-v1"}
     assert {d["meta"]["backend"] for d in saved} == {"fake"}
