@@ -162,6 +162,7 @@ SCALAR = Backend(name="scalar", learner="scalar", run=_run_scalar)
 BACKENDS: dict[str, str] = {
     "scalar": "baselines.backends:SCALAR",
     "vector": "baselines.vector_qlearning:VECTOR",
+    "ray": "baselines.ray_backend:RAY",
 }
 # What --backend is when it is not given.
 DEFAULT_BACKEND = "vector"  # issue 4: batched by default; --backend scalar is the readable learner
