@@ -76,3 +76,11 @@ def test_address_joins_a_running_cluster(tmp_path):
         assert sorted(bool(job["IsDead"]) for job in jobs) == [False, True]
     finally:
         ray.shutdown()
+
+
+def test_docs_command_runs(doc_command, tmp_path):
+    out = tmp_path / "out"
+    doc_command("ray-cli", out)
+    assert (out / "report.md").is_file()
+    assert len(runs(out)) == 2
+    assert {json.loads(p.read_text())["meta"]["backend"] for p in (out / "runs").rglob("*.json")} == {"ray"}
