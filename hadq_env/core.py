@@ -64,6 +64,9 @@ class World:
     needs: tuple[int, ...]  # per kind
     find: tuple[tuple[float, ...], ...]  # [type][kind]
     distance: tuple[float, ...]  # per cell: Euclidean distance to the exit
+    outcome: tuple[tuple[tuple[Event, int, float], ...], ...]  # per cell, per action (stay always last)
+    """``(event, destination, reward)`` if no agent, target or exit interferes, shaping included:
+    precomputed so that the common step (a plain move, stay or bump) is one lookup per agent."""
 
     @classmethod
     def from_scenario(cls, scenario: Scenario) -> World:
@@ -88,6 +91,18 @@ class World:
             target_at[cell] = j
         er, ec = p.exit
         rewards = scenario.rewards
+        distance = tuple(math.hypot(r - er, c - ec) for r in range(rows) for c in range(cols))
+        outcome = []
+        for cell, dests in enumerate(next_cell):
+            plain: list[tuple[Event, int, float]] = []
+            for dest in dests[:STAY]:
+                if dest == NO_CELL:
+                    plain.append((_BUMP, cell, _shaped(rewards.bump, 0.0, 0.0, 0.0)))
+                else:
+                    reward = _shaped(rewards.step, distance[cell], distance[dest], scenario.shaping)
+                    plain.append((_MOVE, dest, reward))
+            plain.append((_STAY, cell, _shaped(rewards.step, 0.0, 0.0, 0.0)))  # also without allow_stay
+            outcome.append(tuple(plain))
         return cls(
             scenario=scenario,
             rows=rows,
@@ -106,7 +121,8 @@ class World:
             counts_for=tuple(tuple(t in scenario.target_kinds[k].clear_by for k in kinds) for t in types),
             needs=tuple(scenario.target_kinds[k].needs for k in kinds),
             find=tuple(tuple(rewards.find.get(t, {}).get(k, 0.0) for k in kinds) for t in types),
-            distance=tuple(math.hypot(r - er, c - ec) for r in range(rows) for c in range(cols)),
+            distance=distance,
+            outcome=tuple(outcome),
         )
 
     @property
@@ -178,36 +194,34 @@ def step(world: World, state: State, actions: list[int]) -> tuple[list[float], l
     n = len(state.pos)
     scn = world.scenario
     rewards_cfg = scn.rewards
+    shaping = scn.shaping
+    distance = world.distance
     pos = state.pos
     active = state.active
     events: list[Event] = [_NONE] * n
+    rewards = [0.0] * n  # each agent's base reward with shaping, set with its outcome below
     dest = [NO_CELL] * n
     exit_open = not scn.exit_requires_clear or state.present == 0  # State.exit_open, inlined
     exit_cell = world.exit_cell
     free_cell = exit_cell if exit_open else NO_CELL
 
-    # 1. Bumps and stays; the rest want to move. ``wanted`` collects the destinations that
-    #    can conflict, so that the common case needs no collision bookkeeping.
-    next_cell = world.next_cell
+    # 1. Bumps and stays; the rest want to move. ``world.outcome`` holds each agent's event,
+    #    destination and reward as if nothing else interfered; ``wanted`` collects the
+    #    destinations that can conflict, so that the common case needs no collision bookkeeping.
+    outcome = world.outcome
     movers = []
     wanted: set[int] = set()
     may_conflict = False
     for i in range(n):
-        if not active[i]:
-            continue
-        a = actions[i]
-        if a == STAY:
-            events[i] = _STAY
-            continue
-        d = next_cell[pos[i]][a]
-        if d == NO_CELL:
-            events[i] = _BUMP
-        else:
-            dest[i] = d
-            movers.append(i)
-            if d != free_cell:
-                may_conflict = may_conflict or d in wanted
-                wanted.add(d)
+        if active[i]:
+            e, d, rewards[i] = outcome[pos[i]][actions[i]]
+            events[i] = e
+            if e is _MOVE:
+                dest[i] = d
+                movers.append(i)
+                if d != free_cell:
+                    may_conflict = may_conflict or d in wanted
+                    wanted.add(d)
 
     # 2. Collisions among the moves, to a fixed point. Moves onto an open exit never
     #    conflict: agents leave the grid there.
@@ -219,29 +233,31 @@ def step(world: World, state: State, actions: list[int]) -> tuple[list[float], l
     if may_conflict:
         blocked = _blocked_movers(n, pos, active, dest, movers, free_cell)
         if blocked:
+            collision = _shaped(rewards_cfg.collision, 0.0, 0.0, 0.0)  # blocked agents stay put
             occupant = {pos[i]: i for i in range(n) if active[i]}
             for i in blocked:
-                events[i] = Event.COLLISION
+                events[i] = _COLLISION
+                rewards[i] = collision
                 dest[i] = NO_CELL
             for i in blocked:
                 j = occupant.get(world.next_cell[pos[i]][actions[i]], -1)
-                if j >= 0 and dest[j] == NO_CELL and events[j] != Event.BUMP:
-                    events[j] = Event.COLLISION  # run into while standing still
+                if j >= 0 and dest[j] == NO_CELL and events[j] is not _BUMP:
+                    events[j] = _COLLISION  # run into while standing still
+                    rewards[j] = collision
             movers = [i for i in movers if dest[i] != NO_CELL]
 
-    rewards = [0.0] * n
     terminated = [False] * n
-    before = pos.copy()
+    bonus: list[float] | None = None  # joint payouts to the other visitors of a cleared target
 
     # 3. Unblocked agents move, and 4. targets (one loop: no target rule reads another
     #    agent's position, and two movers never share a cell with a target).
     target_at = world.target_at
     at_exit = []
     for i in movers:
+        src = pos[i]
         cell = pos[i] = dest[i]
-        events[i] = _MOVE
         if cell == exit_cell:
-            at_exit.append(i)
+            at_exit.append((i, src))
             continue
         j = target_at[cell]
         if j == NO_CELL or not (state.present >> j) & 1:
@@ -256,53 +272,34 @@ def step(world: World, state: State, actions: list[int]) -> tuple[list[float], l
             needs = world.needs[kind]
             if state.visitors[j].bit_count() >= needs:
                 state.present &= ~(1 << j)
-                events[i] = Event.CLEAR
+                events[i] = _CLEAR
                 if needs > 1 and scn.joint_payout == "clear":
+                    if bonus is None:
+                        bonus = [0.0] * n
                     for k in range(n):
                         if k != i and active[k] and (state.visitors[j] >> k) & 1:
-                            rewards[k] += world.find[world.agent_type[k]][kind]
+                            bonus[k] += world.find[world.agent_type[k]][kind]
             else:
-                events[i] = Event.VISIT
+                events[i] = _VISIT
+                if scn.joint_payout != "visit":
+                    continue  # paid as a move
         else:
             if scn.partial_once and state.helpers[j] & bit:
                 continue
             state.helpers[j] |= bit
-            events[i] = Event.PARTIAL
+            events[i] = _PARTIAL
+        rewards[i] = _shaped(world.find[ty][kind], distance[src], distance[cell], shaping)
 
     # 5. Exit (open once every target is removed, if the scenario asks for that).
     if at_exit and (not scn.exit_requires_clear or state.present == 0):
-        for i in at_exit:
-            if pos[i] == exit_cell:
-                events[i] = _EXIT
-                terminated[i] = True
+        for i, src in at_exit:
+            events[i] = _EXIT
+            terminated[i] = True
+            rewards[i] = _shaped(rewards_cfg.exit, distance[src], distance[exit_cell], shaping)
 
-    # Base rewards by outcome, then distance shaping.
-    shaping = scn.shaping
-    distance = world.distance
-    for i in range(n):
-        if not active[i]:
-            continue
-        e = events[i]
-        if e is _MOVE or e is _STAY:
-            r = rewards_cfg.step
-        elif e is _BUMP:
-            r = rewards_cfg.bump
-        elif e is _COLLISION:
-            r = rewards_cfg.collision
-        elif e is _EXIT:
-            r = rewards_cfg.exit
-        elif e is _CLEAR or e is _PARTIAL or (e is _VISIT and scn.joint_payout == "visit"):
-            r = world.find[world.agent_type[i]][world.target_kind[target_at[pos[i]]]]
-        else:
-            r = rewards_cfg.step
-        if shaping:
-            d0, d1 = distance[before[i]], distance[pos[i]]
-            if d1 < d0:
-                r += shaping
-            elif d1 > d0:
-                r -= shaping
-        rewards[i] += r
-
+    # Joint payouts come on top of the base rewards, then the team sum.
+    if bonus is not None:
+        rewards = [bonus[i] + rewards[i] for i in range(n)]
     if scn.reward_mode == "team":
         total = sum(rewards[i] for i in range(n) if active[i])
         rewards = [total if active[i] else 0.0 for i in range(n)]
@@ -321,6 +318,18 @@ def step(world: World, state: State, actions: list[int]) -> tuple[list[float], l
                 active[i] = False
     state.events = events
     return rewards, terminated, truncated
+
+
+def _shaped(base: float, d0: float, d1: float, shaping: float) -> float:
+    """``base`` plus the distance shaping of a move from distance ``d0`` to ``d1``, added to
+    0.0 as every reward is (so a ``-0.0`` base pays ``0.0``)."""
+    r = base
+    if shaping:
+        if d1 < d0:
+            r += shaping
+        elif d1 > d0:
+            r -= shaping
+    return 0.0 + r
 
 
 def _blocked_movers(

@@ -99,8 +99,9 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
         self._mask_info = [_frozen(np.array(w.action_mask(c), np.int8)) for c in range(w.n_cells)]
         # numpy scalars are immutable, so the ``position`` observation of each cell is made once.
         self._cell_obs = [np.int64(c) for c in range(w.n_cells)] if self.obs_mode == "position" else None
-        self._live: set[str] = set()
-        self._live_source: list[str] = self.agents
+        # Every valid action value (int or numpy integer, by hash and equality) -> its int.
+        self._valid_actions = {a: a for a in range(w.n_actions)}
+        self._set_live(self.agents)
         self._state: State = core.reset(w)
 
     # ------------------------------------------------------------------ PettingZoo API
@@ -137,7 +138,7 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
             self._encoder.space.seed(seed)
         self._state = core.reset(self.world)
         self.agents = self.possible_agents.copy()
-        self._live, self._live_source = set(self.agents), self.agents
+        self._set_live(self.agents)
         observations = {a: self._encoder.encode(self._state, i) for i, a in enumerate(self.agents)}
         infos = {a: self._info(i) for i, a in enumerate(self.agents)}
         if self.render_mode == "human":
@@ -147,41 +148,61 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
     def step(
         self, actions: dict[str, Any]
     ) -> tuple[dict[str, Any], dict[str, float], dict[str, bool], dict[str, bool], dict[str, dict[str, Any]]]:
-        indices = self._check_actions(actions)
         live = self.agents
-        rewards, terminated, truncated = core.step(self.world, self._state, indices)
-        state = self._state
+        if self._live_source is not live:  # env.agents was replaced from outside
+            self._set_live(live)
         index = self._index
+        # Fast path for the actions: one plain integer in range for every live agent (a dict
+        # lookup in ``_valid_actions`` checks the range and converts). Anything else, errors
+        # included, takes the checking path.
+        indices: list[int] | None = None
+        if type(actions) is dict and len(actions) == len(live):
+            indices = [0] * len(self.possible_agents)
+            valid = self._valid_actions
+            for agent in live:
+                action = actions.get(agent)
+                if type(action) not in _PLAIN_INTS or action not in valid:
+                    indices = None
+                    break
+                indices[index[agent]] = valid[action]
+        if indices is None:
+            indices = self._checked_actions(actions)
+
+        rewards, terminated, truncated = core.step(self.world, self._state, indices)
+
+        state = self._state
         pos, events = state.pos, state.events
         cell_obs, encode = self._cell_obs, self._encoder.encode
         position_info, mask_info = self._position_info, self._mask_info
-        if cell_obs is not None and len(live) == len(pos):  # everyone was live: index order
-            obs = {a: cell_obs[c] for a, c in zip(live, pos, strict=False)}
-            infos = {
-                a: {"position": position_info[c], "action_mask": mask_info[c], "event": e}
-                for a, c, e in zip(live, pos, events, strict=False)
-            }
+        obs: dict[str, Any] = {}
+        infos: dict[str, dict[str, Any]] = {}
+        finished = True in terminated or True in truncated
+        if len(live) == len(pos):  # everyone was live: agent i is live[i]
+            if cell_obs is not None:
+                for a, c, e in zip(live, pos, events, strict=False):
+                    obs[a] = cell_obs[c]
+                    infos[a] = {"position": position_info[c], "action_mask": mask_info[c], "event": e}
+            else:
+                for i, a in enumerate(live):
+                    c = pos[i]
+                    obs[a] = encode(state, i)
+                    infos[a] = {"position": position_info[c], "action_mask": mask_info[c], "event": events[i]}
             rew = dict(zip(live, rewards, strict=False))
-            term = dict(zip(live, terminated, strict=False))
-            trunc = dict(zip(live, truncated, strict=False))
-            if True in terminated or True in truncated:
-                self.agents = [a for a in live if state.active[index[a]]]
-                self._live, self._live_source = set(self.agents), self.agents
-            if self.render_mode == "human":
-                self.render()
-            return obs, rew, term, trunc, infos
-        obs, rew, term, trunc, infos = {}, {}, {}, {}, {}
-        for a in live:
-            i = index[a]
-            cell = pos[i]
-            obs[a] = cell_obs[cell] if cell_obs is not None else encode(state, i)
-            rew[a] = rewards[i]
-            term[a] = terminated[i]
-            trunc[a] = truncated[i]
-            infos[a] = {"position": position_info[cell], "action_mask": mask_info[cell], "event": events[i]}
-        if any(terminated) or any(truncated):
-            self.agents = [a for a in live if state.active[index[a]]]
-            self._live, self._live_source = set(self.agents), self.agents
+        else:
+            rew = {}
+            for a in live:
+                i = index[a]
+                c = pos[i]
+                obs[a] = cell_obs[c] if cell_obs is not None else encode(state, i)
+                rew[a] = rewards[i]
+                infos[a] = {"position": position_info[c], "action_mask": mask_info[c], "event": events[i]}
+        if finished:
+            term = {a: terminated[index[a]] for a in live}
+            trunc = {a: truncated[index[a]] for a in live}
+            self._set_live([a for a in live if state.active[index[a]]])
+        else:  # nobody finished: copies of one all-False dict
+            term = self._live_false.copy()
+            trunc = self._live_false.copy()
         if self.render_mode == "human":
             self.render()
         return obs, rew, term, trunc, infos
@@ -231,20 +252,11 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
         if agent not in self._index:
             raise ValueError(f"unknown agent {agent!r}; agents are {', '.join(self.possible_agents)}")
 
-    def _check_actions(self, actions: dict[str, Any]) -> list[int]:
-        """The core's per-index actions. Fast path: a dict with one plain integer in range
-        for every live agent; anything else takes the checking path below."""
-        if self._live_source is not self.agents:  # env.agents was replaced from outside
-            self._live, self._live_source = set(self.agents), self.agents
-        if type(actions) is dict and len(actions) == len(self._live):
-            indices = [0] * len(self.possible_agents)
-            live, index, n_actions = self._live, self._index, self.world.n_actions
-            for agent, action in actions.items():
-                if agent not in live or type(action) not in _PLAIN_INTS or not 0 <= action < n_actions:
-                    return self._checked_actions(actions)
-                indices[index[agent]] = int(action)
-            return indices
-        return self._checked_actions(actions)
+    def _set_live(self, agents: list[str]) -> None:
+        """Make ``agents`` the live agents, with what ``step`` derives from them."""
+        self.agents = agents
+        self._live_source = agents
+        self._live_false = dict.fromkeys(agents, False)
 
     def _checked_actions(self, actions: dict[str, Any]) -> list[int]:
         if not isinstance(actions, dict):
