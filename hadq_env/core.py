@@ -226,10 +226,9 @@ def step(world: World, state: State, actions: list[int]) -> tuple[list[float], l
     # 2. Collisions among the moves, to a fixed point. Moves onto an open exit never
     #    conflict: agents leave the grid there.
     if wanted and not may_conflict:
-        for i in range(n):
-            if active[i] and pos[i] in wanted:
-                may_conflict = True
-                break
+        # A move into any agent's cell may conflict. Done agents count too, harmlessly: they
+        # sit on the exit, which is open from then on, and ``_blocked_movers`` is exact.
+        may_conflict = not wanted.isdisjoint(pos)
     if may_conflict:
         blocked = _blocked_movers(n, pos, active, dest, movers, free_cell)
         if blocked:

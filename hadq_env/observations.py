@@ -80,6 +80,15 @@ class ObservationEncoder:
                 padded[0] = 1.0
                 padded[:, r : r + world.rows, r : r + world.cols] = self._static
                 self._padded_static = padded
+            self._shape = shape
+            # For ``_full_view``: offsets into the flat grid, and its cache of the targets.
+            self._self_offset = 2 * n_cells
+            self._agent_offset = [(3 + world.agent_type[i]) * n_cells for i in range(world.n_agents)]
+            self._seen_present = -1
+            self._seen_visitors: list[int] = []
+            self._seen_helpers: list[int] = []
+            self._with_targets = np.zeros(0, np.float32)
+            self._visited_offsets: list[list[int]] = []
             if mode == "flat":
                 shape = (int(np.prod(shape)),)
             self.space = spaces.Box(0.0, 1.0, shape, np.float32)
@@ -89,8 +98,54 @@ class ObservationEncoder:
             return np.int64(state.pos[agent])
         if self.mode == "position_targets":
             return np.int64(state.pos[agent] + self.world.n_cells * state.present)
+        if self.view_radius is None:
+            flat = self._full_view(state, agent)
+            return flat if self.mode == "flat" else flat.reshape(self._shape)
         grid = self._grid(state, agent)
         return grid.ravel() if self.mode == "flat" else grid
+
+    def _full_view(self, state: State, agent: int) -> np.ndarray:
+        """The whole-grid view, flat (channel-major): a copy of the static channels with the
+        present targets, then one write per agent and per target this agent visited. The
+        target part is rebuilt only when ``present``, ``visitors`` or ``helpers`` change."""
+        if (
+            state.present != self._seen_present
+            or state.visitors != self._seen_visitors
+            or state.helpers != self._seen_helpers
+        ):
+            self._update_targets(state)
+        flat = self._with_targets.copy()
+        for offset in self._visited_offsets[agent]:
+            flat[offset] = 1.0
+        self_offset = self._self_offset
+        agent_offset = self._agent_offset
+        on_grid = state.on_grid
+        for i, cell in enumerate(state.pos):
+            if i == agent:
+                flat[self_offset + cell] = 1.0
+            elif on_grid[i]:
+                flat[agent_offset[i] + cell] = 1.0
+        return flat
+
+    def _update_targets(self, state: State) -> None:
+        w = self.world
+        n_cells = w.n_cells
+        target_channel = 3 + len(w.types)
+        visited = (target_channel + len(w.kinds)) * n_cells
+        flat = self._static.ravel().copy()
+        visited_offsets: list[list[int]] = [[] for _ in range(w.n_agents)]
+        for j, cell in enumerate(w.target_cell):
+            if (state.present >> j) & 1:
+                flat[(target_channel + w.target_kind[j]) * n_cells + cell] = 1.0
+                seen = state.visitors[j] | state.helpers[j]
+                for i in range(w.n_agents):
+                    if (seen >> i) & 1:
+                        visited_offsets[i].append(visited + cell)
+        self._with_targets = flat
+        self._visited_offsets = visited_offsets
+        self._seen_present = state.present
+        self._seen_visitors = state.visitors.copy()
+        self._seen_helpers = state.helpers.copy()
 
     def _grid(self, state: State, agent: int) -> np.ndarray:
         w = self.world
