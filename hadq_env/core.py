@@ -67,6 +67,8 @@ class World:
     outcome: tuple[tuple[tuple[Event, int, float], ...], ...]  # per cell, per action (stay always last)
     """``(event, destination, reward)`` if no agent, target or exit interferes, shaping included:
     precomputed so that the common step (a plain move, stay or bump) is one lookup per agent."""
+    rule_cells: frozenset[int]
+    """The target cells and the exit: a step whose movers reach none of them skips steps 4-5."""
 
     @classmethod
     def from_scenario(cls, scenario: Scenario) -> World:
@@ -123,6 +125,7 @@ class World:
             find=tuple(tuple(rewards.find.get(t, {}).get(k, 0.0) for k in kinds) for t in types),
             distance=distance,
             outcome=tuple(outcome),
+            rule_cells=frozenset((*target_cell, er * cols + ec)),
         )
 
     @property
@@ -191,18 +194,15 @@ def step(world: World, state: State, actions: list[int]) -> tuple[list[float], l
     """Advance every active agent at once, in place. ``actions[i]`` is agent ``i``'s action
     (ignored for inactive agents). Returns per-agent ``(rewards, terminated, truncated)``;
     the outcome of each agent is left in ``state.events``."""
-    n = len(state.pos)
-    scn = world.scenario
-    rewards_cfg = scn.rewards
-    shaping = scn.shaping
-    distance = world.distance
     pos = state.pos
     active = state.active
+    n = len(pos)
+    scn = world.scenario
     events: list[Event] = [_NONE] * n
     rewards = [0.0] * n  # each agent's base reward with shaping, set with its outcome below
     dest = [NO_CELL] * n
-    exit_open = not scn.exit_requires_clear or state.present == 0  # State.exit_open, inlined
     exit_cell = world.exit_cell
+    exit_open = not scn.exit_requires_clear or state.present == 0  # State.exit_open, inlined
     free_cell = exit_cell if exit_open else NO_CELL
 
     # 1. Bumps and stays; the rest want to move. ``world.outcome`` holds each agent's event,
@@ -232,7 +232,7 @@ def step(world: World, state: State, actions: list[int]) -> tuple[list[float], l
     if may_conflict:
         blocked = _blocked_movers(n, pos, active, dest, movers, free_cell)
         if blocked:
-            collision = _shaped(rewards_cfg.collision, 0.0, 0.0, 0.0)  # blocked agents stay put
+            collision = _shaped(scn.rewards.collision, 0.0, 0.0, 0.0)  # blocked agents stay put
             occupant = {pos[i]: i for i in range(n) if active[i]}
             for i in blocked:
                 events[i] = _COLLISION
@@ -248,53 +248,60 @@ def step(world: World, state: State, actions: list[int]) -> tuple[list[float], l
     terminated = [False] * n
     bonus: list[float] | None = None  # joint payouts to the other visitors of a cleared target
 
-    # 3. Unblocked agents move, and 4. targets (one loop: no target rule reads another
-    #    agent's position, and two movers never share a cell with a target).
-    target_at = world.target_at
-    at_exit = []
+    # 3. Unblocked agents move.
+    before = pos.copy()
     for i in movers:
-        src = pos[i]
-        cell = pos[i] = dest[i]
-        if cell == exit_cell:
-            at_exit.append((i, src))
-            continue
-        j = target_at[cell]
-        if j == NO_CELL or not (state.present >> j) & 1:
-            continue
-        ty = world.agent_type[i]
-        kind = world.target_kind[j]
-        bit = 1 << i
-        if world.counts_for[ty][kind]:
-            if state.visitors[j] & bit:
-                continue  # a repeated visit counts for nothing
-            state.visitors[j] |= bit
-            needs = world.needs[kind]
-            if state.visitors[j].bit_count() >= needs:
-                state.present &= ~(1 << j)
-                events[i] = _CLEAR
-                if needs > 1 and scn.joint_payout == "clear":
-                    if bonus is None:
-                        bonus = [0.0] * n
-                    for k in range(n):
-                        if k != i and active[k] and (state.visitors[j] >> k) & 1:
-                            bonus[k] += world.find[world.agent_type[k]][kind]
-            else:
-                events[i] = _VISIT
-                if scn.joint_payout != "visit":
-                    continue  # paid as a move
-        else:
-            if scn.partial_once and state.helpers[j] & bit:
-                continue
-            state.helpers[j] |= bit
-            events[i] = _PARTIAL
-        rewards[i] = _shaped(world.find[ty][kind], distance[src], distance[cell], shaping)
+        pos[i] = dest[i]
 
-    # 5. Exit (open once every target is removed, if the scenario asks for that).
-    if at_exit and (not scn.exit_requires_clear or state.present == 0):
-        for i, src in at_exit:
-            events[i] = _EXIT
-            terminated[i] = True
-            rewards[i] = _shaped(rewards_cfg.exit, distance[src], distance[exit_cell], shaping)
+    # 4. Targets and 5. exit, for the movers that reached a target's cell or the exit (most
+    #    steps reach none). No target rule reads another agent's position.
+    if not world.rule_cells.isdisjoint(dest):
+        target_at = world.target_at
+        at_exit = []
+        for i in movers:
+            cell = pos[i]
+            if cell == exit_cell:
+                at_exit.append(i)
+                continue
+            j = target_at[cell]
+            if j == NO_CELL or not (state.present >> j) & 1:
+                continue
+            ty = world.agent_type[i]
+            kind = world.target_kind[j]
+            bit = 1 << i
+            if world.counts_for[ty][kind]:
+                if state.visitors[j] & bit:
+                    continue  # a repeated visit counts for nothing
+                state.visitors[j] |= bit
+                needs = world.needs[kind]
+                if state.visitors[j].bit_count() >= needs:
+                    state.present &= ~(1 << j)
+                    events[i] = _CLEAR
+                    if needs > 1 and scn.joint_payout == "clear":
+                        if bonus is None:
+                            bonus = [0.0] * n
+                        for k in range(n):
+                            if k != i and active[k] and (state.visitors[j] >> k) & 1:
+                                bonus[k] += world.find[world.agent_type[k]][kind]
+                else:
+                    events[i] = _VISIT
+                    if scn.joint_payout != "visit":
+                        continue  # paid as a move
+            else:
+                if scn.partial_once and state.helpers[j] & bit:
+                    continue
+                state.helpers[j] |= bit
+                events[i] = _PARTIAL
+            d0, d1 = world.distance[before[i]], world.distance[cell]
+            rewards[i] = _shaped(world.find[ty][kind], d0, d1, scn.shaping)
+
+        # 5. Exit (open once every target is removed, if the scenario asks for that).
+        if at_exit and (not scn.exit_requires_clear or state.present == 0):
+            for i in at_exit:
+                events[i] = _EXIT
+                terminated[i] = True
+                d0, d1 = world.distance[before[i]], world.distance[exit_cell]
+                rewards[i] = _shaped(scn.rewards.exit, d0, d1, scn.shaping)
 
     # Joint payouts come on top of the base rewards, then the team sum.
     if bonus is not None:
