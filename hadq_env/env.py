@@ -97,6 +97,11 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
         w = self.world
         self._position_info = [_frozen(np.array(divmod(c, w.cols), np.int64)) for c in range(w.n_cells)]
         self._mask_info = [_frozen(np.array(w.action_mask(c), np.int8)) for c in range(w.n_cells)]
+        # Per cell, the info dict that ``step`` copies and completes with the event (never returned).
+        self._cell_info = [
+            {"position": self._position_info[c], "action_mask": self._mask_info[c], "event": Event.NONE}
+            for c in range(w.n_cells)
+        ]
         # numpy scalars are immutable, so the ``position`` observation of each cell is made once.
         self._cell_obs = [np.int64(c) for c in range(w.n_cells)] if self.obs_mode == "position" else None
         # Every valid action value (int or numpy integer, by hash and equality) -> its int.
@@ -173,20 +178,16 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
         state = self._state
         pos, events = state.pos, state.events
         cell_obs, encode = self._cell_obs, self._encoder.encode
-        position_info, mask_info = self._position_info, self._mask_info
+        cell_info = self._cell_info
         obs: dict[str, Any] = {}
         infos: dict[str, dict[str, Any]] = {}
         finished = True in terminated or True in truncated
         if len(live) == len(pos):  # everyone was live: agent i is live[i]
-            if cell_obs is not None:
-                for a, c, e in zip(live, pos, events, strict=False):
-                    obs[a] = cell_obs[c]
-                    infos[a] = {"position": position_info[c], "action_mask": mask_info[c], "event": e}
-            else:
-                for i, a in enumerate(live):
-                    c = pos[i]
-                    obs[a] = encode(state, i)
-                    infos[a] = {"position": position_info[c], "action_mask": mask_info[c], "event": events[i]}
+            for i, a in enumerate(live):
+                c = pos[i]
+                obs[a] = cell_obs[c] if cell_obs is not None else encode(state, i)
+                infos[a] = info = cell_info[c].copy()
+                info["event"] = events[i]
             rew = dict(zip(live, rewards, strict=False))
         else:
             rew = {}
@@ -195,7 +196,8 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
                 c = pos[i]
                 obs[a] = cell_obs[c] if cell_obs is not None else encode(state, i)
                 rew[a] = rewards[i]
-                infos[a] = {"position": position_info[c], "action_mask": mask_info[c], "event": events[i]}
+                infos[a] = info = cell_info[c].copy()
+                info["event"] = events[i]
         if finished:
             term = {a: terminated[index[a]] for a in live}
             trunc = {a: truncated[index[a]] for a in live}
