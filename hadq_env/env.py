@@ -181,23 +181,15 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
         cell_info = self._cell_info
         obs: dict[str, Any] = {}
         infos: dict[str, dict[str, Any]] = {}
+        rew: dict[str, float] = {}
+        for a in live:
+            i = index[a]
+            c = pos[i]
+            obs[a] = cell_obs[c] if cell_obs is not None else encode(state, i)
+            rew[a] = rewards[i]
+            infos[a] = info = cell_info[c].copy()
+            info["event"] = events[i]
         finished = True in terminated or True in truncated
-        if len(live) == len(pos):  # everyone was live: agent i is live[i]
-            for i, a in enumerate(live):
-                c = pos[i]
-                obs[a] = cell_obs[c] if cell_obs is not None else encode(state, i)
-                infos[a] = info = cell_info[c].copy()
-                info["event"] = events[i]
-            rew = dict(zip(live, rewards, strict=False))
-        else:
-            rew = {}
-            for a in live:
-                i = index[a]
-                c = pos[i]
-                obs[a] = cell_obs[c] if cell_obs is not None else encode(state, i)
-                rew[a] = rewards[i]
-                infos[a] = info = cell_info[c].copy()
-                info["event"] = events[i]
         if finished:
             term = {a: terminated[index[a]] for a in live}
             trunc = {a: truncated[index[a]] for a in live}
