@@ -283,7 +283,14 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--reps", type=int, default=5, help="interleaved repetitions per case")
     parser.add_argument("--seconds", type=float, default=1.0, help="timed stepping per measurement")
-    parser.add_argument("--cases", nargs="*", default=CASES, help="cases to run (default: all)")
+    parser.add_argument(
+        "--cases",
+        nargs="*",
+        default=CASES,
+        choices=CASES,
+        metavar="CASE",
+        help=f"cases to run (default: all of {', '.join(CASES)})",
+    )
     parser.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results" / "bench.json")
     parser.add_argument("--skip-reproduce", action="store_true", help="do not time baselines.reproduce")
     parser.add_argument("--skip-scaling", action="store_true", help="do not measure grid/agent scaling")
@@ -298,8 +305,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
 
     if args.worker:
-        value = run_case(args.worker, args.seconds, args.seed)
-        print(json.dumps({"case": args.worker, "steps_per_s": value}))
+        rate = run_case(args.worker, args.seconds, args.seed)
+        print(json.dumps({"case": args.worker, "steps_per_s": rate}))
         return 0
 
     machine = _machine()
@@ -310,13 +317,13 @@ def main(argv: list[str] | None = None) -> int:
         for case in args.cases:
             if case in skipped:
                 continue
-            value = _measure(case, args.seconds, seed=rep)
-            if value is None:
+            sample = _measure(case, args.seconds, seed=rep)
+            if sample is None:
                 skipped.add(case)
             else:
-                samples[case].append(value)
+                samples[case].append(sample)
 
-    summary = {
+    summary: dict[str, dict[str, Any]] = {
         c: {"median": statistics.median(v), "min": min(v), "max": max(v), "samples": v}
         for c, v in samples.items()
         if v
@@ -362,13 +369,15 @@ def main(argv: list[str] | None = None) -> int:
         result["scaling"] = scaling
     if not args.skip_reproduce:
         print("\ntiming python -m baselines.reproduce (defaults) ...", file=sys.stderr)
-        rep = measure_reproduce(args.reproduce_timeout, args.reproduce_args.split())
-        rep["args"] = args.reproduce_args
-        result["reproduce"] = rep
-        if "error" in rep:
-            print(f"baselines.reproduce: failed: {rep['error']}")
+        timing = measure_reproduce(args.reproduce_timeout, args.reproduce_args.split())
+        timing["args"] = args.reproduce_args
+        result["reproduce"] = timing
+        if "error" in timing:
+            print(f"baselines.reproduce: failed: {timing['error']}")
         else:
-            print(f"baselines.reproduce: {rep['wall_s']:.1f} s wall, peak RSS {rep['peak_rss_mb']:.0f} MB")
+            print(
+                f"baselines.reproduce: {timing['wall_s']:.1f} s wall, peak RSS {timing['peak_rss_mb']:.0f} MB"
+            )
     result["machine"]["load_average_after"] = list(os.getloadavg())
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=2) + "\n")
