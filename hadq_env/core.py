@@ -314,14 +314,15 @@ def step(world: World, state: State, actions: list[int]) -> tuple[list[float], l
     state.t += 1
     truncate = state.t >= scn.max_cycles
     truncated = [False] * n
-    for i in range(n) if truncate or True in terminated else ():
-        if active[i]:
-            if terminated[i]:
-                active[i] = False
-                state.on_grid[i] = False
-            elif truncate:
-                truncated[i] = True
-                active[i] = False
+    if truncate or True in terminated:  # most steps end nobody's episode
+        for i in range(n):
+            if active[i]:
+                if terminated[i]:
+                    active[i] = False
+                    state.on_grid[i] = False
+                elif truncate:
+                    truncated[i] = True
+                    active[i] = False
     state.events = events
     return rewards, terminated, truncated
 
