@@ -9,9 +9,11 @@ import dataclasses
 import inspect
 import itertools
 import textwrap
-from typing import Any, TypeVar, get_type_hints
+import types
+from collections.abc import Sequence
+from typing import Any, TypeVar, Union, get_args, get_origin, get_type_hints
 
-__all__ = ["add_dataclass_arguments", "dataclass_from_args", "field_docs", "parse_seeds"]
+__all__ = ["add_dataclass_arguments", "dataclass_from_args", "field_docs", "parse_dataclass", "parse_seeds"]
 
 T = TypeVar("T")
 
@@ -40,12 +42,26 @@ def field_docs(cls: type) -> dict[str, str]:
 
 
 def add_dataclass_arguments(parser: argparse.ArgumentParser, cls: type, title: str | None = None) -> None:
-    """Add one ``--name`` option per field of dataclass ``cls`` (bool, int, float and str fields)."""
-    group = parser.add_argument_group(title or cls.__name__)
+    """Add one ``--name`` option per field of dataclass ``cls`` (bool, int, float, str and
+    ``int | None`` fields), in an argument group titled ``title`` (default: the class name)."""
+    _add_fields(parser.add_argument_group(title or cls.__name__), cls)
+
+
+def parse_dataclass(cls: type[T], argv: Sequence[str] | None, description: str) -> T:
+    """A whole command line made of ``cls``'s fields: ``--help`` lists them as the parser's own
+    options (no group), so a script whose flags are one dataclass needs nothing else."""
+    parser = argparse.ArgumentParser(description=description)
+    _add_fields(parser, cls)
+    return dataclass_from_args(cls, parser.parse_args(argv))
+
+
+def _add_fields(container: argparse._ActionsContainer, cls: type) -> None:
     hints = get_type_hints(cls)
     docs = field_docs(cls)
     for f in dataclasses.fields(cls):
         kind = hints[f.name]
+        if _is_optional_int(kind):  # ``--max-cycles 7`` -> 7; absent -> the default (None)
+            kind = int
         if kind not in (bool, int, float, str):
             raise ValueError(
                 f"add_dataclass_arguments: field {cls.__name__}.{f.name} has unsupported type {kind}"
@@ -53,9 +69,16 @@ def add_dataclass_arguments(parser: argparse.ArgumentParser, cls: type, title: s
         flag = "--" + f.name.replace("_", "-")
         help_text = docs.get(f.name, "")  # the parser's formatter appends the default
         if kind is bool:
-            group.add_argument(flag, action=argparse.BooleanOptionalAction, default=f.default, help=help_text)
+            container.add_argument(
+                flag, action=argparse.BooleanOptionalAction, default=f.default, help=help_text
+            )
         else:
-            group.add_argument(flag, type=kind, default=f.default, help=help_text, dest=f.name)
+            container.add_argument(flag, type=kind, default=f.default, help=help_text, dest=f.name)
+
+
+def _is_optional_int(kind: Any) -> bool:
+    """``int | None`` (or ``Optional[int]``): parsed as an int, ``None`` only as the default."""
+    return get_origin(kind) in (Union, types.UnionType) and set(get_args(kind)) == {int, type(None)}
 
 
 def dataclass_from_args(cls: type[T], args: argparse.Namespace) -> T:
