@@ -17,17 +17,15 @@ checkpoint, against uniformly random policies, plus the scenario, the config and
 
 from __future__ import annotations
 
-import argparse
-import dataclasses
-import json
 import time
-from dataclasses import dataclass, field
-from importlib import metadata
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from baselines.cli import parse_dataclass
+from baselines.training_report import write_results
 from hadq_env import rescue_v0
 from hadq_env.integrations import (
     agent_groups,
@@ -42,20 +40,34 @@ from hadq_env.integrations import (
 
 @dataclass
 class Config:
-    scenario: str = field(default="experiment2", metadata={"help": "preset name or path to a .toml"})
-    max_cycles: int | None = field(default=None, metadata={"help": "override the scenario's horizon"})
-    iterations: int = field(default=50, metadata={"help": "RLlib training iterations"})
-    batch_size: int = field(default=2000, metadata={"help": "env steps per iteration (per learner)"})
-    minibatch_size: int = field(default=250, metadata={"help": "PPO minibatch size"})
-    num_epochs: int = field(default=5, metadata={"help": "PPO epochs per iteration"})
-    learning_rate: float = field(default=3e-4, metadata={"help": "Adam step size"})
-    gamma: float = field(default=0.99, metadata={"help": "discount"})
-    entropy_coeff: float = field(default=0.01, metadata={"help": "entropy bonus"})
-    env_runners: int = field(default=0, metadata={"help": "remote EnvRunners (0: sample in the driver)"})
-    num_cpus: int = field(default=2, metadata={"help": "CPUs of the local Ray instance"})
-    seed: int = field(default=0, metadata={"help": "seed of RLlib and the evaluation"})
-    eval_episodes: int = field(default=20, metadata={"help": "episodes per evaluated policy"})
-    out: str = field(default="results/rllib_ppo", metadata={"help": "output directory"})
+    scenario: str = "experiment2"
+    """preset name or path to a .toml"""
+    max_cycles: int | None = None
+    """override the scenario's horizon"""
+    iterations: int = 50
+    """RLlib training iterations"""
+    batch_size: int = 2000
+    """env steps per iteration (per learner)"""
+    minibatch_size: int = 250
+    """PPO minibatch size"""
+    num_epochs: int = 5
+    """PPO epochs per iteration"""
+    learning_rate: float = 3e-4
+    """Adam step size"""
+    gamma: float = 0.99
+    """discount"""
+    entropy_coeff: float = 0.01
+    """entropy bonus"""
+    env_runners: int = 0
+    """remote EnvRunners (0: sample in the driver)"""
+    num_cpus: int = 2
+    """CPUs of the local Ray instance"""
+    seed: int = 0
+    """seed of RLlib and the evaluation"""
+    eval_episodes: int = 20
+    """episodes per evaluated policy"""
+    out: str = "results/rllib_ppo"
+    """output directory"""
 
 
 def env_config(config: Config) -> dict[str, Any]:
@@ -135,43 +147,27 @@ def evaluate(config: Config, checkpoint: Path) -> dict[str, Any]:
     }
 
 
-def versions() -> dict[str, str]:
-    names = ("hadq-env", "pettingzoo", "gymnasium", "numpy", "torch", "ray")
-    return {name: metadata.version(name) for name in names}
-
-
 def run(config: Config) -> dict[str, Any]:
     out = Path(config.out)
     out.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
     curve = train(config, out / "checkpoint")
     train_seconds = time.perf_counter() - start
-    results = {
-        "algorithm": "PPO, one RLModule per agent type (Ray RLlib, new API stack)",
-        "evaluation": evaluate(config, out / "checkpoint"),
-        "training_episode_return_mean": curve,
-        "train_seconds": round(train_seconds, 1),
-        "config": dataclasses.asdict(config),
-        "scenario_toml": make_env(config).scenario.to_toml(),
-        "versions": versions(),
-    }
-    (out / "results.json").write_text(json.dumps(results, indent=2) + "\n", encoding="utf-8")
-    ev = results["evaluation"]
-    print(
-        f"rllib_ppo: mean return learned {ev['learned']['mean_return']:.1f}, "
-        f"random {ev['random']['mean_return']:.1f}, random legal {ev['random_legal']['mean_return']:.1f} "
-        f"({config.eval_episodes} episodes; {train_seconds:.0f}s training) -> {out / 'results.json'}"
+    return write_results(
+        "rllib_ppo",
+        config,
+        out,
+        algorithm="PPO, one RLModule per agent type (Ray RLlib, new API stack)",
+        evaluation=evaluate(config, out / "checkpoint"),
+        extra={"training_episode_return_mean": curve},
+        train_seconds=train_seconds,
+        scenario=make_env(config).scenario,
+        libraries=("ray",),
     )
-    return results
 
 
 def parse_args(argv: list[str] | None = None) -> Config:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    for f in dataclasses.fields(Config):
-        kind = {"int | None": int, "int": int, "float": float}.get(str(f.type), str)
-        flag = f"--{f.name.replace('_', '-')}"
-        parser.add_argument(flag, type=kind, default=f.default, help=f.metadata["help"])
-    return Config(**vars(parser.parse_args(argv)))
+    return parse_dataclass(Config, argv, description=__doc__.splitlines()[0])
 
 
 def main(argv: list[str] | None = None) -> dict[str, Any]:

@@ -18,38 +18,51 @@ policies, plus the scenario, the config and the library versions).
 
 from __future__ import annotations
 
-import argparse
-import dataclasses
-import json
 import time
-from dataclasses import dataclass, field
-from importlib import metadata
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from baselines.cli import parse_dataclass
+from baselines.training_report import write_results
 from hadq_env import rescue_v0
 from hadq_env.integrations import episode_returns, random_policy, sb3_vec_env, summarize
 
 
 @dataclass
 class Config:
-    scenario: str = field(default="experiment2", metadata={"help": "preset name or path to a .toml"})
-    obs_mode: str = field(default="flat", metadata={"help": "observation mode (flat or grid)"})
-    max_cycles: int | None = field(default=None, metadata={"help": "override the scenario's horizon"})
-    timesteps: int = field(default=200_000, metadata={"help": "agent steps to train for"})
-    n_copies: int = field(default=4, metadata={"help": "copies of the game in the vector env"})
-    n_steps: int = field(default=128, metadata={"help": "PPO rollout length per sub-env"})
-    batch_size: int = field(default=256, metadata={"help": "PPO minibatch size"})
-    n_epochs: int = field(default=10, metadata={"help": "PPO epochs per rollout"})
-    learning_rate: float = field(default=3e-4, metadata={"help": "Adam step size"})
-    gamma: float = field(default=0.99, metadata={"help": "discount"})
-    ent_coef: float = field(default=0.01, metadata={"help": "entropy bonus"})
-    seed: int = field(default=0, metadata={"help": "seed of the model and the evaluation"})
-    eval_episodes: int = field(default=20, metadata={"help": "episodes per evaluated policy"})
-    threads: int = field(default=1, metadata={"help": "torch CPU threads"})
-    out: str = field(default="results/sb3_ppo", metadata={"help": "output directory"})
+    scenario: str = "experiment2"
+    """preset name or path to a .toml"""
+    obs_mode: str = "flat"
+    """observation mode (flat or grid)"""
+    max_cycles: int | None = None
+    """override the scenario's horizon"""
+    timesteps: int = 200_000
+    """agent steps to train for"""
+    n_copies: int = 4
+    """copies of the game in the vector env"""
+    n_steps: int = 128
+    """PPO rollout length per sub-env"""
+    batch_size: int = 256
+    """PPO minibatch size"""
+    n_epochs: int = 10
+    """PPO epochs per rollout"""
+    learning_rate: float = 3e-4
+    """Adam step size"""
+    gamma: float = 0.99
+    """discount"""
+    ent_coef: float = 0.01
+    """entropy bonus"""
+    seed: int = 0
+    """seed of the model and the evaluation"""
+    eval_episodes: int = 20
+    """episodes per evaluated policy"""
+    threads: int = 1
+    """torch CPU threads"""
+    out: str = "results/sb3_ppo"
+    """output directory"""
 
 
 def make_env(config: Config) -> Any:
@@ -100,11 +113,6 @@ def evaluate(config: Config, model_path: Path) -> dict[str, Any]:
     }
 
 
-def versions() -> dict[str, str]:
-    names = ("hadq-env", "pettingzoo", "gymnasium", "numpy", "torch", "stable-baselines3", "supersuit")
-    return {name: metadata.version(name) for name in names}
-
-
 def run(config: Config) -> dict[str, Any]:
     out = Path(config.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -112,31 +120,20 @@ def run(config: Config) -> dict[str, Any]:
     model = train(config)
     model.save(out / "model.zip")
     train_seconds = time.perf_counter() - start
-    results = {
-        "algorithm": "PPO, one shared policy (SuperSuit + Stable-Baselines3)",
-        "evaluation": evaluate(config, out / "model.zip"),
-        "train_seconds": round(train_seconds, 1),
-        "config": dataclasses.asdict(config),
-        "scenario_toml": make_env(config).scenario.to_toml(),
-        "versions": versions(),
-    }
-    (out / "results.json").write_text(json.dumps(results, indent=2) + "\n", encoding="utf-8")
-    ev = results["evaluation"]
-    print(
-        f"sb3_ppo: mean return learned {ev['learned']['mean_return']:.1f}, "
-        f"random {ev['random']['mean_return']:.1f}, random legal {ev['random_legal']['mean_return']:.1f} "
-        f"({config.eval_episodes} episodes; {train_seconds:.0f}s training) -> {out / 'results.json'}"
+    return write_results(
+        "sb3_ppo",
+        config,
+        out,
+        algorithm="PPO, one shared policy (SuperSuit + Stable-Baselines3)",
+        evaluation=evaluate(config, out / "model.zip"),
+        train_seconds=train_seconds,
+        scenario=make_env(config).scenario,
+        libraries=("stable-baselines3", "supersuit"),
     )
-    return results
 
 
 def parse_args(argv: list[str] | None = None) -> Config:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    for f in dataclasses.fields(Config):
-        kind = {"int | None": int, "int": int, "float": float}.get(str(f.type), str)
-        flag = f"--{f.name.replace('_', '-')}"
-        parser.add_argument(flag, type=kind, default=f.default, help=f.metadata["help"])
-    return Config(**vars(parser.parse_args(argv)))
+    return parse_dataclass(Config, argv, description=__doc__.splitlines()[0])
 
 
 def main(argv: list[str] | None = None) -> dict[str, Any]:

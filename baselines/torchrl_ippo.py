@@ -20,17 +20,15 @@ random policies, plus the scenario, the config and the library versions).
 
 from __future__ import annotations
 
-import argparse
-import dataclasses
-import json
 import time
-from dataclasses import dataclass, field
-from importlib import metadata
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from baselines.cli import parse_dataclass
+from baselines.training_report import write_results
 from hadq_env import rescue_v0
 from hadq_env.integrations import (
     agent_type,
@@ -43,22 +41,38 @@ from hadq_env.integrations import (
 
 @dataclass
 class Config:
-    scenario: str = field(default="experiment2", metadata={"help": "preset name or path to a .toml"})
-    max_cycles: int | None = field(default=None, metadata={"help": "override the scenario's horizon"})
-    iterations: int = field(default=100, metadata={"help": "collect-and-train iterations"})
-    frames: int = field(default=1000, metadata={"help": "env steps collected per iteration"})
-    num_epochs: int = field(default=10, metadata={"help": "PPO epochs per iteration"})
-    minibatch_size: int = field(default=250, metadata={"help": "PPO minibatch size (agent steps)"})
-    hidden: int = field(default=64, metadata={"help": "width of the two hidden layers"})
-    learning_rate: float = field(default=3e-4, metadata={"help": "Adam step size"})
-    gamma: float = field(default=0.99, metadata={"help": "discount"})
-    lmbda: float = field(default=0.95, metadata={"help": "GAE lambda"})
-    clip_epsilon: float = field(default=0.2, metadata={"help": "PPO clip range"})
-    entropy_coeff: float = field(default=0.01, metadata={"help": "entropy bonus"})
-    seed: int = field(default=0, metadata={"help": "seed of torch and the evaluation"})
-    eval_episodes: int = field(default=20, metadata={"help": "episodes per evaluated policy"})
-    threads: int = field(default=1, metadata={"help": "torch CPU threads"})
-    out: str = field(default="results/torchrl_ippo", metadata={"help": "output directory"})
+    scenario: str = "experiment2"
+    """preset name or path to a .toml"""
+    max_cycles: int | None = None
+    """override the scenario's horizon"""
+    iterations: int = 100
+    """collect-and-train iterations"""
+    frames: int = 1000
+    """env steps collected per iteration"""
+    num_epochs: int = 10
+    """PPO epochs per iteration"""
+    minibatch_size: int = 250
+    """PPO minibatch size (agent steps)"""
+    hidden: int = 64
+    """width of the two hidden layers"""
+    learning_rate: float = 3e-4
+    """Adam step size"""
+    gamma: float = 0.99
+    """discount"""
+    lmbda: float = 0.95
+    """GAE lambda"""
+    clip_epsilon: float = 0.2
+    """PPO clip range"""
+    entropy_coeff: float = 0.01
+    """entropy bonus"""
+    seed: int = 0
+    """seed of torch and the evaluation"""
+    eval_episodes: int = 20
+    """episodes per evaluated policy"""
+    threads: int = 1
+    """torch CPU threads"""
+    out: str = "results/torchrl_ippo"
+    """output directory"""
 
 
 def make_env(config: Config) -> Any:
@@ -190,11 +204,6 @@ def evaluate(config: Config, path: Path) -> dict[str, Any]:
     }
 
 
-def versions() -> dict[str, str]:
-    names = ("hadq-env", "pettingzoo", "gymnasium", "numpy", "torch", "torchrl", "tensordict")
-    return {name: metadata.version(name) for name in names}
-
-
 def run(config: Config) -> dict[str, Any]:
     out = Path(config.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -202,31 +211,20 @@ def run(config: Config) -> dict[str, Any]:
     networks = train(config)
     save(config, networks, out / "policy.pt")
     train_seconds = time.perf_counter() - start
-    results = {
-        "algorithm": "IPPO, one actor and critic per agent type (TorchRL)",
-        "evaluation": evaluate(config, out / "policy.pt"),
-        "train_seconds": round(train_seconds, 1),
-        "config": dataclasses.asdict(config),
-        "scenario_toml": make_env(config).scenario.to_toml(),
-        "versions": versions(),
-    }
-    (out / "results.json").write_text(json.dumps(results, indent=2) + "\n", encoding="utf-8")
-    ev = results["evaluation"]
-    print(
-        f"torchrl_ippo: mean return learned {ev['learned']['mean_return']:.1f}, "
-        f"random {ev['random']['mean_return']:.1f}, random legal {ev['random_legal']['mean_return']:.1f} "
-        f"({config.eval_episodes} episodes; {train_seconds:.0f}s training) -> {out / 'results.json'}"
+    return write_results(
+        "torchrl_ippo",
+        config,
+        out,
+        algorithm="IPPO, one actor and critic per agent type (TorchRL)",
+        evaluation=evaluate(config, out / "policy.pt"),
+        train_seconds=train_seconds,
+        scenario=make_env(config).scenario,
+        libraries=("torchrl", "tensordict"),
     )
-    return results
 
 
 def parse_args(argv: list[str] | None = None) -> Config:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    for f in dataclasses.fields(Config):
-        kind = {"int | None": int, "int": int, "float": float}.get(str(f.type), str)
-        flag = f"--{f.name.replace('_', '-')}"
-        parser.add_argument(flag, type=kind, default=f.default, help=f.metadata["help"])
-    return Config(**vars(parser.parse_args(argv)))
+    return parse_dataclass(Config, argv, description=__doc__.splitlines()[0])
 
 
 def main(argv: list[str] | None = None) -> dict[str, Any]:
