@@ -25,16 +25,13 @@ from typing import Any
 import numpy as np
 
 from baselines.cli import parse_dataclass
-from baselines.training_report import write_results
+from baselines.training_report import against_random, write_results
 from hadq_env import rescue_v0
 from hadq_env.integrations import (
     agent_groups,
     agent_type,
-    episode_returns,
     policy_mapping_fn,
-    random_policy,
     rllib_env,
-    summarize,
 )
 
 
@@ -68,6 +65,10 @@ class Config:
     """episodes per evaluated policy"""
     out: str = "results/rllib_ppo"
     """output directory"""
+
+
+def parse_args(argv: list[str] | None = None) -> Config:
+    return parse_dataclass(Config, argv, description=__doc__.splitlines()[0])
 
 
 def env_config(config: Config) -> dict[str, Any]:
@@ -139,12 +140,7 @@ def evaluate(config: Config, checkpoint: Path) -> dict[str, Any]:
             logits = modules[agent_type(agent)].forward_inference(batch)["action_dist_inputs"]
         return int(torch.argmax(logits[0]))
 
-    n, seed = config.eval_episodes, config.seed
-    return {
-        "learned": summarize(episode_returns(env, learned, n, seed)),
-        "random": summarize(episode_returns(env, random_policy(env, seed), n, seed)),
-        "random_legal": summarize(episode_returns(env, random_policy(env, seed, legal_only=True), n, seed)),
-    }
+    return against_random(env, learned, config.eval_episodes, config.seed)
 
 
 def run(config: Config) -> dict[str, Any]:
@@ -164,10 +160,6 @@ def run(config: Config) -> dict[str, Any]:
         scenario=make_env(config).scenario,
         libraries=("ray",),
     )
-
-
-def parse_args(argv: list[str] | None = None) -> Config:
-    return parse_dataclass(Config, argv, description=__doc__.splitlines()[0])
 
 
 def main(argv: list[str] | None = None) -> dict[str, Any]:

@@ -26,9 +26,9 @@ from typing import Any
 import numpy as np
 
 from baselines.cli import parse_dataclass
-from baselines.training_report import write_results
+from baselines.training_report import against_random, write_results
 from hadq_env import rescue_v0
-from hadq_env.integrations import episode_returns, random_policy, sb3_vec_env, summarize
+from hadq_env.integrations import sb3_vec_env
 
 
 @dataclass
@@ -63,6 +63,10 @@ class Config:
     """torch CPU threads"""
     out: str = "results/sb3_ppo"
     """output directory"""
+
+
+def parse_args(argv: list[str] | None = None) -> Config:
+    return parse_dataclass(Config, argv, description=__doc__.splitlines()[0])
 
 
 def make_env(config: Config) -> Any:
@@ -105,12 +109,7 @@ def evaluate(config: Config, model_path: Path) -> dict[str, Any]:
         action, _ = model.predict(np.asarray(observation), deterministic=True)
         return int(action)
 
-    n, seed = config.eval_episodes, config.seed
-    return {
-        "learned": summarize(episode_returns(env, learned, n, seed)),
-        "random": summarize(episode_returns(env, random_policy(env, seed), n, seed)),
-        "random_legal": summarize(episode_returns(env, random_policy(env, seed, legal_only=True), n, seed)),
-    }
+    return against_random(env, learned, config.eval_episodes, config.seed)
 
 
 def run(config: Config) -> dict[str, Any]:
@@ -130,10 +129,6 @@ def run(config: Config) -> dict[str, Any]:
         scenario=make_env(config).scenario,
         libraries=("stable-baselines3", "supersuit"),
     )
-
-
-def parse_args(argv: list[str] | None = None) -> Config:
-    return parse_dataclass(Config, argv, description=__doc__.splitlines()[0])
 
 
 def main(argv: list[str] | None = None) -> dict[str, Any]:

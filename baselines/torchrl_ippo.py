@@ -28,13 +28,10 @@ from typing import Any
 import numpy as np
 
 from baselines.cli import parse_dataclass
-from baselines.training_report import write_results
+from baselines.training_report import against_random, write_results
 from hadq_env import rescue_v0
 from hadq_env.integrations import (
     agent_type,
-    episode_returns,
-    random_policy,
-    summarize,
     torchrl_env,
 )
 
@@ -73,6 +70,10 @@ class Config:
     """torch CPU threads"""
     out: str = "results/torchrl_ippo"
     """output directory"""
+
+
+def parse_args(argv: list[str] | None = None) -> Config:
+    return parse_dataclass(Config, argv, description=__doc__.splitlines()[0])
 
 
 def make_env(config: Config) -> Any:
@@ -196,12 +197,7 @@ def evaluate(config: Config, path: Path) -> dict[str, Any]:
         legal = torch.as_tensor(np.asarray(info["action_mask"]), dtype=torch.bool)
         return int(torch.argmax(torch.where(legal, logits, -torch.inf)))
 
-    n, seed = config.eval_episodes, config.seed
-    return {
-        "learned": summarize(episode_returns(env, learned, n, seed)),
-        "random": summarize(episode_returns(env, random_policy(env, seed), n, seed)),
-        "random_legal": summarize(episode_returns(env, random_policy(env, seed, legal_only=True), n, seed)),
-    }
+    return against_random(env, learned, config.eval_episodes, config.seed)
 
 
 def run(config: Config) -> dict[str, Any]:
@@ -221,10 +217,6 @@ def run(config: Config) -> dict[str, Any]:
         scenario=make_env(config).scenario,
         libraries=("torchrl", "tensordict"),
     )
-
-
-def parse_args(argv: list[str] | None = None) -> Config:
-    return parse_dataclass(Config, argv, description=__doc__.splitlines()[0])
 
 
 def main(argv: list[str] | None = None) -> dict[str, Any]:

@@ -1,6 +1,6 @@
-"""What the deep-RL baseline scripts (``sb3_ppo``, ``rllib_ppo``, ``torchrl_ippo``) write at the
-end of a run: ``results.json`` (evaluation, training time, config, scenario, library versions)
-and a one-line summary.
+"""How the deep-RL baseline scripts (``sb3_ppo``, ``rllib_ppo``, ``torchrl_ippo``) end a run: the
+learned policy against random ones on the same episodes, then ``results.json`` (evaluation,
+training time, config, scenario, library versions) and a one-line summary of it.
 
 Its own module rather than ``baselines/cli.py`` (which turns a dataclass into a command line and
 nothing else) or ``hadq_env.integrations`` (library glue for users of the env, not the project's
@@ -17,8 +17,9 @@ from pathlib import Path
 from typing import Any, ClassVar, Protocol
 
 from hadq_env import Scenario
+from hadq_env.integrations import Policy, episode_returns, random_policy, summarize
 
-__all__ = ["library_versions", "write_results"]
+__all__ = ["against_random", "library_versions", "write_results"]
 
 COMMON_LIBRARIES = ("hadq-env", "pettingzoo", "gymnasium", "numpy", "torch")
 """Every baseline script runs on these; each adds its own RL libraries after them."""
@@ -29,6 +30,18 @@ class RunConfig(Protocol):
 
     __dataclass_fields__: ClassVar[dict[str, Any]]
     eval_episodes: int
+
+
+def against_random(env: Any, learned: Policy, episodes: int, seed: int) -> dict[str, Any]:
+    """``summarize`` of the ``learned`` policy's returns, then of uniformly random and random legal
+    policies' on the same ``episodes`` seeded episodes: the ``evaluation`` of ``write_results``."""
+    return {
+        "learned": summarize(episode_returns(env, learned, episodes, seed)),
+        "random": summarize(episode_returns(env, random_policy(env, seed), episodes, seed)),
+        "random_legal": summarize(
+            episode_returns(env, random_policy(env, seed, legal_only=True), episodes, seed)
+        ),
+    }
 
 
 def library_versions(libraries: Sequence[str]) -> dict[str, str]:

@@ -13,8 +13,10 @@ import pytest
 
 from baselines import training_report
 from baselines.cli import field_docs, parse_dataclass
-from baselines.training_report import write_results
-from hadq_env import Scenario
+from baselines.training_report import against_random, write_results
+from hadq_env import Scenario, rescue_v0
+from hadq_env.core import RIGHT
+from hadq_env.integrations import episode_returns, random_policy, summarize
 
 SCRIPTS = ("sb3_ppo", "rllib_ppo", "torchrl_ippo")
 
@@ -105,3 +107,16 @@ def test_write_results(
         "rllib_ppo: mean return learned 10.0, random -3.0, random legal 1.0 "
         f"(3 episodes; 12s training) -> {tmp_path / 'results.json'}\n"
     )
+
+
+def test_against_random_is_the_three_summaries_on_the_same_episodes() -> None:
+    env = rescue_v0.parallel_env(Scenario.from_ascii("H..@\n", shaping=0.0, max_cycles=6, name="line"))
+
+    def right(agent: str, observation: object, info: object) -> int:
+        return RIGHT  # 2 moves at -1, then onto the exit at +100
+
+    ev = against_random(env, right, 3, 5)
+    assert list(ev) == ["learned", "random", "random_legal"]
+    assert ev["learned"] == summarize([{"H_0": 98.0}] * 3)
+    assert ev["random"] == summarize(episode_returns(env, random_policy(env, 5), 3, 5))
+    assert ev["random_legal"] == summarize(episode_returns(env, random_policy(env, 5, legal_only=True), 3, 5))
