@@ -165,7 +165,7 @@ BACKENDS: dict[str, str] = {
     "ray": "baselines.ray_backend:RAY",
 }
 # What --backend is when it is not given.
-DEFAULT_BACKEND = "vector"  # issue 4: batched by default; --backend scalar is the readable learner
+DEFAULT_BACKEND = "vector"  # batched by default; --backend scalar is the readable learner
 
 
 def get_backend(name: str) -> Backend:

@@ -1,1 +1,1 @@
-"""Speed benchmarks of hadq-env against its peers and two reference grids (issue 4)."""
+"""Speed benchmarks of hadq-env against its peers and two reference grids."""

@@ -1,4 +1,4 @@
-"""Benchmark hadq-env against its peers and two reference grids (issue 4).
+"""Benchmark hadq-env against its peers and two reference grids.
 
 One command runs everything::
 
@@ -46,7 +46,7 @@ CASES = [
     "numpy_ref_4096",
 ]
 
-# (name, numerator, denominator, target) -- the targets of issue 4.
+# (name, numerator, denominator, target) -- the targets we hold the env to.
 RATIOS = [
     ("ParallelEnv position / lb-foraging", "parallel_position", "lbforaging", 10.0),
     ("ParallelEnv position / plain-Python reference", "parallel_position", "plain_python", 0.5),

@@ -1,4 +1,4 @@
-"""The rules of the rescue world (SPEC section 3), in one place.
+"""The rules of the rescue world (docs/rules.md), in one place.
 
 Pure Python with no PettingZoo, Gymnasium or pygame: a :class:`World` holds the static
 tables compiled from a :class:`~hadq_env.scenario.Scenario`, a :class:`State` the

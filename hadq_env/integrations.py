@@ -7,7 +7,7 @@ places where a library's PettingZoo bridge and the environment do not meet on th
   per agent type, read from the agent id prefix (``"H_0"`` -> ``"H"``).
 - :class:`LiveActions` / :func:`torchrl_env`: TorchRL's ``PettingZooWrapper`` sends an action
   for every agent of a group, also for agents that have already left through the exit; the
-  environment rejects those (SPEC section 7), so the wrapper drops them.
+  environment rejects those (docs/rescue.md), so the wrapper drops them.
 - :func:`sb3_vec_env`: SuperSuit's ``concat_vec_envs_v1`` has no ``seed()``, which
   Stable-Baselines3 >= 2 calls when a model gets ``seed=...``; the returned vector env has one.
 - :func:`rllib_env`: an RLlib env creator (``register_env``) taking ``rescue_v0`` keywords.
@@ -45,7 +45,7 @@ __all__ = [
 
 
 def agent_type(agent_id: str) -> str:
-    """The agent type of an id: ``"H_0"`` -> ``"H"`` (ids are ``"{type}_{i}"``, SPEC section 2)."""
+    """The agent type of an id: ``"H_0"`` -> ``"H"`` (ids are ``"{type}_{i}"``)."""
     kind, sep, index = agent_id.rpartition("_")
     if not sep or not kind or not index.isdigit():
         raise ValueError(f"agent id {agent_id!r} is not of the form '<type>_<index>'")

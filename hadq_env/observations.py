@@ -1,4 +1,4 @@
-"""Observation encoders (SPEC section 5): ``flat``, ``grid`` (optionally egocentric),
+"""Observation encoders: ``flat``, ``grid`` (optionally egocentric),
 ``position`` and ``position_targets``, plus the global ``state()`` tensor."""
 
 from __future__ import annotations

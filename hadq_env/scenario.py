@@ -54,7 +54,7 @@ class TargetKind:
 
 @dataclass(frozen=True)
 class Rewards:
-    """Per-step rewards (SPEC section 3). ``find[type][kind]`` pays a counted or partial
+    """Per-step rewards (docs/rules.md). ``find[type][kind]`` pays a counted or partial
     visit of an agent of ``type`` to a target of ``kind``."""
 
     step: float = -1.0
@@ -149,7 +149,7 @@ class Scenario:
         **fields: Any,
     ) -> Scenario:
         """Build a scenario from a text map, deriving target kinds and rewards that are not
-        given (SPEC section 4). Other keywords set :class:`Scenario` fields."""
+        given (docs/scenarios.md). Other keywords set :class:`Scenario` fields."""
         unknown = sorted(set(fields) - _FIELD_NAMES)
         if unknown:
             raise TypeError(f"Scenario.from_ascii() got unknown keyword(s): {', '.join(unknown)}")

@@ -1,4 +1,4 @@
-"""The paper's presets on the paper map (SPEC section 4).
+"""The paper's presets on the paper map.
 
 The paper's figure of the scene is not available, so the 10 x 10 map is ours: starts
 top-left, exit bottom-right, walls between them, one target of each kind.

@@ -1,6 +1,6 @@
 """A batched rescue world: ``num_envs`` copies stepped in lockstep with numpy.
 
-:class:`RescueVectorEnv` applies the rules of :mod:`hadq_env.core` (SPEC section 3) to
+:class:`RescueVectorEnv` applies the rules of :mod:`hadq_env.core` (docs/rules.md) to
 every environment at once. It reads the same static tables (:class:`hadq_env.core.World`:
 ``next_cell``, ``target_cell``, ``target_kind``, ``counts_for``, ``needs``, ``find``,
 ``distance``, ``action_mask``) as numpy views and returns the same

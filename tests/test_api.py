@@ -1,4 +1,4 @@
-"""The public API (SPEC sections 2 and 5): PettingZoo's test battery over one table of
+"""The public API (docs/rescue.md): PettingZoo's test battery over one table of
 configurations, spaces, infos, the registry, keyword overrides, metadata, agent ids,
 determinism over many steps and resets, and pickling."""
 
@@ -33,7 +33,7 @@ with warnings.catch_warnings():  # pettingzoo.test imports a classic env through
     )
 
 # PettingZoo's checks warn about anything odd; here every warning fails the test, except the
-# advice to name agents "<lowercase>_<n>": SPEC fixes the names as "H_0", "M_0"; and, on
+# advice to name agents "<lowercase>_<n>": the package fixes the names as "H_0", "M_0"; and, on
 # pettingzoo < 1.28 (the declared floor is older), api_test's false alarm that a Discrete
 # observation (a numpy integer, as gymnasium's Discrete samples it) is not a NumPy array.
 pytestmark = [

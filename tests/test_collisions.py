@@ -1,4 +1,4 @@
-"""Simultaneous-move collisions (SPEC section 3, step 2) on small non-square maps: same cell,
+"""Simultaneous-move collisions (docs/rules.md, step 2) on small non-square maps: same cell,
 swaps, moving into an agent that stays put (by choice, by a bump, by being blocked), chains,
 rotations, and moves onto the exit; with the reward and event of every agent involved."""
 

@@ -1,4 +1,4 @@
-"""SPEC section 7: every bad input is a ValueError (TypeError for an unknown keyword) whose
+"""Bad input (docs/rules.md, errors): every bad input is a ValueError (TypeError for an unknown keyword) whose
 message names the problem and where; nothing crashes with a bare KeyError/IndexError."""
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Property-based tests over random valid maps, options and actions.
 
-Every step is checked against an independent reading of SPEC section 3 written here: which
+Every step is checked against an independent reading of the rules in docs/rules.md written here: which
 agents bump, which are blocked (same cell, swap, into an agent that stays put, to a fixed
 point), what each agent's event must be, and what the reward table pays for it. On top of
 that: no agent on an obstacle or sharing a cell, removed targets never come back, and every
@@ -40,7 +40,7 @@ OBS = st.sampled_from(
 
 
 class Reference:
-    """The rules of SPEC section 3, read independently of ``hadq_env.core``."""
+    """The rules of docs/rules.md, read independently of ``hadq_env.core``."""
 
     def __init__(self, scn: Scenario) -> None:
         self.scn = scn

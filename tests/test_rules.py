@@ -1,4 +1,4 @@
-"""Every row of SPEC section 3's reward table, on small non-square maps, with exact rewards,
+"""Every row of the reward table in docs/rules.md, on small non-square maps, with exact rewards,
 positions and events; plus the options that change the rules (joint payout, partial_once,
 exit_requires_clear, truncation, shaping, team rewards, allow_stay)."""
 

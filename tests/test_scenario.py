@@ -1,4 +1,4 @@
-"""Scenarios (SPEC section 4): text-map derivation rules, the paper presets exactly, random
+"""Scenarios (docs/scenarios.md): text-map derivation rules, the paper presets exactly, random
 target placement, TOML round trips and partial files, replace, and pickling."""
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 
 from hadq_env import Rewards, Scenario, TargetKind, rescue_v0, scenarios
 
-SPEC_MAP = """\
+PAPER_MAP_TEXT = """\
 H.........
 M...#.....
 ....#..h..
@@ -142,9 +142,9 @@ def test_scenario_is_frozen() -> None:
 
 
 def test_paper_map_is_the_spec_map() -> None:
-    assert scenarios.PAPER_MAP == SPEC_MAP
+    assert scenarios.PAPER_MAP == PAPER_MAP_TEXT
     for scn in (scenarios.experiment1(), scenarios.experiment2()):
-        assert "\n".join(scn.layout) + "\n" == SPEC_MAP
+        assert "\n".join(scn.layout) + "\n" == PAPER_MAP_TEXT
         assert scn.parsed.agent_starts == ((0, 0), (1, 0))
         assert scn.parsed.exit == (9, 9)
 
@@ -184,7 +184,7 @@ def test_experiment3_gradient(n: int) -> None:
     fixed = "".join(scn.layout)
     assert "h" not in fixed
     assert "m" not in fixed
-    assert scn.layout == tuple(row.replace("h", ".").replace("m", ".") for row in SPEC_MAP.splitlines())
+    assert scn.layout == tuple(row.replace("h", ".").replace("m", ".") for row in PAPER_MAP_TEXT.splitlines())
     assert dict(scn.random_targets) == {"h": math.ceil(n / 2), "m": n // 2}
     assert p.target_kinds.count("h") == math.ceil(n / 2)
     assert p.target_kinds.count("m") == n // 2
