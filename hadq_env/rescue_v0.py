@@ -1,6 +1,244 @@
-"""Version 0 of the rescue environment: ``parallel_env``, ``env`` and ``raw_env``.
+"""
+# Rescue
 
-The env card (actions, observations, arguments, version history) is ``docs/rescue.md``.
+A post-disaster rescue grid in which heterogeneous agents search for targets and leave
+through an exit: the environment of *Heterogeneous Agent Cooperative Planning Based on
+Q-Learning* (Gan, Liu, Wang, Ye; IJCTE 13(1), 2021), called HADQ there.
+
+This card is the docstring of the module `hadq_env.rescue_v0`, so `help(rescue_v0)` shows it;
+`docs/rescue.md` is the same text, and the tests check both against the code.
+
+| Import             | `from hadq_env import rescue_v0`                         |
+|--------------------|----------------------------------------------------------|
+| Actions            | Discrete                                                 |
+| Parallel API       | Yes                                                      |
+| Manual Control     | No                                                       |
+| Agents             | `agents= ['H_0', 'M_0']`                                 |
+| Agents             | 2                                                        |
+| Action Shape       | ()                                                       |
+| Action Values      | Discrete(4) (Discrete(5) with `allow_stay=True`)         |
+| Observation Shape  | (900,)                                                   |
+| Observation Values | [0, 1]                                                   |
+| State Shape        | (7, 10, 10)                                              |
+| State Values       | [0, 1]                                                   |
+
+The shapes are those of the default scenario (`"experiment2"`, the paper's 10 x 10 map with
+agent types `H` and `M` and target kinds `h`, `m`, `x`) in the default `obs_mode="flat"`;
+other scenarios and modes have the shapes given under Observation Space. An action is one
+integer (a `Discrete` space, whose shape is `()`), not a length-1 array.
+
+## Description
+
+The world is a grid of `rows x cols` cells, row 0 at the top. A cell is free or an obstacle,
+and everything outside the grid counts as an obstacle. There is one exit. Every agent has a
+type (an uppercase letter, e.g. `H` and `M` in the paper) and a start cell; every target has
+a kind (a lowercase letter) with a rule `TargetKind(clear_by, needs)`: the agent types whose
+visits count towards clearing it, and how many distinct such agents must have stepped on it
+before it is removed. In the paper's scenarios `h` is cleared by `H`, `m` by `M`, and `x` is
+the joint target, removed only when both an `H` and an `M` agent have found it.
+
+All agents move at once. One step:
+
+1. *Bump.* An agent whose move leads outside the grid or into an obstacle stays put.
+2. *Collision.* Two or more agents moving into the same cell, two agents swapping cells, or
+   an agent moving into a cell whose occupant stays put are blocked and stay put, repeated
+   until no new agent is blocked. A rotation in which every agent moves on is allowed. Moves
+   onto the (open) exit never conflict.
+3. Unblocked agents move.
+4. *Targets.* An agent that moved onto a present target whose `clear_by` holds its type, and
+   that has not visited it before, makes a *counted visit*; when the number of distinct
+   counted visitors reaches `needs` the target is removed. An agent of another type gives
+   *partial help* and the target stays.
+5. *Exit.* An agent that moved onto the exit is terminated and leaves the grid (and, after
+   this step, `env.agents`). With `exit_requires_clear=True` the exit is an ordinary free
+   cell until every target is removed.
+6. *Truncation.* After `max_cycles` steps all remaining agents are truncated.
+
+Agent ids are `"{type}_{i}"`, `i` counting the agents of that type from 0 in reading order
+(row by row, left to right) of their start cells; `possible_agents` lists all agents in that
+reading order. `rescue_v0.env()` is the AEC version (PettingZoo's `parallel_to_aec` plus the
+order-enforcing wrapper) and takes the same arguments; with pettingzoo >= 1.27,
+`pettingzoo.make("parallel", "hadq/rescue-v0", **kwargs)` works too. The environment
+pickles, so vectorising libraries can ship it to worker processes.
+
+Scenarios (maps, agent types, target kinds, rewards) are data: see
+[docs/scenarios.md](scenarios.md) for the text map legend and the TOML format.
+
+## Observation Space
+
+Every agent has the same observation space (the same cached object), and every observation's
+dtype is its space's dtype. `R x W` is the grid, `T` the number of agent types (in order of
+first appearance on the map, `H`, `M` for the paper), `K` the number of target kinds
+(sorted, `h`, `m`, `x` for the paper).
+
+The `"grid"` tensor has `C = 4 + T + K` channels, in this order (9 for the default scenario):
+
+1. obstacles (in egocentric views also the cells outside the grid),
+2. the exit,
+3. this agent (`self`),
+4. one channel per agent type: the *other* agents of that type on the grid,
+5. one channel per target kind: present targets,
+6. present targets this agent has already visited or helped.
+
+| `obs_mode` | space | default scenario |
+|---|---|---|
+| `"flat"` (default) | `Box(0, 1, (C*R*W,), float32)`: the `"grid"` tensor flattened | `(900,)` |
+| `"grid"` | `Box(0, 1, (C, R, W), float32)` | `(9, 10, 10)` |
+| `"grid"`, `view_radius=r` | `Box(0, 1, (C, 2r+1, 2r+1), float32)`, egocentric, outside cells as obstacles | `(9, 5, 5)` with `r=2` |
+| `"flat"`, `view_radius=r` | `Box(0, 1, (C*(2r+1)**2,), float32)` | `(225,)` with `r=2` |
+| `"position"` | `Discrete(R*W)`: `row*W + col`, the paper's tabular state | `Discrete(100)` |
+| `"position_targets"` | `Discrete(R*W*2**N)`, `N` the number of targets: `position + R*W*mask`, bit `j` of `mask` set while target `j` (targets in reading order) is present; more than 16 targets is a `ValueError` | `Discrete(3200)` (5 targets) |
+
+`view_radius` applies to `"flat"` and `"grid"` only. An agent that has left through the exit
+still sees itself on the exit cell in its last observation.
+
+`state()` returns the global grid as float32 `(C_s, R, W)` with `C_s = 2 + T + K` channels:
+obstacles, the exit, one channel per agent type (every agent of that type on the grid), one
+per target kind (present targets); `(7, 10, 10)` for the default scenario, matching
+`env.state_space`.
+
+## Action Space
+
+`Discrete(4)`: `0` up, `1` down, `2` left, `3` right (the paper's eq. 1). With
+`allow_stay=True`: `Discrete(5)` and `4` stay. An action may be a Python or numpy integer
+(or a one-element integer array); anything else, an out-of-range value, an action for an
+agent not in `env.agents` or a missing action for a live agent is a `ValueError` naming the
+agent and the value.
+
+## Rewards
+
+Per agent and step the base reward is exactly one row of this table, by the agent's own
+outcome (defaults are those of `Rewards()` and the paper presets):
+
+| outcome | event | reward | default |
+|---|---|---|---|
+| bumped (wall, obstacle, boundary) | `BUMP` | `rewards.bump` | -50 |
+| blocked by, or run into by, another agent (unless it bumped) | `COLLISION` | `rewards.collision` | -10 |
+| reached the exit | `EXIT` | `rewards.exit` | +100 |
+| counted visit that removes a `needs=1` target | `CLEAR` | `rewards.find[type][kind]` | 10 (own kind) |
+| partial help, first time this agent helps this target | `PARTIAL` | `rewards.find[type][kind]` | 5 (`from_ascii`), 4 (`experiment2`) |
+| counted visit to a `needs>=2` target | `VISIT` / `CLEAR` | see `joint_payout` | 10 |
+| anything else (move, stay, repeated partial help) | `MOVE` / `STAY` | `rewards.step` | -1 |
+
+The fields of `Rewards(step, bump, collision, exit, find)`:
+
+| Reward | Default | Meaning |
+|---|---|---|
+| `step` | `-1.0` | every step that earns nothing else |
+| `bump` | `-50.0` | moving into a wall, an obstacle or the boundary |
+| `collision` | `-10.0` | blocked by, or run into by, another agent |
+| `exit` | `100.0` | reaching the exit |
+| `find` | `{}` | `find[type][kind]`: clearing, partial help and joint visits; derived from the map when not given (see [docs/scenarios.md](scenarios.md)) |
+
+- `joint_payout="clear"` (default): a counted visit to a `needs>=2` target that does not yet
+  remove it earns `rewards.step` (event `VISIT`); when the target is removed, every agent
+  that made a counted visit to it and is still in the episode receives
+  `rewards.find[type][kind]` in that step: the remover as its base reward (event `CLEAR`),
+  the others on top of their own base reward. `joint_payout="visit"`: each counted visit
+  earns `rewards.find[type][kind]` at once.
+- `partial_once=True` (default): partial help is paid once per agent per target; `False`
+  pays it on every visit (the literal reading of the paper, which agents can exploit by
+  stepping on and off a target).
+- *Distance shaping* (the paper's eq. 10), added to every agent's reward each step:
+  `+shaping` if its Euclidean distance to the exit decreased, `-shaping` if it increased, 0
+  if unchanged. Default `shaping=1.0`; `0` turns it off.
+- `reward_mode="team"` gives every agent in the episode the sum of all agents' rewards of
+  that step; the default `"individual"` keeps the paper's per-agent rewards.
+
+## Infos
+
+`infos[agent]` is a dict with fixed keys, present after `reset` and every `step`, all
+numeric (so TorchRL can build specs from them):
+
+| key | value |
+|---|---|
+| `"position"` | `np.int64` array `[row, col]` |
+| `"action_mask"` | `np.int8` array of length `n_actions`: 1 for a move that is not a bump; stay is always 1 |
+| `"event"` | `hadq_env.Event` (an `IntEnum`): `NONE` after reset, then `MOVE`, `STAY`, `BUMP`, `COLLISION`, `CLEAR`, `PARTIAL`, `VISIT` or `EXIT` |
+
+Each step returns fresh dicts, but the two arrays are shared, read-only numpy arrays (one per
+cell, made once): copy them (`info["position"].copy()`) before changing them in place.
+
+## Arguments
+
+``` python
+rescue_v0.parallel_env(scenario="experiment2", *, obs_mode="flat", view_radius=None,
+                       render_mode=None, **overrides)
+rescue_v0.env(...)       # same arguments, AEC version
+rescue_v0.raw_env(...)   # same arguments, AEC version without wrappers
+```
+
+| Argument | Default | Meaning |
+|---|---|---|
+| `scenario` | `"experiment2"` | a preset name (`"experiment1"`, `"experiment2"`, `"experiment3"`), a `Scenario`, or a path to a `.toml` scenario file |
+| `obs_mode` | `"flat"` | `"flat"`, `"grid"`, `"position"` or `"position_targets"` (see Observation Space) |
+| `view_radius` | `None` | egocentric view of `2r+1` cells a side for `"flat"` and `"grid"`; `None` sees the whole grid |
+| `render_mode` | `None` | `None`, `"human"`, `"rgb_array"` or `"ansi"` |
+
+Every other keyword names a `Scenario` field and overrides it in the chosen scenario (e.g.
+`max_cycles=100`, `shaping=0.0`); an unknown keyword is a `TypeError` naming it. The
+defaults below are what a `Scenario` built with `Scenario.from_ascii` or from a TOML file
+gets when the field is not given; the presets use them too, except `name` and, for
+`experiment3`, `random_targets` and `layout_seed`. `required` means the field has no
+default; `derived` means it is derived from the map when not given.
+
+| Scenario field | Default | Meaning |
+|---|---|---|
+| `layout` | required | the text map, one string per row (see [docs/scenarios.md](scenarios.md)) |
+| `target_kinds` | derived | kind -> `TargetKind(clear_by, needs)` |
+| `rewards` | derived | a `Rewards` (see Rewards); `find` derived from the map |
+| `shaping` | `1.0` | distance shaping per step (0 turns it off) |
+| `random_targets` | `{}` | kind -> count of targets placed uniformly on free cells, drawn once with `layout_seed` |
+| `layout_seed` | `0` | seed of the random target placement (the same for every episode) |
+| `max_cycles` | `200` | steps before every remaining agent is truncated |
+| `allow_stay` | `False` | adds action `4` (stay) |
+| `joint_payout` | `"clear"` | `"clear"` or `"visit"` (see Rewards) |
+| `partial_once` | `True` | pay partial help once per agent and target |
+| `exit_requires_clear` | `False` | the exit opens only once every target is removed |
+| `reward_mode` | `"individual"` | `"individual"` or `"team"` |
+| `name` | `"custom"` | the scenario's name (the presets set `"experiment1"`, ...) |
+
+```python
+from hadq_env import rescue_v0, scenarios
+
+env = rescue_v0.parallel_env("experiment1", obs_mode="position", max_cycles=100, shaping=0.0)
+env = rescue_v0.parallel_env(scenarios.experiment3(n_targets=6, layout_seed=3))
+env = rescue_v0.parallel_env(scenarios.MAPS_DIR / "large_three_types.toml", render_mode="rgb_array")
+```
+
+## Rendering
+
+- `"rgb_array"`: a `uint8` array `(R*40, W*40, 3)`, 40 px cells as in the paper's tkinter
+  scene, drawn in numpy (no display needed). The paper's look (its section IV): agent types as
+  squares (the first type yellow, the second green, then cyan, magenta, orange, purple, pink,
+  brown), target kinds as triangles in distinct colours (crimson, coral, purple, teal, ...),
+  joint targets (kinds with `needs >= 2`) as black circles, obstacles as black blocks, the
+  exit as a blue circle, on a white background with thin grey grid lines. Removed targets
+  and agents that left through the exit are not drawn; an agent standing on a target is
+  drawn over it. Several joint kinds all look alike (`"ansi"` tells them apart).
+- `"ansi"`: the text map of the current state in the legend of [docs/scenarios.md](scenarios.md):
+  agents shown by their type letter, present targets by their kind letter.
+- `"human"`: the `rgb_array` frame in a pygame window at `metadata["render_fps"]` (10)
+  frames per second, drawn on `reset` and every `step`; `close()` closes it. pygame is
+  imported only when the window opens (`import hadq_env` and the other modes never load
+  it). If the user closes the window, later frames are dropped and the episode goes on.
+
+`render()` without a `render_mode` warns and returns `None`. The metadata:
+
+```python
+from hadq_env import rescue_v0
+
+assert rescue_v0.parallel_env().metadata == {
+    "name": "rescue_v0",
+    "render_modes": ["human", "rgb_array", "ansi"],
+    "render_fps": 10,
+    "is_parallelizable": True,
+}
+```
+
+## Version History
+
+- v0: initial release (0.1.0)
 """
 
 from __future__ import annotations

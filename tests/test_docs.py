@@ -1,20 +1,25 @@
-"""The docs stay true: the env card's arguments, defaults and shapes match the code, the
-TOML schema lists every key with its default, the shipped example scenarios load and run,
-and every Python snippet in README.md and docs/ executes."""
+"""The docs stay true: the env card (the module docstring of ``rescue_v0``, copied to
+docs/rescue.md) matches the code row by row, the TOML schema lists every key with its default,
+the shipped example scenarios load and run, and every Python snippet in README.md and docs/
+executes."""
 
 from __future__ import annotations
 
 import ast
 import dataclasses
+import importlib.util
 import inspect
+import pydoc
 import re
 import sys
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
+from pettingzoo import ParallelEnv
 
-from hadq_env import Rewards, Scenario, TargetKind, rescue_v0, scenarios
+from hadq_env import Event, Rewards, Scenario, TargetKind, rescue_v0, scenarios
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -26,14 +31,17 @@ README = ROOT / "README.md"
 RESCUE = ROOT / "docs" / "rescue.md"
 SCENARIOS_DOC = ROOT / "docs" / "scenarios.md"
 NO_DEFAULT = ("required", "derived")
+CARD = rescue_v0.__doc__ or ""
 
 
-def section(path: Path, title: str, level: int = 2) -> str:
-    """The text under the heading ``title`` up to the next heading of the same or a higher level."""
-    text = path.read_text(encoding="utf-8")
+def section(source: Path | str, title: str, level: int = 2) -> str:
+    """The text under the heading ``title`` up to the next heading of the same or a higher level,
+    in a file or (for the env card) a string."""
+    text = source.read_text(encoding="utf-8") if isinstance(source, Path) else source
+    name = source.name if isinstance(source, Path) else "the env card"
     marks = "#" * level
     match = re.search(rf"^{marks} {re.escape(title)}\n(.*?)(?=^#{{1,{level}}} |\Z)", text, re.S | re.M)
-    assert match, f"{path.name}: no section {marks} {title}"
+    assert match, f"{name}: no section {marks} {title}"
     return match.group(1)
 
 
@@ -67,11 +75,121 @@ def assert_same(documented: Any, actual: Any, where: str) -> None:
     assert type(documented) is type(actual), message
 
 
-# ---------------------------------------------------------------------- docs/rescue.md
+# ---------------------------------------------------------------------- the env card
+
+
+def test_env_card_is_the_module_docstring_and_docs_rescue_md():
+    assert CARD.startswith("\n# Rescue\n")
+    assert "| Import" in pydoc.render_doc(rescue_v0, renderer=pydoc.plaintext)
+    page = RESCUE.read_text(encoding="utf-8")
+    comment, body = page.split("-->\n\n", 1)
+    assert comment.startswith("<!--"), "docs/rescue.md: one comment, then the card"
+    assert body == CARD.strip() + "\n", (
+        "docs/rescue.md differs from the docstring of hadq_env/rescue_v0.py: edit the docstring, then "
+        "copy it below the page's comment (rescue_v0.__doc__.strip() plus a newline)"
+    )
+
+
+def header_rows() -> dict[str, list[str]]:
+    """The card's first table: row name -> values (``Agents`` has two rows)."""
+    rows: dict[str, list[str]] = {}
+    for line in CARD.split("\n## ", 1)[0].splitlines():
+        match = re.match(r"^\| ([A-Za-z ]+?)\s*\| (.*?)\s*\|$", line)
+        if match:
+            rows.setdefault(match.group(1), []).append(match.group(2))
+    return rows
+
+
+def value_range(space) -> str:
+    low, high = np.unique(space.low), np.unique(space.high)
+    assert len(low) == len(high) == 1, "one range for every entry"
+    return f"[{low[0]:g}, {high[0]:g}]"
+
+
+def test_env_card_header_matches_the_default_env():
+    env = rescue_v0.parallel_env()
+    action_space = env.action_space("H_0")
+    obs_space = env.observation_space("H_0")
+    rows = header_rows()
+    assert list(rows) == [
+        "Import", "Actions", "Parallel API", "Manual Control", "Agents", "Action Shape", "Action Values",
+        "Observation Shape", "Observation Values", "State Shape", "State Values",
+    ]  # fmt: skip
+    assert rows["Import"] == ["`from hadq_env import rescue_v0`"]
+    imported: dict[str, object] = {}
+    exec(unticked(rows["Import"][0]), imported)
+    assert imported["rescue_v0"] is rescue_v0
+    assert rows["Actions"] == [type(action_space).__name__] == ["Discrete"]
+    assert rows["Parallel API"] == ["Yes"]
+    assert isinstance(env, ParallelEnv)
+    has_play = importlib.util.find_spec("hadq_env.play") is not None
+    assert rows["Manual Control"] == ["Yes" if has_play else "No"]
+    assert rows["Agents"] == [f"`agents= {env.possible_agents}`", str(len(env.possible_agents))]
+    assert rows["Action Shape"] == [str(action_space.shape)] == ["()"]
+    stay_space = rescue_v0.parallel_env(allow_stay=True).action_space("H_0")
+    assert rows["Action Values"] == [f"{action_space} ({stay_space} with `allow_stay=True`)"]
+    assert rows["Observation Shape"] == [str(obs_space.shape)]
+    assert rows["Observation Values"] == [value_range(obs_space)]
+    assert rows["State Shape"] == [str(env.state_space.shape)]
+    assert rows["State Values"] == [value_range(env.state_space)]
+
+
+def test_env_card_outcome_table_matches_the_code():
+    """Every row of the reward-by-outcome table: its events, its reward field and its default."""
+    rows = [
+        [c.strip() for c in line.strip("|").split("|")]
+        for line in section(CARD, "Rewards").splitlines()
+        if line.startswith("| ") and line.count("|") == 5 and not line.startswith("| outcome")
+    ]
+    assert len(rows) == 7
+    defaults = Rewards()
+    experiment2 = scenarios.experiment2().rewards.find
+    derivation = inspect.signature(Scenario.from_ascii).parameters
+    events: set[Event] = set()
+    for _outcome, event_cell, reward, default in rows:
+        names = re.findall(r"`(\w+)`", event_cell)
+        assert names, event_cell
+        events.update(Event[name] for name in names)
+        field = re.fullmatch(r"`rewards\.(\w+)(?:\[type\]\[kind\])?`", reward)
+        if field is None:
+            assert reward == "see `joint_payout`"
+            assert default == "10"
+            assert float(default) == derivation["joint_reward"].default == experiment2["H"]["x"]
+        elif field.group(1) == "find":
+            if names == ["CLEAR"]:
+                assert default == "10 (own kind)"
+                assert derivation["own_reward"].default == experiment2["H"]["h"] == 10
+            else:
+                assert names == ["PARTIAL"]
+                assert default == "5 (`from_ascii`), 4 (`experiment2`)"
+                assert derivation["partial_reward"].default == 5
+                assert experiment2["H"]["m"] == experiment2["M"]["h"] == 4
+        else:
+            assert float(default) == getattr(defaults, field.group(1)), reward
+    assert events == set(Event) - {Event.NONE}
+
+
+def test_env_card_infos_table_matches_the_code():
+    rows = {
+        m.group(1): [m.group(2).strip()]
+        for m in re.finditer(r'^\| `"(\w+)"` \|(.*)\|$', section(CARD, "Infos"), re.M)
+    }
+    _, infos = rescue_v0.parallel_env().reset(seed=0)
+    info = infos["H_0"]
+    assert rows.keys() == info.keys()
+    assert rows["position"][0].startswith("`np.int64` array")
+    assert info["position"].dtype == np.int64
+    assert info["position"].shape == (2,)
+    assert rows["action_mask"][0].startswith("`np.int8` array of length `n_actions`")
+    assert info["action_mask"].dtype == np.int8
+    assert info["action_mask"].shape == (rescue_v0.parallel_env().action_space("H_0").n,)
+    listed = re.findall(r"`([A-Z]+)`", rows["event"][0])
+    assert listed == [e.name for e in Event]
+    assert info["event"] is Event.NONE
 
 
 def test_env_card_arguments_match_the_code():
-    rows = table_rows(section(RESCUE, "Arguments"))
+    rows = table_rows(section(CARD, "Arguments"))
     params = {
         name: p
         for name, p in inspect.signature(rescue_v0.parallel_env).parameters.items()
@@ -88,7 +206,7 @@ def test_env_card_arguments_match_the_code():
         if actual is dataclasses.MISSING:
             assert cells[0] in NO_DEFAULT, f"{name}: has no default in the code, doc says {cells[0]}"
         else:
-            assert_same(ast.literal_eval(unticked(cells[0])), actual, f"rescue.md argument {name}")
+            assert_same(ast.literal_eval(unticked(cells[0])), actual, f"env card argument {name}")
     # rescue_v0.env and raw_env take the same arguments as parallel_env
     for fn in (rescue_v0.env, rescue_v0.raw_env):
         assert (
@@ -98,8 +216,8 @@ def test_env_card_arguments_match_the_code():
 
 
 def test_env_card_signature_block_matches_the_code():
-    block = re.search(r"``` python\n(rescue_v0\.parallel_env\(.*?\))\n", section(RESCUE, "Arguments"), re.S)
-    assert block, "rescue.md: no signature block for rescue_v0.parallel_env"
+    block = re.search(r"``` python\n(rescue_v0\.parallel_env\(.*?\))\n", section(CARD, "Arguments"), re.S)
+    assert block, "env card: no signature block for rescue_v0.parallel_env"
     call = ast.parse(block.group(1).replace("*, ", "").replace("**overrides", "_overrides=0"), mode="eval")
     assert isinstance(call.body, ast.Call)
     keywords = {k.arg: ast.literal_eval(k.value) for k in call.body.keywords}
@@ -109,33 +227,16 @@ def test_env_card_signature_block_matches_the_code():
 
 
 def test_env_card_rewards_match_the_code():
-    rows = table_rows(section(RESCUE, "Rewards"))
+    rows = table_rows(section(CARD, "Rewards"))
     fields = {f.name: f for f in dataclasses.fields(Rewards)}
     assert set(rows) == set(fields)
     for name, cells in rows.items():
         assert_same(ast.literal_eval(unticked(cells[0])), field_default(fields[name]), f"Rewards.{name}")
 
 
-def test_env_card_header_matches_the_default_env():
-    env = rescue_v0.parallel_env()
-    header = section(RESCUE, "Rescue", level=1)
-    info: dict[str, list[str]] = {}
-    for line in header.splitlines():
-        match = re.match(r"^\| ([A-Za-z ]+?)\s*\| (.*?)\s*\|$", line)
-        if match:
-            info.setdefault(match.group(1), []).append(match.group(2))
-    assert info["Import"] == ["`from hadq_env import rescue_v0`"]
-    assert info["Agents"] == [f"`agents= {env.possible_agents}`", str(len(env.possible_agents))]
-    assert info["Parallel API"] == ["Yes"]
-    assert info["Observation Shape"] == [str(env.observation_space("H_0").shape)]
-    assert info["State Shape"] == [str(env.state_space.shape)]
-    assert info["Action Values"][0].startswith(str(env.action_space("H_0")))
-    assert str(rescue_v0.parallel_env(allow_stay=True).action_space("H_0")) in info["Action Values"][0]
-
-
 def test_env_card_observation_shapes_match_the_code():
     rows = [
-        line for line in section(RESCUE, "Observation Space").splitlines() if re.match(r'^\| `"\w+"`', line)
+        line for line in section(CARD, "Observation Space").splitlines() if re.match(r'^\| `"\w+"`', line)
     ]
     assert len(rows) == 6
     for row in rows:
@@ -147,7 +248,7 @@ def test_env_card_observation_shapes_match_the_code():
         space = rescue_v0.parallel_env(obs_mode=mode, view_radius=radius).observation_space("H_0")
         documented = re.findall(r"`([^`]+)`", cells[-1])[0]
         actual = str(space.shape) if mode in ("flat", "grid") else str(space)
-        assert documented == actual, f"rescue.md obs_mode {mode} (view_radius={radius})"
+        assert documented == actual, f"env card obs_mode {mode} (view_radius={radius})"
 
 
 # ---------------------------------------------------------------------- docs/scenarios.md
