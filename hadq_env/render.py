@@ -4,9 +4,10 @@
 The look follows the paper's tkinter scene (section IV): 40 px cells, agent types as
 squares (first type yellow, second green), target kinds as triangles in distinct colours,
 joint targets (``needs >= 2``) as black circles, obstacles as black blocks and the exit as
-a blue circle. The static part of a frame (background, grid, obstacles, exit) is drawn
-once per :class:`~hadq_env.core.World` and cached, so a frame costs one copy plus a few
-small sprite stamps.
+a blue circle. So that several joint kinds can be told apart, each joint circle carries its
+kind's letter in white (a 5 x 7 pixel font drawn at twice its size). The static part of a
+frame (background, grid, obstacles, exit) is drawn once per :class:`~hadq_env.core.World`
+and cached, so a frame costs one copy plus a few small sprite stamps.
 """
 
 from __future__ import annotations
@@ -26,11 +27,13 @@ __all__ = [
     "EXIT_COLOUR",
     "GRID_COLOUR",
     "JOINT_COLOUR",
+    "JOINT_LABEL_COLOUR",
     "OBSTACLE_COLOUR",
     "TARGET_COLOURS",
     "Window",
     "agent_colour",
     "ansi",
+    "glyph_mask",
     "kind_colour",
     "rgb_array",
 ]
@@ -44,6 +47,7 @@ GRID_COLOUR: Colour = (200, 200, 200)
 OBSTACLE_COLOUR: Colour = (0, 0, 0)
 EXIT_COLOUR: Colour = (0, 0, 255)
 JOINT_COLOUR: Colour = (0, 0, 0)
+JOINT_LABEL_COLOUR: Colour = (255, 255, 255)
 OUTLINE_COLOUR: Colour = (0, 0, 0)
 # Agent types in order of first appearance: the paper's yellow H and green M (Tk's colour
 # names), then a palette that stays clear of the target colours below.
@@ -74,6 +78,37 @@ _OUTLINE = 2  # dark border so yellow stays visible on white
 _TRIANGLE_INSET = 5
 _EXIT_RADIUS = 16
 _JOINT_RADIUS = 14
+_GLYPH_SCALE = 2  # a 5 x 7 glyph becomes 10 x 14 px, inside the joint circle
+
+# Lowercase letters (the target kinds' alphabet) in a 5 x 7 pixel font, one string per row.
+_FONT: dict[str, tuple[str, ...]] = {
+    "a": (".....", ".....", ".###.", "....#", ".####", "#...#", ".####"),
+    "b": ("#....", "#....", "#.##.", "##..#", "#...#", "#...#", "####."),
+    "c": (".....", ".....", ".###.", "#....", "#....", "#...#", ".###."),
+    "d": ("....#", "....#", ".##.#", "#..##", "#...#", "#...#", ".####"),
+    "e": (".....", ".....", ".###.", "#...#", "#####", "#....", ".###."),
+    "f": ("..##.", ".#..#", ".#...", "###..", ".#...", ".#...", ".#..."),
+    "g": (".....", ".####", "#...#", "#...#", ".####", "....#", ".###."),
+    "h": ("#....", "#....", "#.##.", "##..#", "#...#", "#...#", "#...#"),
+    "i": ("..#..", ".....", ".##..", "..#..", "..#..", "..#..", ".###."),
+    "j": ("...#.", ".....", "..##.", "...#.", "...#.", "#..#.", ".##.."),
+    "k": ("#....", "#....", "#..#.", "#.#..", "##...", "#.#..", "#..#."),
+    "l": (".##..", "..#..", "..#..", "..#..", "..#..", "..#..", ".###."),
+    "m": (".....", ".....", "##.#.", "#.#.#", "#.#.#", "#...#", "#...#"),
+    "n": (".....", ".....", "#.##.", "##..#", "#...#", "#...#", "#...#"),
+    "o": (".....", ".....", ".###.", "#...#", "#...#", "#...#", ".###."),
+    "p": (".....", ".....", "####.", "#...#", "####.", "#....", "#...."),
+    "q": (".....", ".....", ".####", "#...#", ".####", "....#", "....#"),
+    "r": (".....", ".....", "#.##.", "##..#", "#....", "#....", "#...."),
+    "s": (".....", ".....", ".####", "#....", ".###.", "....#", "####."),
+    "t": (".#...", ".#...", "###..", ".#...", ".#...", ".#..#", "..##."),
+    "u": (".....", ".....", "#...#", "#...#", "#...#", "#..##", ".##.#"),
+    "v": (".....", ".....", "#...#", "#...#", "#...#", ".#.#.", "..#.."),
+    "w": (".....", ".....", "#...#", "#...#", "#.#.#", "#.#.#", ".#.#."),
+    "x": (".....", ".....", "#...#", ".#.#.", "..#..", ".#.#.", "#...#"),
+    "y": (".....", ".....", "#...#", "#...#", ".####", "....#", ".###."),
+    "z": (".....", ".....", "#####", "...#.", "..#..", ".#...", "#####"),
+}
 
 
 def ansi(world: World, state: State) -> str:
@@ -102,7 +137,8 @@ def agent_colour(type_index: int) -> Colour:
 
 def kind_colour(world: World, kind_index: int) -> Colour:
     """The colour of target kind ``kind_index`` (index into ``world.kinds``): black for a
-    joint kind, otherwise the next triangle colour among the single-agent kinds."""
+    joint kind (its letter is drawn on it in white), otherwise the next triangle colour among
+    the single-agent kinds."""
     if world.needs[kind_index] >= 2:
         return JOINT_COLOUR
     rank = sum(1 for k in range(kind_index) if world.needs[k] < 2)
@@ -135,7 +171,7 @@ class _Art:
         self.background = _background(world)
         self.agent_sprites = [_square(agent_colour(t)) for t in range(len(world.types))]
         self.target_sprites = [
-            _layer(_circle_mask(_JOINT_RADIUS), JOINT_COLOUR)
+            _joint_circle(world.kinds[k])
             if world.needs[k] >= 2
             else _layer(_triangle_mask(), kind_colour(world, k))
             for k in range(len(world.kinds))
@@ -180,6 +216,25 @@ def _triangle_mask() -> np.ndarray:
     top, bottom = _TRIANGLE_INSET, CELL - _TRIANGLE_INSET
     half_width = (CELL / 2 - _TRIANGLE_INSET) * (y - top) / (bottom - top)
     return np.asarray((y >= top) & (y <= bottom) & (np.abs(x - CELL / 2) <= half_width))
+
+
+def glyph_mask(letter: str) -> np.ndarray:
+    """Where ``letter`` (a lowercase kind letter) is drawn in a cell: ``bool (CELL, CELL)``,
+    the 5 x 7 glyph scaled by 2 and centred."""
+    rows = _FONT.get(letter)
+    if rows is None:
+        raise ValueError(f"glyph_mask: no glyph for {letter!r}; target kinds are the letters a..z")
+    small = np.array([[ch == "#" for ch in row] for row in rows], bool)
+    big = np.repeat(np.repeat(small, _GLYPH_SCALE, axis=0), _GLYPH_SCALE, axis=1)
+    mask = np.zeros((CELL, CELL), bool)
+    top, left = (CELL - big.shape[0]) // 2, (CELL - big.shape[1]) // 2
+    mask[top : top + big.shape[0], left : left + big.shape[1]] = big
+    return mask
+
+
+def _joint_circle(kind: str) -> Sprite:
+    """The paper's black circle, with the kind's letter in white so joint kinds differ."""
+    return [*_layer(_circle_mask(_JOINT_RADIUS), JOINT_COLOUR), *_layer(glyph_mask(kind), JOINT_LABEL_COLOUR)]
 
 
 def _square(colour: Colour) -> Sprite:

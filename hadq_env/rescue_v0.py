@@ -213,9 +213,10 @@ env = rescue_v0.parallel_env(scenarios.MAPS_DIR / "large_three_types.toml", rend
   squares (the first type yellow, the second green, then cyan, magenta, orange, purple, pink,
   brown), target kinds as triangles in distinct colours (crimson, coral, purple, teal, ...),
   joint targets (kinds with `needs >= 2`) as black circles, obstacles as black blocks, the
-  exit as a blue circle, on a white background with thin grey grid lines. Removed targets
-  and agents that left through the exit are not drawn; an agent standing on a target is
-  drawn over it. Several joint kinds all look alike (`"ansi"` tells them apart).
+  exit as a blue circle, on a white background with thin grey grid lines. Each joint circle
+  carries its kind's letter in white (`x` for the paper's joint target), so several joint
+  kinds can be told apart. Removed targets and agents that left through the exit are not
+  drawn; an agent standing on a target is drawn over it.
 - `"ansi"`: the text map of the current state in the legend of [docs/scenarios.md](scenarios.md):
   agents shown by their type letter, present targets by their kind letter.
 - `"human"`: the `rgb_array` frame in a pygame window at `metadata["render_fps"]` (10)

@@ -93,7 +93,9 @@ def test_colours_at_known_cells():
     assert centre(frame, 1, 2) == (220, 20, 60) == render.TARGET_COLOURS[0]  # kind h, a triangle
     assert tuple(frame[1 * 40 + 8, 2 * 40 + 8]) == WHITE  # above a triangle's flank: background
     assert tuple(frame[1 * 40 + 33, 2 * 40 + 8]) == render.TARGET_COLOURS[0]  # its base is wide
-    assert centre(frame, 1, 4) == BLACK  # joint target x, a black circle
+    assert centre(frame, 1, 4) == BLACK  # joint target x, a black circle ...
+    assert tuple(frame[1 * 40 + 17, 4 * 40 + 15]) == WHITE  # ... with its letter's top-left stroke
+    assert tuple(frame[1 * 40 + 20, 4 * 40 + 8]) == BLACK  # the circle's rim, left of the letter
     assert centre(frame, 2, 3) == WHITE  # free cell
     assert tuple(frame[40, 20]) == render.GRID_COLOUR  # grid line between rows 0 and 1
     assert tuple(frame[60, 40]) == render.GRID_COLOUR  # grid line between columns 0 and 1
@@ -121,6 +123,48 @@ def test_palettes_are_distinct_for_three_types_and_many_kinds():
     assert centre(frame, 2, 2) == BLACK  # x is joint (needs=2)
     colours = squares + triangles + [BLUE, BLACK, WHITE, render.GRID_COLOUR]
     assert len(set(colours)) == len(colours)
+
+
+def test_joint_kinds_are_told_apart_by_their_letter():
+    # 3 x 7: two joint kinds x and y (both need H and M), drawn as black circles with a white
+    # letter; ansi tells them apart by letter, and so does rgb_array.
+    text = """
+    H..x..@
+    M..y...
+    .......
+    """
+    joint = TargetKind(("H", "M"), needs=2)
+    env = rescue_v0.parallel_env(
+        Scenario.from_ascii(text, target_kinds={"x": joint, "y": joint}), render_mode="rgb_array"
+    )
+    env.reset()
+    frame = env.render()
+    y, x = np.mgrid[0:40, 0:40] + 0.5
+    circle = (y - 20) ** 2 + (x - 20) ** 2 <= 14**2  # pixel centres within radius 14
+    x_cell, y_cell = block(frame, 0, 3), block(frame, 1, 3)
+    for cell, letter in ((x_cell, "x"), (y_cell, "y")):
+        white = (cell == WHITE).all(axis=-1)
+        black = (cell == BLACK).all(axis=-1)
+        glyph = render.glyph_mask(letter)
+        assert not (glyph & ~circle).any()  # the letter sits inside the circle
+        np.testing.assert_array_equal(white & circle, glyph)
+        np.testing.assert_array_equal(black, circle & ~glyph)
+    assert render.glyph_mask("x").sum() == 9 * 4  # 9 font pixels, each 2 x 2
+    assert render.glyph_mask("y").sum() == 12 * 4
+    # pixels that differ: x's lower-left stroke, y's right-hand stem
+    assert tuple(x_cell[25, 15]) == WHITE
+    assert tuple(y_cell[25, 15]) == BLACK
+    assert tuple(x_cell[23, 23]) == BLACK
+    assert tuple(y_cell[23, 23]) == WHITE
+    assert env.world.kinds == ("x", "y")
+    assert render.kind_colour(env.world, 0) == render.kind_colour(env.world, 1) == BLACK
+
+
+def test_every_kind_letter_has_its_own_glyph():
+    masks = {letter: render.glyph_mask(letter).tobytes() for letter in "abcdefghijklmnopqrstuvwxyz"}
+    assert len(set(masks.values())) == 26
+    with pytest.raises(ValueError, match="no glyph for 'H'"):
+        render.glyph_mask("H")
 
 
 def test_removed_target_is_not_drawn():
