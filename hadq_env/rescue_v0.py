@@ -12,7 +12,7 @@ This card is the docstring of the module `hadq_env.rescue_v0`, so `help(rescue_v
 |--------------------|----------------------------------------------------------|
 | Actions            | Discrete                                                 |
 | Parallel API       | Yes                                                      |
-| Manual Control     | No                                                       |
+| Manual Control     | Yes                                                      |
 | Agents             | `agents= ['H_0', 'M_0']`                                 |
 | Agents             | 2                                                        |
 | Action Shape       | ()                                                       |
@@ -158,6 +158,17 @@ numeric (so TorchRL can build specs from them):
 
 Each step returns fresh dicts, but the two arrays are shared, read-only numpy arrays (one per
 cell, made once): copy them (`info["position"].copy()`) before changing them in place.
+
+## Manual Control
+
+`python -m hadq_env.play [SCENARIO]` (a preset name or a `.toml` file) opens a pygame window.
+With up to four agents each has its own keys, in `possible_agents` order: the arrows, W A S
+D, I J K L, the numpad's 8 4 2 6 (stay, with `allow_stay`: Return, E, O, numpad 5); the
+agents move together once every agent on the grid has chosen. With `--control one` the
+arrows (or W A S D) move one agent, Tab selects the next, and the others stay put (the
+session turns `allow_stay` on). The panel below the map shows each agent's last reward,
+event, return and observation (`--obs`, default `position`); `r` resets, `q` or Esc quits.
+`python -m hadq_env.play --help` lists the options.
 
 ## Arguments
 
