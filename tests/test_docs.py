@@ -316,7 +316,8 @@ def python_blocks(path: Path) -> list[str]:
 
 
 @pytest.mark.parametrize("path", [README, RESCUE, SCENARIOS_DOC], ids=lambda p: p.name)
-def test_python_snippets_run(path, capsys):
+def test_python_snippets_run(path, capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # snippets that write files (a recorded GIF) write them here
     blocks = python_blocks(path)
     assert blocks, f"{path.name} has no python snippet"
     for i, code in enumerate(blocks):
