@@ -5,7 +5,7 @@ The look follows the paper's tkinter scene (section IV): 40 px cells, agent type
 squares (first type yellow, second green), target kinds as triangles in distinct colours,
 joint targets (``needs >= 2``) as black circles, obstacles as black blocks and the exit as
 a blue circle. So that several joint kinds can be told apart, each joint circle carries its
-kind's letter in white (a 5 x 7 pixel font drawn at twice its size). The static part of a
+kind's letter in white (a 5 x 7 pixel font drawn three times its size). The static part of a
 frame (background, grid, obstacles, exit) is drawn once per :class:`~hadq_env.core.World`
 and cached, so a frame costs one copy plus a few small sprite stamps.
 """
@@ -78,7 +78,7 @@ _OUTLINE = 2  # dark border so yellow stays visible on white
 _TRIANGLE_INSET = 5
 _EXIT_RADIUS = 16
 _JOINT_RADIUS = 14
-_GLYPH_SCALE = 2  # a 5 x 7 glyph becomes 10 x 14 px, inside the joint circle
+_GLYPH_SCALE = 3  # a 5 x 7 glyph becomes 15 x 21 px, inside the joint circle
 
 # Lowercase letters (the target kinds' alphabet) in a 5 x 7 pixel font, one string per row.
 _FONT: dict[str, tuple[str, ...]] = {
@@ -220,7 +220,7 @@ def _triangle_mask() -> np.ndarray:
 
 def glyph_mask(letter: str) -> np.ndarray:
     """Where ``letter`` (a lowercase kind letter) is drawn in a cell: ``bool (CELL, CELL)``,
-    the 5 x 7 glyph scaled by 2 and centred."""
+    the 5 x 7 glyph scaled by 3 and centred."""
     rows = _FONT.get(letter)
     if rows is None:
         raise ValueError(f"glyph_mask: no glyph for {letter!r}; target kinds are the letters a..z")

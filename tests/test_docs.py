@@ -334,6 +334,50 @@ def test_readme_quickstart_prints_what_its_comments_say(capsys):
     assert out[-2:] == ["10", "Box(0.0, 1.0, (9, 4, 8), float32)"]
 
 
+def load_pictures_script():
+    spec = importlib.util.spec_from_file_location("make_pictures", ROOT / "docs" / "make_pictures.py")
+    assert spec is not None
+    assert spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_readme_opens_with_the_pictures():
+    lines = README.read_text(encoding="utf-8").splitlines()
+    assert lines[0] == "# hadq-env"
+    assert re.fullmatch(r"!\[[^]]+\]\(docs/figures/experiment2\.png\)", lines[2])
+    assert re.fullmatch(r"!\[[^]]+\]\(docs/figures/experiment2_greedy\.gif\)", lines[3])
+    caption = " ".join(lines[5:8])
+    assert "`python docs/make_pictures.py`" in caption
+    assert "after 3000 training episodes (seed 0)" in caption
+    for name in ("experiment2.png", "experiment2_greedy.gif"):
+        size = (ROOT / "docs" / "figures" / name).stat().st_size
+        assert 0 < size < 300_000, f"docs/figures/{name}: {size} bytes"
+
+
+def test_readme_pictures_are_what_the_command_draws():
+    """The committed pictures are the script's output with today's renderer and learner: when
+    this fails after a change to either, run ``python docs/make_pictures.py``."""
+    import imageio.v3 as iio
+    from PIL import Image
+
+    pictures = load_pictures_script()
+    assert (pictures.EPISODES, pictures.SEED) == (3000, 0)  # as the README's caption says
+    np.testing.assert_array_equal(iio.imread(pictures.FRAME), pictures.reset_frame())
+    frames = pictures.greedy_frames()
+    distinct = [f for i, f in enumerate(frames) if i == 0 or not np.array_equal(f, frames[i - 1])]
+    np.testing.assert_array_equal(iio.imread(pictures.EPISODE, index=None), np.stack(distinct))
+    assert len(distinct) == len(frames) == 19  # 18 steps, every one changes the picture
+    with Image.open(pictures.EPISODE) as gif:
+        durations = []
+        for i in range(gif.n_frames):
+            gif.seek(i)
+            durations.append(gif.info["duration"])
+    step = 1000 // pictures.FPS
+    assert durations == [step] * 18 + [step * (1 + pictures.HOLD)]
+
+
 def test_readme_fresh_clone_commands():
     text = README.read_text(encoding="utf-8")
     assert (

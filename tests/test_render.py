@@ -94,7 +94,7 @@ def test_colours_at_known_cells():
     assert tuple(frame[1 * 40 + 8, 2 * 40 + 8]) == WHITE  # above a triangle's flank: background
     assert tuple(frame[1 * 40 + 33, 2 * 40 + 8]) == render.TARGET_COLOURS[0]  # its base is wide
     assert centre(frame, 1, 4) == BLACK  # joint target x, a black circle ...
-    assert tuple(frame[1 * 40 + 17, 4 * 40 + 15]) == WHITE  # ... with its letter's top-left stroke
+    assert tuple(frame[1 * 40 + 16, 4 * 40 + 13]) == WHITE  # ... with its letter's top-left stroke
     assert tuple(frame[1 * 40 + 20, 4 * 40 + 8]) == BLACK  # the circle's rim, left of the letter
     assert centre(frame, 2, 3) == WHITE  # free cell
     assert tuple(frame[40, 20]) == render.GRID_COLOUR  # grid line between rows 0 and 1
@@ -149,13 +149,13 @@ def test_joint_kinds_are_told_apart_by_their_letter():
         assert not (glyph & ~circle).any()  # the letter sits inside the circle
         np.testing.assert_array_equal(white & circle, glyph)
         np.testing.assert_array_equal(black, circle & ~glyph)
-    assert render.glyph_mask("x").sum() == 9 * 4  # 9 font pixels, each 2 x 2
-    assert render.glyph_mask("y").sum() == 12 * 4
+    assert render.glyph_mask("x").sum() == 9 * 9  # 9 font pixels, each 3 x 3
+    assert render.glyph_mask("y").sum() == 12 * 9
     # pixels that differ: x's lower-left stroke, y's right-hand stem
-    assert tuple(x_cell[25, 15]) == WHITE
-    assert tuple(y_cell[25, 15]) == BLACK
-    assert tuple(x_cell[23, 23]) == BLACK
-    assert tuple(y_cell[23, 23]) == WHITE
+    assert tuple(x_cell[27, 12]) == WHITE
+    assert tuple(y_cell[27, 12]) == BLACK
+    assert tuple(x_cell[24, 24]) == BLACK
+    assert tuple(y_cell[24, 24]) == WHITE
     assert env.world.kinds == ("x", "y")
     assert render.kind_colour(env.world, 0) == render.kind_colour(env.world, 1) == BLACK
 
