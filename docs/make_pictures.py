@@ -1,4 +1,5 @@
-"""Regenerate the README's two pictures, from a checkout with the ``[record]`` extra:
+"""Regenerate the README's two pictures and the env card's example maps, from a checkout with
+the ``[record]`` extra:
 
     python docs/make_pictures.py
 
@@ -7,8 +8,10 @@
 - ``docs/figures/experiment2_greedy.gif``: one greedy episode of the paper's independent
   tabular Q-learners (``baselines.qlearning``, paper hyper-parameters) after 3000 training
   episodes with seed 0, at 4 frames per second, holding the last frame for a second.
+- ``docs/figures/map_<name>.png``: every example file ``hadq_env/maps/<name>.toml`` at reset,
+  for the env card (``docs/rescue.md``).
 
-Both are deterministic: running the command again gives the same pixels, and
+All are deterministic: running the command again gives the same pixels, and
 ``tests/test_docs.py`` checks that the files are what this script draws.
 """
 
@@ -38,10 +41,15 @@ FPS = 4
 HOLD = 4  # extra copies of the last frame: a one-second pause before the GIF loops
 
 
-def reset_frame() -> np.ndarray:
-    env = rescue_v0.parallel_env("experiment2", render_mode="rgb_array")
+def reset_frame(scenario: str | Path = "experiment2") -> np.ndarray:
+    env = rescue_v0.parallel_env(scenario, render_mode="rgb_array")
     env.reset(seed=SEED)
     return np.asarray(env.render())
+
+
+def map_pictures() -> dict[Path, Path]:
+    """Example file -> its picture."""
+    return {path: FIGURES / f"map_{path.stem}.png" for path in sorted(scenarios.MAPS_DIR.glob("*.toml"))}
 
 
 def greedy_frames() -> list[np.ndarray]:
@@ -72,7 +80,9 @@ def main() -> int:
     frames = greedy_frames()
     iio.imwrite(FRAME, reset_frame(), extension=".png", optimize=True)
     write_video(frames + [frames[-1]] * HOLD, EPISODE, fps=FPS)
-    for path in (FRAME, EPISODE):
+    for source, picture in map_pictures().items():
+        iio.imwrite(picture, reset_frame(source), extension=".png", optimize=True)
+    for path in (FRAME, EPISODE, *map_pictures().values()):
         print(f"{path.relative_to(ROOT)}: {path.stat().st_size} bytes")
     print(f"greedy episode: {len(frames) - 1} steps")
     return 0

@@ -64,6 +64,25 @@ pickles, so vectorising libraries can ship it to worker processes.
 Scenarios (maps, agent types, target kinds, rewards) are data: see
 [docs/scenarios.md](scenarios.md) for the text map legend and the TOML format.
 
+## Example maps
+
+The default scenario is pictured at the top of the README. The example files shipped in
+`hadq_env/maps/` (`hadq_env.scenarios.MAPS_DIR`), at reset as `render_mode="rgb_array"`
+draws them (`python docs/make_pictures.py` redraws the pictures):
+
+- `corridor.toml`, a 3 x 7 two-lane corridor with `h`, `m` and a joint `x`:
+
+  ![corridor.toml at reset](figures/map_corridor.png)
+
+- `large_three_types.toml`, 12 x 16 with three agent types `H`, `M`, `D` (yellow, green,
+  cyan), their own kinds `h`, `m`, `d` and a joint `x`:
+
+  ![large_three_types.toml at reset](figures/map_large_three_types.png)
+
+- `ordered_exit.toml`, 5 x 8, whose exit opens only once every target is removed:
+
+  ![ordered_exit.toml at reset](figures/map_ordered_exit.png)
+
 ## Observation Space
 
 Every agent has the same observation space (the same cached object), and every observation's

@@ -378,6 +378,21 @@ def test_readme_pictures_are_what_the_command_draws():
     assert durations == [step] * 18 + [step * (1 + pictures.HOLD)]
 
 
+def test_env_card_pictures_every_example_map():
+    import imageio.v3 as iio
+
+    pictures = load_pictures_script()
+    shown = re.findall(
+        r"^- `(\w+\.toml)`.*?!\[[^]]+\]\(figures/(map_\w+\.png)\)", section(CARD, "Example maps"), re.S | re.M
+    )
+    made = pictures.map_pictures()
+    assert [(s.name, p.name) for s, p in made.items()] == shown
+    assert sorted(s.name for s in made) == sorted(p.name for p in scenarios.MAPS_DIR.glob("*.toml"))
+    for source, picture in made.items():
+        assert picture.stat().st_size < 300_000
+        np.testing.assert_array_equal(iio.imread(picture), pictures.reset_frame(source), err_msg=picture.name)
+
+
 def test_readme_fresh_clone_commands():
     text = README.read_text(encoding="utf-8")
     assert (
