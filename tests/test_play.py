@@ -201,8 +201,7 @@ def test_main_plays_a_toml_file_one_agent_at_a_time(capsys):
     assert capsys.readouterr().out == "corridor: 5 steps, returns H_0 +11, M_0 -5\n"
 
 
-@pytest.mark.usefixtures("display")
-def test_main_picks_the_control_by_the_number_of_agents(monkeypatch):
+def test_main_picks_the_control_by_the_number_of_agents(monkeypatch, tmp_path):
     chosen = []
     monkeypatch.setattr(play, "run", lambda game, **kw: chosen.append((game.control, game.stay_allowed)))
     play.main(["experiment2"])
@@ -210,4 +209,8 @@ def test_main_picks_the_control_by_the_number_of_agents(monkeypatch):
     play.main([str(scenarios.MAPS_DIR / "large_three_types.toml")])
     assert chosen == [("each", False), ("each", True), ("each", False)]
     play.main(["experiment1", "--control", "one"])
+    assert chosen[-1] == ("one", True)
+    five = tmp_path / "five.toml"
+    five.write_text(Scenario.from_ascii("HMDRS.@\n.......\n").to_toml(), encoding="utf-8")
+    play.main([str(five)])  # more agents than key sets: one at a time
     assert chosen[-1] == ("one", True)
