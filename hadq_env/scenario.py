@@ -14,7 +14,7 @@ import string
 import sys
 from collections import deque
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import KW_ONLY, dataclass, field
 from functools import cached_property
 from pathlib import Path
 from typing import Any, Literal
@@ -39,17 +39,33 @@ DerivationRule = Literal["heterogeneous", "homogeneous"]
 _DERIVATION_KEYS = ("rule", "own_reward", "partial_reward", "joint_reward", "homogeneous_reward")
 
 
+_DERIVED_NEEDS: Any = object()  # ``needs`` not given: ``len(order)``, else 1
+
+
 @dataclass(frozen=True)
 class TargetKind:
-    """Who clears a target kind: the agent types whose visits count, and how many distinct
-    such agents must have stepped on a target before it is removed."""
+    """Who clears a target kind: the agent types whose visits count, how many distinct such
+    agents must have stepped on a target before it is removed, and optionally in which
+    order (``order``), within how many steps of the first counted visit (``within``), and
+    whether the target is rubble that blocks its cell until removed (``blocking``)."""
 
     clear_by: tuple[str, ...]
-    needs: int = 1
+    needs: int = _DERIVED_NEEDS
+    _: KW_ONLY
+    order: tuple[str, ...] = ()
+    within: int | None = None
+    blocking: bool = False
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "clear_by", tuple(self.clear_by))
+        if isinstance(self.order, str) or not isinstance(self.order, (tuple, list)):
+            raise ValueError(f"order must be a sequence of agent types, got {self.order!r}")
+        object.__setattr__(self, "order", tuple(self.order))
+        if self.needs is _DERIVED_NEEDS:
+            object.__setattr__(self, "needs", len(self.order) or 1)
         object.__setattr__(self, "needs", _plain(self.needs))
+        object.__setattr__(self, "within", _plain(self.within))
+        object.__setattr__(self, "blocking", _plain(self.blocking))
 
 
 @dataclass(frozen=True)
@@ -196,9 +212,7 @@ class Scenario:
             data[f.name] = getattr(self, f.name)
         if self.random_targets:
             data["random_targets"] = dict(self.random_targets)
-        data["targets"] = {
-            k: {"clear_by": list(v.clear_by), "needs": v.needs} for k, v in self.target_kinds.items()
-        }
+        data["targets"] = {k: _kind_to_toml(v) for k, v in self.target_kinds.items()}
         data["rewards"] = {
             "step": self.rewards.step,
             "bump": self.rewards.bump,
@@ -272,6 +286,7 @@ class Scenario:
                 raise ValueError(
                     f"target kind {kind!r}: needs must be a positive integer, got {spec.needs!r}"
                 )
+            _validate_order(kind, spec)
         for kind, count in self.random_targets.items():
             if kind not in self.target_kinds:
                 raise ValueError(f"random_targets: kind {kind!r} has no rule in target_kinds")
@@ -282,6 +297,38 @@ class Scenario:
 
 
 _FIELD_NAMES = frozenset(f.name for f in dataclasses.fields(Scenario))
+
+
+def _kind_to_toml(kind: TargetKind) -> dict[str, Any]:
+    """A ``[targets.<kind>]`` table: ``clear_by`` and ``needs`` always, the others when set."""
+    table: dict[str, Any] = {"clear_by": list(kind.clear_by), "needs": kind.needs}
+    if kind.order:
+        table["order"] = list(kind.order)
+    if kind.within is not None:
+        table["within"] = kind.within
+    if kind.blocking:
+        table["blocking"] = True
+    return table
+
+
+def _validate_order(kind: str, spec: TargetKind) -> None:
+    """The keys of an ordered, timed or blocking kind, each error naming the kind and key."""
+    for t in spec.order:
+        if t not in spec.clear_by:
+            raise ValueError(
+                f"target kind {kind!r}: order names agent type {t!r}, "
+                f"which is not in clear_by {list(spec.clear_by)}"
+            )
+    if spec.order and spec.needs != len(spec.order):
+        raise ValueError(
+            f"target kind {kind!r}: needs={spec.needs} but order has {len(spec.order)} visits; "
+            "they must be equal (leave needs out to derive it)"
+        )
+    within = spec.within
+    if within is not None and (not isinstance(within, int) or isinstance(within, bool) or within < 1):
+        raise ValueError(f"target kind {kind!r}: within must be an integer >= 1 or None, got {within!r}")
+    if not isinstance(spec.blocking, bool):
+        raise ValueError(f"target kind {kind!r}: blocking must be true or false, got {spec.blocking!r}")
 
 
 # ---------------------------------------------------------------------- helpers
@@ -435,6 +482,13 @@ def _parse_layout(scn: Scenario) -> Layout:
                 raise ValueError(
                     f"target kind {k!r}: clear_by names agent type {t!r}, which is not on the map"
                 )
+        for t in dict.fromkeys(spec.order):
+            wanted, have = spec.order.count(t), types.count(t)
+            if wanted > have:
+                raise ValueError(
+                    f"target kind {k!r}: order needs {wanted} distinct agent(s) of type {t!r} "
+                    f"but the map has only {have}"
+                )
         able = sum(1 for t in types if t in spec.clear_by)
         if spec.needs > able:
             raise ValueError(
@@ -556,18 +610,30 @@ def _scenario_from_mapping(data: Mapping[str, Any], where: str) -> Scenario:
     for kind, spec in targets.items():
         if not isinstance(spec, dict):
             raise ValueError(f"{where}: key 'targets.{kind}' must be a table")
-        extra = set(spec) - {"clear_by", "needs"}
+        extra = set(spec) - {"clear_by", "needs", "order", "within", "blocking"}
         if extra:
             raise ValueError(f"{where}: unknown key 'targets.{kind}.{sorted(extra)[0]}'")
         if "clear_by" not in spec:
             raise ValueError(f"{where}: missing key 'targets.{kind}.clear_by'")
-        clear_by = spec["clear_by"]
-        if not isinstance(clear_by, list) or not all(isinstance(t, str) for t in clear_by):
-            raise ValueError(f"{where}: key 'targets.{kind}.clear_by' must be a list of agent types")
-        needs = spec.get("needs", 1)
+        for key in ("clear_by", "order"):
+            value = spec.get(key, [])
+            if not isinstance(value, list) or not all(isinstance(t, str) for t in value):
+                raise ValueError(f"{where}: key 'targets.{kind}.{key}' must be a list of agent types")
+        order = tuple(spec.get("order", ()))
+        needs = spec.get("needs", len(order) or 1)
         if not isinstance(needs, int) or isinstance(needs, bool) or needs < 1:
             raise ValueError(f"{where}: key 'targets.{kind}.needs' must be a positive integer, got {needs!r}")
-        kinds[kind] = TargetKind(tuple(clear_by), needs)
+        within = spec.get("within")
+        if within is not None and (not isinstance(within, int) or isinstance(within, bool) or within < 1):
+            raise ValueError(f"{where}: key 'targets.{kind}.within' must be an integer >= 1, got {within!r}")
+        blocking = spec.get("blocking", False)
+        if not isinstance(blocking, bool):
+            raise ValueError(
+                f"{where}: key 'targets.{kind}.blocking' must be true or false, got {blocking!r}"
+            )
+        kinds[kind] = TargetKind(
+            tuple(spec["clear_by"]), needs, order=order, within=within, blocking=blocking
+        )
     rewards = data.pop("rewards", {})
     if not isinstance(rewards, dict):
         raise ValueError(f"{where}: key 'rewards' must be a table")
