@@ -12,7 +12,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 from gymnasium import spaces
-from gymnasium.utils import EzPickle
+from gymnasium.utils import EzPickle, seeding
 from pettingzoo import ParallelEnv
 
 from hadq_env import core, scenarios
@@ -64,6 +64,7 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
         obs_mode: str = "flat",
         view_radius: int | None = None,
         render_mode: str | None = None,
+        mask_in_obs: bool = False,
         **overrides: Any,
     ) -> None:
         EzPickle.__init__(
@@ -72,8 +73,11 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
             obs_mode=obs_mode,
             view_radius=view_radius,
             render_mode=render_mode,
+            mask_in_obs=mask_in_obs,
             **overrides,
         )
+        if not isinstance(mask_in_obs, (bool, np.bool_)):
+            raise ValueError(f"mask_in_obs must be True or False, got {mask_in_obs!r}")
         if render_mode is not None and render_mode not in RENDER_MODES:
             raise ValueError(
                 f"render_mode must be None or one of {', '.join(RENDER_MODES)}; got {render_mode!r}"
@@ -82,6 +86,8 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
         self.obs_mode = obs_mode
         self.view_radius = view_radius
         self.render_mode = render_mode
+        self.mask_in_obs = bool(mask_in_obs)
+        self.np_random: np.random.Generator | None = None
         self._build(self.scenario)
         self._window: Any = None
 
@@ -95,13 +101,25 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
         self._action_space = spaces.Discrete(self.world.n_actions)
         self._state_space = state_space(self.world)
         w = self.world
+        self._observation_space: spaces.Space[Any] = self._encoder.space
+        if self.mask_in_obs:
+            self._observation_space = spaces.Dict(
+                {
+                    "observation": self._encoder.space,
+                    "action_mask": spaces.Box(0, 1, (w.n_actions,), np.int8),
+                }
+            )
         self._position_info = [_frozen(np.array(divmod(c, w.cols), np.int64)) for c in range(w.n_cells)]
         self._mask_info = [_frozen(np.array(w.action_mask(c), np.int8)) for c in range(w.n_cells)]
         # Per cell, the info dict that ``step`` copies and completes with the event (never returned).
-        self._cell_info = [
+        self._cell_info: list[dict[str, Any]] = [
             {"position": self._position_info[c], "action_mask": self._mask_info[c], "event": Event.NONE}
             for c in range(w.n_cells)
         ]
+        if self.mask_in_obs:  # the mask is in the observation, so not in the infos too
+            for info in self._cell_info:
+                del info["action_mask"]
+        self._started = False
         # numpy scalars are immutable, so the ``position`` observation of each cell is made once.
         self._cell_obs = [np.int64(c) for c in range(w.n_cells)] if self.obs_mode == "position" else None
         # Every valid action value (int or numpy integer, by hash and equality) -> its int.
@@ -129,7 +147,7 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
 
     def observation_space(self, agent: str) -> spaces.Space[Any]:
         self._check_agent_id(agent)
-        return self._encoder.space
+        return self._observation_space
 
     def action_space(self, agent: str) -> spaces.Discrete:
         self._check_agent_id(agent)
@@ -138,13 +156,16 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
     def reset(
         self, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, Any], dict[str, dict[str, Any]]]:
+        if seed is not None or self.np_random is None:
+            self.np_random, _ = seeding.np_random(seed)
         if seed is not None:
             self._action_space.seed(seed)
-            self._encoder.space.seed(seed)
+            self._observation_space.seed(seed)
         self._state = core.reset(self.world)
+        self._started = True
         self.agents = self.possible_agents.copy()
         self._set_live(self.agents)
-        observations = {a: self._encoder.encode(self._state, i) for i, a in enumerate(self.agents)}
+        observations = {a: self._observation(i) for i, a in enumerate(self.agents)}
         infos = {a: self._info(i) for i, a in enumerate(self.agents)}
         if self.render_mode == "human":
             self.render()
@@ -156,6 +177,9 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
         live = self.agents
         if self._live_source is not live:  # env.agents was replaced from outside
             self._set_live(live)
+        if not live:
+            self._check_finished_step(actions)
+            return {}, {}, {}, {}, {}
         index = self._index
         # Fast path for the actions: one plain integer in range for every live agent (a dict
         # lookup in ``_valid_actions`` checks the range and converts). Anything else, errors
@@ -182,10 +206,13 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
         obs: dict[str, Any] = {}
         infos: dict[str, dict[str, Any]] = {}
         rew: dict[str, float] = {}
+        with_mask = self.mask_in_obs
         for a in live:
             i = index[a]
             c = pos[i]
             obs[a] = cell_obs[c] if cell_obs is not None else encode(state, i)
+            if with_mask:
+                obs[a] = {"observation": obs[a], "action_mask": self._mask_info[c]}
             rew[a] = rewards[i]
             infos[a] = info = cell_info[c].copy()
             info["event"] = events[i]
@@ -234,13 +261,16 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
         """The core's state of the current episode (read it, do not change it)."""
         return self._state
 
+    def _observation(self, i: int) -> Any:
+        obs = self._encoder.encode(self._state, i)
+        if self.mask_in_obs:
+            return {"observation": obs, "action_mask": self._mask_info[self._state.pos[i]]}
+        return obs
+
     def _info(self, i: int) -> dict[str, Any]:
-        cell = self._state.pos[i]
-        return {
-            "position": self._position_info[cell],
-            "action_mask": self._mask_info[cell],
-            "event": Event(self._state.events[i]),
-        }
+        info = self._cell_info[self._state.pos[i]].copy()
+        info["event"] = Event(self._state.events[i])
+        return info
 
     def _check_agent_id(self, agent: str) -> None:
         if agent not in self._index:
@@ -252,20 +282,34 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
         self._live_source = agents
         self._live_false = dict.fromkeys(agents, False)
 
+    def _check_finished_step(self, actions: Any) -> None:
+        """A step with no live agent: before ``reset()`` an error, after the episode's end a
+        no-op that still rejects what is never valid (not a dict, unknown names)."""
+        if not isinstance(actions, dict):
+            raise ValueError(f"step() takes a dict of agent id -> action, got {type(actions).__name__}")
+        for agent in actions:
+            if agent not in self._index:
+                raise ValueError(f"action for agent {agent!r}, which is not an agent of this env")
+        if not self._started:
+            first = next(iter(actions), None)
+            first = f"action for agent {first!r}, which is not in env.agents " if first else ""
+            raise ValueError(f"step() before reset(): {first}(reset() was not called)")
+
     def _checked_actions(self, actions: dict[str, Any]) -> list[int]:
+        """The per-index actions of the live agents, validated. Actions for agents of
+        ``possible_agents`` that are not live are ignored unvalidated, as PettingZoo's own
+        conversions do, because many libraries send an action for every possible agent."""
         if not isinstance(actions, dict):
             raise ValueError(f"step() takes a dict of agent id -> action, got {type(actions).__name__}")
         n_actions = self.world.n_actions
         indices = [0] * len(self.possible_agents)
         live = set(self.agents)
+        for agent in actions:
+            if agent not in self._index:
+                raise ValueError(f"action for agent {agent!r}, which is not an agent of this env")
         for agent, action in actions.items():
             if agent not in live:
-                where = (
-                    "not an agent of this env"
-                    if agent not in self._index
-                    else "not in env.agents (it is done, or reset() was not called)"
-                )
-                raise ValueError(f"action for agent {agent!r}, which is {where}")
+                continue  # done, not joined yet, or inactive: ignored, whatever it is
             value = _as_action(action)
             if value is None:
                 raise ValueError(
@@ -277,8 +321,8 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
                     f"action for agent {agent!r} is out of range: {value} not in [0, {n_actions})"
                 )
             indices[self._index[agent]] = value
-        if len(actions) != len(live):
-            missing = [a for a in self.agents if a not in actions]
+        missing = [a for a in self.agents if a not in actions]
+        if missing:
             raise ValueError(f"missing action for live agent(s): {', '.join(missing)}")
         return indices
 

@@ -24,12 +24,18 @@ def parallel_env(
     obs_mode: str = "flat",
     view_radius: int | None = None,
     render_mode: str | None = None,
+    mask_in_obs: bool = False,
     **overrides: Any,
 ) -> RescueParallelEnv:
     """The rescue grid as a ParallelEnv. ``scenario`` is a preset name, a ``.toml`` path or
     a :class:`Scenario`; other keywords override scenario fields (``max_cycles=100``)."""
     return RescueParallelEnv(
-        scenario, obs_mode=obs_mode, view_radius=view_radius, render_mode=render_mode, **overrides
+        scenario,
+        obs_mode=obs_mode,
+        view_radius=view_radius,
+        render_mode=render_mode,
+        mask_in_obs=mask_in_obs,
+        **overrides,
     )
 
 
@@ -39,11 +45,17 @@ def raw_env(
     obs_mode: str = "flat",
     view_radius: int | None = None,
     render_mode: str | None = None,
+    mask_in_obs: bool = False,
     **overrides: Any,
 ) -> AECEnv:
     """The AEC version with no wrappers: PettingZoo's ``parallel_to_aec`` conversion."""
     par = parallel_env(
-        scenario, obs_mode=obs_mode, view_radius=view_radius, render_mode=render_mode, **overrides
+        scenario,
+        obs_mode=obs_mode,
+        view_radius=view_radius,
+        render_mode=render_mode,
+        mask_in_obs=mask_in_obs,
+        **overrides,
     )
     return parallel_to_aec_wrapper(par)
 
@@ -54,8 +66,16 @@ def env(
     obs_mode: str = "flat",
     view_radius: int | None = None,
     render_mode: str | None = None,
+    mask_in_obs: bool = False,
     **overrides: Any,
 ) -> AECEnv:
     """The AEC version, wrapped as PettingZoo's own envs are (order enforcing)."""
-    aec = raw_env(scenario, obs_mode=obs_mode, view_radius=view_radius, render_mode=render_mode, **overrides)
+    aec = raw_env(
+        scenario,
+        obs_mode=obs_mode,
+        view_radius=view_radius,
+        render_mode=render_mode,
+        mask_in_obs=mask_in_obs,
+        **overrides,
+    )
     return wrappers.OrderEnforcingWrapper(aec)

@@ -57,6 +57,8 @@ CONFIGS: list[tuple[str, dict[str, Any]]] = [
     ("partial-every-visit", {"partial_once": False}),
     ("exit-requires-clear", {"scenario": "experiment3", "exit_requires_clear": True}),
     ("no-shaping", {"shaping": 0.0}),
+    ("mask-in-obs", {"mask_in_obs": True}),
+    ("mask-in-obs-position", {"obs_mode": "position", "mask_in_obs": True, "allow_stay": True}),
     (
         "exp3-8-seed3-grid-view1",
         {"scenario": scenarios.experiment3(n_targets=8, layout_seed=3), "obs_mode": "grid", "view_radius": 1},
@@ -134,7 +136,11 @@ def test_spaces_cached_identical_and_dtypes(kwargs: dict[str, Any]) -> None:
         assert env.observation_space(first) is obs_space
         for obs in observations.values():
             assert obs_space.contains(obs)
-            assert np.asarray(obs).dtype == obs_space.dtype
+            if isinstance(obs_space, gymnasium.spaces.Dict):  # mask_in_obs
+                for key, sub in obs_space.spaces.items():
+                    assert np.asarray(obs[key]).dtype == sub.dtype, key
+            else:
+                assert np.asarray(obs).dtype == obs_space.dtype
             assert type(obs) is type(next(iter(observations.values())))
         state = env.state()
         assert state.dtype == env.state_space.dtype == np.float32
@@ -149,13 +155,16 @@ def test_spaces_cached_identical_and_dtypes(kwargs: dict[str, Any]) -> None:
 def check_infos(env: RescueParallelEnv, infos: dict[str, dict[str, Any]]) -> None:
     n_actions = env.action_space(env.possible_agents[0]).n
     for info in infos.values():
-        assert set(info) == {"position", "action_mask", "event"}
+        if env.mask_in_obs:
+            assert set(info) == {"position", "event"}
+        else:
+            assert set(info) == {"position", "action_mask", "event"}
+            assert isinstance(info["action_mask"], np.ndarray)
+            assert info["action_mask"].dtype == np.int8
+            assert info["action_mask"].shape == (n_actions,)
         assert isinstance(info["position"], np.ndarray)
         assert info["position"].dtype == np.int64
         assert info["position"].shape == (2,)
-        assert isinstance(info["action_mask"], np.ndarray)
-        assert info["action_mask"].dtype == np.int8
-        assert info["action_mask"].shape == (n_actions,)
         assert isinstance(info["event"], Event)
         assert isinstance(info["event"], int)
 
@@ -387,7 +396,8 @@ def play(env: RescueParallelEnv, seed: int, steps: int) -> list[Any]:
             obs, infos = env.reset(seed=seed + episode)
             trace.append(("reset", obs, infos, env.state()))
             continue
-        actions = {a: int(env.action_space(a).sample(mask=infos[a]["action_mask"])) for a in env.agents}
+        masks = {a: obs[a]["action_mask"] if env.mask_in_obs else infos[a]["action_mask"] for a in env.agents}
+        actions = {a: int(env.action_space(a).sample(mask=masks[a])) for a in env.agents}
         if rng.random() < 0.3:
             actions = {a: int(rng.integers(env.action_space(a).n)) for a in env.agents}
         result = env.step(actions)

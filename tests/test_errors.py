@@ -307,13 +307,29 @@ def test_action_for_an_unknown_agent(env: Any) -> None:
         env.step({"H_0": 0, "M_0": 0, "R_0": 0})
 
 
-def test_action_for_an_agent_that_is_done() -> None:
+def test_action_for_an_agent_that_is_done_is_ignored_unvalidated() -> None:
     env = rescue_v0.parallel_env(Scenario.from_ascii(".H@\nM.."))
     env.reset()
     env.step({"H_0": 3, "M_0": 0})
     assert env.agents == ["M_0"]
-    with pytest.raises(ValueError, match=r"action for agent 'H_0', which is not in env.agents \(it is done"):
-        env.step({"H_0": 3, "M_0": 0})
+    for ignored in (3, None, "up", 99):
+        _, rewards, *_ = env.step({"H_0": ignored, "M_0": 0})
+        assert set(rewards) == {"M_0"}
+    with pytest.raises(ValueError, match=r"action for agent 'M_0' is out of range: 7"):
+        env.step({"H_0": None, "M_0": 7})
+    with pytest.raises(ValueError, match=r"missing action for live agent\(s\): M_0"):
+        env.step({"H_0": 0})
+
+
+def test_step_after_the_episode_ended_is_a_no_op_that_still_rejects_unknown_names() -> None:
+    env = rescue_v0.parallel_env(Scenario.from_ascii("H@"))
+    env.reset()
+    env.step({"H_0": 3})
+    assert env.agents == []
+    assert env.step({"H_0": 3}) == ({}, {}, {}, {}, {})
+    assert env.core_state.t == 1
+    with pytest.raises(ValueError, match=r"action for agent 'R_0', which is not an agent of this env"):
+        env.step({"R_0": 0})
 
 
 def test_action_before_reset() -> None:
@@ -322,6 +338,8 @@ def test_action_before_reset() -> None:
         ValueError, match=r"agent 'H_0', which is not in env.agents .*reset\(\) was not called"
     ):
         env.step({"H_0": 0, "M_0": 0})
+    with pytest.raises(ValueError, match=r"step\(\) before reset\(\)"):
+        env.step({})
 
 
 def test_missing_action_for_a_live_agent(env: Any) -> None:
