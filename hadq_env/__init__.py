@@ -4,9 +4,18 @@ from __future__ import annotations
 
 from hadq_env import rescue_v0, scenarios
 from hadq_env.core import Event
-from hadq_env.scenario import Rewards, Scenario, TargetKind
+from hadq_env.scenario import Rewards, Scenario, TargetKind, WorldEvent
 
-__all__ = ["Event", "Rewards", "Scenario", "TargetKind", "__version__", "rescue_v0", "scenarios"]
+__all__ = [
+    "Event",
+    "Rewards",
+    "Scenario",
+    "TargetKind",
+    "WorldEvent",
+    "__version__",
+    "rescue_v0",
+    "scenarios",
+]
 
 __version__ = "0.1.0"
 

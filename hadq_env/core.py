@@ -1,24 +1,43 @@
 """The rules of the rescue world (docs/rules.md), in one place.
 
-Pure Python with no PettingZoo, Gymnasium or pygame: a :class:`World` holds the static
-tables compiled from a :class:`~hadq_env.scenario.Scenario`, a :class:`State` the
-dynamic part of one episode, and :func:`step` advances every agent at once. Every
-front (ParallelEnv, AEC, the batched env's reference, the renderer, the baselines)
-reads the world through this module.
+Pure Python (plus NumPy for the event stream) with no PettingZoo, Gymnasium or pygame: a
+:class:`World` holds the static tables compiled from one layout of a
+:class:`~hadq_env.scenario.Scenario`, a :class:`State` everything that changes during an
+episode, and :func:`step` advances every agent at once as a sequence of named phases that
+read top to bottom like docs/rules.md. Every front (ParallelEnv, AEC, the batched env's
+reference, the renderer, the baselines) reads the world through this module.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from collections import deque
+from dataclasses import dataclass, field
 from enum import IntEnum
+from typing import Any
 
-from hadq_env.scenario import Scenario
+import numpy as np
 
-__all__ = ["ACTION_NAMES", "MOVES", "STAY", "Event", "State", "World", "reset", "step"]
+from hadq_env.scenario import Layout, Scenario
+
+__all__ = [
+    "MOVES",
+    "NO_CELL",
+    "STAY",
+    "Event",
+    "EventSpec",
+    "State",
+    "World",
+    "debris_eligible",
+    "event_uniforms",
+    "join_eligible",
+    "open_eligible",
+    "reset",
+    "spawn_eligible",
+    "step",
+]
 
 UP, DOWN, LEFT, RIGHT, STAY = 0, 1, 2, 3, 4
-ACTION_NAMES = ("up", "down", "left", "right", "stay")
 MOVES = ((-1, 0), (1, 0), (0, -1), (0, 1), (0, 0))
 NO_CELL = -1
 
@@ -35,16 +54,37 @@ class Event(IntEnum):
     PARTIAL = 6  # paid partial help to a target of a kind it cannot clear
     VISIT = 7  # counted visit to a needs>=2 target that did not remove it yet
     EXIT = 8  # reached the exit and left the grid
+    JOIN = 9  # entered the grid at the end of this step (reward 0)
+    LEAVE = 10  # recalled at the end of this step: left the grid, keeps this step's reward
+    INACTIVE = 11  # not on the grid in this step (fixed roster: not joined yet, exited or recalled)
 
 
-# Module-level aliases: the step loop compares events by identity, without enum lookups.
-_NONE, _MOVE, _STAY, _BUMP, _COLLISION = Event.NONE, Event.MOVE, Event.STAY, Event.BUMP, Event.COLLISION
-_CLEAR, _PARTIAL, _VISIT, _EXIT = Event.CLEAR, Event.PARTIAL, Event.VISIT, Event.EXIT
+Outcome = tuple[Event, int, float]
+
+
+@dataclass(frozen=True)
+class EventSpec:
+    """One world event compiled against a world: cells as indices, kinds and types as
+    indices, and the agent slots of a ``join`` (one per possible firing)."""
+
+    kind: str  # "spawn", "debris", "open", "join" or "leave"
+    at: int | None
+    rate: float | None
+    count: int  # how many times it may apply (1 for ``at``)
+    until: int | None
+    cell: int  # NO_CELL: a random eligible cell (join: its entry cell is always fixed)
+    target_kind: int  # spawn: kind index, else -1
+    slots: tuple[int, ...]  # spawn: target slots; join: agent indices, in firing order
+    leave_agent: int  # leave by id: agent index, else -1
+    leave_type: int  # leave by type: type index, else -1
 
 
 @dataclass(frozen=True, eq=False)
 class World:
-    """Static tables compiled once from a scenario. Cells are numbered ``row * cols + col``."""
+    """Static tables compiled once from one layout. Cells are numbered ``row * cols + col``.
+    Agents are the map's agents in reading order, then one per possible ``join`` (event
+    order); targets ("slots") are the layout's targets in reading order, then one per
+    possible ``spawn`` (event order, cell ``NO_CELL`` until it spawns)."""
 
     scenario: Scenario
     rows: int
@@ -53,58 +93,83 @@ class World:
     types: tuple[str, ...]
     kinds: tuple[str, ...]
     agent_type: tuple[int, ...]
-    starts: tuple[int, ...]
+    starts: tuple[int, ...]  # per agent: start cell (joiners: entry cell)
+    n_map_agents: int
     exit_cell: int
-    target_cell: tuple[int, ...]
-    target_kind: tuple[int, ...]
-    target_at: tuple[int, ...]  # per cell: target index or NO_CELL
+    target_cell: tuple[int, ...]  # per slot: cell at reset (NO_CELL for spawn slots)
+    target_kind: tuple[int, ...]  # per slot
+    n_fixed_targets: int
+    target_at: tuple[int, ...]  # per cell: fixed target index or NO_CELL
     next_cell: tuple[tuple[int, ...], ...]  # per cell, per action: destination or NO_CELL (bump)
-    obstacle: tuple[bool, ...]  # per cell
+    obstacle: tuple[bool, ...]  # per cell, the layout's obstacles
     counts_for: tuple[tuple[bool, ...], ...]  # [type][kind]: visit counts towards clearing
     needs: tuple[int, ...]  # per kind
     find: tuple[tuple[float, ...], ...]  # [type][kind]
     distance: tuple[float, ...]  # per cell: Euclidean distance to the exit
-    outcome: tuple[tuple[tuple[Event, int, float], ...], ...]  # per cell, per action (stay always last)
-    """``(event, destination, reward)`` if no agent, target or exit interferes, shaping included:
-    precomputed so that the common step (a plain move, stay or bump) is one lookup per agent."""
+    outcome: tuple[tuple[Outcome, ...], ...]  # per cell, per action (stay always last)
+    """Speed trick: ``(event, destination, reward)`` if no agent, target or exit interferes,
+    shaping included, so that the common step (a plain move, stay or bump) is one lookup."""
     rule_cells: frozenset[int]
-    """The target cells and the exit: a step whose movers reach none of them skips steps 4-5."""
+    """The fixed target cells and the exit: a step whose movers reach none skips the rule phases."""
+    events: tuple[EventSpec, ...] = ()
+    layout_index: int = -1  # the layout played (-1: the scenario's fixed layout)
+    entry_cells: frozenset[int] = field(default=frozenset())  # map starts and joiners' entry cells
 
     @classmethod
-    def from_scenario(cls, scenario: Scenario) -> World:
-        p = scenario.parsed
+    def from_scenario(cls, scenario: Scenario, layout: Layout | None = None, layout_index: int = -1) -> World:
+        """The world of ``layout`` (default: the scenario's fixed layout, ``scenario.parsed``)."""
+        p = layout if layout is not None else scenario.parsed
         rows, cols = p.rows, p.cols
         types = p.types
         kinds = scenario.kinds
         n_actions = 5 if scenario.allow_stay else 4
         obstacle = tuple(bool(p.obstacles[r, c]) for r in range(rows) for c in range(cols))
-        next_cell = []
-        for r in range(rows):
-            for c in range(cols):
-                row = []
-                for dr, dc in MOVES[:n_actions]:
-                    nr, nc = r + dr, c + dc
-                    inside = 0 <= nr < rows and 0 <= nc < cols
-                    row.append(nr * cols + nc if inside and not obstacle[nr * cols + nc] else NO_CELL)
-                next_cell.append(tuple(row))
-        target_cell = tuple(r * cols + c for r, c in p.targets)
+        next_cell = tuple(_next_cells(rows, cols, obstacle, cell, n_actions) for cell in range(rows * cols))
+        fixed_cells = [r * cols + c for r, c in p.targets]
         target_at = [NO_CELL] * (rows * cols)
-        for j, cell in enumerate(target_cell):
+        for j, cell in enumerate(fixed_cells):
             target_at[cell] = j
         er, ec = p.exit
-        rewards = scenario.rewards
+        exit_cell = er * cols + ec
         distance = tuple(math.hypot(r - er, c - ec) for r in range(rows) for c in range(cols))
-        outcome = []
-        for cell, dests in enumerate(next_cell):
-            plain: list[tuple[Event, int, float]] = []
-            for dest in dests[:STAY]:
-                if dest == NO_CELL:
-                    plain.append((_BUMP, cell, _shaped(rewards.bump, 0.0, 0.0, 0.0)))
+        rewards = scenario.rewards
+        outcome = tuple(
+            _cell_outcomes(next_cell[cell], cell, distance, rewards.step, rewards.bump, scenario.shaping)
+            for cell in range(rows * cols)
+        )
+        agent_type = [types.index(t) for t in p.agent_types]
+        starts = [r * cols + c for r, c in p.agent_starts]
+        target_kind = [kinds.index(k) for k in p.target_kinds]
+        n_map_agents = len(starts)
+        specs = []
+        for ev in scenario.events:
+            cell = NO_CELL if ev.cell is None else ev.cell[0] * cols + ev.cell[1]
+            count = 1 if ev.at is not None else int(ev.count or 0)
+            slots: tuple[int, ...] = ()
+            kind_index = leave_agent = leave_type = -1
+            if ev.kind == "spawn":
+                kind_index = kinds.index(str(ev.target))
+                slots = tuple(range(len(target_kind), len(target_kind) + count))
+                target_kind.extend([kind_index] * count)
+            elif ev.kind == "join":
+                type_index = types.index(str(ev.agent_type))
+                if cell == NO_CELL:
+                    cell = starts[agent_type.index(type_index)]
+                slots = tuple(range(len(starts), len(starts) + count))
+                agent_type.extend([type_index] * count)
+                starts.extend([cell] * count)
+            elif ev.kind == "leave":
+                assert ev.agent is not None
+                if ev.agent in types:
+                    leave_type = types.index(ev.agent)
                 else:
-                    reward = _shaped(rewards.step, distance[cell], distance[dest], scenario.shaping)
-                    plain.append((_MOVE, dest, reward))
-            plain.append((_STAY, cell, _shaped(rewards.step, 0.0, 0.0, 0.0)))  # also without allow_stay
-            outcome.append(tuple(plain))
+                    leave_agent = scenario.agent_ids.index(ev.agent)
+            specs.append(
+                EventSpec(
+                    ev.kind, ev.at, ev.rate, count, ev.until, cell, kind_index, slots, leave_agent, leave_type
+                )
+            )
+        n_slots = len(target_kind)
         return cls(
             scenario=scenario,
             rows=rows,
@@ -112,20 +177,25 @@ class World:
             n_actions=n_actions,
             types=types,
             kinds=kinds,
-            agent_type=tuple(types.index(t) for t in p.agent_types),
-            starts=tuple(r * cols + c for r, c in p.agent_starts),
-            exit_cell=er * cols + ec,
-            target_cell=target_cell,
-            target_kind=tuple(kinds.index(k) for k in p.target_kinds),
+            agent_type=tuple(agent_type),
+            starts=tuple(starts),
+            n_map_agents=n_map_agents,
+            exit_cell=exit_cell,
+            target_cell=tuple(fixed_cells + [NO_CELL] * (n_slots - len(fixed_cells))),
+            target_kind=tuple(target_kind),
+            n_fixed_targets=len(fixed_cells),
             target_at=tuple(target_at),
-            next_cell=tuple(next_cell),
+            next_cell=next_cell,
             obstacle=obstacle,
             counts_for=tuple(tuple(t in scenario.target_kinds[k].clear_by for k in kinds) for t in types),
             needs=tuple(scenario.target_kinds[k].needs for k in kinds),
             find=tuple(tuple(rewards.find.get(t, {}).get(k, 0.0) for k in kinds) for t in types),
             distance=distance,
-            outcome=tuple(outcome),
-            rule_cells=frozenset((*target_cell, er * cols + ec)),
+            outcome=outcome,
+            rule_cells=frozenset((*fixed_cells, exit_cell)),
+            events=tuple(specs),
+            layout_index=layout_index,
+            entry_cells=frozenset(starts),
         )
 
     @property
@@ -134,7 +204,8 @@ class World:
 
     @property
     def n_targets(self) -> int:
-        return len(self.target_cell)
+        """Target slots: the layout's targets, then one per possible spawn."""
+        return len(self.target_kind)
 
     @property
     def n_cells(self) -> int:
@@ -147,184 +218,579 @@ class World:
 
 @dataclass
 class State:
-    """The dynamic part of an episode. ``present`` and the per-target ``visitors`` /
-    ``helpers`` are bitmasks (bit ``j`` = target ``j``; bit ``i`` = agent ``i``)."""
+    """Everything that changes during an episode. ``present`` and the per-target ``visitors``
+    / ``helpers`` are bitmasks (bit ``j`` = target slot ``j``; bit ``i`` = agent ``i``).
+    ``obstacle``, ``next_cell`` and ``outcome`` start as the world's tables and are copied
+    on the first ``debris`` or ``open``; ``version`` counts changes of obstacles and target
+    cells, so observation caches know when to rebuild."""
 
     t: int
     pos: list[int]
-    active: list[bool]  # still in the episode (neither terminated nor truncated)
-    on_grid: list[bool]  # not yet left through the exit (what observations and renders show)
+    active: list[bool]  # on the grid and in the episode: acts in the next step
+    on_grid: list[bool]  # what observations and renders show (truncated agents stay drawn)
     present: int
     visitors: list[int]  # per target: agents whose visit counted towards clearing it
     helpers: list[int]  # per target: agents already paid for partial help
     events: list[Event]
+    exited: list[bool] = field(default_factory=list)  # left through the exit
+    left: list[bool] = field(default_factory=list)  # recalled by a ``leave`` event
+    joined: list[bool] = field(default_factory=list)  # has entered the grid (map agents: at reset)
+    fixed_roster: bool = False
+    over: bool = False  # the episode has ended
+    target_cell: list[int] = field(default_factory=list)  # per slot (NO_CELL: not spawned)
+    target_at: list[int] = field(default_factory=list)  # per cell: the slot on it or NO_CELL
+    rule_cells: set[int] = field(default_factory=set)
+    obstacle: Any = ()  # per cell (the world's tuple until changed, then a list)
+    next_cell: Any = ()
+    outcome: Any = ()
+    version: int = 0
+    fired: list[int] = field(default_factory=list)  # per event: times it applied
+    waiting: list[bool] = field(default_factory=list)  # per event: fired on a cell not yet eligible
+    uniforms: list[list[list[float]]] = field(default_factory=list)  # [event][t][0: fire, 1: cell]
 
     def copy(self) -> State:
-        return State(
-            self.t,
-            self.pos.copy(),
-            self.active.copy(),
-            self.on_grid.copy(),
-            self.present,
-            self.visitors.copy(),
-            self.helpers.copy(),
-            self.events.copy(),
-        )
+        new = State(**{f: getattr(self, f) for f in self.__dataclass_fields__})
+        for name in ("pos", "active", "on_grid", "visitors", "helpers", "events", "exited", "left"):
+            setattr(new, name, getattr(self, name).copy())
+        for name in ("joined", "target_cell", "target_at", "fired", "waiting"):
+            setattr(new, name, getattr(self, name).copy())
+        new.rule_cells = set(self.rule_cells)
+        if isinstance(self.obstacle, list):
+            new.obstacle, new.next_cell, new.outcome = (
+                self.obstacle.copy(),
+                self.next_cell.copy(),
+                self.outcome.copy(),
+            )
+        return new
 
-    def exit_open(self, world: World) -> bool:
-        return not world.scenario.exit_requires_clear or self.present == 0
+
+# ---------------------------------------------------------------------- reset
 
 
-def reset(world: World) -> State:
-    """The first state of an episode: agents on their starts, every target present."""
+def event_uniforms(world: World, entropy: int) -> list[list[list[float]]]:
+    """The event stream of one episode: ``u[k][t] = [fire, cell]`` uniforms in [0, 1) for
+    event ``k`` at the end of step ``t`` (``t = 0``: at reset), drawn at once from
+    ``default_rng(SeedSequence(entropy))`` as ``random((len(events), max_cycles + 1, 2))``."""
+    if not world.events:
+        return []
+    rng = np.random.default_rng(np.random.SeedSequence(entropy))
+    u = rng.random((len(world.events), world.scenario.max_cycles + 1, 2))
+    return u.tolist()
+
+
+def reset(world: World, entropy: int = 0, *, fixed_roster: bool = False) -> State:
+    """The first state of an episode: map agents on their starts, every layout target
+    present, then the events with ``at=0`` (``entropy`` seeds the event stream)."""
     n = world.n_agents
-    return State(
+    n_map = world.n_map_agents
+    n_fixed = world.n_fixed_targets
+    n_slots = world.n_targets
+    state = State(
         t=0,
         pos=list(world.starts),
-        active=[True] * n,
-        on_grid=[True] * n,
-        present=(1 << world.n_targets) - 1,
-        visitors=[0] * world.n_targets,
-        helpers=[0] * world.n_targets,
-        events=[Event.NONE] * n,
+        active=[i < n_map for i in range(n)],
+        on_grid=[i < n_map for i in range(n)],
+        present=(1 << n_fixed) - 1,
+        visitors=[0] * n_slots,
+        helpers=[0] * n_slots,
+        events=[Event.NONE if i < n_map else Event.INACTIVE for i in range(n)],
+        exited=[False] * n,
+        left=[False] * n,
+        joined=[i < n_map for i in range(n)],
+        fixed_roster=fixed_roster,
+        target_cell=list(world.target_cell),
+        target_at=list(world.target_at),
+        rule_cells=set(world.rule_cells),
+        obstacle=world.obstacle,
+        next_cell=world.next_cell,
+        outcome=world.outcome,
+        fired=[0] * len(world.events),
+        waiting=[False] * len(world.events),
+        uniforms=event_uniforms(world, entropy),
     )
+    if world.events:
+        rewards = [0.0] * n
+        apply_world_events(world, state, rewards, join_event=Event.NONE)
+    return state
+
+
+# ---------------------------------------------------------------------- one step
+
+
+@dataclass(slots=True)
+class _Intents:
+    """Phase 1's result: each agent's event, reward and wanted destination (NO_CELL: none)."""
+
+    events: list[Event]
+    rewards: list[float]
+    dest: list[int]
+    movers: list[int]
 
 
 def step(world: World, state: State, actions: list[int]) -> tuple[list[float], list[bool], list[bool]]:
     """Advance every active agent at once, in place. ``actions[i]`` is agent ``i``'s action
     (ignored for inactive agents). Returns per-agent ``(rewards, terminated, truncated)``;
     the outcome of each agent is left in ``state.events``."""
-    pos = state.pos
-    active = state.active
-    n = len(pos)
-    scn = world.scenario
-    events: list[Event] = [_NONE] * n
-    rewards = [0.0] * n  # each agent's base reward with shaping, set with its outcome below
-    dest = [NO_CELL] * n
-    exit_cell = world.exit_cell
-    exit_open = not scn.exit_requires_clear or state.present == 0  # State.exit_open, inlined
-    free_cell = exit_cell if exit_open else NO_CELL
+    exit_open = _exit_open(world, state)  # collisions use the exit's status at the start
+    intents = intents_and_bumps(state, actions)
+    bonus = None
+    exiting: list[int] = []
+    if intents.movers:
+        resolve_collisions(world, state, actions, intents, exit_open)
+        before = apply_moves(state, intents)
+        if not state.rule_cells.isdisjoint(intents.dest):  # speed trick: most steps reach no rule cell
+            bonus = visit_targets(world, state, intents, before)
+            exiting = reach_exit(world, state, intents, before)
+    rewards = payouts(world, intents, bonus)
+    state.t += 1
+    state.events = intents.events
+    recalled: list[int] = []
+    if world.events and not _episode_over(world, state):
+        recalled = apply_world_events(world, state, rewards, join_event=Event.JOIN)
+    return end_of_step(world, state, rewards, exiting, recalled)
 
-    # 1. Bumps and stays; the rest want to move. ``world.outcome`` holds each agent's event,
-    #    destination and reward as if nothing else interfered; ``wanted`` collects the
-    #    destinations that can conflict, so that the common case needs no collision bookkeeping.
-    outcome = world.outcome
+
+def intents_and_bumps(state: State, actions: list[int]) -> _Intents:
+    """Phase 1. Bumps and stays; the rest want to move. ``state.outcome`` holds each agent's
+    event, destination and reward as if nothing else interfered; an outcome whose
+    destination is not the agent's cell is a move."""
+    pos, active, outcome = state.pos, state.active, state.outcome
+    n = len(pos)
+    events = [Event.INACTIVE] * n
+    rewards = [0.0] * n
+    dest = [NO_CELL] * n
     movers = []
-    wanted: set[int] = set()
-    may_conflict = False
     for i in range(n):
         if active[i]:
-            e, d, rewards[i] = outcome[pos[i]][actions[i]]
-            events[i] = e
-            if e is _MOVE:
-                dest[i] = d
+            events[i], cell, rewards[i] = outcome[pos[i]][actions[i]]
+            if cell != pos[i]:
+                dest[i] = cell
                 movers.append(i)
-                if d != free_cell:
-                    may_conflict = may_conflict or d in wanted
-                    wanted.add(d)
+    return _Intents(events, rewards, dest, movers)
 
-    # 2. Collisions among the moves, to a fixed point. Moves onto an open exit never
-    #    conflict: agents leave the grid there.
-    if wanted and not may_conflict:
-        # A move into any agent's cell may conflict. Done agents count too, harmlessly: they
-        # sit on the exit, which is open from then on, and ``_blocked_movers`` is exact.
-        may_conflict = not wanted.isdisjoint(pos)
-    if may_conflict:
-        blocked = _blocked_movers(n, pos, active, dest, movers, free_cell)
-        if blocked:
-            collision = _shaped(scn.rewards.collision, 0.0, 0.0, 0.0)  # blocked agents stay put
-            occupant = {pos[i]: i for i in range(n) if active[i]}
-            for i in blocked:
-                events[i] = _COLLISION
-                rewards[i] = collision
-                dest[i] = NO_CELL
-            for i in blocked:
-                j = occupant.get(world.next_cell[pos[i]][actions[i]], -1)
-                if j >= 0 and dest[j] == NO_CELL and events[j] is not _BUMP:
-                    events[j] = _COLLISION  # run into while standing still
-                    rewards[j] = collision
-            movers = [i for i in movers if dest[i] != NO_CELL]
 
-    terminated = [False] * n
-    bonus: list[float] | None = None  # joint payouts to the other visitors of a cleared target
+def resolve_collisions(
+    world: World, state: State, actions: list[int], intents: _Intents, exit_open: bool
+) -> None:
+    """Phase 2. Blocked movers stay put with ``COLLISION``; so does an agent standing still
+    (but not one that bumped) that a blocked mover runs into. Moves onto the open exit never
+    conflict: agents leave the grid there."""
+    pos, dest = state.pos, intents.dest
+    free_cell = world.exit_cell if exit_open else NO_CELL
+    wanted = [dest[i] for i in intents.movers if dest[i] != free_cell]
+    if len(set(wanted)) == len(wanted) and set(wanted).isdisjoint(pos):
+        return  # speed trick: distinct destinations, none holding an agent (the common step)
+    blocked = blocked_movers(pos, state.active, dest, intents.movers, exit_open, world.exit_cell)
+    if not blocked:
+        return
+    collision = _unshaped(world.scenario.rewards.collision)
+    events, rewards = intents.events, intents.rewards
+    for i in blocked:
+        events[i] = Event.COLLISION
+        rewards[i] = collision
+        dest[i] = NO_CELL
+    occupant = {state.pos[i]: i for i in range(len(state.pos)) if state.active[i]}
+    for i in blocked:
+        j = occupant.get(state.next_cell[state.pos[i]][actions[i]], -1)
+        if j >= 0 and dest[j] == NO_CELL and events[j] != Event.BUMP:
+            events[j] = Event.COLLISION  # run into while standing still
+            rewards[j] = collision
+    intents.movers = [i for i in intents.movers if dest[i] != NO_CELL]
 
-    # 3. Unblocked agents move.
-    before = pos.copy()
+
+def blocked_movers(
+    pos: list[int], active: list[bool], dest: list[int], movers: list[int], exit_open: bool, exit_cell: int
+) -> list[int]:
+    """Movers that must stay put, in O(N): several into one cell, swaps, then "blocked"
+    propagated backwards from every agent that stands still through a map
+    cell -> movers that want it. A move onto the open exit neither blocks nor is blocked."""
+    free_cell = exit_cell if exit_open else NO_CELL
+    wanting: dict[int, list[int]] = {}
     for i in movers:
-        pos[i] = dest[i]
+        if dest[i] != free_cell:
+            wanting.setdefault(dest[i], []).append(i)
+    occupant = {pos[i]: i for i in range(len(pos)) if active[i]}
+    moving = [False] * len(pos)
+    for i in movers:
+        moving[i] = True
+    stuck: deque[int] = deque()
+    for cell, want in wanting.items():
+        if len(want) > 1:
+            stuck.extend(want)  # several movers into one cell
+        else:
+            i = want[0]
+            j = occupant.get(cell, -1)
+            if j >= 0 and moving[j] and dest[j] == pos[i] and dest[j] != free_cell:
+                stuck.append(i)  # a swap (a leaver through the open exit is not in ``wanting``)
+    for i in stuck:
+        moving[i] = False
+    # Every agent that stands still blocks the movers that want its cell, and so on.
+    standing = deque(i for i in range(len(pos)) if active[i] and not moving[i])
+    while standing:
+        j = standing.popleft()
+        for i in wanting.get(pos[j], ()):
+            if moving[i]:
+                moving[i] = False
+                stuck.append(i)
+                standing.append(i)
+    return sorted(set(stuck))
 
-    # 4. Targets and 5. exit, for the movers that reached a target's cell or the exit (most
-    #    steps reach none). No target rule reads another agent's position.
-    if not world.rule_cells.isdisjoint(dest):
-        target_at = world.target_at
-        at_exit = []
-        for i in movers:
-            cell = pos[i]
-            if cell == exit_cell:
-                at_exit.append(i)
-                continue
-            j = target_at[cell]
-            if j == NO_CELL or not (state.present >> j) & 1:
-                continue
-            ty = world.agent_type[i]
-            kind = world.target_kind[j]
-            bit = 1 << i
-            if world.counts_for[ty][kind]:
-                if state.visitors[j] & bit:
-                    continue  # a repeated visit counts for nothing
-                state.visitors[j] |= bit
-                needs = world.needs[kind]
-                if state.visitors[j].bit_count() >= needs:
-                    state.present &= ~(1 << j)
-                    events[i] = _CLEAR
-                    if needs > 1 and scn.joint_payout == "clear":
-                        if bonus is None:
-                            bonus = [0.0] * n
-                        for k in range(n):
-                            if k != i and active[k] and (state.visitors[j] >> k) & 1:
-                                bonus[k] += world.find[world.agent_type[k]][kind]
-                else:
-                    events[i] = _VISIT
-                    if scn.joint_payout != "visit":
-                        continue  # paid as a move
+
+def apply_moves(state: State, intents: _Intents) -> list[int]:
+    """Phase 3. Unblocked agents move; returns the positions before the move."""
+    before = state.pos.copy()
+    for i in intents.movers:
+        state.pos[i] = intents.dest[i]
+    return before
+
+
+def visit_targets(world: World, state: State, intents: _Intents, before: list[int]) -> list[float] | None:
+    """Phase 4. Counted visits, removals and partial help of the movers that reached a
+    present target. Returns the ``clear`` joint payouts to the other visitors, if any."""
+    scn = world.scenario
+    bonus: list[float] | None = None
+    events, rewards = intents.events, intents.rewards
+    for i in intents.movers:
+        cell = state.pos[i]
+        j = state.target_at[cell]
+        if j == NO_CELL or not (state.present >> j) & 1:
+            continue
+        ty = world.agent_type[i]
+        kind = world.target_kind[j]
+        bit = 1 << i
+        if world.counts_for[ty][kind]:
+            if state.visitors[j] & bit:
+                continue  # a repeated visit counts for nothing
+            state.visitors[j] |= bit
+            needs = world.needs[kind]
+            if state.visitors[j].bit_count() >= needs:
+                state.present &= ~(1 << j)
+                events[i] = Event.CLEAR
+                if needs > 1 and scn.joint_payout == "clear":
+                    if bonus is None:
+                        bonus = [0.0] * len(state.pos)
+                    for k in range(len(state.pos)):
+                        if k != i and state.active[k] and (state.visitors[j] >> k) & 1:
+                            bonus[k] += world.find[world.agent_type[k]][kind]
             else:
-                if scn.partial_once and state.helpers[j] & bit:
-                    continue
-                state.helpers[j] |= bit
-                events[i] = _PARTIAL
-            d0, d1 = world.distance[before[i]], world.distance[cell]
-            rewards[i] = _shaped(world.find[ty][kind], d0, d1, scn.shaping)
+                events[i] = Event.VISIT
+                if scn.joint_payout != "visit":
+                    continue  # paid as a move
+        else:
+            if scn.partial_once and state.helpers[j] & bit:
+                continue
+            state.helpers[j] |= bit
+            events[i] = Event.PARTIAL
+        rewards[i] = _shaped(
+            world.find[ty][kind], world.distance[before[i]], world.distance[cell], scn.shaping
+        )
+    return bonus
 
-        # 5. Exit (open once every target is removed, if the scenario asks for that).
-        if at_exit and (not scn.exit_requires_clear or state.present == 0):
-            for i in at_exit:
-                events[i] = _EXIT
-                terminated[i] = True
-                d0, d1 = world.distance[before[i]], world.distance[exit_cell]
-                rewards[i] = _shaped(scn.rewards.exit, d0, d1, scn.shaping)
 
-    # Joint payouts come on top of the base rewards, then the team sum.
+def reach_exit(world: World, state: State, intents: _Intents, before: list[int]) -> list[int]:
+    """Phase 5. Movers on the exit leave the grid if it is open now (after this step's
+    removals); returns them."""
+    if not _exit_open(world, state):
+        return []
+    scn = world.scenario
+    exiting = [i for i in intents.movers if state.pos[i] == world.exit_cell]
+    for i in exiting:
+        intents.events[i] = Event.EXIT
+        d0, d1 = world.distance[before[i]], world.distance[world.exit_cell]
+        intents.rewards[i] = _shaped(scn.rewards.exit, d0, d1, scn.shaping)
+        state.active[i] = False
+        state.on_grid[i] = False
+        state.exited[i] = True
+    return exiting
+
+
+def payouts(world: World, intents: _Intents, bonus: list[float] | None) -> list[float]:
+    """Phase 6. Joint payouts on top of the base rewards, then the team sum over the agents
+    that took part in this step (an ``INACTIVE`` agent gets 0)."""
+    rewards = intents.rewards
+    n = len(rewards)
     if bonus is not None:
         rewards = [bonus[i] + rewards[i] for i in range(n)]
-    if scn.reward_mode == "team":
-        total = sum(rewards[i] for i in range(n) if active[i])
-        rewards = [total if active[i] else 0.0 for i in range(n)]
+    if world.scenario.reward_mode == "team":
+        took_part = [e != Event.INACTIVE for e in intents.events]
+        total = sum(rewards[i] for i in range(n) if took_part[i])
+        rewards = [total if took_part[i] else 0.0 for i in range(n)]
+    return rewards
 
-    # 6. Truncation.
-    state.t += 1
-    truncate = state.t >= scn.max_cycles
+
+def end_of_step(
+    world: World, state: State, rewards: list[float], exiting: list[int], recalled: list[int]
+) -> tuple[list[float], list[bool], list[bool]]:
+    """Phase 8, truncation and the end of the episode. Dynamic roster: an agent that exited
+    is terminated, a recalled one truncated, and at the end every agent still in the episode
+    is truncated. Fixed roster: nobody is done before the end; then every agent that exited
+    is terminated and every other one truncated, in the same step."""
+    n = len(state.pos)
+    state.over = _episode_over(world, state)
+    terminated = [False] * n
     truncated = [False] * n
-    if truncate or True in terminated:  # most steps end nobody's episode
-        for i in range(n):
-            if active[i]:
-                if terminated[i]:
-                    active[i] = False
-                    state.on_grid[i] = False
-                elif truncate:
+    if not (state.over or exiting or recalled):
+        return rewards, terminated, truncated  # the common step: nobody is done
+    if state.fixed_roster:
+        if state.over:
+            terminated = state.exited.copy()
+            truncated = [not e for e in state.exited]
+    else:
+        for i in exiting:
+            terminated[i] = True
+        for i in recalled:
+            truncated[i] = True
+        if state.over:
+            for i in range(n):
+                if state.active[i]:
                     truncated[i] = True
-                    active[i] = False
-    state.events = events
+    if state.over:
+        state.active = [False] * n
     return rewards, terminated, truncated
+
+
+def _episode_over(world: World, state: State) -> bool:
+    """After ``max_cycles`` steps; or when no agent is on the grid (fixed roster: and no
+    join can still happen; dynamic roster: pending joins are dropped)."""
+    if state.t >= world.scenario.max_cycles:
+        return True
+    if True in state.active:
+        return False
+    return not state.fixed_roster or not _join_pending(world, state)
+
+
+def _join_pending(world: World, state: State) -> bool:
+    """A ``join`` that can still apply at the end of this or a later step."""
+    t, last = state.t, world.scenario.max_cycles - 1
+    for k, ev in enumerate(world.events):
+        if ev.kind != "join" or state.fired[k] >= ev.count:
+            continue
+        if state.waiting[k]:
+            return True
+        if ev.at is not None:
+            if t <= ev.at <= last:
+                return True
+        elif ev.until is None or ev.until >= t:
+            return True
+    return False
+
+
+# ---------------------------------------------------------------------- world events
+
+
+def apply_world_events(world: World, state: State, rewards: list[float], join_event: Event) -> list[int]:
+    """Phase 7, the world events due at the end of step ``state.t`` (``t = 0``: at reset),
+    in the order of ``scenario.events``. Returns the agents recalled in this step.
+
+    Contract (the batched env mirrors it): event ``k`` with ``at`` is due at step ``at``;
+    with ``rate`` at every step ``t >= 1`` (up to ``until``) with ``u[k][t][0] < rate``,
+    while it has applied fewer than ``count`` times. A due event on a fixed cell that is not
+    eligible waits, and applies at the end of the first later step in which the cell is
+    eligible (a waiting event draws nothing). A due event on a random cell takes
+    ``eligible[int(u[k][t][1] * len(eligible))]``, ``eligible`` in reading order; with no
+    eligible cell it is skipped and does not count."""
+    t = state.t
+    recalled: list[int] = []
+    joined: list[int] = []
+    for k, ev in enumerate(world.events):
+        if state.fired[k] >= ev.count:
+            continue
+        if state.waiting[k]:
+            due = True
+        elif ev.at is not None:
+            due = ev.at == t
+        else:
+            assert ev.rate is not None
+            due = t >= 1 and (ev.until is None or t <= ev.until) and state.uniforms[k][t][0] < ev.rate
+        if not due:
+            continue
+        if ev.kind == "leave":
+            i = _leaving_agent(world, state, ev, joined)
+            if i >= 0:
+                state.active[i] = False
+                state.on_grid[i] = False
+                state.left[i] = True
+                state.events[i] = Event.LEAVE
+                recalled.append(i)
+            state.fired[k] += 1
+            continue
+        if ev.cell != NO_CELL:
+            if not _cell_eligible(world, state, ev.kind, ev.cell):
+                state.waiting[k] = True
+                continue
+            cell = ev.cell
+        else:
+            eligible = _eligible(world, state, ev.kind)
+            if not eligible:
+                continue
+            cell = eligible[int(state.uniforms[k][t][1] * len(eligible))]
+        state.waiting[k] = False
+        slot = ev.slots[state.fired[k]] if ev.slots else -1
+        state.fired[k] += 1
+        if ev.kind == "spawn":
+            state.target_cell[slot] = cell
+            state.target_at[cell] = slot
+            state.present |= 1 << slot
+            state.rule_cells.add(cell)
+            state.version += 1
+        elif ev.kind == "debris":
+            _set_obstacle(world, state, cell, True)
+        elif ev.kind == "open":
+            _set_obstacle(world, state, cell, False)
+        else:  # join
+            state.pos[slot] = cell
+            state.active[slot] = state.on_grid[slot] = state.joined[slot] = True
+            state.events[slot] = join_event
+            rewards[slot] = 0.0
+            joined.append(slot)
+    return recalled
+
+
+def _leaving_agent(world: World, state: State, ev: EventSpec, joined: list[int]) -> int:
+    """The agent a ``leave`` recalls: the named one if it is on the grid, or the
+    highest-numbered agent of the type on the grid that did not join in this step; -1: none."""
+    if ev.leave_agent >= 0:
+        return ev.leave_agent if state.active[ev.leave_agent] else -1
+    for i in range(len(state.pos) - 1, -1, -1):
+        if world.agent_type[i] == ev.leave_type and state.active[i] and i not in joined:
+            return i
+    return -1
+
+
+def _cell_eligible(world: World, state: State, kind: str, cell: int) -> bool:
+    if kind == "open":
+        return True  # an ``open`` on a free cell applies and does nothing
+    if state.obstacle[cell] or _agent_on(state, cell) or _target_on(state, cell):
+        return False
+    if kind == "join":
+        return True
+    return cell != world.exit_cell and cell not in world.entry_cells
+
+
+def _eligible(world: World, state: State, kind: str) -> list[int]:
+    if kind == "spawn":
+        return spawn_eligible(world, state)
+    if kind == "debris":
+        return debris_eligible(world, state)
+    return open_eligible(world, state)
+
+
+def spawn_eligible(world: World, state: State) -> list[int]:
+    """Cells where a target may appear (or fixed debris fall), in reading order: free, no
+    agent on the grid, no present target, not the exit, not a start or a joiner's entry cell."""
+    occupied = {state.pos[i] for i in range(len(state.pos)) if state.on_grid[i]}
+    occupied.update(state.target_cell[j] for j in range(len(state.target_cell)) if (state.present >> j) & 1)
+    occupied.add(world.exit_cell)
+    occupied.update(world.entry_cells)
+    return [c for c in range(world.n_cells) if not state.obstacle[c] and c not in occupied]
+
+
+def join_eligible(world: World, state: State, cell: int) -> bool:
+    """A joiner may enter ``cell`` if it is free, with no agent on the grid and no present target."""
+    return _cell_eligible(world, state, "join", cell)
+
+
+def open_eligible(world: World, state: State) -> list[int]:
+    """Cells a random ``open`` may free, in reading order: every current obstacle."""
+    return [c for c in range(world.n_cells) if state.obstacle[c]]
+
+
+def debris_eligible(world: World, state: State) -> list[int]:
+    """Cells random debris may fall on: those of :func:`spawn_eligible` whose loss cuts no
+    agent on the grid off from a present target, the exit or a pending joiner's entry
+    cell that it can reach now."""
+    agents = [state.pos[i] for i in range(len(state.pos)) if state.on_grid[i]]
+    wanted = {state.target_cell[j] for j in range(len(state.target_cell)) if (state.present >> j) & 1}
+    wanted.add(world.exit_cell)
+    wanted.update(world.starts[i] for i in range(len(state.pos)) if not state.joined[i])
+    before = _reach_per_agent(world, state.obstacle, agents, wanted, NO_CELL)
+    return [
+        c
+        for c in spawn_eligible(world, state)
+        if _reach_per_agent(world, state.obstacle, agents, wanted, c) == before
+    ]
+
+
+def _reach_per_agent(
+    world: World, obstacle: Any, sources: list[int], wanted: set[int], blocked: int
+) -> list[frozenset[int]]:
+    """Per source cell, the ``wanted`` cells it can walk to with ``blocked`` as an obstacle.
+    Agents leave at the open exit, so paths do not pass it (with ``exit_requires_clear``
+    they may, as in the scenario's reachability check)."""
+    rows, cols = world.rows, world.cols
+    through_exit = world.scenario.exit_requires_clear
+    label = [-1] * world.n_cells
+    found: list[frozenset[int]] = []
+    result = []
+    for src in sources:
+        if label[src] < 0:
+            comp = len(found)
+            label[src] = comp
+            queue = deque([src])
+            seen = {src}
+            while queue:
+                cell = queue.popleft()
+                if cell == world.exit_cell and not through_exit and cell != src:
+                    continue
+                r, c = divmod(cell, cols)
+                for nr, nc in ((r - 1, c), (r + 1, c), (r, c - 1), (r, c + 1)):
+                    nxt = nr * cols + nc
+                    if 0 <= nr < rows and 0 <= nc < cols and nxt not in seen:
+                        if obstacle[nxt] or nxt == blocked:
+                            continue
+                        seen.add(nxt)
+                        if label[nxt] < 0:
+                            label[nxt] = comp
+                        queue.append(nxt)
+            found.append(frozenset(wanted & seen))
+        result.append(found[label[src]])
+    return result
+
+
+def _agent_on(state: State, cell: int) -> bool:
+    return any(state.on_grid[i] and state.pos[i] == cell for i in range(len(state.pos)))
+
+
+def _target_on(state: State, cell: int) -> bool:
+    j = state.target_at[cell]
+    return j != NO_CELL and bool((state.present >> j) & 1)
+
+
+def _set_obstacle(world: World, state: State, cell: int, value: bool) -> None:
+    """Make ``cell`` an obstacle (debris) or free (open), updating the move tables of it and
+    its neighbours (the state's copies, made on the first change)."""
+    if bool(state.obstacle[cell]) == value:
+        return
+    if not isinstance(state.obstacle, list):
+        state.obstacle, state.next_cell, state.outcome = (
+            list(state.obstacle),
+            list(state.next_cell),
+            list(state.outcome),
+        )
+    state.obstacle[cell] = value
+    rows, cols = world.rows, world.cols
+    r, c = divmod(cell, cols)
+    rewards, shaping = world.scenario.rewards, world.scenario.shaping
+    for nr, nc in ((r, c), (r - 1, c), (r + 1, c), (r, c - 1), (r, c + 1)):
+        if 0 <= nr < rows and 0 <= nc < cols:
+            near = nr * cols + nc
+            state.next_cell[near] = _next_cells(rows, cols, state.obstacle, near, world.n_actions)
+            state.outcome[near] = _cell_outcomes(
+                state.next_cell[near], near, world.distance, rewards.step, rewards.bump, shaping
+            )
+    state.version += 1
+
+
+# ---------------------------------------------------------------------- helpers
+
+
+def _exit_open(world: World, state: State) -> bool:
+    return not world.scenario.exit_requires_clear or state.present == 0
+
+
+def _unshaped(base: float) -> float:
+    """A reward without a move: ``base`` added to 0.0 as every reward is (``-0.0`` pays ``0.0``)."""
+    return 0.0 + base
 
 
 def _shaped(base: float, d0: float, d1: float, shaping: float) -> float:
@@ -339,40 +805,24 @@ def _shaped(base: float, d0: float, d1: float, shaping: float) -> float:
     return 0.0 + r
 
 
-def _blocked_movers(
-    n: int, pos: list[int], active: list[bool], dest: list[int], movers: list[int], free_cell: int
-) -> list[int]:
-    """Movers that must stay put: several into one cell, swaps, and moves into a cell whose
-    occupant stays put, repeated until no new agent is blocked. ``free_cell`` (the open
-    exit) never conflicts."""
-    checked = [i for i in movers if dest[i] != free_cell]
-    if not checked:
-        return []
-    wanted: dict[int, int] = {}
-    for i in checked:
-        wanted[dest[i]] = wanted.get(dest[i], 0) + 1
-    occupant = {pos[i]: i for i in range(n) if active[i]}
-    moving = [False] * n
-    for i in movers:
-        moving[i] = True
-    blocked = set()
-    for i in checked:
-        if wanted[dest[i]] > 1:
-            blocked.add(i)
-            continue
-        j = occupant.get(dest[i], -1)
-        if j >= 0 and moving[j] and dest[j] == pos[i] and dest[j] != free_cell:
-            blocked.add(i)  # swap (one that leaves through the open exit does not conflict)
-    for i in blocked:
-        moving[i] = False
-    changed = True
-    while changed:
-        changed = False
-        for i in checked:
-            if moving[i]:
-                j = occupant.get(dest[i], -1)
-                if j >= 0 and not moving[j]:
-                    moving[i] = False
-                    blocked.add(i)
-                    changed = True
-    return sorted(blocked)
+def _next_cells(rows: int, cols: int, obstacle: Any, cell: int, n_actions: int) -> tuple[int, ...]:
+    r, c = divmod(cell, cols)
+    row = []
+    for dr, dc in MOVES[:n_actions]:
+        nr, nc = r + dr, c + dc
+        inside = 0 <= nr < rows and 0 <= nc < cols
+        row.append(nr * cols + nc if inside and not obstacle[nr * cols + nc] else NO_CELL)
+    return tuple(row)
+
+
+def _cell_outcomes(
+    dests: tuple[int, ...], cell: int, distance: tuple[float, ...], step: float, bump: float, shaping: float
+) -> tuple[Outcome, ...]:
+    plain: list[Outcome] = []
+    for dest in dests[:STAY]:
+        if dest == NO_CELL:
+            plain.append((Event.BUMP, cell, _unshaped(bump)))
+        else:
+            plain.append((Event.MOVE, dest, _shaped(step, distance[cell], distance[dest], shaping)))
+    plain.append((Event.STAY, cell, _unshaped(step)))  # also without allow_stay
+    return tuple(plain)

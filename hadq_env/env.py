@@ -16,11 +16,11 @@ from gymnasium.utils import EzPickle, seeding
 from pettingzoo import ParallelEnv
 
 from hadq_env import core, scenarios
-from hadq_env.core import Event, State, World
+from hadq_env.core import STAY, Event, State, World
 from hadq_env.observations import ObservationEncoder, global_state, state_space
 from hadq_env.scenario import Scenario
 
-__all__ = ["RescueParallelEnv", "resolve_scenario"]
+__all__ = ["ROSTERS", "RescueParallelEnv", "resolve_scenario"]
 
 RENDER_MODES = ("human", "rgb_array", "ansi")
 
@@ -64,6 +64,7 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
         obs_mode: str = "flat",
         view_radius: int | None = None,
         render_mode: str | None = None,
+        roster: str = "dynamic",
         mask_in_obs: bool = False,
         **overrides: Any,
     ) -> None:
@@ -73,11 +74,14 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
             obs_mode=obs_mode,
             view_radius=view_radius,
             render_mode=render_mode,
+            roster=roster,
             mask_in_obs=mask_in_obs,
             **overrides,
         )
         if not isinstance(mask_in_obs, (bool, np.bool_)):
             raise ValueError(f"mask_in_obs must be True or False, got {mask_in_obs!r}")
+        if roster not in ROSTERS:
+            raise ValueError(f"roster must be one of {', '.join(ROSTERS)}; got {roster!r}")
         if render_mode is not None and render_mode not in RENDER_MODES:
             raise ValueError(
                 f"render_mode must be None or one of {', '.join(RENDER_MODES)}; got {render_mode!r}"
@@ -86,6 +90,7 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
         self.obs_mode = obs_mode
         self.view_radius = view_radius
         self.render_mode = render_mode
+        self.roster = roster
         self.mask_in_obs = bool(mask_in_obs)
         self.np_random: np.random.Generator | None = None
         self._build(self.scenario)
@@ -94,6 +99,7 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
     def _build(self, scenario: Scenario) -> None:
         self.scenario = scenario
         self.world = World.from_scenario(scenario)
+        self._worlds: dict[int, World] = {}  # per-episode layouts played so far (a few kept)
         self._encoder = ObservationEncoder(self.world, self.obs_mode, self.view_radius)
         self.possible_agents = list(scenario.agent_ids)
         self.agents: list[str] = []
@@ -110,22 +116,48 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
                 }
             )
         self._position_info = [_frozen(np.array(divmod(c, w.cols), np.int64)) for c in range(w.n_cells)]
-        self._mask_info = [_frozen(np.array(w.action_mask(c), np.int8)) for c in range(w.n_cells)]
-        # Per cell, the info dict that ``step`` copies and completes with the event (never returned).
-        self._cell_info: list[dict[str, Any]] = [
-            {"position": self._position_info[c], "action_mask": self._mask_info[c], "event": Event.NONE}
-            for c in range(w.n_cells)
-        ]
-        if self.mask_in_obs:  # the mask is in the observation, so not in the infos too
-            for info in self._cell_info:
-                del info["action_mask"]
+        # An inactive agent may send exactly one action: stay, or 0 without ``allow_stay``.
+        only = STAY if w.n_actions > STAY else 0
+        self._inactive_mask = _frozen(np.array([int(a == only) for a in range(w.n_actions)], np.int8))
+        self._zero_obs = np.zeros(self._encoder.space.shape or (), self._encoder.space.dtype)
         self._started = False
         # numpy scalars are immutable, so the ``position`` observation of each cell is made once.
         self._cell_obs = [np.int64(c) for c in range(w.n_cells)] if self.obs_mode == "position" else None
         # Every valid action value (int or numpy integer, by hash and equality) -> its int.
         self._valid_actions = {a: a for a in range(w.n_actions)}
+        self._may_join = roster_dynamic = self.roster == "dynamic"
+        self._may_join = roster_dynamic and any(ev.kind == "join" for ev in scenario.events)
         self._set_live(self.agents)
-        self._state: State = core.reset(w)
+        self._use_world(w)
+        self._state: State = core.reset(w, fixed_roster=self.roster == "fixed")
+
+    def _use_world(self, world: World) -> None:
+        """Play ``world`` (a layout of the scenario): the encoder and the per-cell info
+        templates that ``step`` copies and completes with the event (never returned)."""
+        self.world = world
+        self._encoder.set_world(world)
+        self._tables_of(world, world.next_cell)
+
+    def _tables_of(self, world: World, next_cell: Any) -> None:
+        """Per-cell action masks and info templates for the move table ``next_cell`` (the
+        world's, or the state's after debris fell or an obstacle opened)."""
+        self._tables_source = next_cell
+        self._mask_info = [
+            _frozen(np.array([int(d != core.NO_CELL) for d in dests], np.int8)) for dests in next_cell
+        ]
+        self._cell_info: list[dict[str, Any]] = [
+            {
+                "position": self._position_info[c],
+                "action_mask": self._mask_info[c],
+                "event": Event.NONE,
+                "active": _ON_GRID,
+                "layout": world.layout_index,
+            }
+            for c in range(world.n_cells)
+        ]
+        if self.mask_in_obs:  # the mask is in the observation, so not in the infos too
+            for info in self._cell_info:
+                del info["action_mask"]
 
     # ------------------------------------------------------------------ PettingZoo API
 
@@ -139,6 +171,8 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
         a pickled or copied env keeps the new value."""
         self.scenario = self.scenario.replace(max_cycles=value)
         self.world = dataclasses.replace(self.world, scenario=self.scenario)
+        self._worlds = {}
+        self._use_world(self.world)
         self._ezpickle_kwargs = {**self._ezpickle_kwargs, "max_cycles": value}
 
     @property
@@ -156,20 +190,63 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
     def reset(
         self, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, Any], dict[str, dict[str, Any]]]:
+        """A new episode. From ``np_random`` (seeded by ``seed``, else continued), in this
+        order: the layout index (``"per_episode"`` mode only; ``options["layout"]``
+        overrides it, the draw still happens), then the entropy of the event stream."""
         if seed is not None or self.np_random is None:
             self.np_random, _ = seeding.np_random(seed)
         if seed is not None:
             self._action_space.seed(seed)
             self._observation_space.seed(seed)
-        self._state = core.reset(self.world)
+        scn = self.scenario
+        chosen = options.get("layout") if options else None
+        if scn.layout_mode == "per_episode":
+            if scn.num_layouts is None:
+                index = int(self.np_random.integers(2**24))
+            else:
+                index = scn.start_layout + int(self.np_random.integers(scn.num_layouts))
+            if chosen is not None:
+                index = _layout_option(chosen)
+            world = self._world_at(index)
+        else:
+            if chosen is not None:
+                raise ValueError(
+                    "reset(options={'layout': ...}) needs layout_mode='per_episode'; this scenario's "
+                    "layout is fixed"
+                )
+            world = self._world_at(-1)
+        entropy = int(self.np_random.integers(2**63))
+        if world is not self.world:
+            self._use_world(world)
+        elif self._tables_source is not world.next_cell:
+            self._tables_of(world, world.next_cell)
+        self._state = core.reset(world, entropy, fixed_roster=self.roster == "fixed")
         self._started = True
-        self.agents = self.possible_agents.copy()
-        self._set_live(self.agents)
-        observations = {a: self._observation(i) for i, a in enumerate(self.agents)}
-        infos = {a: self._info(i) for i, a in enumerate(self.agents)}
+        state = self._state
+        if self.roster == "fixed":
+            agents = self.possible_agents.copy()
+        else:
+            agents = [a for i, a in enumerate(self.possible_agents) if state.active[i]]
+        self._set_live(agents)
+        index_of = self._index
+        observations = {a: self._observation(index_of[a]) for a in self.agents}
+        infos = {a: self._info(index_of[a]) for a in self.agents}
         if self.render_mode == "human":
             self.render()
         return observations, infos
+
+    def _world_at(self, index: int) -> World:
+        """The world of layout ``index`` (-1: the fixed layout), built once and kept while
+        a few others are played."""
+        if index < 0:
+            return self.world
+        world = self._worlds.get(index)
+        if world is None:
+            if len(self._worlds) >= _WORLD_CACHE:
+                self._worlds.pop(next(iter(self._worlds)))
+            layout = self.scenario.layout_at(index)
+            world = self._worlds[index] = World.from_scenario(self.scenario, layout, index)
+        return world
 
     def step(
         self, actions: dict[str, Any]
@@ -181,9 +258,10 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
             self._check_finished_step(actions)
             return {}, {}, {}, {}, {}
         index = self._index
+        state = self._state
         # Fast path for the actions: one plain integer in range for every live agent (a dict
         # lookup in ``_valid_actions`` checks the range and converts). Anything else, errors
-        # included, takes the checking path.
+        # and inactive agents' actions included, takes the checking path.
         indices: list[int] | None = None
         if type(actions) is dict and len(actions) == len(live):
             indices = [0] * len(self.possible_agents)
@@ -197,31 +275,42 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
         if indices is None:
             indices = self._checked_actions(actions)
 
-        rewards, terminated, truncated = core.step(self.world, self._state, indices)
+        rewards, terminated, truncated = core.step(self.world, state, indices)
 
-        state = self._state
-        pos, events = state.pos, state.events
+        if state.next_cell is not self._tables_source:  # debris fell or an obstacle opened
+            self._tables_of(self.world, state.next_cell)
+        pos, events, on_grid = state.pos, state.events, state.on_grid
         cell_obs, encode = self._cell_obs, self._encoder.encode
         cell_info = self._cell_info
+        with_mask = self.mask_in_obs
+        reported = live
+        if self._may_join and Event.JOIN in events:
+            reported = live + [a for a in self.possible_agents if events[index[a]] == Event.JOIN]
         obs: dict[str, Any] = {}
         infos: dict[str, dict[str, Any]] = {}
         rew: dict[str, float] = {}
-        with_mask = self.mask_in_obs
-        for a in live:
+        for a in reported:
             i = index[a]
             c = pos[i]
-            obs[a] = cell_obs[c] if cell_obs is not None else encode(state, i)
-            if with_mask:
-                obs[a] = {"observation": obs[a], "action_mask": self._mask_info[c]}
+            if on_grid[i] or events[i] != Event.INACTIVE:
+                obs[a] = cell_obs[c] if cell_obs is not None else encode(state, i)
+                infos[a] = info = cell_info[c].copy()
+                info["event"] = events[i]
+                if not on_grid[i]:
+                    info["active"] = _OFF_GRID
+                if with_mask:
+                    obs[a] = {"observation": obs[a], "action_mask": self._mask_info[c]}
+            else:
+                obs[a], infos[a] = self._inactive(i)
             rew[a] = rewards[i]
-            infos[a] = info = cell_info[c].copy()
-            info["event"] = events[i]
-        finished = True in terminated or True in truncated
-        if finished:
-            term = {a: terminated[index[a]] for a in live}
-            trunc = {a: truncated[index[a]] for a in live}
-            self._set_live([a for a in live if state.active[index[a]]])
-        else:  # nobody finished: copies of one all-False dict
+        if True in terminated or True in truncated or reported is not live:
+            term = {a: terminated[index[a]] for a in reported}
+            trunc = {a: truncated[index[a]] for a in reported}
+            if state.over:
+                self._set_live([])
+            elif self.roster == "dynamic":
+                self._set_live([a for a in self.possible_agents if state.active[index[a]]])
+        else:  # nobody finished or joined: copies of one all-False dict
             term = self._live_false.copy()
             trunc = self._live_false.copy()
         if self.render_mode == "human":
@@ -262,15 +351,47 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
         return self._state
 
     def _observation(self, i: int) -> Any:
-        obs = self._encoder.encode(self._state, i)
+        state = self._state
+        if not state.on_grid[i] and state.events[i] == Event.INACTIVE:
+            return self._inactive(i)[0]
+        obs = self._encoder.encode(state, i)
         if self.mask_in_obs:
-            return {"observation": obs, "action_mask": self._mask_info[self._state.pos[i]]}
+            return {"observation": obs, "action_mask": self._mask_info[state.pos[i]]}
         return obs
 
     def _info(self, i: int) -> dict[str, Any]:
-        info = self._cell_info[self._state.pos[i]].copy()
-        info["event"] = Event(self._state.events[i])
+        state = self._state
+        if not state.on_grid[i] and state.events[i] == Event.INACTIVE:
+            return self._inactive(i)[1]
+        info = self._cell_info[state.pos[i]].copy()
+        info["event"] = Event(state.events[i])
+        if not state.on_grid[i]:
+            info["active"] = _OFF_GRID
         return info
+
+    def _inactive(self, i: int) -> tuple[Any, dict[str, Any]]:
+        """Observation and info of an agent off the grid in the fixed roster: zeros (in the
+        ``position`` modes its cell: the last one, or its entry cell before it joins), one
+        allowed action, event ``INACTIVE``."""
+        cell = self._state.pos[i]
+        obs: Any
+        if self.obs_mode == "position":
+            obs = np.int64(cell)
+        elif self.obs_mode == "position_targets":
+            obs = self._encoder.encode(self._state, i)
+        else:
+            obs = self._zero_obs.copy()
+        info = {
+            "position": self._position_info[cell],
+            "action_mask": self._inactive_mask,
+            "event": Event.INACTIVE,
+            "active": _OFF_GRID,
+            "layout": self.world.layout_index,
+        }
+        if self.mask_in_obs:
+            del info["action_mask"]
+            obs = {"observation": obs, "action_mask": self._inactive_mask}
+        return obs, info
 
     def _check_agent_id(self, agent: str) -> None:
         if agent not in self._index:
@@ -303,7 +424,8 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
             raise ValueError(f"step() takes a dict of agent id -> action, got {type(actions).__name__}")
         n_actions = self.world.n_actions
         indices = [0] * len(self.possible_agents)
-        live = set(self.agents)
+        acting = [a for a in self.agents if self._state.active[self._index[a]]]
+        live = set(acting)
         for agent in actions:
             if agent not in self._index:
                 raise ValueError(f"action for agent {agent!r}, which is not an agent of this env")
@@ -321,13 +443,23 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
                     f"action for agent {agent!r} is out of range: {value} not in [0, {n_actions})"
                 )
             indices[self._index[agent]] = value
-        missing = [a for a in self.agents if a not in actions]
+        missing = [a for a in acting if a not in actions]
         if missing:
             raise ValueError(f"missing action for live agent(s): {', '.join(missing)}")
         return indices
 
 
 _PLAIN_INTS = frozenset({int, np.int64, np.int32, np.intp})
+_ON_GRID, _OFF_GRID = np.int8(1), np.int8(0)  # the ``active`` info values
+_WORLD_CACHE = 64
+ROSTERS = ("dynamic", "fixed")
+
+
+def _layout_option(value: Any) -> int:
+    """``reset(options={"layout": i})``: a non-negative integer."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) or value < 0:
+        raise ValueError(f"options['layout'] must be a non-negative integer (a layout index), got {value!r}")
+    return int(value)
 
 
 def _as_action(action: Any) -> int | None:

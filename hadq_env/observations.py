@@ -54,9 +54,11 @@ class ObservationEncoder:
             if isinstance(view_radius, bool) or not isinstance(view_radius, int) or view_radius < 0:
                 raise ValueError(f"view_radius must be a non-negative integer, got {view_radius!r}")
         if mode == "position_targets" and world.n_targets > MAX_MASKED_TARGETS:
+            spawns = world.n_targets - world.n_fixed_targets
+            extra = f" ({world.n_fixed_targets} on the map, {spawns} possible spawns)" if spawns else ""
             raise ValueError(
                 f"obs_mode 'position_targets' supports at most {MAX_MASKED_TARGETS} targets; "
-                f"scenario {world.scenario.name!r} has {world.n_targets}"
+                f"scenario {world.scenario.name!r} has {world.n_targets}{extra}"
             )
         self.world = world
         self.mode = mode
@@ -68,36 +70,58 @@ class ObservationEncoder:
         elif mode == "position_targets":
             self.space = spaces.Discrete(n_cells * 2**world.n_targets)
         else:
-            self._static = _static_grid(world)
             self._n_channels = len(grid_channels(world))
             if view_radius is None:
                 shape: tuple[int, ...] = (self._n_channels, world.rows, world.cols)
             else:
                 side = 2 * view_radius + 1
                 shape = (self._n_channels, side, side)
-                r = view_radius
-                padded = np.zeros((self._n_channels, world.rows + 2 * r, world.cols + 2 * r), np.float32)
-                padded[0] = 1.0
-                padded[:, r : r + world.rows, r : r + world.cols] = self._static
-                self._padded_static = padded
             self._shape = shape
-            # For ``_full_view``: offsets into the flat grid, and its cache of the targets.
-            self._self_offset = 2 * n_cells
-            self._agent_offset = [(3 + world.agent_type[i]) * n_cells for i in range(world.n_agents)]
-            self._seen_present = -1
-            self._seen_visitors: list[int] = []
-            self._seen_helpers: list[int] = []
-            self._with_targets = np.zeros(0, np.float32)
-            self._visited_offsets: list[list[int]] = []
             if mode == "flat":
                 shape = (int(np.prod(shape)),)
             self.space = spaces.Box(0.0, 1.0, shape, np.float32)
+        self.set_world(world)
+
+    def set_world(self, world: World) -> None:
+        """Encode states of ``world`` (another layout of the same scenario: same spaces)."""
+        self.world = world
+        self._obstacles: Any = world.obstacle
+        if self.mode in ("position", "position_targets"):
+            return
+        self._static = _static_grid(world, world.obstacle)
+        if self.view_radius is not None:
+            self._padded_static = self._padded(self._static)
+        # For ``_full_view``: offsets into the flat grid, and its cache of the targets.
+        n_cells = world.n_cells
+        self._self_offset = 2 * n_cells
+        self._agent_offset = [(3 + world.agent_type[i]) * n_cells for i in range(world.n_agents)]
+        self._seen: tuple[Any, ...] = ()
+        self._with_targets = np.zeros(0, np.float32)
+        self._visited_offsets: list[list[int]] = []
+
+    def _padded(self, static: np.ndarray) -> np.ndarray:
+        r, w = self.view_radius or 0, self.world
+        padded = np.zeros((self._n_channels, w.rows + 2 * r, w.cols + 2 * r), np.float32)
+        padded[0] = 1.0
+        padded[:, r : r + w.rows, r : r + w.cols] = static
+        return padded
+
+    def _track_obstacles(self, state: State) -> None:
+        """Rebuild the static channels when debris fell or an obstacle opened."""
+        if state.obstacle is not self._obstacles:
+            self._obstacles = state.obstacle
+            self._static = _static_grid(self.world, state.obstacle)
+            if self.view_radius is not None:
+                self._padded_static = self._padded(self._static)
+            self._seen = ()
 
     def encode(self, state: State, agent: int) -> Any:
         if self.mode == "position":
             return np.int64(state.pos[agent])
         if self.mode == "position_targets":
             return np.int64(state.pos[agent] + self.world.n_cells * state.present)
+        if state.version:
+            self._track_obstacles(state)
         if self.view_radius is None:
             flat = self._full_view(state, agent)
             return flat if self.mode == "flat" else flat.reshape(self._shape)
@@ -107,11 +131,15 @@ class ObservationEncoder:
     def _full_view(self, state: State, agent: int) -> np.ndarray:
         """The whole-grid view, flat (channel-major): a copy of the static channels with the
         present targets, then one write per agent and per target this agent visited. The
-        target part is rebuilt only when ``present``, ``visitors`` or ``helpers`` change."""
+        target part is rebuilt only when ``present``, ``visitors``, ``helpers`` or the world's
+        cells change."""
+        seen = self._seen
         if (
-            state.present != self._seen_present
-            or state.visitors != self._seen_visitors
-            or state.helpers != self._seen_helpers
+            not seen
+            or state.present != seen[0]
+            or state.visitors != seen[1]
+            or state.helpers != seen[2]
+            or state.version != seen[3]
         ):
             self._update_targets(state)
         flat = self._with_targets.copy()
@@ -134,7 +162,7 @@ class ObservationEncoder:
         visited = (target_channel + len(w.kinds)) * n_cells
         flat = self._static.ravel().copy()
         visited_offsets: list[list[int]] = [[] for _ in range(w.n_agents)]
-        for j, cell in enumerate(w.target_cell):
+        for j, cell in enumerate(state.target_cell):
             if (state.present >> j) & 1:
                 flat[(target_channel + w.target_kind[j]) * n_cells + cell] = 1.0
                 seen = state.visitors[j] | state.helpers[j]
@@ -143,43 +171,40 @@ class ObservationEncoder:
                         visited_offsets[i].append(visited + cell)
         self._with_targets = flat
         self._visited_offsets = visited_offsets
-        self._seen_present = state.present
-        self._seen_visitors = state.visitors.copy()
-        self._seen_helpers = state.helpers.copy()
+        self._seen = (state.present, state.visitors.copy(), state.helpers.copy(), state.version)
 
     def _grid(self, state: State, agent: int) -> np.ndarray:
+        """The egocentric view: the padded whole grid with agents and targets, then the
+        window of ``2r+1`` cells around this agent."""
         w = self.world
         cols = w.cols
         n_types = len(w.types)
         visited_channel = 3 + n_types + len(w.kinds)
-        if self.view_radius is None:
-            grid = self._static.copy()
-            off_r = off_c = 0
-        else:
-            grid = self._padded_static.copy()
-            off_r = off_c = self.view_radius
+        grid = self._padded_static.copy()
+        off = r = self.view_radius or 0
         for i, cell in enumerate(state.pos):
             if state.on_grid[i] or i == agent:
-                r, c = divmod(cell, cols)
+                row, col = divmod(cell, cols)
                 channel = 2 if i == agent else 3 + w.agent_type[i]
-                grid[channel, r + off_r, c + off_c] = 1.0
+                grid[channel, row + off, col + off] = 1.0
         bit = 1 << agent
-        for j, cell in enumerate(w.target_cell):
+        for j, cell in enumerate(state.target_cell):
             if (state.present >> j) & 1:
-                r, c = divmod(cell, cols)
-                grid[3 + n_types + w.target_kind[j], r + off_r, c + off_c] = 1.0
+                row, col = divmod(cell, cols)
+                grid[3 + n_types + w.target_kind[j], row + off, col + off] = 1.0
                 if (state.visitors[j] | state.helpers[j]) & bit:
-                    grid[visited_channel, r + off_r, c + off_c] = 1.0
-        if self.view_radius is None:
-            return grid
-        r, c = divmod(state.pos[agent], cols)
-        side = 2 * self.view_radius + 1
-        return np.ascontiguousarray(grid[:, r : r + side, c : c + side])
+                    grid[visited_channel, row + off, col + off] = 1.0
+        row, col = divmod(state.pos[agent], cols)
+        side = 2 * r + 1
+        return np.ascontiguousarray(grid[:, row : row + side, col : col + side])
 
 
-def _static_grid(world: World) -> np.ndarray:
+def _static_grid(world: World, obstacle: Any = None) -> np.ndarray:
+    """Obstacles (``obstacle``, default the layout's) and the exit, other channels empty."""
     grid = np.zeros((len(grid_channels(world)), world.rows, world.cols), np.float32)
-    grid[0] = np.asarray(world.obstacle, np.float32).reshape(world.rows, world.cols)
+    grid[0] = np.asarray(world.obstacle if obstacle is None else obstacle, np.float32).reshape(
+        world.rows, world.cols
+    )
     grid[1].flat[world.exit_cell] = 1.0
     return grid
 
@@ -192,12 +217,12 @@ def global_state(world: World, state: State) -> np.ndarray:
     """The global grid: obstacles, exit, one channel per agent type, one per target kind."""
     n_types = len(world.types)
     grid = np.zeros((len(state_channels(world)), world.rows, world.cols), np.float32)
-    grid[0] = np.asarray(world.obstacle, np.float32).reshape(world.rows, world.cols)
+    grid[0] = np.asarray(state.obstacle, np.float32).reshape(world.rows, world.cols)
     grid[1].flat[world.exit_cell] = 1.0
     for i, cell in enumerate(state.pos):
         if state.on_grid[i]:
             grid[2 + world.agent_type[i]].flat[cell] = 1.0
-    for j, cell in enumerate(world.target_cell):
+    for j, cell in enumerate(state.target_cell):
         if (state.present >> j) & 1:
             grid[2 + n_types + world.target_kind[j]].flat[cell] = 1.0
     return grid

@@ -42,6 +42,7 @@ Colour = tuple[int, int, int]
 BACKGROUND: Colour = (255, 255, 255)
 GRID_COLOUR: Colour = (200, 200, 200)
 OBSTACLE_COLOUR: Colour = (0, 0, 0)
+DEBRIS_COLOUR: Colour = (150, 90, 40)  # brown: obstacles that fell during the episode
 EXIT_COLOUR: Colour = (0, 0, 255)
 JOINT_COLOUR: Colour = (0, 0, 0)
 OUTLINE_COLOUR: Colour = (0, 0, 0)
@@ -79,12 +80,12 @@ _JOINT_RADIUS = 14
 def ansi(world: World, state: State) -> str:
     """The text map of the current state: removed targets are gone, agents stand where they are."""
     grid = [
-        ["#" if world.obstacle[r * world.cols + c] else "." for c in range(world.cols)]
+        ["#" if state.obstacle[r * world.cols + c] else "." for c in range(world.cols)]
         for r in range(world.rows)
     ]
     er, ec = divmod(world.exit_cell, world.cols)
     grid[er][ec] = "@"
-    for j, cell in enumerate(world.target_cell):
+    for j, cell in enumerate(state.target_cell):
         if (state.present >> j) & 1:
             r, c = divmod(cell, world.cols)
             grid[r][c] = world.kinds[world.target_kind[j]]
@@ -114,13 +115,24 @@ def rgb_array(world: World, state: State) -> np.ndarray:
     art = _art(world)
     frame = art.background.copy()
     cols = world.cols
-    for j, cell in enumerate(world.target_cell):
+    if state.obstacle is not world.obstacle:  # debris fell or an obstacle opened
+        _draw_changed_obstacles(world, state, frame)
+    for j, cell in enumerate(state.target_cell):
         if (state.present >> j) & 1:
             _stamp(frame, cell, cols, art.target_sprites[world.target_kind[j]])
     for i, cell in enumerate(state.pos):
         if state.on_grid[i]:
             _stamp(frame, cell, cols, art.agent_sprites[world.agent_type[i]])
     return frame
+
+
+def _draw_changed_obstacles(world: World, state: State, frame: np.ndarray) -> None:
+    """Debris in brown (so a person tells it from the map's black walls), opened cells free."""
+    for cell in range(world.n_cells):
+        if state.obstacle[cell] != world.obstacle[cell]:
+            r, c = divmod(cell, world.cols)
+            block = frame[r * CELL + 1 : (r + 1) * CELL, c * CELL + 1 : (c + 1) * CELL]
+            block[:] = DEBRIS_COLOUR if state.obstacle[cell] else BACKGROUND
 
 
 # ---------------------------------------------------------------------- sprites and cache

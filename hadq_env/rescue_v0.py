@@ -24,6 +24,7 @@ def parallel_env(
     obs_mode: str = "flat",
     view_radius: int | None = None,
     render_mode: str | None = None,
+    roster: str = "dynamic",
     mask_in_obs: bool = False,
     **overrides: Any,
 ) -> RescueParallelEnv:
@@ -34,6 +35,7 @@ def parallel_env(
         obs_mode=obs_mode,
         view_radius=view_radius,
         render_mode=render_mode,
+        roster=roster,
         mask_in_obs=mask_in_obs,
         **overrides,
     )
@@ -45,6 +47,7 @@ def raw_env(
     obs_mode: str = "flat",
     view_radius: int | None = None,
     render_mode: str | None = None,
+    roster: str = "dynamic",
     mask_in_obs: bool = False,
     **overrides: Any,
 ) -> AECEnv:
@@ -54,6 +57,7 @@ def raw_env(
         obs_mode=obs_mode,
         view_radius=view_radius,
         render_mode=render_mode,
+        roster=roster,
         mask_in_obs=mask_in_obs,
         **overrides,
     )
@@ -66,6 +70,7 @@ def env(
     obs_mode: str = "flat",
     view_radius: int | None = None,
     render_mode: str | None = None,
+    roster: str = "dynamic",
     mask_in_obs: bool = False,
     **overrides: Any,
 ) -> AECEnv:
@@ -75,6 +80,7 @@ def env(
         obs_mode=obs_mode,
         view_radius=view_radius,
         render_mode=render_mode,
+        roster=roster,
         mask_in_obs=mask_in_obs,
         **overrides,
     )

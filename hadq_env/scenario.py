@@ -26,13 +26,17 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover - exercised only on Python 3.10
     import tomli as tomllib
 
-__all__ = ["Layout", "Rewards", "Scenario", "TargetKind"]
+__all__ = ["EVENT_KINDS", "Layout", "Rewards", "Scenario", "TargetKind", "WorldEvent"]
 
 OBSTACLE = "#"
 FREE = "."
 EXIT = "@"
 
 JointPayout = Literal["clear", "visit"]
+LayoutMode = Literal["fixed", "per_episode"]
+EVENT_KINDS = ("spawn", "debris", "open", "join", "leave")
+MAX_OBSTACLE_DRAWS = 100
+LAYOUT_CACHE = 256
 RewardMode = Literal["individual", "team"]
 DerivationRule = Literal["heterogeneous", "homogeneous"]
 
@@ -72,6 +76,45 @@ class Rewards:
         }
         object.__setattr__(self, "find", find)
 
+    def __hash__(self) -> int:
+        find = tuple((t, tuple(sorted(row.items()))) for t, row in sorted(self.find.items()))
+        return hash((self.step, self.bump, self.collision, self.exit, find))
+
+
+@dataclass(frozen=True)
+class WorldEvent:
+    """Something that happens to the world during an episode (docs/rules.md): a target
+    appears (``spawn``), a free cell becomes an obstacle (``debris``) or an obstacle free
+    (``open``), an agent enters (``join``) or is recalled (``leave``). It fires at the end
+    of step ``at`` (``at=0``: at reset), or with probability ``rate`` at the end of every
+    step, at most ``count`` times, up to step ``until``."""
+
+    kind: str
+    at: int | None = None
+    rate: float | None = None
+    count: int | None = None
+    until: int | None = None
+    target: str | None = None
+    agent_type: str | None = None
+    agent: str | None = None
+    cell: tuple[int, int] | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("at", "count", "until"):
+            object.__setattr__(self, name, _plain(getattr(self, name)))
+        if isinstance(self.rate, numbers.Real) and not isinstance(self.rate, (bool, np.bool_)):
+            object.__setattr__(self, "rate", float(self.rate))
+        if self.cell is not None and isinstance(self.cell, (list, tuple, np.ndarray)):
+            object.__setattr__(self, "cell", tuple(_plain(v) for v in self.cell))
+
+    def to_dict(self) -> dict[str, Any]:
+        """The keys that are set, as in a TOML ``[[events]]`` table."""
+        data = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        data = {k: v for k, v in data.items() if v is not None}
+        if "cell" in data:
+            data["cell"] = list(data["cell"])
+        return data
+
 
 @dataclass(frozen=True, eq=False)
 class Layout:
@@ -110,6 +153,21 @@ class Scenario:
     exit_requires_clear: bool = False
     reward_mode: RewardMode = "individual"
     name: str = "custom"
+    layout_mode: LayoutMode = "fixed"
+    num_layouts: int | None = None
+    start_layout: int = 0
+    random_obstacles: float = 0.0
+    events: tuple[WorldEvent, ...] = ()
+
+    def __hash__(self) -> int:
+        """Equal scenarios hash equal (the mappings are hashed as sorted items)."""
+        kinds = tuple((k, v) for k, v in sorted(self.target_kinds.items()))
+        values = [
+            getattr(self, f.name)
+            for f in dataclasses.fields(self)
+            if f.name not in ("target_kinds", "random_targets")
+        ]
+        return hash((kinds, tuple(sorted(self.random_targets.items())), *values))
 
     def __post_init__(self) -> None:
         layout = self.layout
@@ -129,9 +187,26 @@ class Scenario:
             )
         object.__setattr__(self, "random_targets", {k: _plain(v) for k, v in self.random_targets.items()})
         object.__setattr__(self, "shaping", _number(self.shaping, "shaping"))
-        for name in ("max_cycles", "layout_seed", "allow_stay", "partial_once", "exit_requires_clear"):
+        for name in (
+            "max_cycles",
+            "layout_seed",
+            "allow_stay",
+            "partial_once",
+            "exit_requires_clear",
+            "num_layouts",
+            "start_layout",
+        ):
             object.__setattr__(self, name, _plain(getattr(self, name)))
+        if isinstance(self.random_obstacles, numbers.Real) and not isinstance(self.random_obstacles, bool):
+            object.__setattr__(self, "random_obstacles", float(self.random_obstacles))
+        events = self.events
+        if isinstance(events, (list, tuple)):
+            events = tuple(_as_event(ev, k) for k, ev in enumerate(events))
+        else:
+            raise ValueError(f"events must be a list of events, got {type(events).__name__}")
+        object.__setattr__(self, "events", events)
         self._validate()
+        _validate_events(self)
         _ = self.parsed  # places random targets and checks reachability now
 
     # ------------------------------------------------------------------ construction
@@ -191,9 +266,10 @@ class Scenario:
             "layout": "\n".join(self.layout) + "\n",
         }
         for f in dataclasses.fields(self):
-            if f.name in ("name", "layout", "target_kinds", "rewards", "random_targets"):
+            if f.name in ("name", "layout", "target_kinds", "rewards", "random_targets", "events"):
                 continue
-            data[f.name] = getattr(self, f.name)
+            if getattr(self, f.name) is not None:  # TOML has no null: an omitted key is None
+                data[f.name] = getattr(self, f.name)
         if self.random_targets:
             data["random_targets"] = dict(self.random_targets)
         data["targets"] = {
@@ -206,6 +282,8 @@ class Scenario:
             "exit": self.rewards.exit,
             "find": {t: dict(row) for t, row in self.rewards.find.items()},
         }
+        if self.events:
+            data["events"] = [ev.to_dict() for ev in self.events]
         return tomli_w.dumps(data, multiline_strings=True)
 
     def replace(self, **changes: Any) -> Scenario:
@@ -218,18 +296,51 @@ class Scenario:
     # ------------------------------------------------------------------ derived data
 
     @cached_property
+    def _base(self) -> tuple[Layout, np.ndarray]:
+        """The map parsed and validated, with its fixed targets only, and its reachable cells."""
+        return _parse_map(self)
+
+    @cached_property
     def parsed(self) -> Layout:
-        """The map parsed, with random targets placed (drawn once with ``layout_seed``)."""
-        return _parse_layout(self)
+        """The fixed layout: random obstacles, then random targets, drawn once with
+        ``numpy.random.default_rng(layout_seed)``. In ``"per_episode"`` mode it is a
+        representative layout (the one spaces and checks are built from)."""
+        base, reach = self._base
+        return _draw_layout(self, base, reach, np.random.default_rng(self.layout_seed), "")
+
+    @cached_property
+    def _layouts(self) -> dict[int, Layout]:
+        return {}
+
+    def layout_at(self, index: int) -> Layout:
+        """Layout ``index`` of a ``"per_episode"`` scenario: a pure function of the scenario
+        and ``index``, drawn (random obstacles, then random targets) with
+        ``numpy.random.default_rng(numpy.random.SeedSequence([layout_seed, index]))``.
+        No valid draw is a ``ValueError``; results are cached."""
+        layouts = self._layouts
+        if index not in layouts:
+            if len(layouts) >= LAYOUT_CACHE:
+                layouts.pop(next(iter(layouts)))
+            base, reach = self._base
+            rng = np.random.default_rng(np.random.SeedSequence([self.layout_seed, index]))
+            layouts[index] = _draw_layout(self, base, reach, rng, f" (layout {index})")
+        return layouts[index]
 
     @property
     def agent_ids(self) -> tuple[str, ...]:
-        """``possible_agents``: ``"{type}_{i}"`` in reading order of the start cells."""
+        """``possible_agents``: ``"{type}_{i}"`` in reading order of the start cells, then
+        one per possible ``join``, in event order, numbered on after that type's agents."""
         counts: dict[str, int] = {}
         ids = []
-        for t in self.parsed.agent_types:
+        for t in self._base[0].agent_types:
             ids.append(f"{t}_{counts.get(t, 0)}")
             counts[t] = counts.get(t, 0) + 1
+        for ev in self.events:
+            if ev.kind == "join" and isinstance(ev.agent_type, str):
+                t = ev.agent_type
+                for _ in range(1 if ev.at is not None else _count(ev)):
+                    ids.append(f"{t}_{counts.get(t, 0)}")
+                    counts[t] = counts.get(t, 0) + 1
         return tuple(ids)
 
     @property
@@ -265,6 +376,20 @@ class Scenario:
         for name in ("allow_stay", "partial_once", "exit_requires_clear"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"{name} must be true or false, got {getattr(self, name)!r}")
+        if self.layout_mode not in ("fixed", "per_episode"):
+            raise ValueError(f"layout_mode must be 'fixed' or 'per_episode', got {self.layout_mode!r}")
+        if self.num_layouts is not None:
+            if not _is_int(self.num_layouts) or self.num_layouts < 1:
+                raise ValueError(f"num_layouts must be a positive integer or None, got {self.num_layouts!r}")
+            if self.layout_mode == "fixed":
+                raise ValueError(
+                    "num_layouts: needs layout_mode='per_episode' (a fixed layout has no level set)"
+                )
+        if not _is_int(self.start_layout) or self.start_layout < 0:
+            raise ValueError(f"start_layout must be a non-negative integer, got {self.start_layout!r}")
+        obstacles = self.random_obstacles
+        if not isinstance(obstacles, float) or not 0.0 <= obstacles < 1.0:
+            raise ValueError(f"random_obstacles must be a number in [0, 1), got {obstacles!r}")
         for kind, spec in self.target_kinds.items():
             if len(kind) != 1 or kind not in string.ascii_lowercase:
                 raise ValueError(f"target kind {kind!r}: kinds are single lowercase letters")
@@ -386,7 +511,7 @@ def _derive(
     return kinds, Rewards(**rewards, find=derived_find)
 
 
-def _parse_layout(scn: Scenario) -> Layout:
+def _parse_map(scn: Scenario) -> tuple[Layout, np.ndarray]:
     layout = scn.layout
     if not layout:
         raise ValueError("map: the map is empty")
@@ -457,36 +582,7 @@ def _parse_layout(scn: Scenario) -> Layout:
 
     rows, cols = obstacles.shape
     reach = _reachable(obstacles, starts, None if scn.exit_requires_clear else exits[0])
-    total_random = sum(scn.random_targets.values())
-    if total_random:
-        taken = set(starts) | set(targets) | {exits[0]}
-        free = [
-            (r, c)
-            for r in range(rows)
-            for c in range(cols)
-            if not obstacles[r, c] and (r, c) not in taken and reach[r, c]
-        ]
-        if total_random > len(free):
-            raise ValueError(
-                f"random_targets: {total_random} random targets but only {len(free)} free reachable cells"
-            )
-        rng = np.random.default_rng(scn.layout_seed)
-        cells = rng.choice(len(free), size=total_random, replace=False)
-        kinds_drawn = [k for k in sorted(scn.random_targets) for _ in range(scn.random_targets[k])]
-        for idx, k in zip(cells, kinds_drawn, strict=True):
-            targets.append(free[int(idx)])
-            tkinds.append(k)
-        order = sorted(range(len(targets)), key=lambda i: targets[i])
-        targets = [targets[i] for i in order]
-        tkinds = [tkinds[i] for i in order]
-    if not reach[exits[0]]:
-        raise ValueError(
-            f"map: the exit at row {exits[0][0]}, column {exits[0][1]} is unreachable from every start"
-        )
-    for (r, c), k in zip(targets, tkinds, strict=True):
-        if not reach[r, c]:
-            raise ValueError(f"map row {r}, column {c}: target {k!r} is unreachable from every start")
-    return Layout(
+    base = Layout(
         rows=rows,
         cols=cols,
         obstacles=obstacles,
@@ -496,6 +592,170 @@ def _parse_layout(scn: Scenario) -> Layout:
         targets=tuple(targets),
         target_kinds=tuple(tkinds),
     )
+    return base, reach
+
+
+def _draw_layout(
+    scn: Scenario, base: Layout, reach: np.ndarray, rng: np.random.Generator, which: str
+) -> Layout:
+    """Random obstacles (redrawn until every target and the exit stay reachable), then random
+    targets on free reachable cells, both from ``rng``; then the reachability checks."""
+    obstacles = base.obstacles
+    starts = list(base.agent_starts)
+    exit_cell = base.exit
+    through = None if scn.exit_requires_clear else exit_cell
+    targets, tkinds = list(base.targets), list(base.target_kinds)
+    rows, cols = base.rows, base.cols
+    if scn.random_obstacles > 0:
+        kept = set(starts) | set(targets) | {exit_cell} | _event_cells(scn)
+        candidates = [
+            (r, c) for r in range(rows) for c in range(cols) if not obstacles[r, c] and (r, c) not in kept
+        ]
+        count = int(scn.random_obstacles * len(candidates))
+        for _ in range(MAX_OBSTACLE_DRAWS):
+            drawn = obstacles.copy()
+            for idx in rng.choice(len(candidates), size=count, replace=False):
+                drawn[candidates[int(idx)]] = True
+            new_reach = _reachable(drawn, starts, through)
+            if new_reach[exit_cell] and all(new_reach[cell] for cell in targets):
+                obstacles, reach = drawn, new_reach
+                break
+        else:
+            raise ValueError(
+                f"random_obstacles: no draw{which} keeps every target and the exit reachable "
+                f"after {MAX_OBSTACLE_DRAWS} tries; lower random_obstacles"
+            )
+    total_random = sum(scn.random_targets.values())
+    if total_random:
+        taken = set(starts) | set(targets) | {exit_cell}
+        free = [
+            (r, c)
+            for r in range(rows)
+            for c in range(cols)
+            if not obstacles[r, c] and (r, c) not in taken and reach[r, c]
+        ]
+        if total_random > len(free):
+            raise ValueError(
+                f"random_targets: {total_random} random targets but only {len(free)} free reachable cells"
+                + which
+            )
+        cells = rng.choice(len(free), size=total_random, replace=False)
+        kinds_drawn = [k for k in sorted(scn.random_targets) for _ in range(scn.random_targets[k])]
+        for idx, k in zip(cells, kinds_drawn, strict=True):
+            targets.append(free[int(idx)])
+            tkinds.append(k)
+        order = sorted(range(len(targets)), key=lambda i: targets[i])
+        targets = [targets[i] for i in order]
+        tkinds = [tkinds[i] for i in order]
+    if not reach[exit_cell]:
+        raise ValueError(
+            f"map: the exit at row {exit_cell[0]}, column {exit_cell[1]} is unreachable from every start"
+        )
+    for (r, c), k in zip(targets, tkinds, strict=True):
+        if not reach[r, c]:
+            raise ValueError(f"map row {r}, column {c}: target {k!r} is unreachable from every start")
+    return dataclasses.replace(base, obstacles=obstacles, targets=tuple(targets), target_kinds=tuple(tkinds))
+
+
+def _event_cells(scn: Scenario) -> set[tuple[int, int]]:
+    """Fixed cells of ``spawn`` and ``join`` events: random obstacles never cover them."""
+    return {ev.cell for ev in scn.events if ev.cell is not None and ev.kind in ("spawn", "join")}
+
+
+def _is_int(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _count(ev: WorldEvent) -> int:
+    return ev.count if _is_int(ev.count) and ev.count is not None and ev.count > 0 else 0
+
+
+_EVENT_KEYS = frozenset(f.name for f in dataclasses.fields(WorldEvent))
+_KIND_KEYS = {
+    "spawn": {"target", "cell"},
+    "debris": {"cell"},
+    "open": {"cell"},
+    "join": {"agent_type", "cell"},
+    "leave": {"agent"},
+}
+
+
+def _as_event(value: Any, k: int) -> WorldEvent:
+    if isinstance(value, WorldEvent):
+        return value
+    if not isinstance(value, Mapping):
+        raise ValueError(
+            f"events[{k}]: an event is a WorldEvent or a table of keys, got {type(value).__name__}"
+        )
+    unknown = sorted(set(value) - _EVENT_KEYS)
+    if unknown:
+        raise ValueError(f"events[{k}].{unknown[0]}: unknown key (keys: {', '.join(sorted(_EVENT_KEYS))})")
+    if "kind" not in value:
+        raise ValueError(f"events[{k}].kind: missing (one of {', '.join(EVENT_KINDS)})")
+    return WorldEvent(**dict(value))
+
+
+def _validate_events(scn: Scenario) -> None:
+    """Every event's keys, named ``events[k].key`` in errors."""
+    p = scn._base[0]
+    types = p.types
+    for k, ev in enumerate(scn.events):
+        where = f"events[{k}]"
+        if ev.kind not in EVENT_KINDS:
+            raise ValueError(f"{where}.kind: unknown kind {ev.kind!r} (use {', '.join(EVENT_KINDS)})")
+        for key in ("target", "agent_type", "agent", "cell"):
+            if getattr(ev, key) is not None and key not in _KIND_KEYS[ev.kind]:
+                raise ValueError(f"{where}.{key}: not a key of a {ev.kind!r} event")
+        if (ev.at is None) == (ev.rate is None):
+            raise ValueError(
+                f"{where}: give exactly one of 'at' (a step) and 'rate' (a probability per step)"
+            )
+        if ev.at is not None:
+            if not _is_int(ev.at) or ev.at < 0:
+                raise ValueError(f"{where}.at: must be a non-negative integer (a step), got {ev.at!r}")
+            if ev.count is not None or ev.until is not None:
+                key = "count" if ev.count is not None else "until"
+                raise ValueError(f"{where}.{key}: only with 'rate' (an 'at' event fires once)")
+            if ev.kind == "leave" and ev.at == 0:
+                raise ValueError(f"{where}.at: a 'leave' cannot fire at reset (at=0)")
+        else:
+            rate = ev.rate
+            if not isinstance(rate, float) or not 0.0 <= rate <= 1.0:
+                raise ValueError(f"{where}.rate: must be a number in [0, 1], got {rate!r}")
+            if ev.count is None:
+                raise ValueError(f"{where}.count: required with 'rate' (at most this many times)")
+            if not _is_int(ev.count) or ev.count < 1:
+                raise ValueError(f"{where}.count: must be a positive integer, got {ev.count!r}")
+            if ev.until is not None and (not _is_int(ev.until) or ev.until < 1):
+                raise ValueError(f"{where}.until: must be a positive integer (a step), got {ev.until!r}")
+        if ev.cell is not None:
+            cell = ev.cell
+            if not isinstance(cell, tuple) or len(cell) != 2 or not all(_is_int(v) for v in cell):
+                raise ValueError(f"{where}.cell: must be [row, col], got {cell!r}")
+            if not (0 <= cell[0] < p.rows and 0 <= cell[1] < p.cols):
+                raise ValueError(f"{where}.cell: {list(cell)} is outside the {p.rows} x {p.cols} grid")
+        if ev.kind == "spawn":
+            if ev.target is None:
+                raise ValueError(f"{where}.target: required for 'spawn' (the target kind)")
+            if ev.target not in scn.target_kinds:
+                raise ValueError(
+                    f"{where}.target: unknown target kind {ev.target!r} (kinds: {', '.join(scn.kinds)})"
+                )
+        if ev.kind == "join":
+            if ev.agent_type is None:
+                raise ValueError(f"{where}.agent_type: required for 'join'")
+            if ev.agent_type not in types:
+                known = ", ".join(types)
+                raise ValueError(
+                    f"{where}.agent_type: unknown agent type {ev.agent_type!r} (types on the map: {known})"
+                )
+        if ev.kind == "leave":
+            if ev.agent is None:
+                raise ValueError(f"{where}.agent: required for 'leave' (an agent id or a type)")
+            if ev.agent not in types and ev.agent not in scn.agent_ids:
+                raise ValueError(
+                    f"{where}.agent: {ev.agent!r} can never exist (agents: {', '.join(scn.agent_ids)})"
+                )
 
 
 def _reachable(

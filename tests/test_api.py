@@ -156,12 +156,15 @@ def check_infos(env: RescueParallelEnv, infos: dict[str, dict[str, Any]]) -> Non
     n_actions = env.action_space(env.possible_agents[0]).n
     for info in infos.values():
         if env.mask_in_obs:
-            assert set(info) == {"position", "event"}
+            assert set(info) == {"position", "event", "active", "layout"}
         else:
-            assert set(info) == {"position", "action_mask", "event"}
+            assert set(info) == {"position", "action_mask", "event", "active", "layout"}
             assert isinstance(info["action_mask"], np.ndarray)
             assert info["action_mask"].dtype == np.int8
             assert info["action_mask"].shape == (n_actions,)
+        assert type(info["active"]) is np.int8
+        assert info["active"] in (0, 1)
+        assert type(info["layout"]) is int
         assert isinstance(info["position"], np.ndarray)
         assert info["position"].dtype == np.int64
         assert info["position"].shape == (2,)

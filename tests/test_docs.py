@@ -14,7 +14,7 @@ from typing import Any
 
 import pytest
 
-from hadq_env import Rewards, Scenario, TargetKind, rescue_v0, scenarios
+from hadq_env import Rewards, Scenario, TargetKind, WorldEvent, rescue_v0, scenarios
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -165,12 +165,22 @@ def test_toml_schema_lists_every_key_with_its_default():
     assert set(top) == set(fields) | set(derivation)
     for name, (_type, default, *_rest) in top.items():
         actual = derivation[name] if name in derivation else field_default(fields[name])
+        if isinstance(actual, tuple):
+            actual = list(actual)  # a TOML array
         if actual is dataclasses.MISSING:
             assert default in NO_DEFAULT, name
+        elif actual is None:
+            assert default == "omitted", name  # TOML has no null
         else:
             documented = tomllib.loads(f"v = {unticked(default)}")["v"]
             assert documented == actual, name
             assert isinstance(documented, bool) == isinstance(actual, bool), name
+
+    events = table_rows(section(SCENARIOS_DOC, "`[[events]]`", level=3))
+    assert list(events) == [f.name for f in dataclasses.fields(WorldEvent)]
+    for name, (_type, default, *_rest) in events.items():
+        expected = field_default(next(f for f in dataclasses.fields(WorldEvent) if f.name == name))
+        assert default == ("required" if expected is dataclasses.MISSING else "omitted"), name
 
     targets = table_rows(section(SCENARIOS_DOC, "`[targets.<kind>]`", level=3))
     assert targets.keys() == {f.name for f in dataclasses.fields(TargetKind)}

@@ -509,6 +509,9 @@ def test_event_names() -> None:
         "PARTIAL",
         "VISIT",
         "EXIT",
+        "JOIN",
+        "LEAVE",
+        "INACTIVE",
     ]
     assert all(isinstance(e, int) for e in Event)
 
