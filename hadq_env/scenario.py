@@ -303,10 +303,12 @@ class Scenario:
     @cached_property
     def parsed(self) -> Layout:
         """The fixed layout: random obstacles, then random targets, drawn once with
-        ``numpy.random.default_rng(layout_seed)``. In ``"per_episode"`` mode it is a
-        representative layout (the one spaces and checks are built from)."""
+        ``numpy.random.default_rng(layout_seed)``. In ``"per_episode"`` mode it is the
+        representative layout that spaces and checks are built from, without random
+        obstacles (a draw that fails does so at the reset that plays it)."""
         base, reach = self._base
-        return _draw_layout(self, base, reach, np.random.default_rng(self.layout_seed), "")
+        rng = np.random.default_rng(self.layout_seed)
+        return _draw_layout(self, base, reach, rng, "", with_obstacles=self.layout_mode == "fixed")
 
     @cached_property
     def _layouts(self) -> dict[int, Layout]:
@@ -431,17 +433,28 @@ def _number(value: Any, where: str) -> float:
 
 
 def _map_lines(text: str) -> tuple[str, ...]:
-    """Split a text map into rows, dropping blank leading/trailing lines and indentation
-    common to all rows."""
-    lines = [line.rstrip() for line in str(text).splitlines()]
-    while lines and not lines[0].strip():
-        lines.pop(0)
-    while lines and not lines[-1].strip():
-        lines.pop()
-    if not lines:
+    """Split a text map into rows, dropping blank leading/trailing lines, trailing whitespace
+    and indentation common to all rows. Trailing whitespace that leaves a row shorter than
+    the others is an error naming the row and the character (it was meant as a cell)."""
+    raw = str(text).splitlines()
+    while raw and not raw[0].strip():
+        raw.pop(0)
+    while raw and not raw[-1].strip():
+        raw.pop()
+    if not raw:
         raise ValueError("map: the map is empty")
+    lines = [line.rstrip() for line in raw]
     indent = min(len(line) - len(line.lstrip()) for line in lines)
-    return tuple(line[indent:] for line in lines)
+    rows = tuple(line[indent:] for line in lines)
+    width = max(len(row) for row in rows)
+    for r, (row, line) in enumerate(zip(rows, raw, strict=True)):
+        tail = line[indent + len(row) :]
+        if len(row) < width and tail:
+            raise ValueError(
+                f"map row {r}, column {len(row)}: trailing whitespace {tail[0]!r} is not a map "
+                f"character, and without it the row is shorter than the others (use '.' for a free cell)"
+            )
+    return rows
 
 
 def _scan(layout: tuple[str, ...]) -> tuple[list[str], list[str]]:
@@ -596,7 +609,12 @@ def _parse_map(scn: Scenario) -> tuple[Layout, np.ndarray]:
 
 
 def _draw_layout(
-    scn: Scenario, base: Layout, reach: np.ndarray, rng: np.random.Generator, which: str
+    scn: Scenario,
+    base: Layout,
+    reach: np.ndarray,
+    rng: np.random.Generator,
+    which: str,
+    with_obstacles: bool = True,
 ) -> Layout:
     """Random obstacles (redrawn until every target and the exit stay reachable), then random
     targets on free reachable cells, both from ``rng``; then the reachability checks."""
@@ -606,7 +624,7 @@ def _draw_layout(
     through = None if scn.exit_requires_clear else exit_cell
     targets, tkinds = list(base.targets), list(base.target_kinds)
     rows, cols = base.rows, base.cols
-    if scn.random_obstacles > 0:
+    if scn.random_obstacles > 0 and with_obstacles:
         kept = set(starts) | set(targets) | {exit_cell} | _event_cells(scn)
         candidates = [
             (r, c) for r in range(rows) for c in range(cols) if not obstacles[r, c] and (r, c) not in kept

@@ -18,7 +18,7 @@ from conftest import DOWN, RIGHT, UP, Runner
 from pettingzoo.utils import wrappers
 from pettingzoo.utils.conversions import parallel_to_aec_wrapper
 
-from hadq_env import Event, Scenario, rescue_v0, scenarios
+from hadq_env import Event, Scenario, WorldEvent, rescue_v0, scenarios
 from hadq_env.env import RescueParallelEnv
 
 with warnings.catch_warnings():  # pettingzoo.test imports a classic env through a deprecated path
@@ -40,10 +40,35 @@ pytestmark = [
     pytest.mark.filterwarnings("error"),
     pytest.mark.filterwarnings("ignore:We recommend agents to be named"),
     pytest.mark.filterwarnings("ignore:Observation is not a NumPy array"),
+    # With roster="fixed" an agent off the grid observes zeros, on purpose.
+    pytest.mark.filterwarnings("ignore:Observation numpy array is all zeros"),
 ]
 
 PRESETS = ("experiment1", "experiment2", "experiment3")
 OBS_MODES = ("flat", "grid", "position", "position_targets")
+
+# Targets appear, debris falls, walls open, agents join and are recalled, all at random.
+DYNAMIC = Scenario.from_ascii(
+    """
+    H...#.
+    .M.#..
+    ......
+    ..h..@
+    """,
+    max_cycles=60,
+    events=[
+        WorldEvent("spawn", rate=0.2, count=2, target="h"),
+        WorldEvent("spawn", at=4, target="h", cell=(2, 2)),
+        WorldEvent("debris", rate=0.1, count=3),
+        WorldEvent("open", rate=0.1, count=2, until=30),
+        WorldEvent("join", at=3, agent_type="H"),
+        WorldEvent("join", rate=0.1, count=2, agent_type="M", cell=(2, 0)),
+        WorldEvent("leave", at=6, agent="M"),
+    ],
+)
+LEVEL_SET = scenarios.experiment3(n_targets=4).replace(
+    layout_mode="per_episode", num_layouts=20, random_obstacles=0.1
+)
 
 CONFIGS: list[tuple[str, dict[str, Any]]] = [
     *((f"{p}-{m}", {"scenario": p, "obs_mode": m}) for p in PRESETS for m in OBS_MODES),
@@ -72,6 +97,10 @@ CONFIGS: list[tuple[str, dict[str, Any]]] = [
         {"scenario": scenarios.MAPS_DIR / "ordered_exit.toml", "obs_mode": "position_targets"},
     ),
     ("map-corridor", {"scenario": scenarios.MAPS_DIR / "corridor.toml", "obs_mode": "grid"}),
+    ("events-dynamic", {"scenario": DYNAMIC, "obs_mode": "position_targets"}),
+    ("events-fixed", {"scenario": DYNAMIC, "roster": "fixed", "obs_mode": "grid", "view_radius": 1}),
+    ("events-fixed-mask", {"scenario": DYNAMIC, "roster": "fixed", "mask_in_obs": True, "allow_stay": True}),
+    ("level-set", {"scenario": LEVEL_SET, "obs_mode": "flat"}),
     (
         "custom-three-types",
         {
@@ -98,6 +127,8 @@ def test_aec_api(kwargs: dict[str, Any]) -> None:
 
 @pytest.mark.parametrize("kwargs", KWARGS, ids=IDS)
 def test_max_cycles(kwargs: dict[str, Any]) -> None:
+    if kwargs.get("scenario") is DYNAMIC and kwargs.get("roster", "dynamic") == "dynamic":
+        pytest.skip("max_cycles_test takes a median over possible_agents, some of which never join")
     module = types.SimpleNamespace(
         parallel_env=partial(rescue_v0.parallel_env, **kwargs), env=partial(rescue_v0.env, **kwargs)
     )

@@ -409,3 +409,132 @@ def test_missing_toml_file(tmp_path: Path) -> None:
     path = tmp_path / "nothere.toml"
     with pytest.raises(ValueError, match=rf"{path}: cannot read scenario file"):
         rescue_v0.parallel_env(path)
+
+
+# ---------------------------------------------------------------------- the dynamic world
+
+EVENT_MAP = "H.#.\nM..@"
+
+
+@pytest.mark.parametrize(
+    ("events", "message"),
+    [
+        ([{"kind": "quake", "at": 1}], r"events\[0\]\.kind: unknown kind 'quake'"),
+        ([{"at": 1}], r"events\[0\]\.kind: missing"),
+        ([{"kind": "debris", "at": 1, "size": 2}], r"events\[0\]\.size: unknown key"),
+        (
+            [{"kind": "debris", "at": 1}, {"kind": "debris", "at": 1, "rate": 0.5}],
+            r"events\[1\]: give exactly one",
+        ),
+        ([{"kind": "debris"}], r"events\[0\]: give exactly one of 'at'"),
+        ([{"kind": "debris", "rate": 0.5}], r"events\[0\]\.count: required with 'rate'"),
+        (
+            [{"kind": "debris", "rate": 1.5, "count": 1}],
+            r"events\[0\]\.rate: must be a number in \[0, 1\], got 1.5",
+        ),
+        ([{"kind": "debris", "rate": -0.1, "count": 1}], r"events\[0\]\.rate: must be a number in \[0, 1\]"),
+        ([{"kind": "debris", "rate": 0.1, "count": 0}], r"events\[0\]\.count: must be a positive integer"),
+        ([{"kind": "debris", "at": -1}], r"events\[0\]\.at: must be a non-negative integer"),
+        ([{"kind": "debris", "at": 2, "count": 2}], r"events\[0\]\.count: only with 'rate'"),
+        (
+            [{"kind": "debris", "rate": 0.1, "count": 1, "until": 0}],
+            r"events\[0\]\.until: must be a positive",
+        ),
+        (
+            [{"kind": "debris", "at": 1, "cell": [2, 0]}],
+            r"events\[0\]\.cell: \[2, 0\] is outside the 2 x 4 grid",
+        ),
+        ([{"kind": "debris", "at": 1, "cell": [0, -1]}], r"events\[0\]\.cell: \[0, -1\] is outside"),
+        ([{"kind": "open", "at": 1, "cell": "a1"}], r"events\[0\]\.cell: must be \[row, col\]"),
+        ([{"kind": "spawn", "at": 1}], r"events\[0\]\.target: required for 'spawn'"),
+        ([{"kind": "spawn", "at": 1, "target": "q"}], r"events\[0\]\.target: unknown target kind 'q'"),
+        ([{"kind": "debris", "at": 1, "target": "h"}], r"events\[0\]\.target: not a key of a 'debris' event"),
+        ([{"kind": "join", "at": 1, "agent_type": "R"}], r"events\[0\]\.agent_type: unknown agent type 'R'"),
+        ([{"kind": "join", "at": 1}], r"events\[0\]\.agent_type: required for 'join'"),
+        ([{"kind": "leave", "at": 1, "agent": "H_1"}], r"events\[0\]\.agent: 'H_1' can never exist"),
+        ([{"kind": "leave", "at": 0, "agent": "H_0"}], r"events\[0\]\.at: a 'leave' cannot fire at reset"),
+        (
+            [{"kind": "leave", "at": 1, "agent": "H_0", "cell": [0, 0]}],
+            r"events\[0\]\.cell: not a key of a 'leave'",
+        ),
+        ("debris", r"events must be a list of events, got str"),
+        ([3], r"events\[0\]: an event is a WorldEvent or a table of keys, got int"),
+    ],
+)
+def test_bad_events_name_the_event_and_the_key(events: Any, message: str) -> None:
+    with pytest.raises(ValueError, match=message):
+        Scenario.from_ascii(EVENT_MAP, events=events)
+
+
+def test_leave_of_a_joiner_is_valid() -> None:
+    scn = Scenario.from_ascii(
+        EVENT_MAP,
+        events=[{"kind": "join", "at": 1, "agent_type": "H"}, {"kind": "leave", "at": 3, "agent": "H_1"}],
+    )
+    assert scn.agent_ids == ("H_0", "M_0", "H_1")
+
+
+def test_bad_events_in_toml_name_the_file_the_event_and_the_key(tmp_path: Path) -> None:
+    path = write(
+        tmp_path,
+        "layout = 'H.@'\n[[events]]\nkind = 'debris'\nat = 1\n"
+        "[[events]]\nkind = 'debris'\nrate = 2.0\ncount = 1\n",
+    )
+    with pytest.raises(
+        ValueError, match=rf"^{path}: events\[1\]\.rate: must be a number in \[0, 1\], got 2.0"
+    ):
+        Scenario.from_toml(path)
+
+
+@pytest.mark.parametrize(
+    ("fields", "message"),
+    [
+        (
+            {"layout_mode": "per_episode", "num_layouts": 0},
+            r"num_layouts must be a positive integer or None, got 0",
+        ),
+        ({"num_layouts": 5}, r"num_layouts: needs layout_mode='per_episode'"),
+        ({"layout_mode": "sometimes"}, r"layout_mode must be 'fixed' or 'per_episode', got 'sometimes'"),
+        ({"start_layout": -2}, r"start_layout must be a non-negative integer, got -2"),
+        ({"random_obstacles": 1.0}, r"random_obstacles must be a number in \[0, 1\), got 1.0"),
+        ({"random_obstacles": -0.1}, r"random_obstacles must be a number in \[0, 1\), got -0.1"),
+        ({"random_obstacles": "many"}, r"random_obstacles must be a number in \[0, 1\), got 'many'"),
+    ],
+)
+def test_bad_layout_fields(fields: dict[str, Any], message: str) -> None:
+    with pytest.raises(ValueError, match=message):
+        Scenario.from_ascii(EVENT_MAP, **fields)
+
+
+def test_position_targets_with_more_than_16_target_slots() -> None:
+    scn = Scenario.from_ascii("Hh.\n..@", events=[{"kind": "spawn", "rate": 0.1, "count": 16, "target": "h"}])
+    with pytest.raises(
+        ValueError, match=r"at most 16 targets; scenario 'custom' has 17 \(1 on the map, 16 possible spawns\)"
+    ):
+        rescue_v0.parallel_env(scn, obs_mode="position_targets")
+    rescue_v0.parallel_env(scn, obs_mode="flat")  # other modes have no limit
+
+
+def test_random_obstacles_with_no_valid_draw_fail_at_that_reset() -> None:
+    scn = Scenario.from_ascii("H.....\n#####.\n.....@", layout_mode="per_episode", random_obstacles=0.9)
+    env = rescue_v0.parallel_env(scn)
+    with pytest.raises(
+        ValueError, match=r"random_obstacles: no draw \(layout \d+\) keeps every target and the exit"
+    ):
+        env.reset(seed=0)
+
+
+def test_trailing_whitespace_that_shortens_a_row_names_the_row_and_the_character() -> None:
+    with pytest.raises(
+        ValueError, match=r"map row 1, column 2: trailing whitespace '\\t' is not a map character"
+    ):
+        Scenario.from_ascii("H.@\n..\t\n")
+    assert Scenario.from_ascii("H.. \n..@").layout == ("H..", "..@")  # trailing spaces on equal rows
+
+
+def test_equal_scenarios_hash_equal() -> None:
+    a = Scenario.from_ascii(EVENT_MAP, events=[{"kind": "debris", "at": 1, "cell": [0, 1]}])
+    b = Scenario.from_toml(a.to_toml())
+    assert a == b
+    assert hash(a) == hash(b)
+    assert len({a, b, a.replace(max_cycles=5)}) == 2
