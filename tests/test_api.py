@@ -18,7 +18,7 @@ from conftest import DOWN, RIGHT, UP, Runner
 from pettingzoo.utils import wrappers
 from pettingzoo.utils.conversions import parallel_to_aec_wrapper
 
-from hadq_env import Event, Scenario, rescue_v0, scenarios
+from hadq_env import Event, Scenario, WorldEvent, rescue_v0, scenarios
 from hadq_env.env import RescueParallelEnv
 
 with warnings.catch_warnings():  # pettingzoo.test imports a classic env through a deprecated path
@@ -40,10 +40,35 @@ pytestmark = [
     pytest.mark.filterwarnings("error"),
     pytest.mark.filterwarnings("ignore:We recommend agents to be named"),
     pytest.mark.filterwarnings("ignore:Observation is not a NumPy array"),
+    # With roster="fixed" an agent off the grid observes zeros, on purpose.
+    pytest.mark.filterwarnings("ignore:Observation numpy array is all zeros"),
 ]
 
 PRESETS = ("experiment1", "experiment2", "experiment3")
 OBS_MODES = ("flat", "grid", "position", "position_targets")
+
+# Targets appear, debris falls, walls open, agents join and are recalled, all at random.
+DYNAMIC = Scenario.from_ascii(
+    """
+    H...#.
+    .M.#..
+    ......
+    ..h..@
+    """,
+    max_cycles=60,
+    events=[
+        WorldEvent("spawn", rate=0.2, count=2, target="h"),
+        WorldEvent("spawn", at=4, target="h", cell=(2, 2)),
+        WorldEvent("debris", rate=0.1, count=3),
+        WorldEvent("open", rate=0.1, count=2, until=30),
+        WorldEvent("join", at=3, agent_type="H"),
+        WorldEvent("join", rate=0.1, count=2, agent_type="M", cell=(2, 0)),
+        WorldEvent("leave", at=6, agent="M"),
+    ],
+)
+LEVEL_SET = scenarios.experiment3(n_targets=4).replace(
+    layout_mode="per_episode", num_layouts=20, random_obstacles=0.1
+)
 
 CONFIGS: list[tuple[str, dict[str, Any]]] = [
     *((f"{p}-{m}", {"scenario": p, "obs_mode": m}) for p in PRESETS for m in OBS_MODES),
@@ -57,6 +82,8 @@ CONFIGS: list[tuple[str, dict[str, Any]]] = [
     ("partial-every-visit", {"partial_once": False}),
     ("exit-requires-clear", {"scenario": "experiment3", "exit_requires_clear": True}),
     ("no-shaping", {"shaping": 0.0}),
+    ("mask-in-obs", {"mask_in_obs": True}),
+    ("mask-in-obs-position", {"obs_mode": "position", "mask_in_obs": True, "allow_stay": True}),
     (
         "exp3-8-seed3-grid-view1",
         {"scenario": scenarios.experiment3(n_targets=8, layout_seed=3), "obs_mode": "grid", "view_radius": 1},
@@ -70,6 +97,10 @@ CONFIGS: list[tuple[str, dict[str, Any]]] = [
         {"scenario": scenarios.MAPS_DIR / "ordered_exit.toml", "obs_mode": "position_targets"},
     ),
     ("map-corridor", {"scenario": scenarios.MAPS_DIR / "corridor.toml", "obs_mode": "grid"}),
+    ("events-dynamic", {"scenario": DYNAMIC, "obs_mode": "position_targets"}),
+    ("events-fixed", {"scenario": DYNAMIC, "roster": "fixed", "obs_mode": "grid", "view_radius": 1}),
+    ("events-fixed-mask", {"scenario": DYNAMIC, "roster": "fixed", "mask_in_obs": True, "allow_stay": True}),
+    ("level-set", {"scenario": LEVEL_SET, "obs_mode": "flat"}),
     (
         "custom-three-types",
         {
@@ -96,6 +127,8 @@ def test_aec_api(kwargs: dict[str, Any]) -> None:
 
 @pytest.mark.parametrize("kwargs", KWARGS, ids=IDS)
 def test_max_cycles(kwargs: dict[str, Any]) -> None:
+    if kwargs.get("scenario") is DYNAMIC and kwargs.get("roster", "dynamic") == "dynamic":
+        pytest.skip("max_cycles_test takes a median over possible_agents, some of which never join")
     module = types.SimpleNamespace(
         parallel_env=partial(rescue_v0.parallel_env, **kwargs), env=partial(rescue_v0.env, **kwargs)
     )
@@ -134,7 +167,11 @@ def test_spaces_cached_identical_and_dtypes(kwargs: dict[str, Any]) -> None:
         assert env.observation_space(first) is obs_space
         for obs in observations.values():
             assert obs_space.contains(obs)
-            assert np.asarray(obs).dtype == obs_space.dtype
+            if isinstance(obs_space, gymnasium.spaces.Dict):  # mask_in_obs
+                for key, sub in obs_space.spaces.items():
+                    assert np.asarray(obs[key]).dtype == sub.dtype, key
+            else:
+                assert np.asarray(obs).dtype == obs_space.dtype
             assert type(obs) is type(next(iter(observations.values())))
         state = env.state()
         assert state.dtype == env.state_space.dtype == np.float32
@@ -149,13 +186,19 @@ def test_spaces_cached_identical_and_dtypes(kwargs: dict[str, Any]) -> None:
 def check_infos(env: RescueParallelEnv, infos: dict[str, dict[str, Any]]) -> None:
     n_actions = env.action_space(env.possible_agents[0]).n
     for info in infos.values():
-        assert set(info) == {"position", "action_mask", "event"}
+        if env.mask_in_obs:
+            assert set(info) == {"position", "event", "active", "layout"}
+        else:
+            assert set(info) == {"position", "action_mask", "event", "active", "layout"}
+            assert isinstance(info["action_mask"], np.ndarray)
+            assert info["action_mask"].dtype == np.int8
+            assert info["action_mask"].shape == (n_actions,)
+        assert type(info["active"]) is np.int8
+        assert info["active"] in (0, 1)
+        assert type(info["layout"]) is int
         assert isinstance(info["position"], np.ndarray)
         assert info["position"].dtype == np.int64
         assert info["position"].shape == (2,)
-        assert isinstance(info["action_mask"], np.ndarray)
-        assert info["action_mask"].dtype == np.int8
-        assert info["action_mask"].shape == (n_actions,)
         assert isinstance(info["event"], Event)
         assert isinstance(info["event"], int)
 
@@ -387,7 +430,8 @@ def play(env: RescueParallelEnv, seed: int, steps: int) -> list[Any]:
             obs, infos = env.reset(seed=seed + episode)
             trace.append(("reset", obs, infos, env.state()))
             continue
-        actions = {a: int(env.action_space(a).sample(mask=infos[a]["action_mask"])) for a in env.agents}
+        masks = {a: obs[a]["action_mask"] if env.mask_in_obs else infos[a]["action_mask"] for a in env.agents}
+        actions = {a: int(env.action_space(a).sample(mask=masks[a])) for a in env.agents}
         if rng.random() < 0.3:
             actions = {a: int(rng.integers(env.action_space(a).n)) for a in env.agents}
         result = env.step(actions)
