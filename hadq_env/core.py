@@ -28,6 +28,7 @@ __all__ = [
     "EventSpec",
     "State",
     "World",
+    "action_mask",
     "debris_eligible",
     "event_uniforms",
     "join_eligible",
@@ -104,6 +105,9 @@ class World:
     obstacle: tuple[bool, ...]  # per cell, the layout's obstacles
     counts_for: tuple[tuple[bool, ...], ...]  # [type][kind]: visit counts towards clearing
     needs: tuple[int, ...]  # per kind
+    order: tuple[tuple[int, ...], ...]  # per kind: the type indices of its order (empty: any order)
+    within: tuple[int, ...]  # per kind: the window of its counted visits in steps (0: none)
+    blocking: tuple[bool, ...]  # per kind: rubble, impassable while present
     find: tuple[tuple[float, ...], ...]  # [type][kind]
     distance: tuple[float, ...]  # per cell: Euclidean distance to the exit
     outcome: tuple[tuple[Outcome, ...], ...]  # per cell, per action (stay always last)
@@ -189,6 +193,9 @@ class World:
             obstacle=obstacle,
             counts_for=tuple(tuple(t in scenario.target_kinds[k].clear_by for k in kinds) for t in types),
             needs=tuple(scenario.target_kinds[k].needs for k in kinds),
+            order=tuple(tuple(types.index(t) for t in scenario.target_kinds[k].order) for k in kinds),
+            within=tuple(scenario.target_kinds[k].within or 0 for k in kinds),
+            blocking=tuple(scenario.target_kinds[k].blocking for k in kinds),
             find=tuple(tuple(rewards.find.get(t, {}).get(k, 0.0) for k in kinds) for t in types),
             distance=distance,
             outcome=outcome,
@@ -240,6 +247,8 @@ class State:
     target_cell: list[int] = field(default_factory=list)  # per slot (NO_CELL: not spawned)
     target_at: list[int] = field(default_factory=list)  # per cell: the slot on it or NO_CELL
     rule_cells: set[int] = field(default_factory=set)
+    rubble: dict[int, int] = field(default_factory=dict)  # cell -> slot of a present blocking target
+    deadline: dict[int, int] = field(default_factory=dict)  # slot -> last step of its open window
     obstacle: Any = ()  # per cell (the world's tuple until changed, then a list)
     next_cell: Any = ()
     outcome: Any = ()
@@ -255,6 +264,8 @@ class State:
         for name in ("joined", "target_cell", "target_at", "fired", "waiting"):
             setattr(new, name, getattr(self, name).copy())
         new.rule_cells = set(self.rule_cells)
+        new.rubble = dict(self.rubble)
+        new.deadline = dict(self.deadline)
         if isinstance(self.obstacle, list):
             new.obstacle, new.next_cell, new.outcome = (
                 self.obstacle.copy(),
@@ -301,6 +312,11 @@ def reset(world: World, entropy: int = 0, *, fixed_roster: bool = False) -> Stat
         target_cell=list(world.target_cell),
         target_at=list(world.target_at),
         rule_cells=set(world.rule_cells),
+        rubble={
+            cell: j
+            for j, cell in enumerate(world.target_cell[: world.n_fixed_targets])
+            if world.blocking[world.target_kind[j]]
+        },
         obstacle=world.obstacle,
         next_cell=world.next_cell,
         outcome=world.outcome,
@@ -325,6 +341,8 @@ class _Intents:
     rewards: list[float]
     dest: list[int]
     movers: list[int]
+    workers: list[int]  # agents working on rubble from where they stand (they do not move)
+    worked: list[int]  # per agent: the rubble slot it works on, or NO_CELL
 
 
 def step(world: World, state: State, actions: list[int]) -> tuple[list[float], list[bool], list[bool]]:
@@ -332,17 +350,20 @@ def step(world: World, state: State, actions: list[int]) -> tuple[list[float], l
     (ignored for inactive agents). Returns per-agent ``(rewards, terminated, truncated)``;
     the outcome of each agent is left in ``state.events``."""
     exit_open = _exit_open(world, state)  # collisions use the exit's status at the start
-    intents = intents_and_bumps(state, actions)
+    intents = intents_and_bumps(world, state, actions)
     bonus = None
     exiting: list[int] = []
-    if intents.movers:
+    if intents.movers or intents.workers:
         resolve_collisions(world, state, actions, intents, exit_open)
         before = apply_moves(state, intents)
-        if not state.rule_cells.isdisjoint(intents.dest):  # speed trick: most steps reach no rule cell
+        # Speed trick: most steps reach no rule cell and work on no rubble.
+        if intents.workers or not state.rule_cells.isdisjoint(intents.dest):
             bonus = visit_targets(world, state, intents, before)
             exiting = reach_exit(world, state, intents, before)
     rewards = payouts(world, intents, bonus)
     state.t += 1
+    if state.deadline:
+        expire_windows(state)
     state.events = intents.events
     recalled: list[int] = []
     if world.events and not _episode_over(world, state):
@@ -350,23 +371,37 @@ def step(world: World, state: State, actions: list[int]) -> tuple[list[float], l
     return end_of_step(world, state, rewards, exiting, recalled)
 
 
-def intents_and_bumps(state: State, actions: list[int]) -> _Intents:
+def intents_and_bumps(world: World, state: State, actions: list[int]) -> _Intents:
     """Phase 1. Bumps and stays; the rest want to move. ``state.outcome`` holds each agent's
     event, destination and reward as if nothing else interfered; an outcome whose
-    destination is not the agent's cell is a move."""
-    pos, active, outcome = state.pos, state.active, state.outcome
+    destination is not the agent's cell is a move. A move into present rubble is a bump for
+    a type that cannot clear it, and work on it from where it stands for one that can
+    (``STAY`` until its visit counts)."""
+    pos, active, outcome, rubble = state.pos, state.active, state.outcome, state.rubble
     n = len(pos)
     events = [Event.INACTIVE] * n
     rewards = [0.0] * n
     dest = [NO_CELL] * n
     movers = []
+    workers = []
+    worked = [NO_CELL] * n
     for i in range(n):
         if active[i]:
             events[i], cell, rewards[i] = outcome[pos[i]][actions[i]]
-            if cell != pos[i]:
-                dest[i] = cell
-                movers.append(i)
-    return _Intents(events, rewards, dest, movers)
+            if cell == pos[i]:
+                continue
+            if rubble and cell in rubble:
+                slot = rubble[cell]
+                if world.counts_for[world.agent_type[i]][world.target_kind[slot]]:
+                    events[i], rewards[i] = Event.STAY, _unshaped(world.scenario.rewards.step)
+                    workers.append(i)
+                    worked[i] = slot
+                else:
+                    events[i], rewards[i] = Event.BUMP, _unshaped(world.scenario.rewards.bump)
+                continue
+            dest[i] = cell
+            movers.append(i)
+    return _Intents(events, rewards, dest, movers, workers, worked)
 
 
 def resolve_collisions(
@@ -446,45 +481,89 @@ def apply_moves(state: State, intents: _Intents) -> list[int]:
 
 def visit_targets(world: World, state: State, intents: _Intents, before: list[int]) -> list[float] | None:
     """Phase 4. Counted visits, removals and partial help of the movers that reached a
-    present target. Returns the ``clear`` joint payouts to the other visitors, if any."""
-    scn = world.scenario
-    bonus: list[float] | None = None
-    events, rewards = intents.events, intents.rewards
+    present target and of the agents working on rubble, in ``possible_agents`` order.
+    Returns the ``clear`` joint payouts to the other visitors, if any."""
+    visits = []
     for i in intents.movers:
-        cell = state.pos[i]
-        j = state.target_at[cell]
-        if j == NO_CELL or not (state.present >> j) & 1:
-            continue
-        ty = world.agent_type[i]
-        kind = world.target_kind[j]
-        bit = 1 << i
-        if world.counts_for[ty][kind]:
-            if state.visitors[j] & bit:
-                continue  # a repeated visit counts for nothing
-            state.visitors[j] |= bit
-            needs = world.needs[kind]
-            if state.visitors[j].bit_count() >= needs:
-                state.present &= ~(1 << j)
-                events[i] = Event.CLEAR
-                if needs > 1 and scn.joint_payout == "clear":
-                    if bonus is None:
-                        bonus = [0.0] * len(state.pos)
-                    for k in range(len(state.pos)):
-                        if k != i and state.active[k] and (state.visitors[j] >> k) & 1:
-                            bonus[k] += world.find[world.agent_type[k]][kind]
-            else:
-                events[i] = Event.VISIT
-                if scn.joint_payout != "visit":
-                    continue  # paid as a move
-        else:
-            if scn.partial_once and state.helpers[j] & bit:
-                continue
-            state.helpers[j] |= bit
-            events[i] = Event.PARTIAL
-        rewards[i] = _shaped(
-            world.find[ty][kind], world.distance[before[i]], world.distance[cell], scn.shaping
-        )
+        j = state.target_at[state.pos[i]]
+        if j != NO_CELL and (state.present >> j) & 1:
+            visits.append((i, j))
+    visits.extend((i, intents.worked[i]) for i in intents.workers)
+    visits.sort()
+    bonus: list[float] | None = None
+    for i, j in visits:
+        bonus = _visit(world, state, intents, before, i, j, bonus)
     return bonus
+
+
+def _visit(
+    world: World,
+    state: State,
+    intents: _Intents,
+    before: list[int],
+    i: int,
+    j: int,
+    bonus: list[float] | None,
+) -> list[float] | None:
+    """Agent ``i``'s visit to present target slot ``j``. A visit counts if the agent's type
+    clears the kind, the agent has no counted visit to it yet, and (for an ordered kind) its
+    type is the next of the order; a visit that does not count is paid as the agent's move
+    or stay. A type that cannot clear the kind gives partial help."""
+    scn = world.scenario
+    events, rewards = intents.events, intents.rewards
+    ty = world.agent_type[i]
+    kind = world.target_kind[j]
+    bit = 1 << i
+    if world.counts_for[ty][kind]:
+        counted = state.visitors[j]
+        order = world.order[kind]
+        if counted & bit or (order and order[counted.bit_count()] != ty):
+            return bonus  # a repeated or out-of-order visit counts for nothing
+        if not counted and world.within[kind]:
+            state.deadline[j] = state.t + 1 + world.within[kind]  # this is step t + 1
+        state.visitors[j] = counted | bit
+        if intents.worked[i] != NO_CELL:
+            rewards[i] = _unshaped(scn.rewards.step)  # a worker's counted visit is not a collision
+        needs = world.needs[kind]
+        if state.visitors[j].bit_count() >= needs:
+            _remove_target(world, state, j)
+            events[i] = Event.CLEAR
+            if needs > 1 and scn.joint_payout == "clear":
+                if bonus is None:
+                    bonus = [0.0] * len(state.pos)
+                for k in range(len(state.pos)):
+                    if k != i and state.active[k] and (state.visitors[j] >> k) & 1:
+                        bonus[k] += world.find[world.agent_type[k]][kind]
+        else:
+            events[i] = Event.VISIT
+            if scn.joint_payout != "visit":
+                return bonus  # paid as a move
+    else:
+        if scn.partial_once and state.helpers[j] & bit:
+            return bonus
+        state.helpers[j] |= bit
+        events[i] = Event.PARTIAL
+    cell = state.pos[i]
+    rewards[i] = _shaped(world.find[ty][kind], world.distance[before[i]], world.distance[cell], scn.shaping)
+    return bonus
+
+
+def _remove_target(world: World, state: State, j: int) -> None:
+    state.present &= ~(1 << j)
+    state.deadline.pop(j, None)
+    cell = state.target_cell[j]
+    if state.rubble.get(cell) == j:
+        del state.rubble[cell]
+
+
+def expire_windows(state: State) -> None:
+    """After phase 6: a timed target not removed by the last step of its window loses its
+    progress (its counted visitors are forgotten; partial help stays paid) and waits for a
+    new first visit."""
+    for j, last in list(state.deadline.items()):
+        if state.t >= last:
+            del state.deadline[j]
+            state.visitors[j] = 0
 
 
 def reach_exit(world: World, state: State, intents: _Intents, before: list[int]) -> list[int]:
@@ -631,6 +710,8 @@ def apply_world_events(world: World, state: State, rewards: list[float], join_ev
             state.target_cell[slot] = cell
             state.target_at[cell] = slot
             state.present |= 1 << slot
+            if world.blocking[world.target_kind[slot]]:
+                state.rubble[cell] = slot
             state.rule_cells.add(cell)
             state.version += 1
         elif ev.kind == "debris":
@@ -779,6 +860,18 @@ def _set_obstacle(world: World, state: State, cell: int, value: bool) -> None:
                 state.next_cell[near], near, world.distance, rewards.step, rewards.bump, shaping
             )
     state.version += 1
+
+
+def action_mask(world: World, state: State, i: int) -> tuple[int, ...]:
+    """Agent ``i``'s action mask: 1 for each action that is not a bump from its cell (``stay``
+    always 1), a move into present rubble its type cannot clear being a bump."""
+    dests = state.next_cell[state.pos[i]]
+    ty = world.agent_type[i]
+    rubble = state.rubble
+    return tuple(
+        int(d != NO_CELL and (d not in rubble or world.counts_for[ty][world.target_kind[rubble[d]]]))
+        for d in dests
+    )
 
 
 # ---------------------------------------------------------------------- helpers

@@ -121,6 +121,7 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
         self._inactive_mask = _frozen(np.array([int(a == only) for a in range(w.n_actions)], np.int8))
         self._zero_obs = np.zeros(self._encoder.space.shape or (), self._encoder.space.dtype)
         self._started = False
+        self._rubble_masks: dict[tuple[int, ...], np.ndarray] = {}
         # numpy scalars are immutable, so the ``position`` observation of each cell is made once.
         self._cell_obs = [np.int64(c) for c in range(w.n_cells)] if self.obs_mode == "position" else None
         # Every valid action value (int or numpy integer, by hash and equality) -> its int.
@@ -298,8 +299,10 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
                 info["event"] = events[i]
                 if not on_grid[i]:
                     info["active"] = _OFF_GRID
+                if state.rubble:  # masks depend on the agent's type next to rubble
+                    info["action_mask"] = self._mask(i)
                 if with_mask:
-                    obs[a] = {"observation": obs[a], "action_mask": self._mask_info[c]}
+                    obs[a] = {"observation": obs[a], "action_mask": info.pop("action_mask", self._mask(i))}
             else:
                 obs[a], infos[a] = self._inactive(i)
             rew[a] = rewards[i]
@@ -356,8 +359,19 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
             return self._inactive(i)[0]
         obs = self._encoder.encode(state, i)
         if self.mask_in_obs:
-            return {"observation": obs, "action_mask": self._mask_info[state.pos[i]]}
+            return {"observation": obs, "action_mask": self._mask(i)}
         return obs
+
+    def _mask(self, i: int) -> np.ndarray:
+        """Agent ``i``'s action mask: its cell's, unless rubble is present (then per type)."""
+        state = self._state
+        if not state.rubble:
+            return self._mask_info[state.pos[i]]
+        mask = core.action_mask(self.world, state, i)
+        cached = self._rubble_masks.get(mask)
+        if cached is None:
+            cached = self._rubble_masks[mask] = _frozen(np.array(mask, np.int8))
+        return cached
 
     def _info(self, i: int) -> dict[str, Any]:
         state = self._state
@@ -365,6 +379,8 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
             return self._inactive(i)[1]
         info = self._cell_info[state.pos[i]].copy()
         info["event"] = Event(state.events[i])
+        if state.rubble and "action_mask" in info:
+            info["action_mask"] = self._mask(i)
         if not state.on_grid[i]:
             info["active"] = _OFF_GRID
         return info

@@ -165,6 +165,8 @@ class ObservationEncoder:
         for j, cell in enumerate(state.target_cell):
             if (state.present >> j) & 1:
                 flat[(target_channel + w.target_kind[j]) * n_cells + cell] = 1.0
+                if w.blocking[w.target_kind[j]]:
+                    flat[cell] = 1.0  # rubble is impassable while present
                 seen = state.visitors[j] | state.helpers[j]
                 for i in range(w.n_agents):
                     if (seen >> i) & 1:
@@ -192,6 +194,8 @@ class ObservationEncoder:
             if (state.present >> j) & 1:
                 row, col = divmod(cell, cols)
                 grid[3 + n_types + w.target_kind[j], row + off, col + off] = 1.0
+                if w.blocking[w.target_kind[j]]:
+                    grid[0, row + off, col + off] = 1.0  # rubble is impassable while present
                 if (state.visitors[j] | state.helpers[j]) & bit:
                     grid[visited_channel, row + off, col + off] = 1.0
         row, col = divmod(state.pos[agent], cols)
@@ -225,4 +229,6 @@ def global_state(world: World, state: State) -> np.ndarray:
     for j, cell in enumerate(state.target_cell):
         if (state.present >> j) & 1:
             grid[2 + n_types + world.target_kind[j]].flat[cell] = 1.0
+            if world.blocking[world.target_kind[j]]:
+                grid[0].flat[cell] = 1.0  # rubble is impassable while present
     return grid

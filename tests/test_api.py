@@ -18,7 +18,7 @@ from conftest import DOWN, RIGHT, UP, Runner
 from pettingzoo.utils import wrappers
 from pettingzoo.utils.conversions import parallel_to_aec_wrapper
 
-from hadq_env import Event, Scenario, WorldEvent, rescue_v0, scenarios
+from hadq_env import Event, Scenario, TargetKind, WorldEvent, rescue_v0, scenarios
 from hadq_env.env import RescueParallelEnv
 
 with warnings.catch_warnings():  # pettingzoo.test imports a classic env through a deprecated path
@@ -97,6 +97,30 @@ CONFIGS: list[tuple[str, dict[str, Any]]] = [
         {"scenario": scenarios.MAPS_DIR / "ordered_exit.toml", "obs_mode": "position_targets"},
     ),
     ("map-corridor", {"scenario": scenarios.MAPS_DIR / "corridor.toml", "obs_mode": "grid"}),
+    (
+        "map-collapsed-building",
+        {"scenario": scenarios.MAPS_DIR / "collapsed_building.toml", "obs_mode": "grid"},
+    ),
+    (
+        "map-collapsed-building-fixed-mask",
+        {"scenario": scenarios.MAPS_DIR / "collapsed_building.toml", "roster": "fixed", "mask_in_obs": True},
+    ),
+    ("map-stretcher", {"scenario": scenarios.MAPS_DIR / "stretcher.toml", "obs_mode": "position_targets"}),
+    (
+        "ordered-rubble-timed",
+        {
+            "scenario": Scenario.from_ascii(
+                "M.b.H\n..o..\nH...@\n",
+                target_kinds={
+                    "b": TargetKind(("M", "H"), order=("M", "H"), blocking=True),
+                    "o": TargetKind(("H", "M"), order=("H", "M", "H"), within=4),
+                },
+                allow_stay=True,
+            ),
+            "obs_mode": "flat",
+            "view_radius": 1,
+        },
+    ),
     ("events-dynamic", {"scenario": DYNAMIC, "obs_mode": "position_targets"}),
     ("events-fixed", {"scenario": DYNAMIC, "roster": "fixed", "obs_mode": "grid", "view_radius": 1}),
     ("events-fixed-mask", {"scenario": DYNAMIC, "roster": "fixed", "mask_in_obs": True, "allow_stay": True}),

@@ -256,12 +256,12 @@ def test_readme_fresh_clone_commands():
 
 def test_example_scenario_files_are_shipped():
     names = sorted(p.name for p in scenarios.MAPS_DIR.glob("*.toml"))
-    assert names == ["corridor.toml", "large_three_types.toml", "ordered_exit.toml"]
+    assert {"corridor.toml", "large_three_types.toml", "ordered_exit.toml"} <= set(names)
     documented = table_rows(section(SCENARIOS_DOC, "Example files shipped with the package", level=3))
     assert sorted(documented) == names
 
 
-@pytest.mark.parametrize("name", ["corridor", "large_three_types", "ordered_exit"])
+@pytest.mark.parametrize("name", sorted(p.stem for p in scenarios.MAPS_DIR.glob("*.toml")))
 def test_example_scenario_loads_and_runs(name):
     path = scenarios.MAPS_DIR / f"{name}.toml"
     scn = Scenario.from_toml(path)
