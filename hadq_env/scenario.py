@@ -620,17 +620,19 @@ def _parse_map(scn: Scenario) -> tuple[Layout, np.ndarray]:
                 raise ValueError(
                     f"target kind {k!r}: clear_by names agent type {t!r}, which is not on the map"
                 )
+        every = [*types, *_joiner_types(scn, type_set)]  # every agent that can ever be on the grid
         for t in dict.fromkeys(spec.order):
-            wanted, have = spec.order.count(t), types.count(t)
+            wanted, have = spec.order.count(t), every.count(t)
             if wanted > have:
                 raise ValueError(
                     f"target kind {k!r}: order needs {wanted} distinct agent(s) of type {t!r} "
-                    f"but the map has only {have}"
+                    f"but the map and its joiners have only {have}"
                 )
-        able = sum(1 for t in types if t in spec.clear_by)
+        able = sum(1 for t in every if t in spec.clear_by)
         if spec.needs > able:
             raise ValueError(
-                f"target kind {k!r}: needs={spec.needs} but only {able} agent(s) on the map can clear it"
+                f"target kind {k!r}: needs={spec.needs} but only {able} agent(s) on the map can clear it "
+                "(joiners included)"
             )
     for atype, find_row in scn.rewards.find.items():
         if atype not in type_set:
@@ -767,6 +769,16 @@ def _as_event(value: Any, k: int) -> WorldEvent:
     return WorldEvent(**dict(value))
 
 
+def _joiner_types(scn: Scenario, known: set[str]) -> list[str]:
+    """The type of every agent a ``join`` event can bring (one per possible firing)."""
+    return [
+        ev.agent_type
+        for ev in scn.events
+        if ev.kind == "join" and ev.agent_type in known
+        for _ in range(ev.count if ev.rate is not None and _is_int(ev.count) else 1)
+    ]
+
+
 def _validate_events(scn: Scenario) -> None:
     """Every event's keys, named ``events[k].key`` in errors."""
     p = scn._base[0]
@@ -812,6 +824,12 @@ def _validate_events(scn: Scenario) -> None:
             if ev.target not in scn.target_kinds:
                 raise ValueError(
                     f"{where}.target: unknown target kind {ev.target!r} (kinds: {', '.join(scn.kinds)})"
+                )
+            entries = {*p.agent_starts, p.exit, *(e.cell for e in scn.events if e.kind == "join")}
+            if scn.target_kinds[ev.target].blocking and ev.cell in entries:
+                raise ValueError(
+                    f"{where}.cell: blocking kind {ev.target!r} cannot spawn on {list(ev.cell)}, "
+                    "an agent's start or entry cell or the exit"
                 )
         if ev.kind == "join":
             if ev.agent_type is None:

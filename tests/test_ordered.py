@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from conftest import DOWN, LEFT, RIGHT, STAY, UP, Runner
 
-from hadq_env import Event, Scenario, TargetKind
+from hadq_env import Event, Scenario, TargetKind, WorldEvent
 
 M_THEN_H = TargetKind(("M", "H"), order=("M", "H"))
 
@@ -290,7 +290,7 @@ def test_toml_round_trip_of_ordered_timed_and_blocking_kinds() -> None:
         (TargetKind(("M", "H"), 3, order=("M", "H")), r"target kind 'o': needs=3 but order has 2 visits"),
         (
             TargetKind(("M", "H"), order=("M", "M", "H")),
-            r"target kind 'o': order needs 2 distinct agent\(s\) of type 'M' but the map has only 1",
+            r"target kind 'o': order needs 2 distinct agent\(s\) of type 'M' but the map and its joiners",
         ),
         (TargetKind(("M",), within=0), r"target kind 'o': within must be an integer >= 1"),
         (TargetKind(("M",), within=True), r"target kind 'o': within must be an integer >= 1"),  # type: ignore[arg-type]
@@ -321,3 +321,53 @@ def test_position_targets_bits_follow_removal_of_rubble() -> None:
     assert run.obs["M_0"] == 0 + n_cells * 1
     run.step(M_0=RIGHT)
     assert run.obs["M_0"] == np.int64(0)
+
+
+def test_joiners_count_for_the_agents_an_order_needs() -> None:
+    kind = TargetKind(("M", "H"), order=("M", "M", "H"))
+    with pytest.raises(
+        ValueError, match=r"order needs 2 distinct agent\(s\) of type 'M' but the map and its"
+    ):
+        Scenario.from_ascii("Mo.@\nH...", target_kinds={"o": kind})
+    scn = Scenario.from_ascii(
+        "Mo.@\nH...", target_kinds={"o": kind}, events=[WorldEvent("join", at=3, agent_type="M")]
+    )
+    assert scn.target_kinds["o"].needs == 3
+
+
+def test_blocking_kind_cannot_spawn_on_a_start_or_the_exit() -> None:
+    for cell in ((0, 0), (0, 3)):
+        with pytest.raises(ValueError, match=r"events\[0\].cell: blocking kind 'r' cannot spawn on"):
+            Scenario.from_ascii(
+                "Mr.@\nH...",
+                target_kinds={"r": RUBBLE},
+                events=[WorldEvent("spawn", at=2, target="r", cell=cell)],
+            )
+
+
+def test_a_victim_spawning_behind_rubble_is_reached_once_the_rubble_is_cleared() -> None:
+    run = Runner(
+        """
+        .r...
+        ##..@
+        M...H
+        """,
+        target_kinds={"r": RUBBLE, "h": TargetKind(("H",))},
+        events=[WorldEvent("spawn", at=1, target="h", cell=(0, 0))],
+        allow_stay=True,
+    )
+    run.step(M_0=RIGHT, H_0=LEFT)
+    assert run.present_targets() == [(0, 0, "h"), (0, 1, "r")]
+    for m_move, h_move in ((RIGHT, UP), (UP, STAY), (UP, STAY)):
+        run.step(M_0=m_move, H_0=h_move)
+    assert (run.pos("M_0"), run.pos("H_0")) == ((0, 2), (1, 3))
+    s = run.step(M_0=LEFT, H_0=STAY)  # M works on the rubble from where it stands
+    assert s.event("M_0") is Event.CLEAR
+    assert run.present_targets() == [(0, 0, "h")]
+    run.step(M_0=DOWN, H_0=UP)
+    for _ in range(2):
+        s = run.step(M_0=STAY, H_0=LEFT)
+    assert s.pos("H_0") == (0, 1)
+    s = run.step(M_0=STAY, H_0=LEFT)
+    assert s.event("H_0") is Event.CLEAR
+    assert s.rewards["H_0"] == 10.0
