@@ -775,7 +775,7 @@ def _joiner_types(scn: Scenario, known: set[str]) -> list[str]:
         ev.agent_type
         for ev in scn.events
         if ev.kind == "join" and ev.agent_type in known
-        for _ in range(ev.count if ev.rate is not None and _is_int(ev.count) else 1)
+        for _ in range(ev.count if ev.rate is not None and isinstance(ev.count, int) else 1)
     ]
 
 
@@ -826,7 +826,7 @@ def _validate_events(scn: Scenario) -> None:
                     f"{where}.target: unknown target kind {ev.target!r} (kinds: {', '.join(scn.kinds)})"
                 )
             entries = {*p.agent_starts, p.exit, *(e.cell for e in scn.events if e.kind == "join")}
-            if scn.target_kinds[ev.target].blocking and ev.cell in entries:
+            if scn.target_kinds[ev.target].blocking and ev.cell is not None and ev.cell in entries:
                 raise ValueError(
                     f"{where}.cell: blocking kind {ev.target!r} cannot spawn on {list(ev.cell)}, "
                     "an agent's start or entry cell or the exit"
