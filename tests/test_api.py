@@ -97,6 +97,9 @@ CONFIGS: list[tuple[str, dict[str, Any]]] = [
         {"scenario": scenarios.MAPS_DIR / "ordered_exit.toml", "obs_mode": "position_targets"},
     ),
     ("map-corridor", {"scenario": scenarios.MAPS_DIR / "corridor.toml", "obs_mode": "grid"}),
+    ("map-aftershock", {"scenario": scenarios.MAPS_DIR / "aftershock.toml"}),
+    ("map-aftershock-fixed", {"scenario": scenarios.MAPS_DIR / "aftershock.toml", "roster": "fixed"}),
+    ("map-level-set", {"scenario": scenarios.MAPS_DIR / "level_set.toml", "obs_mode": "grid"}),
     ("events-dynamic", {"scenario": DYNAMIC, "obs_mode": "position_targets"}),
     ("events-fixed", {"scenario": DYNAMIC, "roster": "fixed", "obs_mode": "grid", "view_radius": 1}),
     ("events-fixed-mask", {"scenario": DYNAMIC, "roster": "fixed", "mask_in_obs": True, "allow_stay": True}),
@@ -127,7 +130,8 @@ def test_aec_api(kwargs: dict[str, Any]) -> None:
 
 @pytest.mark.parametrize("kwargs", KWARGS, ids=IDS)
 def test_max_cycles(kwargs: dict[str, Any]) -> None:
-    if kwargs.get("scenario") is DYNAMIC and kwargs.get("roster", "dynamic") == "dynamic":
+    joiners = kwargs.get("scenario") in (DYNAMIC, scenarios.MAPS_DIR / "aftershock.toml")
+    if joiners and kwargs.get("roster", "dynamic") == "dynamic":
         pytest.skip("max_cycles_test takes a median over possible_agents, some of which never join")
     module = types.SimpleNamespace(
         parallel_env=partial(rescue_v0.parallel_env, **kwargs), env=partial(rescue_v0.env, **kwargs)

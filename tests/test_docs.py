@@ -14,7 +14,7 @@ from typing import Any
 
 import pytest
 
-from hadq_env import Rewards, Scenario, TargetKind, WorldEvent, rescue_v0, scenarios
+from hadq_env import Event, Rewards, Scenario, TargetKind, WorldEvent, rescue_v0, scenarios
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -256,12 +256,18 @@ def test_readme_fresh_clone_commands():
 
 def test_example_scenario_files_are_shipped():
     names = sorted(p.name for p in scenarios.MAPS_DIR.glob("*.toml"))
-    assert names == ["corridor.toml", "large_three_types.toml", "ordered_exit.toml"]
+    assert names == [
+        "aftershock.toml",
+        "corridor.toml",
+        "large_three_types.toml",
+        "level_set.toml",
+        "ordered_exit.toml",
+    ]
     documented = table_rows(section(SCENARIOS_DOC, "Example files shipped with the package", level=3))
     assert sorted(documented) == names
 
 
-@pytest.mark.parametrize("name", ["corridor", "large_three_types", "ordered_exit"])
+@pytest.mark.parametrize("name", ["aftershock", "corridor", "large_three_types", "level_set", "ordered_exit"])
 def test_example_scenario_loads_and_runs(name):
     path = scenarios.MAPS_DIR / f"{name}.toml"
     scn = Scenario.from_toml(path)
@@ -303,3 +309,37 @@ def test_ordered_exit_scenario_keeps_the_exit_closed():
     assert tuple(infos["H_0"]["position"]) == (1, 7)  # on the exit cell
     assert not terms["H_0"]
     assert env.agents == ["H_0", "M_0"]  # targets remain, so the exit is closed
+
+
+def test_aftershock_scenario_has_every_kind_of_event() -> None:
+    scn = Scenario.from_toml(scenarios.MAPS_DIR / "aftershock.toml")
+    assert [ev.kind for ev in scn.events] == ["debris", "spawn", "spawn", "open", "join", "leave"]
+    assert scn.agent_ids == ("H_0", "M_0", "H_1")
+    env = rescue_v0.parallel_env(scn, obs_mode="position", roster="fixed")
+    env.reset(seed=2)
+    seen: dict[str, list[tuple[int, Event]]] = {a: [] for a in env.possible_agents}
+    t = 0
+    while env.agents:  # everybody walks down the left column and stays there
+        _, _, terms, truncs, infos = env.step(dict.fromkeys(env.agents, 1))
+        t += 1
+        for a, info in infos.items():
+            if info["event"] in (Event.JOIN, Event.LEAVE):
+                seen[a].append((t, info["event"]))
+    assert seen == {"H_0": [], "M_0": [(80, Event.LEAVE)], "H_1": [(25, Event.JOIN)]}
+    assert t == 150
+    assert terms == dict.fromkeys(env.possible_agents, False)
+    assert truncs == dict.fromkeys(env.possible_agents, True)
+    assert 0 < env.core_state.fired[0] <= 5  # debris
+    assert env.core_state.fired[2:4] == [1, 1]  # the m victim and the opened wall
+
+
+def test_level_set_scenario_draws_from_its_level_set() -> None:
+    scn = Scenario.from_toml(scenarios.MAPS_DIR / "level_set.toml")
+    assert (scn.layout_mode, scn.num_layouts, scn.start_layout) == ("per_episode", 200, 0)
+    env = rescue_v0.parallel_env(scn)
+    seen = set()
+    for seed in range(20):
+        _, infos = env.reset(seed=seed)
+        seen.add(infos["H_0"]["layout"])
+    assert seen <= set(range(200))
+    assert len(seen) > 10
