@@ -45,9 +45,12 @@ Colour = tuple[int, int, int]
 BACKGROUND: Colour = (255, 255, 255)
 GRID_COLOUR: Colour = (200, 200, 200)
 OBSTACLE_COLOUR: Colour = (0, 0, 0)
+DEBRIS_COLOUR: Colour = (150, 90, 40)  # brown: obstacles that fell during the episode
 EXIT_COLOUR: Colour = (0, 0, 255)
 JOINT_COLOUR: Colour = (0, 0, 0)
 JOINT_LABEL_COLOUR: Colour = (255, 255, 255)
+RUBBLE_COLOUR: Colour = (205, 133, 63)  # peru: rubble, a blocking target, hatched
+RUBBLE_HATCH_COLOUR: Colour = (101, 67, 33)
 OUTLINE_COLOUR: Colour = (0, 0, 0)
 # Agent types in order of first appearance: the paper's yellow H and green M (Tk's colour
 # names), then a palette that stays clear of the target colours below.
@@ -78,6 +81,7 @@ _OUTLINE = 2  # dark border so yellow stays visible on white
 _TRIANGLE_INSET = 5
 _EXIT_RADIUS = 16
 _JOINT_RADIUS = 14
+_RUBBLE_INSET = 3
 _GLYPH_SCALE = 3  # a 5 x 7 glyph becomes 15 x 21 px, inside the joint circle
 
 # Lowercase letters (the target kinds' alphabet) in a 5 x 7 pixel font, one string per row.
@@ -114,12 +118,12 @@ _FONT: dict[str, tuple[str, ...]] = {
 def ansi(world: World, state: State) -> str:
     """The text map of the current state: removed targets are gone, agents stand where they are."""
     grid = [
-        ["#" if world.obstacle[r * world.cols + c] else "." for c in range(world.cols)]
+        ["#" if state.obstacle[r * world.cols + c] else "." for c in range(world.cols)]
         for r in range(world.rows)
     ]
     er, ec = divmod(world.exit_cell, world.cols)
     grid[er][ec] = "@"
-    for j, cell in enumerate(world.target_cell):
+    for j, cell in enumerate(state.target_cell):
         if (state.present >> j) & 1:
             r, c = divmod(cell, world.cols)
             grid[r][c] = world.kinds[world.target_kind[j]]
@@ -150,13 +154,26 @@ def rgb_array(world: World, state: State) -> np.ndarray:
     art = _art(world)
     frame = art.background.copy()
     cols = world.cols
-    for j, cell in enumerate(world.target_cell):
+    if state.obstacle is not world.obstacle:  # debris fell or an obstacle opened
+        _draw_changed_obstacles(world, state, frame)
+    for j, cell in enumerate(state.target_cell):
         if (state.present >> j) & 1:
             _stamp(frame, cell, cols, art.target_sprites[world.target_kind[j]])
+            if state.visitors[j]:
+                _draw_progress(world, state.visitors[j], cell, frame)
     for i, cell in enumerate(state.pos):
         if state.on_grid[i]:
             _stamp(frame, cell, cols, art.agent_sprites[world.agent_type[i]])
     return frame
+
+
+def _draw_changed_obstacles(world: World, state: State, frame: np.ndarray) -> None:
+    """Debris in brown (so a person tells it from the map's black walls), opened cells free."""
+    for cell in range(world.n_cells):
+        if state.obstacle[cell] != world.obstacle[cell]:
+            r, c = divmod(cell, world.cols)
+            block = frame[r * CELL + 1 : (r + 1) * CELL, c * CELL + 1 : (c + 1) * CELL]
+            block[:] = DEBRIS_COLOUR if state.obstacle[cell] else BACKGROUND
 
 
 # ---------------------------------------------------------------------- sprites and cache
@@ -170,12 +187,52 @@ class _Art:
     def __init__(self, world: World) -> None:
         self.background = _background(world)
         self.agent_sprites = [_square(agent_colour(t)) for t in range(len(world.types))]
-        self.target_sprites = [
-            _joint_circle(world.kinds[k])
-            if world.needs[k] >= 2
-            else _layer(_triangle_mask(), kind_colour(world, k))
-            for k in range(len(world.kinds))
-        ]
+        self.target_sprites = [_target_sprite(world, k) for k in range(len(world.kinds))]
+
+
+def _target_sprite(world: World, kind: int) -> Sprite:
+    """Rubble (a blocking kind) as a hatched brown block with its letter, a joint kind as the
+    paper's black circle with its letter, any other kind as a triangle in its colour."""
+    if world.blocking[kind]:
+        return _rubble(world.kinds[kind])
+    if world.needs[kind] >= 2:
+        return _joint_circle(world.kinds[kind])
+    return _layer(_triangle_mask(), kind_colour(world, kind))
+
+
+def _rubble(kind: str) -> Sprite:
+    """Rubble: an orange-brown block with dark diagonal hatching, told apart from the black
+    walls, the solid brown debris and the triangles of victims; its kind letter in white."""
+    block = np.zeros((CELL, CELL), bool)
+    block[_RUBBLE_INSET : CELL - _RUBBLE_INSET, _RUBBLE_INSET : CELL - _RUBBLE_INSET] = True
+    y, x = np.mgrid[0:CELL, 0:CELL]
+    hatch = block & ((x + y) % 8 < 2)
+    return [
+        *_layer(block, RUBBLE_COLOUR),
+        *_layer(hatch, RUBBLE_HATCH_COLOUR),
+        *_layer(glyph_mask(kind), JOINT_LABEL_COLOUR),
+    ]
+
+
+def _draw_progress(world: World, visitors: int, cell: int, frame: np.ndarray) -> None:
+    """One pip per counted visit along the top of the target's cell, in the colour of the
+    visiting agent's type, so the progress of a joint, ordered or timed target shows."""
+    r, c = divmod(cell, world.cols)
+    view = frame[r * CELL : (r + 1) * CELL, c * CELL : (c + 1) * CELL]
+    k = 0
+    for i in range(len(world.agent_type)):
+        if (visitors >> i) & 1:
+            for mask, colour in _pip(k, agent_colour(world.agent_type[i])):
+                view[mask] = colour
+            k += 1
+
+
+def _pip(k: int, colour: Colour) -> Sprite:
+    """The ``k``-th progress pip: a small outlined disc in the cell's top row."""
+    y, x = _centres()
+    cy, cx = 4.0, 4.0 + 7.0 * (k % 5)
+    d2 = (y - cy) ** 2 + (x - cx) ** 2
+    return [*_layer(np.asarray(d2 <= 3.6**2), OUTLINE_COLOUR), *_layer(np.asarray(d2 <= 2.4**2), colour)]
 
 
 _ART_CACHE: weakref.WeakKeyDictionary[World, _Art] = weakref.WeakKeyDictionary()

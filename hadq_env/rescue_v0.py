@@ -1,4 +1,4 @@
-"""
+r"""
 # Rescue
 
 A post-disaster rescue grid in which heterogeneous agents search for targets and leave
@@ -53,6 +53,8 @@ All agents move at once. One step:
    this step, `env.agents`). With `exit_requires_clear=True` the exit is an ordinary free
    cell until every target is removed.
 6. *Truncation.* After `max_cycles` steps all remaining agents are truncated.
+7. *World events* (off by default): at the end of the step targets may appear, debris fall,
+   walls open, agents join or be recalled (see Dynamic world).
 
 Agent ids are `"{type}_{i}"`, `i` counting the agents of that type from 0 in reading order
 (row by row, left to right) of their start cells; `possible_agents` lists all agents in that
@@ -70,6 +72,16 @@ The default scenario is pictured at the top of the README. The example files shi
 `hadq_env/maps/` (`hadq_env.scenarios.MAPS_DIR`), at reset as `render_mode="rgb_array"`
 draws them (`python docs/make_pictures.py` redraws the pictures):
 
+- `aftershock.toml`, the open, dynamic world on 6 x 12: debris falls (brown), new victims
+  appear, a wall opens, a third rescuer joins late and one is recalled:
+
+  ![aftershock.toml at reset](figures/map_aftershock.png)
+
+- `collapsed_building.toml`, 7 x 11: rubble `r` that only `M` clears closes a room and a
+  pocket whose victims `h` only `H` carries out:
+
+  ![collapsed_building.toml at reset](figures/map_collapsed_building.png)
+
 - `corridor.toml`, a 3 x 7 two-lane corridor with `h`, `m` and a joint `x`:
 
   ![corridor.toml at reset](figures/map_corridor.png)
@@ -79,9 +91,19 @@ draws them (`python docs/make_pictures.py` redraws the pictures):
 
   ![large_three_types.toml at reset](figures/map_large_three_types.png)
 
+- `level_set.toml`, a level set of 200 per-episode layouts (random walls and victims; layout
+  0 shown) for train/test splits:
+
+  ![level_set.toml at reset](figures/map_level_set.png)
+
 - `ordered_exit.toml`, 5 x 8, whose exit opens only once every target is removed:
 
   ![ordered_exit.toml at reset](figures/map_ordered_exit.png)
+
+- `stretcher.toml`, 5 x 9: a stretcher `s` needs an `H` and an `M` within 3 steps of each
+  other, beside each type's own victims:
+
+  ![stretcher.toml at reset](figures/map_stretcher.png)
 
 ## Observation Space
 
@@ -106,10 +128,16 @@ The `"grid"` tensor has `C = 4 + T + K` channels, in this order (9 for the defau
 | `"grid"`, `view_radius=r` | `Box(0, 1, (C, 2r+1, 2r+1), float32)`, egocentric, outside cells as obstacles | `(9, 5, 5)` with `r=2` |
 | `"flat"`, `view_radius=r` | `Box(0, 1, (C*(2r+1)**2,), float32)` | `(225,)` with `r=2` |
 | `"position"` | `Discrete(R*W)`: `row*W + col`, the paper's tabular state | `Discrete(100)` |
-| `"position_targets"` | `Discrete(R*W*2**N)`, `N` the number of targets: `position + R*W*mask`, bit `j` of `mask` set while target `j` (targets in reading order) is present; more than 16 targets is a `ValueError` | `Discrete(3200)` (5 targets) |
+| `"position_targets"` | `Discrete(R*W*2**N)`, `N` the number of target slots (the map's targets in reading order, then one per possible spawn event): `position + R*W*mask`, bit `j` of `mask` set while target `j` is present; more than 16 slots is a `ValueError` | `Discrete(3200)` (5 targets) |
 
 `view_radius` applies to `"flat"` and `"grid"` only. An agent that has left through the exit
 still sees itself on the exit cell in its last observation.
+
+With `mask_in_obs=True` every observation is a dict `{"observation": <the observation of
+obs_mode>, "action_mask": <np.int8 array>}` with the matching space
+`Dict({"observation": <the space above>, "action_mask": Box(0, 1, (n_actions,), int8)})`, the
+convention of PettingZoo's classic environments that Tianshou and others read masks from; the
+observation keeps its own dtype.
 
 `state()` returns the global grid as float32 `(C_s, R, W)` with `C_s = 2 + T + K` channels:
 obstacles, the exit, one channel per agent type (every agent of that type on the grid), one
@@ -120,9 +148,14 @@ per target kind (present targets); `(7, 10, 10)` for the default scenario, match
 
 `Discrete(4)`: `0` up, `1` down, `2` left, `3` right (the paper's eq. 1). With
 `allow_stay=True`: `Discrete(5)` and `4` stay. An action may be a Python or numpy integer
-(or a one-element integer array); anything else, an out-of-range value, an action for an
-agent not in `env.agents` or a missing action for a live agent is a `ValueError` naming the
-agent and the value.
+(or a one-element integer array); anything else, an out-of-range value, an action for a name
+that is not in `possible_agents` or a missing action for a live agent is a `ValueError`
+naming the agent and the value. Actions for agents of `possible_agents` that are not in
+`env.agents` (done, or not yet in the episode) are ignored without being checked (`None`
+included), as PettingZoo's own conversions do, because many libraries send an action for
+every possible agent in every step. A `step()` before the first `reset()` is a
+`ValueError`; a `step()` after the episode ended (no agent left) changes nothing and returns
+empty dicts.
 
 ## Rewards
 
@@ -163,6 +196,15 @@ The fields of `Rewards(step, bump, collision, exit, find)`:
   if unchanged. Default `shaping=1.0`; `0` turns it off.
 - `reward_mode="team"` gives every agent in the episode the sum of all agents' rewards of
   that step; the default `"individual"` keeps the paper's per-agent rewards.
+- Ordered, timed and blocking kinds (`TargetKind(..., order=, within=, blocking=)`, see
+  [docs/rules.md](rules.md)): a visit that does not count (out of order, a repeated visit, or
+  one of a lost window) is paid as a move (`MOVE`, `rewards.step`); a move into rubble
+  (a present blocking target) is a bump (`BUMP`) for a type that cannot clear it, and for one
+  that can a visit from where it stands: `VISIT` / `CLEAR` as above when it counts, else
+  `STAY` (`rewards.step`).
+- World events: an agent that joins gets 0 in that step (`JOIN`); an agent recalled keeps
+  that step's reward (`LEAVE`); an inactive agent (`roster="fixed"`) gets 0 (`INACTIVE`) and
+  no joint payouts.
 
 ## Infos
 
@@ -173,7 +215,12 @@ numeric (so TorchRL can build specs from them):
 |---|---|
 | `"position"` | `np.int64` array `[row, col]` |
 | `"action_mask"` | `np.int8` array of length `n_actions`: 1 for a move that is not a bump; stay is always 1 |
-| `"event"` | `hadq_env.Event` (an `IntEnum`): `NONE` after reset, then `MOVE`, `STAY`, `BUMP`, `COLLISION`, `CLEAR`, `PARTIAL`, `VISIT` or `EXIT` |
+| `"event"` | `hadq_env.Event` (an `IntEnum`): `NONE` after reset, then `MOVE`, `STAY`, `BUMP`, `COLLISION`, `CLEAR`, `PARTIAL`, `VISIT`, `EXIT`, `JOIN` (entered the grid in this step), `LEAVE` (recalled in this step) or `INACTIVE` (not on the grid, `roster="fixed"`) |
+| `"active"` | `np.int8`: 1 while the agent is on the grid after this step, 0 once it exited or was recalled and before it joins |
+| `"layout"` | `int`: the layout index played (`layout_mode="per_episode"`), `-1` for the fixed layout |
+
+With `mask_in_obs=True` the mask is in the observation instead (see Observation Space) and
+`infos[agent]` has no `"action_mask"` key (TorchRL refuses a mask in both places).
 
 Each step returns fresh dicts, but the two arrays are shared, read-only numpy arrays (one per
 cell, made once): copy them (`info["position"].copy()`) before changing them in place.
@@ -193,7 +240,7 @@ event, return and observation (`--obs`, default `position`); `r` resets, `q` or 
 
 ``` python
 rescue_v0.parallel_env(scenario="experiment2", *, obs_mode="flat", view_radius=None,
-                       render_mode=None, **overrides)
+                       render_mode=None, roster="dynamic", mask_in_obs=False, **overrides)
 rescue_v0.env(...)       # same arguments, AEC version
 rescue_v0.raw_env(...)   # same arguments, AEC version without wrappers
 ```
@@ -204,6 +251,8 @@ rescue_v0.raw_env(...)   # same arguments, AEC version without wrappers
 | `obs_mode` | `"flat"` | `"flat"`, `"grid"`, `"position"` or `"position_targets"` (see Observation Space) |
 | `view_radius` | `None` | egocentric view of `2r+1` cells a side for `"flat"` and `"grid"`; `None` sees the whole grid |
 | `render_mode` | `None` | `None`, `"human"`, `"rgb_array"` or `"ansi"` |
+| `roster` | `"dynamic"` | `"dynamic"`: agents appear in `env.agents` when they join and leave it when they exit or are recalled; `"fixed"`: `env.agents == env.possible_agents` for the whole episode, agents off the grid are inactive (see Dynamic world) |
+| `mask_in_obs` | `False` | observations are `{"observation": ..., "action_mask": ...}` dicts and infos have no `"action_mask"` (see Observation Space) |
 
 Every other keyword names a `Scenario` field and overrides it in the chosen scenario (e.g.
 `max_cycles=100`, `shaping=0.0`); an unknown keyword is a `TypeError` naming it. The
@@ -227,6 +276,11 @@ default; `derived` means it is derived from the map when not given.
 | `exit_requires_clear` | `False` | the exit opens only once every target is removed |
 | `reward_mode` | `"individual"` | `"individual"` or `"team"` |
 | `name` | `"custom"` | the scenario's name (the presets set `"experiment1"`, ...) |
+| `layout_mode` | `"fixed"` | `"fixed"`: random obstacles and targets drawn once with `layout_seed`; `"per_episode"`: drawn anew at every reset (see Dynamic world) |
+| `num_layouts` | `None` | `"per_episode"`: the level set's size, layouts `start_layout .. start_layout + num_layouts - 1`; `None` unlimited |
+| `start_layout` | `0` | `"per_episode"`: the level set's first layout index |
+| `random_obstacles` | `0.0` | density in [0, 1) of extra obstacles on free cells (never a start, the exit or a target) |
+| `events` | `()` | a tuple of `WorldEvent`: targets that appear, debris, obstacles that open, agents that join or leave (see Dynamic world) |
 
 ```python
 from hadq_env import rescue_v0, scenarios
@@ -234,6 +288,59 @@ from hadq_env import rescue_v0, scenarios
 env = rescue_v0.parallel_env("experiment1", obs_mode="position", max_cycles=100, shaping=0.0)
 env = rescue_v0.parallel_env(scenarios.experiment3(n_targets=6, layout_seed=3))
 env = rescue_v0.parallel_env(scenarios.MAPS_DIR / "large_three_types.toml", render_mode="rgb_array")
+```
+
+## Dynamic world
+
+Off by default, so every scenario without these fields behaves as before.
+[rules.md](rules.md) states every rule; in short:
+
+- **Per-episode layouts and level sets.** `layout_mode="per_episode"` draws the random
+  obstacles (`random_obstacles`, a density in [0, 1)) and the random targets anew at every
+  reset. With `num_layouts=n` each reset plays one of the layouts `start_layout ..
+  start_layout + n - 1`, drawn from the reset seed; layout `i` is always the same, however
+  many resets came before, so `start_layout=0, num_layouts=200` trains and
+  `start_layout=10_000` tests on layouts never seen. `reset(options={"layout": i})` plays
+  layout `i`; `infos[a]["layout"]` says which one was played.
+- **World events.** `Scenario.events` is a tuple of `WorldEvent(kind, at=None, rate=None,
+  count=None, until=None, target=None, agent_type=None, agent=None, cell=None)`
+  (`from hadq_env import WorldEvent`; TOML `[[events]]` tables, see
+  [scenarios.md](scenarios.md)): `"spawn"` a target of kind `target` appears, `"debris"` a
+  free cell becomes an obstacle, `"open"` an obstacle becomes free, `"join"` a new agent of
+  `agent_type` enters, `"leave"` `agent` (an id, or a type) is recalled. An event fires at
+  the end of step `at` (`at=0`: at reset) or, with `rate`, at the end of every step with
+  that probability, at most `count` times, up to step `until`; on its fixed `cell` (it waits
+  while that cell is not eligible) or on a random eligible cell. Random draws come from a
+  stream of their own, seeded by the reset seed: the same seed and actions give the same
+  episode.
+- **Rosters.** `possible_agents` lists the map's agents, then one id per possible join
+  (`H_1` after `H_0`). With `roster="dynamic"` (default) joiners appear in `env.agents` and
+  in the dicts of the step in which they join (reward 0, event `JOIN`), agents that exit are
+  terminated and agents that are recalled truncated, as PettingZoo requires (PettingZoo's
+  `max_cycles_test`, a median over `possible_agents`, does not apply to scenarios with
+  joiners). With `roster="fixed"`, `env.agents == env.possible_agents` for the whole
+  episode, for libraries that need a constant agent set: an agent not on the grid is
+  inactive (observation zeros, reward 0, event `INACTIVE`, one allowed action, its action
+  ignored), and at the end every agent that exited is terminated and every other one
+  truncated, in the same step.
+
+```python
+from hadq_env import Scenario, WorldEvent, rescue_v0
+
+scn = Scenario.from_ascii(
+    "H...#.\nM..#..\n.....@",
+    events=[
+        WorldEvent("spawn", at=5, target="h", cell=(0, 5)),
+        WorldEvent("debris", rate=0.05, count=3),
+        WorldEvent("join", at=10, agent_type="H"),
+        WorldEvent("leave", at=30, agent="M_0"),
+    ],
+    target_kinds={"h": {"clear_by": ["H"]}},
+)
+env = rescue_v0.parallel_env(scn, roster="fixed")
+observations, infos = env.reset(seed=0)
+assert env.agents == ["H_0", "M_0", "H_1"]
+assert infos["H_1"]["event"] == 11 and infos["H_1"]["active"] == 0  # INACTIVE until step 10
 ```
 
 ## Rendering
@@ -246,7 +353,13 @@ env = rescue_v0.parallel_env(scenarios.MAPS_DIR / "large_three_types.toml", rend
   exit as a blue circle, on a white background with thin grey grid lines. Each joint circle
   carries its kind's letter in white (`x` for the paper's joint target), so several joint
   kinds can be told apart. Removed targets and agents that left through the exit are not
-  drawn; an agent standing on a target is drawn over it.
+  drawn; an agent standing on a target is drawn over it. Debris that fell during the
+  episode is drawn brown, so a person tells it from the map's black walls; targets that
+  spawned are drawn like the others; agents not on the grid are not drawn. Rubble (a
+  blocking kind) is an orange-brown hatched block with its kind's letter in white, told apart
+  from walls, debris and victims; every counted visit to a target not yet removed shows as a
+  small disc along the top of its cell, in the visitor's type colour, so the progress of a
+  joint, ordered or timed target is visible.
 - `"ansi"`: the text map of the current state in the legend of [docs/scenarios.md](scenarios.md):
   agents shown by their type letter, present targets by their kind letter.
 - `"human"`: the `rgb_array` frame in a pygame window at `metadata["render_fps"]` (10)
@@ -293,12 +406,20 @@ def parallel_env(
     obs_mode: str = "flat",
     view_radius: int | None = None,
     render_mode: str | None = None,
+    roster: str = "dynamic",
+    mask_in_obs: bool = False,
     **overrides: Any,
 ) -> RescueParallelEnv:
     """The rescue grid as a ParallelEnv. ``scenario`` is a preset name, a ``.toml`` path or
     a :class:`Scenario`; other keywords override scenario fields (``max_cycles=100``)."""
     return RescueParallelEnv(
-        scenario, obs_mode=obs_mode, view_radius=view_radius, render_mode=render_mode, **overrides
+        scenario,
+        obs_mode=obs_mode,
+        view_radius=view_radius,
+        render_mode=render_mode,
+        roster=roster,
+        mask_in_obs=mask_in_obs,
+        **overrides,
     )
 
 
@@ -308,11 +429,19 @@ def raw_env(
     obs_mode: str = "flat",
     view_radius: int | None = None,
     render_mode: str | None = None,
+    roster: str = "dynamic",
+    mask_in_obs: bool = False,
     **overrides: Any,
 ) -> AECEnv:
     """The AEC version with no wrappers: PettingZoo's ``parallel_to_aec`` conversion."""
     par = parallel_env(
-        scenario, obs_mode=obs_mode, view_radius=view_radius, render_mode=render_mode, **overrides
+        scenario,
+        obs_mode=obs_mode,
+        view_radius=view_radius,
+        render_mode=render_mode,
+        roster=roster,
+        mask_in_obs=mask_in_obs,
+        **overrides,
     )
     return parallel_to_aec_wrapper(par)
 
@@ -323,8 +452,18 @@ def env(
     obs_mode: str = "flat",
     view_radius: int | None = None,
     render_mode: str | None = None,
+    roster: str = "dynamic",
+    mask_in_obs: bool = False,
     **overrides: Any,
 ) -> AECEnv:
     """The AEC version, wrapped as PettingZoo's own envs are (order enforcing)."""
-    aec = raw_env(scenario, obs_mode=obs_mode, view_radius=view_radius, render_mode=render_mode, **overrides)
+    aec = raw_env(
+        scenario,
+        obs_mode=obs_mode,
+        view_radius=view_radius,
+        render_mode=render_mode,
+        roster=roster,
+        mask_in_obs=mask_in_obs,
+        **overrides,
+    )
     return wrappers.OrderEnforcingWrapper(aec)

@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 from pettingzoo import ParallelEnv
 
-from hadq_env import Event, Rewards, Scenario, TargetKind, rescue_v0, scenarios
+from hadq_env import Event, Rewards, Scenario, TargetKind, WorldEvent, rescue_v0, scenarios
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -166,7 +166,11 @@ def test_env_card_outcome_table_matches_the_code():
                 assert experiment2["H"]["m"] == experiment2["M"]["h"] == 4
         else:
             assert float(default) == getattr(defaults, field.group(1)), reward
-    assert events == set(Event) - {Event.NONE}
+    assert events == set(Event) - {Event.NONE, Event.JOIN, Event.LEAVE, Event.INACTIVE}
+    rewards_text = section(CARD, "Rewards")
+    for event, paid in ((Event.JOIN, "0"), (Event.LEAVE, "keeps that step's reward"), (Event.INACTIVE, "0")):
+        pattern = paid.replace(" ", r"\s+") + rf"(\s+in\s+that\s+step)?\s+\(`{event.name}`\)"
+        assert re.search(pattern, rewards_text), event.name
 
 
 def test_env_card_infos_table_matches_the_code():
@@ -266,12 +270,22 @@ def test_toml_schema_lists_every_key_with_its_default():
     assert set(top) == set(fields) | set(derivation)
     for name, (_type, default, *_rest) in top.items():
         actual = derivation[name] if name in derivation else field_default(fields[name])
+        if isinstance(actual, tuple):
+            actual = list(actual)  # a TOML array
         if actual is dataclasses.MISSING:
             assert default in NO_DEFAULT, name
+        elif actual is None:
+            assert default == "omitted", name  # TOML has no null
         else:
             documented = tomllib.loads(f"v = {unticked(default)}")["v"]
             assert documented == actual, name
             assert isinstance(documented, bool) == isinstance(actual, bool), name
+
+    events = table_rows(section(SCENARIOS_DOC, "`[[events]]`", level=3))
+    assert list(events) == [f.name for f in dataclasses.fields(WorldEvent)]
+    for name, (_type, default, *_rest) in events.items():
+        expected = field_default(next(f for f in dataclasses.fields(WorldEvent) if f.name == name))
+        assert default == ("required" if expected is dataclasses.MISSING else "omitted"), name
 
     targets = table_rows(section(SCENARIOS_DOC, "`[targets.<kind>]`", level=3))
     assert targets.keys() == {f.name for f in dataclasses.fields(TargetKind)}
@@ -407,12 +421,12 @@ def test_readme_fresh_clone_commands():
 
 def test_example_scenario_files_are_shipped():
     names = sorted(p.name for p in scenarios.MAPS_DIR.glob("*.toml"))
-    assert names == ["corridor.toml", "large_three_types.toml", "ordered_exit.toml"]
+    assert {"corridor.toml", "large_three_types.toml", "ordered_exit.toml"} <= set(names)
     documented = table_rows(section(SCENARIOS_DOC, "Example files shipped with the package", level=3))
     assert sorted(documented) == names
 
 
-@pytest.mark.parametrize("name", ["corridor", "large_three_types", "ordered_exit"])
+@pytest.mark.parametrize("name", sorted(p.stem for p in scenarios.MAPS_DIR.glob("*.toml")))
 def test_example_scenario_loads_and_runs(name):
     path = scenarios.MAPS_DIR / f"{name}.toml"
     scn = Scenario.from_toml(path)
@@ -454,3 +468,37 @@ def test_ordered_exit_scenario_keeps_the_exit_closed():
     assert tuple(infos["H_0"]["position"]) == (1, 7)  # on the exit cell
     assert not terms["H_0"]
     assert env.agents == ["H_0", "M_0"]  # targets remain, so the exit is closed
+
+
+def test_aftershock_scenario_has_every_kind_of_event() -> None:
+    scn = Scenario.from_toml(scenarios.MAPS_DIR / "aftershock.toml")
+    assert [ev.kind for ev in scn.events] == ["debris", "spawn", "spawn", "open", "join", "leave"]
+    assert scn.agent_ids == ("H_0", "M_0", "H_1")
+    env = rescue_v0.parallel_env(scn, obs_mode="position", roster="fixed")
+    env.reset(seed=2)
+    seen: dict[str, list[tuple[int, Event]]] = {a: [] for a in env.possible_agents}
+    t = 0
+    while env.agents:  # everybody walks down the left column and stays there
+        _, _, terms, truncs, infos = env.step(dict.fromkeys(env.agents, 1))
+        t += 1
+        for a, info in infos.items():
+            if info["event"] in (Event.JOIN, Event.LEAVE):
+                seen[a].append((t, info["event"]))
+    assert seen == {"H_0": [], "M_0": [(80, Event.LEAVE)], "H_1": [(25, Event.JOIN)]}
+    assert t == 150
+    assert terms == dict.fromkeys(env.possible_agents, False)
+    assert truncs == dict.fromkeys(env.possible_agents, True)
+    assert 0 < env.core_state.fired[0] <= 5  # debris
+    assert env.core_state.fired[2:4] == [1, 1]  # the m victim and the opened wall
+
+
+def test_level_set_scenario_draws_from_its_level_set() -> None:
+    scn = Scenario.from_toml(scenarios.MAPS_DIR / "level_set.toml")
+    assert (scn.layout_mode, scn.num_layouts, scn.start_layout) == ("per_episode", 200, 0)
+    env = rescue_v0.parallel_env(scn)
+    seen = set()
+    for seed in range(20):
+        _, infos = env.reset(seed=seed)
+        seen.add(infos["H_0"]["layout"])
+    assert seen <= set(range(200))
+    assert len(seen) > 10

@@ -316,3 +316,28 @@ def test_pygame_is_not_imported_by_the_package_or_headless_rendering():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "ok"
+
+
+def test_rubble_is_hatched_brown_with_its_letter_and_progress_pips_show_counted_visits() -> None:
+    scn = Scenario.from_ascii(
+        "Mr.o.\nH...@",
+        target_kinds={"r": TargetKind(("M",), blocking=True), "o": TargetKind(("M", "H"), order=("M", "H"))},
+        allow_stay=True,
+        shaping=0.0,
+    )
+    env = rescue_v0.parallel_env(scn, render_mode="rgb_array")
+    env.reset(seed=0)
+    frame = env.render()
+    cell = frame[0:40, 40:80]  # the rubble at (0, 1)
+    colours = {tuple(int(v) for v in px) for px in cell[4:36, 4:36].reshape(-1, 3)}
+    assert colours == {render.RUBBLE_COLOUR, render.RUBBLE_HATCH_COLOUR, render.JOINT_LABEL_COLOUR}
+    assert tuple(cell[20, 1]) == render.BACKGROUND  # the block is inset: walls fill their cell
+    env = rescue_v0.parallel_env(scn.replace(layout=("M..o.", "H...@")), render_mode="rgb_array")
+    env.reset(seed=0)
+    before = env.render()[0:8, 120:160].copy()
+    for _ in range(3):
+        env.step({"M_0": 3, "H_0": 4})  # M reaches the ordered target: its first counted visit
+    after = env.render()[0:40, 120:160]
+    assert env.core_state.visitors == [1]
+    assert tuple(after[4, 4]) == render.agent_colour(0)  # one pip, M's colour (first type)
+    assert tuple(after[4, 11]) == tuple(before[4, 11])  # no second pip
