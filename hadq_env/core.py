@@ -60,6 +60,7 @@ class Event(IntEnum):
 
 
 Outcome = tuple[Event, int, float]
+_INACTIVE = Event.INACTIVE  # speed trick: an enum attribute lookup costs more than the list it fills
 
 
 @dataclass(frozen=True)
@@ -317,46 +318,39 @@ def reset(world: World, entropy: int = 0, *, fixed_roster: bool = False) -> Stat
 # ---------------------------------------------------------------------- one step
 
 
-@dataclass(slots=True)
-class _Intents:
-    """Phase 1's result: each agent's event, reward and wanted destination (NO_CELL: none)."""
-
-    events: list[Event]
-    rewards: list[float]
-    dest: list[int]
-    movers: list[int]
-
-
 def step(world: World, state: State, actions: list[int]) -> tuple[list[float], list[bool], list[bool]]:
     """Advance every active agent at once, in place. ``actions[i]`` is agent ``i``'s action
     (ignored for inactive agents). Returns per-agent ``(rewards, terminated, truncated)``;
     the outcome of each agent is left in ``state.events``."""
     exit_open = _exit_open(world, state)  # collisions use the exit's status at the start
-    intents = intents_and_bumps(state, actions)
+    events, rewards, dest, movers = intents_and_bumps(state, actions)
     bonus = None
     exiting: list[int] = []
-    if intents.movers:
-        resolve_collisions(world, state, actions, intents, exit_open)
-        before = apply_moves(state, intents)
-        if not state.rule_cells.isdisjoint(intents.dest):  # speed trick: most steps reach no rule cell
-            bonus = visit_targets(world, state, intents, before)
-            exiting = reach_exit(world, state, intents, before)
-    rewards = payouts(world, intents, bonus)
+    if movers:
+        movers = resolve_collisions(world, state, actions, events, rewards, dest, movers, exit_open)
+        before = apply_moves(state, dest, movers)
+        if not state.rule_cells.isdisjoint(dest):  # speed trick: most steps reach no rule cell
+            bonus = visit_targets(world, state, events, rewards, movers, before)
+            exiting = reach_exit(world, state, events, rewards, movers, before)
+    rewards = payouts(world, events, rewards, bonus)
     state.t += 1
-    state.events = intents.events
+    state.events = events
     recalled: list[int] = []
     if world.events and not _episode_over(world, state):
         recalled = apply_world_events(world, state, rewards, join_event=Event.JOIN)
     return end_of_step(world, state, rewards, exiting, recalled)
 
 
-def intents_and_bumps(state: State, actions: list[int]) -> _Intents:
+def intents_and_bumps(
+    state: State, actions: list[int]
+) -> tuple[list[Event], list[float], list[int], list[int]]:
     """Phase 1. Bumps and stays; the rest want to move. ``state.outcome`` holds each agent's
     event, destination and reward as if nothing else interfered; an outcome whose
-    destination is not the agent's cell is a move."""
+    destination is not the agent's cell is a move. Returns per agent the event, the reward
+    and the wanted destination (``NO_CELL``: none), and the movers."""
     pos, active, outcome = state.pos, state.active, state.outcome
     n = len(pos)
-    events = [Event.INACTIVE] * n
+    events = [_INACTIVE] * n
     rewards = [0.0] * n
     dest = [NO_CELL] * n
     movers = []
@@ -366,25 +360,29 @@ def intents_and_bumps(state: State, actions: list[int]) -> _Intents:
             if cell != pos[i]:
                 dest[i] = cell
                 movers.append(i)
-    return _Intents(events, rewards, dest, movers)
+    return events, rewards, dest, movers
 
 
 def resolve_collisions(
-    world: World, state: State, actions: list[int], intents: _Intents, exit_open: bool
-) -> None:
+    world: World,
+    state: State,
+    actions: list[int],
+    events: list[Event],
+    rewards: list[float],
+    dest: list[int],
+    movers: list[int],
+    exit_open: bool,
+) -> list[int]:
     """Phase 2. Blocked movers stay put with ``COLLISION``; so does an agent standing still
     (but not one that bumped) that a blocked mover runs into. Moves onto the open exit never
-    conflict: agents leave the grid there."""
-    pos, dest = state.pos, intents.dest
-    free_cell = world.exit_cell if exit_open else NO_CELL
-    wanted = [dest[i] for i in intents.movers if dest[i] != free_cell]
-    if len(set(wanted)) == len(wanted) and set(wanted).isdisjoint(pos):
-        return  # speed trick: distinct destinations, none holding an agent (the common step)
-    blocked = blocked_movers(pos, state.active, dest, intents.movers, exit_open, world.exit_cell)
+    conflict: agents leave the grid there. Returns the movers that still move."""
+    pos = state.pos
+    if not _may_conflict(pos, dest, movers, world.exit_cell if exit_open else NO_CELL):
+        return movers
+    blocked = blocked_movers(pos, state.active, dest, movers, exit_open, world.exit_cell)
     if not blocked:
-        return
+        return movers
     collision = _unshaped(world.scenario.rewards.collision)
-    events, rewards = intents.events, intents.rewards
     for i in blocked:
         events[i] = Event.COLLISION
         rewards[i] = collision
@@ -395,7 +393,20 @@ def resolve_collisions(
         if j >= 0 and dest[j] == NO_CELL and events[j] != Event.BUMP:
             events[j] = Event.COLLISION  # run into while standing still
             rewards[j] = collision
-    intents.movers = [i for i in intents.movers if dest[i] != NO_CELL]
+    return [i for i in movers if dest[i] != NO_CELL]
+
+
+def _may_conflict(pos: list[int], dest: list[int], movers: list[int], free_cell: int) -> bool:
+    """Speed trick: False when the destinations (but the open exit) are distinct and hold no
+    agent, the common step, which then needs no collision bookkeeping."""
+    wanted = set()
+    for i in movers:
+        cell = dest[i]
+        if cell != free_cell:
+            if cell in wanted:
+                return True
+            wanted.add(cell)
+    return not wanted.isdisjoint(pos)
 
 
 def blocked_movers(
@@ -436,21 +447,28 @@ def blocked_movers(
     return sorted(set(stuck))
 
 
-def apply_moves(state: State, intents: _Intents) -> list[int]:
+def apply_moves(state: State, dest: list[int], movers: list[int]) -> list[int]:
     """Phase 3. Unblocked agents move; returns the positions before the move."""
-    before = state.pos.copy()
-    for i in intents.movers:
-        state.pos[i] = intents.dest[i]
+    pos = state.pos
+    before = pos.copy()
+    for i in movers:
+        pos[i] = dest[i]
     return before
 
 
-def visit_targets(world: World, state: State, intents: _Intents, before: list[int]) -> list[float] | None:
+def visit_targets(
+    world: World,
+    state: State,
+    events: list[Event],
+    rewards: list[float],
+    movers: list[int],
+    before: list[int],
+) -> list[float] | None:
     """Phase 4. Counted visits, removals and partial help of the movers that reached a
     present target. Returns the ``clear`` joint payouts to the other visitors, if any."""
     scn = world.scenario
     bonus: list[float] | None = None
-    events, rewards = intents.events, intents.rewards
-    for i in intents.movers:
+    for i in movers:
         cell = state.pos[i]
         j = state.target_at[cell]
         if j == NO_CELL or not (state.present >> j) & 1:
@@ -487,32 +505,40 @@ def visit_targets(world: World, state: State, intents: _Intents, before: list[in
     return bonus
 
 
-def reach_exit(world: World, state: State, intents: _Intents, before: list[int]) -> list[int]:
+def reach_exit(
+    world: World,
+    state: State,
+    events: list[Event],
+    rewards: list[float],
+    movers: list[int],
+    before: list[int],
+) -> list[int]:
     """Phase 5. Movers on the exit leave the grid if it is open now (after this step's
     removals); returns them."""
     if not _exit_open(world, state):
         return []
     scn = world.scenario
-    exiting = [i for i in intents.movers if state.pos[i] == world.exit_cell]
+    exiting = [i for i in movers if state.pos[i] == world.exit_cell]
     for i in exiting:
-        intents.events[i] = Event.EXIT
+        events[i] = Event.EXIT
         d0, d1 = world.distance[before[i]], world.distance[world.exit_cell]
-        intents.rewards[i] = _shaped(scn.rewards.exit, d0, d1, scn.shaping)
+        rewards[i] = _shaped(scn.rewards.exit, d0, d1, scn.shaping)
         state.active[i] = False
         state.on_grid[i] = False
         state.exited[i] = True
     return exiting
 
 
-def payouts(world: World, intents: _Intents, bonus: list[float] | None) -> list[float]:
+def payouts(
+    world: World, events: list[Event], rewards: list[float], bonus: list[float] | None
+) -> list[float]:
     """Phase 6. Joint payouts on top of the base rewards, then the team sum over the agents
     that took part in this step (an ``INACTIVE`` agent gets 0)."""
-    rewards = intents.rewards
     n = len(rewards)
     if bonus is not None:
         rewards = [bonus[i] + rewards[i] for i in range(n)]
     if world.scenario.reward_mode == "team":
-        took_part = [e != Event.INACTIVE for e in intents.events]
+        took_part = [e != Event.INACTIVE for e in events]
         total = sum(rewards[i] for i in range(n) if took_part[i])
         rewards = [total if took_part[i] else 0.0 for i in range(n)]
     return rewards
@@ -526,11 +552,11 @@ def end_of_step(
     is truncated. Fixed roster: nobody is done before the end; then every agent that exited
     is terminated and every other one truncated, in the same step."""
     n = len(state.pos)
-    state.over = _episode_over(world, state)
     terminated = [False] * n
     truncated = [False] * n
-    if not (state.over or exiting or recalled):
-        return rewards, terminated, truncated  # the common step: nobody is done
+    state.over = over = _episode_over(world, state)
+    if not (over or exiting or recalled):
+        return rewards, terminated, truncated
     if state.fixed_roster:
         if state.over:
             terminated = state.exited.copy()
