@@ -322,22 +322,28 @@ def step(world: World, state: State, actions: list[int]) -> tuple[list[float], l
     """Advance every active agent at once, in place. ``actions[i]`` is agent ``i``'s action
     (ignored for inactive agents). Returns per-agent ``(rewards, terminated, truncated)``;
     the outcome of each agent is left in ``state.events``."""
-    exit_open = _exit_open(world, state)  # collisions use the exit's status at the start
+    scn = world.scenario
+    exit_open = state.present == 0 or not scn.exit_requires_clear  # the status at the start of the step
     events, rewards, dest, movers = intents_and_bumps(state, actions)
     bonus = None
     exiting: list[int] = []
     if movers:
-        movers = resolve_collisions(world, state, actions, events, rewards, dest, movers, exit_open)
+        if _may_conflict(state.pos, dest, movers, world.exit_cell if exit_open else NO_CELL):
+            movers = resolve_collisions(world, state, actions, events, rewards, dest, movers, exit_open)
         before = apply_moves(state, dest, movers)
         if not state.rule_cells.isdisjoint(dest):  # speed trick: most steps reach no rule cell
             bonus = visit_targets(world, state, events, rewards, movers, before)
             exiting = reach_exit(world, state, events, rewards, movers, before)
-    rewards = payouts(world, events, rewards, bonus)
+    if bonus is not None or scn.reward_mode == "team":
+        rewards = payouts(world, events, rewards, bonus)
     state.t += 1
     state.events = events
     recalled: list[int] = []
     if world.events and not _episode_over(world, state):
         recalled = apply_world_events(world, state, rewards, join_event=Event.JOIN)
+    if not (exiting or recalled or _episode_over(world, state)):
+        n = len(rewards)
+        return rewards, [False] * n, [False] * n  # the common step: nobody is done
     return end_of_step(world, state, rewards, exiting, recalled)
 
 
@@ -377,8 +383,6 @@ def resolve_collisions(
     (but not one that bumped) that a blocked mover runs into. Moves onto the open exit never
     conflict: agents leave the grid there. Returns the movers that still move."""
     pos = state.pos
-    if not _may_conflict(pos, dest, movers, world.exit_cell if exit_open else NO_CELL):
-        return movers
     blocked = blocked_movers(pos, state.active, dest, movers, exit_open, world.exit_cell)
     if not blocked:
         return movers
@@ -398,7 +402,7 @@ def resolve_collisions(
 
 def _may_conflict(pos: list[int], dest: list[int], movers: list[int], free_cell: int) -> bool:
     """Speed trick: False when the destinations (but the open exit) are distinct and hold no
-    agent, the common step, which then needs no collision bookkeeping."""
+    agent (the common step), so that phase 2 has nothing to resolve."""
     wanted = set()
     for i in movers:
         cell = dest[i]
@@ -554,9 +558,7 @@ def end_of_step(
     n = len(state.pos)
     terminated = [False] * n
     truncated = [False] * n
-    state.over = over = _episode_over(world, state)
-    if not (over or exiting or recalled):
-        return rewards, terminated, truncated
+    state.over = _episode_over(world, state)
     if state.fixed_roster:
         if state.over:
             terminated = state.exited.copy()
@@ -811,7 +813,7 @@ def _set_obstacle(world: World, state: State, cell: int, value: bool) -> None:
 
 
 def _exit_open(world: World, state: State) -> bool:
-    return not world.scenario.exit_requires_clear or state.present == 0
+    return state.present == 0 or not world.scenario.exit_requires_clear
 
 
 def _unshaped(base: float) -> float:

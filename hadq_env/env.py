@@ -125,8 +125,7 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
         self._cell_obs = [np.int64(c) for c in range(w.n_cells)] if self.obs_mode == "position" else None
         # Every valid action value (int or numpy integer, by hash and equality) -> its int.
         self._valid_actions = {a: a for a in range(w.n_actions)}
-        self._may_join = roster_dynamic = self.roster == "dynamic"
-        self._may_join = roster_dynamic and any(ev.kind == "join" for ev in scenario.events)
+        self._has_events = bool(scenario.events)
         self._set_live(self.agents)
         self._use_world(w)
         self._state: State = core.reset(w, fixed_roster=self.roster == "fixed")
@@ -277,32 +276,36 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
 
         rewards, terminated, truncated = core.step(self.world, state, indices)
 
-        if state.next_cell is not self._tables_source:  # debris fell or an obstacle opened
-            self._tables_of(self.world, state.next_cell)
+        reported = live
+        if self._has_events:
+            if state.next_cell is not self._tables_source:  # debris fell or an obstacle opened
+                self._tables_of(self.world, state.next_cell)
+            if self.roster == "dynamic" and Event.JOIN in state.events:
+                reported = live + [a for a in self.possible_agents if state.events[index[a]] == Event.JOIN]
         pos, events, on_grid = state.pos, state.events, state.on_grid
         cell_obs, encode = self._cell_obs, self._encoder.encode
         cell_info = self._cell_info
-        with_mask = self.mask_in_obs
-        reported = live
-        if self._may_join and Event.JOIN in events:
-            reported = live + [a for a in self.possible_agents if events[index[a]] == Event.JOIN]
         obs: dict[str, Any] = {}
         infos: dict[str, dict[str, Any]] = {}
         rew: dict[str, float] = {}
         for a in reported:
             i = index[a]
             c = pos[i]
-            if on_grid[i] or events[i] != Event.INACTIVE:
+            if on_grid[i]:
                 obs[a] = cell_obs[c] if cell_obs is not None else encode(state, i)
                 infos[a] = info = cell_info[c].copy()
                 info["event"] = events[i]
-                if not on_grid[i]:
-                    info["active"] = _OFF_GRID
-                if with_mask:
-                    obs[a] = {"observation": obs[a], "action_mask": self._mask_info[c]}
+            elif events[i] != Event.INACTIVE:  # exited or recalled in this step
+                obs[a] = cell_obs[c] if cell_obs is not None else encode(state, i)
+                infos[a] = info = cell_info[c].copy()
+                info["event"] = events[i]
+                info["active"] = _OFF_GRID
             else:
                 obs[a], infos[a] = self._inactive(i)
             rew[a] = rewards[i]
+        if self.mask_in_obs:
+            for a in reported:
+                obs[a] = {"observation": obs[a], "action_mask": self._mask_of(index[a])}
         if True in terminated or True in truncated or reported is not live:
             term = {a: terminated[index[a]] for a in reported}
             trunc = {a: truncated[index[a]] for a in reported}
@@ -353,11 +356,18 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
     def _observation(self, i: int) -> Any:
         state = self._state
         if not state.on_grid[i] and state.events[i] == Event.INACTIVE:
-            return self._inactive(i)[0]
-        obs = self._encoder.encode(state, i)
+            obs = self._inactive(i)[0]
+        else:
+            obs = self._encoder.encode(state, i)
         if self.mask_in_obs:
-            return {"observation": obs, "action_mask": self._mask_info[state.pos[i]]}
+            return {"observation": obs, "action_mask": self._mask_of(i)}
         return obs
+
+    def _mask_of(self, i: int) -> np.ndarray:
+        state = self._state
+        if not state.on_grid[i] and state.events[i] == Event.INACTIVE:
+            return self._inactive_mask
+        return self._mask_info[state.pos[i]]
 
     def _info(self, i: int) -> dict[str, Any]:
         state = self._state
@@ -390,7 +400,6 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
         }
         if self.mask_in_obs:
             del info["action_mask"]
-            obs = {"observation": obs, "action_mask": self._inactive_mask}
         return obs, info
 
     def _check_agent_id(self, agent: str) -> None:
