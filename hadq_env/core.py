@@ -61,6 +61,7 @@ class Event(IntEnum):
 
 
 Outcome = tuple[Event, int, float]
+_INACTIVE = Event.INACTIVE  # speed trick: an enum attribute lookup costs more than the list it fills
 
 
 @dataclass(frozen=True)
@@ -333,93 +334,96 @@ def reset(world: World, entropy: int = 0, *, fixed_roster: bool = False) -> Stat
 # ---------------------------------------------------------------------- one step
 
 
-@dataclass(slots=True)
-class _Intents:
-    """Phase 1's result: each agent's event, reward and wanted destination (NO_CELL: none)."""
-
-    events: list[Event]
-    rewards: list[float]
-    dest: list[int]
-    movers: list[int]
-    workers: list[int]  # agents working on rubble from where they stand (they do not move)
-    worked: list[int]  # per agent: the rubble slot it works on, or NO_CELL
-
-
 def step(world: World, state: State, actions: list[int]) -> tuple[list[float], list[bool], list[bool]]:
     """Advance every active agent at once, in place. ``actions[i]`` is agent ``i``'s action
     (ignored for inactive agents). Returns per-agent ``(rewards, terminated, truncated)``;
     the outcome of each agent is left in ``state.events``."""
-    exit_open = _exit_open(world, state)  # collisions use the exit's status at the start
-    intents = intents_and_bumps(world, state, actions)
+    scn = world.scenario
+    exit_open = state.present == 0 or not scn.exit_requires_clear  # the status at the start of the step
+    events, rewards, dest, movers, workers = intents_and_bumps(world, state, actions)
     bonus = None
     exiting: list[int] = []
-    if intents.movers or intents.workers:
-        resolve_collisions(world, state, actions, intents, exit_open)
-        before = apply_moves(state, intents)
+    if movers or workers:
+        if _may_conflict(state.pos, dest, movers, world.exit_cell if exit_open else NO_CELL):
+            movers = resolve_collisions(world, state, actions, events, rewards, dest, movers, exit_open)
+        before = apply_moves(state, dest, movers)
         # Speed trick: most steps reach no rule cell and work on no rubble.
-        if intents.workers or not state.rule_cells.isdisjoint(intents.dest):
-            bonus = visit_targets(world, state, intents, before)
-            exiting = reach_exit(world, state, intents, before)
-    rewards = payouts(world, intents, bonus)
+        if workers or not state.rule_cells.isdisjoint(dest):
+            bonus = visit_targets(world, state, events, rewards, movers, workers, before)
+            exiting = reach_exit(world, state, events, rewards, movers, before)
+    if bonus is not None or scn.reward_mode == "team":
+        rewards = payouts(world, events, rewards, bonus)
     state.t += 1
     if state.deadline:
         expire_windows(state)
-    state.events = intents.events
+    state.events = events
     recalled: list[int] = []
     if world.events and not _episode_over(world, state):
         recalled = apply_world_events(world, state, rewards, join_event=Event.JOIN)
+    if not (exiting or recalled or _episode_over(world, state)):
+        n = len(rewards)
+        return rewards, [False] * n, [False] * n  # the common step: nobody is done
     return end_of_step(world, state, rewards, exiting, recalled)
 
 
-def intents_and_bumps(world: World, state: State, actions: list[int]) -> _Intents:
+def intents_and_bumps(
+    world: World, state: State, actions: list[int]
+) -> tuple[list[Event], list[float], list[int], list[int], list[tuple[int, int]]]:
     """Phase 1. Bumps and stays; the rest want to move. ``state.outcome`` holds each agent's
     event, destination and reward as if nothing else interfered; an outcome whose
     destination is not the agent's cell is a move. A move into present rubble is a bump for
-    a type that cannot clear it, and work on it from where it stands for one that can
-    (``STAY`` until its visit counts)."""
+    a type that cannot clear it, and work on it from where the agent stands for one that can
+    (``STAY`` until its visit counts). Returns per agent the event, the reward and the wanted
+    destination (``NO_CELL``: none), the movers, and the (agent, rubble slot) of the workers."""
     pos, active, outcome, rubble = state.pos, state.active, state.outcome, state.rubble
     n = len(pos)
-    events = [Event.INACTIVE] * n
+    events = [_INACTIVE] * n
     rewards = [0.0] * n
     dest = [NO_CELL] * n
     movers = []
-    workers = []
-    worked = [NO_CELL] * n
+    workers: list[tuple[int, int]] = []
     for i in range(n):
         if active[i]:
             events[i], cell, rewards[i] = outcome[pos[i]][actions[i]]
-            if cell == pos[i]:
-                continue
-            if rubble and cell in rubble:
-                slot = rubble[cell]
-                if world.counts_for[world.agent_type[i]][world.target_kind[slot]]:
-                    events[i], rewards[i] = Event.STAY, _unshaped(world.scenario.rewards.step)
-                    workers.append(i)
-                    worked[i] = slot
+            if cell != pos[i]:
+                if rubble and cell in rubble:
+                    _work_on_rubble(world, i, rubble[cell], events, rewards, workers)
                 else:
-                    events[i], rewards[i] = Event.BUMP, _unshaped(world.scenario.rewards.bump)
-                continue
-            dest[i] = cell
-            movers.append(i)
-    return _Intents(events, rewards, dest, movers, workers, worked)
+                    dest[i] = cell
+                    movers.append(i)
+    return events, rewards, dest, movers, workers
+
+
+def _work_on_rubble(
+    world: World, i: int, slot: int, events: list[Event], rewards: list[float], workers: list[tuple[int, int]]
+) -> None:
+    """Agent ``i`` moved into rubble ``slot``: a bump unless its type clears the kind; then it
+    works on it from where it stands (``STAY`` until the target phase counts its visit)."""
+    if world.counts_for[world.agent_type[i]][world.target_kind[slot]]:
+        events[i], rewards[i] = Event.STAY, _unshaped(world.scenario.rewards.step)
+        workers.append((i, slot))
+    else:
+        events[i], rewards[i] = Event.BUMP, _unshaped(world.scenario.rewards.bump)
 
 
 def resolve_collisions(
-    world: World, state: State, actions: list[int], intents: _Intents, exit_open: bool
-) -> None:
+    world: World,
+    state: State,
+    actions: list[int],
+    events: list[Event],
+    rewards: list[float],
+    dest: list[int],
+    movers: list[int],
+    exit_open: bool,
+) -> list[int]:
     """Phase 2. Blocked movers stay put with ``COLLISION``; so does an agent standing still
     (but not one that bumped) that a blocked mover runs into. Moves onto the open exit never
-    conflict: agents leave the grid there."""
-    pos, dest = state.pos, intents.dest
-    free_cell = world.exit_cell if exit_open else NO_CELL
-    wanted = [dest[i] for i in intents.movers if dest[i] != free_cell]
-    if len(set(wanted)) == len(wanted) and set(wanted).isdisjoint(pos):
-        return  # speed trick: distinct destinations, none holding an agent (the common step)
-    blocked = blocked_movers(pos, state.active, dest, intents.movers, exit_open, world.exit_cell)
+    conflict: agents leave the grid there. Returns the movers that still move."""
+    pos = state.pos
+    blocked = blocked_movers(pos, state.active, dest, movers, exit_open, world.exit_cell)
     if not blocked:
-        return
+        return movers
     collision = _unshaped(world.scenario.rewards.collision)
-    events, rewards = intents.events, intents.rewards
     for i in blocked:
         events[i] = Event.COLLISION
         rewards[i] = collision
@@ -430,7 +434,20 @@ def resolve_collisions(
         if j >= 0 and dest[j] == NO_CELL and events[j] != Event.BUMP:
             events[j] = Event.COLLISION  # run into while standing still
             rewards[j] = collision
-    intents.movers = [i for i in intents.movers if dest[i] != NO_CELL]
+    return [i for i in movers if dest[i] != NO_CELL]
+
+
+def _may_conflict(pos: list[int], dest: list[int], movers: list[int], free_cell: int) -> bool:
+    """Speed trick: False when the destinations (but the open exit) are distinct and hold no
+    agent (the common step), so that phase 2 has nothing to resolve."""
+    wanted = set()
+    for i in movers:
+        cell = dest[i]
+        if cell != free_cell:
+            if cell in wanted:
+                return True
+            wanted.add(cell)
+    return not wanted.isdisjoint(pos)
 
 
 def blocked_movers(
@@ -471,38 +488,50 @@ def blocked_movers(
     return sorted(set(stuck))
 
 
-def apply_moves(state: State, intents: _Intents) -> list[int]:
+def apply_moves(state: State, dest: list[int], movers: list[int]) -> list[int]:
     """Phase 3. Unblocked agents move; returns the positions before the move."""
-    before = state.pos.copy()
-    for i in intents.movers:
-        state.pos[i] = intents.dest[i]
+    pos = state.pos
+    before = pos.copy()
+    for i in movers:
+        pos[i] = dest[i]
     return before
 
 
-def visit_targets(world: World, state: State, intents: _Intents, before: list[int]) -> list[float] | None:
+def visit_targets(
+    world: World,
+    state: State,
+    events: list[Event],
+    rewards: list[float],
+    movers: list[int],
+    workers: list[tuple[int, int]],
+    before: list[int],
+) -> list[float] | None:
     """Phase 4. Counted visits, removals and partial help of the movers that reached a
     present target and of the agents working on rubble, in ``possible_agents`` order.
     Returns the ``clear`` joint payouts to the other visitors, if any."""
     visits = []
-    for i in intents.movers:
+    for i in movers:
         j = state.target_at[state.pos[i]]
         if j != NO_CELL and (state.present >> j) & 1:
             visits.append((i, j))
-    visits.extend((i, intents.worked[i]) for i in intents.workers)
-    visits.sort()
+    if workers:
+        visits = sorted(visits + workers)
     bonus: list[float] | None = None
+    worker_ids = {i for i, _ in workers}
     for i, j in visits:
-        bonus = _visit(world, state, intents, before, i, j, bonus)
+        bonus = _visit(world, state, events, rewards, before, i, j, i in worker_ids, bonus)
     return bonus
 
 
 def _visit(
     world: World,
     state: State,
-    intents: _Intents,
+    events: list[Event],
+    rewards: list[float],
     before: list[int],
     i: int,
     j: int,
+    worker: bool,
     bonus: list[float] | None,
 ) -> list[float] | None:
     """Agent ``i``'s visit to present target slot ``j``. A visit counts if the agent's type
@@ -510,7 +539,6 @@ def _visit(
     type is the next of the order; a visit that does not count is paid as the agent's move
     or stay. A type that cannot clear the kind gives partial help."""
     scn = world.scenario
-    events, rewards = intents.events, intents.rewards
     ty = world.agent_type[i]
     kind = world.target_kind[j]
     bit = 1 << i
@@ -522,11 +550,11 @@ def _visit(
         if not counted and world.within[kind]:
             state.deadline[j] = state.t + 1 + world.within[kind]  # this is step t + 1
         state.visitors[j] = counted | bit
-        if intents.worked[i] != NO_CELL:
-            rewards[i] = _unshaped(scn.rewards.step)  # a worker's counted visit is not a collision
+        if worker:
+            rewards[i] = _unshaped(scn.rewards.step)  # a counted visit, not a collision
         needs = world.needs[kind]
         if state.visitors[j].bit_count() >= needs:
-            _remove_target(world, state, j)
+            _remove_target(state, j)
             events[i] = Event.CLEAR
             if needs > 1 and scn.joint_payout == "clear":
                 if bonus is None:
@@ -548,7 +576,7 @@ def _visit(
     return bonus
 
 
-def _remove_target(world: World, state: State, j: int) -> None:
+def _remove_target(state: State, j: int) -> None:
     state.present &= ~(1 << j)
     state.deadline.pop(j, None)
     cell = state.target_cell[j]
@@ -566,32 +594,40 @@ def expire_windows(state: State) -> None:
             state.visitors[j] = 0
 
 
-def reach_exit(world: World, state: State, intents: _Intents, before: list[int]) -> list[int]:
+def reach_exit(
+    world: World,
+    state: State,
+    events: list[Event],
+    rewards: list[float],
+    movers: list[int],
+    before: list[int],
+) -> list[int]:
     """Phase 5. Movers on the exit leave the grid if it is open now (after this step's
     removals); returns them."""
     if not _exit_open(world, state):
         return []
     scn = world.scenario
-    exiting = [i for i in intents.movers if state.pos[i] == world.exit_cell]
+    exiting = [i for i in movers if state.pos[i] == world.exit_cell]
     for i in exiting:
-        intents.events[i] = Event.EXIT
+        events[i] = Event.EXIT
         d0, d1 = world.distance[before[i]], world.distance[world.exit_cell]
-        intents.rewards[i] = _shaped(scn.rewards.exit, d0, d1, scn.shaping)
+        rewards[i] = _shaped(scn.rewards.exit, d0, d1, scn.shaping)
         state.active[i] = False
         state.on_grid[i] = False
         state.exited[i] = True
     return exiting
 
 
-def payouts(world: World, intents: _Intents, bonus: list[float] | None) -> list[float]:
+def payouts(
+    world: World, events: list[Event], rewards: list[float], bonus: list[float] | None
+) -> list[float]:
     """Phase 6. Joint payouts on top of the base rewards, then the team sum over the agents
     that took part in this step (an ``INACTIVE`` agent gets 0)."""
-    rewards = intents.rewards
     n = len(rewards)
     if bonus is not None:
         rewards = [bonus[i] + rewards[i] for i in range(n)]
     if world.scenario.reward_mode == "team":
-        took_part = [e != Event.INACTIVE for e in intents.events]
+        took_part = [e != Event.INACTIVE for e in events]
         total = sum(rewards[i] for i in range(n) if took_part[i])
         rewards = [total if took_part[i] else 0.0 for i in range(n)]
     return rewards
@@ -605,11 +641,9 @@ def end_of_step(
     is truncated. Fixed roster: nobody is done before the end; then every agent that exited
     is terminated and every other one truncated, in the same step."""
     n = len(state.pos)
-    state.over = _episode_over(world, state)
     terminated = [False] * n
     truncated = [False] * n
-    if not (state.over or exiting or recalled):
-        return rewards, terminated, truncated  # the common step: nobody is done
+    state.over = _episode_over(world, state)
     if state.fixed_roster:
         if state.over:
             terminated = state.exited.copy()
@@ -878,7 +912,7 @@ def action_mask(world: World, state: State, i: int) -> tuple[int, ...]:
 
 
 def _exit_open(world: World, state: State) -> bool:
-    return not world.scenario.exit_requires_clear or state.present == 0
+    return state.present == 0 or not world.scenario.exit_requires_clear
 
 
 def _unshaped(base: float) -> float:

@@ -126,8 +126,7 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
         self._cell_obs = [np.int64(c) for c in range(w.n_cells)] if self.obs_mode == "position" else None
         # Every valid action value (int or numpy integer, by hash and equality) -> its int.
         self._valid_actions = {a: a for a in range(w.n_actions)}
-        self._may_join = roster_dynamic = self.roster == "dynamic"
-        self._may_join = roster_dynamic and any(ev.kind == "join" for ev in scenario.events)
+        self._has_events = bool(scenario.events)
         self._set_live(self.agents)
         self._use_world(w)
         self._state: State = core.reset(w, fixed_roster=self.roster == "fixed")
@@ -278,34 +277,38 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
 
         rewards, terminated, truncated = core.step(self.world, state, indices)
 
-        if state.next_cell is not self._tables_source:  # debris fell or an obstacle opened
-            self._tables_of(self.world, state.next_cell)
+        reported = live
+        if self._has_events:
+            if state.next_cell is not self._tables_source:  # debris fell or an obstacle opened
+                self._tables_of(self.world, state.next_cell)
+            if self.roster == "dynamic" and Event.JOIN in state.events:
+                reported = live + [a for a in self.possible_agents if state.events[index[a]] == Event.JOIN]
         pos, events, on_grid = state.pos, state.events, state.on_grid
         cell_obs, encode = self._cell_obs, self._encoder.encode
         cell_info = self._cell_info
-        with_mask = self.mask_in_obs
-        reported = live
-        if self._may_join and Event.JOIN in events:
-            reported = live + [a for a in self.possible_agents if events[index[a]] == Event.JOIN]
         obs: dict[str, Any] = {}
         infos: dict[str, dict[str, Any]] = {}
         rew: dict[str, float] = {}
         for a in reported:
             i = index[a]
             c = pos[i]
-            if on_grid[i] or events[i] != Event.INACTIVE:
+            if on_grid[i]:
                 obs[a] = cell_obs[c] if cell_obs is not None else encode(state, i)
                 infos[a] = info = cell_info[c].copy()
                 info["event"] = events[i]
-                if not on_grid[i]:
-                    info["active"] = _OFF_GRID
-                if state.rubble:  # masks depend on the agent's type next to rubble
-                    info["action_mask"] = self._mask(i)
-                if with_mask:
-                    obs[a] = {"observation": obs[a], "action_mask": info.pop("action_mask", self._mask(i))}
+                if state.rubble and "action_mask" in info:  # per type next to rubble
+                    info["action_mask"] = self._mask_of(i)
+            elif events[i] != Event.INACTIVE:  # exited or recalled in this step
+                obs[a] = cell_obs[c] if cell_obs is not None else encode(state, i)
+                infos[a] = info = cell_info[c].copy()
+                info["event"] = events[i]
+                info["active"] = _OFF_GRID
             else:
                 obs[a], infos[a] = self._inactive(i)
             rew[a] = rewards[i]
+        if self.mask_in_obs:
+            for a in reported:
+                obs[a] = {"observation": obs[a], "action_mask": self._mask_of(index[a])}
         if True in terminated or True in truncated or reported is not live:
             term = {a: terminated[index[a]] for a in reported}
             trunc = {a: truncated[index[a]] for a in reported}
@@ -356,15 +359,19 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
     def _observation(self, i: int) -> Any:
         state = self._state
         if not state.on_grid[i] and state.events[i] == Event.INACTIVE:
-            return self._inactive(i)[0]
-        obs = self._encoder.encode(state, i)
+            obs = self._inactive(i)[0]
+        else:
+            obs = self._encoder.encode(state, i)
         if self.mask_in_obs:
-            return {"observation": obs, "action_mask": self._mask(i)}
+            return {"observation": obs, "action_mask": self._mask_of(i)}
         return obs
 
-    def _mask(self, i: int) -> np.ndarray:
-        """Agent ``i``'s action mask: its cell's, unless rubble is present (then per type)."""
+    def _mask_of(self, i: int) -> np.ndarray:
+        """Agent ``i``'s action mask: one allowed action while inactive, else its cell's, or
+        per type while rubble is present (a move into rubble it cannot clear is a bump)."""
         state = self._state
+        if not state.on_grid[i] and state.events[i] == Event.INACTIVE:
+            return self._inactive_mask
         if not state.rubble:
             return self._mask_info[state.pos[i]]
         mask = core.action_mask(self.world, state, i)
@@ -380,7 +387,7 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
         info = self._cell_info[state.pos[i]].copy()
         info["event"] = Event(state.events[i])
         if state.rubble and "action_mask" in info:
-            info["action_mask"] = self._mask(i)
+            info["action_mask"] = self._mask_of(i)
         if not state.on_grid[i]:
             info["active"] = _OFF_GRID
         return info
@@ -406,7 +413,6 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
         }
         if self.mask_in_obs:
             del info["action_mask"]
-            obs = {"observation": obs, "action_mask": self._inactive_mask}
         return obs, info
 
     def _check_agent_id(self, agent: str) -> None:
