@@ -237,6 +237,7 @@ class Scenario:
             given_kinds=fields.pop("target_kinds", {}),
             given_rewards=dict(rewards or {}),
             random_targets=fields.get("random_targets", {}),
+            spawned=_spawned_kinds(fields.get("events", ())),
             rule=rule,
             own_reward=own_reward,
             partial_reward=partial_reward,
@@ -475,6 +476,7 @@ def _derive(
     given_kinds: Mapping[str, Any],
     given_rewards: Mapping[str, Any],
     random_targets: Mapping[str, int],
+    spawned: tuple[str, ...] = (),
     rule: str,
     own_reward: float,
     partial_reward: float,
@@ -493,7 +495,7 @@ def _derive(
     kinds: dict[str, TargetKind] = {}
     for k, v in dict(given_kinds).items():
         kinds[str(k)] = v if isinstance(v, TargetKind) else TargetKind(**dict(v))
-    present = list(dict.fromkeys([*kind_list, *random_targets, *kinds]))
+    present = list(dict.fromkeys([*kind_list, *random_targets, *spawned, *kinds]))
     derived_find: dict[str, dict[str, float]] = {t: {} for t in types}
     for k in present:
         own_type = k.upper()
@@ -522,6 +524,25 @@ def _derive(
     for t, row in dict(given_find).items():
         derived_find.setdefault(str(t), {}).update(dict(row))
     return kinds, Rewards(**rewards, find=derived_find)
+
+
+def _spawned_kinds(events: Any) -> tuple[str, ...]:
+    """The target kinds that ``spawn`` events bring, so that their rules and rewards are
+    derived like those of the kinds on the map (bad events are reported later)."""
+    kinds = []
+    for ev in events if isinstance(events, (list, tuple)) else ():
+        target = (
+            ev.target if isinstance(ev, WorldEvent) else ev.get("target") if isinstance(ev, Mapping) else None
+        )
+        kind = ev.kind if isinstance(ev, WorldEvent) else ev.get("kind") if isinstance(ev, Mapping) else None
+        if (
+            kind == "spawn"
+            and isinstance(target, str)
+            and len(target) == 1
+            and target in string.ascii_lowercase
+        ):
+            kinds.append(target)
+    return tuple(kinds)
 
 
 def _parse_map(scn: Scenario) -> tuple[Layout, np.ndarray]:

@@ -447,7 +447,7 @@ EVENT_MAP = "H.#.\nM..@"
         ([{"kind": "debris", "at": 1, "cell": [0, -1]}], r"events\[0\]\.cell: \[0, -1\] is outside"),
         ([{"kind": "open", "at": 1, "cell": "a1"}], r"events\[0\]\.cell: must be \[row, col\]"),
         ([{"kind": "spawn", "at": 1}], r"events\[0\]\.target: required for 'spawn'"),
-        ([{"kind": "spawn", "at": 1, "target": "q"}], r"events\[0\]\.target: unknown target kind 'q'"),
+        ([{"kind": "spawn", "at": 1, "target": "Q"}], r"events\[0\]\.target: unknown target kind 'Q'"),
         ([{"kind": "debris", "at": 1, "target": "h"}], r"events\[0\]\.target: not a key of a 'debris' event"),
         ([{"kind": "join", "at": 1, "agent_type": "R"}], r"events\[0\]\.agent_type: unknown agent type 'R'"),
         ([{"kind": "join", "at": 1}], r"events\[0\]\.agent_type: required for 'join'"),
@@ -538,3 +538,9 @@ def test_equal_scenarios_hash_equal() -> None:
     assert a == b
     assert hash(a) == hash(b)
     assert len({a, b, a.replace(max_cycles=5)}) == 2
+
+
+def test_spawn_of_a_kind_without_a_rule_in_a_scenario_built_directly() -> None:
+    base = Scenario.from_ascii(EVENT_MAP)
+    with pytest.raises(ValueError, match=r"events\[0\]\.target: unknown target kind 'q' \(kinds: \)"):
+        Scenario(base.layout, {}, base.rewards, events=({"kind": "spawn", "at": 1, "target": "q"},))

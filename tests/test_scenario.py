@@ -448,3 +448,14 @@ def test_from_toml_path_with_equals_signs(tmp_path: Path) -> None:
         path.write_text(scn.to_toml(), encoding="utf-8")
         assert Scenario.from_toml(str(path)) == scn
     assert Scenario.from_toml('layout = "H.@"') == Scenario.from_ascii("H.@")
+
+
+def test_from_ascii_derives_the_kinds_that_spawn_events_bring() -> None:
+    from hadq_env import WorldEvent
+
+    scn = Scenario.from_ascii(
+        "H..\nM.@", events=[WorldEvent("spawn", at=1, target="m"), {"kind": "spawn", "at": 2, "target": "q"}]
+    )
+    assert scn.target_kinds == {"m": TargetKind(("M",)), "q": TargetKind(("H", "M"), needs=2)}
+    assert scn.rewards.find == {"H": {"m": 5.0, "q": 10.0}, "M": {"m": 10.0, "q": 10.0}}
+    assert Scenario.from_toml(scn.to_toml()) == scn
