@@ -165,3 +165,47 @@ def test_aec_env_with_the_fixed_roster_and_joiners() -> None:
         ("H_0", Event.MOVE),
         ("H_1", Event.JOIN),
     ]
+
+
+def test_both_rosters_play_the_same_world_step_for_step() -> None:
+    """Same seed, same actions: the world (state(), positions, rewards and events of the
+    agents on the grid) is the same in both rosters; only the reporting differs."""
+    from conftest import random_map
+
+    rng = np.random.default_rng(0)
+    for trial in range(12):
+        text = random_map(rng)
+        kinds = sorted({ch for ch in text if ch.islower()} | {"h"})
+        events = [
+            WorldEvent("spawn", rate=0.2, count=2, target=kinds[0]),
+            WorldEvent("debris", rate=0.15, count=2),
+            WorldEvent("open", rate=0.1, count=1),
+            WorldEvent(
+                "join",
+                rate=0.2,
+                count=2,
+                agent_type=text[next(i for i, ch in enumerate(text) if ch.isupper())],
+            ),
+            WorldEvent(
+                "leave", rate=0.1, count=1, agent=text[next(i for i, ch in enumerate(text) if ch.isupper())]
+            ),
+        ]
+        scn = Scenario.from_ascii(text, events=events, max_cycles=25)
+        dyn = rescue_v0.parallel_env(scn, obs_mode="grid", roster="dynamic")
+        fix = rescue_v0.parallel_env(scn, obs_mode="grid", roster="fixed")
+        dyn.reset(seed=trial)
+        fix.reset(seed=trial)
+        while dyn.agents:
+            actions = {a: int(rng.integers(4)) for a in fix.possible_agents}
+            d = dyn.step({a: actions[a] for a in dyn.agents})
+            f = fix.step(actions)
+            assert np.array_equal(dyn.state(), fix.state()), trial
+            for a in d[1]:
+                assert d[1][a] == f[1][a], (trial, a)
+                assert d[4][a]["event"] == f[4][a]["event"], (trial, a)
+                assert np.array_equal(d[0][a], f[0][a]), (trial, a)
+            for a in set(f[1]) - set(d[1]):
+                assert f[1][a] == 0.0
+                assert f[4][a]["event"] is Event.INACTIVE
+        if fix.agents:  # the fixed roster may go on while a join is pending
+            assert any(ev.kind == "join" for ev in scn.events)
