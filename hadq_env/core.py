@@ -321,7 +321,11 @@ def reset(world: World, entropy: int = 0, *, fixed_roster: bool = False) -> Stat
 def step(world: World, state: State, actions: list[int]) -> tuple[list[float], list[bool], list[bool]]:
     """Advance every active agent at once, in place. ``actions[i]`` is agent ``i``'s action
     (ignored for inactive agents). Returns per-agent ``(rewards, terminated, truncated)``;
-    the outcome of each agent is left in ``state.events``."""
+    the outcome of each agent is left in ``state.events``.
+
+    The phases, in order: 1 intents and bumps, 2 collisions, 3 moves, 4 targets, 5 exit
+    (4-5 only when a mover reached a target or the exit), 6 payouts, then the step counter,
+    7 world events, 8 the end of the step (truncation, the end of the episode)."""
     scn = world.scenario
     exit_open = state.present == 0 or not scn.exit_requires_clear  # the status at the start of the step
     events, rewards, dest, movers = intents_and_bumps(state, actions)
@@ -416,7 +420,7 @@ def _may_conflict(pos: list[int], dest: list[int], movers: list[int], free_cell:
 def blocked_movers(
     pos: list[int], active: list[bool], dest: list[int], movers: list[int], exit_open: bool, exit_cell: int
 ) -> list[int]:
-    """Movers that must stay put, in O(N): several into one cell, swaps, then "blocked"
+    """Movers that must stay put, in O(N log N): several into one cell, swaps, then "blocked"
     propagated backwards from every agent that stands still through a map
     cell -> movers that want it. A move onto the open exit neither blocks nor is blocked."""
     free_cell = exit_cell if exit_open else NO_CELL
