@@ -42,6 +42,9 @@ pytestmark = [
     pytest.mark.filterwarnings("ignore:Observation is not a NumPy array"),
     # With roster="fixed" an agent off the grid observes zeros, on purpose.
     pytest.mark.filterwarnings("ignore:Observation numpy array is all zeros"),
+    # Old pettingzoo's api_test advises against Dict observation spaces, which mask_in_obs
+    # uses by design (as PettingZoo's own classic environments do).
+    pytest.mark.filterwarnings("ignore:Observation space for each agent probably should be"),
 ]
 
 PRESETS = ("experiment1", "experiment2", "experiment3")
