@@ -217,8 +217,10 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
         entropy = int(self.np_random.integers(2**63))
         if world is not self.world:
             self._use_world(world)
-        elif self._tables_source is not world.next_cell:
-            self._tables_of(world, world.next_cell)
+        else:  # the same layout: forget the last episode's debris, opened walls and spawns
+            self._encoder.set_world(world)
+            if self._tables_source is not world.next_cell:
+                self._tables_of(world, world.next_cell)
         self._state = core.reset(world, entropy, fixed_roster=self.roster == "fixed")
         self._started = True
         state = self._state

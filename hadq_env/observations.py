@@ -95,7 +95,10 @@ class ObservationEncoder:
         n_cells = world.n_cells
         self._self_offset = 2 * n_cells
         self._agent_offset = [(3 + world.agent_type[i]) * n_cells for i in range(world.n_agents)]
-        self._seen: tuple[Any, ...] = ()
+        self._seen_present = -1  # never a bitmask: the first encode builds the target part
+        self._seen_visitors: list[int] = []
+        self._seen_helpers: list[int] = []
+        self._seen_version = -1
         self._with_targets = np.zeros(0, np.float32)
         self._visited_offsets: list[list[int]] = []
 
@@ -113,7 +116,7 @@ class ObservationEncoder:
             self._static = _static_grid(self.world, state.obstacle)
             if self.view_radius is not None:
                 self._padded_static = self._padded(self._static)
-            self._seen = ()
+            self._seen_present = -1
 
     def encode(self, state: State, agent: int) -> Any:
         if self.mode == "position":
@@ -133,13 +136,11 @@ class ObservationEncoder:
         present targets, then one write per agent and per target this agent visited. The
         target part is rebuilt only when ``present``, ``visitors``, ``helpers`` or the world's
         cells change."""
-        seen = self._seen
         if (
-            not seen
-            or state.present != seen[0]
-            or state.visitors != seen[1]
-            or state.helpers != seen[2]
-            or state.version != seen[3]
+            state.present != self._seen_present
+            or state.visitors != self._seen_visitors
+            or state.helpers != self._seen_helpers
+            or state.version != self._seen_version
         ):
             self._update_targets(state)
         flat = self._with_targets.copy()
@@ -171,7 +172,10 @@ class ObservationEncoder:
                         visited_offsets[i].append(visited + cell)
         self._with_targets = flat
         self._visited_offsets = visited_offsets
-        self._seen = (state.present, state.visitors.copy(), state.helpers.copy(), state.version)
+        self._seen_present = state.present
+        self._seen_visitors = state.visitors.copy()
+        self._seen_helpers = state.helpers.copy()
+        self._seen_version = state.version
 
     def _grid(self, state: State, agent: int) -> np.ndarray:
         """The egocentric view: the padded whole grid with agents and targets, then the

@@ -8,6 +8,7 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+import pytest
 from conftest import DOWN, LEFT, RIGHT, UP
 from gymnasium.utils import seeding
 
@@ -317,3 +318,21 @@ def test_event_stream_is_drawn_from_the_reset_seed_after_the_layout() -> None:
     entropy = int(rng.integers(2**63))
     expected = np.random.default_rng(np.random.SeedSequence(entropy)).random((1, 201, 2))
     assert np.array_equal(np.array(env.core_state.uniforms), expected)
+
+
+@pytest.mark.parametrize("obs_mode", ["flat", "grid"])
+def test_a_new_episode_forgets_the_last_ones_debris_and_spawns(obs_mode: str) -> None:
+    env = make(
+        "H..\n..@",
+        WorldEvent("debris", at=1, cell=(0, 2)),
+        WorldEvent("spawn", at=1, target="h", cell=(1, 0)),
+        obs_mode=obs_mode,
+    )
+    first, _ = env.reset(seed=0)
+    obs, _, _, _, infos = env.step({"H_0": RIGHT})
+    assert not np.array_equal(obs["H_0"], first["H_0"])
+    again, infos = env.reset(seed=0)
+    assert np.array_equal(again["H_0"], first["H_0"])
+    assert infos["H_0"]["action_mask"].tolist() == [0, 1, 0, 1]
+    obs, _, _, _, infos = env.step({"H_0": RIGHT})
+    assert infos["H_0"]["action_mask"].tolist() == [0, 1, 1, 0]  # the debris fell again
