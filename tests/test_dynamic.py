@@ -336,3 +336,45 @@ def test_a_new_episode_forgets_the_last_ones_debris_and_spawns(obs_mode: str) ->
     assert infos["H_0"]["action_mask"].tolist() == [0, 1, 0, 1]
     obs, _, _, _, infos = env.step({"H_0": RIGHT})
     assert infos["H_0"]["action_mask"].tolist() == [0, 1, 1, 0]  # the debris fell again
+
+
+def test_random_debris_eligibility_matches_an_independent_reachability_check() -> None:
+    """On random maps, a cell is eligible for random debris exactly when blocking it leaves
+    every agent on the grid able to reach every present target and the exit it reached."""
+    from conftest import random_map
+
+    def reach(text_rows: int, cols: int, blocked: set[int], src: int, exit_cell: int) -> set[int]:
+        seen, todo = {src}, [src]
+        while todo:
+            cell = todo.pop()
+            if cell == exit_cell and cell != src:
+                continue  # agents leave at the open exit
+            r, c = divmod(cell, cols)
+            for nr, nc in ((r - 1, c), (r + 1, c), (r, c - 1), (r, c + 1)):
+                nxt = nr * cols + nc
+                if 0 <= nr < text_rows and 0 <= nc < cols and nxt not in blocked and nxt not in seen:
+                    seen.add(nxt)
+                    todo.append(nxt)
+        return seen
+
+    rng = np.random.default_rng(1)
+    checked = 0
+    for trial in range(40):
+        scn = Scenario.from_ascii(random_map(rng), events=[WorldEvent("debris", rate=1.0, count=1)])
+        env = rescue_v0.parallel_env(scn, obs_mode="position")
+        env.reset(seed=trial)
+        world, state = env.world, env.core_state
+        walls = {c for c in range(world.n_cells) if state.obstacle[c]}
+        wanted = {state.target_cell[j] for j in range(world.n_targets) if (state.present >> j) & 1}
+        wanted.add(world.exit_cell)
+        agents = [state.pos[i] for i in range(world.n_agents) if state.on_grid[i]]
+        before = [reach(world.rows, world.cols, walls, a, world.exit_cell) & wanted for a in agents]
+        expected = [
+            c
+            for c in core_rules.spawn_eligible(world, state)
+            if [reach(world.rows, world.cols, walls | {c}, a, world.exit_cell) & wanted for a in agents]
+            == before
+        ]
+        assert core_rules.debris_eligible(world, state) == expected, trial
+        checked += len(core_rules.spawn_eligible(world, state)) - len(expected)
+    assert checked > 0  # some cells were refused because they would cut something off
