@@ -63,6 +63,12 @@ order-enforcing wrapper) and takes the same arguments; with pettingzoo >= 1.27,
 `pettingzoo.make("parallel", "hadq/rescue-v0", **kwargs)` works too. The environment
 pickles, so vectorising libraries can ship it to worker processes.
 
+`reset(seed=s)` seeds the action and observation spaces and sets `env.np_random` to a
+`numpy.random.Generator` made by `gymnasium.utils.seeding.np_random(s)`, as PettingZoo's own
+environments do (SuperSuit's `frame_skip` reads it); `reset()` without a seed continues that
+generator. The rules are deterministic: only per-episode layouts and random world events
+draw from it (see Dynamic world).
+
 Scenarios (maps, agent types, target kinds, rewards) are data: see
 [docs/scenarios.md](scenarios.md) for the text map legend and the TOML format.
 
