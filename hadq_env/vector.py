@@ -230,9 +230,16 @@ class RescueVectorEnv:
 
         self._eidx = np.arange(n_envs, dtype=np.int64)[:, None]
         self._aidx = np.arange(n, dtype=np.int64)[None, :]
-        self._agent_col = np.arange(n, dtype=np.int64)[:, None]
         self._not_self = ~np.eye(n, dtype=bool)
-        self._not_self3 = self._not_self[:, :, None]
+        # The collision table (see _resolve): per env * n_cells + cell, then one slot per
+        # agent for agents that want no cell, then one that nobody writes.
+        index_type = np.int8 if n < 2**5 else np.int16 if n < 2**13 else np.int32
+        self._wanter = np.full(n_envs * n_cells + n * n_envs + 1, -1, index_type)
+        self._stamp_max = int(np.iinfo(index_type).max) - n
+        self._stamp = -n
+        self._n_envs = np.int64(n_envs)
+        self._agent_row = np.repeat(np.arange(n, dtype=index_type)[:, None], n_envs, axis=1)
+        self._own_slot = n_envs * n_cells + np.arange(n * n_envs, dtype=np.int64).reshape(n, n_envs)
         self._alloc_state()
         self._reset_all()
 
@@ -358,33 +365,66 @@ class RescueVectorEnv:
         """(moving, collided): movers that stay unblocked after same-cell, swap and
         into-a-stationary-occupant conflicts are resolved to a fixed point, and every
         agent that collides (blocked, or run into while standing still without bumping).
-        Pairwise arrays are ``[i, j, env]``."""
+
+        No pair of agents is compared. Cells are keyed ``env * n_cells + cell`` and one
+        table, filled by one scatter, says which agent of the env wants each cell this
+        step (entries are ``stamp + agent index``, so entries of earlier steps read as
+        "nobody" and the table is never cleared; agents that want no cell write a slot of
+        their own). Reading it back at the wanted cells finds the cells wanted twice;
+        reading it at the agents' own cells finds who wants to move into each agent. The
+        blocked chains then grow from a frontier over the few agents involved: each round
+        looks up only the agents that just became stationary."""
         n = self.n_agents
         if n == 1:
             return mover, None
-        # Non-checked agents get distinct negative cells so that they match nothing.
-        dchk = np.where(checked, dest, -2 - self._agent_col)
-        here = np.where(act, pos, -1)
-        same = (dchk[:, None, :] == dchk[None, :, :]) & self._not_self3
-        occ = dchk[:, None, :] == here[None, :, :]  # occ[i, j]: j stands where i wants to go
-        blocked = same.any(axis=1)
-        if occ.any():
-            # A swap with a checked mover (one leaving through the open exit does not count).
-            swap = occ & checked[None, :, :] & (dest[None, :, :] == pos[:, None, :])
-            blocked |= swap.any(axis=1)
-            moving = mover & ~blocked
-            for _ in range(n):
-                stuck = moving & (occ & ~moving[None, :, :]).any(axis=1)
-                if not stuck.any():
-                    break
-                moving &= ~stuck
-                blocked |= stuck
-        else:
-            moving = mover & ~blocked
+        table = self._wanter
+        stamp = self._stamp + n
+        if stamp > self._stamp_max:  # the entries would overflow: forget every earlier step
+            table.fill(-1)
+            stamp = 0
+        self._stamp = stamp
+        mine = self._agent_row + table.dtype.type(stamp)
+        want = np.where(checked, dest + self._env_cell, self._own_slot)
+        table[want] = mine
+        dup = table[want] != mine  # another agent wrote the same cell after it
+        here = np.where(act, pos + self._env_cell, -1)  # -1: a slot nobody writes
+        wanter = table[here]
+        wanted = wanter >= stamp
+        has_dup = dup.any()
+        if not (has_dup or wanted.any()):
+            return mover, None
+        # Agents are numbered ``i * num_envs + env`` from here on.
+        n_envs = self._n_envs
+        want, here = want.reshape(-1), here.reshape(-1)
+        occupied = np.flatnonzero(wanted)  # agents whose cell another agent wants
+        w = (wanter.reshape(-1)[occupied] - stamp) * n_envs + occupied % n_envs
+        wanted_by = np.full(here.size, -1, np.int64)
+        wanted_by[occupied] = w
+        blocked = np.zeros(here.size, bool)
+        if has_dup:
+            loser = np.flatnonzero(dup)
+            blocked[loser] = True
+            blocked[(table[want[loser]] - stamp) * n_envs + loser % n_envs] = True  # the one left
+        # Swaps among checked movers (one leaving through the open exit does not count).
+        swap = want[occupied] == here[w]
+        blocked[occupied[swap]] = True
+        blocked[w[swap]] = True
+        moving = mover.reshape(-1) & ~blocked
+        # Moves into a cell whose occupant stays put, from the stationary agents outwards.
+        still = ~moving[occupied]
+        frontier = w[still]
+        while len(frontier):
+            frontier = frontier[moving[frontier]]
+            moving[frontier] = False
+            blocked[frontier] = True
+            frontier = wanted_by[frontier]
+            frontier = frontier[frontier >= 0]
         if not blocked.any():
-            return moving, None
-        run_into = (occ & blocked[:, None, :]).any(axis=0) & ~moving & ~bump
-        return moving, blocked | run_into
+            return moving.reshape(mover.shape), None
+        # An agent standing still (not bumping) that another wanted to move into is run
+        # into: every agent that wanted its cell is blocked by now.
+        blocked[occupied[still & ~bump.reshape(-1)[occupied]]] = True
+        return moving.reshape(mover.shape), blocked.reshape(mover.shape)
 
     def _targets(
         self, hit: np.ndarray, new_pos: np.ndarray, act: np.ndarray, events: np.ndarray

@@ -1,10 +1,11 @@
 """RescueVectorEnv against the ParallelEnv: the same rules, step for step.
 
-The differential test draws random scenarios (non-square maps, 1-4 agents of 1-3 types,
-target kinds with joint needs, every rule option, short horizons so that truncation and
-autoreset happen), runs one ParallelEnv per batched environment in lockstep with the
-vector env, each fed different random actions, and asserts that every reward, position,
-event, termination, truncation and observation agrees, across autoresets.
+The differential tests draw random scenarios (non-square maps, 1-4 agents of 1-3 types, or
+6-20 agents crowded on maps of 6-35 cells, target kinds with joint needs, every rule
+option, short horizons so that truncation and autoreset happen), run one ParallelEnv per
+batched environment in lockstep with the vector env, each fed different random actions,
+and assert that every reward, position, event, termination, truncation and observation
+agrees, across autoresets.
 """
 
 from __future__ import annotations
@@ -22,13 +23,21 @@ KINDS = "hmqxy"
 
 
 @st.composite
-def scenario_batches(draw: st.DrawFn) -> tuple[list[Scenario], bool]:
+def scenario_batches(
+    draw: st.DrawFn,
+    *,
+    agents: tuple[int, int] = (1, 4),
+    rows: tuple[int, int] = (1, 5),
+    cols: tuple[int, int] = (2, 6),
+    wall_one_in: int = 6,
+) -> tuple[list[Scenario], bool]:
     """A list of per-env scenarios: all the same, or (``True``) the same map and rules
-    with different random targets."""
-    rows = draw(st.integers(1, 5))
-    cols = draw(st.integers(2, 6).filter(lambda c: c != rows))
-    n_cells = rows * cols
-    n_agents = draw(st.integers(1, min(4, n_cells - 1)))
+    with different random targets. About one free cell in ``wall_one_in`` becomes a wall."""
+    n_rows = draw(st.integers(*rows))
+    n_cols = draw(st.integers(*cols).filter(lambda c: c != n_rows))
+    n_cells = n_rows * n_cols
+    assume(n_cells - 1 >= agents[0])
+    n_agents = draw(st.integers(agents[0], min(agents[1], n_cells - 1)))
     n_types = draw(st.integers(1, 3))
     agent_types = [draw(st.sampled_from(TYPES[:n_types])) for _ in range(n_agents)]
     n_targets = draw(st.integers(0, max(0, min(4, n_cells - n_agents - 1))))
@@ -41,9 +50,9 @@ def scenario_batches(draw: st.DrawFn) -> tuple[list[Scenario], bool]:
     for j, k in enumerate(target_kinds):
         grid[order[1 + n_agents + j]] = k
     for cell in order[1 + n_agents + n_targets :]:
-        if draw(st.integers(0, 5)) == 0:
+        if draw(st.integers(1, wall_one_in)) == 1:
             grid[cell] = "#"
-    text = "\n".join("".join(grid[r * cols : (r + 1) * cols]) for r in range(rows))
+    text = "\n".join("".join(grid[r * n_cols : (r + 1) * n_cols]) for r in range(n_rows))
     present_types = sorted(set(agent_types))
     random_kinds = draw(st.lists(st.sampled_from(KINDS), max_size=2, unique=True))
     kinds = {}
@@ -122,13 +131,9 @@ def _check_against(
             assert live_before[e] == []
 
 
-@pytest.mark.parametrize("obs_mode", ["position", "position_targets", "flat"])
-@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
-@given(batch=scenario_batches(), action_seed=st.integers(0, 2**32 - 1))
-def test_vector_env_matches_parallel_env(
-    obs_mode: str, batch: tuple[list[Scenario], bool], action_seed: int
-) -> None:
-    scns, _ = batch
+def _run_differential(scns: list[Scenario], obs_mode: str, action_seed: int, steps: int = 30) -> None:
+    """Step a RescueVectorEnv and one ParallelEnv per env in lockstep with the same random
+    actions (arbitrary integers for done agents) and compare everything, across autoresets."""
     n_envs = len(scns)
     vec = RescueVectorEnv(scns, n_envs, obs_mode=obs_mode)
     envs = [rescue_v0.parallel_env(s, obs_mode=obs_mode) for s in scns]
@@ -141,7 +146,7 @@ def test_vector_env_matches_parallel_env(
             assert infos["event"][e, i] == Event.NONE
     rng = np.random.default_rng(action_seed)
     n_actions = vec.n_actions
-    for _ in range(30):
+    for _ in range(steps):
         actions = rng.integers(0, n_actions, (n_envs, vec.n_agents))
         # Done agents' actions must be ignored, whatever they are.
         for e, par in enumerate(envs):
@@ -162,6 +167,29 @@ def test_vector_env_matches_parallel_env(
                 acts = {a: int(actions[e, par.possible_agents.index(a)]) for a in par.agents}
                 par_out.append(par.step(acts))
         _check_against(out, envs, par_out, live_before, reset_envs)
+
+
+@pytest.mark.parametrize("obs_mode", ["position", "position_targets", "flat"])
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
+@given(batch=scenario_batches(), action_seed=st.integers(0, 2**32 - 1))
+def test_vector_env_matches_parallel_env(
+    obs_mode: str, batch: tuple[list[Scenario], bool], action_seed: int
+) -> None:
+    _run_differential(batch[0], obs_mode, action_seed)
+
+
+@pytest.mark.parametrize("obs_mode", ["position", "flat"])
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
+@given(
+    batch=scenario_batches(agents=(6, 20), rows=(2, 5), cols=(3, 7), wall_one_in=12),
+    action_seed=st.integers(0, 2**32 - 1),
+)
+def test_vector_env_matches_parallel_env_when_crowded(
+    obs_mode: str, batch: tuple[list[Scenario], bool], action_seed: int
+) -> None:
+    """6-20 agents on maps of 6-35 cells: same-cell conflicts, swaps, chains, rotations and
+    moves onto the exit happen in most steps."""
+    _run_differential(batch[0], obs_mode, action_seed)
 
 
 # ---------------------------------------------------------------------- exact unit tests
