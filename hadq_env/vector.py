@@ -337,9 +337,9 @@ class RescueVectorEnv:
         self._needs_reset = ~np.asarray(self._active.any(axis=0))
         return (
             self._observe(),
-            np.ascontiguousarray(rewards.T, dtype=np.float32),
-            np.ascontiguousarray(on_exit.T),
-            np.ascontiguousarray(truncated.T),
+            _env_major(rewards, np.float32),
+            _env_major(on_exit),
+            _env_major(truncated),
             self._infos(),
         )
 
@@ -349,7 +349,7 @@ class RescueVectorEnv:
     @property
     def active(self) -> np.ndarray:
         """``(num_envs, n_agents)`` bool: agents still in their episode (a copy)."""
-        return np.ascontiguousarray(self._active.T)
+        return _env_major(self._active)
 
     # ------------------------------------------------------------------ rules
 
@@ -545,7 +545,7 @@ class RescueVectorEnv:
     # ------------------------------------------------------------------ observations
 
     def _observe(self) -> np.ndarray:
-        self._pos_env = pos = np.ascontiguousarray(self._pos.T)  # (E, N), shared with infos
+        self._pos_env = pos = _env_major(self._pos)  # (E, N), shared with infos
         if self.obs_mode == "position":
             return pos.copy()
         if self.obs_mode == "position_targets":
@@ -583,9 +583,22 @@ class RescueVectorEnv:
         e, n = pos.shape
         return {
             "position": self._cell_rc.take(pos).view(np.int64).reshape(e, n, 2),
-            "event": np.ascontiguousarray(self._events.T),
+            "event": _env_major(self._events),
             "action_mask": self._cell_mask.take(pos).view(np.int8).reshape(e, n, -1)[:, :, : self.n_actions],
         }
+
+
+def _env_major(a: np.ndarray, dtype: Any = None) -> np.ndarray:
+    """A fresh ``(num_envs, n_agents)`` copy of an internal ``(n_agents, num_envs)`` array.
+    A speed trick: with few agents and many envs, one strided copy per agent is about four
+    times faster than numpy's generic transposing copy."""
+    n, e = a.shape
+    if n > 4 or e < 256:
+        return np.array(a.T, dtype=dtype, order="C")
+    out = np.empty((e, n), dtype or a.dtype)
+    for i in range(n):
+        out[:, i] = a[i]
+    return out
 
 
 def _resolve_batch(
