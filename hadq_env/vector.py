@@ -118,6 +118,8 @@ class RescueVectorEnv:
         self.num_envs = n_envs = int(num_envs)
         self.obs_mode = obs_mode
         scns, env_scn = _resolve_batch(scenario, n_envs, overrides)
+        for item in scns:
+            _check_static(item)
         worlds = [World.from_scenario(s) for s in scns]
         _check_compatible(worlds)
         self.scenarios: tuple[Scenario, ...] = tuple(scns)
@@ -585,6 +587,8 @@ class RescueVectorEnv:
             "position": self._cell_rc.take(pos).view(np.int64).reshape(e, n, 2),
             "event": _env_major(self._events),
             "action_mask": self._cell_mask.take(pos).view(np.int8).reshape(e, n, -1)[:, :, : self.n_actions],
+            "active": _env_major(self._on_grid).view(np.int8),
+            "layout": np.full((e, n), -1, np.int64),
         }
 
 
@@ -643,6 +647,20 @@ def compatible(a: Scenario, b: Scenario) -> bool:
     except ValueError:
         return False
     return True
+
+
+def _check_static(scn: Scenario) -> None:
+    """The batched env steps static worlds only: one layout per scenario, no world events."""
+    why = ""
+    if scn.events:
+        why = f"has {len(scn.events)} world event(s) (events)"
+    elif scn.layout_mode != "fixed":
+        why = f"draws a layout per episode (layout_mode={scn.layout_mode!r})"
+    if why:
+        raise ValueError(
+            f"RescueVectorEnv: scenario {scn.name!r} {why}, which the batched env does not support; "
+            "step it with rescue_v0.parallel_env(..., roster='fixed')"
+        )
 
 
 def _check_compatible(worlds: list[World]) -> None:

@@ -118,11 +118,14 @@ def _check_against(
                 assert np.array_equal(infos["position"][e, i], info["position"]), where
                 assert infos["event"][e, i] == info["event"], where
                 assert np.array_equal(infos["action_mask"][e, i], info["action_mask"]), where
-            else:  # done earlier in this episode: nothing happens to it
+                assert infos["active"][e, i] == info["active"], where
+                assert infos["layout"][e, i] == info["layout"], where
+            else:  # done earlier in this episode (it exited): nothing happens to it
                 assert rewards[e, i] == 0.0, where
                 assert not terms[e, i], where
                 assert not truncs[e, i], where
                 assert infos["event"][e, i] == Event.NONE, where
+                assert infos["active"][e, i] == 0, where
         if e in reset_envs:
             assert not terms[e].any()
             assert not truncs[e].any()
@@ -230,6 +233,9 @@ def test_shapes_and_dtypes() -> None:
             assert np.issubdtype(inf["event"].dtype, np.integer)
             assert inf["action_mask"].shape == (3, 2, 4)
             assert inf["action_mask"].dtype == np.int8
+            assert inf["active"].shape == (3, 2)
+            assert inf["active"].dtype == np.int8
+            assert inf["layout"].tolist() == [[-1, -1]] * 3
     assert RescueVectorEnv("experiment2", 1).possible_agents == ["H_0", "M_0"]
 
 
@@ -352,6 +358,10 @@ def test_bad_input_is_a_clear_error() -> None:
         RescueVectorEnv([scenarios.experiment1(), scenarios.experiment2()], 2)
     with pytest.raises(TypeError, match="bogus"):
         RescueVectorEnv("experiment2", 1, bogus=1)
+    with pytest.raises(ValueError, match=r"scenario 'experiment2' has 1 world event\(s\) \(events\)"):
+        RescueVectorEnv("experiment2", 1, events=({"kind": "spawn", "at": 3, "target": "h"},))
+    with pytest.raises(ValueError, match=r"layout per episode \(layout_mode='per_episode'\)"):
+        RescueVectorEnv("experiment3", 1, layout_mode="per_episode")
 
 
 def test_leaving_through_the_open_exit_is_no_swap_with_the_agent_on_it() -> None:
