@@ -4,12 +4,16 @@ One command runs everything::
 
     python -m benchmarks.bench_env                 # table + benchmarks/results/bench.json
     python -m benchmarks.bench_env --skip-reproduce --skip-scaling --reps 3
+    python -m benchmarks.bench_env --skip-reproduce --skip-scaling --reps 3 \
+        --cases agents_parallel_2 agents_parallel_64 agents_vector_2x4096 agents_vector_64x128
 
 Every measurement runs in a fresh Python process (``--worker CASE``), repetitions are
 interleaved (rep 1 of every case, then rep 2, ...) so that a change in machine load
 hits all cases alike, and random actions are drawn before the clock starts. A case
 steps its env for about ``--seconds`` and reports env-steps per second: one joint step
 of one environment (all agents act once), so a vector env of E envs counts E per call.
+The ``agents_`` cases also report agent-steps per second (env-steps times the agent
+count, done agents included), the unit in which agent counts are compared.
 Episodes reset inside the timed loop, as in training.
 """
 
@@ -46,13 +50,39 @@ CASES = [
     "numpy_ref_4096",
 ]
 
+# Agent scaling on one 32 x 32 map (see ``agents_scenario``), reported as agent-steps/s:
+# the ParallelEnv with 2-64 agents, and the vector env with the same 8192 agent slots per
+# ``step`` call spread over fewer, more crowded envs.
+AGENT_SIDE = 32
+AGENT_PARALLEL = (2, 4, 16, 64)
+AGENT_VECTOR = ((2, 4096), (4, 2048), (16, 512), (64, 128))
+AGENT_CASES = [f"agents_parallel_{n}" for n in AGENT_PARALLEL] + [
+    f"agents_vector_{n}x{e}" for n, e in AGENT_VECTOR
+]
+CASES += AGENT_CASES
+
 # (name, numerator, denominator, target) -- the targets we hold the env to.
 RATIOS = [
     ("ParallelEnv position / lb-foraging", "parallel_position", "lbforaging", 10.0),
     ("ParallelEnv position / plain-Python reference", "parallel_position", "plain_python", 0.5),
     ("ParallelEnv flat / lb-foraging", "parallel_flat", "lbforaging", 5.0),
     ("RescueVectorEnv 4096 position / numpy reference 4096", "vector_4096", "numpy_ref_4096", 0.5),
+    (
+        "RescueVectorEnv 64 agents x 128 / 2 x 4096, agent-steps",
+        "agents_vector_64x128",
+        "agents_vector_2x4096",
+        0.5,
+    ),
+    ("ParallelEnv 64 agents / 2 agents, agent-steps", "agents_parallel_64", "agents_parallel_2", 1.0),
 ]
+
+
+def agents_per_env_step(case: str) -> int:
+    """Agent slots stepped per env-step: the agent count of an ``agents_`` case, else 1
+    (the other cases are compared in env-steps)."""
+    if not case.startswith("agents_"):
+        return 1
+    return int(case.rsplit("_", 1)[1].split("x")[0])
 
 
 # ---------------------------------------------------------------------- workers
@@ -172,6 +202,8 @@ def run_case(case: str, seconds: float, seed: int = 0) -> float:
         return _time_batch(NumpyGrid(e), e, 2, 4, seconds, seed)
     if case.startswith("scale_"):
         return _run_scaling_case(case, seconds, seed)
+    if case.startswith("agents_"):
+        return _run_agents_case(case, seconds, seed)
     raise ValueError(f"bench_env: unknown case {case!r}; cases: {', '.join(CASES)}")
 
 
@@ -189,6 +221,32 @@ def scaling_map(rows: int, cols: int, n_agents: int) -> str:
         grid[mid_r + dr][mid_c + dc] = k
     grid[rows - 1][cols - 1] = "@"
     return "\n".join("".join(row) for row in grid)
+
+
+def agents_scenario(n_agents: int) -> Any:
+    """The agent-scaling map: :func:`scaling_map` at 32 x 32 (no obstacles; ``n_agents``
+    agents, types H and M alternating, in reading order from the top-left corner; one
+    ``h``, ``m`` and ``x`` target at the centre; the exit in the bottom-right corner), with
+    the default rules (``max_cycles=200``, so episodes reset during the run)."""
+    from hadq_env import Scenario
+
+    text = scaling_map(AGENT_SIDE, AGENT_SIDE, n_agents)
+    return Scenario.from_ascii(text, name=f"open-{AGENT_SIDE}x{AGENT_SIDE}-{n_agents}")
+
+
+def _run_agents_case(case: str, seconds: float, seed: int) -> float:
+    """Env-steps/s of an ``agents_parallel_N`` or ``agents_vector_NxE`` case (``position``
+    observations, random moves)."""
+    kind, size = case.removeprefix("agents_").split("_")
+    if kind == "parallel":
+        from hadq_env import rescue_v0
+
+        env = rescue_v0.parallel_env(agents_scenario(int(size)), obs_mode="position")
+        return _time_dict_env(env, seconds, seed)
+    from hadq_env.vector import RescueVectorEnv
+
+    n, e = (int(x) for x in size.split("x"))
+    return _time_batch(RescueVectorEnv(agents_scenario(n), e), e, n, 4, seconds, seed)
 
 
 def _run_scaling_case(case: str, seconds: float, seed: int) -> float:
@@ -328,20 +386,27 @@ def main(argv: list[str] | None = None) -> int:
         for c, v in samples.items()
         if v
     }
+    for case, s in summary.items():
+        if case.startswith("agents_"):
+            s["agent_steps_median"] = s["median"] * agents_per_env_step(case)
     print(f"\n{'case':<22} {'median':>10} {'min':>10} {'max':>10}   env-steps/s, {args.reps} reps")
     for case, s in summary.items():
-        print(f"{case:<22} {_fmt(s['median']):>10} {_fmt(s['min']):>10} {_fmt(s['max']):>10}")
+        line = f"{case:<22} {_fmt(s['median']):>10} {_fmt(s['min']):>10} {_fmt(s['max']):>10}"
+        if "agent_steps_median" in s:
+            line += f"   {_fmt(s['agent_steps_median'])} agent-steps/s"
+        print(line)
     for case in skipped:
         print(f"{case:<22} {'skipped':>10}")
 
     ratios = []
-    print(f"\n{'ratio (medians)':<56} {'value':>8} {'target':>8}")
+    print(f"\n{'ratio (medians)':<60} {'value':>8} {'target':>8}")
     for name, num, den, target in RATIOS:
         if num in summary and den in summary:
-            value = summary[num]["median"] / summary[den]["median"]
+            scale = agents_per_env_step(num) / agents_per_env_step(den)
+            value = scale * summary[num]["median"] / summary[den]["median"]
             ok = value >= target
             ratios.append({"name": name, "value": value, "target": target, "met": ok})
-            print(f"{name:<56} {value:>8.2f} {'>= ' + format(target, 'g'):>8} {'ok' if ok else 'MISSED'}")
+            print(f"{name:<60} {value:>8.2f} {'>= ' + format(target, 'g'):>8} {'ok' if ok else 'MISSED'}")
 
     result: dict[str, Any] = {
         "machine": machine,
