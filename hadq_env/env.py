@@ -15,36 +15,15 @@ from gymnasium import spaces
 from gymnasium.utils import EzPickle, seeding
 from pettingzoo import ParallelEnv
 
-from hadq_env import core, scenarios
+from hadq_env import core
 from hadq_env.core import STAY, Event, State, World
 from hadq_env.observations import ObservationEncoder, global_state, state_space
 from hadq_env.scenario import Scenario
+from hadq_env.scenarios import resolve as resolve_scenario
 
 __all__ = ["ROSTERS", "RescueParallelEnv", "resolve_scenario"]
 
 RENDER_MODES = ("human", "rgb_array", "ansi")
-
-
-def resolve_scenario(scenario: str | Path | Scenario, overrides: dict[str, Any]) -> Scenario:
-    """A preset name, a ``.toml`` path or a :class:`Scenario`, with field overrides applied.
-    An unknown override is a ``TypeError`` naming it."""
-    if isinstance(scenario, Scenario):
-        base = scenario
-    elif isinstance(scenario, Path) or (isinstance(scenario, str) and scenario.endswith(".toml")):
-        base = Scenario.from_toml(Path(scenario))
-    elif isinstance(scenario, str):
-        base = scenarios.get(scenario)
-    else:
-        kind = type(scenario).__name__
-        raise ValueError(f"scenario must be a preset name, a path to a .toml file or a Scenario, got {kind}")
-    if not overrides:
-        return base
-    try:
-        return base.replace(**overrides)
-    except TypeError as err:
-        raise TypeError(
-            f"rescue_v0: unexpected keyword argument(s): {err}".replace("Scenario has no field(s): ", "")
-        ) from None
 
 
 class RescueParallelEnv(ParallelEnv, EzPickle):

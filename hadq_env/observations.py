@@ -11,7 +11,7 @@ from gymnasium import spaces
 
 from hadq_env.core import State, World
 
-__all__ = ["OBS_MODES", "ObsMode", "ObservationEncoder", "global_state", "state_space"]
+__all__ = ["OBS_MODES", "ObsMode", "ObservationEncoder", "global_state", "state_space", "static_grid"]
 
 ObsMode = Literal["flat", "grid", "position", "position_targets"]
 OBS_MODES: tuple[str, ...] = ("flat", "grid", "position", "position_targets")
@@ -88,7 +88,7 @@ class ObservationEncoder:
         self._obstacles: Any = world.obstacle
         if self.mode in ("position", "position_targets"):
             return
-        self._static = _static_grid(world, world.obstacle)
+        self._static = static_grid(world, world.obstacle)
         if self.view_radius is not None:
             self._padded_static = self._padded(self._static)
         # For ``_full_view``: offsets into the flat grid, and its cache of the targets.
@@ -110,7 +110,7 @@ class ObservationEncoder:
         """Rebuild the static channels when debris fell or an obstacle opened."""
         if state.obstacle is not self._obstacles:
             self._obstacles = state.obstacle
-            self._static = _static_grid(self.world, state.obstacle)
+            self._static = static_grid(self.world, state.obstacle)
             if self.view_radius is not None:
                 self._padded_static = self._padded(self._static)
             self._seen = ()
@@ -199,7 +199,7 @@ class ObservationEncoder:
         return np.ascontiguousarray(grid[:, row : row + side, col : col + side])
 
 
-def _static_grid(world: World, obstacle: Any = None) -> np.ndarray:
+def static_grid(world: World, obstacle: Any = None) -> np.ndarray:
     """Obstacles (``obstacle``, default the layout's) and the exit, other channels empty."""
     grid = np.zeros((len(grid_channels(world)), world.rows, world.cols), np.float32)
     grid[0] = np.asarray(world.obstacle if obstacle is None else obstacle, np.float32).reshape(

@@ -1,4 +1,6 @@
-"""The paper's presets on the paper map.
+"""The paper's presets on the paper map, and :func:`resolve`, which turns what every env
+front accepts (a preset name, a ``.toml`` path or a Scenario, plus field overrides) into a
+:class:`~hadq_env.scenario.Scenario`.
 
 The paper's figure of the scene is not available, so the 10 x 10 map is ours: starts
 top-left, exit bottom-right, walls between them, one target of each kind.
@@ -14,7 +16,7 @@ from typing import Any
 
 from hadq_env.scenario import Scenario
 
-__all__ = ["MAPS_DIR", "PAPER_MAP", "PRESETS", "experiment1", "experiment2", "experiment3", "get"]
+__all__ = ["MAPS_DIR", "PAPER_MAP", "PRESETS", "experiment1", "experiment2", "experiment3", "get", "resolve"]
 
 MAPS_DIR = Path(__file__).parent / "maps"
 """The example scenario files shipped with the package (load one by path)."""
@@ -84,3 +86,25 @@ def get(name: str) -> Scenario:
     if name not in PRESETS:
         raise ValueError(f"unknown scenario preset {name!r}; presets: {', '.join(PRESETS)}")
     return PRESETS[name]()
+
+
+def resolve(scenario: str | Path | Scenario, overrides: dict[str, Any]) -> Scenario:
+    """A preset name, a ``.toml`` path or a :class:`Scenario`, with field overrides applied
+    (what every env front accepts). An unknown override is a ``TypeError`` naming it."""
+    if isinstance(scenario, Scenario):
+        base = scenario
+    elif isinstance(scenario, Path) or (isinstance(scenario, str) and scenario.endswith(".toml")):
+        base = Scenario.from_toml(Path(scenario))
+    elif isinstance(scenario, str):
+        base = get(scenario)
+    else:
+        kind = type(scenario).__name__
+        raise ValueError(f"scenario must be a preset name, a path to a .toml file or a Scenario, got {kind}")
+    if not overrides:
+        return base
+    try:
+        return base.replace(**overrides)
+    except TypeError as err:
+        raise TypeError(
+            f"rescue_v0: unexpected keyword argument(s): {err}".replace("Scenario has no field(s): ", "")
+        ) from None

@@ -24,9 +24,9 @@ import numpy as np
 from gymnasium import spaces
 
 from hadq_env.core import Event, World
-from hadq_env.env import resolve_scenario
-from hadq_env.observations import MAX_MASKED_TARGETS, _static_grid, grid_channels
+from hadq_env.observations import MAX_MASKED_TARGETS, grid_channels, static_grid
 from hadq_env.scenario import Scenario
+from hadq_env.scenarios import resolve as resolve_scenario
 
 __all__ = ["VECTOR_OBS_MODES", "RescueVectorEnv", "compatible"]
 
@@ -205,7 +205,7 @@ class RescueVectorEnv:
         # Observation layout (the ``grid`` channels of hadq_env.observations).
         self._n_types = len(w.types)
         self._n_channels = len(grid_channels(w))
-        self._static = _static_grid(w).reshape(self._n_channels, n_cells)
+        self._static = static_grid(w).reshape(self._n_channels, n_cells)
         self._target_channel = 3 + self._n_types + self._target_kind  # (S, n_t + 1)
         self._visited_channel = self._n_channels - 1
 
