@@ -117,10 +117,12 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
         self._encoder.set_world(world)
         self._tables_of(world, world.next_cell)
 
-    def _tables_of(self, world: World, next_cell: Any) -> None:
+    def _tables_of(self, world: World, next_cell: Any, version: int = 0) -> None:
         """Per-cell action masks and info templates for the move table ``next_cell`` (the
-        world's, or the state's after debris fell or an obstacle opened)."""
+        world's, or the state's after debris fell or an obstacle opened: ``version`` is the
+        state's count of such changes, as the state changes its table in place)."""
         self._tables_source = next_cell
+        self._tables_version = version
         self._mask_info = [
             _frozen(np.array([int(d != core.NO_CELL) for d in dests], np.int8)) for dests in next_cell
         ]
@@ -197,9 +199,10 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
         entropy = int(self.np_random.integers(2**63))
         if world is not self.world:
             self._use_world(world)
-        elif self._tables_source is not world.next_cell:
-            self._tables_of(world, world.next_cell)
         self._state = core.reset(world, entropy, fixed_roster=self.roster == "fixed")
+        new = self._state  # tables of its move table (debris may fall or a wall open at reset)
+        if new.next_cell is not self._tables_source or new.version != self._tables_version:
+            self._tables_of(world, new.next_cell, new.version)
         self._started = True
         state = self._state
         if self.roster == "fixed":
@@ -256,8 +259,8 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
 
         rewards, terminated, truncated = core.step(self.world, state, indices)
 
-        if state.next_cell is not self._tables_source:  # debris fell or an obstacle opened
-            self._tables_of(self.world, state.next_cell)
+        if state.version != self._tables_version:  # debris fell, an obstacle opened, a target spawned
+            self._tables_of(self.world, state.next_cell, state.version)
         pos, events, on_grid = state.pos, state.events, state.on_grid
         cell_obs, encode = self._cell_obs, self._encoder.encode
         cell_info = self._cell_info
