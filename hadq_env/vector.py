@@ -12,6 +12,19 @@ agent of an environment terminates or truncates returns that environment's final
 observation; the *next* ``step`` call ignores its actions for that environment, resets
 it and returns the reset observation with reward 0, ``terminated = truncated = False``
 and the reset infos (``event`` = ``Event.NONE``). See ``docs/performance.md``.
+
+Scenarios with world events or per-episode layouts (the dynamic world) are stepped with
+the fixed-roster semantics of ``rescue_v0.parallel_env(..., roster="fixed")``: every agent
+keeps its row, agents off the grid are ``INACTIVE``, and an environment's episode ends when
+no agent is active and no join is pending, or at ``max_cycles``. Each environment is an
+episode of :mod:`hadq_env.core`, stepped in turn (a Python loop, not numpy), and draws its
+randomness as that ParallelEnv does: sub-env ``e`` owns a generator
+``gymnasium.utils.seeding.np_random(seed + e)``, made at the first reset from the reset's
+``seed`` (else the constructor's, else fresh entropy) and remade by every
+``reset(seed=...)``; each of its episodes, the autoresets included, draws from it the layout
+index (per-episode layouts only) and then the event-stream entropy, as ``reset()`` without
+a seed does. So sub-env ``e`` plays exactly the episodes of a ParallelEnv reset first with
+``seed + e`` and then without a seed.
 """
 
 from __future__ import annotations
@@ -22,9 +35,11 @@ from typing import Any, ClassVar
 
 import numpy as np
 from gymnasium import spaces
+from gymnasium.utils import seeding
 
-from hadq_env.core import Event, World
-from hadq_env.observations import MAX_MASKED_TARGETS, grid_channels, static_grid
+from hadq_env import core
+from hadq_env.core import NO_CELL, STAY, Event, State, World
+from hadq_env.observations import MAX_MASKED_TARGETS, ObservationEncoder, grid_channels, static_grid
 from hadq_env.scenario import Scenario
 from hadq_env.scenarios import resolve as resolve_scenario
 
@@ -118,8 +133,10 @@ class RescueVectorEnv:
         self.num_envs = n_envs = int(num_envs)
         self.obs_mode = obs_mode
         scns, env_scn = _resolve_batch(scenario, n_envs, overrides)
-        for item in scns:
-            _check_static(item)
+        self._core: _CoreBatch | None = None
+        if any(_is_dynamic(item) for item in scns):
+            self._init_core(scns, env_scn, seed)
+            return
         worlds = [World.from_scenario(s) for s in scns]
         _check_compatible(worlds)
         self.scenarios: tuple[Scenario, ...] = tuple(scns)
@@ -245,6 +262,33 @@ class RescueVectorEnv:
         self._alloc_state()
         self._reset_all()
 
+    def _init_core(self, scns: list[Scenario], env_scn: np.ndarray, seed: int | None) -> None:
+        """A dynamic batch: every environment stepped by the core (see :class:`_CoreBatch`)."""
+        batch = self._core = _CoreBatch(scns, env_scn, self.obs_mode, seed)
+        n_envs = self.num_envs
+        self.scenarios = tuple(scns)
+        self.worlds = tuple(batch.worlds)
+        self.scenario, self.world = scns[0], batch.world
+        self.possible_agents = list(self.scenario.agent_ids)
+        self.n_agents = n = batch.world.n_agents
+        self.n_actions = batch.world.n_actions
+        self.n_cells = batch.world.n_cells
+        self.n_targets_max = batch.world.n_targets
+        self.env_scenario = env_scn.copy()
+        self.env_scenario.setflags(write=False)
+        self.single_action_space = spaces.Discrete(self.n_actions)
+        self.action_space = spaces.MultiDiscrete(np.full((n_envs, n), self.n_actions, np.int64), seed=seed)
+        self.single_observation_space = batch.space
+        if isinstance(batch.space, spaces.Discrete):
+            self.observation_space = spaces.MultiDiscrete(np.full((n_envs, n), int(batch.space.n), np.int64))
+        else:
+            shape = (n_envs, n, *(batch.space.shape or ()))
+            self.observation_space = spaces.Box(0.0, 1.0, shape, np.float32)
+        self.single_observation_space.seed(seed)
+        self.observation_space.seed(seed)
+        batch.reset(None)
+        batch.pristine = True
+
     # ------------------------------------------------------------------ API
 
     def reset(self, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict]:
@@ -254,6 +298,9 @@ class RescueVectorEnv:
             self.action_space.seed(seed)
             self.observation_space.seed(seed)
             self.single_observation_space.seed(seed)
+        if self._core is not None:
+            self._core.reset(seed)
+            return self._core.observe(), self._core.infos()
         self._reset_all()
         return self._observe(), self._infos()
 
@@ -264,6 +311,9 @@ class RescueVectorEnv:
 
         Internally agent arrays are ``(n_agents, num_envs)`` so that every operation
         over agents runs along long contiguous rows."""
+        if self._core is not None:
+            rewards, terminated, truncated = self._core.step(self._check_shape(actions), self.possible_agents)
+            return self._core.observe(), rewards, terminated, truncated, self._core.infos()
         idx = self._pos * self.n_actions + self._check_actions(actions).T
         act = self._active
         pos = self._pos
@@ -351,6 +401,8 @@ class RescueVectorEnv:
     @property
     def active(self) -> np.ndarray:
         """``(num_envs, n_agents)`` bool: agents still in their episode (a copy)."""
+        if self._core is not None:
+            return np.array([state.active for state in self._core.states], bool)
         return _env_major(self._active)
 
     # ------------------------------------------------------------------ rules
@@ -523,7 +575,8 @@ class RescueVectorEnv:
         self._vcount[e] = 0
         self._t[e] = 0
 
-    def _check_actions(self, actions: Any) -> np.ndarray:
+    def _check_shape(self, actions: Any) -> np.ndarray:
+        """``actions`` as an int64 ``(num_envs, n_agents)`` array, or a ValueError."""
         a = np.asarray(actions)
         shape = (self.num_envs, self.n_agents)
         if a.shape != shape:
@@ -532,6 +585,10 @@ class RescueVectorEnv:
             if a.dtype == bool or not np.issubdtype(a.dtype, np.integer):
                 raise ValueError(f"RescueVectorEnv.step: actions must be integers, got dtype {a.dtype}")
             a = a.astype(np.int64)
+        return a
+
+    def _check_actions(self, actions: Any) -> np.ndarray:
+        a = self._check_shape(actions)
         if (a.view(np.uint64) >= self.n_actions).any():  # negatives wrap to huge values
             live = (self._active & ~self._needs_reset).T
             bad = live & ((a < 0) | (a >= self.n_actions))
@@ -592,6 +649,9 @@ class RescueVectorEnv:
         }
 
 
+_LAYOUT_CACHE = 256  # per-episode layouts kept built, shared by the envs of a batch
+
+
 def _env_major(a: np.ndarray, dtype: Any = None) -> np.ndarray:
     """A fresh ``(num_envs, n_agents)`` copy of an internal ``(n_agents, num_envs)`` array.
     A speed trick: with few agents and many envs, one strided copy per agent is about four
@@ -649,18 +709,9 @@ def compatible(a: Scenario, b: Scenario) -> bool:
     return True
 
 
-def _check_static(scn: Scenario) -> None:
-    """The batched env steps static worlds only: one layout per scenario, no world events."""
-    why = ""
-    if scn.events:
-        why = f"has {len(scn.events)} world event(s) (events)"
-    elif scn.layout_mode != "fixed":
-        why = f"draws a layout per episode (layout_mode={scn.layout_mode!r})"
-    if why:
-        raise ValueError(
-            f"RescueVectorEnv: scenario {scn.name!r} {why}, which the batched env does not support; "
-            "step it with rescue_v0.parallel_env(..., roster='fixed')"
-        )
+def _is_dynamic(scn: Scenario) -> bool:
+    """World events or per-episode layouts: stepped by the core, with the fixed roster."""
+    return bool(scn.events) or scn.layout_mode != "fixed"
 
 
 def _check_compatible(worlds: list[World]) -> None:
@@ -685,3 +736,150 @@ def _check_compatible(worlds: list[World]) -> None:
                     f"RescueVectorEnv: scenario {w.scenario.name!r} (distinct scenario {s}) differs from "
                     f"{first.scenario.name!r} in rewards.{name}; a batch may differ only in its targets"
                 )
+
+
+class _CoreBatch:
+    """The sub-environments of a dynamic batch (world events or per-episode layouts), each
+    an episode of :mod:`hadq_env.core` stepped in turn with the fixed-roster semantics, its
+    results packed into the arrays of :class:`RescueVectorEnv`. A Python loop over the
+    environments: the rules of the dynamic world (eligible cells, reachability of debris,
+    waiting events, joins and recalls) stay in one place, the core."""
+
+    def __init__(self, scns: list[Scenario], env_scn: np.ndarray, obs_mode: str, seed: int | None) -> None:
+        self.scenarios = scns
+        self.env_scn = env_scn
+        self.obs_mode = obs_mode
+        self.num_envs = n_envs = len(env_scn)
+        self.seed = seed
+        self.worlds = [World.from_scenario(s) for s in scns]  # each scenario's representative layout
+        first = self.worlds[0]
+        for s, w in enumerate(self.worlds[1:], start=1):
+            for name in ("rows", "cols", "n_actions", "types", "kinds", "agent_type", "n_targets"):
+                if getattr(w, name) != getattr(first, name):
+                    raise ValueError(
+                        f"RescueVectorEnv: scenario {w.scenario.name!r} (distinct scenario {s}) differs from "
+                        f"{first.scenario.name!r} in {name}; a dynamic batch must share its arrays' shapes"
+                    )
+        self.world = first
+        self.encoders = [ObservationEncoder(self.worlds[int(s)], obs_mode) for s in env_scn]
+        self.space = self.encoders[0].space
+        self._layouts: dict[tuple[int, int], World] = {}
+        self.rngs: list[np.random.Generator | None] = [None] * n_envs
+        self.env_world: list[World] = [self.worlds[int(s)] for s in env_scn]
+        self.states: list[State] = []
+        self.needs_reset = np.zeros(n_envs, bool)
+        only = STAY if first.n_actions > STAY else 0
+        self.inactive_mask = np.array([int(a == only) for a in range(first.n_actions)], np.int8)
+        self.pristine = False
+
+    def reset(self, seed: int | None) -> None:
+        """Start every environment's episode: sub-env ``e``'s generator is seeded with
+        ``seed + e`` (``seed``: this call's, else the constructor's at the first reset, else
+        fresh entropy); without a seed each continues its own generator. Right after
+        construction, ``reset()`` without a seed keeps the episodes already drawn."""
+        if seed is None and self.pristine:
+            self.pristine = False
+            return
+        base = seed if seed is not None else self.seed if not self.states else None
+        self.states = [self._reset_env(e, base) for e in range(self.num_envs)]
+        self.needs_reset[:] = False
+        self.pristine = False
+
+    def _reset_env(self, e: int, base: int | None) -> State:
+        """A new episode of env ``e``, drawn as ``parallel_env(...).reset(seed=base + e)``
+        would (``base`` None: the env's own generator goes on)."""
+        if base is not None or self.rngs[e] is None:
+            self.rngs[e], _ = seeding.np_random(None if base is None else base + e)
+        rng = self.rngs[e]
+        assert rng is not None
+        s = int(self.env_scn[e])
+        scn = self.scenarios[s]
+        world = self.worlds[s]
+        if scn.layout_mode == "per_episode":
+            if scn.num_layouts is None:
+                index = int(rng.integers(2**24))
+            else:
+                index = scn.start_layout + int(rng.integers(scn.num_layouts))
+            world = self._layout(s, index)
+        entropy = int(rng.integers(2**63))
+        if world is not self.env_world[e]:
+            self.env_world[e] = world
+            self.encoders[e].set_world(world)
+        return core.reset(world, entropy, fixed_roster=True)
+
+    def _layout(self, s: int, index: int) -> World:
+        key = (s, index)
+        world = self._layouts.get(key)
+        if world is None:
+            if len(self._layouts) >= _LAYOUT_CACHE:
+                self._layouts.pop(next(iter(self._layouts)))
+            scn = self.scenarios[s]
+            world = self._layouts[key] = World.from_scenario(scn, scn.layout_at(index), index)
+        return world
+
+    def step(
+        self, actions: np.ndarray, possible_agents: list[str]
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """One step of every environment (a reset for those that ended in the previous
+        step); returns ``(rewards, terminated, truncated)``, each ``(num_envs, n_agents)``."""
+        n_envs, n = actions.shape
+        rewards = np.zeros((n_envs, n), np.float32)
+        terminated = np.zeros((n_envs, n), bool)
+        truncated = np.zeros((n_envs, n), bool)
+        n_actions = self.world.n_actions
+        for e in range(n_envs):  # validate first, so that a bad action changes nothing
+            if self.needs_reset[e]:
+                continue
+            active = self.states[e].active
+            for i in range(n):
+                if active[i] and not 0 <= actions[e, i] < n_actions:
+                    raise ValueError(
+                        f"RescueVectorEnv.step: action for agent {possible_agents[i]!r} in env {e} is out "
+                        f"of range: {int(actions[e, i])} not in [0, {n_actions})"
+                    )
+        rows = actions.tolist()
+        for e in range(n_envs):
+            if self.needs_reset[e]:
+                self.states[e] = self._reset_env(e, None)
+                self.needs_reset[e] = False
+                continue
+            state = self.states[e]
+            r, term, trunc = core.step(self.env_world[e], state, rows[e])
+            rewards[e] = r
+            terminated[e] = term
+            truncated[e] = trunc
+            self.needs_reset[e] = state.over
+        return rewards, terminated, truncated
+
+    def observe(self) -> np.ndarray:
+        space = self.space
+        shape = (self.num_envs, len(self.states[0].pos), *(space.shape or ()))
+        obs = np.zeros(shape, space.dtype)
+        for e, state in enumerate(self.states):
+            encode = self.encoders[e].encode
+            for i in range(len(state.pos)):
+                if state.on_grid[i] or state.events[i] != Event.INACTIVE:
+                    obs[e, i] = encode(state, i)
+                elif self.obs_mode in ("position", "position_targets"):
+                    obs[e, i] = encode(state, i)  # its cell (position_targets: with the targets)
+        return obs
+
+    def infos(self) -> dict[str, np.ndarray]:
+        n_envs, n = self.num_envs, len(self.states[0].pos)
+        cols = self.world.cols
+        position = np.zeros((n_envs, n, 2), np.int64)
+        event = np.zeros((n_envs, n), np.int8)
+        mask = np.zeros((n_envs, n, self.world.n_actions), np.int8)
+        active = np.zeros((n_envs, n), np.int8)
+        layout = np.zeros((n_envs, n), np.int64)
+        for e, state in enumerate(self.states):
+            layout[e] = self.env_world[e].layout_index
+            for i, cell in enumerate(state.pos):
+                position[e, i] = divmod(cell, cols)
+                event[e, i] = state.events[i]
+                active[e, i] = state.on_grid[i]
+                if not state.on_grid[i] and state.events[i] == Event.INACTIVE:
+                    mask[e, i] = self.inactive_mask
+                else:
+                    mask[e, i] = [d != NO_CELL for d in state.next_cell[cell]]
+        return {"position": position, "event": event, "action_mask": mask, "active": active, "layout": layout}

@@ -358,10 +358,11 @@ def test_bad_input_is_a_clear_error() -> None:
         RescueVectorEnv([scenarios.experiment1(), scenarios.experiment2()], 2)
     with pytest.raises(TypeError, match="bogus"):
         RescueVectorEnv("experiment2", 1, bogus=1)
-    with pytest.raises(ValueError, match=r"scenario 'experiment2' has 1 world event\(s\) \(events\)"):
-        RescueVectorEnv("experiment2", 1, events=({"kind": "spawn", "at": 3, "target": "h"},))
-    with pytest.raises(ValueError, match=r"layout per episode \(layout_mode='per_episode'\)"):
-        RescueVectorEnv("experiment3", 1, layout_mode="per_episode")
+    spawn = {"kind": "spawn", "at": 3, "target": "h"}
+    with pytest.raises(ValueError, match=r"differs from 'experiment2' in n_targets; a dynamic batch"):
+        RescueVectorEnv([scenarios.experiment2(), scenarios.experiment2(events=(spawn,))], 2)
+    with pytest.raises(ValueError, match=r"agent 'H_0' in env 0 is out of range: 9"):
+        RescueVectorEnv("experiment2", 1, events=(spawn,)).step(np.array([[9, 0]]))
 
 
 def test_leaving_through_the_open_exit_is_no_swap_with_the_agent_on_it() -> None:
