@@ -802,9 +802,8 @@ class _CoreBatch:
                 index = scn.start_layout + int(rng.integers(scn.num_layouts))
             world = self._layout(s, index)
         entropy = int(rng.integers(2**63))
-        if world is not self.env_world[e]:
-            self.env_world[e] = world
-            self.encoders[e].set_world(world)
+        self.env_world[e] = world
+        self.encoders[e].set_world(world)  # also on the same layout: forget the last episode's changes
         return core.reset(world, entropy, fixed_roster=True)
 
     def _layout(self, s: int, index: int) -> World:

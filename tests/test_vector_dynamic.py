@@ -85,7 +85,11 @@ def _run(scn: Scenario, n_envs: int, obs_mode: str, seed: int, action_seed: int,
             for i in range(vec.n_agents):
                 if not par.agents or not par.core_state.active[i]:
                     actions[e, i] = rng.integers(-5, 10)  # ignored, whatever it is
-        out = vec.step(actions)
+        try:
+            out = vec.step(actions)
+        except ValueError as err:  # no valid draw for a later episode's layout
+            assume("(layout " not in str(err))
+            raise
         for e, par in enumerate(envs):
             if not par.agents:
                 p_obs, p_infos = par.reset()
