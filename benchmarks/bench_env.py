@@ -60,6 +60,9 @@ AGENT_CASES = [f"agents_parallel_{n}" for n in AGENT_PARALLEL] + [
     f"agents_vector_{n}x{e}" for n, e in AGENT_VECTOR
 ]
 CASES += AGENT_CASES
+# The dynamic world (hadq_env/maps/aftershock.toml: debris, new victims, a late rescuer, a
+# recall), fixed roster: the ParallelEnv, and the vector env that steps it env by env.
+CASES += ["aftershock_parallel", "aftershock_vector_64"]
 
 # (name, numerator, denominator, target) -- the targets we hold the env to.
 RATIOS = [
@@ -204,6 +207,19 @@ def run_case(case: str, seconds: float, seed: int = 0) -> float:
         return _run_scaling_case(case, seconds, seed)
     if case.startswith("agents_"):
         return _run_agents_case(case, seconds, seed)
+    if case.startswith("aftershock_"):
+        from hadq_env import rescue_v0
+        from hadq_env.scenarios import MAPS_DIR
+        from hadq_env.vector import RescueVectorEnv
+
+        path = MAPS_DIR / "aftershock.toml"
+        if case == "aftershock_parallel":
+            return _time_dict_env(
+                rescue_v0.parallel_env(path, obs_mode="position", roster="fixed"), seconds, seed
+            )
+        e = int(case.rsplit("_", 1)[1])
+        venv = RescueVectorEnv(path, e, seed=seed)
+        return _time_batch(venv, e, venv.n_agents, venv.n_actions, seconds, seed)
     raise ValueError(f"bench_env: unknown case {case!r}; cases: {', '.join(CASES)}")
 
 
