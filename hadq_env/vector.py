@@ -98,7 +98,8 @@ class RescueVectorEnv:
     ``scenario`` is what ``rescue_v0.parallel_env`` accepts, or a sequence of them with
     one per environment: they must share the map, agents and rules and may differ only
     in their targets (experiment 3's target counts), which are padded to the largest
-    count with targets that are never present."""
+    count with targets that are never present. A batch with world events or per-episode
+    layouts is stepped env by env by the core with the fixed roster (module docstring)."""
 
     metadata: ClassVar[dict[str, Any]] = {"name": "rescue_v0_vector", "autoreset_mode": _NEXT_STEP}
     # Dynamic state, one row per environment.
