@@ -15,36 +15,15 @@ from gymnasium import spaces
 from gymnasium.utils import EzPickle, seeding
 from pettingzoo import ParallelEnv
 
-from hadq_env import core, scenarios
+from hadq_env import core
 from hadq_env.core import STAY, Event, State, World
 from hadq_env.observations import ObservationEncoder, global_state, state_space
 from hadq_env.scenario import Scenario
+from hadq_env.scenarios import resolve as resolve_scenario
 
 __all__ = ["ROSTERS", "RescueParallelEnv", "resolve_scenario"]
 
 RENDER_MODES = ("human", "rgb_array", "ansi")
-
-
-def resolve_scenario(scenario: str | Path | Scenario, overrides: dict[str, Any]) -> Scenario:
-    """A preset name, a ``.toml`` path or a :class:`Scenario`, with field overrides applied.
-    An unknown override is a ``TypeError`` naming it."""
-    if isinstance(scenario, Scenario):
-        base = scenario
-    elif isinstance(scenario, Path) or (isinstance(scenario, str) and scenario.endswith(".toml")):
-        base = Scenario.from_toml(Path(scenario))
-    elif isinstance(scenario, str):
-        base = scenarios.get(scenario)
-    else:
-        kind = type(scenario).__name__
-        raise ValueError(f"scenario must be a preset name, a path to a .toml file or a Scenario, got {kind}")
-    if not overrides:
-        return base
-    try:
-        return base.replace(**overrides)
-    except TypeError as err:
-        raise TypeError(
-            f"rescue_v0: unexpected keyword argument(s): {err}".replace("Scenario has no field(s): ", "")
-        ) from None
 
 
 class RescueParallelEnv(ParallelEnv, EzPickle):
@@ -138,10 +117,12 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
         self._encoder.set_world(world)
         self._tables_of(world, world.next_cell)
 
-    def _tables_of(self, world: World, next_cell: Any) -> None:
+    def _tables_of(self, world: World, next_cell: Any, version: int = 0) -> None:
         """Per-cell action masks and info templates for the move table ``next_cell`` (the
-        world's, or the state's after debris fell or an obstacle opened)."""
+        world's, or the state's after debris fell or an obstacle opened: ``version`` is the
+        state's count of such changes, as the state changes its table in place)."""
         self._tables_source = next_cell
+        self._tables_version = version
         self._mask_info = [
             _frozen(np.array([int(d != core.NO_CELL) for d in dests], np.int8)) for dests in next_cell
         ]
@@ -220,9 +201,10 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
             self._use_world(world)
         else:  # the same layout: forget the last episode's debris, opened walls and spawns
             self._encoder.set_world(world)
-            if self._tables_source is not world.next_cell:
-                self._tables_of(world, world.next_cell)
         self._state = core.reset(world, entropy, fixed_roster=self.roster == "fixed")
+        new = self._state  # tables of its move table (debris may fall or a wall open at reset)
+        if new.next_cell is not self._tables_source or new.version != self._tables_version:
+            self._tables_of(world, new.next_cell, new.version)
         self._started = True
         state = self._state
         if self.roster == "fixed":
@@ -281,8 +263,8 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
 
         reported = live
         if self._has_events:
-            if state.next_cell is not self._tables_source:  # debris fell or an obstacle opened
-                self._tables_of(self.world, state.next_cell)
+            if state.version != self._tables_version:  # debris fell, an obstacle opened, a target spawned
+                self._tables_of(self.world, state.next_cell, state.version)
             if self.roster == "dynamic" and Event.JOIN in state.events:
                 reported = live + [a for a in self.possible_agents if state.events[index[a]] == Event.JOIN]
         pos, events, on_grid = state.pos, state.events, state.on_grid

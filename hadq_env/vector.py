@@ -12,6 +12,19 @@ agent of an environment terminates or truncates returns that environment's final
 observation; the *next* ``step`` call ignores its actions for that environment, resets
 it and returns the reset observation with reward 0, ``terminated = truncated = False``
 and the reset infos (``event`` = ``Event.NONE``). See ``docs/performance.md``.
+
+Scenarios with world events or per-episode layouts (the dynamic world) are stepped with
+the fixed-roster semantics of ``rescue_v0.parallel_env(..., roster="fixed")``: every agent
+keeps its row, agents off the grid are ``INACTIVE``, and an environment's episode ends when
+no agent is active and no join is pending, or at ``max_cycles``. Each environment is an
+episode of :mod:`hadq_env.core`, stepped in turn (a Python loop, not numpy), and draws its
+randomness as that ParallelEnv does: sub-env ``e`` owns a generator
+``gymnasium.utils.seeding.np_random(seed + e)``, made at the first reset from the reset's
+``seed`` (else the constructor's, else fresh entropy) and remade by every
+``reset(seed=...)``; each of its episodes, the autoresets included, draws from it the layout
+index (per-episode layouts only) and then the event-stream entropy, as ``reset()`` without
+a seed does. So sub-env ``e`` plays exactly the episodes of a ParallelEnv reset first with
+``seed + e`` and then without a seed.
 """
 
 from __future__ import annotations
@@ -22,11 +35,13 @@ from typing import Any, ClassVar
 
 import numpy as np
 from gymnasium import spaces
+from gymnasium.utils import seeding
 
-from hadq_env.core import Event, World
-from hadq_env.env import resolve_scenario
-from hadq_env.observations import MAX_MASKED_TARGETS, _static_grid, grid_channels
+from hadq_env import core
+from hadq_env.core import NO_CELL, STAY, Event, State, World
+from hadq_env.observations import MAX_MASKED_TARGETS, ObservationEncoder, grid_channels, static_grid
 from hadq_env.scenario import Scenario
+from hadq_env.scenarios import resolve as resolve_scenario
 
 __all__ = ["VECTOR_OBS_MODES", "RescueVectorEnv", "compatible"]
 
@@ -83,7 +98,8 @@ class RescueVectorEnv:
     ``scenario`` is what ``rescue_v0.parallel_env`` accepts, or a sequence of them with
     one per environment: they must share the map, agents and rules and may differ only
     in their targets (experiment 3's target counts), which are padded to the largest
-    count with targets that are never present."""
+    count with targets that are never present. A batch with world events or per-episode
+    layouts is stepped env by env by the core with the fixed roster (module docstring)."""
 
     metadata: ClassVar[dict[str, Any]] = {"name": "rescue_v0_vector", "autoreset_mode": _NEXT_STEP}
     # Dynamic state, one row per environment.
@@ -118,6 +134,10 @@ class RescueVectorEnv:
         self.num_envs = n_envs = int(num_envs)
         self.obs_mode = obs_mode
         scns, env_scn = _resolve_batch(scenario, n_envs, overrides)
+        self._core: _CoreBatch | None = None
+        if any(_is_dynamic(item) for item in scns):
+            self._init_core(scns, env_scn, seed)
+            return
         worlds = [World.from_scenario(s) for s in scns]
         _check_compatible(worlds)
         self.scenarios: tuple[Scenario, ...] = tuple(scns)
@@ -203,7 +223,7 @@ class RescueVectorEnv:
         # Observation layout (the ``grid`` channels of hadq_env.observations).
         self._n_types = len(w.types)
         self._n_channels = len(grid_channels(w))
-        self._static = _static_grid(w).reshape(self._n_channels, n_cells)
+        self._static = static_grid(w).reshape(self._n_channels, n_cells)
         self._target_channel = 3 + self._n_types + self._target_kind  # (S, n_t + 1)
         self._visited_channel = self._n_channels - 1
 
@@ -230,11 +250,45 @@ class RescueVectorEnv:
 
         self._eidx = np.arange(n_envs, dtype=np.int64)[:, None]
         self._aidx = np.arange(n, dtype=np.int64)[None, :]
-        self._agent_col = np.arange(n, dtype=np.int64)[:, None]
         self._not_self = ~np.eye(n, dtype=bool)
-        self._not_self3 = self._not_self[:, :, None]
+        # The collision table (see _resolve): per env * n_cells + cell, then one slot per
+        # agent for agents that want no cell, then one that nobody writes.
+        index_type = np.int8 if n < 2**5 else np.int16 if n < 2**13 else np.int32
+        self._wanter = np.full(n_envs * n_cells + n * n_envs + 1, -1, index_type)
+        self._stamp_max = int(np.iinfo(index_type).max) - n
+        self._stamp = -n
+        self._n_envs = np.int64(n_envs)
+        self._agent_row = np.repeat(np.arange(n, dtype=index_type)[:, None], n_envs, axis=1)
+        self._own_slot = n_envs * n_cells + np.arange(n * n_envs, dtype=np.int64).reshape(n, n_envs)
         self._alloc_state()
         self._reset_all()
+
+    def _init_core(self, scns: list[Scenario], env_scn: np.ndarray, seed: int | None) -> None:
+        """A dynamic batch: every environment stepped by the core (see :class:`_CoreBatch`)."""
+        batch = self._core = _CoreBatch(scns, env_scn, self.obs_mode, seed)
+        n_envs = self.num_envs
+        self.scenarios = tuple(scns)
+        self.worlds = tuple(batch.worlds)
+        self.scenario, self.world = scns[0], batch.world
+        self.possible_agents = list(self.scenario.agent_ids)
+        self.n_agents = n = batch.world.n_agents
+        self.n_actions = batch.world.n_actions
+        self.n_cells = batch.world.n_cells
+        self.n_targets_max = batch.world.n_targets
+        self.env_scenario = env_scn.copy()
+        self.env_scenario.setflags(write=False)
+        self.single_action_space = spaces.Discrete(self.n_actions)
+        self.action_space = spaces.MultiDiscrete(np.full((n_envs, n), self.n_actions, np.int64), seed=seed)
+        self.single_observation_space = batch.space
+        if isinstance(batch.space, spaces.Discrete):
+            self.observation_space = spaces.MultiDiscrete(np.full((n_envs, n), int(batch.space.n), np.int64))
+        else:
+            shape = (n_envs, n, *(batch.space.shape or ()))
+            self.observation_space = spaces.Box(0.0, 1.0, shape, np.float32)
+        self.single_observation_space.seed(seed)
+        self.observation_space.seed(seed)
+        batch.reset(None)
+        batch.pristine = True
 
     # ------------------------------------------------------------------ API
 
@@ -245,6 +299,9 @@ class RescueVectorEnv:
             self.action_space.seed(seed)
             self.observation_space.seed(seed)
             self.single_observation_space.seed(seed)
+        if self._core is not None:
+            self._core.reset(seed)
+            return self._core.observe(), self._core.infos()
         self._reset_all()
         return self._observe(), self._infos()
 
@@ -255,6 +312,9 @@ class RescueVectorEnv:
 
         Internally agent arrays are ``(n_agents, num_envs)`` so that every operation
         over agents runs along long contiguous rows."""
+        if self._core is not None:
+            rewards, terminated, truncated = self._core.step(self._check_shape(actions), self.possible_agents)
+            return self._core.observe(), rewards, terminated, truncated, self._core.infos()
         idx = self._pos * self.n_actions + self._check_actions(actions).T
         act = self._active
         pos = self._pos
@@ -330,9 +390,9 @@ class RescueVectorEnv:
         self._needs_reset = ~np.asarray(self._active.any(axis=0))
         return (
             self._observe(),
-            np.ascontiguousarray(rewards.T, dtype=np.float32),
-            np.ascontiguousarray(on_exit.T),
-            np.ascontiguousarray(truncated.T),
+            _env_major(rewards, np.float32),
+            _env_major(on_exit),
+            _env_major(truncated),
             self._infos(),
         )
 
@@ -342,7 +402,9 @@ class RescueVectorEnv:
     @property
     def active(self) -> np.ndarray:
         """``(num_envs, n_agents)`` bool: agents still in their episode (a copy)."""
-        return np.ascontiguousarray(self._active.T)
+        if self._core is not None:
+            return np.array([state.active for state in self._core.states], bool)
+        return _env_major(self._active)
 
     # ------------------------------------------------------------------ rules
 
@@ -358,33 +420,66 @@ class RescueVectorEnv:
         """(moving, collided): movers that stay unblocked after same-cell, swap and
         into-a-stationary-occupant conflicts are resolved to a fixed point, and every
         agent that collides (blocked, or run into while standing still without bumping).
-        Pairwise arrays are ``[i, j, env]``."""
+
+        No pair of agents is compared. Cells are keyed ``env * n_cells + cell`` and one
+        table, filled by one scatter, says which agent of the env wants each cell this
+        step (entries are ``stamp + agent index``, so entries of earlier steps read as
+        "nobody" and the table is never cleared; agents that want no cell write a slot of
+        their own). Reading it back at the wanted cells finds the cells wanted twice;
+        reading it at the agents' own cells finds who wants to move into each agent. The
+        blocked chains then grow from a frontier over the few agents involved: each round
+        looks up only the agents that just became stationary."""
         n = self.n_agents
         if n == 1:
             return mover, None
-        # Non-checked agents get distinct negative cells so that they match nothing.
-        dchk = np.where(checked, dest, -2 - self._agent_col)
-        here = np.where(act, pos, -1)
-        same = (dchk[:, None, :] == dchk[None, :, :]) & self._not_self3
-        occ = dchk[:, None, :] == here[None, :, :]  # occ[i, j]: j stands where i wants to go
-        blocked = same.any(axis=1)
-        if occ.any():
-            # A swap with a checked mover (one leaving through the open exit does not count).
-            swap = occ & checked[None, :, :] & (dest[None, :, :] == pos[:, None, :])
-            blocked |= swap.any(axis=1)
-            moving = mover & ~blocked
-            for _ in range(n):
-                stuck = moving & (occ & ~moving[None, :, :]).any(axis=1)
-                if not stuck.any():
-                    break
-                moving &= ~stuck
-                blocked |= stuck
-        else:
-            moving = mover & ~blocked
+        table = self._wanter
+        stamp = self._stamp + n
+        if stamp > self._stamp_max:  # the entries would overflow: forget every earlier step
+            table.fill(-1)
+            stamp = 0
+        self._stamp = stamp
+        mine = self._agent_row + table.dtype.type(stamp)
+        want = np.where(checked, dest + self._env_cell, self._own_slot)
+        table[want] = mine
+        dup = table[want] != mine  # another agent wrote the same cell after it
+        here = np.where(act, pos + self._env_cell, -1)  # -1: a slot nobody writes
+        wanter = table[here]
+        wanted = wanter >= stamp
+        has_dup = dup.any()
+        if not (has_dup or wanted.any()):
+            return mover, None
+        # Agents are numbered ``i * num_envs + env`` from here on.
+        n_envs = self._n_envs
+        want, here = want.reshape(-1), here.reshape(-1)
+        occupied = np.flatnonzero(wanted)  # agents whose cell another agent wants
+        w = (wanter.reshape(-1)[occupied] - stamp) * n_envs + occupied % n_envs
+        wanted_by = np.full(here.size, -1, np.int64)
+        wanted_by[occupied] = w
+        blocked = np.zeros(here.size, bool)
+        if has_dup:
+            loser = np.flatnonzero(dup)
+            blocked[loser] = True
+            blocked[(table[want[loser]] - stamp) * n_envs + loser % n_envs] = True  # the one left
+        # Swaps among checked movers (one leaving through the open exit does not count).
+        swap = want[occupied] == here[w]
+        blocked[occupied[swap]] = True
+        blocked[w[swap]] = True
+        moving = mover.reshape(-1) & ~blocked
+        # Moves into a cell whose occupant stays put, from the stationary agents outwards.
+        still = ~moving[occupied]
+        frontier = w[still]
+        while len(frontier):
+            frontier = frontier[moving[frontier]]
+            moving[frontier] = False
+            blocked[frontier] = True
+            frontier = wanted_by[frontier]
+            frontier = frontier[frontier >= 0]
         if not blocked.any():
-            return moving, None
-        run_into = (occ & blocked[:, None, :]).any(axis=0) & ~moving & ~bump
-        return moving, blocked | run_into
+            return moving.reshape(mover.shape), None
+        # An agent standing still (not bumping) that another wanted to move into is run
+        # into: every agent that wanted its cell is blocked by now.
+        blocked[occupied[still & ~bump.reshape(-1)[occupied]]] = True
+        return moving.reshape(mover.shape), blocked.reshape(mover.shape)
 
     def _targets(
         self, hit: np.ndarray, new_pos: np.ndarray, act: np.ndarray, events: np.ndarray
@@ -481,7 +576,8 @@ class RescueVectorEnv:
         self._vcount[e] = 0
         self._t[e] = 0
 
-    def _check_actions(self, actions: Any) -> np.ndarray:
+    def _check_shape(self, actions: Any) -> np.ndarray:
+        """``actions`` as an int64 ``(num_envs, n_agents)`` array, or a ValueError."""
         a = np.asarray(actions)
         shape = (self.num_envs, self.n_agents)
         if a.shape != shape:
@@ -490,6 +586,10 @@ class RescueVectorEnv:
             if a.dtype == bool or not np.issubdtype(a.dtype, np.integer):
                 raise ValueError(f"RescueVectorEnv.step: actions must be integers, got dtype {a.dtype}")
             a = a.astype(np.int64)
+        return a
+
+    def _check_actions(self, actions: Any) -> np.ndarray:
+        a = self._check_shape(actions)
         if (a.view(np.uint64) >= self.n_actions).any():  # negatives wrap to huge values
             live = (self._active & ~self._needs_reset).T
             bad = live & ((a < 0) | (a >= self.n_actions))
@@ -505,7 +605,7 @@ class RescueVectorEnv:
     # ------------------------------------------------------------------ observations
 
     def _observe(self) -> np.ndarray:
-        self._pos_env = pos = np.ascontiguousarray(self._pos.T)  # (E, N), shared with infos
+        self._pos_env = pos = _env_major(self._pos)  # (E, N), shared with infos
         if self.obs_mode == "position":
             return pos.copy()
         if self.obs_mode == "position_targets":
@@ -543,9 +643,27 @@ class RescueVectorEnv:
         e, n = pos.shape
         return {
             "position": self._cell_rc.take(pos).view(np.int64).reshape(e, n, 2),
-            "event": np.ascontiguousarray(self._events.T),
+            "event": _env_major(self._events),
             "action_mask": self._cell_mask.take(pos).view(np.int8).reshape(e, n, -1)[:, :, : self.n_actions],
+            "active": _env_major(self._on_grid).view(np.int8),
+            "layout": np.full((e, n), -1, np.int64),
         }
+
+
+_LAYOUT_CACHE = 256  # per-episode layouts kept built, shared by the envs of a batch
+
+
+def _env_major(a: np.ndarray, dtype: Any = None) -> np.ndarray:
+    """A fresh ``(num_envs, n_agents)`` copy of an internal ``(n_agents, num_envs)`` array.
+    A speed trick: with few agents and many envs, one strided copy per agent is about four
+    times faster than numpy's generic transposing copy."""
+    n, e = a.shape
+    if n > 4 or e < 256:
+        return np.array(a.T, dtype=dtype, order="C")
+    out = np.empty((e, n), dtype or a.dtype)
+    for i in range(n):
+        out[:, i] = a[i]
+    return out
 
 
 def _resolve_batch(
@@ -592,6 +710,11 @@ def compatible(a: Scenario, b: Scenario) -> bool:
     return True
 
 
+def _is_dynamic(scn: Scenario) -> bool:
+    """World events or per-episode layouts: stepped by the core, with the fixed roster."""
+    return bool(scn.events) or scn.layout_mode != "fixed"
+
+
 def _check_compatible(worlds: list[World]) -> None:
     first = worlds[0]
     for s, w in enumerate(worlds[1:], start=1):
@@ -614,3 +737,149 @@ def _check_compatible(worlds: list[World]) -> None:
                     f"RescueVectorEnv: scenario {w.scenario.name!r} (distinct scenario {s}) differs from "
                     f"{first.scenario.name!r} in rewards.{name}; a batch may differ only in its targets"
                 )
+
+
+class _CoreBatch:
+    """The sub-environments of a dynamic batch (world events or per-episode layouts), each
+    an episode of :mod:`hadq_env.core` stepped in turn with the fixed-roster semantics, its
+    results packed into the arrays of :class:`RescueVectorEnv`. A Python loop over the
+    environments: the rules of the dynamic world (eligible cells, reachability of debris,
+    waiting events, joins and recalls) stay in one place, the core."""
+
+    def __init__(self, scns: list[Scenario], env_scn: np.ndarray, obs_mode: str, seed: int | None) -> None:
+        self.scenarios = scns
+        self.env_scn = env_scn
+        self.obs_mode = obs_mode
+        self.num_envs = n_envs = len(env_scn)
+        self.seed = seed
+        self.worlds = [World.from_scenario(s) for s in scns]  # each scenario's representative layout
+        first = self.worlds[0]
+        for s, w in enumerate(self.worlds[1:], start=1):
+            for name in ("rows", "cols", "n_actions", "types", "kinds", "agent_type", "n_targets"):
+                if getattr(w, name) != getattr(first, name):
+                    raise ValueError(
+                        f"RescueVectorEnv: scenario {w.scenario.name!r} (distinct scenario {s}) differs from "
+                        f"{first.scenario.name!r} in {name}; a dynamic batch must share its arrays' shapes"
+                    )
+        self.world = first
+        self.encoders = [ObservationEncoder(self.worlds[int(s)], obs_mode) for s in env_scn]
+        self.space = self.encoders[0].space
+        self._layouts: dict[tuple[int, int], World] = {}
+        self.rngs: list[np.random.Generator | None] = [None] * n_envs
+        self.env_world: list[World] = [self.worlds[int(s)] for s in env_scn]
+        self.states: list[State] = []
+        self.needs_reset = np.zeros(n_envs, bool)
+        only = STAY if first.n_actions > STAY else 0
+        self.inactive_mask = np.array([int(a == only) for a in range(first.n_actions)], np.int8)
+        self.pristine = False
+
+    def reset(self, seed: int | None) -> None:
+        """Start every environment's episode: sub-env ``e``'s generator is seeded with
+        ``seed + e`` (``seed``: this call's, else the constructor's at the first reset, else
+        fresh entropy); without a seed each continues its own generator. Right after
+        construction, ``reset()`` without a seed keeps the episodes already drawn."""
+        if seed is None and self.pristine:
+            self.pristine = False
+            return
+        base = seed if seed is not None else self.seed if not self.states else None
+        self.states = [self._reset_env(e, base) for e in range(self.num_envs)]
+        self.needs_reset[:] = False
+        self.pristine = False
+
+    def _reset_env(self, e: int, base: int | None) -> State:
+        """A new episode of env ``e``, drawn as ``parallel_env(...).reset(seed=base + e)``
+        would (``base`` None: the env's own generator goes on)."""
+        if base is not None or self.rngs[e] is None:
+            self.rngs[e], _ = seeding.np_random(None if base is None else base + e)
+        rng = self.rngs[e]
+        assert rng is not None
+        s = int(self.env_scn[e])
+        scn = self.scenarios[s]
+        world = self.worlds[s]
+        if scn.layout_mode == "per_episode":
+            if scn.num_layouts is None:
+                index = int(rng.integers(2**24))
+            else:
+                index = scn.start_layout + int(rng.integers(scn.num_layouts))
+            world = self._layout(s, index)
+        entropy = int(rng.integers(2**63))
+        self.env_world[e] = world
+        self.encoders[e].set_world(world)  # also on the same layout: forget the last episode's changes
+        return core.reset(world, entropy, fixed_roster=True)
+
+    def _layout(self, s: int, index: int) -> World:
+        key = (s, index)
+        world = self._layouts.get(key)
+        if world is None:
+            if len(self._layouts) >= _LAYOUT_CACHE:
+                self._layouts.pop(next(iter(self._layouts)))
+            scn = self.scenarios[s]
+            world = self._layouts[key] = World.from_scenario(scn, scn.layout_at(index), index)
+        return world
+
+    def step(
+        self, actions: np.ndarray, possible_agents: list[str]
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """One step of every environment (a reset for those that ended in the previous
+        step); returns ``(rewards, terminated, truncated)``, each ``(num_envs, n_agents)``."""
+        n_envs, n = actions.shape
+        rewards = np.zeros((n_envs, n), np.float32)
+        terminated = np.zeros((n_envs, n), bool)
+        truncated = np.zeros((n_envs, n), bool)
+        n_actions = self.world.n_actions
+        for e in range(n_envs):  # validate first, so that a bad action changes nothing
+            if self.needs_reset[e]:
+                continue
+            active = self.states[e].active
+            for i in range(n):
+                if active[i] and not 0 <= actions[e, i] < n_actions:
+                    raise ValueError(
+                        f"RescueVectorEnv.step: action for agent {possible_agents[i]!r} in env {e} is out "
+                        f"of range: {int(actions[e, i])} not in [0, {n_actions})"
+                    )
+        rows = actions.tolist()
+        for e in range(n_envs):
+            if self.needs_reset[e]:
+                self.states[e] = self._reset_env(e, None)
+                self.needs_reset[e] = False
+                continue
+            state = self.states[e]
+            r, term, trunc = core.step(self.env_world[e], state, rows[e])
+            rewards[e] = r
+            terminated[e] = term
+            truncated[e] = trunc
+            self.needs_reset[e] = state.over
+        return rewards, terminated, truncated
+
+    def observe(self) -> np.ndarray:
+        space = self.space
+        shape = (self.num_envs, len(self.states[0].pos), *(space.shape or ()))
+        obs = np.zeros(shape, space.dtype)
+        for e, state in enumerate(self.states):
+            encode = self.encoders[e].encode
+            for i in range(len(state.pos)):
+                if state.on_grid[i] or state.events[i] != Event.INACTIVE:
+                    obs[e, i] = encode(state, i)
+                elif self.obs_mode in ("position", "position_targets"):
+                    obs[e, i] = encode(state, i)  # its cell (position_targets: with the targets)
+        return obs
+
+    def infos(self) -> dict[str, np.ndarray]:
+        n_envs, n = self.num_envs, len(self.states[0].pos)
+        cols = self.world.cols
+        position = np.zeros((n_envs, n, 2), np.int64)
+        event = np.zeros((n_envs, n), np.int8)
+        mask = np.zeros((n_envs, n, self.world.n_actions), np.int8)
+        active = np.zeros((n_envs, n), np.int8)
+        layout = np.zeros((n_envs, n), np.int64)
+        for e, state in enumerate(self.states):
+            layout[e] = self.env_world[e].layout_index
+            for i, cell in enumerate(state.pos):
+                position[e, i] = divmod(cell, cols)
+                event[e, i] = state.events[i]
+                active[e, i] = state.on_grid[i]
+                if not state.on_grid[i] and state.events[i] == Event.INACTIVE:
+                    mask[e, i] = self.inactive_mask
+                else:
+                    mask[e, i] = [d != NO_CELL for d in state.next_cell[cell]]
+        return {"position": position, "event": event, "action_mask": mask, "active": active, "layout": layout}
