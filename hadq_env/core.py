@@ -523,7 +523,8 @@ def visit_targets(
     bonus: list[float] | None = None
     worker_ids = {i for i, _ in workers}
     for i, j in visits:
-        bonus = _visit(world, state, events, rewards, before, i, j, i in worker_ids, bonus)
+        if (state.present >> j) & 1:  # rubble removed by an earlier worker leaves the others as they are
+            bonus = _visit(world, state, events, rewards, before, i, j, i in worker_ids, bonus)
     return bonus
 
 

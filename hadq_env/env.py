@@ -287,6 +287,8 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
                 infos[a] = info = cell_info[c].copy()
                 info["event"] = events[i]
                 info["active"] = _OFF_GRID
+                if state.rubble and "action_mask" in info:
+                    info["action_mask"] = self._mask_of(i)
             else:
                 obs[a], infos[a] = self._inactive(i)
             rew[a] = rewards[i]

@@ -13,7 +13,8 @@ observation; the *next* ``step`` call ignores its actions for that environment, 
 it and returns the reset observation with reward 0, ``terminated = truncated = False``
 and the reset infos (``event`` = ``Event.NONE``). See ``docs/performance.md``.
 
-Scenarios with world events or per-episode layouts (the dynamic world) are stepped with
+Scenarios with world events, per-episode layouts or ordered, timed or blocking target
+kinds (the dynamic world) are stepped with
 the fixed-roster semantics of ``rescue_v0.parallel_env(..., roster="fixed")``: every agent
 keeps its row, agents off the grid are ``INACTIVE``, and an environment's episode ends when
 no agent is active and no join is pending, or at ``max_cycles``. Each environment is an
@@ -38,7 +39,7 @@ from gymnasium import spaces
 from gymnasium.utils import seeding
 
 from hadq_env import core
-from hadq_env.core import NO_CELL, STAY, Event, State, World
+from hadq_env.core import STAY, Event, State, World
 from hadq_env.observations import MAX_MASKED_TARGETS, ObservationEncoder, grid_channels, static_grid
 from hadq_env.scenario import Scenario
 from hadq_env.scenarios import resolve as resolve_scenario
@@ -711,8 +712,10 @@ def compatible(a: Scenario, b: Scenario) -> bool:
 
 
 def _is_dynamic(scn: Scenario) -> bool:
-    """World events or per-episode layouts: stepped by the core, with the fixed roster."""
-    return bool(scn.events) or scn.layout_mode != "fixed"
+    """World events, per-episode layouts, or ordered, timed or blocking target kinds: stepped
+    by the core, with the fixed roster."""
+    special = any(k.order or k.within is not None or k.blocking for k in scn.target_kinds.values())
+    return bool(scn.events) or scn.layout_mode != "fixed" or special
 
 
 def _check_compatible(worlds: list[World]) -> None:
@@ -740,7 +743,8 @@ def _check_compatible(worlds: list[World]) -> None:
 
 
 class _CoreBatch:
-    """The sub-environments of a dynamic batch (world events or per-episode layouts), each
+    """The sub-environments of a dynamic batch (world events, per-episode layouts, ordered,
+    timed or blocking kinds), each
     an episode of :mod:`hadq_env.core` stepped in turn with the fixed-roster semantics, its
     results packed into the arrays of :class:`RescueVectorEnv`. A Python loop over the
     environments: the rules of the dynamic world (eligible cells, reachability of debris,
@@ -881,5 +885,5 @@ class _CoreBatch:
                 if not state.on_grid[i] and state.events[i] == Event.INACTIVE:
                     mask[e, i] = self.inactive_mask
                 else:
-                    mask[e, i] = [d != NO_CELL for d in state.next_cell[cell]]
+                    mask[e, i] = core.action_mask(self.env_world[e], state, i)
         return {"position": position, "event": event, "action_mask": mask, "active": active, "layout": layout}

@@ -371,3 +371,20 @@ def test_a_victim_spawning_behind_rubble_is_reached_once_the_rubble_is_cleared()
     s = run.step(M_0=STAY, H_0=LEFT)
     assert s.event("H_0") is Event.CLEAR
     assert s.rewards["H_0"] == 10.0
+
+
+def test_rubble_removed_by_the_first_worker_leaves_the_next_one_standing() -> None:
+    run = Runner(
+        """
+        .M..
+        MrH@
+        """,
+        target_kinds={"r": RUBBLE},
+        allow_stay=True,
+    )
+    assert run.env.possible_agents == ["M_0", "M_1", "H_0"]
+    s = run.step(M_0=DOWN, M_1=RIGHT, H_0=STAY)
+    assert s.event("M_0") is Event.CLEAR  # first in possible_agents order
+    assert s.event("M_1") is Event.STAY  # nothing left to work on
+    assert s.rewards == {"M_0": 10.0, "M_1": -1.0, "H_0": -1.0}
+    assert (s.pos("M_0"), s.pos("M_1")) == ((0, 1), (1, 0))

@@ -1,11 +1,11 @@
 """RescueVectorEnv on the dynamic world against ``parallel_env(..., roster="fixed")``.
 
 Random scenarios (those of the static differential test) get random world events (spawn,
-debris, open, join, leave; at a step or at a rate, on fixed or random cells) and, in half
-the cases, per-episode layouts from a level set or an unlimited one, with random targets and
-obstacles. Sub-env ``e`` of a batch built or reset with ``seed`` plays the episodes of a
-ParallelEnv reset with ``seed + e`` and then without a seed; everything is compared step
-for step, across autoresets.
+debris, open, join, leave; at a step or at a rate, on fixed or random cells), kinds made
+ordered, timed or blocking (rubble), and, in half the cases, per-episode layouts from a
+level set or an unlimited one, with random targets and obstacles. Sub-env ``e`` of a batch
+built or reset with ``seed`` plays the episodes of a ParallelEnv reset with ``seed + e`` and
+then without a seed; everything is compared step for step, across autoresets.
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from test_vector import scenario_batches
 
-from hadq_env import Event, Scenario, rescue_v0
+from hadq_env import Event, Scenario, TargetKind, rescue_v0
 from hadq_env.scenarios import MAPS_DIR
 from hadq_env.vector import RescueVectorEnv
 
@@ -56,7 +56,22 @@ def dynamic_scenarios(draw: st.DrawFn) -> Scenario:
         fields["num_layouts"] = draw(st.sampled_from([None, 1, 3]))
         fields["random_obstacles"] = draw(st.sampled_from([0.0, 0.1, 0.25]))
         fields["random_targets"] = {k: draw(st.integers(0, 2)) for k in base.random_targets}
-    assume(events or "layout_mode" in fields)  # static worlds take the vectorised path
+    special = {}  # some kinds made ordered, timed or rubble
+    for k, spec in base.target_kinds.items():
+        if draw(st.booleans()):
+            order: tuple[str, ...] = ()
+            if draw(st.booleans()):
+                pick = st.sampled_from(spec.clear_by)
+                order = tuple(draw(st.lists(pick, min_size=spec.needs, max_size=spec.needs)))
+            within = draw(st.sampled_from([None, 1, 3]))
+            blocking = draw(st.booleans())
+            if order or within is not None or blocking:
+                special[k] = TargetKind(
+                    spec.clear_by, spec.needs, order=order, within=within, blocking=blocking
+                )
+    if special:
+        fields["target_kinds"] = {**base.target_kinds, **special}
+    assume(events or "layout_mode" in fields or special)  # static worlds take the vectorised path
     try:
         scn = base.replace(**fields)
         scn.parsed  # noqa: B018 - builds (and checks) the representative layout
@@ -179,7 +194,9 @@ def test_events_joins_and_recalls_in_the_batch_arrays() -> None:
     assert infos["event"][1].tolist() == infos["event"][0].tolist()  # no randomness involved
 
 
-@pytest.mark.parametrize("name", ["aftershock.toml", "level_set.toml"])
+@pytest.mark.parametrize(
+    "name", ["aftershock.toml", "level_set.toml", "collapsed_building.toml", "stretcher.toml"]
+)
 @pytest.mark.parametrize("obs_mode", ["position", "grid"])
 def test_example_scenarios_match_the_fixed_roster_parallel_env(name: str, obs_mode: str) -> None:
     scn = Scenario.from_toml(MAPS_DIR / name).replace(max_cycles=25)  # several autoresets
