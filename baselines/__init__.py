@@ -1,6 +1,14 @@
-"""Baselines for hadq-env: the paper's independent tabular Q-learners and its three experiments.
+"""Baselines for hadq-env, run from a checkout. The modules at this level are the commands:
 
-Run from a checkout: ``python -m baselines.reproduce`` (all three experiments and the report),
-or ``python -m baselines.experiment1`` / ``experiment2`` / ``experiment3``. The learner is
-:mod:`baselines.qlearning`; how runs are executed is :mod:`baselines.backends`.
+- ``python -m baselines.experiment1`` / ``experiment2`` / ``experiment3``: the paper's three
+  experiments with independent tabular Q-learners; ``python -m baselines.reproduce`` runs all
+  three and writes the report.
+- ``python -m baselines.sb3_ppo`` / ``rllib_ppo`` / ``torchrl_ippo``: deep-RL training with
+  Stable-Baselines3, Ray RLlib and TorchRL.
+
+Behind them are two packages. :mod:`baselines.paper` is the experiment pipeline: the learners
+(``qlearning``, ``vector_qlearning``), how runs are executed (``backends``, ``ray_backend``),
+the data they pass (``runs``), the saved runs (``store``), statistics, plots, the report and
+the experiments' definitions. :mod:`baselines.deep_rl` holds the training scripts and what
+they share. :mod:`baselines.cli`, the dataclass-to-command-line bridge, serves both.
 """

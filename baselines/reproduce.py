@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import sys
 
-from baselines.experiments import EXPERIMENTS, main
+from baselines.paper.experiments import EXPERIMENTS, main
 
 if __name__ == "__main__":
     sys.exit(main(list(EXPERIMENTS), prog="python -m baselines.reproduce", description=__doc__))

@@ -16,11 +16,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from baselines.backends import RunSpec, run_spec
 from baselines.cli import parse_seeds
-from baselines.experiments import build_specs
-from baselines.qlearning import QConfig, greedy_rollout, train
-from baselines.stats import diff_ci, mean_ci, t_quantile
+from baselines.paper.backends import run_spec
+from baselines.paper.experiments import build_specs
+from baselines.paper.qlearning import QConfig, greedy_rollout, train
+from baselines.paper.runs import RunSpec
+from baselines.paper.stats import diff_ci, mean_ci, t_quantile
 from hadq_env import Event, Scenario
 from hadq_env.core import World, reset, step
 
@@ -363,7 +364,7 @@ def test_build_specs_experiment3_layout_follows_the_seed() -> None:
 def _synthetic(
     experiment: str, seeds: list[int], totals: object, greedy: object
 ) -> list[tuple[RunSpec, object]]:
-    from baselines.backends import RunResult
+    from baselines.paper.runs import RunResult
 
     out = []
     for spec in build_specs(experiment, seeds, 20, QConfig(), targets=[2, 4, 6, 8]):
@@ -384,7 +385,7 @@ def _synthetic(
 
 
 def _claims(tmp_path: Path, exp1: object, exp2: object, per_target: dict[int, float]) -> dict[str, str]:
-    from baselines.report import write_outputs
+    from baselines.paper.report import write_outputs
 
     seeds = [0, 1, 2, 3]
     results: dict[str, dict[str, list[tuple[RunSpec, object]]]] = {
@@ -435,7 +436,7 @@ def test_a_registered_backend_plugs_into_the_scripts(
     order, and its runs are kept apart from the scalar learner's (another ``learner``)."""
     import types
 
-    from baselines import backends
+    from baselines.paper import backends
 
     seen: dict[str, object] = {}
 

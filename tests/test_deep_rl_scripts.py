@@ -1,5 +1,5 @@
 """The shared parts of the deep-RL baseline scripts, without torch: their command lines
-(``baselines.cli.parse_dataclass``) and their ``results.json`` (``baselines.training_report``)."""
+(``baselines.cli.parse_dataclass``) and their ``results.json`` (``baselines.deep_rl.training_report``)."""
 
 from __future__ import annotations
 
@@ -11,9 +11,9 @@ from pathlib import Path
 
 import pytest
 
-from baselines import training_report
 from baselines.cli import field_docs, parse_dataclass
-from baselines.training_report import against_random, write_results
+from baselines.deep_rl import training_report
+from baselines.deep_rl.training_report import against_random, write_results
 from hadq_env import Scenario, rescue_v0
 from hadq_env.core import RIGHT
 from hadq_env.integrations import episode_returns, random_policy, summarize
@@ -57,7 +57,7 @@ def test_parse_dataclass_optional_int_and_help(capsys: pytest.CaptureFixture[str
 @pytest.mark.parametrize("script", SCRIPTS)
 def test_script_flags(script: str) -> None:
     """Every field of each script's Config is a flag with a help text; ``--max-cycles`` is an int."""
-    module = importlib.import_module(f"baselines.{script}")
+    module = importlib.import_module(f"baselines.deep_rl.{script}")
     defaults = module.parse_args([])
     assert defaults == module.Config()
     assert defaults.max_cycles is None
@@ -71,7 +71,7 @@ def test_write_results(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
     monkeypatch.setattr(training_report.metadata, "version", lambda name: f"v-{name}")
-    rllib = importlib.import_module("baselines.rllib_ppo")
+    rllib = importlib.import_module("baselines.deep_rl.rllib_ppo")
     config = rllib.Config(eval_episodes=3)
     scenario = Scenario.from_ascii("H.@\n", shaping=0.0, max_cycles=5, name="tiny")
     evaluation = {

@@ -6,9 +6,10 @@ import math
 
 import numpy as np
 
-from baselines.backends import BackendOptions, RunSpec, get_backend, run_spec
-from baselines.qlearning import QConfig, greedy_rollout, train
-from baselines.vector_qlearning import VECTOR, _batches, train_batch
+from baselines.paper.backends import BackendOptions, get_backend, run_spec
+from baselines.paper.qlearning import QConfig, greedy_rollout, train
+from baselines.paper.runs import RunSpec
+from baselines.paper.vector_qlearning import VECTOR, _batches, train_batch
 from hadq_env import Event, Scenario, scenarios
 
 SMALL = """

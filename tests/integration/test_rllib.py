@@ -29,7 +29,7 @@ def local_ray():
 def test_ppo_learns_the_corridor_with_one_module_per_type(
     local_ray, corridor_toml, tmp_path, assert_beats_random
 ):
-    from baselines import rllib_ppo
+    from baselines.deep_rl import rllib_ppo
 
     out = tmp_path / "out"
     argv = ["--scenario", str(corridor_toml), "--iterations", "8", "--batch-size", "500"]

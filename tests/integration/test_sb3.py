@@ -19,7 +19,7 @@ pytestmark = pytest.mark.integration
 
 
 def test_ppo_learns_the_corridor(corridor_toml, tmp_path, assert_beats_random):
-    from baselines import sb3_ppo
+    from baselines.deep_rl import sb3_ppo
 
     out = tmp_path / "out"
     argv = ["--scenario", str(corridor_toml), "--timesteps", "8000", "--n-steps", "64"]

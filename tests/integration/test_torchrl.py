@@ -81,7 +81,7 @@ def test_without_live_actions_the_env_rejects_actions_for_departed_agents(corrid
 
 
 def test_ippo_learns_the_corridor(corridor_toml, tmp_path, assert_beats_random):
-    from baselines import torchrl_ippo
+    from baselines.deep_rl import torchrl_ippo
 
     out = tmp_path / "out"
     argv = ["--scenario", str(corridor_toml), "--iterations", "10", "--frames", "400"]

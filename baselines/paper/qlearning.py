@@ -21,48 +21,19 @@ the same IEEE doubles as numpy would, and the final tables are returned as numpy
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
+from baselines.paper.runs import QConfig
 from hadq_env import rescue_v0
 from hadq_env.scenario import Scenario
 
 __all__ = ["GreedyRollout", "QConfig", "TrainResult", "greedy_rollout", "train"]
 
 QTable = list[list[float]]
-
-
-@dataclass(frozen=True)
-class QConfig:
-    """Hyper-parameters of the independent Q-learners (paper values by default)."""
-
-    alpha: float = 0.01
-    """learning rate (paper: 0.01)"""
-    gamma: float = 0.9
-    """discount factor (paper: 0.9)"""
-    epsilon: float = 0.1
-    """probability of a uniformly random action, else greedy with random tie-break (paper: 0.1)"""
-    obs_mode: str = "position"
-    """tabular state: 'position' (the agent's cell, paper) or 'position_targets' (cell + present targets)"""
-
-    def __post_init__(self) -> None:
-        if not 0.0 < self.alpha <= 1.0:
-            raise ValueError(f"QConfig.alpha must be in (0, 1], got {self.alpha!r}")
-        if not 0.0 <= self.gamma <= 1.0:
-            raise ValueError(f"QConfig.gamma must be in [0, 1], got {self.gamma!r}")
-        if not 0.0 <= self.epsilon <= 1.0:
-            raise ValueError(f"QConfig.epsilon must be in [0, 1], got {self.epsilon!r}")
-        if self.obs_mode not in ("position", "position_targets"):
-            raise ValueError(
-                f"QConfig.obs_mode must be 'position' or 'position_targets', got {self.obs_mode!r}"
-            )
-
-    def to_dict(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
 
 
 @dataclass

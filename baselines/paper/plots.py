@@ -5,7 +5,6 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
 
 import matplotlib
 
@@ -16,7 +15,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.axes import Axes
 
-from baselines.stats import curve_ci, diff_ci
+from baselines.paper.stats import curve_ci, diff_ci
 from hadq_env import core
 from hadq_env.core import Event, World
 
@@ -24,7 +23,6 @@ __all__ = ["log_bins", "plot_learning_curves", "plot_plan", "plot_targets"]
 
 DPI = 100
 AGENT_COLOURS = ("#e6b800", "#2ca02c", "#1f77b4", "#d62728", "#9467bd", "#8c564b")
-KIND_COLOURS = ("#d62728", "#1f77b4", "#ff7f0e", "#9467bd", "#17becf", "#8c564b")
 
 
 def log_bins(curves: np.ndarray, n_bins: int = 60) -> tuple[np.ndarray, np.ndarray]:
@@ -119,46 +117,15 @@ def plot_targets(
 
 
 def _background(ax: Axes, world: World) -> None:
-    """The map at the start of an episode: ``hadq_env.render.rgb_array`` when it is available,
-    else the same look drawn with matplotlib from the world's tables."""
+    """The map at the start of an episode, as ``hadq_env.render.rgb_array`` draws it, with each
+    target's kind written beside it."""
     from hadq_env import render
 
-    state = core.reset(world)
     extent = (-0.5, world.cols - 0.5, world.rows - 0.5, -0.5)
-    try:
-        frame: Any = render.rgb_array(world, state)
-    except NotImplementedError:
-        frame = None
     for j, cell in enumerate(world.target_cell):
         r, c = divmod(cell, world.cols)
         ax.text(c + 0.32, r - 0.3, world.kinds[world.target_kind[j]], fontsize=7, ha="center", va="center")
-    if frame is not None:
-        ax.imshow(frame, extent=extent, interpolation="nearest")
-        return
-    ax.set_facecolor("white")
-    for cell in range(world.n_cells):
-        r, c = divmod(cell, world.cols)
-        if world.obstacle[cell]:
-            ax.add_patch(plt.Rectangle((c - 0.5, r - 0.5), 1, 1, color="black"))
-    er, ec = divmod(world.exit_cell, world.cols)
-    ax.add_patch(plt.Circle((ec, er), 0.38, color="#1f5fd6"))
-    for j, cell in enumerate(world.target_cell):
-        r, c = divmod(cell, world.cols)
-        kind = world.target_kind[j]
-        if world.needs[kind] > 1:
-            ax.add_patch(plt.Circle((c, r), 0.3, color="black"))
-        else:
-            tri = [(c, r - 0.35), (c - 0.33, r + 0.28), (c + 0.33, r + 0.28)]
-            ax.add_patch(plt.Polygon(tri, color=KIND_COLOURS[kind % len(KIND_COLOURS)]))
-    for i, cell in enumerate(world.starts):
-        r, c = divmod(cell, world.cols)
-        colour = AGENT_COLOURS[world.agent_type[i] % len(AGENT_COLOURS)]
-        ax.add_patch(plt.Rectangle((c - 0.35, r - 0.35), 0.7, 0.7, color=colour, ec="black", lw=0.6))
-    ax.set_xlim(extent[0], extent[1])
-    ax.set_ylim(extent[2], extent[3])
-    ax.set_xticks(np.arange(-0.5, world.cols, 1), minor=True)
-    ax.set_yticks(np.arange(-0.5, world.rows, 1), minor=True)
-    ax.grid(which="minor", color="#cccccc", lw=0.5)
+    ax.imshow(render.rgb_array(world, core.reset(world)), extent=extent, interpolation="nearest")
 
 
 def plot_plan(

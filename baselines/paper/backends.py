@@ -36,7 +36,7 @@ defaults to :data:`DEFAULT_BACKEND`. ``run`` receives every spec of a call at on
 batched backend may group them freely (e.g. all seeds and target counts of one map).
 
 The ``scalar`` backend here runs :func:`run_spec` (the readable learner of
-:mod:`baselines.qlearning` plus a greedy evaluation) in worker processes.
+:mod:`baselines.paper.qlearning` plus a greedy evaluation) in worker processes.
 """
 
 from __future__ import annotations
@@ -51,53 +51,17 @@ from dataclasses import dataclass, field
 from multiprocessing import get_context
 from typing import Any
 
-from baselines.qlearning import QConfig, greedy_rollout, train
-from hadq_env.scenario import Scenario
+from baselines.paper.qlearning import greedy_rollout, train
+from baselines.paper.runs import RunResult, RunSpec
 
 __all__ = [
     "BACKENDS",
     "DEFAULT_BACKEND",
     "Backend",
     "BackendOptions",
-    "RunResult",
-    "RunSpec",
     "get_backend",
     "run_spec",
 ]
-
-
-@dataclass(frozen=True)
-class RunSpec:
-    """One training run: everything its result depends on."""
-
-    experiment: str  # "experiment1", "experiment2", "experiment3"
-    key: str  # the configuration within the experiment, e.g. "heterogeneous", "targets-6"
-    scenario_toml: str  # Scenario.to_toml() of the exact world
-    seed: int  # seeds the learners' numpy Generator (and the env's reset)
-    config: QConfig
-    episodes: int
-
-    @property
-    def run_id(self) -> str:
-        return f"{self.experiment}/{self.key}/seed-{self.seed}"
-
-    def scenario(self) -> Scenario:
-        return Scenario.from_toml(self.scenario_toml)
-
-
-@dataclass
-class RunResult:
-    """What a backend computed for one :class:`RunSpec`."""
-
-    totals: list[float]  # per training episode: reward summed over agents and steps
-    lengths: list[int]  # per training episode: joint steps
-    greedy_total: float  # total reward of one episode of the greedy policy (deterministic ties)
-    greedy_length: int
-    greedy_trajectory: list[list[tuple[int, int]]]  # per agent: (row, col) cells of the greedy episode
-    greedy_events: list[list[int]]  # per agent: Event value of each of its greedy steps
-    agents: list[str]  # possible_agents order of the per-agent lists
-    wall_time: float = 0.0  # seconds spent on this run (not part of the result's identity)
-    q_tables: list[Any] | None = None  # optional per-agent numpy arrays; not saved
 
 
 @dataclass
@@ -160,9 +124,9 @@ SCALAR = Backend(name="scalar", learner="scalar", run=_run_scalar)
 
 # name -> "module:attribute" of a Backend; imported on use.
 BACKENDS: dict[str, str] = {
-    "scalar": "baselines.backends:SCALAR",
-    "vector": "baselines.vector_qlearning:VECTOR",
-    "ray": "baselines.ray_backend:RAY",
+    "scalar": "baselines.paper.backends:SCALAR",
+    "vector": "baselines.paper.vector_qlearning:VECTOR",
+    "ray": "baselines.paper.ray_backend:RAY",
 }
 # What --backend is when it is not given.
 DEFAULT_BACKEND = "vector"  # batched by default; --backend scalar is the readable learner
@@ -174,7 +138,7 @@ def get_backend(name: str) -> Backend:
     module, _, attr = BACKENDS[name].partition(":")
     backend = getattr(importlib.import_module(module), attr)
     if not isinstance(backend, Backend):
-        raise ValueError(f"backend {name!r}: {BACKENDS[name]} is not a baselines.backends.Backend")
+        raise ValueError(f"backend {name!r}: {BACKENDS[name]} is not a baselines.paper.backends.Backend")
     return backend
 
 
