@@ -124,12 +124,13 @@ SCALAR = Backend(name="scalar", learner="scalar", run=_run_scalar)
 
 # name -> "module:attribute" of a Backend; imported on use.
 BACKENDS: dict[str, str] = {
+    "auto": "baselines.paper.auto_backend:AUTO",
     "scalar": "baselines.paper.backends:SCALAR",
     "vector": "baselines.paper.vector_qlearning:VECTOR",
     "ray": "baselines.paper.ray_backend:RAY",
 }
 # What --backend is when it is not given.
-DEFAULT_BACKEND = "vector"  # batched by default; --backend scalar is the readable learner
+DEFAULT_BACKEND = "auto"  # the scalar learner's numbers, batched where that is faster
 
 
 def get_backend(name: str) -> Backend:

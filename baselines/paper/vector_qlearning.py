@@ -39,7 +39,17 @@ from hadq_env.core import World
 from hadq_env.scenario import Scenario
 from hadq_env.vector import RescueVectorEnv, compatible
 
-__all__ = ["MAX_BATCH", "MIN_SPLIT", "TABLE_BYTES", "VECTOR", "BatchResult", "train_batch"]
+__all__ = [
+    "MAX_BATCH",
+    "MIN_SPLIT",
+    "TABLE_BYTES",
+    "VECTOR",
+    "BatchResult",
+    "exact_in_float32",
+    "groups",
+    "run_batch",
+    "train_batch",
+]
 
 # Runs per batched environment. A lockstep step costs about 160 us plus 1.4 us per run on a
 # 2-core laptop, so batches are made as large as possible and split only to feed every job.
@@ -155,21 +165,37 @@ def train_batch(
 # ---------------------------------------------------------------------- backend
 
 
-def _batches(specs: Sequence[RunSpec], max_batch: int, jobs: int = 1) -> list[list[RunSpec]]:
-    """Specs that can share one batched env (same config, episodes and rules; targets may
-    differ), split into batches of at most ``max_batch``; while there are fewer batches
-    than ``jobs``, the largest is halved (down to ``MIN_SPLIT`` runs). Largest first."""
-    groups: list[tuple[RunSpec, Scenario, list[RunSpec]]] = []
+def exact_in_float32(scenario: Scenario) -> bool:
+    """Whether every reward of ``scenario`` is exact in the batched env's float32: all reward
+    constants and the shaping are integers well inside float32's exact range, so any step's
+    reward (a sum of a few of them) is too, and the batched learner's numbers are the scalar
+    learner's bit for bit."""
+    r = scenario.rewards
+    values = [r.step, r.bump, r.collision, r.exit, scenario.shaping]
+    values += [v for row in r.find.values() for v in row.values()]
+    return all(float(v).is_integer() and abs(v) <= 2**20 for v in values)
+
+
+def groups(specs: Sequence[RunSpec]) -> list[list[RunSpec]]:
+    """The specs that can share one batched env (same config, episodes and rules; targets may
+    differ), in the order of their first spec."""
+    found: list[tuple[RunSpec, Scenario, list[RunSpec]]] = []
     for spec in specs:
         scn = spec.scenario()
-        for head, head_scn, members in groups:
+        for head, head_scn, members in found:
             if head.config == spec.config and head.episodes == spec.episodes and compatible(head_scn, scn):
                 members.append(spec)
                 break
         else:
-            groups.append((spec, scn, [spec]))
+            found.append((spec, scn, [spec]))
+    return [members for _, _, members in found]
+
+
+def _batches(specs: Sequence[RunSpec], max_batch: int, jobs: int = 1) -> list[list[RunSpec]]:
+    """:func:`groups` split into batches of at most ``max_batch``; while there are fewer batches
+    than ``jobs``, the largest is halved (down to ``MIN_SPLIT`` runs). Largest first."""
     batches = []
-    for _, _, members in groups:
+    for members in groups(specs):
         limit = max(1, min(max_batch, TABLE_BYTES // _table_bytes(members)))
         count = -(-len(members) // limit)
         size = -(-len(members) // count)

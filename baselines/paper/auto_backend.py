@@ -1,0 +1,111 @@
+"""The ``auto`` backend (the default): the scalar learner's numbers, computed the fastest way.
+
+The batched learner (:mod:`baselines.paper.vector_qlearning`) reproduces the scalar learner
+bit for bit whenever every reward is exact in float32, but a lockstep step costs a fixed
+overhead (numpy calls, about 150 us on a 2-core laptop) plus a little per run, while the
+scalar learner costs about 7 us per env step. So batching pays only for many runs at once:
+below :data:`VECTOR_MIN_RUNS` runs that can share one batched env, worker processes running
+the scalar learner are faster. ``auto`` groups the specs as the vector backend does, trains
+the large exact groups batched and everything else with the scalar learner, all in one pool
+of ``--jobs`` workers (the longest tasks first).
+
+Its results are the scalar learner's, so it declares ``learner="scalar"``: runs saved by
+``auto``, ``scalar`` and ``ray`` are the same runs and each reuses the others'.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from multiprocessing import get_context
+
+from baselines.paper.backends import Backend, BackendOptions, run_spec
+from baselines.paper.runs import RunResult, RunSpec
+from baselines.paper.vector_qlearning import (
+    MAX_BATCH,
+    MIN_SPLIT,
+    _batches,
+    exact_in_float32,
+    groups,
+    run_batch,
+)
+
+__all__ = ["AUTO", "VECTOR_MIN_RUNS", "plan"]
+
+# Cost of one joint step, in microseconds, measured on a quiet 2-core laptop with
+# experiment 2 (benchmarks/bench_baselines.py measures the whole commands): a lockstep step of
+# R runs costs about LOCKSTEP_US + PER_RUN_US * R, a scalar step SCALAR_US. Only the ratios matter.
+LOCKSTEP_US = 150.0
+PER_RUN_US = 1.4
+SCALAR_US = 6.6
+# Fewer compatible runs than this train faster as scalar runs spread over two workers than as one
+# batch: 2 * LOCKSTEP_US / (SCALAR_US - PER_RUN_US) is about 58.
+VECTOR_MIN_RUNS = 64
+
+Task = tuple[Callable[[list[RunSpec]], list[RunResult]], list[RunSpec]]
+
+
+def _scalar_task(specs: list[RunSpec]) -> list[RunResult]:
+    return [run_spec(spec) for spec in specs]
+
+
+def _cost(batch: Sequence[RunSpec]) -> float:
+    return batch[0].episodes * (LOCKSTEP_US + PER_RUN_US * len(batch))
+
+
+def plan(specs: Sequence[RunSpec], jobs: int) -> tuple[list[list[RunSpec]], list[RunSpec]]:
+    """(batches for the batched learner, specs for the scalar learner). A compatible group of at
+    least :data:`VECTOR_MIN_RUNS` runs with float32-exact rewards is batched, every other spec
+    runs alone. The largest batch is halved (down to ``MIN_SPLIT`` runs) while that shortens the
+    estimated wall time, the larger of the longest task and the total work over ``jobs``."""
+    batched: list[RunSpec] = []
+    scalar: list[RunSpec] = []
+    for group in groups(specs):
+        if len(group) >= VECTOR_MIN_RUNS and all(exact_in_float32(s.scenario()) for s in group):
+            batched += group
+        else:
+            scalar += group
+    batches = _batches(batched, MAX_BATCH) if batched else []
+    scalar_work = sum(s.episodes * SCALAR_US for s in scalar)
+
+    def makespan(candidate: list[list[RunSpec]]) -> float:
+        costs = [_cost(b) for b in candidate]
+        longest = max([*costs, *(s.episodes * SCALAR_US for s in scalar)], default=0.0)
+        return max(longest, (sum(costs) + scalar_work) / jobs)
+
+    while batches and len(batches[0]) >= 2 * MIN_SPLIT:
+        largest = batches[0]
+        half = -(-len(largest) // 2)
+        split = sorted([*batches[1:], largest[:half], largest[half:]], key=len, reverse=True)
+        if makespan(split) >= makespan(batches):
+            break
+        batches = split
+    return batches, scalar
+
+
+def _run_auto(specs: Sequence[RunSpec], options: BackendOptions) -> Iterator[tuple[RunSpec, RunResult]]:
+    if not specs:
+        return
+    jobs = max(1, options.jobs)
+    batches, scalar = plan(specs, jobs)
+    # Longest first: batches (each as long as a whole run), then single scalar runs.
+    tasks: list[Task] = [(run_batch, b) for b in batches] + [(_scalar_task, [s]) for s in scalar]
+    if jobs == 1 or len(tasks) == 1:
+        for fn, members in tasks:
+            yield from zip(members, fn(members), strict=True)
+        return
+    pool = ProcessPoolExecutor(max_workers=min(jobs, len(tasks)), mp_context=get_context("spawn"))
+    try:
+        pending: dict[Future[list[RunResult]], list[RunSpec]] = {
+            pool.submit(fn, members): members for fn, members in tasks
+        }
+        while pending:
+            done, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for fut in done:
+                yield from zip(pending.pop(fut), fut.result(), strict=True)
+    finally:
+        # On an interrupt do not start the queued tasks; the ones in progress are lost.
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+AUTO = Backend(name="auto", learner="scalar", run=_run_auto)

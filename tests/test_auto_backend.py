@@ -1,0 +1,64 @@
+"""The default ``auto`` backend: the scalar learner's numbers, batched only where that pays."""
+
+from __future__ import annotations
+
+import pytest
+
+from baselines.paper import auto_backend
+from baselines.paper.auto_backend import AUTO, plan
+from baselines.paper.backends import DEFAULT_BACKEND, BackendOptions, get_backend, run_spec
+from baselines.paper.experiments import EXPERIMENTS, build_specs
+from baselines.paper.runs import QConfig, RunSpec
+from baselines.paper.vector_qlearning import exact_in_float32
+from hadq_env import Scenario, scenarios
+
+
+def test_auto_is_the_default_and_shares_the_scalar_learners_runs() -> None:
+    assert DEFAULT_BACKEND == "auto"
+    assert get_backend("auto") is AUTO
+    assert AUTO.learner == get_backend("scalar").learner == "scalar"
+
+
+def test_plan_batches_only_large_exact_groups() -> None:
+    config = QConfig()
+    every = [s for e in EXPERIMENTS for s in build_specs(e, range(20), 10, config)]
+    batches, scalar = plan(every, jobs=2)
+    # Experiments 2 and 3 share one batched env (160 runs): split in two for two workers;
+    # experiment 1's 20 runs are fewer than VECTOR_MIN_RUNS and run alone.
+    assert [len(b) for b in batches] == [80, 80]
+    assert {s.experiment for b in batches for s in b} == {"experiment2", "experiment3"}
+    assert len(scalar) == 20
+    assert {s.experiment for s in scalar} == {"experiment1"}
+    assert [len(b) for b in plan(every, jobs=1)[0]] == [160]
+    small = build_specs("experiment2", range(20), 10, config)
+    assert plan(small, jobs=2) == ([], small)
+
+
+def test_rewards_inexact_in_float32_are_never_batched() -> None:
+    assert exact_in_float32(scenarios.experiment2())
+    assert exact_in_float32(scenarios.experiment2(shaping=0.0))
+    third = scenarios.experiment2(shaping=0.3)
+    assert not exact_in_float32(third)
+    specs = [RunSpec("experiment2", "heterogeneous", third.to_toml(), s, QConfig(), 10) for s in range(70)]
+    assert plan(specs, jobs=2) == ([], specs)
+
+
+def test_auto_results_are_the_scalar_results(monkeypatch: pytest.MonkeyPatch) -> None:
+    """With the threshold lowered, a mixed call batches one group and runs the other alone;
+    every result equals the scalar learner's, bit for bit."""
+    monkeypatch.setattr(auto_backend, "VECTOR_MIN_RUNS", 3)
+    scn = Scenario.from_ascii("H.h#\nM..m\n#..@\n", max_cycles=30)
+    config = QConfig(alpha=0.1)
+    specs = [RunSpec("custom", "small", scn.to_toml(), s, config, 40) for s in range(3)]
+    specs += [RunSpec("experiment1", "homogeneous", scenarios.experiment1().to_toml(), 0, config, 5)]
+    batches, scalar = plan(specs, jobs=1)
+    assert [len(b) for b in batches] == [3]
+    assert scalar == specs[3:]
+    got = dict(AUTO.run(specs, BackendOptions(jobs=1)))
+    assert set(got) == set(specs)
+    for spec in specs:
+        ref = run_spec(spec)
+        assert got[spec].totals == ref.totals
+        assert got[spec].lengths == ref.lengths
+        assert got[spec].greedy_trajectory == ref.greedy_trajectory
+        assert got[spec].greedy_events == ref.greedy_events
