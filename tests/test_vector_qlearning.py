@@ -111,3 +111,21 @@ def test_learning_curves_are_statistically_indistinguishable_on_experiment2() ->
     assert abs(_welch_t(scalar, vector)) < 3.0
     noisy = train_batch([scn] * 8, QConfig(epsilon=0.5), vec_seeds, episodes=episodes)
     assert abs(_welch_t(scalar, [np.mean(t[-tail:]) for t in noisy.totals])) > 3.0
+
+
+def test_exits_per_episode_agree_and_match_the_episode_ends() -> None:
+    """Both learners count, per episode, the agents that reached the exit: never more than the
+    agents, and exactly the agents whose episode did not run to the horizon."""
+    scn = Scenario.from_ascii(SMALL, max_cycles=12)
+    config = QConfig(alpha=0.1)
+    batch = train_batch([scn, scn], config, [4, 5], episodes=60)
+    for r, seed in enumerate([4, 5]):
+        scalar = train(scn, config, seed, episodes=60)
+        assert batch.exits[r] == scalar.exits
+        assert len(scalar.exits) == 60
+        for exited, length in zip(scalar.exits, scalar.lengths, strict=True):
+            assert 0 <= exited <= 2
+            if length < 12:
+                assert exited == 2  # the episode ended early: both agents left through the exit
+    assert 0 in scalar.exits or 1 in scalar.exits  # some early episodes hit the horizon
+    assert 2 in scalar.exits

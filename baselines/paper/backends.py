@@ -90,6 +90,7 @@ def run_spec(spec: RunSpec, keep_q_tables: bool = False) -> RunResult:
     return RunResult(
         totals=trained.totals,
         lengths=trained.lengths,
+        exits=trained.exits,
         greedy_total=greedy.total,
         greedy_length=greedy.length,
         greedy_trajectory=greedy.trajectory,

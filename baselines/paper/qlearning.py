@@ -44,6 +44,7 @@ class TrainResult:
     lengths: list[int]  # per episode: number of joint steps
     q_tables: list[np.ndarray]  # per agent (possible_agents order): (n_states, n_actions) float64
     agents: list[str] = field(default_factory=list)
+    exits: list[int] = field(default_factory=list)  # per episode: agents that reached the exit
 
 
 @dataclass
@@ -124,6 +125,7 @@ def train(
 
     totals: list[float] = []
     lengths: list[int] = []
+    exits: list[int] = []
     obs, _ = env.reset(seed=seed)
     for episode in range(episodes):
         if episode:
@@ -131,6 +133,7 @@ def train(
         state = {a: int(obs[a]) for a in agents}
         total = 0.0
         steps = 0
+        exited = 0
         while env.agents:
             actions = {a: _epsilon_greedy(q[index[a]][state[a]], epsilon, uniforms) for a in env.agents}
             obs, rewards, terminations, _, _ = env.step(actions)
@@ -140,18 +143,23 @@ def train(
                 r = rewards[a]
                 total += r
                 s_next = int(obs[a])
-                target = r if terminations[a] else r + gamma * max(table[s_next])
+                if terminations[a]:  # reached the exit: no bootstrap
+                    target = r
+                    exited += 1
+                else:
+                    target = r + gamma * max(table[s_next])
                 row = table[s]
                 row[action] += alpha * (target - row[action])
                 state[a] = s_next
             steps += 1
         totals.append(total)
         lengths.append(steps)
+        exits.append(exited)
         if on_episode is not None:
             on_episode(episode)
     env.close()
     tables = [np.array(t, dtype=np.float64) for t in q]
-    return TrainResult(totals=totals, lengths=lengths, q_tables=tables, agents=agents)
+    return TrainResult(totals=totals, lengths=lengths, q_tables=tables, agents=agents, exits=exits)
 
 
 def greedy_rollout(

@@ -9,7 +9,7 @@ report and any backend can share them without pulling in each other's dependenci
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
@@ -79,6 +79,7 @@ class RunResult:
     greedy_trajectory: list[list[tuple[int, int]]]  # per agent: (row, col) cells of the greedy episode
     greedy_events: list[list[int]]  # per agent: Event value of each of its greedy steps
     agents: list[str]  # possible_agents order of the per-agent lists
+    exits: list[int] = field(default_factory=list)  # per training episode: agents that reached the exit
     wall_time: float = 0.0  # seconds spent on this run (not part of the result's identity)
     q_tables: list[Any] | None = None  # optional per-agent numpy arrays; not saved
 

@@ -27,7 +27,7 @@ from baselines.paper.runs import RunResult, RunSpec
 
 __all__ = ["load_meta", "load_run", "provenance", "run_path", "save_run", "spec_identity"]
 
-FORMAT = 1
+FORMAT = 2  # 2: per-episode exits saved
 
 
 def spec_identity(spec: RunSpec, learner: str) -> dict[str, Any]:
@@ -90,6 +90,7 @@ def load_run(out: Path, spec: RunSpec, learner: str) -> RunResult | None:
     return RunResult(
         totals=[float(x) for x in r["totals"]],
         lengths=[int(x) for x in r["lengths"]],
+        exits=[int(x) for x in r["exits"]],
         greedy_total=float(r["greedy_total"]),
         greedy_length=int(r["greedy_length"]),
         greedy_trajectory=[[(int(a), int(b)) for a, b in path_] for path_ in r["greedy_trajectory"]],

@@ -65,6 +65,7 @@ class BatchResult:
 
     totals: list[list[float]]  # [run][episode]: reward summed over agents and steps
     lengths: list[list[int]]  # [run][episode]: joint steps
+    exits: list[list[int]]  # [run][episode]: agents that reached the exit
     q_tables: list[list[np.ndarray]]  # [run][agent]: (n_states, n_actions) float64
     agents: list[str]
 
@@ -99,6 +100,8 @@ def train_batch(
     steps = np.zeros(n_runs, np.int64)
     totals: list[list[float]] = [[] for _ in range(n_runs)]
     lengths: list[list[int]] = [[] for _ in range(n_runs)]
+    exits: list[list[int]] = [[] for _ in range(n_runs)]
+    exited = np.zeros(n_runs, np.int64)
     finished = np.zeros(n_runs, np.int64)
     resetting = np.zeros(n_runs, bool)
     while finished.min() < episodes:
@@ -138,15 +141,18 @@ def train_batch(
         for i in range(n_agents):
             total += np.where(live[:, i], r64[:, i], 0.0)
         steps += stepped
+        exited += (live & terminated).sum(axis=1)
         live = live & ~terminated & ~truncated
         ended = stepped & ~live.any(axis=1)
         for run in np.flatnonzero(ended):
             if finished[run] < episodes:
                 totals[run].append(float(total[run]))
                 lengths[run].append(int(steps[run]))
+                exits[run].append(int(exited[run]))
             finished[run] += 1
         total[ended] = 0.0
         steps[ended] = 0
+        exited[ended] = 0
         # NEXT_STEP autoreset: an ended run's next step is its reset step (no learning).
         live[resetting] = True
         resetting = ended
@@ -159,7 +165,9 @@ def train_batch(
         keep = n_states if config.obs_mode == "position" else env.n_cells * 2**world.n_targets
         start = base_row[r]
         tables.append([np.ascontiguousarray(q[:, start[i] : start[i] + keep].T) for i in range(n_agents)])
-    return BatchResult(totals=totals, lengths=lengths, q_tables=tables, agents=list(env.possible_agents))
+    return BatchResult(
+        totals=totals, lengths=lengths, exits=exits, q_tables=tables, agents=list(env.possible_agents)
+    )
 
 
 # ---------------------------------------------------------------------- backend
@@ -234,6 +242,7 @@ def run_batch(batch: Sequence[RunSpec]) -> list[RunResult]:
             RunResult(
                 totals=trained.totals[r],
                 lengths=trained.lengths[r],
+                exits=trained.exits[r],
                 greedy_total=greedy.total,
                 greedy_length=greedy.length,
                 greedy_trajectory=greedy.trajectory,
