@@ -89,10 +89,14 @@ def train_batch(
     base_row = (np.arange(n_runs)[:, None] * n_agents + np.arange(n_agents)[None, :]) * n_states
     alpha, gamma, epsilon = config.alpha, config.gamma, config.epsilon
 
+    q_flat = q.reshape(-1)  # a view: q[a, row] is q_flat[a * n_rows + row]
+    n_rows = q.shape[1]
+
     rngs = [np.random.default_rng(s) for s in seeds]
     buf = np.stack([g.random(_BLOCK) for g in rngs])
+    buf_flat = buf.reshape(-1)  # a view; refills write into buf in place
+    buf_start = np.arange(n_runs)[:, None] * _BLOCK
     cursor = np.zeros(n_runs, np.int64)
-    run_idx = np.arange(n_runs)[:, None]
 
     state, _ = env.reset()
     live = np.ones((n_runs, n_agents), bool)
@@ -103,18 +107,21 @@ def train_batch(
     exits: list[list[int]] = [[] for _ in range(n_runs)]
     exited = np.zeros(n_runs, np.int64)
     finished = np.zeros(n_runs, np.int64)
+    learning = np.ones(n_runs, bool)  # finished < episodes: a finished run's tables stay
     resetting = np.zeros(n_runs, bool)
-    while finished.min() < episodes:
+    # Each numpy call costs about a microsecond whatever its size, and a few runs make
+    # small arrays: the loop keeps the calls per step few (flat takes, one masked update).
+    need = 2 * n_agents
+    while learning.any():
         # Two uniforms per live agent, in agent order, from each run's own stream.
-        need = 2 * n_agents
-        low = np.flatnonzero(cursor + need > _BLOCK)
-        for run in low:
-            rest = buf[run, cursor[run] :]
-            buf[run] = np.concatenate([rest, rngs[run].random(_BLOCK - len(rest))])
-            cursor[run] = 0
-        offset = cursor[:, None] + 2 * (np.cumsum(live, axis=1) - live)
-        u_explore = buf[run_idx, offset]
-        u_pick = buf[run_idx, offset + 1]
+        if cursor.max() + need > _BLOCK:
+            for run in np.flatnonzero(cursor + need > _BLOCK):
+                rest = buf[run, cursor[run] :]
+                buf[run] = np.concatenate([rest, rngs[run].random(_BLOCK - len(rest))])
+                cursor[run] = 0
+        offset = buf_start + cursor[:, None] + 2 * (np.cumsum(live, axis=1) - live)
+        u_explore = buf_flat.take(offset)
+        u_pick = buf_flat.take(offset + 1)
         cursor += 2 * live.sum(axis=1)
 
         row_id = base_row + state
@@ -131,11 +138,11 @@ def train_batch(
         r64 = rewards.astype(np.float64)
         bootstrap = r64 + gamma * q[:, base_row + next_state].max(axis=0)
         target = np.where(terminated, r64, bootstrap)
-        li, ai = np.nonzero(live & (finished < episodes)[:, None])  # a finished run's tables stay
-        cells = row_id[li, ai]
-        taken = actions[li, ai]
-        old = q[taken, cells]
-        q[taken, cells] = old + alpha * (target[li, ai] - old)
+        # Every (run, agent) owns its rows, so the indices are distinct; where nothing is
+        # learned (agent done, run finished) the old value is written back unchanged.
+        cells = actions * n_rows + row_id
+        old = q_flat.take(cells)
+        q_flat[cells] = np.where(live & learning[:, None], old + alpha * (target - old), old)
 
         stepped = ~resetting
         for i in range(n_agents):
@@ -150,6 +157,7 @@ def train_batch(
                 lengths[run].append(int(steps[run]))
                 exits[run].append(int(exited[run]))
             finished[run] += 1
+            learning[run] = finished[run] < episodes
         total[ended] = 0.0
         steps[ended] = 0
         exited[ended] = 0
