@@ -43,6 +43,7 @@ __all__ = [
     "claim_c",
     "greedy_row",
     "write_outputs",
+    "write_rows_csv",
 ]
 
 PAPER_TABLE_II = {2: 14.0, 3: 17.0, 4: 19.0, 5: 18.0, 6: 20.0, 7: 16.0, 8: 15.0}
@@ -179,20 +180,29 @@ def write_totals_csv(out: Path, experiment: str, key: str, runs: Runs) -> Path:
     return path
 
 
+def csv_cell(value: Any) -> Any:
+    """Floats as ``repr`` (which round-trips the double exactly), ``None`` as an empty cell."""
+    if value is None:
+        return ""
+    return repr(value) if isinstance(value, float) else value
+
+
+def write_rows_csv(path: Path, rows: Sequence[NamedTuple]) -> Path:
+    """One line per named row, the field names as the header."""
+    if not rows:
+        raise ValueError(f"{path}: no rows to write")
+    fields = rows[0]._fields
+    _write_csv(path, fields, [[csv_cell(getattr(row, f)) for f in fields] for row in rows])
+    return path
+
+
 def write_greedy_csv(out: Path, rows: Sequence[GreedyRow]) -> Path:
     """``csv/greedy.csv``: the greedy evaluation of every run."""
     path = out / "csv" / "greedy.csv"
-    lines = [
-        [
-            *row[:4],
-            repr(row.greedy_total),
-            "" if row.greedy_total_per_target is None else repr(row.greedy_total_per_target),
-            *row[6:],
-        ]
-        for row in rows
-    ]
-    _write_csv(path, GreedyRow._fields, lines)
-    return path
+    if not rows:
+        _write_csv(path, GreedyRow._fields, [])
+        return path
+    return write_rows_csv(path, rows)
 
 
 # ---------------------------------------------------------------- report sections

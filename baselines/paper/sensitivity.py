@@ -25,7 +25,6 @@ trained combination; every run file in ``--out/runs/`` holds its own exact scena
 from __future__ import annotations
 
 import argparse
-import csv
 import dataclasses
 import itertools
 import time
@@ -48,6 +47,7 @@ from baselines.paper.report import (
     section_provenance,
     seed_text,
     window_sizes,
+    write_rows_csv,
 )
 from baselines.paper.runs import QConfig, Results, RunResult, RunSpec
 from baselines.paper.stats import Interval
@@ -208,14 +208,6 @@ def gather_training(
 
 
 # ---------------------------------------------------------------- outputs
-
-
-def write_verdicts_csv(path: Path, rows: Sequence[Verdict]) -> Path:
-    with path.open("w", newline="") as fh:
-        writer = csv.writer(fh)
-        writer.writerow(Verdict._fields)
-        writer.writerows([*row[:7], repr(row.mean), repr(row.lo), repr(row.hi), *row[10:]] for row in rows)
-    return path
 
 
 def plot_sensitivity(path: Path, rows: Sequence[Verdict], readings: Sequence[Reading]) -> Path:
@@ -390,7 +382,7 @@ def write_outputs(
         return [report]
     rows = verdict_rows(results)
     k_early, k_late = window_sizes(episodes)
-    written = [write_verdicts_csv(folder / "verdicts.csv", rows)]
+    written = [write_rows_csv(folder / "verdicts.csv", rows)]
     written.append(plot_sensitivity(folder / "fig_sensitivity.png", rows, readings))
     written += write_scenarios(folder / "scenarios", [t for t in TRAININGS if t in results])
     n_runs = len({s for res in results.values() for exp in res.values() for v in exp.values() for s, _ in v})
