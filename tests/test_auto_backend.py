@@ -23,13 +23,16 @@ def test_plan_batches_only_large_exact_groups() -> None:
     config = QConfig()
     every = [s for e in EXPERIMENTS for s in build_specs(e, range(20), 10, config)]
     batches, scalar = plan(every, jobs=2)
-    # Experiments 2 and 3 share one batched env (160 runs): split in two for two workers;
-    # experiment 1's 20 runs are fewer than VECTOR_MIN_RUNS and run alone.
-    assert [len(b) for b in batches] == [80, 80]
+    # Experiments 2 and 3 share one batched env (160 runs); experiment 1's 20 runs are fewer
+    # than VECTOR_MIN_RUNS and run alone, keeping the second worker busy: no split.
+    assert [len(b) for b in batches] == [160]
     assert {s.experiment for b in batches for s in b} == {"experiment2", "experiment3"}
     assert len(scalar) == 20
     assert {s.experiment for s in scalar} == {"experiment1"}
-    assert [len(b) for b in plan(every, jobs=1)[0]] == [160]
+    # Alone, the batch is halved so that both workers have one.
+    exp3 = build_specs("experiment3", range(20), 10, config)
+    assert [len(b) for b in plan(exp3, jobs=2)[0]] == [70, 70]
+    assert [len(b) for b in plan(exp3, jobs=1)[0]] == [140]
     small = build_specs("experiment2", range(20), 10, config)
     assert plan(small, jobs=2) == ([], small)
 

@@ -32,14 +32,9 @@ from baselines.paper.vector_qlearning import (
 
 __all__ = ["AUTO", "VECTOR_MIN_RUNS", "plan"]
 
-# Cost of one joint step, in microseconds, measured on a quiet 2-core laptop with
-# experiment 2 (benchmarks/bench_baselines.py measures the whole commands): a lockstep step of
-# R runs costs about LOCKSTEP_US + PER_RUN_US * R, a scalar step SCALAR_US. Only the ratios matter.
-LOCKSTEP_US = 150.0
-PER_RUN_US = 1.4
-SCALAR_US = 6.6
-# Fewer compatible runs than this train faster as scalar runs spread over two workers than as one
-# batch: 2 * LOCKSTEP_US / (SCALAR_US - PER_RUN_US) is about 58.
+# A lockstep step of R runs costs about 150 + 1.4 R us (numpy call overhead, then per run), a
+# scalar step about 6.6 us (quiet 2-core laptop, experiment 2): R runs as scalar runs on two
+# workers beat one batch below R = 2 * 150 / (6.6 - 1.4), about 58.
 VECTOR_MIN_RUNS = 64
 
 Task = tuple[Callable[[list[RunSpec]], list[RunResult]], list[RunSpec]]
@@ -49,15 +44,11 @@ def _scalar_task(specs: list[RunSpec]) -> list[RunResult]:
     return [run_spec(spec) for spec in specs]
 
 
-def _cost(batch: Sequence[RunSpec]) -> float:
-    return batch[0].episodes * (LOCKSTEP_US + PER_RUN_US * len(batch))
-
-
 def plan(specs: Sequence[RunSpec], jobs: int) -> tuple[list[list[RunSpec]], list[RunSpec]]:
     """(batches for the batched learner, specs for the scalar learner). A compatible group of at
     least :data:`VECTOR_MIN_RUNS` runs with float32-exact rewards is batched, every other spec
-    runs alone. The largest batch is halved (down to ``MIN_SPLIT`` runs) while that shortens the
-    estimated wall time, the larger of the longest task and the total work over ``jobs``."""
+    runs alone. While there are fewer tasks than ``jobs``, the largest batch is halved (down to
+    ``MIN_SPLIT`` runs)."""
     batched: list[RunSpec] = []
     scalar: list[RunSpec] = []
     for group in groups(specs):
@@ -66,20 +57,12 @@ def plan(specs: Sequence[RunSpec], jobs: int) -> tuple[list[list[RunSpec]], list
         else:
             scalar += group
     batches = _batches(batched, MAX_BATCH) if batched else []
-    scalar_work = sum(s.episodes * SCALAR_US for s in scalar)
-
-    def makespan(candidate: list[list[RunSpec]]) -> float:
-        costs = [_cost(b) for b in candidate]
-        longest = max([*costs, *(s.episodes * SCALAR_US for s in scalar)], default=0.0)
-        return max(longest, (sum(costs) + scalar_work) / jobs)
-
-    while batches and len(batches[0]) >= 2 * MIN_SPLIT:
-        largest = batches[0]
+    # Halving a batch costs a second lockstep overhead, so it pays only for a worker that would
+    # otherwise idle: on a loaded machine the total work, not the longest task, sets the time.
+    while batches and len(batches) + len(scalar) < jobs and len(batches[0]) >= 2 * MIN_SPLIT:
+        largest = batches.pop(0)
         half = -(-len(largest) // 2)
-        split = sorted([*batches[1:], largest[:half], largest[half:]], key=len, reverse=True)
-        if makespan(split) >= makespan(batches):
-            break
-        batches = split
+        batches = sorted([*batches, largest[:half], largest[half:]], key=len, reverse=True)
     return batches, scalar
 
 
