@@ -21,48 +21,19 @@ the same IEEE doubles as numpy would, and the final tables are returned as numpy
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
+from baselines.paper.runs import QConfig
 from hadq_env import rescue_v0
 from hadq_env.scenario import Scenario
 
 __all__ = ["GreedyRollout", "QConfig", "TrainResult", "greedy_rollout", "train"]
 
 QTable = list[list[float]]
-
-
-@dataclass(frozen=True)
-class QConfig:
-    """Hyper-parameters of the independent Q-learners (paper values by default)."""
-
-    alpha: float = 0.01
-    """learning rate (paper: 0.01)"""
-    gamma: float = 0.9
-    """discount factor (paper: 0.9)"""
-    epsilon: float = 0.1
-    """probability of a uniformly random action, else greedy with random tie-break (paper: 0.1)"""
-    obs_mode: str = "position"
-    """tabular state: 'position' (the agent's cell, paper) or 'position_targets' (cell + present targets)"""
-
-    def __post_init__(self) -> None:
-        if not 0.0 < self.alpha <= 1.0:
-            raise ValueError(f"QConfig.alpha must be in (0, 1], got {self.alpha!r}")
-        if not 0.0 <= self.gamma <= 1.0:
-            raise ValueError(f"QConfig.gamma must be in [0, 1], got {self.gamma!r}")
-        if not 0.0 <= self.epsilon <= 1.0:
-            raise ValueError(f"QConfig.epsilon must be in [0, 1], got {self.epsilon!r}")
-        if self.obs_mode not in ("position", "position_targets"):
-            raise ValueError(
-                f"QConfig.obs_mode must be 'position' or 'position_targets', got {self.obs_mode!r}"
-            )
-
-    def to_dict(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
 
 
 @dataclass
@@ -73,6 +44,7 @@ class TrainResult:
     lengths: list[int]  # per episode: number of joint steps
     q_tables: list[np.ndarray]  # per agent (possible_agents order): (n_states, n_actions) float64
     agents: list[str] = field(default_factory=list)
+    exits: list[int] = field(default_factory=list)  # per episode: agents that reached the exit
 
 
 @dataclass
@@ -153,6 +125,7 @@ def train(
 
     totals: list[float] = []
     lengths: list[int] = []
+    exits: list[int] = []
     obs, _ = env.reset(seed=seed)
     for episode in range(episodes):
         if episode:
@@ -160,6 +133,7 @@ def train(
         state = {a: int(obs[a]) for a in agents}
         total = 0.0
         steps = 0
+        exited = 0
         while env.agents:
             actions = {a: _epsilon_greedy(q[index[a]][state[a]], epsilon, uniforms) for a in env.agents}
             obs, rewards, terminations, _, _ = env.step(actions)
@@ -169,18 +143,23 @@ def train(
                 r = rewards[a]
                 total += r
                 s_next = int(obs[a])
-                target = r if terminations[a] else r + gamma * max(table[s_next])
+                if terminations[a]:  # reached the exit: no bootstrap
+                    target = r
+                    exited += 1
+                else:
+                    target = r + gamma * max(table[s_next])
                 row = table[s]
                 row[action] += alpha * (target - row[action])
                 state[a] = s_next
             steps += 1
         totals.append(total)
         lengths.append(steps)
+        exits.append(exited)
         if on_episode is not None:
             on_episode(episode)
     env.close()
     tables = [np.array(t, dtype=np.float64) for t in q]
-    return TrainResult(totals=totals, lengths=lengths, q_tables=tables, agents=agents)
+    return TrainResult(totals=totals, lengths=lengths, q_tables=tables, agents=agents, exits=exits)
 
 
 def greedy_rollout(

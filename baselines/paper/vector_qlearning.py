@@ -1,6 +1,6 @@
 """Batched independent tabular Q-learning: many runs learn at once on one RescueVectorEnv.
 
-The algorithm is the scalar learner's (:mod:`baselines.qlearning`), run for ``R`` runs in
+The algorithm is the scalar learner's (:mod:`baselines.paper.qlearning`), run for ``R`` runs in
 lockstep: run ``r`` owns environment ``r`` of a :class:`~hadq_env.vector.RescueVectorEnv`,
 its Q-tables ``q[r]`` (``(n_agents, n_states, n_actions)``) and its own
 ``numpy.random.default_rng(seed)``. Each step every live agent of every run picks an
@@ -19,7 +19,7 @@ targets (experiment 3's target counts and layouts) share one batched environment
 
 The ``vector`` backend (``--backend vector``) groups the specs it is given into batches,
 trains the batches in ``--jobs`` worker processes and evaluates each run's greedy policy
-with the scalar :func:`~baselines.qlearning.greedy_rollout`.
+with the scalar :func:`~baselines.paper.qlearning.greedy_rollout`.
 """
 
 from __future__ import annotations
@@ -32,13 +32,24 @@ from multiprocessing import get_context
 
 import numpy as np
 
-from baselines.backends import Backend, BackendOptions, RunResult, RunSpec
-from baselines.qlearning import QConfig, greedy_rollout
+from baselines.paper.backends import Backend, BackendOptions
+from baselines.paper.qlearning import greedy_rollout
+from baselines.paper.runs import QConfig, RunResult, RunSpec
 from hadq_env.core import World
 from hadq_env.scenario import Scenario
 from hadq_env.vector import RescueVectorEnv, compatible
 
-__all__ = ["MAX_BATCH", "MIN_SPLIT", "TABLE_BYTES", "VECTOR", "BatchResult", "train_batch"]
+__all__ = [
+    "MAX_BATCH",
+    "MIN_SPLIT",
+    "TABLE_BYTES",
+    "VECTOR",
+    "BatchResult",
+    "exact_in_float32",
+    "groups",
+    "run_batch",
+    "train_batch",
+]
 
 # Runs per batched environment. A lockstep step costs about 160 us plus 1.4 us per run on a
 # 2-core laptop, so batches are made as large as possible and split only to feed every job.
@@ -54,6 +65,7 @@ class BatchResult:
 
     totals: list[list[float]]  # [run][episode]: reward summed over agents and steps
     lengths: list[list[int]]  # [run][episode]: joint steps
+    exits: list[list[int]]  # [run][episode]: agents that reached the exit
     q_tables: list[list[np.ndarray]]  # [run][agent]: (n_states, n_actions) float64
     agents: list[str]
 
@@ -77,10 +89,14 @@ def train_batch(
     base_row = (np.arange(n_runs)[:, None] * n_agents + np.arange(n_agents)[None, :]) * n_states
     alpha, gamma, epsilon = config.alpha, config.gamma, config.epsilon
 
+    q_flat = q.reshape(-1)  # a view: q[a, row] is q_flat[a * n_rows + row]
+    n_rows = q.shape[1]
+
     rngs = [np.random.default_rng(s) for s in seeds]
     buf = np.stack([g.random(_BLOCK) for g in rngs])
+    buf_flat = buf.reshape(-1)  # a view; refills write into buf in place
+    buf_start = np.arange(n_runs)[:, None] * _BLOCK
     cursor = np.zeros(n_runs, np.int64)
-    run_idx = np.arange(n_runs)[:, None]
 
     state, _ = env.reset()
     live = np.ones((n_runs, n_agents), bool)
@@ -88,19 +104,24 @@ def train_batch(
     steps = np.zeros(n_runs, np.int64)
     totals: list[list[float]] = [[] for _ in range(n_runs)]
     lengths: list[list[int]] = [[] for _ in range(n_runs)]
+    exits: list[list[int]] = [[] for _ in range(n_runs)]
+    exited = np.zeros(n_runs, np.int64)
     finished = np.zeros(n_runs, np.int64)
+    learning = np.ones(n_runs, bool)  # finished < episodes: a finished run's tables stay
     resetting = np.zeros(n_runs, bool)
-    while finished.min() < episodes:
+    # Each numpy call costs about a microsecond whatever its size, and a few runs make
+    # small arrays: the loop keeps the calls per step few (flat takes, one masked update).
+    need = 2 * n_agents
+    while learning.any():
         # Two uniforms per live agent, in agent order, from each run's own stream.
-        need = 2 * n_agents
-        low = np.flatnonzero(cursor + need > _BLOCK)
-        for run in low:
-            rest = buf[run, cursor[run] :]
-            buf[run] = np.concatenate([rest, rngs[run].random(_BLOCK - len(rest))])
-            cursor[run] = 0
-        offset = cursor[:, None] + 2 * (np.cumsum(live, axis=1) - live)
-        u_explore = buf[run_idx, offset]
-        u_pick = buf[run_idx, offset + 1]
+        if cursor.max() + need > _BLOCK:
+            for run in np.flatnonzero(cursor + need > _BLOCK):
+                rest = buf[run, cursor[run] :]
+                buf[run] = np.concatenate([rest, rngs[run].random(_BLOCK - len(rest))])
+                cursor[run] = 0
+        offset = buf_start + cursor[:, None] + 2 * (np.cumsum(live, axis=1) - live)
+        u_explore = buf_flat.take(offset)
+        u_pick = buf_flat.take(offset + 1)
         cursor += 2 * live.sum(axis=1)
 
         row_id = base_row + state
@@ -117,25 +138,29 @@ def train_batch(
         r64 = rewards.astype(np.float64)
         bootstrap = r64 + gamma * q[:, base_row + next_state].max(axis=0)
         target = np.where(terminated, r64, bootstrap)
-        li, ai = np.nonzero(live & (finished < episodes)[:, None])  # a finished run's tables stay
-        cells = row_id[li, ai]
-        taken = actions[li, ai]
-        old = q[taken, cells]
-        q[taken, cells] = old + alpha * (target[li, ai] - old)
+        # Every (run, agent) owns its rows, so the indices are distinct; where nothing is
+        # learned (agent done, run finished) the old value is written back unchanged.
+        cells = actions * n_rows + row_id
+        old = q_flat.take(cells)
+        q_flat[cells] = np.where(live & learning[:, None], old + alpha * (target - old), old)
 
         stepped = ~resetting
         for i in range(n_agents):
             total += np.where(live[:, i], r64[:, i], 0.0)
         steps += stepped
+        exited += (live & terminated).sum(axis=1)
         live = live & ~terminated & ~truncated
         ended = stepped & ~live.any(axis=1)
         for run in np.flatnonzero(ended):
             if finished[run] < episodes:
                 totals[run].append(float(total[run]))
                 lengths[run].append(int(steps[run]))
+                exits[run].append(int(exited[run]))
             finished[run] += 1
+            learning[run] = finished[run] < episodes
         total[ended] = 0.0
         steps[ended] = 0
+        exited[ended] = 0
         # NEXT_STEP autoreset: an ended run's next step is its reset step (no learning).
         live[resetting] = True
         resetting = ended
@@ -148,27 +173,45 @@ def train_batch(
         keep = n_states if config.obs_mode == "position" else env.n_cells * 2**world.n_targets
         start = base_row[r]
         tables.append([np.ascontiguousarray(q[:, start[i] : start[i] + keep].T) for i in range(n_agents)])
-    return BatchResult(totals=totals, lengths=lengths, q_tables=tables, agents=list(env.possible_agents))
+    return BatchResult(
+        totals=totals, lengths=lengths, exits=exits, q_tables=tables, agents=list(env.possible_agents)
+    )
 
 
 # ---------------------------------------------------------------------- backend
 
 
-def _batches(specs: Sequence[RunSpec], max_batch: int, jobs: int = 1) -> list[list[RunSpec]]:
-    """Specs that can share one batched env (same config, episodes and rules; targets may
-    differ), split into batches of at most ``max_batch``; while there are fewer batches
-    than ``jobs``, the largest is halved (down to ``MIN_SPLIT`` runs). Largest first."""
-    groups: list[tuple[RunSpec, Scenario, list[RunSpec]]] = []
+def exact_in_float32(scenario: Scenario) -> bool:
+    """Whether every reward of ``scenario`` is exact in the batched env's float32: all reward
+    constants and the shaping are integers well inside float32's exact range, so any step's
+    reward (a sum of a few of them) is too, and the batched learner's numbers are the scalar
+    learner's bit for bit."""
+    r = scenario.rewards
+    values = [r.step, r.bump, r.collision, r.exit, scenario.shaping]
+    values += [v for row in r.find.values() for v in row.values()]
+    return all(float(v).is_integer() and abs(v) <= 2**20 for v in values)
+
+
+def groups(specs: Sequence[RunSpec]) -> list[list[RunSpec]]:
+    """The specs that can share one batched env (same config, episodes and rules; targets may
+    differ), in the order of their first spec."""
+    found: list[tuple[RunSpec, Scenario, list[RunSpec]]] = []
     for spec in specs:
         scn = spec.scenario()
-        for head, head_scn, members in groups:
+        for head, head_scn, members in found:
             if head.config == spec.config and head.episodes == spec.episodes and compatible(head_scn, scn):
                 members.append(spec)
                 break
         else:
-            groups.append((spec, scn, [spec]))
+            found.append((spec, scn, [spec]))
+    return [members for _, _, members in found]
+
+
+def _batches(specs: Sequence[RunSpec], max_batch: int, jobs: int = 1) -> list[list[RunSpec]]:
+    """:func:`groups` split into batches of at most ``max_batch``; while there are fewer batches
+    than ``jobs``, the largest is halved (down to ``MIN_SPLIT`` runs). Largest first."""
     batches = []
-    for _, _, members in groups:
+    for members in groups(specs):
         limit = max(1, min(max_batch, TABLE_BYTES // _table_bytes(members)))
         count = -(-len(members) // limit)
         size = -(-len(members) // count)
@@ -207,6 +250,7 @@ def run_batch(batch: Sequence[RunSpec]) -> list[RunResult]:
             RunResult(
                 totals=trained.totals[r],
                 lengths=trained.lengths[r],
+                exits=trained.exits[r],
                 greedy_total=greedy.total,
                 greedy_length=greedy.length,
                 greedy_trajectory=greedy.trajectory,
