@@ -14,7 +14,7 @@ import string
 import sys
 from collections import deque
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import KW_ONLY, dataclass, field
 from functools import cached_property
 from pathlib import Path
 from typing import Any, Literal
@@ -43,17 +43,33 @@ DerivationRule = Literal["heterogeneous", "homogeneous"]
 _DERIVATION_KEYS = ("rule", "own_reward", "partial_reward", "joint_reward", "homogeneous_reward")
 
 
+_DERIVED_NEEDS: Any = object()  # ``needs`` not given: ``len(order)``, else 1
+
+
 @dataclass(frozen=True)
 class TargetKind:
-    """Who clears a target kind: the agent types whose visits count, and how many distinct
-    such agents must have stepped on a target before it is removed."""
+    """Who clears a target kind: the agent types whose visits count, how many distinct such
+    agents must have stepped on a target before it is removed, and optionally in which
+    order (``order``), within how many steps of the first counted visit (``within``), and
+    whether the target is rubble that blocks its cell until removed (``blocking``)."""
 
     clear_by: tuple[str, ...]
-    needs: int = 1
+    needs: int = _DERIVED_NEEDS
+    _: KW_ONLY
+    order: tuple[str, ...] = ()
+    within: int | None = None
+    blocking: bool = False
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "clear_by", tuple(self.clear_by))
+        if isinstance(self.order, str) or not isinstance(self.order, (tuple, list)):
+            raise ValueError(f"order must be a sequence of agent types, got {self.order!r}")
+        object.__setattr__(self, "order", tuple(self.order))
+        if self.needs is _DERIVED_NEEDS:
+            object.__setattr__(self, "needs", len(self.order) or 1)
         object.__setattr__(self, "needs", _plain(self.needs))
+        object.__setattr__(self, "within", _plain(self.within))
+        object.__setattr__(self, "blocking", _plain(self.blocking))
 
 
 @dataclass(frozen=True)
@@ -272,9 +288,7 @@ class Scenario:
                 data[f.name] = getattr(self, f.name)
         if self.random_targets:
             data["random_targets"] = dict(self.random_targets)
-        data["targets"] = {
-            k: {"clear_by": list(v.clear_by), "needs": v.needs} for k, v in self.target_kinds.items()
-        }
+        data["targets"] = {k: _kind_to_toml(v) for k, v in self.target_kinds.items()}
         data["rewards"] = {
             "step": self.rewards.step,
             "bump": self.rewards.bump,
@@ -399,6 +413,7 @@ class Scenario:
                 raise ValueError(
                     f"target kind {kind!r}: needs must be a positive integer, got {spec.needs!r}"
                 )
+            _validate_order(kind, spec)
         for kind, count in self.random_targets.items():
             if kind not in self.target_kinds:
                 raise ValueError(f"random_targets: kind {kind!r} has no rule in target_kinds")
@@ -409,6 +424,38 @@ class Scenario:
 
 
 _FIELD_NAMES = frozenset(f.name for f in dataclasses.fields(Scenario))
+
+
+def _kind_to_toml(kind: TargetKind) -> dict[str, Any]:
+    """A ``[targets.<kind>]`` table: ``clear_by`` and ``needs`` always, the others when set."""
+    table: dict[str, Any] = {"clear_by": list(kind.clear_by), "needs": kind.needs}
+    if kind.order:
+        table["order"] = list(kind.order)
+    if kind.within is not None:
+        table["within"] = kind.within
+    if kind.blocking:
+        table["blocking"] = True
+    return table
+
+
+def _validate_order(kind: str, spec: TargetKind) -> None:
+    """The keys of an ordered, timed or blocking kind, each error naming the kind and key."""
+    for t in spec.order:
+        if t not in spec.clear_by:
+            raise ValueError(
+                f"target kind {kind!r}: order names agent type {t!r}, "
+                f"which is not in clear_by {list(spec.clear_by)}"
+            )
+    if spec.order and spec.needs != len(spec.order):
+        raise ValueError(
+            f"target kind {kind!r}: needs={spec.needs} but order has {len(spec.order)} visits; "
+            "they must be equal (leave needs out to derive it)"
+        )
+    within = spec.within
+    if within is not None and (not isinstance(within, int) or isinstance(within, bool) or within < 1):
+        raise ValueError(f"target kind {kind!r}: within must be an integer >= 1 or None, got {within!r}")
+    if not isinstance(spec.blocking, bool):
+        raise ValueError(f"target kind {kind!r}: blocking must be true or false, got {spec.blocking!r}")
 
 
 # ---------------------------------------------------------------------- helpers
@@ -573,10 +620,19 @@ def _parse_map(scn: Scenario) -> tuple[Layout, np.ndarray]:
                 raise ValueError(
                     f"target kind {k!r}: clear_by names agent type {t!r}, which is not on the map"
                 )
-        able = sum(1 for t in types if t in spec.clear_by)
+        every = [*types, *_joiner_types(scn, type_set)]  # every agent that can ever be on the grid
+        for t in dict.fromkeys(spec.order):
+            wanted, have = spec.order.count(t), every.count(t)
+            if wanted > have:
+                raise ValueError(
+                    f"target kind {k!r}: order needs {wanted} distinct agent(s) of type {t!r} "
+                    f"but the map and its joiners have only {have}"
+                )
+        able = sum(1 for t in every if t in spec.clear_by)
         if spec.needs > able:
             raise ValueError(
-                f"target kind {k!r}: needs={spec.needs} but only {able} agent(s) on the map can clear it"
+                f"target kind {k!r}: needs={spec.needs} but only {able} agent(s) on the map can clear it "
+                "(joiners included)"
             )
     for atype, find_row in scn.rewards.find.items():
         if atype not in type_set:
@@ -713,6 +769,16 @@ def _as_event(value: Any, k: int) -> WorldEvent:
     return WorldEvent(**dict(value))
 
 
+def _joiner_types(scn: Scenario, known: set[str]) -> list[str]:
+    """The type of every agent a ``join`` event can bring (one per possible firing)."""
+    return [
+        ev.agent_type
+        for ev in scn.events
+        if ev.kind == "join" and ev.agent_type in known
+        for _ in range(ev.count if ev.rate is not None and isinstance(ev.count, int) else 1)
+    ]
+
+
 def _validate_events(scn: Scenario) -> None:
     """Every event's keys, named ``events[k].key`` in errors."""
     p = scn._base[0]
@@ -758,6 +824,12 @@ def _validate_events(scn: Scenario) -> None:
             if ev.target not in scn.target_kinds:
                 raise ValueError(
                     f"{where}.target: unknown target kind {ev.target!r} (kinds: {', '.join(scn.kinds)})"
+                )
+            entries = {*p.agent_starts, p.exit, *(e.cell for e in scn.events if e.kind == "join")}
+            if scn.target_kinds[ev.target].blocking and ev.cell is not None and ev.cell in entries:
+                raise ValueError(
+                    f"{where}.cell: blocking kind {ev.target!r} cannot spawn on {list(ev.cell)}, "
+                    "an agent's start or entry cell or the exit"
                 )
         if ev.kind == "join":
             if ev.agent_type is None:
@@ -834,18 +906,30 @@ def _scenario_from_mapping(data: Mapping[str, Any], where: str) -> Scenario:
     for kind, spec in targets.items():
         if not isinstance(spec, dict):
             raise ValueError(f"{where}: key 'targets.{kind}' must be a table")
-        extra = set(spec) - {"clear_by", "needs"}
+        extra = set(spec) - {"clear_by", "needs", "order", "within", "blocking"}
         if extra:
             raise ValueError(f"{where}: unknown key 'targets.{kind}.{sorted(extra)[0]}'")
         if "clear_by" not in spec:
             raise ValueError(f"{where}: missing key 'targets.{kind}.clear_by'")
-        clear_by = spec["clear_by"]
-        if not isinstance(clear_by, list) or not all(isinstance(t, str) for t in clear_by):
-            raise ValueError(f"{where}: key 'targets.{kind}.clear_by' must be a list of agent types")
-        needs = spec.get("needs", 1)
+        for key in ("clear_by", "order"):
+            value = spec.get(key, [])
+            if not isinstance(value, list) or not all(isinstance(t, str) for t in value):
+                raise ValueError(f"{where}: key 'targets.{kind}.{key}' must be a list of agent types")
+        order = tuple(spec.get("order", ()))
+        needs = spec.get("needs", len(order) or 1)
         if not isinstance(needs, int) or isinstance(needs, bool) or needs < 1:
             raise ValueError(f"{where}: key 'targets.{kind}.needs' must be a positive integer, got {needs!r}")
-        kinds[kind] = TargetKind(tuple(clear_by), needs)
+        within = spec.get("within")
+        if within is not None and (not isinstance(within, int) or isinstance(within, bool) or within < 1):
+            raise ValueError(f"{where}: key 'targets.{kind}.within' must be an integer >= 1, got {within!r}")
+        blocking = spec.get("blocking", False)
+        if not isinstance(blocking, bool):
+            raise ValueError(
+                f"{where}: key 'targets.{kind}.blocking' must be true or false, got {blocking!r}"
+            )
+        kinds[kind] = TargetKind(
+            tuple(spec["clear_by"]), needs, order=order, within=within, blocking=blocking
+        )
     rewards = data.pop("rewards", {})
     if not isinstance(rewards, dict):
         raise ValueError(f"{where}: key 'rewards' must be a table")
