@@ -1,0 +1,301 @@
+"""HADQ in the open, dynamic world: trained on one layout or on a level set, judged on
+layouts never seen and with world events.
+
+The paper sets its task in an "open-dynamic environment" and trains and tests on one map.
+Here the learners (H and M, the paper's tabular Q-learners with the paper's state
+``position``) train on the level set of ``hadq_env/maps/level_set.toml`` (random walls and
+victims on an open floor), under each of :data:`TRAININGS`: a single layout (layout 0, the
+paper's setting) or a level set of ``num_layouts`` layouts. Each run is then played greedily
+on :data:`EVALUATIONS`:
+
+- ``seen``: the layouts it trained on (layout 0, or layouts drawn from its level set);
+- ``held-out``: layouts from index 100000 up, which no training draws;
+- ``held-out + events``: the same layouts while the world changes (:data:`EVENTS`: debris
+  falls, victims appear, a second H joins late and acts on H_0's table).
+
+The generalisation gap of a metric is ``seen - held-out`` per seed, with its 95% interval.
+Outputs in ``--out/dynamic/``: ``report.md``, ``dynamic.csv`` (one row per run and
+evaluation), ``fig_dynamic.png``, ``scenarios/`` and ``runs/``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from baselines.paper.command import make_parser, record_call
+from baselines.paper.report import seed_text
+from baselines.paper.runs import QConfig
+from baselines.paper.study import (
+    METRICS,
+    Evaluation,
+    Named,
+    StudySpec,
+    execute,
+    fmt,
+    interval,
+    load_study_run,
+    section_provenance,
+)
+from hadq_env.scenario import Scenario, WorldEvent
+from hadq_env.scenarios import MAPS_DIR
+
+__all__ = ["EVALUATIONS", "EVENTS", "TRAININGS", "base_scenario", "build_specs", "main"]
+
+HELD_OUT = 100_000
+TRAININGS: dict[str, int] = {"one layout": 1, "level set 20": 20, "level set 200": 200}
+"""training condition -> num_layouts (layouts start_layout=0 .. num_layouts-1)"""
+EVALUATIONS = ("seen", "held-out", "held-out + events")
+EVENTS: tuple[WorldEvent, ...] = (
+    WorldEvent("debris", rate=0.05, count=4, until=60),
+    WorldEvent("spawn", target="h", rate=0.03, count=2),
+    WorldEvent("spawn", target="m", at=30),
+    WorldEvent("join", agent_type="H", at=20),
+)
+"""The world events of ``held-out + events``."""
+DEFAULT_SEEDS = 10
+DEFAULT_EPISODES = 3000
+EVAL_EPISODES = 100
+
+
+def base_scenario() -> Scenario:
+    return Scenario.from_toml(MAPS_DIR / "level_set.toml")
+
+
+def scenarios_of(num_layouts: int) -> dict[str, Scenario]:
+    """The training scenario of a condition and its three evaluation scenarios."""
+    base = base_scenario()
+    train = base.replace(num_layouts=num_layouts, start_layout=0)
+    held = base.replace(num_layouts=1_000, start_layout=HELD_OUT)
+    return {"train": train, "seen": train, "held-out": held, "held-out + events": held.replace(events=EVENTS)}
+
+
+def key_of(condition: str) -> str:
+    return condition.replace(" ", "-")
+
+
+def build_specs(
+    seeds: Sequence[int],
+    episodes: int,
+    eval_episodes: int = EVAL_EPISODES,
+    trainings: dict[str, int] = TRAININGS,
+) -> list[StudySpec]:
+    specs = []
+    for condition, n in trainings.items():
+        scn = scenarios_of(n)
+        evaluations = (
+            Evaluation("seen", scn["seen"].to_toml(), eval_episodes, seed=0, first_layout=None),
+            Evaluation("held-out", scn["held-out"].to_toml(), eval_episodes, seed=0, first_layout=HELD_OUT),
+            Evaluation(
+                "held-out + events",
+                scn["held-out + events"].to_toml(),
+                eval_episodes,
+                seed=0,
+                first_layout=HELD_OUT,
+            ),
+        )
+        specs += [
+            StudySpec(
+                "dynamic", key_of(condition), scn["train"].to_toml(), s, QConfig(), episodes, evaluations
+            )
+            for s in seeds
+        ]
+    return specs
+
+
+# ---------------------------------------------------------------- outputs
+
+COLUMNS = ("training", "num_layouts", "seed", "evaluation", *METRICS, "train_env_steps_per_s")
+
+
+def plot_dynamic(path: Path, rows: Sequence[dict[str, Any]], conditions: Sequence[str]) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    shown = ("rescue_rate", "success", "reward_per_agent")
+    fig, axes = plt.subplots(1, len(shown), figsize=(4.2 * len(shown), 3.2), dpi=100)
+    width = 0.8 / len(EVALUATIONS)
+    for ax, metric in zip(axes, shown, strict=True):
+        for j, ev in enumerate(EVALUATIONS):
+            ivs = [
+                interval([r[metric] for r in rows if r["training"] == c and r["evaluation"] == ev])
+                for c in conditions
+            ]
+            xs = [i + (j - 1) * width for i in range(len(conditions))]
+            ax.bar(
+                xs,
+                [iv.mean for iv in ivs],
+                width,
+                yerr=[[iv.mean - iv.lo for iv in ivs], [iv.hi - iv.mean for iv in ivs]],
+                capsize=3,
+                label=ev,
+            )
+        ax.set_xticks(range(len(conditions)))
+        ax.set_xticklabels(conditions, fontsize=8)
+        ax.set_title(metric.replace("_", " "), fontsize=9)
+        ax.grid(axis="y", alpha=0.3)
+    axes[0].legend(fontsize=7)
+    fig.suptitle("Open, dynamic world: greedy policy, mean and 95% interval over seeds", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+def write_outputs(
+    out: Path,
+    found: Sequence[tuple[StudySpec, str, dict[str, Any], dict[str, Any]]],
+    *,
+    trainings: dict[str, int],
+    seeds: Sequence[int],
+    episodes: int,
+    call: dict[str, Any],
+) -> list[Path]:
+    folder = out / "dynamic"
+    (folder / "scenarios").mkdir(parents=True, exist_ok=True)
+    written = []
+    for condition, n in trainings.items():
+        path = folder / "scenarios" / f"train_{key_of(condition)}.toml"
+        path.write_text(scenarios_of(n)["train"].to_toml())
+        written.append(path)
+    for name in ("held-out", "held-out + events"):
+        path = folder / "scenarios" / f"eval_{key_of(name.replace(' + ', '+'))}.toml"
+        path.write_text(scenarios_of(1)[name].to_toml())
+        written.append(path)
+    report = folder / "report.md"
+    lines = ["# The open, dynamic world: one layout versus a level set, judged on unseen layouts", ""]
+    conditions = [c for c in trainings if sum(1 for _, fc, _, _ in found if fc == c) == len(seeds)]
+    if not conditions:
+        report.write_text("\n".join([*lines, "No finished runs match these settings yet.", ""]))
+        return [*written, report]
+    rows = []
+    for spec, condition, result, _ in found:
+        if condition not in conditions:
+            continue
+        for ev in EVALUATIONS:
+            rows.append(
+                {
+                    "training": condition,
+                    "num_layouts": trainings[condition],
+                    "seed": spec.seed,
+                    "evaluation": ev,
+                    **result["evaluations"][ev],
+                    "train_env_steps_per_s": result["train_steps_per_s"],
+                }
+            )
+    csv_path = folder / "dynamic.csv"
+    with csv_path.open("w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=COLUMNS)
+        writer.writeheader()
+        writer.writerows({c: repr(v) if isinstance(v, float) else v for c, v in r.items()} for r in rows)
+    written.append(csv_path)
+    written.append(plot_dynamic(folder / "fig_dynamic.png", rows, conditions))
+    n_eval = found[0][0].evaluations[0].episodes
+    lines += [
+        f"Settings: {len(seeds)} seeds ({seed_text(list(seeds))}), {episodes} training episodes per run, "
+        f"state `position`, alpha {QConfig().alpha}, gamma {QConfig().gamma}, epsilon {QConfig().epsilon}; "
+        f"map `level_set.toml` (H and M, 2 h, 2 m and 1 joint x victims and 15% random walls per layout). "
+        f"Each run is played greedily for {n_eval} episodes per evaluation: *seen* (its training "
+        f"layouts), *held-out* (layouts {HELD_OUT}.. never drawn in training), *held-out + events* "
+        "(the same layouts with debris (up to 4, rate 0.05 until step 60), 2 random h victims (rate "
+        "0.03), an m victim at step 30 and a second H joining at step 20, acting on H_0's table). "
+        "Mean and 95% t interval over seeds.",
+        "",
+    ]
+    for metric, digits in (("rescue_rate", 2), ("success", 2), ("reward_per_agent", 1), ("makespan", 1)):
+        lines += [
+            f"## {metric.replace('_', ' ').capitalize()}",
+            "",
+            "| training | " + " | ".join(EVALUATIONS) + " | gap: seen - held-out |",
+            "|---|" + "---|" * (len(EVALUATIONS) + 1),
+        ]
+        for c in conditions:
+            by_ev = {
+                ev: [
+                    r[metric]
+                    for r in sorted(rows, key=lambda r: r["seed"])
+                    if r["training"] == c and r["evaluation"] == ev
+                ]
+                for ev in EVALUATIONS
+            }
+            gap = interval([a - b for a, b in zip(by_ev["seen"], by_ev["held-out"], strict=True)])
+            cells = [fmt(interval(by_ev[ev]), digits) for ev in EVALUATIONS]
+            lines.append(f"| {c} | {' | '.join(cells)} | {fmt(gap, digits)} |")
+        lines.append("")
+    lines += ["![dynamic](fig_dynamic.png)", "", *_findings(rows, conditions), ""]
+    lines += section_provenance(folder, [m for *_, m in found], [r for _, _, r, _ in found], call)
+    report.write_text("\n".join(lines))
+    written.append(report)
+    return written
+
+
+def _findings(rows: Sequence[dict[str, Any]], conditions: Sequence[str]) -> list[str]:
+    lines = ["## What the numbers say", ""]
+
+    def values(c: str, ev: str) -> list[float]:
+        return [
+            r["rescue_rate"]
+            for r in sorted(rows, key=lambda r: r["seed"])
+            if r["training"] == c and r["evaluation"] == ev
+        ]
+
+    for c in conditions:
+        gap = interval([a - b for a, b in zip(values(c, "seen"), values(c, "held-out"), strict=True)])
+        verdict = "a gap" if gap.lo > 0 else "held-out higher" if gap.hi < 0 else "no gap shown"
+        events = interval(
+            [a - b for a, b in zip(values(c, "held-out + events"), values(c, "held-out"), strict=True)]
+        )
+        lines.append(
+            f"- {c}: rescue rate seen - held-out {fmt(gap)} ({verdict}); events - no events on held-out "
+            f"layouts {fmt(events)}."
+        )
+    return lines
+
+
+# ---------------------------------------------------------------- command
+
+
+def main(argv: Sequence[str] | None = None, *, prog: str = "python -m baselines.dynamic") -> int:
+    parser = make_parser(
+        prog, __doc__ or "", seeds=DEFAULT_SEEDS, episodes=DEFAULT_EPISODES, with_qconfig=False
+    )
+    parser.formatter_class = argparse.RawDescriptionHelpFormatter
+    parser.add_argument(
+        "--eval-episodes", type=int, default=EVAL_EPISODES, help="greedy episodes per evaluation"
+    )
+    args = parser.parse_args(argv)
+    started = time.perf_counter()
+    specs = build_specs(args.seeds, args.episodes, args.eval_episodes)
+    reused = sum(1 for s in specs if not args.force and load_study_run(args.out, s) is not None)
+    trained = execute(specs, args, prog)
+    by_key = {key_of(c): c for c in TRAININGS}
+    found = []
+    for spec in specs:
+        loaded = load_study_run(args.out, spec)
+        if loaded is not None:
+            found.append((spec, by_key[spec.key], *loaded))
+    call = record_call(
+        args.out,
+        prog=prog,
+        argv=argv,
+        trained=trained,
+        reused=reused,
+        started=started,
+        backend=Named(args.backend),  # type: ignore[arg-type]
+        jobs=args.jobs,
+    )
+    written = write_outputs(
+        args.out, found, trainings=TRAININGS, seeds=args.seeds, episodes=args.episodes, call=call
+    )
+    print(
+        f"{prog}: trained {trained} runs, reused {reused}, {call['wall_time_s']:.1f} s; "
+        f"wrote {len(written)} files"
+    )
+    print(f"{prog}: report: {args.out / 'dynamic' / 'report.md'}")
+    return 0

@@ -1,0 +1,354 @@
+"""What the studies of the open world share: a training run judged by greedy episodes on
+other layouts, saved and resumed like the paper's runs.
+
+The paper's runs (:class:`~baselines.paper.runs.RunSpec`) are judged by one greedy episode on
+the layout they were trained on. The studies beyond the paper ask other questions (how much
+of the world do the learners rescue on layouts they never saw, with world events, with 16
+agents?), so a :class:`StudySpec` is a training run plus a list of :class:`Evaluation`: each
+a scenario (a held-out level set, the same one with events, ...) played greedily for a
+number of episodes. :func:`run_study_spec` trains with the readable scalar learner
+(:func:`baselines.paper.qlearning.train`, which plays per-episode layouts as any PettingZoo
+client does: one seeded reset, then the env's own stream) and measures every evaluation.
+
+Backends: ``scalar`` (and ``auto``, the default) run :func:`run_study_spec` in ``--jobs``
+spawned worker processes, ``ray`` as Ray tasks (the same function, so the same numbers). The
+batched learner (``vector``) is not used here: its greedy evaluation is the paper's single
+episode, and its per-episode layouts follow the vector env's seeding rule, not the scalar
+learner's, so ``--backend vector`` runs the scalar learner too and says so.
+
+Runs are saved as ``<out>/<study>/runs/<key>/seed-<s>_<hash>.json`` (spec, result,
+provenance), atomically, the moment they finish; ``<hash>`` is a digest of the spec, so a
+call with other settings never reuses them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import hashlib
+import json
+import os
+import tempfile
+import time
+from collections.abc import Iterator, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from dataclasses import dataclass
+from multiprocessing import get_context
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from baselines.paper.qlearning import train
+from baselines.paper.runs import QConfig
+from baselines.paper.stats import Interval, mean_ci
+from baselines.paper.store import provenance
+from hadq_env import Event, rescue_v0
+from hadq_env.scenario import Scenario
+
+__all__ = [
+    "METRICS",
+    "Evaluation",
+    "Named",
+    "StudySpec",
+    "evaluate",
+    "execute",
+    "load_study_run",
+    "run_study_spec",
+    "save_study_run",
+    "section_provenance",
+]
+
+FORMAT = 1
+
+METRICS = ("rescue_rate", "success", "makespan", "reward_per_agent", "collisions_per_agent_step")
+"""What every greedy evaluation measures, averaged over its episodes."""
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """Greedy episodes of ``scenario_toml``: episode ``j`` is ``reset(seed=seed + j)``, and on
+    a per-episode scenario plays layout ``first_layout + j`` (``None``: the layout the reset
+    draws)."""
+
+    name: str
+    scenario_toml: str
+    episodes: int
+    seed: int = 0
+    first_layout: int | None = None
+
+
+@dataclass(frozen=True)
+class StudySpec:
+    """One training run of a study and how it is judged; everything its result depends on."""
+
+    study: str  # "scale", "dynamic", ...
+    key: str  # the condition, e.g. "N8-K4"
+    scenario_toml: str  # what the learners train on
+    seed: int
+    config: QConfig
+    episodes: int
+    evaluations: tuple[Evaluation, ...]
+
+    @property
+    def run_id(self) -> str:
+        return f"{self.study}/{self.key}/seed-{self.seed}"
+
+    def identity(self) -> dict[str, Any]:
+        return {
+            "format": FORMAT,
+            "study": self.study,
+            "key": self.key,
+            "seed": self.seed,
+            "episodes": self.episodes,
+            "config": self.config.to_dict(),
+            "scenario_toml": self.scenario_toml,
+            "evaluations": [dataclasses.asdict(e) for e in self.evaluations],
+        }
+
+
+# ---------------------------------------------------------------- training and evaluation
+
+
+def _popcount(x: int) -> int:
+    return bin(x).count("1")
+
+
+def evaluate(
+    scenario: Scenario, tables: dict[str, np.ndarray], evaluation: Evaluation, obs_mode: str
+) -> dict[str, float]:
+    """Play ``evaluation`` greedily (ties: lowest action index) and average its metrics.
+
+    ``tables`` maps the trained agents' ids to their Q-tables; an agent the training never had
+    (a late joiner) acts on the table of the first trained agent of its type. Rescue rate:
+    targets removed / targets that were present at some point (fixed and spawned); success:
+    no target left and every agent that entered the grid is out (exited or recalled);
+    makespan: joint steps of the episode; reward per agent: the episode's reward summed over
+    the agents that entered, divided by their number; collisions per agent-step: ``COLLISION``
+    events / steps agents spent on the grid."""
+    env = rescue_v0.parallel_env(scenario=scenario, obs_mode=obs_mode, roster="fixed")
+    raw = env.unwrapped
+    agents = list(env.possible_agents)
+    by_type: dict[str, np.ndarray] = {}
+    for name, table in tables.items():
+        by_type.setdefault(name.split("_")[0], table)
+    chosen = [tables.get(a, by_type.get(a.split("_")[0])) for a in agents]
+    missing = [a for a, t in zip(agents, chosen, strict=True) if t is None]
+    if missing:
+        raise ValueError(f"evaluate {evaluation.name!r}: no trained table for the type of {missing}")
+    rows = [t.tolist() for t in chosen if t is not None]
+    sums = dict.fromkeys(METRICS, 0.0)
+    for j in range(evaluation.episodes):
+        options = None if evaluation.first_layout is None else {"layout": evaluation.first_layout + j}
+        obs, _ = env.reset(seed=evaluation.seed + j, options=options)
+        state = raw.core_state
+        appeared = state.present
+        total = 0.0
+        collisions = 0
+        agent_steps = 0
+        steps = 0
+        while env.agents:
+            actions = {}
+            for i, a in enumerate(agents):
+                row = rows[i][int(obs[a])]
+                actions[a] = row.index(max(row))
+            obs, rewards, _, _, infos = env.step(actions)
+            steps += 1
+            state = raw.core_state
+            appeared |= state.present
+            for a in agents:
+                event = infos[a]["event"]
+                if event == Event.INACTIVE:
+                    continue
+                total += float(rewards[a])
+                if event != Event.JOIN:
+                    agent_steps += 1
+                collisions += event == Event.COLLISION
+        entered = [i for i, joined in enumerate(state.joined) if joined]
+        removed = _popcount(appeared & ~state.present)
+        out = all(state.exited[i] or state.left[i] for i in entered)
+        sums["rescue_rate"] += removed / _popcount(appeared) if appeared else 1.0
+        sums["success"] += float(state.present == 0 and out)
+        sums["makespan"] += steps
+        sums["reward_per_agent"] += total / max(1, len(entered))
+        sums["collisions_per_agent_step"] += collisions / max(1, agent_steps)
+    env.close()
+    return {k: v / evaluation.episodes for k, v in sums.items()}
+
+
+def run_study_spec(spec: StudySpec) -> dict[str, Any]:
+    """Train one run with the scalar learner, then play every evaluation greedily."""
+    scenario = Scenario.from_toml(spec.scenario_toml)
+    start = time.perf_counter()
+    trained = train(scenario, spec.config, spec.seed, episodes=spec.episodes)
+    train_seconds = time.perf_counter() - start
+    tables = dict(zip(trained.agents, trained.q_tables, strict=True))
+    tail = max(1, spec.episodes // 10)
+    evaluations = {
+        e.name: evaluate(Scenario.from_toml(e.scenario_toml), tables, e, spec.config.obs_mode)
+        for e in spec.evaluations
+    }
+    env_steps = int(sum(trained.lengths))
+    return {
+        "agents": trained.agents,
+        "train_env_steps": env_steps,
+        "train_seconds": train_seconds,
+        "train_steps_per_s": env_steps / train_seconds if train_seconds > 0 else 0.0,
+        "train_last_total": float(np.mean(trained.totals[-tail:])),
+        "train_last_exits": float(np.mean(trained.exits[-tail:])),
+        "evaluations": evaluations,
+        "wall_time_s": time.perf_counter() - start,
+    }
+
+
+# ---------------------------------------------------------------- store
+
+
+def study_run_path(out: Path, spec: StudySpec) -> Path:
+    blob = json.dumps(spec.identity(), sort_keys=True).encode()
+    digest = hashlib.sha256(blob).hexdigest()[:12]
+    return Path(out) / spec.study / "runs" / spec.key / f"seed-{spec.seed}_{digest}.json"
+
+
+def save_study_run(out: Path, spec: StudySpec, result: dict[str, Any], backend: str) -> Path:
+    """Write one run atomically (a temporary file moved into place)."""
+    path = study_run_path(out, spec)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    data = {"spec": spec.identity(), "result": result, "meta": {**provenance(), "backend": backend}}
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.stem, suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as fh:
+            json.dump(data, fh)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def load_study_run(out: Path, spec: StudySpec) -> tuple[dict[str, Any], dict[str, Any]] | None:
+    """``(result, meta)`` of a saved run, or None if it was not run with exactly this spec."""
+    path = study_run_path(out, spec)
+    if not path.exists():
+        return None
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as err:
+        raise ValueError(f"{path}: unreadable run file ({err}); delete it or rerun with --force") from None
+    if data.get("spec") != spec.identity():
+        return None
+    return data["result"], data.get("meta", {})
+
+
+# ---------------------------------------------------------------- execution
+
+
+def _run_pool(specs: Sequence[StudySpec], jobs: int) -> Iterator[tuple[StudySpec, dict[str, Any]]]:
+    jobs = max(1, min(jobs, len(specs)))
+    if jobs == 1:
+        for spec in specs:
+            yield spec, run_study_spec(spec)
+        return
+    pool = ProcessPoolExecutor(max_workers=jobs, mp_context=get_context("spawn"))
+    try:
+        # The largest runs first, so the last worker is not left with one long run.
+        order = sorted(specs, key=lambda s: -len(s.scenario_toml) * s.episodes)
+        pending: dict[Future[dict[str, Any]], StudySpec] = {pool.submit(run_study_spec, s): s for s in order}
+        while pending:
+            done, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for fut in done:
+                yield pending.pop(fut), fut.result()
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _run_ray(
+    specs: Sequence[StudySpec], jobs: int, address: str | None
+) -> Iterator[tuple[StudySpec, dict[str, Any]]]:
+    import ray
+
+    from baselines.paper.ray_backend import _code_to_ship
+
+    started_here = not ray.is_initialized()
+    if started_here:
+        runtime_env: dict[str, Any] = {"py_modules": _code_to_ship()}
+        if address:
+            ray.init(address=address, runtime_env=runtime_env, log_to_driver=False)
+        else:
+            ray.init(num_cpus=jobs, include_dashboard=False, runtime_env=runtime_env, log_to_driver=False)
+    task = ray.remote(num_cpus=1)(run_study_spec)
+    pending = {task.remote(spec): spec for spec in specs}
+    try:
+        while pending:
+            done, _ = ray.wait(list(pending), num_returns=1)
+            for ref in done:
+                spec = pending.pop(ref)
+                yield spec, ray.get(ref)
+    finally:
+        for ref in pending:
+            ray.cancel(ref, force=True)
+        if started_here:
+            ray.shutdown()
+
+
+def execute(specs: Sequence[StudySpec], args: argparse.Namespace, prog: str) -> int:
+    """Train the specs ``--out`` lacks (all with ``--force``) under a progress bar, saving each
+    as it finishes. Returns the number trained."""
+    todo = [s for s in specs if args.force or load_study_run(args.out, s) is None]
+    print(f"{prog}: {len(specs)} runs, {len(specs) - len(todo)} already in {args.out}, {len(todo)} to train")
+    if not todo:
+        return 0
+    if args.backend == "vector":
+        print(f"{prog}: the batched learner does not serve this study; training with the scalar learner")
+    from tqdm import tqdm
+
+    if args.backend == "ray":
+        runs = _run_ray(todo, args.jobs, getattr(args, "address", None))
+    else:
+        runs = _run_pool(todo, args.jobs)
+    count = 0
+    with tqdm(total=len(todo), unit="run", disable=args.no_progress, dynamic_ncols=True) as bar:
+        for spec, result in runs:
+            save_study_run(args.out, spec, result, args.backend)
+            count += 1
+            bar.set_postfix_str(spec.run_id, refresh=False)
+            bar.update()
+    return count
+
+
+@dataclass(frozen=True)
+class Named:
+    """What :func:`baselines.paper.command.record_call` reads of a backend: its name."""
+
+    name: str
+
+
+# ---------------------------------------------------------------- reporting helpers
+
+
+def interval(values: Sequence[float]) -> Interval:
+    return mean_ci(list(values))
+
+
+def fmt(iv: Interval, digits: int = 2) -> str:
+    return f"{iv.mean:.{digits}f} [{iv.lo:.{digits}f}, {iv.hi:.{digits}f}]"
+
+
+def section_provenance(
+    folder: Path, metas: Sequence[dict[str, Any]], results: Sequence[dict[str, Any]], call: dict[str, Any]
+) -> list[str]:
+    commits = sorted({str(m.get("git_commit", "unknown")) for m in metas})
+    versions = sorted({json.dumps(m.get("versions", {}), sort_keys=True) for m in metas})
+    compute = sum(float(r.get("wall_time_s", 0.0)) for r in results)
+    return [
+        "## Provenance",
+        "",
+        f"- runs: {len(results)}, their own compute time summed: {compute:.1f} s",
+        f"- this call: `{call['command']}`, trained {call['trained']}, reused {call['reused']}, "
+        f"{call['wall_time_s']:.1f} s wall, backend {call['backend']}, {call['jobs']} jobs",
+        f"- git commit(s) of the runs: {', '.join(commits)}",
+        *(f"- versions: {v}" for v in versions),
+        f"- the scenarios (TOML): `{folder.name}/scenarios/`; every run's spec (scenario, evaluations, "
+        f"hyper-parameters, seed), result, versions and commit: `{folder.name}/runs/**.json`",
+        "",
+    ]
