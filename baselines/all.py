@@ -1,8 +1,8 @@
 """Everything: the paper's three experiments and report, then every study beyond the paper.
 
 ``python -m baselines.all`` runs ``baselines.reproduce`` and then each study of
-:data:`STUDIES` (today ``baselines.sensitivity``), with the options common to all of them
-(``--seeds``, ``--episodes``, ``--out``, ``--jobs``, ``--force``, ``--backend``,
+:data:`STUDIES` (``baselines.sensitivity``, ``scale``, ``dynamic``, ``ordered``), with the
+options common to all of them (``--seeds``, ``--episodes``, ``--out``, ``--jobs``, ``--force``, ``--backend``,
 ``--no-progress``); an option left out takes each command's own default. All share ``--out``,
 so a study reuses the runs the reproduction already made. A new study is one more line here.
 """
@@ -12,7 +12,7 @@ from __future__ import annotations
 import sys
 from collections.abc import Callable, Sequence
 
-from baselines.paper import experiments, sensitivity
+from baselines.paper import dynamic, experiments, ordered, scale, sensitivity
 from baselines.paper.command import make_parser
 
 STUDIES: dict[str, Callable[[Sequence[str]], int]] = {
@@ -20,6 +20,9 @@ STUDIES: dict[str, Callable[[Sequence[str]], int]] = {
         experiments.EXPERIMENTS, argv, prog="python -m baselines.reproduce", description=""
     ),
     "sensitivity": lambda argv: sensitivity.main(argv),
+    "scale": lambda argv: scale.main(argv),
+    "dynamic": lambda argv: dynamic.main(argv),
+    "ordered": lambda argv: ordered.main(argv),
 }
 
 

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from baselines.paper import dynamic, scale
+from baselines.paper import dynamic, ordered, scale
 from baselines.paper.study import METRICS, Evaluation, evaluate
 from hadq_env import WorldEvent
 from hadq_env.scenario import Scenario, TargetKind
@@ -66,6 +66,7 @@ def test_evaluate_measures_a_clean_rescue_exactly() -> None:
         "makespan": 3.0,
         "reward_per_agent": 112.0,
         "collisions_per_agent_step": 0.0,
+        "removed_h": 1.0,
     }
 
 
@@ -75,6 +76,7 @@ def test_evaluate_counts_collisions_and_unfinished_episodes() -> None:
     tables = {"H_0": _tables(8, RIGHT), "M_0": _tables(8, 2)}  # M: left
     got = evaluate(scn, tables, Evaluation("e", scn.to_toml(), episodes=1), "position")
     assert got["rescue_rate"] == 0.0
+    assert got["removed_h"] == 0.0
     assert got["success"] == 0.0
     assert got["makespan"] == 3.0
     assert got["collisions_per_agent_step"] == 1.0
@@ -146,7 +148,7 @@ def test_scale_command_writes_every_output_and_resumes(
     assert "- K=2: from N=2 to N=4 the rescue rate" in report
     saved = json.loads(next((folder / "runs" / "N2-K2").glob("seed-0_*.json")).read_text())
     assert saved["spec"]["scenario_toml"] == scale.scale_scenario(2, 2).to_toml()
-    assert set(saved["result"]["evaluations"]["fresh"]) == set(METRICS)
+    assert set(saved["result"]["evaluations"]["fresh"]) == {*METRICS, "removed_h", "removed_m", "removed_p"}
     assert set(saved["meta"]) >= {"versions", "git_commit", "backend"}
     # A second call trains nothing and leaves the run files untouched.
     before = _run_files(folder)
@@ -204,3 +206,46 @@ def test_dynamic_command_writes_every_output_and_resumes(
     assert dynamic.main(args) == 0
     assert "trained 0 runs, reused 6" in capsys.readouterr().out
     assert _run_files(folder) == before
+
+
+def test_ordered_command_writes_every_output_and_resumes(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    args = ["--seeds", "2", "--episodes", "2", "--jobs", "1", "--no-progress", "--out", str(tmp_path)]
+    _run("ordered", args)
+    assert "8 runs, 0 already in" in capsys.readouterr().out
+    folder = tmp_path / "ordered"
+    assert sorted(p.relative_to(folder).as_posix() for p in folder.rglob("*") if "runs" not in p.parts) == [
+        "fig_ordered.png", "ordered.csv", "report.md", "scenarios",
+        "scenarios/collapsed_building.toml", "scenarios/stretcher.toml",
+    ]  # fmt: skip
+    assert Scenario.from_toml(folder / "scenarios" / "stretcher.toml") == ordered.map_scenario("stretcher")
+    with (folder / "ordered.csv").open() as fh:
+        reader = csv.DictReader(fh)
+        rows = list(reader)
+    assert tuple(reader.fieldnames or ()) == (
+        *ordered.COLUMNS_HEAD, "removed_h", "removed_m", "removed_r", "removed_s",
+    )  # fmt: skip
+    assert [(r["map"], r["state"], r["seed"]) for r in rows[:3]] == [
+        ("collapsed_building", "position", "0"),
+        ("collapsed_building", "position", "1"),
+        ("collapsed_building", "position_targets", "0"),
+    ]
+    assert len(rows) == 8
+    assert {r["removed_s"] for r in rows[:4]} == {""}  # no stretcher on the collapsed building
+    assert all(r["removed_s"] != "" and r["removed_r"] == "" for r in rows[4:])
+    report = (folder / "report.md").read_text()
+    assert "| state | h removed | r removed | rescue rate | success | makespan |" in report
+    assert "| state | h removed | m removed | s removed | rescue rate | success | makespan |" in report
+    assert "- stretcher, position_targets: every `s` removed in " in report
+    assert "## Provenance" in report
+    before = _run_files(folder)
+    _run("ordered", args)
+    assert "trained 0 runs, reused 8" in capsys.readouterr().out
+    assert _run_files(folder) == before
+
+
+def test_run_everything_includes_the_open_world_studies() -> None:
+    from baselines.all import STUDIES
+
+    assert list(STUDIES) == ["reproduce", "sensitivity", "scale", "dynamic", "ordered"]

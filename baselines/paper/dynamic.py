@@ -185,7 +185,7 @@ def write_outputs(
                     "num_layouts": trainings[condition],
                     "seed": spec.seed,
                     "evaluation": ev,
-                    **result["evaluations"][ev],
+                    **{m: result["evaluations"][ev][m] for m in METRICS},
                     "train_env_steps_per_s": result["train_steps_per_s"],
                 }
             )

@@ -72,7 +72,7 @@ RECIPE = Recipe()
 GRID: tuple[tuple[int, int], ...] = ((2, 2), (4, 2), (4, 4), (8, 2), (8, 4), (16, 2), (16, 4))
 """(N agents, K types) studied by default."""
 DEFAULT_SEEDS = 5
-DEFAULT_EPISODES = 1500
+DEFAULT_EPISODES = 1000
 EVAL_EPISODES = 50
 
 

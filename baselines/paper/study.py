@@ -125,7 +125,8 @@ def evaluate(
     no target left and every agent that entered the grid is out (exited or recalled);
     makespan: joint steps of the episode; reward per agent: the episode's reward summed over
     the agents that entered, divided by their number; collisions per agent-step: ``COLLISION``
-    events / steps agents spent on the grid."""
+    events / steps agents spent on the grid. ``removed_<kind>``: of the targets of that kind
+    present at some point in any episode, the fraction removed."""
     env = rescue_v0.parallel_env(scenario=scenario, obs_mode=obs_mode, roster="fixed")
     raw = env.unwrapped
     agents = list(env.possible_agents)
@@ -138,6 +139,7 @@ def evaluate(
         raise ValueError(f"evaluate {evaluation.name!r}: no trained table for the type of {missing}")
     rows = [t.tolist() for t in chosen if t is not None]
     sums = dict.fromkeys(METRICS, 0.0)
+    by_kind: dict[str, list[int]] = {}  # kind -> [removed, present at some point], all episodes
     for j in range(evaluation.episodes):
         options = None if evaluation.first_layout is None else {"layout": evaluation.first_layout + j}
         obs, _ = env.reset(seed=evaluation.seed + j, options=options)
@@ -166,6 +168,12 @@ def evaluate(
                 collisions += event == Event.COLLISION
         entered = [i for i, joined in enumerate(state.joined) if joined]
         removed = _popcount(appeared & ~state.present)
+        world = raw.world
+        for slot, kind in enumerate(world.target_kind):
+            if appeared >> slot & 1:
+                counts = by_kind.setdefault(world.kinds[kind], [0, 0])
+                counts[0] += not state.present >> slot & 1
+                counts[1] += 1
         out = all(state.exited[i] or state.left[i] for i in entered)
         sums["rescue_rate"] += removed / _popcount(appeared) if appeared else 1.0
         sums["success"] += float(state.present == 0 and out)
@@ -173,7 +181,8 @@ def evaluate(
         sums["reward_per_agent"] += total / max(1, len(entered))
         sums["collisions_per_agent_step"] += collisions / max(1, agent_steps)
     env.close()
-    return {k: v / evaluation.episodes for k, v in sums.items()}
+    means = {k: v / evaluation.episodes for k, v in sums.items()}
+    return {**means, **{f"removed_{k}": r / n for k, (r, n) in sorted(by_kind.items())}}
 
 
 def run_study_spec(spec: StudySpec) -> dict[str, Any]:

@@ -1,0 +1,245 @@
+"""Do independent tabular Q-learners learn targets that need an order or a time window?
+
+Two example maps of ``hadq_env/maps/`` ask for cooperation the paper's model could not
+express: ``collapsed_building.toml`` (rubble ``r`` that only M clears blocks the victims
+``h`` that only H carries out: M must go first) and ``stretcher.toml`` (a stretcher ``s``
+needs an H and an M within 3 steps of each other, beside each type's own victims). Each map
+is learned with the paper's learners under both tabular states of :data:`STATES` (the cell
+alone, or the cell and which targets are still present, which lets an agent tell "rubble
+cleared" from "not yet"), and the learned greedy policy is played once on the map (the map
+is fixed and the greedy policy deterministic). The report gives, per map and state, the
+fraction of each kind removed, the rescue rate and success, with 95% intervals over seeds;
+the kinds that need the order or the window are :data:`ORDERED_KINDS`.
+
+Outputs in ``--out/ordered/``: ``report.md``, ``ordered.csv`` (one row per run),
+``fig_ordered.png``, ``scenarios/`` and ``runs/``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from baselines.paper.command import make_parser, record_call
+from baselines.paper.report import seed_text
+from baselines.paper.runs import QConfig
+from baselines.paper.study import (
+    METRICS,
+    Evaluation,
+    Named,
+    StudySpec,
+    execute,
+    fmt,
+    interval,
+    load_study_run,
+    section_provenance,
+)
+from hadq_env.scenario import Scenario
+from hadq_env.scenarios import MAPS_DIR
+
+__all__ = ["MAPS", "ORDERED_KINDS", "STATES", "build_specs", "main"]
+
+MAPS = ("collapsed_building", "stretcher")
+STATES = ("position", "position_targets")
+ORDERED_KINDS: dict[str, tuple[str, ...]] = {"collapsed_building": ("r", "h"), "stretcher": ("s",)}
+"""per map: the kinds whose removal needs the order (rubble first, then the victims behind
+it) or the window (both carriers within 3 steps)"""
+DEFAULT_SEEDS = 5
+DEFAULT_EPISODES = 2000
+
+
+def map_scenario(name: str) -> Scenario:
+    return Scenario.from_toml(MAPS_DIR / f"{name}.toml")
+
+
+def key_of(name: str, state: str) -> str:
+    return f"{name}-{state}"
+
+
+def build_specs(seeds: Sequence[int], episodes: int) -> list[StudySpec]:
+    specs = []
+    for name in MAPS:
+        toml = map_scenario(name).to_toml()
+        evaluations = (Evaluation("greedy", toml, 1),)
+        for state in STATES:
+            config = QConfig(obs_mode=state)
+            specs += [
+                StudySpec("ordered", key_of(name, state), toml, s, config, episodes, evaluations)
+                for s in seeds
+            ]
+    return specs
+
+
+def _kinds(name: str) -> list[str]:
+    return sorted(map_scenario(name).target_kinds)
+
+
+COLUMNS_HEAD = ("map", "state", "seed", *METRICS, "train_last_exits")
+
+
+def plot_ordered(path: Path, rows: Sequence[dict[str, Any]]) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(MAPS), figsize=(5.0 * len(MAPS), 3.2), dpi=100)
+    for ax, name in zip(axes, MAPS, strict=True):
+        kinds = [*_kinds(name), "rescue_rate"]
+        width = 0.8 / len(STATES)
+        for j, state in enumerate(STATES):
+            mine = [r for r in rows if r["map"] == name and r["state"] == state]
+            if not mine:
+                continue
+            ivs = [interval([float(r.get(f"removed_{k}", r.get(k, 0.0))) for r in mine]) for k in kinds]
+            xs = [i + (j - 0.5) * width for i in range(len(kinds))]
+            ax.bar(
+                xs,
+                [iv.mean for iv in ivs],
+                width,
+                yerr=[[iv.mean - iv.lo for iv in ivs], [iv.hi - iv.mean for iv in ivs]],
+                capsize=3,
+                label=state,
+            )
+        ax.set_xticks(range(len(kinds)))
+        ax.set_xticklabels([f"{k} removed" if k != "rescue_rate" else "all" for k in kinds], fontsize=8)
+        ax.set_ylim(0, 1.05)
+        ax.set_title(name, fontsize=9)
+        ax.grid(axis="y", alpha=0.3)
+    axes[0].legend(fontsize=7)
+    fig.suptitle(
+        "Ordered and timed targets: greedy policy, fraction removed, 95% interval over seeds", fontsize=10
+    )
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+def write_outputs(
+    out: Path,
+    found: Sequence[tuple[StudySpec, dict[str, Any], dict[str, Any]]],
+    *,
+    seeds: Sequence[int],
+    episodes: int,
+    call: dict[str, Any],
+) -> list[Path]:
+    folder = out / "ordered"
+    (folder / "scenarios").mkdir(parents=True, exist_ok=True)
+    written = []
+    for name in MAPS:
+        path = folder / "scenarios" / f"{name}.toml"
+        path.write_text(map_scenario(name).to_toml())
+        written.append(path)
+    report = folder / "report.md"
+    lines = ["# Ordered and timed targets: do independent Q-learners learn the order?", ""]
+    done = {
+        (name, state)
+        for name in MAPS
+        for state in STATES
+        if sum(1 for s, _, _ in found if s.key == key_of(name, state)) == len(seeds)
+    }
+    if not done:
+        report.write_text("\n".join([*lines, "No finished runs match these settings yet.", ""]))
+        return [*written, report]
+    all_kinds = sorted({k for name in MAPS for k in _kinds(name)})
+    columns = (*COLUMNS_HEAD, *(f"removed_{k}" for k in all_kinds))
+    rows = []
+    for spec, result, _ in found:
+        name, state = spec.key.rsplit("-", 1)
+        if (name, state) not in done:
+            continue
+        greedy = result["evaluations"]["greedy"]
+        row: dict[str, Any] = {"map": name, "state": state, "seed": spec.seed}
+        row.update({m: greedy[m] for m in METRICS})
+        row["train_last_exits"] = result["train_last_exits"]
+        row.update({f"removed_{k}": greedy.get(f"removed_{k}", "") for k in all_kinds if k in _kinds(name)})
+        rows.append(row)
+    csv_path = folder / "ordered.csv"
+    with csv_path.open("w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=columns, restval="")
+        writer.writeheader()
+        writer.writerows({c: repr(v) if isinstance(v, float) else v for c, v in r.items()} for r in rows)
+    written.append(csv_path)
+    written.append(plot_ordered(folder / "fig_ordered.png", rows))
+    lines += [
+        f"Settings: {len(seeds)} seeds ({seed_text(list(seeds))}), {episodes} training episodes per run, "
+        f"alpha {QConfig().alpha}, gamma {QConfig().gamma}, epsilon {QConfig().epsilon}; one greedy "
+        "episode per run on the map it learned (fixed layout, deterministic policy). Mean and 95% t "
+        "interval over seeds; a *removed* column is the fraction of that kind's targets the greedy "
+        "episode removed.",
+        "",
+    ]
+    for name in MAPS:
+        kinds = _kinds(name)
+        lines += [
+            f"## {name}",
+            "",
+            "| state | "
+            + " | ".join(f"{k} removed" for k in kinds)
+            + " | rescue rate | success | makespan |",
+            "|---|" + "---|" * (len(kinds) + 3),
+        ]
+        for state in STATES:
+            if (name, state) not in done:
+                continue
+            mine = [r for r in rows if (r["map"], r["state"]) == (name, state)]
+            cells = [fmt(interval([float(r[f"removed_{k}"]) for r in mine])) for k in kinds]
+            cells += [
+                fmt(interval([r[m] for r in mine]), d)
+                for m, d in (("rescue_rate", 2), ("success", 2), ("makespan", 1))
+            ]
+            lines.append(f"| {state} | {' | '.join(cells)} |")
+        lines.append("")
+    lines += ["![ordered](fig_ordered.png)", "", "## What the numbers say", ""]
+    for name, state in sorted(done):
+        mine = [r for r in rows if (r["map"], r["state"]) == (name, state)]
+        for kind in ORDERED_KINDS[name]:
+            all_removed = sum(1 for r in mine if float(r[f"removed_{kind}"]) == 1.0)
+            lines.append(
+                f"- {name}, {state}: every `{kind}` removed in {all_removed} of {len(mine)} seeds' greedy "
+                f"episodes (mean fraction {fmt(interval([float(r[f'removed_{kind}']) for r in mine]))})."
+            )
+    lines.append("")
+    lines += section_provenance(folder, [m for *_, m in found], [r for _, r, _ in found], call)
+    report.write_text("\n".join(lines))
+    written.append(report)
+    return written
+
+
+def main(argv: Sequence[str] | None = None, *, prog: str = "python -m baselines.ordered") -> int:
+    parser = make_parser(
+        prog, __doc__ or "", seeds=DEFAULT_SEEDS, episodes=DEFAULT_EPISODES, with_qconfig=False
+    )
+    parser.formatter_class = argparse.RawDescriptionHelpFormatter
+    args = parser.parse_args(argv)
+    started = time.perf_counter()
+    specs = build_specs(args.seeds, args.episodes)
+    reused = sum(1 for s in specs if not args.force and load_study_run(args.out, s) is not None)
+    trained = execute(specs, args, prog)
+    found = []
+    for spec in specs:
+        loaded = load_study_run(args.out, spec)
+        if loaded is not None:
+            found.append((spec, *loaded))
+    call = record_call(
+        args.out,
+        prog=prog,
+        argv=argv,
+        trained=trained,
+        reused=reused,
+        started=started,
+        backend=Named(args.backend),  # type: ignore[arg-type]
+        jobs=args.jobs,
+    )
+    written = write_outputs(args.out, found, seeds=args.seeds, episodes=args.episodes, call=call)
+    print(
+        f"{prog}: trained {trained} runs, reused {reused}, {call['wall_time_s']:.1f} s; "
+        f"wrote {len(written)} files"
+    )
+    print(f"{prog}: report: {args.out / 'ordered' / 'report.md'}")
+    return 0
