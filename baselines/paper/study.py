@@ -12,9 +12,9 @@ client does: one seeded reset, then the env's own stream) and measures every eva
 
 Backends: ``scalar`` (and ``auto``, the default) run :func:`run_study_spec` in ``--jobs``
 spawned worker processes, ``ray`` as Ray tasks (the same function, so the same numbers). The
-batched learner (``vector``) is not used here: its greedy evaluation is the paper's single
-episode, and its per-episode layouts follow the vector env's seeding rule, not the scalar
-learner's, so ``--backend vector`` runs the scalar learner too and says so.
+batched learner (``vector``) is not used here: it turns a spec into the paper's result (one
+greedy episode on the training layout), not into these evaluations, so ``--backend vector``
+runs the scalar learner too and says so.
 
 Runs are saved as ``<out>/<study>/runs/<key>/seed-<s>_<hash>.json`` (spec, result,
 provenance), atomically, the moment they finish; ``<hash>`` is a digest of the spec, so a
