@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import csv
 import json
+import re
 import runpy
 import sys
 from pathlib import Path
@@ -249,3 +250,27 @@ def test_run_everything_includes_the_open_world_studies() -> None:
     from baselines.all import STUDIES
 
     assert list(STUDIES) == ["reproduce", "sensitivity", "scale", "dynamic", "ordered"]
+
+
+def test_budget_options_are_checked(capsys: pytest.CaptureFixture[str]) -> None:
+    for main in (scale.main, dynamic.main):
+        with pytest.raises(SystemExit):
+            main(["--eval-episodes", "0"])
+        assert "argument --eval-episodes: expected a positive integer, got '0'" in capsys.readouterr().err
+
+
+def test_the_experiments_page_states_the_recipe_and_conditions_of_the_code() -> None:
+    text = (Path(__file__).resolve().parent.parent / "docs" / "experiments.md").read_text()
+    r = scale.RECIPE
+    assert f"rows = ceil(sqrt({r.cells_per_agent} N)), cols = rows + 2" in text
+    assert f"| own victims | {r.targets_per_agent} per agent" in text
+    assert f"ceil(N / {r.agents_per_joint_target}) per pair of types" in text
+    assert f"`random_obstacles={r.obstacle_density}`" in text
+    assert f"`max_cycles = {r.steps_per_side} (rows + cols)`" in text
+    for module in (scale, dynamic, ordered):
+        name = module.__name__.rsplit(".", 1)[1]
+        budget = f"# {module.DEFAULT_SEEDS} seeds, {module.DEFAULT_EPISODES} episodes"
+        assert re.search(rf"python -m baselines\.{name} +{budget}", text), name
+    assert list(dynamic.TRAININGS.values()) == [1, 20, 200]
+    assert "**one layout** (`num_layouts=1`" in text
+    assert f"layouts {dynamic.HELD_OUT} to {dynamic.HELD_OUT + dynamic.EVAL_EPISODES - 1}" in text

@@ -27,7 +27,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from baselines.paper.command import make_parser, record_call
+from baselines.paper.command import make_parser, positive, record_call
 from baselines.paper.report import seed_text
 from baselines.paper.runs import QConfig
 from baselines.paper.study import (
@@ -267,7 +267,7 @@ def main(argv: Sequence[str] | None = None, *, prog: str = "python -m baselines.
     )
     parser.formatter_class = argparse.RawDescriptionHelpFormatter
     parser.add_argument(
-        "--eval-episodes", type=int, default=EVAL_EPISODES, help="greedy episodes per evaluation"
+        "--eval-episodes", type=positive, default=EVAL_EPISODES, help="greedy episodes per evaluation"
     )
     args = parser.parse_args(argv)
     started = time.perf_counter()

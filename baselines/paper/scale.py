@@ -29,7 +29,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from baselines.paper.command import make_parser, record_call
+from baselines.paper.command import make_parser, positive, record_call
 from baselines.paper.report import seed_text
 from baselines.paper.runs import QConfig
 from baselines.paper.study import (
@@ -296,7 +296,9 @@ def main(argv: Sequence[str] | None = None, *, prog: str = "python -m baselines.
         default=",".join(f"{n}x{k}" for n, k in GRID),
         help="(N agents)x(K types) pairs, comma-separated",
     )
-    parser.add_argument("--eval-episodes", type=int, default=EVAL_EPISODES, help="greedy episodes per run")
+    parser.add_argument(
+        "--eval-episodes", type=positive, default=EVAL_EPISODES, help="greedy episodes per run"
+    )
     args = parser.parse_args(argv)
     grid = _parse_grid(parser, args.grid)
     started = time.perf_counter()
