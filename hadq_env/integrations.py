@@ -5,9 +5,8 @@ places where a library's PettingZoo bridge and the environment do not meet on th
 
 - :func:`agent_type`, :func:`agent_groups`, :func:`policy_mapping_fn`: one policy or group
   per agent type, read from the agent id prefix (``"H_0"`` -> ``"H"``).
-- :class:`LiveActions` / :func:`torchrl_env`: TorchRL's ``PettingZooWrapper`` sends an action
-  for every agent of a group, also for agents that have already left through the exit; the
-  environment rejects those (docs/rescue.md), so the wrapper drops them.
+- :func:`torchrl_env`: TorchRL's ``PettingZooWrapper`` with one group per agent type, masks
+  and whole episodes (``done_on_any=False``).
 - :func:`sb3_vec_env`: SuperSuit's ``concat_vec_envs_v1`` has no ``seed()``, which
   Stable-Baselines3 >= 2 calls when a model gets ``seed=...``; the returned vector env has one.
 - :func:`rllib_env`: an RLlib env creator (``register_env``) taking ``rescue_v0`` keywords.
@@ -69,11 +68,9 @@ def policy_mapping_fn(agent_id: str, episode: Any = None, **kwargs: Any) -> str:
 class LiveActions(BaseParallelWrapper):
     """Drops actions for agents that have already finished (left ``env.agents``).
 
-    TorchRL's ``PettingZooWrapper`` (with ``use_mask=True``) steps a Parallel env with an
-    action for every agent of every group, including agents that have reached the exit.
-    The rescue environment treats such an action as a mistake (``ValueError``), so this
-    wrapper removes them before stepping. Actions for ids that are not agents of the
-    environment at all still reach the environment and raise there.
+    No longer needed: the environment itself ignores actions for agents of
+    ``possible_agents`` that are not in ``env.agents``, so this wrapper changes nothing and
+    no helper here uses it any more. Kept only so that existing imports keep working.
     """
 
     def step(self, actions: dict[str, Any]) -> Any:
@@ -95,7 +92,7 @@ def torchrl_env(env: ParallelEnv, **kwargs: Any) -> Any:
         "categorical_actions": True,
     }
     options.update(kwargs)
-    return PettingZooWrapper(LiveActions(env), **options)
+    return PettingZooWrapper(env, **options)
 
 
 def sb3_vec_env(env: ParallelEnv, n_copies: int = 1) -> Any:

@@ -56,7 +56,7 @@ def scripted(plan):
 def test_agents_finishing_at_different_times(corridor):
     """H_0 leaves at step 5, M_0 at step 6: H_0 is masked out from then on, the episode
     ends only with M_0 (``done_on_any=False``), and the actions TorchRL still sends for the
-    departed H_0 are dropped (``LiveActions``) instead of being rejected by the env."""
+    departed H_0 are ignored by the env."""
     env = torchrl_env(rescue_v0.parallel_env(corridor))
     plan = [{"H": RIGHT, "M": RIGHT}] * 5 + [{"H": UP, "M": UP}]
     rollout = env.rollout(10, policy=scripted(plan), break_when_any_done=True)
@@ -69,15 +69,17 @@ def test_agents_finishing_at_different_times(corridor):
     assert rollout["next", "H", "terminated"].flatten().tolist() == [False] * 4 + [True] * 2
 
 
-def test_without_live_actions_the_env_rejects_actions_for_departed_agents(corridor):
-    """Why ``torchrl_env`` wraps the env: TorchRL sends an action for every agent of a group."""
+def test_plain_wrapper_sends_actions_for_departed_agents_which_the_env_ignores(corridor):
+    """TorchRL sends an action for every agent of a group; the env ignores the departed H_0's."""
     from torchrl.envs.libs.pettingzoo import PettingZooWrapper
 
     par = rescue_v0.parallel_env(corridor)
     env = PettingZooWrapper(par, group_map=agent_groups(par), use_mask=True, done_on_any=False)
-    plan = [{"H": RIGHT, "M": RIGHT}] * 6
-    with pytest.raises(ValueError, match=r"H_0.*not in env\.agents"):
-        env.rollout(10, policy=scripted(plan))
+    plan = [{"H": RIGHT, "M": RIGHT}] * 5 + [{"H": UP, "M": UP}]
+    rollout = env.rollout(10, policy=scripted(plan))
+    assert rollout.shape[0] == 6
+    assert rollout["next", "H", "reward"].sum().item() == 96.0
+    assert rollout["next", "M", "reward"].sum().item() == 95.0
 
 
 def test_ippo_learns_the_corridor(corridor_toml, tmp_path, assert_beats_random):
