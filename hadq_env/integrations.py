@@ -10,6 +10,8 @@ places where a library's PettingZoo bridge and the environment do not meet on th
 - :func:`sb3_vec_env`: SuperSuit's ``concat_vec_envs_v1`` has no ``seed()``, which
   Stable-Baselines3 >= 2 calls when a model gets ``seed=...``; the returned vector env has one.
 - :func:`rllib_env`: an RLlib env creator (``register_env``) taking ``rescue_v0`` keywords.
+- :func:`benchmarl_task`: a BenchMARL task (one group per agent type, the global state,
+  action masks, whole episodes) for ``benchmarl.experiment.Experiment``.
 - :func:`episode_returns`, :func:`random_policy`, :func:`summarize`: library-neutral
   evaluation of any policy function through the Parallel API, so that every training
   script compares its learned policy with a random one in the same way.
@@ -19,6 +21,7 @@ No MARL library is imported at module import time: each helper imports what it n
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable, Mapping
 from typing import TYPE_CHECKING, Any
 
@@ -33,6 +36,7 @@ __all__ = [
     "LiveActions",
     "agent_groups",
     "agent_type",
+    "benchmarl_task",
     "episode_returns",
     "policy_mapping_fn",
     "random_policy",
@@ -140,6 +144,58 @@ def rllib_env(config: Mapping[str, Any] | None = None) -> Any:
     from ray.rllib.env.wrappers.pettingzoo_env import ParallelPettingZooEnv
 
     return ParallelPettingZooEnv(_make_env(dict(config or {})))
+
+
+def benchmarl_task(**env_kwargs: Any) -> Any:
+    """A BenchMARL task for ``Experiment(task=...)``: ``env_kwargs`` are
+    ``rescue_v0.parallel_env`` keywords (``scenario``, ``obs_mode``, ``roster``...).
+
+    Each environment is TorchRL's ``PettingZooWrapper`` (as in :func:`torchrl_env`: one
+    group per agent type, ``done_on_any=False`` so an episode lasts until every agent is
+    done) and the infos' ``action_mask`` as each group's mask. Discrete actions only;
+    centralised critics (MAPPO) see the agents' observations, not ``state()``."""
+    return _benchmarl_task_class()("rescue", dict(env_kwargs))
+
+
+def _rebuild_benchmarl_task(config: dict[str, Any]) -> Any:
+    """Unpickles a :func:`benchmarl_task` (BenchMARL pickles the task of an experiment)."""
+    return benchmarl_task(**config)
+
+
+@functools.cache
+def _benchmarl_task_class() -> type:
+    """BenchMARL's PettingZoo task class adapted to this env (defined lazily, once, so that
+    importing this module does not need BenchMARL; pickled by its config)."""
+    from benchmarl.environments.pettingzoo.common import PettingZooClass
+
+    class RescueTask(PettingZooClass):
+        def __reduce__(self) -> tuple[Any, ...]:
+            return (_rebuild_benchmarl_task, (dict(self.config),))
+
+        def get_env_fun(self, num_envs: int, continuous_actions: bool, seed: int | None, device: Any) -> Any:
+            config = dict(self.config)
+            return lambda: torchrl_env(_make_env(config), device=device, seed=seed)
+
+        def supports_continuous_actions(self) -> bool:
+            return False
+
+        def supports_discrete_actions(self) -> bool:
+            return True
+
+        def has_state(self) -> bool:  # state() is a (channels, rows, cols) grid; MLPs need flat
+            return False
+
+        def has_render(self, env: Any) -> bool:
+            return False
+
+        def max_steps(self, env: Any) -> int:
+            return _make_env(dict(self.config)).max_cycles
+
+        @staticmethod
+        def env_name() -> str:
+            return "hadq_rescue"
+
+    return RescueTask
 
 
 def _make_env(kwargs: dict[str, Any]) -> RescueParallelEnv:

@@ -109,6 +109,61 @@ def test_markov_vector_env_needs_black_death_with_the_dynamic_roster(corridor):
         vec.step(np.array([RIGHT, RIGHT]))
 
 
+def test_markov_vector_env_without_black_death_with_the_fixed_roster(corridor):
+    """With ``roster="fixed"`` the agent list is constant: one slot per agent, H_0 inactive
+    (zeros, reward 0) from the step after its exit, both terminated in the step of M_0's
+    exit, then a reset."""
+    import supersuit as ss
+
+    vec = ss.pettingzoo_env_to_vec_env_v1(rescue_v0.parallel_env(corridor, roster="fixed"))
+    first, _ = vec.reset(seed=0)
+    for _ in range(4):
+        _, rewards, terms, truncs, _ = vec.step(np.array([RIGHT, RIGHT]))
+        assert rewards.tolist() == [-1.0, -1.0]
+    _, rewards, terms, _, infos = vec.step(np.array([RIGHT, RIGHT]))
+    assert rewards.tolist() == [100.0, -1.0]
+    assert terms.tolist() == [False, False]
+    obs, rewards, terms, _, infos = vec.step(np.array([UP, RIGHT]))  # M_0 bumps the boundary
+    assert rewards.tolist() == [0.0, -50.0]
+    np.testing.assert_array_equal(obs[0], 0)
+    assert (infos[0]["active"], infos[1]["active"]) == (0, 1)
+    obs, rewards, terms, truncs, _ = vec.step(np.array([UP, UP]))
+    assert rewards.tolist() == [0.0, 100.0]
+    assert terms.tolist() == [True, True]
+    assert truncs.tolist() == [False, False]
+    np.testing.assert_array_equal(obs, first)  # the vector env reset itself
+
+
+def test_sb3_ppo_trains_on_the_aftershock_map_with_the_fixed_roster():
+    """Agents joining late and recalled, debris, new victims: SB3 PPO trains on SuperSuit's
+    vector env of the fixed roster (one shared policy, no ``black_death``)."""
+    import supersuit as ss
+    import torch
+    from stable_baselines3 import PPO
+
+    from hadq_env import scenarios
+    from hadq_env.integrations import episode_returns, random_policy, summarize
+
+    torch.set_num_threads(1)
+    aftershock = scenarios.MAPS_DIR / "aftershock.toml"
+    vec = ss.pettingzoo_env_to_vec_env_v1(rescue_v0.parallel_env(aftershock, roster="fixed"))
+    venv = ss.concat_vec_envs_v1(vec, 2, num_cpus=0, base_class="stable_baselines3")
+    assert venv.num_envs == 6  # H_0, M_0 and the late H_1, in 2 copies
+    model = PPO("MlpPolicy", venv, n_steps=256, batch_size=256, learning_rate=1e-3)
+    model.learn(3072)
+    assert model.num_timesteps == 3072
+
+    env = rescue_v0.parallel_env(aftershock, roster="fixed")
+
+    def greedy(agent, observation, info):
+        return int(model.predict(observation, deterministic=True)[0])
+
+    learned = summarize(episode_returns(env, greedy, episodes=2))["mean_return"]
+    uniform = summarize(episode_returns(env, random_policy(env), episodes=2))["mean_return"]
+    legal = summarize(episode_returns(env, random_policy(env, legal_only=True), episodes=2))["mean_return"]
+    print(f"sb3 aftershock (fixed roster): learned {learned}, random {uniform}, random legal {legal}")
+
+
 def test_uppercase_agent_ids_and_the_lowercase_name_convention(corridor):
     """Agent ids are ``<TYPE>_<n>`` with the type letter of the map (``H_0``): PettingZoo's
     recommended ``[a-z]+_[0-9]+`` pattern does not match them. ``api_test`` passes with one
