@@ -139,3 +139,9 @@ def test_maddpg_learns_the_corridor_map():
     assert not math.isnan(learned)
     assert learned >= legal + 75
     assert learned >= uniform + 500
+
+
+def test_docs_example_runs(doc_examples, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    for i, code in enumerate(doc_examples("agilerl")):
+        exec(compile(code, f"integrations.md agilerl example {i}", "exec"), {"__name__": "__doc_example__"})

@@ -92,3 +92,9 @@ def test_mappo_trains_on_whole_episodes(tmp_path):
     ]
     print(f"benchmarl corridor: learned {learned}, random {uniform}, random legal {legal}")
     assert learned >= uniform + 500
+
+
+def test_docs_example_runs(doc_examples, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    for i, code in enumerate(doc_examples("benchmarl")):
+        exec(compile(code, f"integrations.md benchmarl example {i}", "exec"), {"__name__": "__doc_example__"})

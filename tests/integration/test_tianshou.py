@@ -148,3 +148,9 @@ def test_dqn_per_agent_trains_with_the_masks(corridor):
     random_stats, _ = collect_masked_random(corridor, episodes=5)
     legal = float(random_stats.returns.sum(axis=-1).mean())
     print(f"tianshou corridor: learned {learned}, random legal {legal}")
+
+
+def test_docs_example_runs(doc_examples, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    for i, code in enumerate(doc_examples("tianshou")):
+        exec(compile(code, f"integrations.md tianshou example {i}", "exec"), {"__name__": "__doc_example__"})
