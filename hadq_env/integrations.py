@@ -10,8 +10,8 @@ places where a library's PettingZoo bridge and the environment do not meet on th
 - :func:`sb3_vec_env`: SuperSuit's ``concat_vec_envs_v1`` has no ``seed()``, which
   Stable-Baselines3 >= 2 calls when a model gets ``seed=...``; the returned vector env has one.
 - :func:`rllib_env`: an RLlib env creator (``register_env``) taking ``rescue_v0`` keywords.
-- :func:`benchmarl_task`: a BenchMARL task (one group per agent type, the global state,
-  action masks, whole episodes) for ``benchmarl.experiment.Experiment``.
+- :func:`benchmarl_task`: a BenchMARL task (one group per agent type, action masks, whole
+  episodes) for ``benchmarl.experiment.Experiment``.
 - :func:`episode_returns`, :func:`random_policy`, :func:`summarize`: library-neutral
   evaluation of any policy function through the Parallel API, so that every training
   script compares its learned policy with a random one in the same way.
