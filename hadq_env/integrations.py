@@ -5,12 +5,13 @@ places where a library's PettingZoo bridge and the environment do not meet on th
 
 - :func:`agent_type`, :func:`agent_groups`, :func:`policy_mapping_fn`: one policy or group
   per agent type, read from the agent id prefix (``"H_0"`` -> ``"H"``).
-- :class:`LiveActions` / :func:`torchrl_env`: TorchRL's ``PettingZooWrapper`` sends an action
-  for every agent of a group, also for agents that have already left through the exit; the
-  environment rejects those (docs/rescue.md), so the wrapper drops them.
+- :func:`torchrl_env`: TorchRL's ``PettingZooWrapper`` with one group per agent type, masks
+  and whole episodes (``done_on_any=False``).
 - :func:`sb3_vec_env`: SuperSuit's ``concat_vec_envs_v1`` has no ``seed()``, which
   Stable-Baselines3 >= 2 calls when a model gets ``seed=...``; the returned vector env has one.
 - :func:`rllib_env`: an RLlib env creator (``register_env``) taking ``rescue_v0`` keywords.
+- :func:`benchmarl_task`: a BenchMARL task (one group per agent type, action masks, whole
+  episodes) for ``benchmarl.experiment.Experiment``.
 - :func:`episode_returns`, :func:`random_policy`, :func:`summarize`: library-neutral
   evaluation of any policy function through the Parallel API, so that every training
   script compares its learned policy with a random one in the same way.
@@ -20,20 +21,20 @@ No MARL library is imported at module import time: each helper imports what it n
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable, Mapping
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from pettingzoo import ParallelEnv
-from pettingzoo.utils.wrappers import BaseParallelWrapper
 
 if TYPE_CHECKING:
     from hadq_env.env import RescueParallelEnv
 
 __all__ = [
-    "LiveActions",
     "agent_groups",
     "agent_type",
+    "benchmarl_task",
     "episode_returns",
     "policy_mapping_fn",
     "random_policy",
@@ -66,22 +67,6 @@ def policy_mapping_fn(agent_id: str, episode: Any = None, **kwargs: Any) -> str:
     return agent_type(agent_id)
 
 
-class LiveActions(BaseParallelWrapper):
-    """Drops actions for agents that have already finished (left ``env.agents``).
-
-    TorchRL's ``PettingZooWrapper`` (with ``use_mask=True``) steps a Parallel env with an
-    action for every agent of every group, including agents that have reached the exit.
-    The rescue environment treats such an action as a mistake (``ValueError``), so this
-    wrapper removes them before stepping. Actions for ids that are not agents of the
-    environment at all still reach the environment and raise there.
-    """
-
-    def step(self, actions: dict[str, Any]) -> Any:
-        live = set(self.env.agents)
-        finished = set(self.env.possible_agents) - live
-        return self.env.step({a: act for a, act in actions.items() if a not in finished})
-
-
 def torchrl_env(env: ParallelEnv, **kwargs: Any) -> Any:
     """A TorchRL ``PettingZooWrapper`` with one group per agent type, ``use_mask=True``,
     ``done_on_any=False`` (an episode ends when every agent is done) and categorical
@@ -95,7 +80,7 @@ def torchrl_env(env: ParallelEnv, **kwargs: Any) -> Any:
         "categorical_actions": True,
     }
     options.update(kwargs)
-    return PettingZooWrapper(LiveActions(env), **options)
+    return PettingZooWrapper(env, **options)
 
 
 def sb3_vec_env(env: ParallelEnv, n_copies: int = 1) -> Any:
@@ -143,6 +128,58 @@ def rllib_env(config: Mapping[str, Any] | None = None) -> Any:
     from ray.rllib.env.wrappers.pettingzoo_env import ParallelPettingZooEnv
 
     return ParallelPettingZooEnv(_make_env(dict(config or {})))
+
+
+def benchmarl_task(**env_kwargs: Any) -> Any:
+    """A BenchMARL task for ``Experiment(task=...)``: ``env_kwargs`` are
+    ``rescue_v0.parallel_env`` keywords (``scenario``, ``obs_mode``, ``roster``...).
+
+    Each environment is TorchRL's ``PettingZooWrapper`` (as in :func:`torchrl_env`: one
+    group per agent type, ``done_on_any=False`` so an episode lasts until every agent is
+    done) and the infos' ``action_mask`` as each group's mask. Discrete actions only;
+    centralised critics (MAPPO) see the agents' observations, not ``state()``."""
+    return _benchmarl_task_class()("rescue", dict(env_kwargs))
+
+
+def _rebuild_benchmarl_task(config: dict[str, Any]) -> Any:
+    """Unpickles a :func:`benchmarl_task` (BenchMARL pickles the task of an experiment)."""
+    return benchmarl_task(**config)
+
+
+@functools.cache
+def _benchmarl_task_class() -> type:
+    """BenchMARL's PettingZoo task class adapted to this env (defined lazily, once, so that
+    importing this module does not need BenchMARL; pickled by its config)."""
+    from benchmarl.environments.pettingzoo.common import PettingZooClass
+
+    class RescueTask(PettingZooClass):
+        def __reduce__(self) -> tuple[Any, ...]:
+            return (_rebuild_benchmarl_task, (dict(self.config),))
+
+        def get_env_fun(self, num_envs: int, continuous_actions: bool, seed: int | None, device: Any) -> Any:
+            config = dict(self.config)
+            return lambda: torchrl_env(_make_env(config), device=device, seed=seed)
+
+        def supports_continuous_actions(self) -> bool:
+            return False
+
+        def supports_discrete_actions(self) -> bool:
+            return True
+
+        def has_state(self) -> bool:  # state() is a (channels, rows, cols) grid; MLPs need flat
+            return False
+
+        def has_render(self, env: Any) -> bool:
+            return False
+
+        def max_steps(self, env: Any) -> int:
+            return _make_env(dict(self.config)).max_cycles
+
+        @staticmethod
+        def env_name() -> str:
+            return "hadq_rescue"
+
+    return RescueTask
 
 
 def _make_env(kwargs: dict[str, Any]) -> RescueParallelEnv:

@@ -8,7 +8,6 @@ import pytest
 from hadq_env import Scenario, rescue_v0, scenarios
 from hadq_env.core import DOWN, RIGHT, UP
 from hadq_env.integrations import (
-    LiveActions,
     agent_groups,
     agent_type,
     episode_returns,
@@ -37,8 +36,9 @@ def test_agent_groups_one_group_per_type_in_reading_order():
     assert agent_groups(rescue_v0.parallel_env(two_each)) == {"H": ["H_0", "H_1"], "M": ["M_0", "M_1"]}
 
 
-def test_live_actions_drops_actions_of_departed_agents_only(corridor):
-    env = LiveActions(rescue_v0.parallel_env(corridor))
+def test_the_env_ignores_actions_of_departed_agents_only(corridor):
+    """What a ``LiveActions`` wrapper once did for the libraries, the env now does itself."""
+    env = rescue_v0.parallel_env(corridor)
     env.reset(seed=0)
     for _ in range(5):
         _, rewards, terms, _, _ = env.step({"H_0": RIGHT, "M_0": RIGHT})
