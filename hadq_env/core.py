@@ -364,9 +364,9 @@ def step(world: World, state: State, actions: list[int]) -> tuple[list[float], l
     recalled: list[int] = []
     if world.events and not _episode_over(world, state):
         recalled = apply_world_events(world, state, rewards, join_event=Event.JOIN)
-    if not (exiting or recalled or _episode_over(world, state)):
-        n = len(rewards)
-        return rewards, [False] * n, [False] * n  # the common step: nobody is done
+    if not (exiting or recalled) and state.t < scn.max_cycles and True in state.active:
+        n = len(rewards)  # speed trick: the common step, nobody is done (``_episode_over`` inlined)
+        return rewards, [False] * n, [False] * n
     return end_of_step(world, state, rewards, exiting, recalled)
 
 
