@@ -118,6 +118,8 @@ def plot_dynamic(path: Path, rows: Sequence[dict[str, Any]], conditions: Sequenc
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from baselines.paper.plots import interval_bars
+
     shown = ("rescue_rate", "success", "reward_per_agent")
     fig, axes = plt.subplots(1, len(shown), figsize=(4.2 * len(shown), 3.2), dpi=100)
     width = 0.8 / len(EVALUATIONS)
@@ -128,14 +130,7 @@ def plot_dynamic(path: Path, rows: Sequence[dict[str, Any]], conditions: Sequenc
                 for c in conditions
             ]
             xs = [i + (j - 1) * width for i in range(len(conditions))]
-            ax.bar(
-                xs,
-                [iv.mean for iv in ivs],
-                width,
-                yerr=[[iv.mean - iv.lo for iv in ivs], [iv.hi - iv.mean for iv in ivs]],
-                capsize=3,
-                label=ev,
-            )
+            interval_bars(ax, xs, ivs, width, ev)
         ax.set_xticks(range(len(conditions)))
         ax.set_xticklabels(conditions, fontsize=8)
         ax.set_title(metric.replace("_", " "), fontsize=9)

@@ -87,6 +87,8 @@ def plot_ordered(path: Path, rows: Sequence[dict[str, Any]]) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from baselines.paper.plots import interval_bars
+
     fig, axes = plt.subplots(1, len(MAPS), figsize=(5.0 * len(MAPS), 3.2), dpi=100)
     for ax, name in zip(axes, MAPS, strict=True):
         kinds = [*_kinds(name), "rescue_rate"]
@@ -97,14 +99,7 @@ def plot_ordered(path: Path, rows: Sequence[dict[str, Any]]) -> Path:
                 continue
             ivs = [interval([float(r.get(f"removed_{k}", r.get(k, 0.0))) for r in mine]) for k in kinds]
             xs = [i + (j - 0.5) * width for i in range(len(kinds))]
-            ax.bar(
-                xs,
-                [iv.mean for iv in ivs],
-                width,
-                yerr=[[iv.mean - iv.lo for iv in ivs], [iv.hi - iv.mean for iv in ivs]],
-                capsize=3,
-                label=state,
-            )
+            interval_bars(ax, xs, ivs, width, state)
         ax.set_xticks(range(len(kinds)))
         ax.set_xticklabels([f"{k} removed" if k != "rescue_rate" else "all" for k in kinds], fontsize=8)
         ax.set_ylim(0, 1.05)

@@ -15,7 +15,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.axes import Axes
 
-from baselines.paper.stats import curve_ci, diff_ci
+from baselines.paper.stats import Interval, curve_ci, diff_ci
 from hadq_env import core
 from hadq_env.core import Event, World
 
@@ -23,6 +23,20 @@ __all__ = ["log_bins", "plot_learning_curves", "plot_plan", "plot_targets"]
 
 DPI = 100
 AGENT_COLOURS = ("#e6b800", "#2ca02c", "#1f77b4", "#d62728", "#9467bd", "#8c564b")
+
+
+def interval_bars(
+    ax: Axes, xs: Sequence[float], intervals: Sequence[Interval], width: float, label: str
+) -> None:
+    """Bars at ``xs`` of the intervals' means, their 95% ranges as error bars (the studies' bar charts)."""
+    ax.bar(
+        xs,
+        [iv.mean for iv in intervals],
+        width,
+        yerr=[[iv.mean - iv.lo for iv in intervals], [iv.hi - iv.mean for iv in intervals]],
+        capsize=3,
+        label=label,
+    )
 
 
 def log_bins(curves: np.ndarray, n_bins: int = 60) -> tuple[np.ndarray, np.ndarray]:
