@@ -21,14 +21,17 @@ cluster's nodes need only the dependencies: ``pip install "hadq-env[ray]"`` on e
 from __future__ import annotations
 
 import argparse
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 from baselines.paper.backends import Backend, BackendOptions, run_spec
 from baselines.paper.runs import RunResult, RunSpec
 
-__all__ = ["RAY"]
+__all__ = ["RAY", "ray_map"]
+
+S = TypeVar("S")
+R = TypeVar("R")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -48,20 +51,22 @@ def _code_to_ship() -> list[str]:
     return [str(Path(baselines.__file__).parent), str(Path(hadq_env.__file__).parent)]
 
 
-def _run_ray(specs: Sequence[RunSpec], options: BackendOptions) -> Iterator[tuple[RunSpec, RunResult]]:
+def ray_map(
+    fn: Callable[[S], R], specs: Sequence[S], jobs: int, address: str | None
+) -> Iterator[tuple[S, R]]:
+    """``(spec, fn(spec))`` for every spec, one Ray task each, yielded as tasks finish. Joins
+    the cluster at ``address`` (left running) or starts a local instance with ``jobs`` CPUs
+    (shut down after); an interrupted call cancels the tasks in flight."""
     import ray
 
-    address = options.extra.get("address")
     started_here = not ray.is_initialized()
     if started_here:
         runtime_env: dict[str, Any] = {"py_modules": _code_to_ship()}
         if address:
             ray.init(address=address, runtime_env=runtime_env, log_to_driver=False)
         else:
-            ray.init(
-                num_cpus=options.jobs, include_dashboard=False, runtime_env=runtime_env, log_to_driver=False
-            )
-    task = ray.remote(num_cpus=1)(run_spec)
+            ray.init(num_cpus=jobs, include_dashboard=False, runtime_env=runtime_env, log_to_driver=False)
+    task = ray.remote(num_cpus=1)(fn)
     pending = {task.remote(spec): spec for spec in specs}
     try:
         while pending:
@@ -74,6 +79,10 @@ def _run_ray(specs: Sequence[RunSpec], options: BackendOptions) -> Iterator[tupl
             ray.cancel(ref, force=True)
         if started_here:
             ray.shutdown()
+
+
+def _run_ray(specs: Sequence[RunSpec], options: BackendOptions) -> Iterator[tuple[RunSpec, RunResult]]:
+    return ray_map(run_spec, specs, options.jobs, options.extra.get("address"))
 
 
 RAY = Backend(name="ray", learner="scalar", run=_run_ray, add_arguments=add_arguments)

@@ -274,30 +274,9 @@ def _run_pool(specs: Sequence[StudySpec], jobs: int) -> Iterator[tuple[StudySpec
 def _run_ray(
     specs: Sequence[StudySpec], jobs: int, address: str | None
 ) -> Iterator[tuple[StudySpec, dict[str, Any]]]:
-    import ray
+    from baselines.paper.ray_backend import ray_map
 
-    from baselines.paper.ray_backend import _code_to_ship
-
-    started_here = not ray.is_initialized()
-    if started_here:
-        runtime_env: dict[str, Any] = {"py_modules": _code_to_ship()}
-        if address:
-            ray.init(address=address, runtime_env=runtime_env, log_to_driver=False)
-        else:
-            ray.init(num_cpus=jobs, include_dashboard=False, runtime_env=runtime_env, log_to_driver=False)
-    task = ray.remote(num_cpus=1)(run_study_spec)
-    pending = {task.remote(spec): spec for spec in specs}
-    try:
-        while pending:
-            done, _ = ray.wait(list(pending), num_returns=1)
-            for ref in done:
-                spec = pending.pop(ref)
-                yield spec, ray.get(ref)
-    finally:
-        for ref in pending:
-            ray.cancel(ref, force=True)
-        if started_here:
-            ray.shutdown()
+    return ray_map(run_study_spec, specs, jobs, address)
 
 
 def execute(specs: Sequence[StudySpec], args: argparse.Namespace, prog: str) -> int:
