@@ -65,7 +65,8 @@ _E_PARTIAL = int(Event.PARTIAL)
 _E_VISIT = int(Event.VISIT)
 _E_EXIT = int(Event.EXIT)
 
-# Fields that every scenario of a batch must share; only the targets may differ.
+# Fields that every scenario of a batch must share; the targets, and who a kind counts for,
+# how many it needs and what it pays, may differ.
 _SHARED_WORLD = (
     "rows",
     "cols",
@@ -76,9 +77,6 @@ _SHARED_WORLD = (
     "starts",
     "exit_cell",
     "obstacle",
-    "counts_for",
-    "needs",
-    "find",
     "distance",
 )
 _SHARED_SCENARIO = (
@@ -97,10 +95,12 @@ class RescueVectorEnv:
     with agents in ``possible_agents`` order.
 
     ``scenario`` is what ``rescue_v0.parallel_env`` accepts, or a sequence of them with
-    one per environment: they must share the map, agents and rules and may differ only
-    in their targets (experiment 3's target counts), which are padded to the largest
-    count with targets that are never present. A batch with world events or per-episode
-    layouts is stepped env by env by the core with the fixed roster (module docstring)."""
+    one per environment: they must share the map, agents, kind names and rules and may
+    differ in their targets (experiment 3's target counts), which are padded to the largest
+    count with targets that are never present, and in their kinds' ``clear_by``, ``needs``
+    and find rewards (experiment 1's homogeneous kinds next to experiment 2's). A batch with
+    world events or per-episode layouts is stepped env by env by the core with the fixed
+    roster (module docstring)."""
 
     metadata: ClassVar[dict[str, Any]] = {"name": "rescue_v0_vector", "autoreset_mode": _NEXT_STEP}
     # Dynamic state, one row per environment.
@@ -162,9 +162,16 @@ class RescueVectorEnv:
         self._next = np.asarray(w.next_cell, np.int64).reshape(-1)  # cell * n_actions + action
         self._dist = np.asarray(w.distance, np.float64)
         self._agent_type = np.asarray(w.agent_type, np.int64)
-        self._counts_for = np.asarray(w.counts_for, bool).reshape(len(w.types), len(w.kinds))
-        self._needs = np.asarray(w.needs, np.int64)
-        self._find = np.asarray(w.find, np.float64).reshape(len(w.types), len(w.kinds))
+        # Who a kind counts for, how many it needs and what it pays may differ between the
+        # scenarios of a batch: kinds are numbered ``scenario * n_kinds + kind`` below.
+        n_kinds = len(w.kinds)
+        self._counts_for = np.concatenate(
+            [np.asarray(x.counts_for, bool).reshape(len(w.types), n_kinds) for x in worlds], axis=1
+        )
+        self._needs = np.concatenate([np.asarray(x.needs, np.int64) for x in worlds])
+        self._find = np.concatenate(
+            [np.asarray(x.find, np.float64).reshape(len(w.types), n_kinds) for x in worlds], axis=1
+        )
         self._starts = np.asarray(w.starts, np.int64)
         self._exit = w.exit_cell
         # Shaping per (cell, action) of a move: +shaping nearer the exit, -shaping farther.
@@ -184,18 +191,19 @@ class RescueVectorEnv:
             padded[:, : mask.shape[1]] = mask
             self._cell_mask = padded.view(np.int64).reshape(-1)
         # Per scenario: the target on each cell (n_t = "none", a column never present),
-        # each target's kind and cell, and which targets exist.
+        # each target's kind (numbered per scenario) and cell, and which targets exist.
         s_count = len(worlds)
         self._cell_target = np.full((s_count, n_cells), n_t, np.int64)
-        self._target_kind = np.zeros((s_count, n_t + 1), np.int64)
+        own_kind = np.zeros((s_count, n_t + 1), np.int64)  # the kind in its scenario's kinds
         self._target_cell = np.zeros((s_count, n_t + 1), np.int64)
         self._init_present = np.zeros((s_count, n_t + 1), bool)
         for s, ws in enumerate(worlds):
             for j, cell in enumerate(ws.target_cell):
                 self._cell_target[s, cell] = j
-                self._target_kind[s, j] = ws.target_kind[j]
+                own_kind[s, j] = ws.target_kind[j]
                 self._target_cell[s, j] = cell
                 self._init_present[s, j] = True
+        self._target_kind = np.arange(s_count, dtype=np.int64)[:, None] * n_kinds + own_kind
         self._env_scn = env_scn  # (E,) scenario index
         self.env_scenario = env_scn.copy()  # per env: its index into ``scenarios``
         self.env_scenario.setflags(write=False)
@@ -225,7 +233,7 @@ class RescueVectorEnv:
         self._n_types = len(w.types)
         self._n_channels = len(grid_channels(w))
         self._static = static_grid(w).reshape(self._n_channels, n_cells)
-        self._target_channel = 3 + self._n_types + self._target_kind  # (S, n_t + 1)
+        self._target_channel = 3 + self._n_types + own_kind  # (S, n_t + 1)
         self._visited_channel = self._n_channels - 1
 
         # Spaces.
@@ -703,7 +711,8 @@ def _resolve_batch(
 
 
 def compatible(a: Scenario, b: Scenario) -> bool:
-    """Whether two scenarios can share one RescueVectorEnv (they differ only in targets)."""
+    """Whether two scenarios can share one RescueVectorEnv (they differ at most in their
+    targets and in what their kinds count for, need and pay)."""
     try:
         _check_compatible([World.from_scenario(a), World.from_scenario(b)])
     except ValueError:
@@ -721,24 +730,18 @@ def _is_dynamic(scn: Scenario) -> bool:
 def _check_compatible(worlds: list[World]) -> None:
     first = worlds[0]
     for s, w in enumerate(worlds[1:], start=1):
-        for name in _SHARED_WORLD:
-            if getattr(w, name) != getattr(first, name):
+        pairs = [(name, getattr(w, name), getattr(first, name)) for name in _SHARED_WORLD]
+        pairs += [(n, getattr(w.scenario, n), getattr(first.scenario, n)) for n in _SHARED_SCENARIO]
+        pairs += [
+            (f"rewards.{n}", getattr(w.scenario.rewards, n), getattr(first.scenario.rewards, n))
+            for n in ("step", "bump", "collision", "exit")
+        ]
+        for name, value, expected in pairs:
+            if value != expected:
                 raise ValueError(
                     f"RescueVectorEnv: scenario {w.scenario.name!r} (distinct scenario {s}) differs from "
-                    f"{first.scenario.name!r} in {name}; a batch may differ only in its targets"
-                )
-        for name in _SHARED_SCENARIO:
-            if getattr(w.scenario, name) != getattr(first.scenario, name):
-                raise ValueError(
-                    f"RescueVectorEnv: scenario {w.scenario.name!r} (distinct scenario {s}) differs from "
-                    f"{first.scenario.name!r} in {name}; a batch may differ only in its targets"
-                )
-        r0, r1 = first.scenario.rewards, w.scenario.rewards
-        for name in ("step", "bump", "collision", "exit"):
-            if getattr(r0, name) != getattr(r1, name):
-                raise ValueError(
-                    f"RescueVectorEnv: scenario {w.scenario.name!r} (distinct scenario {s}) differs from "
-                    f"{first.scenario.name!r} in rewards.{name}; a batch may differ only in its targets"
+                    f"{first.scenario.name!r} in {name}; a batch may differ only in its targets and in "
+                    "its kinds' clear_by, needs and find rewards"
                 )
 
 

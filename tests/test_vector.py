@@ -32,7 +32,8 @@ def scenario_batches(
     wall_one_in: int = 6,
 ) -> tuple[list[Scenario], bool]:
     """A list of per-env scenarios: all the same, or (``True``) the same map and rules
-    with different random targets. About one free cell in ``wall_one_in`` becomes a wall."""
+    with different random targets and different kinds' ``clear_by``, ``needs`` and find
+    rewards. About one free cell in ``wall_one_in`` becomes a wall."""
     n_rows = draw(st.integers(*rows))
     n_cols = draw(st.integers(*cols).filter(lambda c: c != n_rows))
     n_cells = n_rows * n_cols
@@ -55,13 +56,25 @@ def scenario_batches(
     text = "\n".join("".join(grid[r * n_cols : (r + 1) * n_cols]) for r in range(n_rows))
     present_types = sorted(set(agent_types))
     random_kinds = draw(st.lists(st.sampled_from(KINDS), max_size=2, unique=True))
-    kinds = {}
-    for k in sorted({*target_kinds, *random_kinds}):
-        clear_by = draw(st.lists(st.sampled_from(present_types), min_size=1, unique=True))
-        able = sum(1 for t in agent_types if t in clear_by)
-        kinds[k] = {"clear_by": tuple(clear_by), "needs": draw(st.integers(1, min(able, 3)))}
+    kind_names = sorted({*target_kinds, *random_kinds})
+
+    def draw_kinds() -> dict[str, dict]:
+        kinds = {}
+        for k in kind_names:
+            clear_by = draw(st.lists(st.sampled_from(present_types), min_size=1, unique=True))
+            able = sum(1 for t in agent_types if t in clear_by)
+            kinds[k] = {"clear_by": tuple(clear_by), "needs": draw(st.integers(1, min(able, 3)))}
+        return kinds
+
+    def draw_derive() -> dict[str, int]:
+        return {
+            "own_reward": draw(st.integers(1, 12)),
+            "partial_reward": draw(st.integers(0, 6)),
+            "joint_reward": draw(st.integers(1, 12)),
+        }
+
     fields = {
-        "target_kinds": kinds,
+        "target_kinds": draw_kinds(),
         "rewards": {
             "step": draw(st.integers(-3, 0)),
             "bump": draw(st.integers(-60, -1)),
@@ -77,24 +90,22 @@ def scenario_batches(
         "reward_mode": draw(st.sampled_from(["individual", "team"])),
         "random_targets": {k: 0 for k in random_kinds},
     }
-    derive = {
-        "own_reward": draw(st.integers(1, 12)),
-        "partial_reward": draw(st.integers(0, 6)),
-        "joint_reward": draw(st.integers(1, 12)),
-    }
     try:
-        base = Scenario.from_ascii(text, **derive, **fields)
+        base = Scenario.from_ascii(text, **draw_derive(), **fields)
     except ValueError:
         assume(False)  # an unreachable exit or target: not a valid world
     n_envs = draw(st.integers(1, 4))
-    varied = bool(random_kinds) and draw(st.booleans())
-    if not varied:
+    if not draw(st.booleans()):
         return [base] * n_envs, False
+    # Per env: other random targets, and other clear_by, needs and find rewards of the kinds.
     batch = []
     for _ in range(n_envs):
         counts = {k: draw(st.integers(0, 2)) for k in random_kinds}
+        own = {**fields, "target_kinds": draw_kinds(), "random_targets": counts}
         try:
-            batch.append(base.replace(random_targets=counts, layout_seed=draw(st.integers(0, 50))))
+            batch.append(
+                Scenario.from_ascii(text, **draw_derive(), **own, layout_seed=draw(st.integers(0, 50)))
+            )
         except ValueError:
             assume(False)  # more random targets than free cells
     return batch, True
@@ -354,8 +365,8 @@ def test_bad_input_is_a_clear_error() -> None:
         RescueVectorEnv("experiment2", 1, obs_mode="rgb")
     with pytest.raises(ValueError, match="one per env"):
         RescueVectorEnv(["experiment2"] * 2, 3)
-    with pytest.raises(ValueError, match=r"differs .* in "):
-        RescueVectorEnv([scenarios.experiment1(), scenarios.experiment2()], 2)
+    with pytest.raises(ValueError, match=r"differs from 'experiment2' in max_cycles; a batch"):
+        RescueVectorEnv([scenarios.experiment2(), scenarios.experiment2().replace(max_cycles=7)], 2)
     with pytest.raises(TypeError, match="bogus"):
         RescueVectorEnv("experiment2", 1, bogus=1)
     spawn = {"kind": "spawn", "at": 3, "target": "h"}

@@ -65,13 +65,13 @@ def test_backend_is_registered_batches_compatible_specs_and_does_not_depend_on_b
         for n in (2, 4)
         for s in range(2)
     ]
-    # Experiment 3 is experiment 2's map and rules with other targets: they share a batch.
+    # Experiment 3 is experiment 2's map and rules with other targets, and experiment 1 the
+    # same with homogeneous kinds: they share a batch.
     batches = _batches(specs, max_batch=80)
     assert [[s.experiment for s in b] for b in batches] == [
-        ["experiment2"] * 3 + ["experiment3"] * 4,
-        ["experiment1"] * 3,
+        ["experiment1"] * 3 + ["experiment2"] * 3 + ["experiment3"] * 4,
     ]
-    assert [len(b) for b in _batches(specs, max_batch=4)] == [4, 3, 3]
+    assert [len(b) for b in _batches(specs, max_batch=4)] == [4, 4, 2]
     many = [_spec("experiment2", "heterogeneous", e2, s, config, 3) for s in range(80)]
     assert [len(b) for b in _batches(many, max_batch=256, jobs=2)] == [40, 40]
     assert [len(b) for b in _batches(many, max_batch=256, jobs=4)] == [20, 20, 20, 20]
@@ -86,9 +86,10 @@ def test_backend_is_registered_batches_compatible_specs_and_does_not_depend_on_b
     together = dict(VECTOR.run(specs, BackendOptions(jobs=1)))
     alone = dict(VECTOR.run(specs[3:4], BackendOptions(jobs=1)))
     assert alone[specs[3]].totals == together[specs[3]].totals
-    scalar = run_spec(specs[3])
-    assert together[specs[3]].totals == scalar.totals
-    assert together[specs[3]].greedy_trajectory == scalar.greedy_trajectory
+    for spec in (specs[0], specs[3]):  # a homogeneous and a heterogeneous run of one batch
+        scalar = run_spec(spec)
+        assert together[spec].totals == scalar.totals
+        assert together[spec].greedy_trajectory == scalar.greedy_trajectory
 
 
 def _welch_t(a: list[float], b: list[float]) -> float:

@@ -15,7 +15,8 @@ A run consumes its random stream exactly as the scalar learner does (two uniform
 agent per step, agents in order), and the environments implement the same rules, so a run
 here reproduces the scalar run of the same seed bit for bit whenever the rewards are exact
 in float32 (every preset: integer rewards and shaping 1). Runs that differ only in their
-targets (experiment 3's target counts and layouts) share one batched environment.
+targets (experiment 3's target counts and layouts) or in their kinds' ``clear_by``, ``needs``
+and find rewards (experiment 1 next to experiment 2) share one batched environment.
 
 The ``vector`` backend (``--backend vector``) groups the specs it is given into batches,
 trains the batches in ``--jobs`` worker processes and evaluates each run's greedy policy
