@@ -209,8 +209,15 @@ class RescueVectorEnv:
         self.env_scenario.setflags(write=False)
         self._single = s_count == 1
         self._init_cell_present = self._cell_target < n_t  # (S, cells)
+        self._env_init_present = self._init_present[env_scn]  # (E, n_t + 1)
+        self._env_init_cell_present = self._init_cell_present[env_scn]  # (E, cells)
         self._env_cell = np.arange(n_envs, dtype=np.int64)[None, :] * n_cells  # (1, E)
         self._bits = (1 << np.arange(n_t, dtype=np.int64)) * n_cells
+        # The same per environment, flat, for single takes: the target on env-cell
+        # ``env * n_cells + cell`` and the kind of target ``env * (n_t + 1) + j``.
+        self._env_cell_target = self._cell_target[env_scn].reshape(-1)
+        self._env_target_kind = self._target_kind[env_scn].reshape(-1)
+        self._n_kinds_all = len(worlds) * n_kinds  # columns of _counts_for and _find
 
         # Rules as numbers.
         rw = scn.rewards
@@ -324,7 +331,41 @@ class RescueVectorEnv:
         if self._core is not None:
             rewards, terminated, truncated = self._core.step(self._check_shape(actions), self.possible_agents)
             return self._core.observe(), rewards, terminated, truncated, self._core.infos()
-        idx = self._pos * self.n_actions + self._check_actions(actions).T
+        rewards, on_exit, truncated = self._advance(self._check_actions(actions).T)
+        return (
+            self._observe(),
+            _env_major(rewards, np.float32),
+            _env_major(on_exit),
+            _env_major(truncated),
+            self._infos(),
+        )
+
+    def step_agent_major(self, actions: Any) -> tuple[Any, np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`step` for learners that keep agent-major arrays: ``actions`` is an integer
+        array ``(n_agents, num_envs)``, checked as in :meth:`step`, and the result is
+        ``(observations, rewards, terminated, truncated)`` with ``n_agents`` first
+        (``observations`` ``(n_agents, num_envs, ...)``, rewards in float64) and no infos.
+        Building the env-major copies and the infos costs a batched learner a fifth of its
+        step; the arrays returned are fresh, and the rules are those of :meth:`step`."""
+        a = np.asarray(actions)
+        if self._core is not None:
+            rewards, terminated, truncated = self._core.step(
+                self._check_shape(a.T, "(n_agents, num_envs)"), self.possible_agents
+            )
+            obs = np.swapaxes(self._core.observe(), 0, 1)
+            return obs, rewards.T.astype(np.float64), terminated.T, truncated.T
+        rewards, on_exit, truncated = self._advance(self._check_actions(a.T, "(n_agents, num_envs)").T)
+        if self.obs_mode == "position":
+            return self._pos.copy(), rewards, on_exit, truncated
+        if self.obs_mode == "position_targets":
+            obs = self._pos + (self._present[:, :-1] @ self._bits)[None, :]
+            return obs, rewards, on_exit, truncated
+        return np.swapaxes(self._observe(), 0, 1), rewards, on_exit, truncated
+
+    def _advance(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """One step of the rules for agent-major checked actions ``(n_agents, num_envs)``;
+        returns agent-major ``(rewards, terminated, truncated)``."""
+        idx = self._pos * self.n_actions + actions
         act = self._active
         pos = self._pos
         resetting = self._needs_reset
@@ -341,7 +382,7 @@ class RescueVectorEnv:
 
         # 2. Collisions to a fixed point; moves onto an open exit never conflict.
         if self._exit_requires_clear:
-            open_before = ~np.asarray(self._present.any(axis=1))
+            open_before = ~np.logical_or.reduce(self._present, axis=1)
             checked = mover & ~((dest == self._exit) & open_before)
         else:
             checked = mover & (dest != self._exit)
@@ -357,24 +398,26 @@ class RescueVectorEnv:
             np.putmask(events, collided, np.int8(_E_COLLISION))
 
         # 4. Targets: only agents that moved onto a present target matter.
-        hit = self._cell_present[new_pos + self._env_cell] & moving
+        new_here = new_pos + self._env_cell
+        hit = self._cell_present.take(new_here) & moving
         paid = extra = None
-        if hit.any():
-            paid, extra = self._targets(hit, new_pos, act, events)
+        if _any(hit):
+            paid, extra = self._targets(np.flatnonzero(hit), new_here, act, events)
 
         # 5. Exit.
         on_exit = (new_pos == self._exit) & moving
         if self._exit_requires_clear:
-            on_exit &= ~np.asarray(self._present.any(axis=1))
-        if on_exit.any():
-            events[on_exit] = _E_EXIT
+            on_exit &= ~np.logical_or.reduce(self._present, axis=1)
+        exits = _any(on_exit)
+        if exits:
+            np.putmask(events, on_exit, np.int8(_E_EXIT))
 
         # Base rewards by outcome, then distance shaping.
-        base = self._event_reward[events]
+        base = self._event_reward.take(events)
         if paid is not None:
-            base[paid[0], paid[1]] = paid[2]
+            base.reshape(-1)[paid[0]] = paid[1]
         if self._shaping:
-            base += self._shaping_move[idx] * moving
+            base += self._shaping_move.take(idx) * moving
         rewards = base if extra is None else extra + base
         if self._team:
             rewards = np.where(act, rewards.sum(axis=0), 0.0)
@@ -383,27 +426,21 @@ class RescueVectorEnv:
         t = self._t
         t += 1
         late = t >= self._max_cycles
-        if late.any():
+        if _any(late):
             truncated = act & ~on_exit & late
             done = on_exit | truncated
         else:
-            truncated = np.zeros_like(act)
+            truncated = np.zeros(act.shape, bool)
             done = on_exit
         self._active = act & ~done
-        if on_exit.any():
+        if exits:
             self._on_grid = self._on_grid & ~on_exit
         self._pos = new_pos
         self._events = events
-        if resetting.any():
+        if _any(resetting):
             self._reset_envs(resetting)
-        self._needs_reset = ~np.asarray(self._active.any(axis=0))
-        return (
-            self._observe(),
-            _env_major(rewards, np.float32),
-            _env_major(on_exit),
-            _env_major(truncated),
-            self._infos(),
-        )
+        self._needs_reset = ~np.logical_or.reduce(self._active, axis=0)
+        return rewards, on_exit, truncated
 
     def close(self) -> None:
         """Nothing to release; present for the vector-env protocol."""
@@ -454,8 +491,8 @@ class RescueVectorEnv:
         here = np.where(act, pos + self._env_cell, -1)  # -1: a slot nobody writes
         wanter = table[here]
         wanted = wanter >= stamp
-        has_dup = dup.any()
-        if not (has_dup or wanted.any()):
+        has_dup = _any(dup)
+        if not (has_dup or _any(wanted)):
             return mover, None
         # Agents are numbered ``i * num_envs + env`` from here on.
         n_envs = self._n_envs
@@ -483,7 +520,7 @@ class RescueVectorEnv:
             blocked[frontier] = True
             frontier = wanted_by[frontier]
             frontier = frontier[frontier >= 0]
-        if not blocked.any():
+        if not _any(blocked):
             return moving.reshape(mover.shape), None
         # An agent standing still (not bumping) that another wanted to move into is run
         # into: every agent that wanted its cell is blocked by now.
@@ -491,51 +528,58 @@ class RescueVectorEnv:
         return moving.reshape(mover.shape), blocked.reshape(mover.shape)
 
     def _targets(
-        self, hit: np.ndarray, new_pos: np.ndarray, act: np.ndarray, events: np.ndarray
-    ) -> tuple[tuple[np.ndarray, np.ndarray, np.ndarray] | None, np.ndarray | None]:
-        """Counted visits, clears and partial help of the agents in ``hit`` (each on a
-        distinct present target of its env). Updates the target state and ``events``;
-        returns the (agent, env, find reward) of paid visits and the joint payouts."""
-        hi, he = np.nonzero(hit)
-        cell = new_pos[hi, he]
-        s = 0 if self._single else self._env_scn[he]
-        ht = self._cell_target[s, cell]
-        kind = self._target_kind[s, ht]
-        ty = self._agent_type[hi]
-        counts = self._counts_for[ty, kind]
-        new_visit = counts & ~self._visitors[he, ht, hi]
+        self, hit: np.ndarray, here: np.ndarray, act: np.ndarray, events: np.ndarray
+    ) -> tuple[tuple[np.ndarray, np.ndarray] | None, np.ndarray | None]:
+        """Counted visits, clears and partial help of the agents ``hit`` (flat indices
+        ``agent * num_envs + env``, each on a distinct present target of its env; ``here``:
+        every agent's env-cell). Updates the target state and ``events``; returns the flat
+        indices and find rewards of paid visits, and the joint payouts.
+
+        Everything is indexed flat (env-cell, ``env * (n_t + 1) + target``, and that times
+        ``n_agents`` plus the agent) so that each lookup is one ``take``."""
+        n, n_envs = self.n_agents, self.num_envs
+        hi, he = np.divmod(hit, n_envs)
+        cell = here.take(hit)  # env-cells
+        et = he * (self.n_targets_max + 1) + self._env_cell_target.take(cell)
+        kind = self._env_target_kind.take(et)
+        type_kind = self._agent_type.take(hi) * self._n_kinds_all + kind
+        counts = self._counts_for.reshape(-1).take(type_kind)
+        seen = et * n + hi  # into _visitors and _helpers, (env, target, agent)
+        visitors = self._visitors.reshape(-1)
+        new_visit = counts & ~visitors.take(seen)
         partial = ~counts
+        helpers = self._helpers.reshape(-1)
         if self._partial_once:
-            partial &= ~self._helpers[he, ht, hi]
-        if not (new_visit.any() or partial.any()):
+            partial &= ~helpers.take(seen)
+        if not (_any(new_visit) or _any(partial)):
             return None, None  # only repeated visits: nothing changes, nothing is paid
-        ve, vt = he[new_visit], ht[new_visit]
-        self._visitors[ve, vt, hi[new_visit]] = True
-        self._vcount[ve, vt] += 1
-        cleared = new_visit & (self._vcount[he, ht] >= self._needs[kind])
-        ce = he[cleared]
-        self._present[ce, ht[cleared]] = False
-        self._cell_present[ce * self.n_cells + cell[cleared]] = False
+        visitors[seen[new_visit]] = True
+        vcount = self._vcount.reshape(-1)
+        vcount[et[new_visit]] += 1  # distinct targets: each at most once
+        needs = self._needs.take(kind)
+        cleared = new_visit & (vcount.take(et) >= needs)
+        self._present.reshape(-1)[et[cleared]] = False
+        self._cell_present[cell[cleared]] = False
         visit = new_visit & ~cleared
-        self._helpers[he[partial], ht[partial], hi[partial]] = True
-        events[hi[cleared], ce] = _E_CLEAR
-        events[hi[visit], he[visit]] = _E_VISIT
-        events[hi[partial], he[partial]] = _E_PARTIAL
+        helpers[seen[partial]] = True
+        code = np.where(cleared, _E_CLEAR, np.where(visit, _E_VISIT, np.where(partial, _E_PARTIAL, _E_MOVE)))
+        events.reshape(-1)[hit] = code
         paid = cleared | partial
         if self._visit_pays:
             paid |= visit
-        value = self._find[ty, kind]
+        value = self._find.reshape(-1).take(type_kind)
         extra = None
-        joint = cleared & (self._needs[kind] > 1)
-        if self._joint_clear and joint.any():
-            je, jt, ji, jk = he[joint], ht[joint], hi[joint], kind[joint]
-            others = self._visitors[je, jt, :] & act[:, je].T
+        joint = cleared & (needs > 1)
+        if self._joint_clear and _any(joint):
+            je, jt, ji = he[joint], et[joint], hi[joint]
+            others = self._visitors.reshape(-1, n)[jt] & act[:, je].T
             others[np.arange(len(je)), ji] = False
-            pay = np.where(others, self._find[self._agent_type[None, :], jk[:, None]], 0.0)
-            extra_t = np.zeros((self.num_envs, self.n_agents), np.float64)
+            types = self._agent_type[None, :] * self._n_kinds_all
+            pay = np.where(others, self._find.reshape(-1)[types + kind[joint][:, None]], 0.0)
+            extra_t = np.zeros((n_envs, n), np.float64)
             np.add.at(extra_t, je, pay)
             extra = extra_t.T
-        return (hi[paid], he[paid], value[paid]), extra
+        return (hit[paid], value[paid]), extra
 
     # ------------------------------------------------------------------ state
 
@@ -557,8 +601,8 @@ class RescueVectorEnv:
         self._pos = np.repeat(self._starts[:, None], self.num_envs, axis=1)
         self._active = np.ones_like(self._active)
         self._on_grid = np.ones_like(self._on_grid)
-        self._present = self._init_present[self._env_scn]
-        self._cell_present = self._init_cell_present[self._env_scn].reshape(-1)
+        self._present = self._env_init_present.copy()
+        self._cell_present = self._env_init_cell_present.reshape(-1).copy()
         self._visitors = np.zeros_like(self._visitors)
         self._helpers = np.zeros_like(self._helpers)
         self._vcount = np.zeros_like(self._vcount)
@@ -567,38 +611,43 @@ class RescueVectorEnv:
         self._needs_reset = np.zeros_like(self._needs_reset)
 
     def _reset_envs(self, m: np.ndarray) -> None:
-        """Reset the environments in mask ``m`` (arrays of this step, not yet returned)."""
-        e = np.flatnonzero(m)
-        self._pos[:, e] = self._starts[:, None]
-        self._active[:, e] = True
-        self._on_grid[:, e] = True
-        self._events[:, e] = _E_NONE
-        if self._single:
-            self._present[e] = self._init_present[0]
-            self._cell_present.reshape(self.num_envs, self.n_cells)[e] = self._init_cell_present[0]
-        else:
-            scn = self._env_scn[e]
-            self._present[e] = self._init_present[scn]
-            self._cell_present.reshape(self.num_envs, self.n_cells)[e] = self._init_cell_present[scn]
-        self._visitors[e] = False
-        self._helpers[e] = False
-        self._vcount[e] = 0
-        self._t[e] = 0
+        """Reset the environments in mask ``m`` (arrays of this step, not yet returned).
+        Masked copies rather than fancy indexing: a speed trick, about half the cost."""
+        per_env = m[:, None]
+        np.copyto(self._pos, self._starts[:, None], where=m)
+        self._active |= m
+        self._on_grid |= m
+        np.copyto(self._events, _E_NONE, where=m)
+        np.copyto(self._present, self._env_init_present, where=per_env)
+        np.copyto(
+            self._cell_present.reshape(self.num_envs, self.n_cells),
+            self._env_init_cell_present,
+            where=per_env,
+        )
+        np.copyto(self._visitors, False, where=per_env[:, :, None])
+        np.copyto(self._helpers, False, where=per_env[:, :, None])
+        np.copyto(self._vcount, 0, where=per_env)
+        np.copyto(self._t, 0, where=m)
 
-    def _check_shape(self, actions: Any) -> np.ndarray:
-        """``actions`` as an int64 ``(num_envs, n_agents)`` array, or a ValueError."""
+    def _check_shape(self, actions: Any, layout: str = "(num_envs, n_agents)") -> np.ndarray:
+        """``actions`` as an int64 ``(num_envs, n_agents)`` array, or a ValueError (``layout``:
+        how the caller's array is laid out, for the message)."""
         a = np.asarray(actions)
         shape = (self.num_envs, self.n_agents)
         if a.shape != shape:
-            raise ValueError(f"RescueVectorEnv.step: actions must have shape {shape}, got {a.shape}")
+            given = a.shape if layout == "(num_envs, n_agents)" else a.shape[::-1]
+            expected = shape if layout == "(num_envs, n_agents)" else shape[::-1]
+            raise ValueError(
+                f"RescueVectorEnv.step: actions must have shape {expected} {layout}, got {given}"
+            )
         if a.dtype != np.int64:
             if a.dtype == bool or not np.issubdtype(a.dtype, np.integer):
                 raise ValueError(f"RescueVectorEnv.step: actions must be integers, got dtype {a.dtype}")
             a = a.astype(np.int64)
         return a
 
-    def _check_actions(self, actions: Any) -> np.ndarray:
-        a = self._check_shape(actions)
+    def _check_actions(self, actions: Any, layout: str = "(num_envs, n_agents)") -> np.ndarray:
+        a = self._check_shape(actions, layout)
         if (a.view(np.uint64) >= self.n_actions).any():  # negatives wrap to huge values
             live = (self._active & ~self._needs_reset).T
             bad = live & ((a < 0) | (a >= self.n_actions))
@@ -659,6 +708,12 @@ class RescueVectorEnv:
         }
 
 
+def _any(a: np.ndarray) -> bool:
+    """``a.any()`` for a bool array; a speed trick: ``count_nonzero`` skips the reduction
+    machinery and costs about a third on the small arrays of a step."""
+    return bool(np.count_nonzero(a))
+
+
 _LAYOUT_CACHE = 256  # per-episode layouts kept built, shared by the envs of a batch
 
 
@@ -710,11 +765,11 @@ def _resolve_batch(
     return distinct, index
 
 
-def compatible(a: Scenario, b: Scenario) -> bool:
+def compatible(a: Scenario | World, b: Scenario | World) -> bool:
     """Whether two scenarios can share one RescueVectorEnv (they differ at most in their
     targets and in what their kinds count for, need and pay)."""
     try:
-        _check_compatible([World.from_scenario(a), World.from_scenario(b)])
+        _check_compatible([x if isinstance(x, World) else World.from_scenario(x) for x in (a, b)])
     except ValueError:
         return False
     return True

@@ -23,12 +23,14 @@ def test_plan_batches_only_large_exact_groups() -> None:
     config = QConfig()
     every = [s for e in EXPERIMENTS for s in build_specs(e, range(20), 10, config)]
     batches, scalar = plan(every, jobs=2)
-    # Experiments 2 and 3 share one batched env (160 runs); experiment 1's 20 runs are fewer
-    # than VECTOR_MIN_RUNS and run alone, keeping the second worker busy: no split.
-    assert [len(b) for b in batches] == [160]
-    assert {s.experiment for b in batches for s in b} == {"experiment2", "experiment3"}
-    assert len(scalar) == 20
-    assert {s.experiment for s in scalar} == {"experiment1"}
+    # The three experiments share one batched env (180 runs), halved so that both workers
+    # have one batch.
+    assert [len(b) for b in batches] == [90, 90]
+    assert [s.experiment for s in batches[0][:21]] == ["experiment1"] * 20 + ["experiment2"]
+    assert scalar == []
+    # Experiment 1 alone has fewer runs than VECTOR_MIN_RUNS: they run alone.
+    exp1 = build_specs("experiment1", range(20), 10, config)
+    assert plan(exp1, jobs=2) == ([], exp1)
     # Alone, the batch is halved so that both workers have one.
     exp3 = build_specs("experiment3", range(20), 10, config)
     assert [len(b) for b in plan(exp3, jobs=2)[0]] == [70, 70]

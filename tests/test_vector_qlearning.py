@@ -3,13 +3,15 @@
 from __future__ import annotations
 
 import math
+from types import SimpleNamespace
 
 import numpy as np
+import pytest
 
 from baselines.paper.backends import BackendOptions, get_backend, run_spec
-from baselines.paper.qlearning import QConfig, greedy_rollout, train
+from baselines.paper.qlearning import QConfig, _epsilon_greedy, greedy_rollout, train
 from baselines.paper.runs import RunSpec
-from baselines.paper.vector_qlearning import VECTOR, _batches, train_batch
+from baselines.paper.vector_qlearning import VECTOR, _batches, _TieBreak, train_batch
 from hadq_env import Event, Scenario, scenarios
 
 SMALL = """
@@ -38,6 +40,36 @@ def test_same_runs_and_greedy_policy_as_the_scalar_learner_on_a_small_map() -> N
     # And the policy it learned reaches the exit with both agents.
     greedy = greedy_rollout(scn, batch.q_tables[0], config)
     assert [events[-1] for events in greedy.events] == [Event.EXIT, Event.EXIT]
+
+
+def test_with_five_actions_the_padded_tables_give_the_same_runs() -> None:
+    scn = Scenario.from_ascii(SMALL, max_cycles=40, allow_stay=True)
+    config = QConfig(alpha=0.1)
+    batch = train_batch([scn] * 2, config, [3, 4], episodes=200)
+    for r, seed in enumerate([3, 4]):
+        scalar = train(scn, config, seed, episodes=200)
+        assert batch.totals[r] == scalar.totals
+        for mine, theirs in zip(batch.q_tables[r], scalar.q_tables, strict=True):
+            assert mine.shape == (12, 5)
+            assert np.array_equal(mine, theirs)
+
+
+@pytest.mark.parametrize("n_actions", range(1, 9))
+def test_tie_break_picks_the_scalar_learners_action_for_every_tie_pattern(n_actions: int) -> None:
+    """Every pattern of tied maxima, several draws each: the k-th tied action, k = int(u * n)."""
+    tie_break = _TieBreak(n_actions)
+    rows, draws = [], []
+    for pattern in range(1, 2**n_actions):
+        for u in (0.0, 0.2, 0.5, 0.7, 0.999999):
+            rows.append([1.0 if pattern >> a & 1 else -float(a + 1) for a in range(n_actions)])
+            draws.append(u)
+    values = np.full((len(rows), tie_break.width), -np.inf)
+    values[:, :n_actions] = rows
+    got = tie_break.greedy(values[None], np.array(draws)[None])[0]
+    for row, u, action in zip(rows, draws, got, strict=True):
+        uniforms = SimpleNamespace(next=iter([1.0, u]).__next__)  # 1.0: do not explore
+        expected = _epsilon_greedy(row, 0.5, uniforms)  # type: ignore[arg-type]
+        assert action == expected, (row, u)
 
 
 def test_target_counts_share_one_batch_and_match_their_own_runs() -> None:
@@ -89,6 +121,8 @@ def test_backend_is_registered_batches_compatible_specs_and_does_not_depend_on_b
     for spec in (specs[0], specs[3]):  # a homogeneous and a heterogeneous run of one batch
         scalar = run_spec(spec)
         assert together[spec].totals == scalar.totals
+        assert together[spec].lengths == scalar.lengths
+        assert together[spec].exits == scalar.exits
         assert together[spec].greedy_trajectory == scalar.greedy_trajectory
 
 

@@ -9,13 +9,14 @@ report and any backend can share them without pulling in each other's dependenci
 from __future__ import annotations
 
 import dataclasses
+import functools
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
     from hadq_env.scenario import Scenario
 
-__all__ = ["QConfig", "Results", "RunResult", "RunSpec"]
+__all__ = ["QConfig", "Results", "RunResult", "RunSpec", "scenario_from_toml"]
 
 
 @dataclass(frozen=True)
@@ -63,9 +64,16 @@ class RunSpec:
         return f"{self.experiment}/{self.key}/seed-{self.seed}"
 
     def scenario(self) -> Scenario:
-        from hadq_env.scenario import Scenario
+        return scenario_from_toml(self.scenario_toml)
 
-        return Scenario.from_toml(self.scenario_toml)
+
+@functools.lru_cache(maxsize=1024)
+def scenario_from_toml(text: str) -> Scenario:
+    """Parsed once per text: planning a call looks at each run's scenario several times, and a
+    Scenario is immutable, so the runs of one text share it."""
+    from hadq_env.scenario import Scenario
+
+    return Scenario.from_toml(text)
 
 
 @dataclass

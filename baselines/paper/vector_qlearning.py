@@ -25,6 +25,7 @@ with the scalar :func:`~baselines.paper.qlearning.greedy_rollout`.
 
 from __future__ import annotations
 
+import functools
 import time
 from collections.abc import Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -35,7 +36,7 @@ import numpy as np
 
 from baselines.paper.backends import Backend, BackendOptions
 from baselines.paper.qlearning import greedy_rollout
-from baselines.paper.runs import QConfig, RunResult, RunSpec
+from baselines.paper.runs import QConfig, RunResult, RunSpec, scenario_from_toml
 from hadq_env.core import World
 from hadq_env.scenario import Scenario
 from hadq_env.vector import RescueVectorEnv, compatible
@@ -84,99 +85,169 @@ def train_batch(
     env = RescueVectorEnv(list(scenarios), n_runs, obs_mode=config.obs_mode)
     n_agents, n_actions = env.n_agents, env.n_actions
     n_states = int(env.single_observation_space.n)  # type: ignore[attr-defined]
-    # Action-major tables: q[a, (r * n_agents + i) * n_states + s], so that the max and the
-    # ties over actions are elementwise operations on long rows.
-    q = np.zeros((n_actions, n_runs * n_agents * n_states), np.float64)
-    base_row = (np.arange(n_runs)[:, None] * n_agents + np.arange(n_agents)[None, :]) * n_states
+    ties = _TieBreak(n_actions)
+    width = ties.width
+    # Arrays are agent-major, (n_agents, n_runs), like the env's. Row (i * n_runs + r) * n_states
+    # + s of q is agent i's Q-values in run r and state s, padded to ``width`` with -inf.
+    q = np.zeros((n_agents * n_runs * n_states, width), np.float64)
+    q[:, n_actions:] = -np.inf
+    q_flat = q.reshape(-1)
+    base_row = (np.arange(n_agents)[:, None] * n_runs + np.arange(n_runs)[None, :]) * n_states
     alpha, gamma, epsilon = config.alpha, config.gamma, config.epsilon
 
-    q_flat = q.reshape(-1)  # a view: q[a, row] is q_flat[a * n_rows + row]
-    n_rows = q.shape[1]
-
-    rngs = [np.random.default_rng(s) for s in seeds]
-    buf = np.stack([g.random(_BLOCK) for g in rngs])
-    buf_flat = buf.reshape(-1)  # a view; refills write into buf in place
-    buf_start = np.arange(n_runs)[:, None] * _BLOCK
-    cursor = np.zeros(n_runs, np.int64)
-
+    uniforms = _Uniforms(seeds, 2 * n_agents)
     state, _ = env.reset()
-    live = np.ones((n_runs, n_agents), bool)
-    total = np.zeros(n_runs, np.float64)
-    steps = np.zeros(n_runs, np.int64)
-    totals: list[list[float]] = [[] for _ in range(n_runs)]
-    lengths: list[list[int]] = [[] for _ in range(n_runs)]
-    exits: list[list[int]] = [[] for _ in range(n_runs)]
-    exited = np.zeros(n_runs, np.int64)
-    finished = np.zeros(n_runs, np.int64)
-    learning = np.ones(n_runs, bool)  # finished < episodes: a finished run's tables stay
+    state = np.ascontiguousarray(state.T)
+    live = np.ones((n_agents, n_runs), bool)
     resetting = np.zeros(n_runs, bool)
-    # Each numpy call costs about a microsecond whatever its size, and a few runs make
-    # small arrays: the loop keeps the calls per step few (flat takes, one masked update).
-    need = 2 * n_agents
-    while learning.any():
-        # Two uniforms per live agent, in agent order, from each run's own stream.
-        if cursor.max() + need > _BLOCK:
-            for run in np.flatnonzero(cursor + need > _BLOCK):
-                rest = buf[run, cursor[run] :]
-                buf[run] = np.concatenate([rest, rngs[run].random(_BLOCK - len(rest))])
-                cursor[run] = 0
-        offset = buf_start + cursor[:, None] + 2 * (np.cumsum(live, axis=1) - live)
-        u_explore = buf_flat.take(offset)
-        u_pick = buf_flat.take(offset + 1)
-        cursor += 2 * live.sum(axis=1)
+    learning = np.ones(n_runs, bool)  # fewer than ``episodes`` finished: a finished run's tables stay
+    finished = np.zeros(n_runs, np.int64)
+    total = np.zeros(n_runs, np.float64)
+    exited = np.zeros(n_runs, np.int64)
+    log: list[tuple[np.ndarray, np.ndarray, int, np.ndarray]] = []  # (runs, totals, step, exits)
+    n_learning = n_runs
+    t = 0  # lockstep steps so far
+    # A numpy call costs about a microsecond whatever its size and the arrays are small, so
+    # the step is written in few calls: no reductions over short axes, no Python loop over runs.
+    while n_learning:
+        u_explore, u_pick = uniforms.draw(live)
+        rows = base_row + state
+        values = q.take(rows, axis=0)  # (n_agents, n_runs, width)
+        greedy = ties.greedy(values, u_pick)
+        actions = np.where(u_explore < epsilon, (u_pick * n_actions).astype(np.int64), greedy)
 
-        row_id = base_row + state
-        values = q[:, row_id]  # (A, R, N)
-        best = values.max(axis=0)
-        ties = values == best
-        k = (u_pick * ties.sum(axis=0)).astype(np.int64)  # the k-th tied action, 0-based
-        greedy = (np.cumsum(ties, axis=0) > k).argmax(axis=0)
-        explore = u_explore < epsilon
-        actions = np.where(explore, (u_pick * n_actions).astype(np.int64), greedy)
-        actions = np.where(live, actions, 0)
-
-        next_state, rewards, terminated, truncated, _ = env.step(actions)
-        r64 = rewards.astype(np.float64)
-        bootstrap = r64 + gamma * q[:, base_row + next_state].max(axis=0)
-        target = np.where(terminated, r64, bootstrap)
-        # Every (run, agent) owns its rows, so the indices are distinct; where nothing is
+        next_state, rewards, terminated, truncated = env.step_agent_major(actions)
+        best_next = ties.best(q.take(base_row + next_state, axis=0))
+        target = np.where(terminated, rewards, rewards + gamma * best_next)
+        # Every (agent, run) owns its rows, so the cells are distinct; where nothing is
         # learned (agent done, run finished) the old value is written back unchanged.
-        cells = actions * n_rows + row_id
+        cells = rows * width + actions
         old = q_flat.take(cells)
-        q_flat[cells] = np.where(live & learning[:, None], old + alpha * (target - old), old)
+        q_flat[cells] = np.where(live & learning, old + alpha * (target - old), old)
 
-        stepped = ~resetting
-        for i in range(n_agents):
-            total += np.where(live[:, i], r64[:, i], 0.0)
-        steps += stepped
-        exited += (live & terminated).sum(axis=1)
-        live = live & ~terminated & ~truncated
-        ended = stepped & ~live.any(axis=1)
-        for run in np.flatnonzero(ended):
-            if finished[run] < episodes:
-                totals[run].append(float(total[run]))
-                lengths[run].append(int(steps[run]))
-                exits[run].append(int(exited[run]))
-            finished[run] += 1
-            learning[run] = finished[run] < episodes
-        total[ended] = 0.0
-        steps[ended] = 0
-        exited[ended] = 0
-        # NEXT_STEP autoreset: an ended run's next step is its reset step (no learning).
-        live[resetting] = True
+        for i in range(n_agents):  # agents in order, as the scalar learner adds them
+            total += rewards[i]  # 0 for agents that are done
+        exited += np.add.reduce(terminated, axis=0)
+        live &= ~(terminated | truncated)
+        ended = ~(resetting | np.logical_or.reduce(live, axis=0))
+        if np.count_nonzero(ended):
+            done = ended.nonzero()[0]
+            log.append((done, total[done], t, exited[done]))
+            finished[done] += 1
+            learning[done] = finished[done] < episodes
+            n_learning = int(np.count_nonzero(learning))
+            total[done] = 0.0
+            exited[done] = 0
+        # NEXT_STEP autoreset: an ended run's next step is its reset step (no learning), after
+        # which its agents are live again.
+        live |= resetting
         resetting = ended
         state = next_state
+        t += 1
+
+    runs = np.concatenate([e[0] for e in log])
+    order = np.argsort(runs, kind="stable")  # each run's episodes in the order they ended
+    first = np.searchsorted(runs[order], np.arange(n_runs))
+    end_step = np.concatenate([np.full(len(e[0]), e[2]) for e in log])[order]
+    total_col, exit_col = (np.concatenate([e[k] for e in log])[order] for k in (1, 3))
+    totals = [total_col[f : f + episodes].tolist() for f in first]
+    exits = [exit_col[f : f + episodes].tolist() for f in first]
+    # Episode k of a run ends at step end[k] and its reset takes step end[k] + 1, so episode
+    # k + 1 lasts end[k + 1] - end[k] - 1 steps; the first lasts end[0] + 1.
+    lengths = [(np.diff(end_step[f : f + episodes], prepend=-2) - 1).tolist() for f in first]
 
     tables = []
     for r in range(n_runs):
         # position_targets: the batch pads targets; a run's own states are the first ones.
         world = env.worlds[int(env.env_scenario[r])]
         keep = n_states if config.obs_mode == "position" else env.n_cells * 2**world.n_targets
-        start = base_row[r]
-        tables.append([np.ascontiguousarray(q[:, start[i] : start[i] + keep].T) for i in range(n_agents)])
+        tables.append([np.ascontiguousarray(q[start : start + keep, :n_actions]) for start in base_row[:, r]])
     return BatchResult(
         totals=totals, lengths=lengths, exits=exits, q_tables=tables, agents=list(env.possible_agents)
     )
+
+
+class _Uniforms:
+    """Each run's own ``default_rng(seed).random()`` stream, consumed as the scalar learner
+    consumes it: two uniforms per live agent per step, agents in order. Buffered per run in
+    blocks of ``_BLOCK``; a refill keeps the unread rest."""
+
+    def __init__(self, seeds: Sequence[int], need: int) -> None:
+        self._rngs = [np.random.default_rng(s) for s in seeds]
+        self._buf = np.stack([g.random(_BLOCK) for g in self._rngs])
+        self._flat = self._buf.reshape(-1)  # a view; refills write into the buffer in place
+        self._start = np.arange(len(seeds), dtype=np.int64) * _BLOCK
+        self._at = self._start.copy()  # each run's next unread uniform, as an index of _flat
+        self._need = need  # at most this many per run and step
+        self._bound = 0  # no run has read more than this many of its current block
+
+    def draw(self, live: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(for exploring, for picking), each ``live``'s shape (n_agents, n_runs)."""
+        if self._bound + self._need > _BLOCK:
+            self._refill()
+        self._bound += self._need
+        twice = live * 2
+        offset = np.empty(live.shape, np.int64)
+        offset[0] = self._at
+        for i in range(1, len(live)):
+            np.add(offset[i - 1], twice[i - 1], out=offset[i])
+        self._at = offset[-1] + twice[-1]
+        return self._flat.take(offset), self._flat.take(offset + 1)
+
+    def _refill(self) -> None:
+        read = self._at - self._start
+        for run in np.flatnonzero(read + self._need > _BLOCK):
+            rest = self._buf[run, read[run] :]
+            self._buf[run] = np.concatenate([rest, self._rngs[run].random(_BLOCK - len(rest))])
+            self._at[run] = self._start[run]
+        self._bound = int((self._at - self._start).max())
+
+
+def _table_width(n_actions: int) -> int:
+    """Q-values per table row: the actions padded to 4 or 8 (see :class:`_TieBreak`)."""
+    return 4 if n_actions <= 4 else 8
+
+
+class _TieBreak:
+    """The scalar learner's greedy choice, ties broken at random, for many Q-rows at once: of
+    the ``n`` best actions (lowest index first) the ``int(u * n)``-th.
+
+    Rows are padded to ``width`` (4 or 8) values, so the row's ties, one byte per action, read
+    as one unsigned integer; a multiplication gathers the bytes' low bits into a bit mask, and
+    tables indexed by the mask give the number of ties and the k-th tied action. So a whole
+    choice takes a dozen numpy calls on ``(n_agents, n_runs)`` arrays and no reduction."""
+
+    def __init__(self, n_actions: int) -> None:
+        if not 1 <= n_actions <= 8:
+            raise ValueError(f"train_batch: at most 8 actions, got {n_actions}")
+        self.n_actions = n_actions
+        self.width = width = _table_width(n_actions)
+        self._word = np.dtype("<u4" if width == 4 else "<u8")  # byte 0 is the low byte
+        self._signed = np.dtype("<i4" if width == 4 else "<i8")  # for index arithmetic
+        # Byte b (value 0 or 1) of the word lands on bit (8 * width - 8) + b of the product.
+        self._gather = self._word.type(sum(1 << (8 * width - 8 - 7 * b) for b in range(width)))
+        self._shift = self._word.type(8 * width - 8)
+        masks = range(2**width)
+        self._count = np.array([bin(m).count("1") for m in masks], np.float64)
+        kth = np.zeros((2**width, width), np.int64)
+        for m in masks:
+            tied = [a for a in range(width) if m >> a & 1] or [0]
+            kth[m, : len(tied)] = tied
+        self._kth = kth.reshape(-1)
+
+    def best(self, values: np.ndarray) -> np.ndarray:
+        """The row maxima of ``values`` (..., width), by pairwise maxima (a numpy reduction over
+        a short axis costs several times more)."""
+        best = np.maximum(values[..., 0], values[..., 1]) if self.n_actions > 1 else values[..., 0].copy()
+        for a in range(2, self.n_actions):
+            np.maximum(best, values[..., a], out=best)
+        return best
+
+    def greedy(self, values: np.ndarray, u: np.ndarray) -> np.ndarray:
+        tied = (values == self.best(values)[..., None]).view(self._word)[..., 0]
+        mask = ((tied * self._gather) >> self._shift).view(self._signed)  # < 2**width: same bits
+        k = (u * self._count.take(mask)).astype(np.int64)
+        return self._kth.take(mask * self.width + k)
 
 
 # ---------------------------------------------------------------------- backend
@@ -196,16 +267,22 @@ def exact_in_float32(scenario: Scenario) -> bool:
 def groups(specs: Sequence[RunSpec]) -> list[list[RunSpec]]:
     """The specs that can share one batched env (same config, episodes and rules; targets may
     differ), in the order of their first spec."""
-    found: list[tuple[RunSpec, Scenario, list[RunSpec]]] = []
+    found: list[tuple[RunSpec, World, list[RunSpec]]] = []
     for spec in specs:
-        scn = spec.scenario()
-        for head, head_scn, members in found:
-            if head.config == spec.config and head.episodes == spec.episodes and compatible(head_scn, scn):
+        world = _world(spec.scenario_toml)
+        for head, first, members in found:
+            if head.config == spec.config and head.episodes == spec.episodes and compatible(first, world):
                 members.append(spec)
                 break
         else:
-            found.append((spec, scn, [spec]))
+            found.append((spec, world, [spec]))
     return [members for _, _, members in found]
+
+
+@functools.lru_cache(maxsize=1024)
+def _world(scenario_toml: str) -> World:
+    """A run's world, built once per scenario text while a call is planned."""
+    return World.from_scenario(scenario_from_toml(scenario_toml))
 
 
 def _batches(specs: Sequence[RunSpec], max_batch: int, jobs: int = 1) -> list[list[RunSpec]]:
@@ -228,12 +305,12 @@ def _batches(specs: Sequence[RunSpec], max_batch: int, jobs: int = 1) -> list[li
 
 def _table_bytes(members: Sequence[RunSpec]) -> int:
     """Bytes of one run's Q-tables in a batch of ``members`` (targets padded to the most)."""
-    worlds = [World.from_scenario(m.scenario()) for m in members]
+    worlds = [_world(m.scenario_toml) for m in members]
     w = worlds[0]
     states = w.n_cells
     if members[0].config.obs_mode == "position_targets":
         states *= 2 ** max(x.n_targets for x in worlds)
-    return states * w.n_agents * w.n_actions * 8
+    return states * w.n_agents * _table_width(w.n_actions) * 8
 
 
 def run_batch(batch: Sequence[RunSpec]) -> list[RunResult]:
