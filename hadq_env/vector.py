@@ -210,12 +210,12 @@ class RescueVectorEnv:
         self._single = s_count == 1
         self._init_cell_present = self._cell_target < n_t  # (S, cells)
         self._env_init_present = self._init_present[env_scn]  # (E, n_t + 1)
-        self._env_init_cell_present = self._init_cell_present[env_scn]  # (E, cells)
         self._env_cell = np.arange(n_envs, dtype=np.int64)[None, :] * n_cells  # (1, E)
         self._bits = (1 << np.arange(n_t, dtype=np.int64)) * n_cells
-        # The same per environment, flat, for single takes: the target on env-cell
-        # ``env * n_cells + cell`` and the kind of target ``env * (n_t + 1) + j``.
-        self._env_cell_target = self._cell_target[env_scn].reshape(-1)
+        # Flat lookups for single takes: env-cell ``env * n_cells + cell`` plus
+        # ``_scenario_shift[env]`` is the cell's index into ``_cell_target`` flat, and
+        # ``_env_target_kind[env * (n_t + 1) + j]`` the kind of target j of env.
+        self._scenario_shift = (env_scn - np.arange(n_envs)) * n_cells
         self._env_target_kind = self._target_kind[env_scn].reshape(-1)
         self._n_kinds_all = len(worlds) * n_kinds  # columns of _counts_for and _find
 
@@ -540,7 +540,8 @@ class RescueVectorEnv:
         n, n_envs = self.n_agents, self.num_envs
         hi, he = np.divmod(hit, n_envs)
         cell = here.take(hit)  # env-cells
-        et = he * (self.n_targets_max + 1) + self._env_cell_target.take(cell)
+        target = self._cell_target.reshape(-1).take(cell + self._scenario_shift.take(he))
+        et = he * (self.n_targets_max + 1) + target
         kind = self._env_target_kind.take(et)
         type_kind = self._agent_type.take(hi) * self._n_kinds_all + kind
         counts = self._counts_for.reshape(-1).take(type_kind)
@@ -602,7 +603,7 @@ class RescueVectorEnv:
         self._active = np.ones_like(self._active)
         self._on_grid = np.ones_like(self._on_grid)
         self._present = self._env_init_present.copy()
-        self._cell_present = self._env_init_cell_present.reshape(-1).copy()
+        self._cell_present = self._init_cell_present[self._env_scn].reshape(-1)
         self._visitors = np.zeros_like(self._visitors)
         self._helpers = np.zeros_like(self._helpers)
         self._vcount = np.zeros_like(self._vcount)
@@ -612,18 +613,17 @@ class RescueVectorEnv:
 
     def _reset_envs(self, m: np.ndarray) -> None:
         """Reset the environments in mask ``m`` (arrays of this step, not yet returned).
-        Masked copies rather than fancy indexing: a speed trick, about half the cost."""
+        Masked copies of the arrays with a few entries per env, a speed trick (half the cost
+        of fancy indexing); the cells, many per env, by the rows of the envs that reset."""
         per_env = m[:, None]
         np.copyto(self._pos, self._starts[:, None], where=m)
         self._active |= m
         self._on_grid |= m
         np.copyto(self._events, _E_NONE, where=m)
         np.copyto(self._present, self._env_init_present, where=per_env)
-        np.copyto(
-            self._cell_present.reshape(self.num_envs, self.n_cells),
-            self._env_init_cell_present,
-            where=per_env,
-        )
+        e = m.nonzero()[0]
+        cells = self._init_cell_present[0] if self._single else self._init_cell_present[self._env_scn[e]]
+        self._cell_present.reshape(self.num_envs, self.n_cells)[e] = cells
         np.copyto(self._visitors, False, where=per_env[:, :, None])
         np.copyto(self._helpers, False, where=per_env[:, :, None])
         np.copyto(self._vcount, 0, where=per_env)
