@@ -373,12 +373,12 @@ class RescueVectorEnv:
         # 1. Bumps and stays; the rest want to move.
         dest = self._next[idx]
         bump = (dest < 0) & act
+        mover = act ^ bump  # bumps are active agents
         if self._stay_allowed:
             stay = (dest == pos) & act
-            mover = (dest >= 0) & act & ~stay
+            mover ^= stay  # as are stays, and a stay is no bump
         else:
             stay = None
-            mover = (dest >= 0) & act
 
         # 2. Collisions to a fixed point; moves onto an open exit never conflict.
         if self._exit_requires_clear:

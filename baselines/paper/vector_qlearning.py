@@ -133,11 +133,11 @@ def train_batch(
         if np.count_nonzero(ended):
             done = ended.nonzero()[0]
             log.append((done, total[done], t, exited[done]))
-            finished[done] += 1
-            learning[done] = finished[done] < episodes
+            finished += ended
+            np.less(finished, episodes, out=learning)
             n_learning = int(np.count_nonzero(learning))
-            total[done] = 0.0
-            exited[done] = 0
+            np.copyto(total, 0.0, where=ended)
+            np.copyto(exited, 0, where=ended)
         # NEXT_STEP autoreset: an ended run's next step is its reset step (no learning), after
         # which its agents are live again.
         live |= resetting
