@@ -24,7 +24,7 @@ The interface, for whoever adds a backend (``--backend vector``, ``--backend ray
   that produces bit-identical results to ``scalar`` (e.g. Ray tasks calling
   :func:`run_spec`, or the default ``auto``, which batches only float32-exact runs) uses
   ``learner="scalar"``; a learner whose numbers may differ (the vector backend, whose
-  float32 rewards are exact only for integer rewards) uses its own name, e.g. ``"vector-v1"``.
+  sums of rewards are exact only for integer rewards) uses its own name, e.g. ``"vector-v2"``.
 - ``options.jobs`` is ``--jobs`` (worker processes; default all cores); ``options.extra``
   holds the parsed values of the options ``add_arguments`` added (e.g. ``--address``).
   ``add_arguments`` is called for every registered backend when a CLI builds its parser,

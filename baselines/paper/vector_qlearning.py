@@ -13,8 +13,11 @@ without the bootstrap term when it terminated and with it when it was truncated.
 
 A run consumes its random stream exactly as the scalar learner does (two uniforms per live
 agent per step, agents in order), and the environments implement the same rules, so a run
-here reproduces the scalar run of the same seed bit for bit whenever the rewards are exact
-in float32 (every preset: integer rewards and shaping 1). Runs that differ only in their
+here reproduces the scalar run of the same seed bit for bit whenever every reward is an
+integer (every preset: integer rewards and shaping 1), so that each sum of rewards is exact
+whatever the order of its terms; the env's float64 rewards
+(:meth:`~hadq_env.vector.RescueVectorEnv.step_agent_major`) usually match otherwise too,
+but nothing promises it. Runs that differ only in their
 targets (experiment 3's target counts and layouts) or in their kinds' ``clear_by``, ``needs``
 and find rewards (experiment 1 next to experiment 2) share one batched environment.
 
@@ -254,9 +257,10 @@ class _TieBreak:
 
 
 def exact_in_float32(scenario: Scenario) -> bool:
-    """Whether every reward of ``scenario`` is exact in the batched env's float32: all reward
-    constants and the shaping are integers well inside float32's exact range, so any step's
-    reward (a sum of a few of them) is too, and the batched learner's numbers are the scalar
+    """Whether every reward of ``scenario`` is exact in float32 (the batched env's public
+    rewards): all reward constants and the shaping are integers well inside float32's exact
+    range, so any step's reward (a sum of a few of them) and any episode's total are exact
+    whatever the order of the sums, and the batched learner's numbers are the scalar
     learner's bit for bit."""
     r = scenario.rewards
     values = [r.step, r.bump, r.collision, r.exit, scenario.shaping]
@@ -364,4 +368,5 @@ def _run_vector(specs: Sequence[RunSpec], options: BackendOptions) -> Iterator[t
         pool.shutdown(wait=True, cancel_futures=True)
 
 
-VECTOR = Backend(name="vector", learner="vector-v1", run=_run_vector)
+# v2: the learner reads the env's float64 rewards (v1 read the float32 ones of ``step``).
+VECTOR = Backend(name="vector", learner="vector-v2", run=_run_vector)
