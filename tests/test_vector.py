@@ -318,6 +318,40 @@ def test_returned_arrays_are_not_changed_later() -> None:
     assert vec.step(rng.integers(0, 4, (4, 2)))[0].any()
 
 
+@pytest.mark.parametrize(
+    ("scenario", "obs_mode"),
+    [
+        ("experiment2", "position"),
+        ("experiment3", "position_targets"),
+        ("experiment1", "flat"),
+        ("aftershock", "position"),
+    ],
+)
+def test_step_agent_major_is_step_transposed(scenario: str, obs_mode: str) -> None:
+    """Two envs fed the same actions, one through each step, across autoresets (max_cycles
+    20) and, on the aftershock map, the core-stepped dynamic world."""
+    from hadq_env.scenarios import MAPS_DIR
+
+    where = MAPS_DIR / "aftershock.toml" if scenario == "aftershock" else scenario
+    env_major = RescueVectorEnv(where, 6, obs_mode=obs_mode, seed=5, max_cycles=20)
+    agent_major = RescueVectorEnv(where, 6, obs_mode=obs_mode, seed=5, max_cycles=20)
+    env_major.reset()
+    agent_major.reset()
+    rng = np.random.default_rng(1)
+    for _ in range(60):
+        actions = rng.integers(0, env_major.n_actions, (6, env_major.n_agents))
+        obs, rewards, terminated, truncated, _ = env_major.step(actions)
+        obs_t, rewards_t, terminated_t, truncated_t = agent_major.step_agent_major(actions.T.copy())
+        assert np.array_equal(np.swapaxes(obs_t, 0, 1), obs)
+        assert rewards_t.dtype == np.float64
+        assert np.array_equal(rewards_t.T.astype(np.float32), rewards)
+        assert np.array_equal(terminated_t.T, terminated)
+        assert np.array_equal(truncated_t.T, truncated)
+    n = agent_major.n_agents
+    with pytest.raises(ValueError, match=rf"shape \({n}, 6\) \(n_agents, num_envs\), got \(6, {n}\)"):
+        agent_major.step_agent_major(np.zeros((6, n), np.int64))
+
+
 def test_seeding_and_determinism() -> None:
     a = RescueVectorEnv("experiment2", 5, seed=3)
     b = RescueVectorEnv("experiment2", 5, seed=3)
@@ -359,6 +393,8 @@ def test_bad_input_is_a_clear_error() -> None:
         vec.step(np.zeros((2, 2), np.float64))
     with pytest.raises(ValueError, match=r"agent 'M_0' in env 1 is out of range: 4"):
         vec.step(np.array([[0, 0], [0, 4]]))
+    with pytest.raises(ValueError, match=r"agent 'M_0' in env 0 is out of range: -1"):
+        vec.step_agent_major(np.array([[0, 0], [-1, 0]]))  # (n_agents, num_envs)
     with pytest.raises(ValueError, match="num_envs"):
         RescueVectorEnv("experiment2", 0)
     with pytest.raises(ValueError, match="obs_mode"):
