@@ -42,6 +42,18 @@ def test_same_runs_and_greedy_policy_as_the_scalar_learner_on_a_small_map() -> N
     assert [events[-1] for events in greedy.events] == [Event.EXIT, Event.EXIT]
 
 
+def test_refills_of_the_random_buffers_keep_each_stream(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Buffers of 6 uniforms for 2 agents: a refill in most steps, with 0 or 2 left unread."""
+    from baselines.paper import vector_qlearning
+
+    monkeypatch.setattr(vector_qlearning, "_BLOCK", 6)
+    scn = Scenario.from_ascii(SMALL, max_cycles=40)
+    config = QConfig(alpha=0.1)
+    batch = train_batch([scn] * 2, config, [5, 6], episodes=50)
+    for r, seed in enumerate([5, 6]):
+        assert batch.totals[r] == train(scn, config, seed, episodes=50).totals
+
+
 def test_with_five_actions_the_padded_tables_give_the_same_runs() -> None:
     scn = Scenario.from_ascii(SMALL, max_cycles=40, allow_stay=True)
     config = QConfig(alpha=0.1)

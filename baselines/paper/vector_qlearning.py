@@ -98,7 +98,7 @@ def train_batch(
     base_row = (np.arange(n_agents)[:, None] * n_runs + np.arange(n_runs)[None, :]) * n_states
     alpha, gamma, epsilon = config.alpha, config.gamma, config.epsilon
 
-    uniforms = _Uniforms(seeds, 2 * n_agents)
+    uniforms = _Uniforms(seeds, n_agents)
     state, _ = env.reset()
     state = np.ascontiguousarray(state.T)
     live = np.ones((n_agents, n_runs), bool)
@@ -173,34 +173,36 @@ def train_batch(
 class _Uniforms:
     """Each run's own ``default_rng(seed).random()`` stream, consumed as the scalar learner
     consumes it: two uniforms per live agent per step, agents in order. Buffered per run in
-    blocks of ``_BLOCK``; a refill keeps the unread rest."""
+    blocks of ``_BLOCK`` uniforms, read as pairs (a run always stands at an even position);
+    a refill keeps the unread rest."""
 
-    def __init__(self, seeds: Sequence[int], need: int) -> None:
+    def __init__(self, seeds: Sequence[int], n_agents: int) -> None:
         self._rngs = [np.random.default_rng(s) for s in seeds]
         self._buf = np.stack([g.random(_BLOCK) for g in self._rngs])
-        self._flat = self._buf.reshape(-1)  # a view; refills write into the buffer in place
-        self._start = np.arange(len(seeds), dtype=np.int64) * _BLOCK
-        self._at = self._start.copy()  # each run's next unread uniform, as an index of _flat
-        self._need = need  # at most this many per run and step
-        self._bound = 0  # no run has read more than this many of its current block
+        self._pairs = self._buf.reshape(-1, 2)  # a view; refills write into the buffer in place
+        self._block = _BLOCK // 2  # pairs per run
+        self._start = np.arange(len(seeds), dtype=np.int64) * self._block
+        self._at = self._start.copy()  # each run's next unread pair, as a row of _pairs
+        self._need = n_agents  # at most this many pairs per run and step
+        self._bound = 0  # no run has read more pairs than this of its current block
 
     def draw(self, live: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(for exploring, for picking), each ``live``'s shape (n_agents, n_runs)."""
-        if self._bound + self._need > _BLOCK:
+        if self._bound + self._need > self._block:
             self._refill()
         self._bound += self._need
-        twice = live * 2
-        offset = np.empty(live.shape, np.int64)
-        offset[0] = self._at
+        row = np.empty(live.shape, np.int64)
+        row[0] = self._at
         for i in range(1, len(live)):
-            np.add(offset[i - 1], twice[i - 1], out=offset[i])
-        self._at = offset[-1] + twice[-1]
-        return self._flat.take(offset), self._flat.take(offset + 1)
+            np.add(row[i - 1], live[i - 1], out=row[i])
+        self._at = row[-1] + live[-1]
+        pair = self._pairs.take(row, axis=0)
+        return pair[..., 0], pair[..., 1]
 
     def _refill(self) -> None:
         read = self._at - self._start
-        for run in np.flatnonzero(read + self._need > _BLOCK):
-            rest = self._buf[run, read[run] :]
+        for run in np.flatnonzero(read + self._need > self._block):
+            rest = self._buf[run, 2 * read[run] :]
             self._buf[run] = np.concatenate([rest, self._rngs[run].random(_BLOCK - len(rest))])
             self._at[run] = self._start[run]
         self._bound = int((self._at - self._start).max())
