@@ -747,22 +747,15 @@ def _resolve_batch(
         raise ValueError(
             f"RescueVectorEnv: got {len(items)} scenarios for num_envs={n_envs}; give one per env"
         )
-    distinct: list[Scenario] = []
+    distinct: dict[Scenario, int] = {}  # Scenarios are hashable: equal ones share an index
     by_id: dict[int, int] = {}
     index = np.zeros(n_envs, np.int64)
     for e, item in enumerate(items):
         key = id(item)
         if key not in by_id:
-            resolved = resolve_scenario(item, overrides)
-            for s, known in enumerate(distinct):
-                if known == resolved:
-                    by_id[key] = s
-                    break
-            else:
-                by_id[key] = len(distinct)
-                distinct.append(resolved)
+            by_id[key] = distinct.setdefault(resolve_scenario(item, overrides), len(distinct))
         index[e] = by_id[key]
-    return distinct, index
+    return list(distinct), index
 
 
 def compatible(a: Scenario | World, b: Scenario | World) -> bool:
