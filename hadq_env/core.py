@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from enum import IntEnum
 from typing import Any
@@ -341,73 +342,85 @@ def step(world: World, state: State, actions: list[int]) -> tuple[list[float], l
 
     The phases, in order: 1 intents and bumps, 2 collisions, 3 moves, 4 targets, 5 exit
     (4-5 only when a mover reached a target or the exit), 6 payouts, then the step counter,
-    7 world events, 8 the end of the step (truncation, the end of the episode)."""
+    7 world events, 8 the end of the step (truncation, the end of the episode). Speed trick:
+    phases 1 and 3 are written out here, as their two calls took a tenth of the common step."""
     scn = world.scenario
     exit_open = state.present == 0 or not scn.exit_requires_clear  # the status at the start of the step
-    events, rewards, dest, movers, workers = intents_and_bumps(world, state, actions)
+    pos, active, outcome = state.pos, state.active, state.outcome
+
+    # Phase 1. Bumps and stays; the rest want to move. ``state.outcome`` holds each agent's
+    # event, destination and reward as if nothing else interfered; an outcome whose
+    # destination is not the agent's cell is a move (``dest``: the wanted cell, ``NO_CELL``
+    # for none). Moves into present rubble are then turned into bumps or work on it.
+    n = len(pos)
+    events = [_INACTIVE] * n
+    rewards = [0.0] * n
+    dest = [NO_CELL] * n
+    movers = []
+    for i in range(n):
+        if active[i]:
+            events[i], cell, rewards[i] = outcome[pos[i]][actions[i]]
+            if cell != pos[i]:
+                dest[i] = cell
+                movers.append(i)
+    # Speed trick: rubble is rare, so the loop above does not look for it; this pass does.
+    workers = work_on_rubble(world, state, events, rewards, dest, movers) if state.rubble else _NO_WORKERS
+
     bonus = None
-    exiting: list[int] = []
+    exiting: Sequence[int] = ()
     if movers or workers:
-        if _may_conflict(state.pos, dest, movers, world.exit_cell if exit_open else NO_CELL):
+        if _may_conflict(pos, dest, movers, world.exit_cell if exit_open else NO_CELL):
             movers = resolve_collisions(world, state, actions, events, rewards, dest, movers, exit_open)
-        before = apply_moves(state, dest, movers)
-        # Speed trick: most steps reach no rule cell and work on no rubble.
+        # Speed trick: most steps reach no rule cell and work on no rubble, so they need
+        # neither the positions before the move nor phases 4-5.
         if workers or not state.rule_cells.isdisjoint(dest):
+            before = pos.copy()
+            for i in movers:  # phase 3: unblocked agents move
+                pos[i] = dest[i]
             bonus = visit_targets(world, state, events, rewards, movers, workers, before)
             exiting = reach_exit(world, state, events, rewards, movers, before)
+        else:
+            for i in movers:  # phase 3: unblocked agents move
+                pos[i] = dest[i]
     if bonus is not None or scn.reward_mode == "team":
         rewards = payouts(world, events, rewards, bonus)
     state.t += 1
     if state.deadline:
         expire_windows(state)
     state.events = events
-    recalled: list[int] = []
+    recalled: Sequence[int] = ()
     if world.events and not _episode_over(world, state):
         recalled = apply_world_events(world, state, rewards, join_event=Event.JOIN)
     if not (exiting or recalled) and state.t < scn.max_cycles and True in state.active:
-        n = len(rewards)  # speed trick: the common step, nobody is done (``_episode_over`` inlined)
+        # Speed trick: the common step, nobody is done (``_episode_over`` inlined).
         return rewards, [False] * n, [False] * n
     return end_of_step(world, state, rewards, exiting, recalled)
 
 
-def intents_and_bumps(
-    world: World, state: State, actions: list[int]
-) -> tuple[list[Event], list[float], list[int], list[int], list[tuple[int, int]]]:
-    """Phase 1. Bumps and stays; the rest want to move. ``state.outcome`` holds each agent's
-    event, destination and reward as if nothing else interfered; an outcome whose
-    destination is not the agent's cell is a move. A move into present rubble is a bump for
-    a type that cannot clear it, and work on it from where the agent stands for one that can
-    (``STAY`` until its visit counts). Returns per agent the event, the reward and the wanted
-    destination (``NO_CELL``: none), the movers, and the (agent, rubble slot) of the workers."""
-    pos, active, outcome, rubble = state.pos, state.active, state.outcome, state.rubble
-    n = len(pos)
-    events = [_INACTIVE] * n
-    rewards = [0.0] * n
-    dest = [NO_CELL] * n
-    movers = []
+_NO_WORKERS: tuple[tuple[int, int], ...] = ()  # the workers of a step without rubble
+
+
+def work_on_rubble(
+    world: World, state: State, events: list[Event], rewards: list[float], dest: list[int], movers: list[int]
+) -> list[tuple[int, int]]:
+    """Phase 1, with present rubble. A move into present rubble is a bump for a type that
+    cannot clear its kind, and work on it from where the agent stands for one that can
+    (``STAY`` until the target phase counts its visit). Such agents leave ``movers`` (in
+    place) and their ``dest`` is ``NO_CELL``; returns the (agent, rubble slot) of the workers."""
+    rubble = state.rubble
     workers: list[tuple[int, int]] = []
-    for i in range(n):
-        if active[i]:
-            events[i], cell, rewards[i] = outcome[pos[i]][actions[i]]
-            if cell != pos[i]:
-                if rubble and cell in rubble:
-                    _work_on_rubble(world, i, rubble[cell], events, rewards, workers)
-                else:
-                    dest[i] = cell
-                    movers.append(i)
-    return events, rewards, dest, movers, workers
-
-
-def _work_on_rubble(
-    world: World, i: int, slot: int, events: list[Event], rewards: list[float], workers: list[tuple[int, int]]
-) -> None:
-    """Agent ``i`` moved into rubble ``slot``: a bump unless its type clears the kind; then it
-    works on it from where it stands (``STAY`` until the target phase counts its visit)."""
-    if world.counts_for[world.agent_type[i]][world.target_kind[slot]]:
-        events[i], rewards[i] = Event.STAY, _unshaped(world.scenario.rewards.step)
-        workers.append((i, slot))
-    else:
-        events[i], rewards[i] = Event.BUMP, _unshaped(world.scenario.rewards.bump)
+    into_rubble = [i for i in movers if dest[i] in rubble]
+    for i in into_rubble:
+        slot = rubble[dest[i]]
+        dest[i] = NO_CELL
+        if world.counts_for[world.agent_type[i]][world.target_kind[slot]]:
+            events[i], rewards[i] = Event.STAY, _unshaped(world.scenario.rewards.step)
+            workers.append((i, slot))
+        else:
+            events[i], rewards[i] = Event.BUMP, _unshaped(world.scenario.rewards.bump)
+    if into_rubble:
+        movers[:] = [i for i in movers if dest[i] != NO_CELL]
+    return workers
 
 
 def resolve_collisions(
@@ -492,22 +505,13 @@ def blocked_movers(
     return sorted(set(stuck))
 
 
-def apply_moves(state: State, dest: list[int], movers: list[int]) -> list[int]:
-    """Phase 3. Unblocked agents move; returns the positions before the move."""
-    pos = state.pos
-    before = pos.copy()
-    for i in movers:
-        pos[i] = dest[i]
-    return before
-
-
 def visit_targets(
     world: World,
     state: State,
     events: list[Event],
     rewards: list[float],
     movers: list[int],
-    workers: list[tuple[int, int]],
+    workers: Sequence[tuple[int, int]],
     before: list[int],
 ) -> list[float] | None:
     """Phase 4. Counted visits, removals and partial help of the movers that reached a
@@ -519,7 +523,7 @@ def visit_targets(
         if j != NO_CELL and (state.present >> j) & 1:
             visits.append((i, j))
     if workers:
-        visits = sorted(visits + workers)
+        visits = sorted([*visits, *workers])
     bonus: list[float] | None = None
     worker_ids = {i for i, _ in workers}
     for i, j in visits:
@@ -639,7 +643,7 @@ def payouts(
 
 
 def end_of_step(
-    world: World, state: State, rewards: list[float], exiting: list[int], recalled: list[int]
+    world: World, state: State, rewards: list[float], exiting: Sequence[int], recalled: Sequence[int]
 ) -> tuple[list[float], list[bool], list[bool]]:
     """Phase 8, truncation and the end of the episode. Dynamic roster: an agent that exited
     is terminated, a recalled one truncated, and at the end every agent still in the episode
