@@ -248,14 +248,17 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
         # and inactive agents' actions included, takes the checking path.
         indices: list[int] | None = None
         if type(actions) is dict and len(actions) == len(live):
-            indices = [0] * len(self.possible_agents)
+            indices = [0] * len(index)
             valid = self._valid_actions
-            for agent in live:
-                action = actions.get(agent)
-                if type(action) not in _PLAIN_INTS or action not in valid:
-                    indices = None
-                    break
-                indices[index[agent]] = valid[action]
+            try:  # speed trick: a missing agent or an action out of range raises, not checked twice
+                for agent in live:
+                    action = actions[agent]
+                    if type(action) not in _PLAIN_INTS:
+                        indices = None
+                        break
+                    indices[index[agent]] = valid[action]
+            except KeyError:
+                indices = None
         if indices is None:
             indices = self._checked_actions(actions)
 
@@ -270,6 +273,7 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
         pos, events, on_grid = state.pos, state.events, state.on_grid
         cell_obs, encode = self._cell_obs, self._encoder.encode
         cell_info = self._cell_info
+        rubble_masks = bool(state.rubble) and not self.mask_in_obs  # per type next to rubble, in the infos
         obs: dict[str, Any] = {}
         infos: dict[str, dict[str, Any]] = {}
         rew: dict[str, float] = {}
@@ -280,14 +284,14 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
                 obs[a] = cell_obs[c] if cell_obs is not None else encode(state, i)
                 infos[a] = info = cell_info[c].copy()
                 info["event"] = events[i]
-                if state.rubble and "action_mask" in info:  # per type next to rubble
+                if rubble_masks:
                     info["action_mask"] = self._mask_of(i)
             elif events[i] != Event.INACTIVE:  # exited or recalled in this step
                 obs[a] = cell_obs[c] if cell_obs is not None else encode(state, i)
                 infos[a] = info = cell_info[c].copy()
                 info["event"] = events[i]
                 info["active"] = _OFF_GRID
-                if state.rubble and "action_mask" in info:
+                if rubble_masks:
                     info["action_mask"] = self._mask_of(i)
             else:
                 obs[a], infos[a] = self._inactive(i)
