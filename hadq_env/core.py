@@ -120,6 +120,9 @@ class World:
     events: tuple[EventSpec, ...] = ()
     layout_index: int = -1  # the layout played (-1: the scenario's fixed layout)
     entry_cells: frozenset[int] = field(default=frozenset())  # map starts and joiners' entry cells
+    quiet: bool = False
+    """No world events, no timed kinds and individual rewards: a step that reaches no rule
+    cell only counts the step (see :func:`step`)."""
 
     @classmethod
     def from_scenario(cls, scenario: Scenario, layout: Layout | None = None, layout_index: int = -1) -> World:
@@ -205,6 +208,9 @@ class World:
             events=tuple(specs),
             layout_index=layout_index,
             entry_cells=frozenset(starts),
+            quiet=not specs
+            and not any(scenario.target_kinds[k].within for k in kinds)
+            and scenario.reward_mode != "team",
         )
 
     @property
@@ -366,23 +372,38 @@ def step(world: World, state: State, actions: list[int]) -> tuple[list[float], l
     # Speed trick: rubble is rare, so the loop above does not look for it; this pass does.
     workers = work_on_rubble(world, state, events, rewards, dest, movers) if state.rubble else _NO_WORKERS
 
-    bonus = None
-    exiting: Sequence[int] = ()
     if movers or workers:
         if _may_conflict(pos, dest, movers, world.exit_cell if exit_open else NO_CELL):
             movers = resolve_collisions(world, state, actions, events, rewards, dest, movers, exit_open)
-        # Speed trick: most steps reach no rule cell and work on no rubble, so they need
-        # neither the positions before the move nor phases 4-5.
+        # Speed trick: most steps reach no rule cell and work on no rubble (no ``before``, no phases 4-5).
         if workers or not state.rule_cells.isdisjoint(dest):
             before = pos.copy()
             for i in movers:  # phase 3: unblocked agents move
                 pos[i] = dest[i]
             bonus = visit_targets(world, state, events, rewards, movers, workers, before)
             exiting = reach_exit(world, state, events, rewards, movers, before)
-        else:
-            for i in movers:  # phase 3: unblocked agents move
-                pos[i] = dest[i]
-    if bonus is not None or scn.reward_mode == "team":
+            return finish_step(world, state, events, rewards, bonus, exiting)
+        for i in movers:  # phase 3: unblocked agents move
+            pos[i] = dest[i]
+    if world.quiet and state.t + 1 < scn.max_cycles and True in state.active:
+        # Speed trick: a quiet world's common step has no payout, window, event or end left to do.
+        state.t += 1
+        state.events = events
+        return rewards, [False] * n, [False] * n
+    return finish_step(world, state, events, rewards, None, ())
+
+
+def finish_step(
+    world: World,
+    state: State,
+    events: list[Event],
+    rewards: list[float],
+    bonus: list[float] | None,
+    exiting: Sequence[int],
+) -> tuple[list[float], list[bool], list[bool]]:
+    """Phases 6-8 after the moves, targets and exit: payouts, the step counter, expired
+    windows, world events, the end of the step."""
+    if bonus is not None or world.scenario.reward_mode == "team":
         rewards = payouts(world, events, rewards, bonus)
     state.t += 1
     if state.deadline:
@@ -391,8 +412,9 @@ def step(world: World, state: State, actions: list[int]) -> tuple[list[float], l
     recalled: Sequence[int] = ()
     if world.events and not _episode_over(world, state):
         recalled = apply_world_events(world, state, rewards, join_event=Event.JOIN)
-    if not (exiting or recalled) and state.t < scn.max_cycles and True in state.active:
+    if not (exiting or recalled) and state.t < world.scenario.max_cycles and True in state.active:
         # Speed trick: the common step, nobody is done (``_episode_over`` inlined).
+        n = len(rewards)
         return rewards, [False] * n, [False] * n
     return end_of_step(world, state, rewards, exiting, recalled)
 
