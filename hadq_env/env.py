@@ -80,6 +80,7 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
         self.world = World.from_scenario(scenario)
         self._worlds: dict[int, World] = {}  # per-episode layouts played so far (a few kept)
         self._encoder = ObservationEncoder(self.world, self.obs_mode, self.view_radius)
+        self._encode = self._encoder.encode  # speed trick: bound once, not on every step
         self.possible_agents = list(scenario.agent_ids)
         self.agents: list[str] = []
         self._index = {a: i for i, a in enumerate(self.possible_agents)}
@@ -271,9 +272,8 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
             if self.roster == "dynamic" and Event.JOIN in state.events:
                 reported = live + [a for a in self.possible_agents if state.events[index[a]] == Event.JOIN]
         pos, events, on_grid = state.pos, state.events, state.on_grid
-        cell_obs, encode = self._cell_obs, self._encoder.encode
+        cell_obs, encode = self._cell_obs, self._encode
         cell_info = self._cell_info
-        rubble_masks = bool(state.rubble) and not self.mask_in_obs  # per type next to rubble, in the infos
         obs: dict[str, Any] = {}
         infos: dict[str, dict[str, Any]] = {}
         rew: dict[str, float] = {}
@@ -284,21 +284,20 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
                 obs[a] = cell_obs[c] if cell_obs is not None else encode(state, i)
                 infos[a] = info = cell_info[c].copy()
                 info["event"] = events[i]
-                if rubble_masks:
-                    info["action_mask"] = self._mask_of(i)
             elif events[i] != Event.INACTIVE:  # exited or recalled in this step
                 obs[a] = cell_obs[c] if cell_obs is not None else encode(state, i)
                 infos[a] = info = cell_info[c].copy()
                 info["event"] = events[i]
                 info["active"] = _OFF_GRID
-                if rubble_masks:
-                    info["action_mask"] = self._mask_of(i)
             else:
                 obs[a], infos[a] = self._inactive(i)
             rew[a] = rewards[i]
         if self.mask_in_obs:
             for a in reported:
                 obs[a] = {"observation": obs[a], "action_mask": self._mask_of(index[a])}
+        elif state.rubble:  # per type next to rubble (speed trick: a pass of its own, rubble is rare)
+            for a in reported:
+                infos[a]["action_mask"] = self._mask_of(index[a])
         if True in terminated or True in truncated or reported is not live:
             term = {a: terminated[index[a]] for a in reported}
             trunc = {a: truncated[index[a]] for a in reported}
