@@ -304,27 +304,24 @@ def reset(world: World, entropy: int = 0, *, fixed_roster: bool = False) -> Stat
     n_map = world.n_map_agents
     n_fixed = world.n_fixed_targets
     n_slots = world.n_targets
+    on_map = [True] * n_map + [False] * (n - n_map)  # the map's agents, not the joiners
     state = State(
         t=0,
         pos=list(world.starts),
-        active=[i < n_map for i in range(n)],
-        on_grid=[i < n_map for i in range(n)],
+        active=on_map,
+        on_grid=on_map.copy(),
         present=(1 << n_fixed) - 1,
         visitors=[0] * n_slots,
         helpers=[0] * n_slots,
-        events=[Event.NONE if i < n_map else Event.INACTIVE for i in range(n)],
+        events=[Event.NONE] * n_map + [Event.INACTIVE] * (n - n_map),
         exited=[False] * n,
         left=[False] * n,
-        joined=[i < n_map for i in range(n)],
+        joined=on_map.copy(),
         fixed_roster=fixed_roster,
         target_cell=list(world.target_cell),
         target_at=list(world.target_at),
         rule_cells=set(world.rule_cells),
-        rubble={
-            cell: j
-            for j, cell in enumerate(world.target_cell[: world.n_fixed_targets])
-            if world.blocking[world.target_kind[j]]
-        },
+        rubble=_fixed_rubble(world) if True in world.blocking else {},  # speed trick: most worlds have none
         obstacle=world.obstacle,
         next_cell=world.next_cell,
         outcome=world.outcome,
@@ -336,6 +333,12 @@ def reset(world: World, entropy: int = 0, *, fixed_roster: bool = False) -> Stat
         rewards = [0.0] * n
         apply_world_events(world, state, rewards, join_event=Event.NONE)
     return state
+
+
+def _fixed_rubble(world: World) -> dict[int, int]:
+    """Cell -> slot of the layout's blocking targets."""
+    fixed = world.target_cell[: world.n_fixed_targets]
+    return {cell: j for j, cell in enumerate(fixed) if world.blocking[world.target_kind[j]]}
 
 
 # ---------------------------------------------------------------------- one step
