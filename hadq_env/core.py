@@ -361,22 +361,30 @@ def step(world: World, state: State, actions: list[int]) -> tuple[list[float], l
     # event, destination and reward as if nothing else interfered; an outcome whose
     # destination is not the agent's cell is a move (``dest``: the wanted cell, ``NO_CELL``
     # for none). Moves into present rubble are then turned into bumps or work on it.
+    # Speed trick: the loop also collects phase 2's pre-check, so the common step skips it:
+    # no conflict is possible if the wanted cells (but the open exit) are distinct and hold no agent.
     n = len(pos)
     events = [_INACTIVE] * n
     rewards = [0.0] * n
     dest = [NO_CELL] * n
     movers = []
+    free_cell = world.exit_cell if exit_open else NO_CELL
+    wanted = set()
+    conflict = False  # two movers want one cell
     for i in range(n):
         if active[i]:
             events[i], cell, rewards[i] = outcome[pos[i]][actions[i]]
             if cell != pos[i]:
                 dest[i] = cell
                 movers.append(i)
+                if cell != free_cell:
+                    conflict = conflict or cell in wanted
+                    wanted.add(cell)
     # Speed trick: rubble is rare, so the loop above does not look for it; this pass does.
     workers = work_on_rubble(world, state, events, rewards, dest, movers) if state.rubble else _NO_WORKERS
 
     if movers or workers:
-        if _may_conflict(pos, dest, movers, world.exit_cell if exit_open else NO_CELL):
+        if conflict or not wanted.isdisjoint(pos):  # also for fewer movers after the rubble pass
             movers = resolve_collisions(world, state, actions, events, rewards, dest, movers, exit_open)
         # Speed trick: most steps reach no rule cell and work on no rubble (no ``before``, no phases 4-5).
         if workers or not state.rule_cells.isdisjoint(dest):
@@ -388,9 +396,10 @@ def step(world: World, state: State, actions: list[int]) -> tuple[list[float], l
             return finish_step(world, state, events, rewards, bonus, exiting)
         for i in movers:  # phase 3: unblocked agents move
             pos[i] = dest[i]
-    if world.quiet and state.t + 1 < scn.max_cycles and True in state.active:
+    t = state.t + 1
+    if world.quiet and t < scn.max_cycles and True in active:
         # Speed trick: a quiet world's common step has no payout, window, event or end left to do.
-        state.t += 1
+        state.t = t
         state.events = events
         return rewards, [False] * n, [False] * n
     return finish_step(world, state, events, rewards, None, ())
@@ -477,19 +486,6 @@ def resolve_collisions(
             events[j] = Event.COLLISION  # run into while standing still
             rewards[j] = collision
     return [i for i in movers if dest[i] != NO_CELL]
-
-
-def _may_conflict(pos: list[int], dest: list[int], movers: list[int], free_cell: int) -> bool:
-    """Speed trick: False when the destinations (but the open exit) are distinct and hold no
-    agent (the common step), so that phase 2 has nothing to resolve."""
-    wanted = set()
-    for i in movers:
-        cell = dest[i]
-        if cell != free_cell:
-            if cell in wanted:
-                return True
-            wanted.add(cell)
-    return not wanted.isdisjoint(pos)
 
 
 def blocked_movers(
