@@ -254,7 +254,7 @@ class State:
     over: bool = False  # the episode has ended
     target_cell: list[int] = field(default_factory=list)  # per slot (NO_CELL: not spawned)
     target_at: list[int] = field(default_factory=list)  # per cell: the slot on it or NO_CELL
-    rule_cells: set[int] = field(default_factory=set)
+    rule_cells: set[int] = field(default_factory=set)  # the cells of present targets, and the exit
     rubble: dict[int, int] = field(default_factory=dict)  # cell -> slot of a present blocking target
     deadline: dict[int, int] = field(default_factory=dict)  # slot -> last step of its open window
     obstacle: Any = ()  # per cell (the world's tuple until changed, then a list)
@@ -546,7 +546,7 @@ def visit_targets(
     if workers:
         visits = sorted([*visits, *workers])
     bonus: list[float] | None = None
-    worker_ids = {i for i, _ in workers}
+    worker_ids = {i for i, _ in workers} if workers else ()  # speed trick: no set for a step without workers
     for i, j in visits:
         if (state.present >> j) & 1:  # rubble removed by an earlier worker leaves the others as they are
             bonus = _visit(world, state, events, rewards, before, i, j, i in worker_ids, bonus)
@@ -610,6 +610,9 @@ def _remove_target(state: State, j: int) -> None:
     state.present &= ~(1 << j)
     state.deadline.pop(j, None)
     cell = state.target_cell[j]
+    state.rule_cells.discard(
+        cell
+    )  # speed trick: later visits to its cell skip phases 4-5 (one target per cell)
     if state.rubble.get(cell) == j:
         del state.rubble[cell]
 
@@ -634,8 +637,8 @@ def reach_exit(
 ) -> list[int]:
     """Phase 5. Movers on the exit leave the grid if it is open now (after this step's
     removals); returns them."""
-    if not _exit_open(world, state):
-        return []
+    if world.exit_cell not in state.pos or not _exit_open(world, state):
+        return []  # speed trick: most visits to a rule cell are to a target, so nobody is on the exit
     scn = world.scenario
     exiting = [i for i in movers if state.pos[i] == world.exit_cell]
     for i in exiting:
