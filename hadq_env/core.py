@@ -503,7 +503,7 @@ def blocked_movers(
     moving = [False] * len(pos)
     for i in movers:
         moving[i] = True
-    stuck: deque[int] = deque()
+    stuck: list[int] = []
     for cell, want in wanting.items():
         if len(want) > 1:
             stuck.extend(want)  # several movers into one cell
@@ -514,10 +514,11 @@ def blocked_movers(
                 stuck.append(i)  # a swap (a leaver through the open exit is not in ``wanting``)
     for i in stuck:
         moving[i] = False
-    # Every agent that stands still blocks the movers that want its cell, and so on.
-    standing = deque(i for i in range(len(pos)) if active[i] and not moving[i])
+    # Every agent that stands still blocks the movers that want its cell, and so on (in any
+    # order: speed trick, a list as the stack costs less than a deque for the few agents of most steps).
+    standing = [i for i in range(len(pos)) if active[i] and not moving[i]]
     while standing:
-        j = standing.popleft()
+        j = standing.pop()
         for i in wanting.get(pos[j], ()):
             if moving[i]:
                 moving[i] = False
