@@ -352,7 +352,7 @@ def step(world: World, state: State, actions: list[int]) -> tuple[list[float], l
     The phases, in order: 1 intents and bumps, 2 collisions, 3 moves, 4 targets, 5 exit
     (4-5 only when a mover reached a target or the exit), 6 payouts, then the step counter,
     7 world events, 8 the end of the step (truncation, the end of the episode). Speed trick:
-    phases 1 and 3 are written out here, as their two calls took a tenth of the common step."""
+    phases 1 and 3 are written out here, as their two calls took some 7% of the common step."""
     scn = world.scenario
     exit_open = state.present == 0 or not scn.exit_requires_clear  # the status at the start of the step
     pos, active, outcome = state.pos, state.active, state.outcome
