@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from enum import IntEnum
 from typing import Any
@@ -119,6 +120,9 @@ class World:
     events: tuple[EventSpec, ...] = ()
     layout_index: int = -1  # the layout played (-1: the scenario's fixed layout)
     entry_cells: frozenset[int] = field(default=frozenset())  # map starts and joiners' entry cells
+    quiet: bool = False
+    """No world events, no timed kinds and individual rewards: a step that reaches no rule
+    cell only counts the step (see :func:`step`)."""
 
     @classmethod
     def from_scenario(cls, scenario: Scenario, layout: Layout | None = None, layout_index: int = -1) -> World:
@@ -204,6 +208,9 @@ class World:
             events=tuple(specs),
             layout_index=layout_index,
             entry_cells=frozenset(starts),
+            quiet=not specs
+            and not any(scenario.target_kinds[k].within for k in kinds)
+            and scenario.reward_mode != "team",
         )
 
     @property
@@ -247,7 +254,7 @@ class State:
     over: bool = False  # the episode has ended
     target_cell: list[int] = field(default_factory=list)  # per slot (NO_CELL: not spawned)
     target_at: list[int] = field(default_factory=list)  # per cell: the slot on it or NO_CELL
-    rule_cells: set[int] = field(default_factory=set)
+    rule_cells: set[int] = field(default_factory=set)  # the cells of present targets, and the exit
     rubble: dict[int, int] = field(default_factory=dict)  # cell -> slot of a present blocking target
     deadline: dict[int, int] = field(default_factory=dict)  # slot -> last step of its open window
     obstacle: Any = ()  # per cell (the world's tuple until changed, then a list)
@@ -297,27 +304,24 @@ def reset(world: World, entropy: int = 0, *, fixed_roster: bool = False) -> Stat
     n_map = world.n_map_agents
     n_fixed = world.n_fixed_targets
     n_slots = world.n_targets
+    on_map = [True] * n_map + [False] * (n - n_map)  # the map's agents, not the joiners
     state = State(
         t=0,
         pos=list(world.starts),
-        active=[i < n_map for i in range(n)],
-        on_grid=[i < n_map for i in range(n)],
+        active=on_map,
+        on_grid=on_map.copy(),
         present=(1 << n_fixed) - 1,
         visitors=[0] * n_slots,
         helpers=[0] * n_slots,
-        events=[Event.NONE if i < n_map else Event.INACTIVE for i in range(n)],
+        events=[Event.NONE] * n_map + [Event.INACTIVE] * (n - n_map),
         exited=[False] * n,
         left=[False] * n,
-        joined=[i < n_map for i in range(n)],
+        joined=on_map.copy(),
         fixed_roster=fixed_roster,
         target_cell=list(world.target_cell),
         target_at=list(world.target_at),
         rule_cells=set(world.rule_cells),
-        rubble={
-            cell: j
-            for j, cell in enumerate(world.target_cell[: world.n_fixed_targets])
-            if world.blocking[world.target_kind[j]]
-        },
+        rubble=_fixed_rubble(world) if True in world.blocking else {},  # speed trick: most worlds have none
         obstacle=world.obstacle,
         next_cell=world.next_cell,
         outcome=world.outcome,
@@ -331,6 +335,12 @@ def reset(world: World, entropy: int = 0, *, fixed_roster: bool = False) -> Stat
     return state
 
 
+def _fixed_rubble(world: World) -> dict[int, int]:
+    """Cell -> slot of the layout's blocking targets."""
+    fixed = world.target_cell[: world.n_fixed_targets]
+    return {cell: j for j, cell in enumerate(fixed) if world.blocking[world.target_kind[j]]}
+
+
 # ---------------------------------------------------------------------- one step
 
 
@@ -341,73 +351,110 @@ def step(world: World, state: State, actions: list[int]) -> tuple[list[float], l
 
     The phases, in order: 1 intents and bumps, 2 collisions, 3 moves, 4 targets, 5 exit
     (4-5 only when a mover reached a target or the exit), 6 payouts, then the step counter,
-    7 world events, 8 the end of the step (truncation, the end of the episode)."""
+    7 world events, 8 the end of the step (truncation, the end of the episode). Speed trick:
+    phases 1 and 3 are written out here, as their two calls took some 7% of the common step."""
     scn = world.scenario
     exit_open = state.present == 0 or not scn.exit_requires_clear  # the status at the start of the step
-    events, rewards, dest, movers, workers = intents_and_bumps(world, state, actions)
-    bonus = None
-    exiting: list[int] = []
-    if movers or workers:
-        if _may_conflict(state.pos, dest, movers, world.exit_cell if exit_open else NO_CELL):
-            movers = resolve_collisions(world, state, actions, events, rewards, dest, movers, exit_open)
-        before = apply_moves(state, dest, movers)
-        # Speed trick: most steps reach no rule cell and work on no rubble.
-        if workers or not state.rule_cells.isdisjoint(dest):
-            bonus = visit_targets(world, state, events, rewards, movers, workers, before)
-            exiting = reach_exit(world, state, events, rewards, movers, before)
-    if bonus is not None or scn.reward_mode == "team":
-        rewards = payouts(world, events, rewards, bonus)
-    state.t += 1
-    if state.deadline:
-        expire_windows(state)
-    state.events = events
-    recalled: list[int] = []
-    if world.events and not _episode_over(world, state):
-        recalled = apply_world_events(world, state, rewards, join_event=Event.JOIN)
-    if not (exiting or recalled) and state.t < scn.max_cycles and True in state.active:
-        n = len(rewards)  # speed trick: the common step, nobody is done (``_episode_over`` inlined)
-        return rewards, [False] * n, [False] * n
-    return end_of_step(world, state, rewards, exiting, recalled)
+    pos, active, outcome = state.pos, state.active, state.outcome
 
-
-def intents_and_bumps(
-    world: World, state: State, actions: list[int]
-) -> tuple[list[Event], list[float], list[int], list[int], list[tuple[int, int]]]:
-    """Phase 1. Bumps and stays; the rest want to move. ``state.outcome`` holds each agent's
-    event, destination and reward as if nothing else interfered; an outcome whose
-    destination is not the agent's cell is a move. A move into present rubble is a bump for
-    a type that cannot clear it, and work on it from where the agent stands for one that can
-    (``STAY`` until its visit counts). Returns per agent the event, the reward and the wanted
-    destination (``NO_CELL``: none), the movers, and the (agent, rubble slot) of the workers."""
-    pos, active, outcome, rubble = state.pos, state.active, state.outcome, state.rubble
+    # Phase 1. Bumps and stays; the rest want to move. ``state.outcome`` holds each agent's
+    # event, destination and reward as if nothing else interfered; an outcome whose
+    # destination is not the agent's cell is a move (``dest``: the wanted cell, ``NO_CELL``
+    # for none). Moves into present rubble are then turned into bumps or work on it.
+    # Speed trick: the loop also collects phase 2's pre-check, so the common step skips it:
+    # no conflict is possible if the wanted cells (but the open exit) are distinct and hold no agent.
     n = len(pos)
     events = [_INACTIVE] * n
     rewards = [0.0] * n
     dest = [NO_CELL] * n
     movers = []
-    workers: list[tuple[int, int]] = []
+    free_cell = world.exit_cell if exit_open else NO_CELL
+    wanted = set()
+    conflict = False  # two movers want one cell
     for i in range(n):
         if active[i]:
             events[i], cell, rewards[i] = outcome[pos[i]][actions[i]]
             if cell != pos[i]:
-                if rubble and cell in rubble:
-                    _work_on_rubble(world, i, rubble[cell], events, rewards, workers)
-                else:
-                    dest[i] = cell
-                    movers.append(i)
-    return events, rewards, dest, movers, workers
+                dest[i] = cell
+                movers.append(i)
+                if cell != free_cell:
+                    conflict = conflict or cell in wanted
+                    wanted.add(cell)
+    # Speed trick: rubble is rare, so the loop above does not look for it; this pass does.
+    workers = work_on_rubble(world, state, events, rewards, dest, movers) if state.rubble else _NO_WORKERS
+
+    if movers or workers:
+        if conflict or not wanted.isdisjoint(pos):  # also for fewer movers after the rubble pass
+            movers = resolve_collisions(world, state, actions, events, rewards, dest, movers, exit_open)
+        # Speed trick: most steps reach no rule cell and work on no rubble (no ``before``, no phases 4-5).
+        if workers or not state.rule_cells.isdisjoint(dest):
+            before = pos.copy()
+            for i in movers:  # phase 3: unblocked agents move
+                pos[i] = dest[i]
+            bonus = visit_targets(world, state, events, rewards, movers, workers, before)
+            exiting = reach_exit(world, state, events, rewards, movers, before)
+            return finish_step(world, state, events, rewards, bonus, exiting)
+        for i in movers:  # phase 3: unblocked agents move
+            pos[i] = dest[i]
+    t = state.t + 1
+    if world.quiet and t < scn.max_cycles and True in active:
+        # Speed trick: a quiet world's common step has no payout, window, event or end left to do.
+        state.t = t
+        state.events = events
+        return rewards, [False] * n, [False] * n
+    return finish_step(world, state, events, rewards, None, ())
 
 
-def _work_on_rubble(
-    world: World, i: int, slot: int, events: list[Event], rewards: list[float], workers: list[tuple[int, int]]
-) -> None:
-    """Agent ``i`` moved into rubble ``slot``: a bump unless its type clears the kind; then it
-    works on it from where it stands (``STAY`` until the target phase counts its visit)."""
-    if world.counts_for[world.agent_type[i]][world.target_kind[slot]]:
-        events[i], rewards[i] = Event.STAY, _unshaped(world.scenario.rewards.step)
-        workers.append((i, slot))
-    else:
-        events[i], rewards[i] = Event.BUMP, _unshaped(world.scenario.rewards.bump)
+def finish_step(
+    world: World,
+    state: State,
+    events: list[Event],
+    rewards: list[float],
+    bonus: list[float] | None,
+    exiting: Sequence[int],
+) -> tuple[list[float], list[bool], list[bool]]:
+    """Phases 6-8 after the moves, targets and exit: payouts, the step counter, expired
+    windows, world events, the end of the step."""
+    if bonus is not None or world.scenario.reward_mode == "team":
+        rewards = payouts(world, events, rewards, bonus)
+    state.t += 1
+    if state.deadline:
+        expire_windows(state)
+    state.events = events
+    recalled: Sequence[int] = ()
+    if world.events and not _episode_over(world, state):
+        recalled = apply_world_events(world, state, rewards, join_event=Event.JOIN)
+    if not (exiting or recalled) and state.t < world.scenario.max_cycles and True in state.active:
+        # Speed trick: the common step, nobody is done (``_episode_over`` inlined).
+        n = len(rewards)
+        return rewards, [False] * n, [False] * n
+    return end_of_step(world, state, rewards, exiting, recalled)
+
+
+_NO_WORKERS: tuple[tuple[int, int], ...] = ()  # the workers of a step without rubble
+
+
+def work_on_rubble(
+    world: World, state: State, events: list[Event], rewards: list[float], dest: list[int], movers: list[int]
+) -> list[tuple[int, int]]:
+    """Phase 1, with present rubble. A move into present rubble is a bump for a type that
+    cannot clear its kind, and work on it from where the agent stands for one that can
+    (``STAY`` until the target phase counts its visit). Such agents leave ``movers`` (in
+    place) and their ``dest`` is ``NO_CELL``; returns the (agent, rubble slot) of the workers."""
+    rubble = state.rubble
+    workers: list[tuple[int, int]] = []
+    into_rubble = [i for i in movers if dest[i] in rubble]
+    for i in into_rubble:
+        slot = rubble[dest[i]]
+        dest[i] = NO_CELL
+        if world.counts_for[world.agent_type[i]][world.target_kind[slot]]:
+            events[i], rewards[i] = Event.STAY, _unshaped(world.scenario.rewards.step)
+            workers.append((i, slot))
+        else:
+            events[i], rewards[i] = Event.BUMP, _unshaped(world.scenario.rewards.bump)
+    if into_rubble:
+        movers[:] = [i for i in movers if dest[i] != NO_CELL]
+    return workers
 
 
 def resolve_collisions(
@@ -441,19 +488,6 @@ def resolve_collisions(
     return [i for i in movers if dest[i] != NO_CELL]
 
 
-def _may_conflict(pos: list[int], dest: list[int], movers: list[int], free_cell: int) -> bool:
-    """Speed trick: False when the destinations (but the open exit) are distinct and hold no
-    agent (the common step), so that phase 2 has nothing to resolve."""
-    wanted = set()
-    for i in movers:
-        cell = dest[i]
-        if cell != free_cell:
-            if cell in wanted:
-                return True
-            wanted.add(cell)
-    return not wanted.isdisjoint(pos)
-
-
 def blocked_movers(
     pos: list[int], active: list[bool], dest: list[int], movers: list[int], exit_open: bool, exit_cell: int
 ) -> list[int]:
@@ -469,7 +503,7 @@ def blocked_movers(
     moving = [False] * len(pos)
     for i in movers:
         moving[i] = True
-    stuck: deque[int] = deque()
+    stuck: list[int] = []
     for cell, want in wanting.items():
         if len(want) > 1:
             stuck.extend(want)  # several movers into one cell
@@ -480,10 +514,11 @@ def blocked_movers(
                 stuck.append(i)  # a swap (a leaver through the open exit is not in ``wanting``)
     for i in stuck:
         moving[i] = False
-    # Every agent that stands still blocks the movers that want its cell, and so on.
-    standing = deque(i for i in range(len(pos)) if active[i] and not moving[i])
+    # Every agent that stands still blocks the movers that want its cell, and so on (in any
+    # order: speed trick, a list as the stack costs less than a deque for the few agents of most steps).
+    standing = [i for i in range(len(pos)) if active[i] and not moving[i]]
     while standing:
-        j = standing.popleft()
+        j = standing.pop()
         for i in wanting.get(pos[j], ()):
             if moving[i]:
                 moving[i] = False
@@ -492,22 +527,13 @@ def blocked_movers(
     return sorted(set(stuck))
 
 
-def apply_moves(state: State, dest: list[int], movers: list[int]) -> list[int]:
-    """Phase 3. Unblocked agents move; returns the positions before the move."""
-    pos = state.pos
-    before = pos.copy()
-    for i in movers:
-        pos[i] = dest[i]
-    return before
-
-
 def visit_targets(
     world: World,
     state: State,
     events: list[Event],
     rewards: list[float],
     movers: list[int],
-    workers: list[tuple[int, int]],
+    workers: Sequence[tuple[int, int]],
     before: list[int],
 ) -> list[float] | None:
     """Phase 4. Counted visits, removals and partial help of the movers that reached a
@@ -519,9 +545,9 @@ def visit_targets(
         if j != NO_CELL and (state.present >> j) & 1:
             visits.append((i, j))
     if workers:
-        visits = sorted(visits + workers)
+        visits = sorted([*visits, *workers])
     bonus: list[float] | None = None
-    worker_ids = {i for i, _ in workers}
+    worker_ids = {i for i, _ in workers} if workers else ()  # speed trick: no set for a step without workers
     for i, j in visits:
         if (state.present >> j) & 1:  # rubble removed by an earlier worker leaves the others as they are
             bonus = _visit(world, state, events, rewards, before, i, j, i in worker_ids, bonus)
@@ -585,6 +611,9 @@ def _remove_target(state: State, j: int) -> None:
     state.present &= ~(1 << j)
     state.deadline.pop(j, None)
     cell = state.target_cell[j]
+    state.rule_cells.discard(
+        cell
+    )  # speed trick: later visits to its cell skip phases 4-5 (one target per cell)
     if state.rubble.get(cell) == j:
         del state.rubble[cell]
 
@@ -609,8 +638,8 @@ def reach_exit(
 ) -> list[int]:
     """Phase 5. Movers on the exit leave the grid if it is open now (after this step's
     removals); returns them."""
-    if not _exit_open(world, state):
-        return []
+    if world.exit_cell not in state.pos or not _exit_open(world, state):
+        return []  # speed trick: most visits to a rule cell are to a target, so nobody is on the exit
     scn = world.scenario
     exiting = [i for i in movers if state.pos[i] == world.exit_cell]
     for i in exiting:
@@ -639,7 +668,7 @@ def payouts(
 
 
 def end_of_step(
-    world: World, state: State, rewards: list[float], exiting: list[int], recalled: list[int]
+    world: World, state: State, rewards: list[float], exiting: Sequence[int], recalled: Sequence[int]
 ) -> tuple[list[float], list[bool], list[bool]]:
     """Phase 8, truncation and the end of the episode. Dynamic roster: an agent that exited
     is terminated, a recalled one truncated, and at the end every agent still in the episode

@@ -80,6 +80,7 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
         self.world = World.from_scenario(scenario)
         self._worlds: dict[int, World] = {}  # per-episode layouts played so far (a few kept)
         self._encoder = ObservationEncoder(self.world, self.obs_mode, self.view_radius)
+        self._encode = self._encoder.encode  # speed trick: bound once, not on every step
         self.possible_agents = list(scenario.agent_ids)
         self.agents: list[str] = []
         self._index = {a: i for i, a in enumerate(self.possible_agents)}
@@ -248,14 +249,17 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
         # and inactive agents' actions included, takes the checking path.
         indices: list[int] | None = None
         if type(actions) is dict and len(actions) == len(live):
-            indices = [0] * len(self.possible_agents)
+            indices = [0] * len(index)
             valid = self._valid_actions
-            for agent in live:
-                action = actions.get(agent)
-                if type(action) not in _PLAIN_INTS or action not in valid:
-                    indices = None
-                    break
-                indices[index[agent]] = valid[action]
+            try:  # speed trick: a missing agent or an action out of range raises, not checked twice
+                for agent in live:
+                    action = actions[agent]
+                    if type(action) not in _PLAIN_INTS:
+                        indices = None
+                        break
+                    indices[index[agent]] = valid[action]
+            except KeyError:
+                indices = None
         if indices is None:
             indices = self._checked_actions(actions)
 
@@ -268,7 +272,7 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
             if self.roster == "dynamic" and Event.JOIN in state.events:
                 reported = live + [a for a in self.possible_agents if state.events[index[a]] == Event.JOIN]
         pos, events, on_grid = state.pos, state.events, state.on_grid
-        cell_obs, encode = self._cell_obs, self._encoder.encode
+        cell_obs, encode = self._cell_obs, self._encode
         cell_info = self._cell_info
         obs: dict[str, Any] = {}
         infos: dict[str, dict[str, Any]] = {}
@@ -280,21 +284,20 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
                 obs[a] = cell_obs[c] if cell_obs is not None else encode(state, i)
                 infos[a] = info = cell_info[c].copy()
                 info["event"] = events[i]
-                if state.rubble and "action_mask" in info:  # per type next to rubble
-                    info["action_mask"] = self._mask_of(i)
             elif events[i] != Event.INACTIVE:  # exited or recalled in this step
                 obs[a] = cell_obs[c] if cell_obs is not None else encode(state, i)
                 infos[a] = info = cell_info[c].copy()
                 info["event"] = events[i]
                 info["active"] = _OFF_GRID
-                if state.rubble and "action_mask" in info:
-                    info["action_mask"] = self._mask_of(i)
             else:
                 obs[a], infos[a] = self._inactive(i)
             rew[a] = rewards[i]
         if self.mask_in_obs:
             for a in reported:
                 obs[a] = {"observation": obs[a], "action_mask": self._mask_of(index[a])}
+        elif state.rubble:  # per type next to rubble (speed trick: a pass of its own, rubble is rare)
+            for a in reported:
+                infos[a]["action_mask"] = self._mask_of(index[a])
         if True in terminated or True in truncated or reported is not live:
             term = {a: terminated[index[a]] for a in reported}
             trunc = {a: truncated[index[a]] for a in reported}
