@@ -68,7 +68,8 @@ def test_with_five_actions_the_padded_tables_give_the_same_runs() -> None:
 
 @pytest.mark.parametrize("n_actions", range(1, 9))
 def test_tie_break_picks_the_scalar_learners_action_for_every_tie_pattern(n_actions: int) -> None:
-    """Every pattern of tied maxima, several draws each: the k-th tied action, k = int(u * n)."""
+    """Every pattern of tied maxima, several draws each: the k-th tied action, k = int(u * n),
+    and when exploring action int(u * n_actions)."""
     tie_break = _TieBreak(n_actions)
     rows, draws = [], []
     for pattern in range(1, 2**n_actions):
@@ -77,11 +78,13 @@ def test_tie_break_picks_the_scalar_learners_action_for_every_tie_pattern(n_acti
             draws.append(u)
     values = np.full((len(rows), tie_break.width), -np.inf)
     values[:, :n_actions] = rows
-    got = tie_break.greedy(values[None], np.array(draws)[None])[0]
-    for row, u, action in zip(rows, draws, got, strict=True):
-        uniforms = SimpleNamespace(next=iter([1.0, u]).__next__)  # 1.0: do not explore
-        expected = _epsilon_greedy(row, 0.5, uniforms)  # type: ignore[arg-type]
-        assert action == expected, (row, u)
+    for explore in (False, True):
+        flags = np.full((1, len(draws)), explore)
+        got = tie_break.choose(values[None], np.array(draws)[None], flags)[0]
+        for row, u, action in zip(rows, draws, got, strict=True):
+            uniforms = SimpleNamespace(next=iter([0.0 if explore else 1.0, u]).__next__)
+            expected = _epsilon_greedy(row, 0.5, uniforms)  # type: ignore[arg-type]
+            assert action == expected, (row, u, explore)
 
 
 def test_target_counts_share_one_batch_and_match_their_own_runs() -> None:

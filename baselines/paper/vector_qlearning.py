@@ -96,7 +96,9 @@ def train_batch(
     q[:, n_actions:] = -np.inf
     q_flat = q.reshape(-1)
     base_row = (np.arange(n_agents)[:, None] * n_runs + np.arange(n_runs)[None, :]) * n_states
-    alpha, gamma, epsilon = config.alpha, config.gamma, config.epsilon
+    # Speed trick: constants as 0-d arrays, which numpy does not convert on every call.
+    alpha, gamma, epsilon = (np.array(x, np.float64) for x in (config.alpha, config.gamma, config.epsilon))
+    width_0d = np.array(width, np.int64)
 
     uniforms = _Uniforms(seeds, n_agents)
     state, _ = env.reset()
@@ -116,23 +118,22 @@ def train_batch(
         u_explore, u_pick = uniforms.draw(live)
         rows = base_row + state
         values = q.take(rows, axis=0)  # (n_agents, n_runs, width)
-        greedy = ties.greedy(values, u_pick)
-        actions = np.where(u_explore < epsilon, (u_pick * n_actions).astype(np.int64), greedy)
+        actions = ties.choose(values, u_pick, u_explore < epsilon)
 
         next_state, rewards, terminated, truncated = env.step_agent_major(actions)
         best_next = ties.best(q.take(base_row + next_state, axis=0))
         target = np.where(terminated, rewards, rewards + gamma * best_next)
         # Every (agent, run) owns its rows, so the cells are distinct; where nothing is
         # learned (agent done, run finished) the old value is written back unchanged.
-        cells = rows * width + actions
-        old = q_flat.take(cells)
+        cells = rows * width_0d + actions
+        old = q_flat[cells]
         q_flat[cells] = np.where(live & learning, old + alpha * (target - old), old)
 
         for i in range(n_agents):  # agents in order, as the scalar learner adds them
             total += rewards[i]  # 0 for agents that are done
-        exited += np.add.reduce(terminated, axis=0)
+            exited += terminated[i]
         live &= ~(terminated | truncated)
-        ended = ~(resetting | np.logical_or.reduce(live, axis=0))
+        ended = ~(resetting | _any_agent(live))
         if np.count_nonzero(ended):
             done = ended.nonzero()[0]
             log.append((done, total[done], t, exited[done]))
@@ -208,6 +209,17 @@ class _Uniforms:
         self._bound = int((self._at - self._start).max())
 
 
+def _any_agent(a: np.ndarray) -> np.ndarray:
+    """``a.any(axis=0)`` of an ``(n_agents, n_runs)`` bool array; a speed trick: for a few
+    agents, ors of the rows cost half the reduction."""
+    if len(a) > 4:
+        return np.logical_or.reduce(a, axis=0)
+    out = a[0].copy()
+    for row in a[1:]:
+        out |= row
+    return out
+
+
 def _table_width(n_actions: int) -> int:
     """Q-values per table row: the actions padded to 4 or 8 (see :class:`_TieBreak`)."""
     return 4 if n_actions <= 4 else 8
@@ -230,8 +242,11 @@ class _TieBreak:
         self._word = np.dtype("<u4" if width == 4 else "<u8")  # byte 0 is the low byte
         self._signed = np.dtype("<i4" if width == 4 else "<i8")  # for index arithmetic
         # Byte b (value 0 or 1) of the word lands on bit (8 * width - 8) + b of the product.
-        self._gather = self._word.type(sum(1 << (8 * width - 8 - 7 * b) for b in range(width)))
-        self._shift = self._word.type(8 * width - 8)
+        # Speed trick: 0-d arrays, which numpy does not convert on every call.
+        self._gather = np.array(sum(1 << (8 * width - 8 - 7 * b) for b in range(width)), self._word)
+        self._shift = np.array(8 * width - 8, self._word)
+        self._width = np.array(width, self._signed)
+        self._every = np.array(2**n_actions - 1, self._signed)  # the mask of every action
         masks = range(2**width)
         self._count = np.array([bin(m).count("1") for m in masks], np.float64)
         kth = np.zeros((2**width, width), np.int64)
@@ -248,11 +263,15 @@ class _TieBreak:
             np.maximum(best, values[..., a], out=best)
         return best
 
-    def greedy(self, values: np.ndarray, u: np.ndarray) -> np.ndarray:
+    def choose(self, values: np.ndarray, u: np.ndarray, explore: np.ndarray) -> np.ndarray:
+        """The scalar learner's epsilon-greedy action from the row ``values`` and its pick
+        uniform ``u``: where ``explore``, action ``int(u * n_actions)`` (the mask of every
+        action: its k-th is k), else the ``int(u * n)``-th of the ``n`` tied best actions."""
         tied = (values == self.best(values)[..., None]).view(self._word)[..., 0]
         mask = ((tied * self._gather) >> self._shift).view(self._signed)  # < 2**width: same bits
-        k = (u * self._count.take(mask)).astype(np.int64)
-        return self._kth.take(mask * self.width + k)
+        np.putmask(mask, explore, self._every)
+        k = (u * self._count[mask]).astype(np.int64)
+        return self._kth[mask * self._width + k]
 
 
 # ---------------------------------------------------------------------- backend
