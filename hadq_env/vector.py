@@ -64,6 +64,16 @@ _E_CLEAR = int(Event.CLEAR)
 _E_PARTIAL = int(Event.PARTIAL)
 _E_VISIT = int(Event.VISIT)
 _E_EXIT = int(Event.EXIT)
+# The same as 0-d arrays for the numpy step (numpy converts a scalar operand on every call).
+_MOVE_8 = np.array(_E_MOVE, np.int8)
+_STAY_8 = np.array(_E_STAY, np.int8)
+_BUMP_8 = np.array(_E_BUMP, np.int8)
+_COLLISION_8 = np.array(_E_COLLISION, np.int8)
+_CLEAR_8 = np.array(_E_CLEAR, np.int8)
+_PARTIAL_8 = np.array(_E_PARTIAL, np.int8)
+_VISIT_8 = np.array(_E_VISIT, np.int8)
+_EXIT_8 = np.array(_E_EXIT, np.int8)
+_ZERO = np.array(0, np.int64)
 
 # Fields that every scenario of a batch must share; the targets, and who a kind counts for,
 # how many it needs and what it pays, may differ.
@@ -163,17 +173,21 @@ class RescueVectorEnv:
         self._dist = np.asarray(w.distance, np.float64)
         self._agent_type = np.asarray(w.agent_type, np.int64)
         # Who a kind counts for, how many it needs and what it pays may differ between the
-        # scenarios of a batch: kinds are numbered ``scenario * n_kinds + kind`` below.
-        n_kinds = len(w.kinds)
+        # scenarios of a batch: kinds are numbered ``scenario * n_kinds + kind`` below, and a
+        # last kind that nothing counts for stands in for a world without kinds.
+        n_kinds, n_types = len(w.kinds), len(w.types)
         self._counts_for = np.concatenate(
-            [np.asarray(x.counts_for, bool).reshape(len(w.types), n_kinds) for x in worlds], axis=1
+            [np.asarray(x.counts_for, bool).reshape(n_types, n_kinds) for x in worlds]
+            + [np.zeros((n_types, 1), bool)],
+            axis=1,
         )
-        self._needs = np.concatenate([np.asarray(x.needs, np.int64) for x in worlds])
+        self._needs = np.concatenate([np.asarray(x.needs, np.int64) for x in worlds] + [np.ones(1, np.int64)])
         self._find = np.concatenate(
-            [np.asarray(x.find, np.float64).reshape(len(w.types), n_kinds) for x in worlds], axis=1
+            [np.asarray(x.find, np.float64).reshape(n_types, n_kinds) for x in worlds]
+            + [np.zeros((n_types, 1))],
+            axis=1,
         )
         self._starts = np.asarray(w.starts, np.int64)
-        self._exit = w.exit_cell
         # Shaping per (cell, action) of a move: +shaping nearer the exit, -shaping farther.
         nxt = np.asarray(w.next_cell, np.int64)
         d0, d1 = self._dist[:, None], self._dist[np.maximum(nxt, 0)]
@@ -212,12 +226,19 @@ class RescueVectorEnv:
         self._env_init_present = self._init_present[env_scn]  # (E, n_t + 1)
         self._env_cell = np.arange(n_envs, dtype=np.int64)[None, :] * n_cells  # (1, E)
         self._bits = (1 << np.arange(n_t, dtype=np.int64)) * n_cells
-        # Flat lookups for single takes: env-cell ``env * n_cells + cell`` plus
-        # ``_scenario_shift[env]`` is the cell's index into ``_cell_target`` flat, and
-        # ``_env_target_kind[env * (n_t + 1) + j]`` the kind of target j of env.
+        # Flat lookups, one indexing each: env-cell ``env * n_cells + cell`` plus
+        # ``_scenario_shift[env]`` is the cell's index into ``_cell_target`` flat; per target
+        # ``env * (n_t + 1) + j``, the visits it needs; per (env, target, agent), whether the
+        # agent's visit counts and what it pays.
         self._scenario_shift = (env_scn - np.arange(n_envs)) * n_cells
-        self._env_target_kind = self._target_kind[env_scn].reshape(-1)
-        self._n_kinds_all = len(worlds) * n_kinds  # columns of _counts_for and _find
+        kind_at = self._target_kind[env_scn]  # (E, n_t + 1)
+        self._needs_at = self._needs[kind_at].reshape(-1)
+        by_agent = (self._agent_type[None, None, :], kind_at[:, :, None])
+        self._counts_at = self._counts_for[by_agent].reshape(-1)
+        self._find_at = self._find[by_agent].reshape(-1)
+        # Agent and env of a flat agent index ``agent * num_envs + env``.
+        self._agent_of = np.repeat(np.arange(n, dtype=np.int64), n_envs)
+        self._env_of = np.tile(np.arange(n_envs, dtype=np.int64), n)
 
         # Rules as numbers.
         rw = scn.rewards
@@ -228,7 +249,10 @@ class RescueVectorEnv:
         table[_E_EXIT] = rw.exit
         self._event_reward = table
         self._shaping = bool(scn.shaping)
-        self._max_cycles = scn.max_cycles
+        # Speed trick: constants as 0-d arrays, which numpy does not convert on every call.
+        self._max_cycles = np.array(scn.max_cycles, np.int64)
+        self._exit = np.array(w.exit_cell, np.int64)
+        self._n_actions_0d = np.array(w.n_actions, np.int64)
         self._stay_allowed = scn.allow_stay
         self._exit_requires_clear = scn.exit_requires_clear
         self._partial_once = scn.partial_once
@@ -365,14 +389,14 @@ class RescueVectorEnv:
     def _advance(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """One step of the rules for agent-major checked actions ``(n_agents, num_envs)``;
         returns agent-major ``(rewards, terminated, truncated)``."""
-        idx = self._pos * self.n_actions + actions
+        idx = self._pos * self._n_actions_0d + actions
         act = self._active
         pos = self._pos
         resetting = self._needs_reset
 
         # 1. Bumps and stays; the rest want to move.
         dest = self._next[idx]
-        bump = (dest < 0) & act
+        bump = (dest < _ZERO) & act
         mover = act ^ bump  # bumps are active agents
         if self._stay_allowed:
             stay = (dest == pos) & act
@@ -390,19 +414,19 @@ class RescueVectorEnv:
 
         # 3. Unblocked agents move.
         new_pos = np.where(moving, dest, pos)
-        events = moving.view(np.int8) * np.int8(_E_MOVE)  # the masks are disjoint
-        events += bump.view(np.int8) * np.int8(_E_BUMP)
+        events = moving.view(np.int8) * _MOVE_8  # the masks are disjoint
+        events += bump.view(np.int8) * _BUMP_8
         if stay is not None:
-            events += stay.view(np.int8) * np.int8(_E_STAY)
+            events += stay.view(np.int8) * _STAY_8
         if collided is not None:
-            np.putmask(events, collided, np.int8(_E_COLLISION))
+            np.putmask(events, collided, _COLLISION_8)
 
         # 4. Targets: only agents that moved onto a present target matter.
         new_here = new_pos + self._env_cell
-        hit = self._cell_present.take(new_here) & moving
+        hit = self._cell_present[new_here] & moving
         paid = extra = None
         if _any(hit):
-            paid, extra = self._targets(np.flatnonzero(hit), new_here, act, events)
+            paid, extra = self._targets(hit.reshape(-1).nonzero()[0], new_here, act, events)
 
         # 5. Exit.
         on_exit = (new_pos == self._exit) & moving
@@ -410,14 +434,14 @@ class RescueVectorEnv:
             on_exit &= ~np.logical_or.reduce(self._present, axis=1)
         exits = _any(on_exit)
         if exits:
-            np.putmask(events, on_exit, np.int8(_E_EXIT))
+            np.putmask(events, on_exit, _EXIT_8)
 
         # Base rewards by outcome, then distance shaping.
-        base = self._event_reward.take(events)
+        base = self._event_reward[events]
         if paid is not None:
             base.reshape(-1)[paid[0]] = paid[1]
         if self._shaping:
-            base += self._shaping_move.take(idx) * moving
+            base += self._shaping_move[idx] * moving
         rewards = base if extra is None else extra + base
         if self._team:
             rewards = np.where(act, rewards.sum(axis=0), 0.0)
@@ -439,7 +463,7 @@ class RescueVectorEnv:
         self._events = events
         if _any(resetting):
             self._reset_envs(resetting)
-        self._needs_reset = ~np.logical_or.reduce(self._active, axis=0)
+        self._needs_reset = ~_any_agent(self._active)
         return rewards, on_exit, truncated
 
     def close(self) -> None:
@@ -536,47 +560,43 @@ class RescueVectorEnv:
         indices and find rewards of paid visits, and the joint payouts.
 
         Everything is indexed flat (env-cell, ``env * (n_t + 1) + target``, and that times
-        ``n_agents`` plus the agent) so that each lookup is one ``take``."""
+        ``n_agents`` plus the agent) so that each lookup is one indexing."""
         n, n_envs = self.n_agents, self.num_envs
-        hi, he = np.divmod(hit, n_envs)
-        cell = here.take(hit)  # env-cells
-        target = self._cell_target.reshape(-1).take(cell + self._scenario_shift.take(he))
-        et = he * (self.n_targets_max + 1) + target
-        kind = self._env_target_kind.take(et)
-        type_kind = self._agent_type.take(hi) * self._n_kinds_all + kind
-        counts = self._counts_for.reshape(-1).take(type_kind)
-        seen = et * n + hi  # into _visitors and _helpers, (env, target, agent)
+        hi, he = self._agent_of[hit], self._env_of[hit]
+        cell = here.reshape(-1)[hit]  # env-cells
+        et = he * (self.n_targets_max + 1) + self._cell_target.reshape(-1)[cell + self._scenario_shift[he]]
+        seen = et * n + hi  # into _visitors, _helpers, _counts_at and _find_at: (env, target, agent)
+        counts = self._counts_at[seen]
         visitors = self._visitors.reshape(-1)
-        new_visit = counts & ~visitors.take(seen)
+        new_visit = counts & ~visitors[seen]
         partial = ~counts
         helpers = self._helpers.reshape(-1)
         if self._partial_once:
-            partial &= ~helpers.take(seen)
+            partial &= ~helpers[seen]
         if not (_any(new_visit) or _any(partial)):
             return None, None  # only repeated visits: nothing changes, nothing is paid
         visitors[seen[new_visit]] = True
         vcount = self._vcount.reshape(-1)
         vcount[et[new_visit]] += 1  # distinct targets: each at most once
-        needs = self._needs.take(kind)
-        cleared = new_visit & (vcount.take(et) >= needs)
+        needs = self._needs_at[et]
+        cleared = new_visit & (vcount[et] >= needs)
         self._present.reshape(-1)[et[cleared]] = False
         self._cell_present[cell[cleared]] = False
         visit = new_visit & ~cleared
         helpers[seen[partial]] = True
-        code = np.where(cleared, _E_CLEAR, np.where(visit, _E_VISIT, np.where(partial, _E_PARTIAL, _E_MOVE)))
+        code = np.where(cleared, _CLEAR_8, np.where(visit, _VISIT_8, np.where(partial, _PARTIAL_8, _MOVE_8)))
         events.reshape(-1)[hit] = code
         paid = cleared | partial
         if self._visit_pays:
             paid |= visit
-        value = self._find.reshape(-1).take(type_kind)
+        value = self._find_at[seen]
         extra = None
         joint = cleared & (needs > 1)
         if self._joint_clear and _any(joint):
             je, jt, ji = he[joint], et[joint], hi[joint]
             others = self._visitors.reshape(-1, n)[jt] & act[:, je].T
             others[np.arange(len(je)), ji] = False
-            types = self._agent_type[None, :] * self._n_kinds_all
-            pay = np.where(others, self._find.reshape(-1)[types + kind[joint][:, None]], 0.0)
+            pay = np.where(others, self._find_at.reshape(-1, n)[jt], 0.0)
             extra_t = np.zeros((n_envs, n), np.float64)
             np.add.at(extra_t, je, pay)
             extra = extra_t.T
@@ -706,6 +726,17 @@ class RescueVectorEnv:
             "active": _env_major(self._on_grid).view(np.int8),
             "layout": np.full((e, n), -1, np.int64),
         }
+
+
+def _any_agent(a: np.ndarray) -> np.ndarray:
+    """``a.any(axis=0)`` of an agent-major bool array; a speed trick: for a few agents, ors
+    of the rows cost half the reduction."""
+    if len(a) > 4:
+        return np.logical_or.reduce(a, axis=0)
+    out = a[0].copy()
+    for row in a[1:]:
+        out |= row
+    return out
 
 
 def _any(a: np.ndarray) -> bool:
