@@ -300,6 +300,7 @@ class RescueVectorEnv:
         self._n_envs = np.int64(n_envs)
         self._agent_row = np.repeat(np.arange(n, dtype=index_type)[:, None], n_envs, axis=1)
         self._own_slot = n_envs * n_cells + np.arange(n * n_envs, dtype=np.int64).reshape(n, n_envs)
+        self._nobody = np.array(-1, np.int64)  # the table's last slot, which nobody writes
         self._alloc_state()
         self._reset_all()
 
@@ -508,28 +509,29 @@ class RescueVectorEnv:
             table.fill(-1)
             stamp = 0
         self._stamp = stamp
-        mine = self._agent_row + table.dtype.type(stamp)
+        first = np.array(stamp, table.dtype)  # 0-d: see the speed trick on the constants
+        mine = self._agent_row + first
         want = np.where(checked, dest + self._env_cell, self._own_slot)
         table[want] = mine
         dup = table[want] != mine  # another agent wrote the same cell after it
-        here = np.where(act, pos + self._env_cell, -1)  # -1: a slot nobody writes
+        here = np.where(act, pos + self._env_cell, self._nobody)
         wanter = table[here]
-        wanted = wanter >= stamp
+        wanted = wanter >= first
         has_dup = _any(dup)
         if not (has_dup or _any(wanted)):
             return mover, None
         # Agents are numbered ``i * num_envs + env`` from here on.
-        n_envs = self._n_envs
         want, here = want.reshape(-1), here.reshape(-1)
-        occupied = np.flatnonzero(wanted)  # agents whose cell another agent wants
-        w = (wanter.reshape(-1)[occupied] - stamp) * n_envs + occupied % n_envs
-        wanted_by = np.full(here.size, -1, np.int64)
+        occupied = wanted.reshape(-1).nonzero()[0]  # agents whose cell another agent wants
+        w = (wanter.reshape(-1)[occupied] - stamp) * self._n_envs + self._env_of[occupied]
+        wanted_by = np.empty(here.size, np.int64)
+        wanted_by.fill(-1)
         wanted_by[occupied] = w
         blocked = np.zeros(here.size, bool)
         if has_dup:
-            loser = np.flatnonzero(dup)
+            loser = dup.reshape(-1).nonzero()[0]
             blocked[loser] = True
-            blocked[(table[want[loser]] - stamp) * n_envs + loser % n_envs] = True  # the one left
+            blocked[(table[want[loser]] - stamp) * self._n_envs + self._env_of[loser]] = True  # the one left
         # Swaps among checked movers (one leaving through the open exit does not count).
         swap = want[occupied] == here[w]
         blocked[occupied[swap]] = True
@@ -639,15 +641,15 @@ class RescueVectorEnv:
         np.copyto(self._pos, self._starts[:, None], where=m)
         self._active |= m
         self._on_grid |= m
-        np.copyto(self._events, _E_NONE, where=m)
+        np.copyto(self._events, _ZERO, where=m)  # Event.NONE
         np.copyto(self._present, self._env_init_present, where=per_env)
         e = m.nonzero()[0]
         cells = self._init_cell_present[0] if self._single else self._init_cell_present[self._env_scn[e]]
         self._cell_present.reshape(self.num_envs, self.n_cells)[e] = cells
         np.copyto(self._visitors, False, where=per_env[:, :, None])
         np.copyto(self._helpers, False, where=per_env[:, :, None])
-        np.copyto(self._vcount, 0, where=per_env)
-        np.copyto(self._t, 0, where=m)
+        np.copyto(self._vcount, _ZERO, where=per_env)
+        np.putmask(self._t, m, _ZERO)
 
     def _check_shape(self, actions: Any, layout: str = "(num_envs, n_agents)") -> np.ndarray:
         """``actions`` as an int64 ``(num_envs, n_agents)`` array, or a ValueError (``layout``:
