@@ -56,15 +56,18 @@ def save_run(
     """Write one run atomically; ``extra`` is the call's provenance (versions, commit)."""
     path = run_path(out, spec, learner)
     path.parent.mkdir(parents=True, exist_ok=True)
+    # The result's fields as they are (``asdict`` would deep-copy every list) and one
+    # ``dumps``: ``json.dump`` writes in small chunks, several times slower.
+    fields = {f.name: getattr(result, f.name) for f in dataclasses.fields(result)}
     data = {
         "spec": spec_identity(spec, learner),
-        "result": {k: v for k, v in dataclasses.asdict(result).items() if k not in ("q_tables", "wall_time")},
+        "result": {k: v for k, v in fields.items() if k not in ("q_tables", "wall_time")},
         "meta": {**extra, "backend": backend, "wall_time_s": result.wall_time},
     }
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.stem, suffix=".tmp")
     try:
         with os.fdopen(fd, "w") as fh:
-            json.dump(data, fh)
+            fh.write(json.dumps(data))
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, path)
