@@ -297,7 +297,7 @@ class RescueVectorEnv:
         self._wanter = np.full(n_envs * n_cells + n * n_envs + 1, -1, index_type)
         self._stamp_max = int(np.iinfo(index_type).max) - n
         self._stamp = -n
-        self._n_envs = np.int64(n_envs)
+        self._n_envs = np.array(n_envs, np.int64)
         self._agent_row = np.repeat(np.arange(n, dtype=index_type)[:, None], n_envs, axis=1)
         self._own_slot = n_envs * n_cells + np.arange(n * n_envs, dtype=np.int64).reshape(n, n_envs)
         self._nobody = np.array(-1, np.int64)  # the table's last slot, which nobody writes
@@ -523,7 +523,7 @@ class RescueVectorEnv:
         # Agents are numbered ``i * num_envs + env`` from here on.
         want, here = want.reshape(-1), here.reshape(-1)
         occupied = wanted.reshape(-1).nonzero()[0]  # agents whose cell another agent wants
-        w = (wanter.reshape(-1)[occupied] - stamp) * self._n_envs + self._env_of[occupied]
+        w = (wanter.reshape(-1)[occupied] - first) * self._n_envs + self._env_of[occupied]
         wanted_by = np.empty(here.size, np.int64)
         wanted_by.fill(-1)
         wanted_by[occupied] = w
@@ -531,7 +531,7 @@ class RescueVectorEnv:
         if has_dup:
             loser = dup.reshape(-1).nonzero()[0]
             blocked[loser] = True
-            blocked[(table[want[loser]] - stamp) * self._n_envs + self._env_of[loser]] = True  # the one left
+            blocked[(table[want[loser]] - first) * self._n_envs + self._env_of[loser]] = True  # the one left
         # Swaps among checked movers (one leaving through the open exit does not count).
         swap = want[occupied] == here[w]
         blocked[occupied[swap]] = True
@@ -733,10 +733,10 @@ class RescueVectorEnv:
 def _any_agent(a: np.ndarray) -> np.ndarray:
     """``a.any(axis=0)`` of an agent-major bool array; a speed trick: for a few agents, ors
     of the rows cost half the reduction."""
-    if len(a) > 4:
+    if len(a) > 4 or len(a) == 1:
         return np.logical_or.reduce(a, axis=0)
-    out = a[0].copy()
-    for row in a[1:]:
+    out = a[0] | a[1]
+    for row in a[2:]:
         out |= row
     return out
 

@@ -133,7 +133,7 @@ def train_batch(
             total += rewards[i]  # 0 for agents that are done
             exited += terminated[i]
         live &= ~(terminated | truncated)
-        ended = ~(resetting | _any_agent(live))
+        ended = ~(resetting | np.logical_or.reduce(live, axis=0))
         if np.count_nonzero(ended):
             done = ended.nonzero()[0]
             log.append((done, total[done], t, exited[done]))
@@ -209,17 +209,6 @@ class _Uniforms:
         self._bound = int((self._at - self._start).max())
 
 
-def _any_agent(a: np.ndarray) -> np.ndarray:
-    """``a.any(axis=0)`` of an ``(n_agents, n_runs)`` bool array; a speed trick: for a few
-    agents, ors of the rows cost half the reduction."""
-    if len(a) > 4:
-        return np.logical_or.reduce(a, axis=0)
-    out = a[0].copy()
-    for row in a[1:]:
-        out |= row
-    return out
-
-
 def _table_width(n_actions: int) -> int:
     """Q-values per table row: the actions padded to 4 or 8 (see :class:`_TieBreak`)."""
     return 4 if n_actions <= 4 else 8
@@ -256,12 +245,13 @@ class _TieBreak:
         self._kth = kth.reshape(-1)
 
     def best(self, values: np.ndarray) -> np.ndarray:
-        """The row maxima of ``values`` (..., width), by pairwise maxima (a numpy reduction over
-        a short axis costs several times more)."""
-        best = np.maximum(values[..., 0], values[..., 1]) if self.n_actions > 1 else values[..., 0].copy()
-        for a in range(2, self.n_actions):
-            np.maximum(best, values[..., a], out=best)
-        return best
+        """The row maxima of ``values`` (..., width), by maxima of halves (a numpy reduction
+        over a short axis costs several times more; the -inf padding never wins)."""
+        half = values
+        while half.shape[-1] > 1:
+            cut = half.shape[-1] // 2
+            half = np.maximum(half[..., :cut], half[..., cut:])
+        return half[..., 0]
 
     def choose(self, values: np.ndarray, u: np.ndarray, explore: np.ndarray) -> np.ndarray:
         """The scalar learner's epsilon-greedy action from the row ``values`` and its pick
