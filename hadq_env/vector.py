@@ -365,27 +365,47 @@ class RescueVectorEnv:
             self._infos(),
         )
 
-    def step_agent_major(self, actions: Any) -> tuple[Any, np.ndarray, np.ndarray, np.ndarray]:
+    def step_agent_major(
+        self, actions: Any, *, reset_ended: bool = False
+    ) -> tuple[Any, np.ndarray, np.ndarray, np.ndarray, Any]:
         """:meth:`step` for learners that keep agent-major arrays: ``actions`` is an integer
         array ``(n_agents, num_envs)``, checked as in :meth:`step`, and the result is
-        ``(observations, rewards, terminated, truncated)`` with ``n_agents`` first
-        (``observations`` ``(n_agents, num_envs, ...)``, rewards in float64) and no infos.
-        Building the env-major copies and the infos costs a batched learner a fifth of its
-        step; the arrays returned are fresh, and the rules are those of :meth:`step`."""
+        ``(observations, rewards, terminated, truncated, final_observations)`` with
+        ``n_agents`` first (observations ``(n_agents, num_envs, ...)``, rewards in float64)
+        and no infos. Building the env-major copies and the infos costs a batched learner a
+        fifth of its step; the arrays returned are fresh, and the rules are those of
+        :meth:`step`.
+
+        With ``reset_ended=True`` an environment whose episode ends in this step is reset at
+        once (Gymnasium's ``SAME_STEP`` autoreset, for this call): ``observations`` holds its
+        reset observation, ``final_observations`` the one its episode ended in, and the next
+        call steps it normally. Otherwise ``final_observations`` is ``observations`` and an
+        ended environment resets in the next call, as in :meth:`step`."""
         a = np.asarray(actions)
         if self._core is not None:
-            rewards, terminated, truncated = self._core.step(
+            core_batch = self._core
+            rewards, terminated, truncated = core_batch.step(
                 self._check_shape(a.T, "(n_agents, num_envs)"), self.possible_agents
             )
-            obs = np.swapaxes(self._core.observe(), 0, 1)
-            return obs, rewards.T.astype(np.float64), terminated.T, truncated.T
+            final = obs = np.swapaxes(core_batch.observe(), 0, 1)
+            if reset_ended and core_batch.needs_reset.any():
+                core_batch.reset_ended()
+                obs = np.swapaxes(core_batch.observe(), 0, 1)
+            return obs, rewards.T.astype(np.float64), terminated.T, truncated.T, final
         rewards, on_exit, truncated = self._advance(self._check_actions(a.T, "(n_agents, num_envs)").T)
+        final = obs = self._observe_agent_major()
+        if reset_ended and _any(self._needs_reset):
+            self._reset_envs(self._needs_reset)
+            self._needs_reset = np.zeros(self.num_envs, bool)
+            obs = self._observe_agent_major()
+        return obs, rewards, on_exit, truncated, final
+
+    def _observe_agent_major(self) -> np.ndarray:
         if self.obs_mode == "position":
-            return self._pos.copy(), rewards, on_exit, truncated
+            return self._pos.copy()
         if self.obs_mode == "position_targets":
-            obs = self._pos + (self._present[:, :-1] @ self._bits)[None, :]
-            return obs, rewards, on_exit, truncated
-        return np.swapaxes(self._observe(), 0, 1), rewards, on_exit, truncated
+            return self._pos + (self._present[:, :-1] @ self._bits)[None, :]
+        return np.swapaxes(self._observe(), 0, 1)
 
     def _advance(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """One step of the rules for agent-major checked actions ``(n_agents, num_envs)``;
@@ -938,6 +958,12 @@ class _CoreBatch:
             truncated[e] = trunc
             self.needs_reset[e] = state.over
         return rewards, terminated, truncated
+
+    def reset_ended(self) -> None:
+        """Reset at once the environments whose episode ended in the last step."""
+        for e in np.flatnonzero(self.needs_reset):
+            self.states[e] = self._reset_env(int(e), None)
+            self.needs_reset[e] = False
 
     def observe(self) -> np.ndarray:
         space = self.space

@@ -318,15 +318,15 @@ def test_returned_arrays_are_not_changed_later() -> None:
     assert vec.step(rng.integers(0, 4, (4, 2)))[0].any()
 
 
-@pytest.mark.parametrize(
-    ("scenario", "obs_mode"),
-    [
-        ("experiment2", "position"),
-        ("experiment3", "position_targets"),
-        ("experiment1", "flat"),
-        ("aftershock", "position"),
-    ],
-)
+AGENT_MAJOR_CASES = [
+    ("experiment2", "position"),
+    ("experiment3", "position_targets"),
+    ("experiment1", "flat"),
+    ("aftershock", "position"),
+]
+
+
+@pytest.mark.parametrize(("scenario", "obs_mode"), AGENT_MAJOR_CASES)
 def test_step_agent_major_is_step_transposed(scenario: str, obs_mode: str) -> None:
     """Two envs fed the same actions, one through each step, across autoresets (max_cycles
     20) and, on the aftershock map, the core-stepped dynamic world."""
@@ -341,7 +341,8 @@ def test_step_agent_major_is_step_transposed(scenario: str, obs_mode: str) -> No
     for _ in range(60):
         actions = rng.integers(0, env_major.n_actions, (6, env_major.n_agents))
         obs, rewards, terminated, truncated, _ = env_major.step(actions)
-        obs_t, rewards_t, terminated_t, truncated_t = agent_major.step_agent_major(actions.T.copy())
+        obs_t, rewards_t, terminated_t, truncated_t, final_t = agent_major.step_agent_major(actions.T.copy())
+        assert final_t is obs_t
         assert np.array_equal(np.swapaxes(obs_t, 0, 1), obs)
         assert rewards_t.dtype == np.float64
         assert np.array_equal(rewards_t.T.astype(np.float32), rewards)
@@ -350,6 +351,38 @@ def test_step_agent_major_is_step_transposed(scenario: str, obs_mode: str) -> No
     n = agent_major.n_agents
     with pytest.raises(ValueError, match=rf"shape \({n}, 6\) \(n_agents, num_envs\), got \(6, {n}\)"):
         agent_major.step_agent_major(np.zeros((6, n), np.int64))
+
+
+@pytest.mark.parametrize(("scenario", "obs_mode"), AGENT_MAJOR_CASES)
+def test_step_agent_major_resetting_ended_episodes_at_once_skips_the_reset_step(
+    scenario: str, obs_mode: str
+) -> None:
+    """With ``reset_ended=True`` an ended episode's final observation comes beside the reset
+    one, which ``step`` returns one call later; then both go on alike."""
+    from hadq_env.scenarios import MAPS_DIR
+
+    where = MAPS_DIR / "aftershock.toml" if scenario == "aftershock" else scenario
+    next_step = RescueVectorEnv(where, 1, obs_mode=obs_mode, seed=5, max_cycles=12)
+    same_step = RescueVectorEnv(where, 1, obs_mode=obs_mode, seed=5, max_cycles=12)
+    next_step.reset()
+    same_step.reset()
+    rng = np.random.default_rng(2)
+    ended = 0
+    for _ in range(80):
+        actions = rng.integers(0, next_step.n_actions, (1, next_step.n_agents))
+        obs, rewards, terminated, truncated, _ = next_step.step(actions)
+        obs_t, rewards_t, terminated_t, truncated_t, final_t = same_step.step_agent_major(
+            actions.T.copy(), reset_ended=True
+        )
+        assert np.array_equal(np.swapaxes(final_t, 0, 1), obs)
+        assert np.array_equal(rewards_t.T.astype(np.float32), rewards)
+        assert np.array_equal(terminated_t.T, terminated)
+        assert np.array_equal(truncated_t.T, truncated)
+        if not next_step.active.any():  # the episode ended: step() resets in its next call
+            obs = next_step.step(actions)[0]
+            ended += 1
+        assert np.array_equal(np.swapaxes(obs_t, 0, 1), obs)
+    assert ended >= 3
 
 
 def test_seeding_and_determinism() -> None:

@@ -104,7 +104,6 @@ def train_batch(
     state, _ = env.reset()
     state = np.ascontiguousarray(state.T)
     live = np.ones((n_agents, n_runs), bool)
-    resetting = np.zeros(n_runs, bool)
     learning = np.ones(n_runs, bool)  # fewer than ``episodes`` finished: a finished run's tables stay
     finished = np.zeros(n_runs, np.int64)
     total = np.zeros(n_runs, np.float64)
@@ -120,8 +119,9 @@ def train_batch(
         values = q.take(rows, axis=0)  # (n_agents, n_runs, width)
         actions = ties.choose(values, u_pick, u_explore < epsilon)
 
-        next_state, rewards, terminated, truncated = env.step_agent_major(actions)
-        best_next = ties.best(q.take(base_row + next_state, axis=0))
+        # An ended episode's env resets in this step, and the bootstrap reads its final state.
+        next_state, rewards, terminated, truncated, final = env.step_agent_major(actions, reset_ended=True)
+        best_next = ties.best(q.take(base_row + final, axis=0))
         target = np.where(terminated, rewards, rewards + gamma * best_next)
         # Every (agent, run) owns its rows, so the cells are distinct; where nothing is
         # learned (agent done, run finished) the old value is written back unchanged.
@@ -133,7 +133,7 @@ def train_batch(
             total += rewards[i]  # 0 for agents that are done
             exited += terminated[i]
         live &= ~(terminated | truncated)
-        ended = ~(resetting | np.logical_or.reduce(live, axis=0))
+        ended = ~np.logical_or.reduce(live, axis=0)
         if np.count_nonzero(ended):
             done = ended.nonzero()[0]
             log.append((done, total[done], t, exited[done]))
@@ -142,10 +142,7 @@ def train_batch(
             n_learning = int(np.count_nonzero(learning))
             np.copyto(total, 0.0, where=ended)
             np.copyto(exited, 0, where=ended)
-        # NEXT_STEP autoreset: an ended run's next step is its reset step (no learning), after
-        # which its agents are live again.
-        live |= resetting
-        resetting = ended
+        live |= ended  # reset by the env: its next step starts the next episode
         state = next_state
         t += 1
 
@@ -156,9 +153,8 @@ def train_batch(
     total_col, exit_col = (np.concatenate([e[k] for e in log])[order] for k in (1, 3))
     totals = [total_col[f : f + episodes].tolist() for f in first]
     exits = [exit_col[f : f + episodes].tolist() for f in first]
-    # Episode k of a run ends at step end[k] and its reset takes step end[k] + 1, so episode
-    # k + 1 lasts end[k + 1] - end[k] - 1 steps; the first lasts end[0] + 1.
-    lengths = [(np.diff(end_step[f : f + episodes], prepend=-2) - 1).tolist() for f in first]
+    # Episode k of a run ends at step end[k] and the next one starts at end[k] + 1.
+    lengths = [np.diff(end_step[f : f + episodes], prepend=-1).tolist() for f in first]
 
     tables = []
     for r in range(n_runs):
