@@ -655,21 +655,20 @@ class RescueVectorEnv:
 
     def _reset_envs(self, m: np.ndarray) -> None:
         """Reset the environments in mask ``m`` (arrays of this step, not yet returned).
-        Masked copies of the arrays with a few entries per env, a speed trick (half the cost
-        of fancy indexing); the cells, many per env, by the rows of the envs that reset."""
-        per_env = m[:, None]
+        A speed trick: the agent-major arrays by masked copies along their rows, the
+        env-major ones by the indices of the envs that reset (each the cheaper way)."""
         np.copyto(self._pos, self._starts[:, None], where=m)
         self._active |= m
         self._on_grid |= m
         np.copyto(self._events, _ZERO, where=m)  # Event.NONE
-        np.copyto(self._present, self._env_init_present, where=per_env)
+        np.putmask(self._t, m, _ZERO)
         e = m.nonzero()[0]
+        self._present[e] = self._env_init_present[e]
         cells = self._init_cell_present[0] if self._single else self._init_cell_present[self._env_scn[e]]
         self._cell_present.reshape(self.num_envs, self.n_cells)[e] = cells
-        np.copyto(self._visitors, False, where=per_env[:, :, None])
-        np.copyto(self._helpers, False, where=per_env[:, :, None])
-        np.copyto(self._vcount, _ZERO, where=per_env)
-        np.putmask(self._t, m, _ZERO)
+        self._visitors[e] = False
+        self._helpers[e] = False
+        self._vcount[e] = 0
 
     def _check_shape(self, actions: Any, layout: str = "(num_envs, n_agents)") -> np.ndarray:
         """``actions`` as an int64 ``(num_envs, n_agents)`` array, or a ValueError (``layout``:
