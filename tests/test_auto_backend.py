@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections import Counter
+
 import pytest
 
 from baselines.paper import auto_backend
@@ -24,9 +26,12 @@ def test_plan_batches_only_large_exact_groups() -> None:
     every = [s for e in EXPERIMENTS for s in build_specs(e, range(20), 10, config)]
     batches, scalar = plan(every, jobs=2)
     # The three experiments share one batched env (180 runs), halved so that both workers
-    # have one batch.
+    # have one batch, every other run to each: the halves mix the configurations alike.
     assert [len(b) for b in batches] == [90, 90]
-    assert [s.experiment for s in batches[0][:21]] == ["experiment1"] * 20 + ["experiment2"]
+    for batch in batches:
+        keys = Counter(s.key for s in batch)
+        assert keys == {"homogeneous": 10, "heterogeneous": 10, **{f"targets-{n}": 10 for n in range(2, 9)}}
+    assert {s.run_id for b in batches for s in b} == {s.run_id for s in every}
     assert scalar == []
     # Experiment 1 alone has fewer runs than VECTOR_MIN_RUNS: they run alone.
     exp1 = build_specs("experiment1", range(20), 10, config)

@@ -27,6 +27,7 @@ from baselines.paper.vector_qlearning import (
     _batches,
     exact_in_float32,
     groups,
+    halves,
     run_batch,
 )
 
@@ -61,8 +62,7 @@ def plan(specs: Sequence[RunSpec], jobs: int) -> tuple[list[list[RunSpec]], list
     # otherwise idle: on a loaded machine the total work, not the longest task, sets the time.
     while batches and len(batches) + len(scalar) < jobs and len(batches[0]) >= 2 * MIN_SPLIT:
         largest = batches.pop(0)
-        half = -(-len(largest) // 2)
-        batches = sorted([*batches, largest[:half], largest[half:]], key=len, reverse=True)
+        batches = sorted([*batches, *halves(largest)], key=len, reverse=True)
     return batches, scalar
 
 

@@ -52,6 +52,7 @@ __all__ = [
     "BatchResult",
     "exact_in_float32",
     "groups",
+    "halves",
     "run_batch",
     "train_batch",
 ]
@@ -307,11 +308,16 @@ def _batches(specs: Sequence[RunSpec], max_batch: int, jobs: int = 1) -> list[li
         batches += [members[i : i + size] for i in range(0, len(members), size)]
     batches.sort(key=len, reverse=True)
     while len(batches) < jobs and len(batches[0]) >= 2 * MIN_SPLIT:
-        largest = batches.pop(0)
-        half = -(-len(largest) // 2)
-        batches += [largest[:half], largest[half:]]
+        batches += halves(batches.pop(0))
         batches.sort(key=len, reverse=True)
     return batches
+
+
+def halves(batch: list[RunSpec]) -> list[list[RunSpec]]:
+    """A batch split in two by taking every other run, so that both halves mix its
+    configurations alike: a batch takes as long as its slowest run, and its step costs more
+    where the runs have more targets."""
+    return [batch[0::2], batch[1::2]]
 
 
 def _table_bytes(members: Sequence[RunSpec]) -> int:
