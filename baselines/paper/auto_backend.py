@@ -2,8 +2,8 @@
 
 The batched learner (:mod:`baselines.paper.vector_qlearning`) reproduces the scalar learner
 bit for bit whenever every reward is exact in float32, but a lockstep step costs a fixed
-overhead (numpy calls, about 150 us on a 2-core laptop) plus a little per run, while the
-scalar learner costs about 7 us per env step. So batching pays only for many runs at once:
+overhead (numpy calls, about 120 us on a 2-core machine) plus a little per run, while the
+scalar learner costs about 9 us per env step. So batching pays only for many runs at once:
 below :data:`VECTOR_MIN_RUNS` runs that can share one batched env, worker processes running
 the scalar learner are faster. ``auto`` groups the specs as the vector backend does, trains
 the large exact groups batched and everything else with the scalar learner, all in one pool
@@ -33,10 +33,11 @@ from baselines.paper.vector_qlearning import (
 
 __all__ = ["AUTO", "VECTOR_MIN_RUNS", "plan"]
 
-# A lockstep step of R runs costs about 150 + 1.4 R us (numpy call overhead, then per run), a
-# scalar step about 6.6 us (quiet 2-core laptop, experiment 2): R runs as scalar runs on two
-# workers beat one batch below R = 2 * 150 / (6.6 - 1.4), about 58.
-VECTOR_MIN_RUNS = 64
+# A lockstep step of R runs costs about 120 + 0.4 R us (numpy call overhead, then per run), a
+# scalar step about 9 us (whole runs of the paper's experiments on a quiet 2-core machine):
+# R runs as scalar runs on two workers beat two half batches below R = 2 * 120 / (9 - 0.4),
+# about 28; the threshold leaves a margin.
+VECTOR_MIN_RUNS = 32
 
 Task = tuple[Callable[[list[RunSpec]], list[RunResult]], list[RunSpec]]
 

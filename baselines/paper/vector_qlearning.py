@@ -57,8 +57,8 @@ __all__ = [
     "train_batch",
 ]
 
-# Runs per batched environment. A lockstep step costs about 160 us plus 1.4 us per run on a
-# 2-core laptop, so batches are made as large as possible and split only to feed every job.
+# Runs per batched environment. A lockstep step costs about 120 us plus 0.4 us per run on a
+# 2-core machine, so batches are made as large as possible and split only to feed every job.
 MAX_BATCH = 256
 MIN_SPLIT = 16
 TABLE_BYTES = 256 * 2**20  # Q-tables of one batch at most (position_targets tables are large)
