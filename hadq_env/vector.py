@@ -253,6 +253,7 @@ class RescueVectorEnv:
         self._max_cycles = np.array(scn.max_cycles, np.int64)
         self._exit = np.array(w.exit_cell, np.int64)
         self._n_actions_0d = np.array(w.n_actions, np.int64)
+        self._n_actions_u64 = np.array(w.n_actions, np.uint64)
         self._stay_allowed = scn.allow_stay
         self._exit_requires_clear = scn.exit_requires_clear
         self._partial_once = scn.partial_once
@@ -689,7 +690,7 @@ class RescueVectorEnv:
 
     def _check_actions(self, actions: Any, layout: str = "(num_envs, n_agents)") -> np.ndarray:
         a = self._check_shape(actions, layout)
-        if (a.view(np.uint64) >= self.n_actions).any():  # negatives wrap to huge values
+        if _any(a.view(np.uint64) >= self._n_actions_u64):  # negatives wrap to huge values
             live = (self._active & ~self._needs_reset).T
             bad = live & ((a < 0) | (a >= self.n_actions))
             if bad.any():

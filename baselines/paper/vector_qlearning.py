@@ -133,16 +133,16 @@ def train_batch(
         for i in range(n_agents):  # agents in order, as the scalar learner adds them
             total += rewards[i]  # 0 for agents that are done
             exited += terminated[i]
-        live &= ~(terminated | truncated)
-        ended = ~np.logical_or.reduce(live, axis=0)
+        live ^= terminated | truncated  # only live agents end
+        ended = ~(live[0] | live[1]) if n_agents == 2 else ~np.logical_or.reduce(live, axis=0)
         if np.count_nonzero(ended):
             done = ended.nonzero()[0]
             log.append((done, total[done], t, exited[done]))
             finished += ended
             np.less(finished, episodes, out=learning)
             n_learning = int(np.count_nonzero(learning))
-            np.copyto(total, 0.0, where=ended)
-            np.copyto(exited, 0, where=ended)
+            np.putmask(total, ended, 0.0)
+            np.putmask(exited, ended, 0)
         live |= ended  # reset by the env: its next step starts the next episode
         state = next_state
         t += 1
