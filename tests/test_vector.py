@@ -326,17 +326,22 @@ AGENT_MAJOR_CASES = [
 ]
 
 
+def _twins(scenario: str, obs_mode: str, num_envs: int, max_cycles: int) -> list[RescueVectorEnv]:
+    """Two equal vector envs, reset (``aftershock``: the example map of the dynamic world)."""
+    from hadq_env.scenarios import MAPS_DIR
+
+    where = MAPS_DIR / "aftershock.toml" if scenario == "aftershock" else scenario
+    envs = [RescueVectorEnv(where, num_envs, obs_mode=obs_mode, seed=5, max_cycles=max_cycles) for _ in "ab"]
+    for env in envs:
+        env.reset()
+    return envs
+
+
 @pytest.mark.parametrize(("scenario", "obs_mode"), AGENT_MAJOR_CASES)
 def test_step_agent_major_is_step_transposed(scenario: str, obs_mode: str) -> None:
     """Two envs fed the same actions, one through each step, across autoresets (max_cycles
     20) and, on the aftershock map, the core-stepped dynamic world."""
-    from hadq_env.scenarios import MAPS_DIR
-
-    where = MAPS_DIR / "aftershock.toml" if scenario == "aftershock" else scenario
-    env_major = RescueVectorEnv(where, 6, obs_mode=obs_mode, seed=5, max_cycles=20)
-    agent_major = RescueVectorEnv(where, 6, obs_mode=obs_mode, seed=5, max_cycles=20)
-    env_major.reset()
-    agent_major.reset()
+    env_major, agent_major = _twins(scenario, obs_mode, 6, 20)
     rng = np.random.default_rng(1)
     for _ in range(60):
         actions = rng.integers(0, env_major.n_actions, (6, env_major.n_agents))
@@ -359,13 +364,7 @@ def test_step_agent_major_resetting_ended_episodes_at_once_skips_the_reset_step(
 ) -> None:
     """With ``reset_ended=True`` an ended episode's final observation comes beside the reset
     one, which ``step`` returns one call later; then both go on alike."""
-    from hadq_env.scenarios import MAPS_DIR
-
-    where = MAPS_DIR / "aftershock.toml" if scenario == "aftershock" else scenario
-    next_step = RescueVectorEnv(where, 1, obs_mode=obs_mode, seed=5, max_cycles=12)
-    same_step = RescueVectorEnv(where, 1, obs_mode=obs_mode, seed=5, max_cycles=12)
-    next_step.reset()
-    same_step.reset()
+    next_step, same_step = _twins(scenario, obs_mode, 1, 12)
     rng = np.random.default_rng(2)
     ended = 0
     for _ in range(80):
