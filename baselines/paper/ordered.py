@@ -24,18 +24,17 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from baselines.paper.command import make_parser, record_call
+from baselines.paper.command import make_parser
 from baselines.paper.report import seed_text
 from baselines.paper.runs import QConfig
 from baselines.paper.study import (
     METRICS,
     Evaluation,
-    Named,
+    Found,
     StudySpec,
-    execute,
     fmt,
     interval,
-    load_study_run,
+    run_study,
     section_provenance,
 )
 from hadq_env.scenario import Scenario
@@ -214,27 +213,8 @@ def main(argv: Sequence[str] | None = None, *, prog: str = "python -m baselines.
     args = parser.parse_args(argv)
     started = time.perf_counter()
     specs = build_specs(args.seeds, args.episodes)
-    reused = sum(1 for s in specs if not args.force and load_study_run(args.out, s) is not None)
-    trained = execute(specs, args, prog)
-    found = []
-    for spec in specs:
-        loaded = load_study_run(args.out, spec)
-        if loaded is not None:
-            found.append((spec, *loaded))
-    call = record_call(
-        args.out,
-        prog=prog,
-        argv=argv,
-        trained=trained,
-        reused=reused,
-        started=started,
-        backend=Named(args.backend),  # type: ignore[arg-type]
-        jobs=args.jobs,
-    )
-    written = write_outputs(args.out, found, seeds=args.seeds, episodes=args.episodes, call=call)
-    print(
-        f"{prog}: trained {trained} runs, reused {reused}, {call['wall_time_s']:.1f} s; "
-        f"wrote {len(written)} files"
-    )
-    print(f"{prog}: report: {args.out / 'ordered' / 'report.md'}")
-    return 0
+
+    def write(found: Found, call: dict[str, Any]) -> list[Path]:
+        return write_outputs(args.out, found, seeds=args.seeds, episodes=args.episodes, call=call)
+
+    return run_study(specs, args, argv, prog, started=started, folder="ordered", write=write)

@@ -29,18 +29,17 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from baselines.paper.command import make_parser, positive, record_call
+from baselines.paper.command import make_parser, positive
 from baselines.paper.report import seed_text
 from baselines.paper.runs import QConfig
 from baselines.paper.study import (
     METRICS,
     Evaluation,
-    Named,
+    Found,
     StudySpec,
-    execute,
     fmt,
     interval,
-    load_study_run,
+    run_study,
     section_provenance,
 )
 from hadq_env.scenario import Scenario, TargetKind
@@ -303,31 +302,13 @@ def main(argv: Sequence[str] | None = None, *, prog: str = "python -m baselines.
     grid = _parse_grid(parser, args.grid)
     started = time.perf_counter()
     specs = build_specs(grid, args.seeds, args.episodes, args.eval_episodes)
-    reused = sum(1 for s in specs if not args.force and load_study_run(args.out, s) is not None)
-    trained = execute(specs, args, prog)
-    found = []
     nk = {key_of(n, k): (n, k) for n, k in grid}
-    for spec in specs:
-        loaded = load_study_run(args.out, spec)
-        if loaded is not None:
-            found.append((spec, *nk[spec.key], *loaded))
-    call = record_call(
-        args.out,
-        prog=prog,
-        argv=argv,
-        trained=trained,
-        reused=reused,
-        started=started,
-        backend=Named(args.backend),  # type: ignore[arg-type]
-        jobs=args.jobs,
-    )
-    written = write_outputs(args.out, found, grid=grid, seeds=args.seeds, episodes=args.episodes, call=call)
-    print(
-        f"{prog}: trained {trained} runs, reused {reused}, {call['wall_time_s']:.1f} s; "
-        f"wrote {len(written)} files"
-    )
-    print(f"{prog}: report: {args.out / 'scale' / 'report.md'}")
-    return 0
+
+    def write(found: Found, call: dict[str, Any]) -> list[Path]:
+        runs = [(spec, *nk[spec.key], result, meta) for spec, result, meta in found]
+        return write_outputs(args.out, runs, grid=grid, seeds=args.seeds, episodes=args.episodes, call=call)
+
+    return run_study(specs, args, argv, prog, started=started, folder="scale", write=write)
 
 
 def _parse_grid(parser: argparse.ArgumentParser, text: str) -> list[tuple[int, int]]:

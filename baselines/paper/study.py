@@ -30,7 +30,7 @@ import json
 import os
 import tempfile
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from multiprocessing import get_context
@@ -279,13 +279,52 @@ def _run_ray(
     return ray_map(run_study_spec, specs, jobs, address)
 
 
-def execute(specs: Sequence[StudySpec], args: argparse.Namespace, prog: str) -> int:
+Found = list[tuple["StudySpec", dict[str, Any], dict[str, Any]]]  # (spec, result, meta) in --out
+
+
+def run_study(
+    specs: Sequence[StudySpec],
+    args: argparse.Namespace,
+    argv: Sequence[str] | None,
+    prog: str,
+    *,
+    started: float,
+    folder: str,
+    write: Callable[[Found, dict[str, Any]], list[Path]],
+) -> int:
+    """A study command's body: train what ``--out`` lacks, gather every finished run of
+    ``specs``, record the call, ``write(found, call)`` the outputs and say where they are."""
+    from baselines.paper.command import record_call
+
+    trained, reused = execute(specs, args, prog)
+    found = [(spec, *loaded) for spec in specs if (loaded := load_study_run(args.out, spec)) is not None]
+    call = record_call(
+        args.out,
+        prog=prog,
+        argv=argv,
+        trained=trained,
+        reused=reused,
+        started=started,
+        backend=Named(args.backend),  # type: ignore[arg-type]
+        jobs=args.jobs,
+    )
+    written = write(found, call)
+    print(
+        f"{prog}: trained {trained} runs, reused {reused}, {call['wall_time_s']:.1f} s; "
+        f"wrote {len(written)} files"
+    )
+    print(f"{prog}: report: {args.out / folder / 'report.md'}")
+    return 0
+
+
+def execute(specs: Sequence[StudySpec], args: argparse.Namespace, prog: str) -> tuple[int, int]:
     """Train the specs ``--out`` lacks (all with ``--force``) under a progress bar, saving each
-    as it finishes. Returns the number trained."""
+    as it finishes. Returns (runs trained, runs reused)."""
     todo = [s for s in specs if args.force or load_study_run(args.out, s) is None]
-    print(f"{prog}: {len(specs)} runs, {len(specs) - len(todo)} already in {args.out}, {len(todo)} to train")
+    reused = len(specs) - len(todo)
+    print(f"{prog}: {len(specs)} runs, {reused} already in {args.out}, {len(todo)} to train")
     if not todo:
-        return 0
+        return 0, reused
     if args.backend == "vector":
         print(f"{prog}: the batched learner does not serve this study; training with the scalar learner")
     from tqdm import tqdm
@@ -301,7 +340,7 @@ def execute(specs: Sequence[StudySpec], args: argparse.Namespace, prog: str) -> 
             count += 1
             bar.set_postfix_str(spec.run_id, refresh=False)
             bar.update()
-    return count
+    return count, reused
 
 
 @dataclass(frozen=True)
