@@ -11,7 +11,6 @@ reference, the renderer, the baselines) reads the world through this module.
 from __future__ import annotations
 
 import math
-from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from enum import IntEnum
@@ -30,13 +29,17 @@ __all__ = [
     "State",
     "World",
     "action_mask",
+    "cut_cells",
     "debris_eligible",
+    "draw_episode",
+    "event_stream",
     "event_uniforms",
     "join_eligible",
     "open_eligible",
     "reset",
     "spawn_eligible",
     "step",
+    "world_at",
 ]
 
 UP, DOWN, LEFT, RIGHT, STAY = 0, 1, 2, 3, 4
@@ -286,15 +289,54 @@ class State:
 # ---------------------------------------------------------------------- reset
 
 
-def event_uniforms(world: World, entropy: int) -> list[list[list[float]]]:
-    """The event stream of one episode: ``u[k][t] = [fire, cell]`` uniforms in [0, 1) for
+def event_stream(world: World, entropy: int) -> np.ndarray:
+    """The event stream of one episode: ``u[k, t] = [fire, cell]``, uniforms in [0, 1) for
     event ``k`` at the end of step ``t`` (``t = 0``: at reset), drawn at once from
     ``default_rng(SeedSequence(entropy))`` as ``random((len(events), max_cycles + 1, 2))``."""
+    rng = np.random.default_rng(np.random.SeedSequence(entropy))
+    return rng.random((len(world.events), world.scenario.max_cycles + 1, 2))
+
+
+def event_uniforms(world: World, entropy: int) -> list[list[list[float]]]:
+    """:func:`event_stream` as nested lists (what :func:`step` reads); empty without events."""
     if not world.events:
         return []
-    rng = np.random.default_rng(np.random.SeedSequence(entropy))
-    u = rng.random((len(world.events), world.scenario.max_cycles + 1, 2))
-    return u.tolist()
+    return event_stream(world, entropy).tolist()
+
+
+def draw_episode(scenario: Scenario, rng: np.random.Generator, layout: int | None = None) -> tuple[int, int]:
+    """The randomness contract of one episode, for every front: from the episode generator
+    ``rng``, the layout index (``"per_episode"`` mode only; ``layout`` overrides it, the draw
+    still happens; ``-1``: the fixed layout), then the event-stream entropy."""
+    index = -1
+    if scenario.layout_mode == "per_episode":
+        if scenario.num_layouts is None:
+            index = int(rng.integers(2**24))
+        else:
+            index = scenario.start_layout + int(rng.integers(scenario.num_layouts))
+        if layout is not None:
+            index = layout
+    elif layout is not None:
+        raise ValueError(
+            "reset(options={'layout': ...}) needs layout_mode='per_episode'; this scenario's layout is fixed"
+        )
+    return index, int(rng.integers(2**63))
+
+
+WORLD_CACHE = 256  # layouts kept built per scenario (a level set of 200 fits)
+
+
+def world_at(scenario: Scenario, index: int) -> World:
+    """The world of layout ``index`` of ``scenario`` (``-1``: its fixed layout), built once
+    and shared by every env of the process (the last :data:`WORLD_CACHE` layouts are kept)."""
+    cache = scenario._worlds
+    world = cache.get(index)
+    if world is None:
+        if len(cache) >= WORLD_CACHE:
+            cache.pop(next(iter(cache)))
+        layout = None if index < 0 else scenario.layout_at(index)
+        world = cache[index] = World.from_scenario(scenario, layout, index)
+    return world
 
 
 def reset(world: World, entropy: int = 0, *, fixed_roster: bool = False) -> State:
@@ -847,53 +889,95 @@ def open_eligible(world: World, state: State) -> list[int]:
 def debris_eligible(world: World, state: State) -> list[int]:
     """Cells random debris may fall on: those of :func:`spawn_eligible` whose loss cuts no
     agent on the grid off from a present target, the exit or a pending joiner's entry
-    cell that it can reach now."""
-    agents = [state.pos[i] for i in range(len(state.pos)) if state.on_grid[i]]
+    cell that it can reach now. O(cells) per agent: the cut cells are found by one
+    depth-first search from each agent (:func:`cut_cells`), not one search per candidate."""
+    candidates = spawn_eligible(world, state)
+    if not candidates:
+        return candidates
+    sources = {state.pos[i] for i in range(len(state.pos)) if state.on_grid[i]}
     wanted = {state.target_cell[j] for j in range(len(state.target_cell)) if (state.present >> j) & 1}
-    wanted.add(world.exit_cell)
     wanted.update(world.starts[i] for i in range(len(state.pos)) if not state.joined[i])
-    before = _reach_per_agent(world, state.obstacle, agents, wanted, NO_CELL)
-    return [
-        c
-        for c in spawn_eligible(world, state)
-        if _reach_per_agent(world, state.obstacle, agents, wanted, c) == before
-    ]
+    cut = cut_cells(world, state.obstacle, sorted(sources), wanted)
+    return [c for c in candidates if c not in cut]
 
 
-def _reach_per_agent(
-    world: World, obstacle: Any, sources: list[int], wanted: set[int], blocked: int
-) -> list[frozenset[int]]:
-    """Per source cell, the ``wanted`` cells it can walk to with ``blocked`` as an obstacle.
-    Agents leave at the open exit, so paths do not pass it (with ``exit_requires_clear``
-    they may, as in the scenario's reachability check)."""
-    rows, cols = world.rows, world.cols
+def cut_cells(world: World, obstacle: Any, sources: Sequence[int], wanted: set[int]) -> set[int]:
+    """The free cells whose loss cuts some source off from a ``wanted`` cell or the exit that
+    it reaches now. Agents leave at the open exit, so paths do not pass it (with
+    ``exit_requires_clear`` they may): the exit counts as reached from any cell next to it.
+
+    Per source, one iterative depth-first search (Tarjan's articulation points): a cell ``c``
+    of the search tree cuts off the subtrees of its children ``v`` with ``low[v] >= disc[c]``;
+    it is a cut cell if those subtrees hold a wanted cell, or hold every reached cell next to
+    the exit (counting ``c`` itself)."""
+    rows, cols, exit_cell = world.rows, world.cols, world.exit_cell
     through_exit = world.scenario.exit_requires_clear
-    label = [-1] * world.n_cells
-    found: list[frozenset[int]] = []
-    result = []
+    n_cells = rows * cols
+    neighbours = _neighbours(rows, cols)
+    is_wanted = [False] * n_cells
+    for cell in wanted:
+        is_wanted[cell] = True
+    if through_exit:
+        is_wanted[exit_cell] = True
+    near_exit = [False] * n_cells  # reaching such a cell reaches the exit
+    if not through_exit:
+        for cell in neighbours[exit_cell]:
+            near_exit[cell] = True
+    cut: set[int] = set()
     for src in sources:
-        if label[src] < 0:
-            comp = len(found)
-            label[src] = comp
-            queue = deque([src])
-            seen = {src}
-            while queue:
-                cell = queue.popleft()
-                if cell == world.exit_cell and not through_exit and cell != src:
+        walkable = [not obstacle[c] for c in range(n_cells)]
+        if not through_exit and src != exit_cell:
+            walkable[exit_cell] = False
+        disc = [-1] * n_cells
+        low = [0] * n_cells
+        n_wanted = [0] * n_cells  # wanted cells in the subtree
+        n_near = [0] * n_cells  # cells next to the exit in the subtree
+        lost_wanted = [0] * n_cells  # of the subtrees a cell cuts off
+        lost_near = [0] * n_cells
+        disc[src] = low[src] = 0
+        n_wanted[src], n_near[src] = int(is_wanted[src]), int(near_exit[src])
+        order = 1
+        stack = [(src, -1, iter(neighbours[src]))]
+        while stack:
+            cell, parent, todo = stack[-1]
+            child = next(todo, -1)
+            if child >= 0:
+                if not walkable[child]:
                     continue
-                r, c = divmod(cell, cols)
-                for nr, nc in ((r - 1, c), (r + 1, c), (r, c - 1), (r, c + 1)):
-                    nxt = nr * cols + nc
-                    if 0 <= nr < rows and 0 <= nc < cols and nxt not in seen:
-                        if obstacle[nxt] or nxt == blocked:
-                            continue
-                        seen.add(nxt)
-                        if label[nxt] < 0:
-                            label[nxt] = comp
-                        queue.append(nxt)
-            found.append(frozenset(wanted & seen))
-        result.append(found[label[src]])
-    return result
+                if disc[child] < 0:
+                    disc[child] = low[child] = order
+                    order += 1
+                    n_wanted[child], n_near[child] = int(is_wanted[child]), int(near_exit[child])
+                    stack.append((child, cell, iter(neighbours[child])))
+                elif child != parent and disc[child] < low[cell]:
+                    low[cell] = disc[child]
+                continue
+            stack.pop()
+            if parent >= 0:
+                if low[cell] < low[parent]:
+                    low[parent] = low[cell]
+                if low[cell] >= disc[parent]:  # ``parent`` cuts this subtree off
+                    lost_wanted[parent] += n_wanted[cell]
+                    lost_near[parent] += n_near[cell]
+                n_wanted[parent] += n_wanted[cell]
+                n_near[parent] += n_near[cell]
+        reached_near = n_near[src] if src != exit_cell else 0  # a source on the exit has reached it
+        for cell in range(n_cells):
+            if disc[cell] > 0 and (
+                lost_wanted[cell] or (reached_near and lost_near[cell] + near_exit[cell] >= reached_near)
+            ):
+                cut.add(cell)
+    return cut
+
+
+def _neighbours(rows: int, cols: int) -> tuple[tuple[int, ...], ...]:
+    """Per cell, its cells up, down, left and right inside the grid."""
+    out = []
+    for cell in range(rows * cols):
+        r, c = divmod(cell, cols)
+        near = ((r - 1, c), (r + 1, c), (r, c - 1), (r, c + 1))
+        out.append(tuple(nr * cols + nc for nr, nc in near if 0 <= nr < rows and 0 <= nc < cols))
+    return tuple(out)
 
 
 def _agent_on(state: State, cell: int) -> bool:

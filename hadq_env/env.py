@@ -77,8 +77,7 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
 
     def _build(self, scenario: Scenario) -> None:
         self.scenario = scenario
-        self.world = World.from_scenario(scenario)
-        self._worlds: dict[int, World] = {}  # per-episode layouts played so far (a few kept)
+        self.world = self._fixed_world = World.from_scenario(scenario)
         self._encoder = ObservationEncoder(self.world, self.obs_mode, self.view_radius)
         self._encode = self._encoder.encode  # speed trick: bound once, not on every step
         self.possible_agents = list(scenario.agent_ids)
@@ -152,8 +151,7 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
         """Change the truncation horizon (``parallel_api_test`` sets it); spaces are kept, and
         a pickled or copied env keeps the new value."""
         self.scenario = self.scenario.replace(max_cycles=value)
-        self.world = dataclasses.replace(self.world, scenario=self.scenario)
-        self._worlds = {}
+        self.world = self._fixed_world = dataclasses.replace(self._fixed_world, scenario=self.scenario)
         self._use_world(self.world)
         self._ezpickle_kwargs = {**self._ezpickle_kwargs, "max_cycles": value}
 
@@ -180,24 +178,11 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
         if seed is not None:
             self._action_space.seed(seed)
             self._observation_space.seed(seed)
-        scn = self.scenario
         chosen = options.get("layout") if options else None
-        if scn.layout_mode == "per_episode":
-            if scn.num_layouts is None:
-                index = int(self.np_random.integers(2**24))
-            else:
-                index = scn.start_layout + int(self.np_random.integers(scn.num_layouts))
-            if chosen is not None:
-                index = _layout_option(chosen)
-            world = self._world_at(index)
-        else:
-            if chosen is not None:
-                raise ValueError(
-                    "reset(options={'layout': ...}) needs layout_mode='per_episode'; this scenario's "
-                    "layout is fixed"
-                )
-            world = self._world_at(-1)
-        entropy = int(self.np_random.integers(2**63))
+        index, entropy = core.draw_episode(
+            self.scenario, self.np_random, None if chosen is None else _layout_option(chosen)
+        )
+        world = self._world_at(index)
         if world is not self.world:
             self._use_world(world)
         else:  # the same layout: forget the last episode's debris, opened walls and spawns
@@ -221,17 +206,10 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
         return observations, infos
 
     def _world_at(self, index: int) -> World:
-        """The world of layout ``index`` (-1: the fixed layout), built once and kept while
-        a few others are played."""
+        """The world of layout ``index`` (-1: the fixed layout, the scenario's own)."""
         if index < 0:
-            return self.world
-        world = self._worlds.get(index)
-        if world is None:
-            if len(self._worlds) >= _WORLD_CACHE:
-                self._worlds.pop(next(iter(self._worlds)))
-            layout = self.scenario.layout_at(index)
-            world = self._worlds[index] = World.from_scenario(self.scenario, layout, index)
-        return world
+            return self._fixed_world
+        return core.world_at(self.scenario, index)
 
     def step(
         self, actions: dict[str, Any]
@@ -462,7 +440,6 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
 
 _PLAIN_INTS = frozenset({int, np.int64, np.int32, np.intp})
 _ON_GRID, _OFF_GRID = np.int8(1), np.int8(0)  # the ``active`` info values
-_WORLD_CACHE = 64
 ROSTERS = ("dynamic", "fixed")
 
 
