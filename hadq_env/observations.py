@@ -86,6 +86,7 @@ class ObservationEncoder:
         """Encode states of ``world`` (another layout of the same scenario: same spaces)."""
         self.world = world
         self._obstacles: Any = world.obstacle
+        self._obstacles_version = 0
         if self.mode in ("position", "position_targets"):
             return
         self._static = static_grid(world, world.obstacle)
@@ -110,9 +111,12 @@ class ObservationEncoder:
         return padded
 
     def _track_obstacles(self, state: State) -> None:
-        """Rebuild the static channels when debris fell or an obstacle opened."""
-        if state.obstacle is not self._obstacles:
+        """Rebuild the static channels when debris fell or an obstacle opened (the state
+        copies the world's obstacles at the first change and changes its copy in place after,
+        so its ``version`` says when)."""
+        if state.obstacle is not self._obstacles or state.version != self._obstacles_version:
             self._obstacles = state.obstacle
+            self._obstacles_version = state.version
             self._static = static_grid(self.world, state.obstacle)
             if self.view_radius is not None:
                 self._padded_static = self._padded(self._static)

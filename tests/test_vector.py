@@ -1,18 +1,12 @@
-"""RescueVectorEnv against the ParallelEnv: the same rules, step for step.
-
-The differential tests draw random scenarios (non-square maps, 1-4 agents of 1-3 types, or
-6-20 agents crowded on maps of 6-35 cells, target kinds with joint needs, every rule
-option, short horizons so that truncation and autoreset happen), run one ParallelEnv per
-batched environment in lockstep with the vector env, each fed different random actions,
-and assert that every reward, position, event, termination, truncation and observation
-agrees, across autoresets.
-"""
+"""RescueVectorEnv: exact cases (shapes, autoreset, seeding, errors) and the strategy of
+random static scenario batches that tests/test_vector_differential.py runs against the
+ParallelEnv."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import assume
 from hypothesis import strategies as st
 
 from hadq_env import Event, Scenario, rescue_v0, scenarios
@@ -111,101 +105,6 @@ def scenario_batches(
     return batch, True
 
 
-def _check_against(
-    vec_out: tuple, envs: list, par_out: list, live_before: list[list[str]], reset_envs: set[int]
-) -> None:
-    """Compare one vector step with the per-env ParallelEnv results."""
-    obs, rewards, terms, truncs, infos = vec_out
-    for e, par in enumerate(envs):
-        p_obs, p_rew, p_term, p_trunc, p_infos = par_out[e]
-        for i, agent in enumerate(par.possible_agents):
-            where = f"env {e}, agent {agent}"
-            if agent in p_obs:
-                assert np.array_equal(obs[e, i], p_obs[agent]), where
-                assert rewards[e, i] == np.float32(p_rew[agent]), where
-                assert terms[e, i] == p_term[agent], where
-                assert truncs[e, i] == p_trunc[agent], where
-                info = p_infos[agent]
-                assert np.array_equal(infos["position"][e, i], info["position"]), where
-                assert infos["event"][e, i] == info["event"], where
-                assert np.array_equal(infos["action_mask"][e, i], info["action_mask"]), where
-                assert infos["active"][e, i] == info["active"], where
-                assert infos["layout"][e, i] == info["layout"], where
-            else:  # done earlier in this episode (it exited): nothing happens to it
-                assert rewards[e, i] == 0.0, where
-                assert not terms[e, i], where
-                assert not truncs[e, i], where
-                assert infos["event"][e, i] == Event.NONE, where
-                assert infos["active"][e, i] == 0, where
-        if e in reset_envs:
-            assert not terms[e].any()
-            assert not truncs[e].any()
-            assert not rewards[e].any()
-            assert (infos["event"][e] == Event.NONE).all()
-            assert live_before[e] == []
-
-
-def _run_differential(scns: list[Scenario], obs_mode: str, action_seed: int, steps: int = 30) -> None:
-    """Step a RescueVectorEnv and one ParallelEnv per env in lockstep with the same random
-    actions (arbitrary integers for done agents) and compare everything, across autoresets."""
-    n_envs = len(scns)
-    vec = RescueVectorEnv(scns, n_envs, obs_mode=obs_mode)
-    envs = [rescue_v0.parallel_env(s, obs_mode=obs_mode) for s in scns]
-    obs, infos = vec.reset()
-    for e, par in enumerate(envs):
-        p_obs, p_infos = par.reset()
-        for i, agent in enumerate(par.possible_agents):
-            assert np.array_equal(obs[e, i], p_obs[agent])
-            assert np.array_equal(infos["position"][e, i], p_infos[agent]["position"])
-            assert infos["event"][e, i] == Event.NONE
-    rng = np.random.default_rng(action_seed)
-    n_actions = vec.n_actions
-    for _ in range(steps):
-        actions = rng.integers(0, n_actions, (n_envs, vec.n_agents))
-        # Done agents' actions must be ignored, whatever they are.
-        for e, par in enumerate(envs):
-            for i, agent in enumerate(par.possible_agents):
-                if agent not in par.agents:
-                    actions[e, i] = rng.integers(-5, 10)
-        out = vec.step(actions)
-        par_out, live_before, reset_envs = [], [], set()
-        for e, par in enumerate(envs):
-            live_before.append(list(par.agents))
-            if not par.agents:
-                reset_envs.add(e)
-                p_obs, p_infos = par.reset()
-                zeros = dict.fromkeys(p_obs, 0.0)
-                falses = dict.fromkeys(p_obs, False)
-                par_out.append((p_obs, zeros, falses, falses, p_infos))
-            else:
-                acts = {a: int(actions[e, par.possible_agents.index(a)]) for a in par.agents}
-                par_out.append(par.step(acts))
-        _check_against(out, envs, par_out, live_before, reset_envs)
-
-
-@pytest.mark.parametrize("obs_mode", ["position", "position_targets", "flat"])
-@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
-@given(batch=scenario_batches(), action_seed=st.integers(0, 2**32 - 1))
-def test_vector_env_matches_parallel_env(
-    obs_mode: str, batch: tuple[list[Scenario], bool], action_seed: int
-) -> None:
-    _run_differential(batch[0], obs_mode, action_seed)
-
-
-@pytest.mark.parametrize("obs_mode", ["position", "flat"])
-@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
-@given(
-    batch=scenario_batches(agents=(6, 20), rows=(2, 5), cols=(3, 7), wall_one_in=12),
-    action_seed=st.integers(0, 2**32 - 1),
-)
-def test_vector_env_matches_parallel_env_when_crowded(
-    obs_mode: str, batch: tuple[list[Scenario], bool], action_seed: int
-) -> None:
-    """6-20 agents on maps of 6-35 cells: same-cell conflicts, swaps, chains, rotations and
-    moves onto the exit happen in most steps."""
-    _run_differential(batch[0], obs_mode, action_seed)
-
-
 # ---------------------------------------------------------------------- exact unit tests
 
 CORRIDOR = """
@@ -294,7 +193,8 @@ def test_autoreset_after_truncation_and_done_agents_ignore_actions() -> None:
     assert trunc.tolist() == [[True, False]]
     assert not term.any()
     assert rew.tolist() == [[-50.0, 0.0]]
-    assert info["event"].tolist() == [[Event.BUMP, Event.NONE]]
+    assert info["event"].tolist() == [[Event.BUMP, Event.INACTIVE]]  # M left in the step before
+    assert info["action_mask"][0, 1].tolist() == [1, 0, 0, 0]  # one legal action, as off the grid
     obs, rew, term, trunc, info = vec.step(np.array([[42, 42]]))  # reset step: actions ignored
     assert obs.tolist() == [[0, 2]]
     assert not rew.any()
@@ -438,8 +338,11 @@ def test_bad_input_is_a_clear_error() -> None:
     with pytest.raises(TypeError, match="bogus"):
         RescueVectorEnv("experiment2", 1, bogus=1)
     spawn = {"kind": "spawn", "at": 3, "target": "h"}
-    with pytest.raises(ValueError, match=r"differs from 'experiment2' in n_targets; a dynamic batch"):
-        RescueVectorEnv([scenarios.experiment2(), scenarios.experiment2(events=(spawn,))], 2)
+    join = {"kind": "join", "at": 3, "agent_type": "H"}
+    with pytest.raises(ValueError, match=r"differs from 'experiment2' in agent_type; a batch"):
+        RescueVectorEnv([scenarios.experiment2(), scenarios.experiment2(events=(join,))], 2)
+    with pytest.raises(ValueError, match="roster must be one of dynamic, fixed; got 'static'"):
+        RescueVectorEnv("experiment2", 1, roster="static")
     with pytest.raises(ValueError, match=r"agent 'H_0' in env 0 is out of range: 9"):
         RescueVectorEnv("experiment2", 1, events=(spawn,)).step(np.array([[9, 0]]))
 

@@ -1,11 +1,10 @@
-"""RescueVectorEnv on the dynamic world against ``parallel_env(..., roster="fixed")``.
+"""RescueVectorEnv on the dynamic world: an exact case, and the strategy of random dynamic
+scenarios that tests/test_vector_differential.py runs against the ParallelEnv.
 
-Random scenarios (those of the static differential test) get random world events (spawn,
-debris, open, join, leave; at a step or at a rate, on fixed or random cells), kinds made
-ordered, timed or blocking (rubble), and, in half the cases, per-episode layouts from a
-level set or an unlimited one, with random targets and obstacles. Sub-env ``e`` of a batch
-built or reset with ``seed`` plays the episodes of a ParallelEnv reset with ``seed + e`` and
-then without a seed; everything is compared step for step, across autoresets.
+Random scenarios (those of the static strategy) get random world events (spawn, debris,
+open, join, leave; at a step or at a rate, on fixed or random cells), kinds made ordered,
+timed or blocking (rubble), and, in half the cases, per-episode layouts from a level set or
+an unlimited one, with random targets and obstacles.
 """
 
 from __future__ import annotations
@@ -13,13 +12,11 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-import pytest
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import assume
 from hypothesis import strategies as st
 from test_vector import scenario_batches
 
-from hadq_env import Event, Scenario, TargetKind, rescue_v0
-from hadq_env.scenarios import MAPS_DIR
+from hadq_env import Event, Scenario, TargetKind
 from hadq_env.vector import RescueVectorEnv
 
 EVENT_KINDS = ("spawn", "debris", "open", "join", "leave")
@@ -80,72 +77,6 @@ def dynamic_scenarios(draw: st.DrawFn) -> Scenario:
     return scn
 
 
-def _run(scn: Scenario, n_envs: int, obs_mode: str, seed: int, action_seed: int, steps: int = 30) -> None:
-    try:
-        vec = RescueVectorEnv(scn, n_envs, obs_mode=obs_mode, seed=seed)
-    except ValueError:
-        assume(False)  # more than 16 target slots with position_targets
-    envs = [rescue_v0.parallel_env(scn, obs_mode=obs_mode, roster="fixed") for _ in range(n_envs)]
-    try:
-        par_resets = [par.reset(seed=seed + e) for e, par in enumerate(envs)]
-    except ValueError:
-        assume(False)  # no valid layout drawn
-    obs, infos = vec.reset()
-    for e, (p_obs, p_infos) in enumerate(par_resets):
-        _compare(e, envs[e], (obs, None, None, None, infos), (p_obs, None, None, None, p_infos))
-    rng = np.random.default_rng(action_seed)
-    for _ in range(steps):
-        actions = rng.integers(0, vec.n_actions, (n_envs, vec.n_agents))
-        for e, par in enumerate(envs):
-            for i in range(vec.n_agents):
-                if not par.agents or not par.core_state.active[i]:
-                    actions[e, i] = rng.integers(-5, 10)  # ignored, whatever it is
-        try:
-            out = vec.step(actions)
-        except ValueError as err:  # no valid draw for a later episode's layout
-            assume("(layout " not in str(err))
-            raise
-        for e, par in enumerate(envs):
-            if not par.agents:
-                p_obs, p_infos = par.reset()
-                zeros = dict.fromkeys(p_obs, 0.0)
-                falses = dict.fromkeys(p_obs, False)
-                _compare(e, par, out, (p_obs, zeros, falses, falses, p_infos))
-            else:
-                acts = {a: int(actions[e, i]) for i, a in enumerate(par.possible_agents)}
-                _compare(e, par, out, par.step(acts))
-
-
-def _compare(e: int, par: Any, vec_out: tuple[Any, ...], par_out: tuple[Any, ...]) -> None:
-    obs, rewards, terms, truncs, infos = vec_out
-    p_obs, p_rew, p_term, p_trunc, p_infos = par_out
-    assert list(p_obs) == par.possible_agents  # the fixed roster reports every agent
-    for i, agent in enumerate(par.possible_agents):
-        where = f"env {e}, agent {agent}"
-        assert np.array_equal(obs[e, i], p_obs[agent]), where
-        if rewards is not None:
-            assert rewards[e, i] == np.float32(p_rew[agent]), where
-            assert terms[e, i] == p_term[agent], where
-            assert truncs[e, i] == p_trunc[agent], where
-        info = p_infos[agent]
-        for key in ("position", "event", "action_mask", "active", "layout"):
-            assert np.array_equal(infos[key][e, i], info[key]), f"{where}, info {key}"
-
-
-@pytest.mark.parametrize("obs_mode", ["position", "position_targets", "flat"])
-@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
-@given(
-    scn=dynamic_scenarios(),
-    n_envs=st.integers(1, 3),
-    seed=st.integers(0, 2**31),
-    action_seed=st.integers(0, 2**32 - 1),
-)
-def test_vector_env_matches_fixed_roster_parallel_env(
-    obs_mode: str, scn: Scenario, n_envs: int, seed: int, action_seed: int
-) -> None:
-    _run(scn, n_envs, obs_mode, seed, action_seed)
-
-
 AFTERSHOCK = """
 H.#..
 M...@
@@ -166,7 +97,9 @@ def test_events_joins_and_recalls_in_the_batch_arrays() -> None:
             {"kind": "leave", "at": 3, "agent": "M_0"},
         ),
     )
-    vec = RescueVectorEnv(scn, 2, seed=0)
+    vec = RescueVectorEnv(scn, 2, roster="fixed", seed=0)
+    dynamic = RescueVectorEnv(scn, 2, seed=0)  # the same episode, flags in the step an agent leaves
+    dynamic.reset()
     assert vec.possible_agents == ["H_0", "M_0", "H_1"]
     obs, infos = vec.reset()
     assert obs[0].tolist() == [0, 5, 3]  # H_1 not joined yet: its entry cell
@@ -183,6 +116,11 @@ def test_events_joins_and_recalls_in_the_batch_arrays() -> None:
     assert infos["event"][0].tolist() == [Event.MOVE, Event.MOVE, Event.JOIN]
     assert infos["active"][0].tolist() == [1, 1, 1]
     assert rew[0].tolist() == [-1.0, -1.0, 0.0]
+    for acts in ([[right, right, 7]] * 2, [[down, right, -1]] * 2):
+        dynamic.step(np.array(acts))
+    _, _, d_term, d_trunc, _ = dynamic.step(np.array([[right, right, right]] * 2))
+    assert d_trunc.tolist() == [[False, True, False]] * 2  # M_0 recalled: truncated as it leaves
+    assert not d_term.any()
     obs, rew, term, trunc, infos = vec.step(np.array([[right, right, right]] * 2))
     assert obs[0].tolist() == [7, 8, 4]
     assert infos["event"][0].tolist() == [Event.MOVE, Event.LEAVE, Event.CLEAR]
@@ -192,12 +130,3 @@ def test_events_joins_and_recalls_in_the_batch_arrays() -> None:
     assert not trunc.any()
     assert vec.active[0].tolist() == [True, False, True]
     assert infos["event"][1].tolist() == infos["event"][0].tolist()  # no randomness involved
-
-
-@pytest.mark.parametrize(
-    "name", ["aftershock.toml", "level_set.toml", "collapsed_building.toml", "stretcher.toml"]
-)
-@pytest.mark.parametrize("obs_mode", ["position", "grid"])
-def test_example_scenarios_match_the_fixed_roster_parallel_env(name: str, obs_mode: str) -> None:
-    scn = Scenario.from_toml(MAPS_DIR / name).replace(max_cycles=25)  # several autoresets
-    _run(scn, 3, obs_mode, seed=11, action_seed=5, steps=80)

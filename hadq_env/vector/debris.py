@@ -1,0 +1,176 @@
+"""Where random debris may fall, for many environments at once.
+
+The rule (:func:`hadq_env.core.debris_eligible`): a cell where a target could appear, whose
+loss cuts no agent on the grid off from a present target, the exit or a pending joiner's
+entry cell that it reaches now. Agents leave at the open exit, so paths do not pass it
+(with ``exit_requires_clear`` they may).
+
+Most cells cut nothing, and a local test proves it: if the walkable cells among the eight
+around a cell join all its walkable neighbours up, down, left and right into one run around
+it, any path through the cell can go round it instead. Only the cells that fail this test
+(narrow passages, and cells next to the exit, where paths may end) are checked exactly, all
+of them at once: each such (environment, cell) pair labels the pieces of its grid without
+that cell by min-label propagation, and the cell is refused if some agent's piece then lacks
+a wanted cell, or the exit, that its piece held before.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from hadq_env import core
+
+if TYPE_CHECKING:
+    from hadq_env.vector.engine import Batch
+
+__all__ = ["debris_eligible"]
+
+# The eight cells around a cell, clockwise from the one above, as (row, col) offsets.
+_RING = ((-1, 0), (-1, 1), (0, 1), (1, 1), (1, 0), (1, -1), (0, -1), (-1, -1))
+
+
+def _locally_safe_table() -> np.ndarray:
+    """Per 8-bit pattern of walkable ring cells (bit ``i`` = ``_RING[i]``): whether the
+    walkable neighbours up, right, down and left (bits 0, 2, 4, 6) lie in one run of
+    consecutive walkable ring cells (diagonal cells join their two sides)."""
+    table = np.zeros(256, bool)
+    for pattern in range(256):
+        walk = [(pattern >> i) & 1 for i in range(8)]
+        run = [-1] * 8
+        label = 0
+        for i in range(8):
+            if walk[i] and run[i] < 0:
+                j = i
+                while walk[j] and run[j] < 0:  # forwards
+                    run[j] = label
+                    j = (j + 1) % 8
+                j = (i - 1) % 8
+                while walk[j] and run[j] < 0:  # and backwards round the ring
+                    run[j] = label
+                    j = (j - 1) % 8
+                label += 1
+        sides = {run[i] for i in (0, 2, 4, 6) if walk[i]}
+        table[pattern] = len(sides) <= 1
+    return table
+
+
+_LOCALLY_SAFE = _locally_safe_table()
+
+
+def debris_eligible(b: Batch, envs: np.ndarray, candidates: np.ndarray) -> np.ndarray:
+    """``candidates`` (``(len(envs), cells)``, the spawn-eligible cells of ``envs``) less the
+    cells whose loss would cut an agent off from something it reaches now."""
+    tb = b.tables
+    rows, cols, n_cells, exit_cell = tb.rows, tb.cols, tb.n_cells, tb.exit_cell
+    through_exit = tb.exit_requires_clear
+    walk = ~b.obstacle.reshape(b.num_envs, n_cells)[envs]
+    if not through_exit:
+        walk[:, exit_cell] = False
+    on_grid = b.on_grid[:, envs]
+    src = np.where(on_grid, b.pos[:, envs], -1)  # (N, D) the agents' cells, -1 off the grid
+    if not through_exit and (src == exit_cell).any():
+        # An agent standing on the exit (it joined there): the exit is walkable from it
+        # only, which the batched test does not model; such rare envs take the core's rule.
+        on_exit = (src == exit_cell).any(axis=0)
+        out = candidates.copy()
+        for d in on_exit.nonzero()[0].tolist():
+            out[d] = _core_eligible(b, int(envs[d]), candidates[d])
+        rest = ~on_exit
+        if rest.any():
+            out[rest] = debris_eligible(b, envs[rest], candidates[rest])
+        return out
+
+    # The local test, for every candidate of every env at once.
+    padded = np.zeros((len(envs), rows + 2, cols + 2), bool)
+    padded[:, 1:-1, 1:-1] = walk.reshape(-1, rows, cols)
+    pattern = np.zeros((len(envs), rows, cols), np.int64)
+    for bit, (dr, dc) in enumerate(_RING):
+        pattern |= padded[:, 1 + dr : 1 + dr + rows, 1 + dc : 1 + dc + cols].astype(np.int64) << bit
+    unsafe = candidates & ~_LOCALLY_SAFE[pattern.reshape(len(envs), n_cells)]
+    if not through_exit:
+        near = np.zeros(n_cells, bool)
+        er, ec = divmod(exit_cell, cols)
+        for nr, nc in ((er - 1, ec), (er + 1, ec), (er, ec - 1), (er, ec + 1)):
+            if 0 <= nr < rows and 0 <= nc < cols:
+                near[nr * cols + nc] = True
+        unsafe |= candidates & near
+    pair_env, pair_cell = np.nonzero(unsafe)
+    if not len(pair_env):
+        return candidates
+
+    # The exact test for the pairs left: pieces of the grid before, and without the cell.
+    wanted = b.cell_present.reshape(b.num_envs, n_cells)[envs].copy()
+    pending = ~b.joined[:, envs]  # (N, D): joiners not yet on the grid
+    ja, jd = np.nonzero(pending)
+    wanted[jd, tb.starts[ja]] = True
+    if through_exit:
+        wanted[:, exit_cell] = True
+    else:
+        wanted[:, exit_cell] = False  # the exit is reached through the cells next to it
+    before = _pieces(walk, rows, cols)
+    cut_walk = walk[pair_env]
+    cut_walk[np.arange(len(pair_env)), pair_cell] = False
+    after = _pieces(cut_walk, rows, cols)
+    lost = np.zeros(len(pair_env), bool)
+    b_pairs = before[pair_env]  # (P, cells)
+    w_pairs = wanted[pair_env]
+    for i in range(src.shape[0]):
+        s = src[i, pair_env]  # (P,)
+        has = s >= 0
+        p = np.arange(len(pair_env))
+        s0 = np.maximum(s, 0)
+        mine_before = b_pairs == b_pairs[p, s0][:, None]
+        mine_after = after == after[p, s0][:, None]
+        reach_lost = mine_before & ~mine_after & w_pairs
+        lost |= has & reach_lost.any(axis=1)
+        if not through_exit:
+            exit_before = (mine_before & near).any(axis=1)
+            exit_after = (mine_after & near).any(axis=1)
+            lost |= has & exit_before & ~exit_after
+    out = candidates.copy()
+    out[pair_env[lost], pair_cell[lost]] = False
+    return out
+
+
+def _pieces(walk: np.ndarray, rows: int, cols: int) -> np.ndarray:
+    """``(K, cells)`` labels of the pieces of ``K`` grids (walkable masks ``(K, cells)``):
+    each walkable cell gets the smallest cell index of its piece; unwalkable cells get
+    their own negative label, so that they share no piece."""
+    k, n_cells = walk.shape
+    big = np.int64(n_cells)
+    label = np.where(walk, np.arange(n_cells, dtype=np.int64)[None, :], big).reshape(k, rows, cols)
+    grid = walk.reshape(k, rows, cols)
+    while True:
+        new = label.copy()
+        np.minimum(new[:, 1:, :], label[:, :-1, :], out=new[:, 1:, :])
+        np.minimum(new[:, :-1, :], label[:, 1:, :], out=new[:, :-1, :])
+        np.minimum(new[:, :, 1:], label[:, :, :-1], out=new[:, :, 1:])
+        np.minimum(new[:, :, :-1], label[:, :, 1:], out=new[:, :, :-1])
+        new = np.where(grid, new, big)
+        # Pointer jumping: a cell's label is a cell of its piece, whose label may be smaller.
+        flat = new.reshape(k, n_cells)
+        jumped = np.take_along_axis(flat, np.minimum(flat, n_cells - 1), axis=1)
+        flat = np.where(flat < big, np.minimum(flat, jumped), big)
+        new = flat.reshape(k, rows, cols)
+        if np.array_equal(new, label):
+            break
+        label = new
+    out = label.reshape(k, n_cells)
+    return np.where(walk, out, -1 - np.arange(n_cells, dtype=np.int64)[None, :])
+
+
+def _core_eligible(b: Batch, e: int, candidates: np.ndarray) -> np.ndarray:
+    """The core's rule for env ``e`` (for the rare env with an agent on the exit)."""
+    tb = b.tables
+    n_cells = tb.n_cells
+    world = tb.worlds[int(tb.env_scenario[e])]
+    obstacle = b.obstacle[e * n_cells : (e + 1) * n_cells].tolist()
+    sources = sorted({int(b.pos[i, e]) for i in range(tb.n_agents) if b.on_grid[i, e]})
+    wanted = set(np.flatnonzero(b.cell_present[e * n_cells : (e + 1) * n_cells]).tolist())
+    wanted.update(int(tb.starts[i]) for i in range(tb.n_agents) if not b.joined[i, e])
+    cut = core.cut_cells(world, obstacle, sources, wanted)
+    out = candidates.copy()
+    out[list(cut)] = False
+    return out

@@ -1,0 +1,569 @@
+"""The batched engine: every environment of a batch stepped at once, phase by phase.
+
+:class:`Batch` holds the state of all environments as arrays and steps them with the
+phases of :func:`hadq_env.core.step`, under the same names (docs/rules.md): 1 intents and
+bumps (:meth:`Batch.intents`, rubble included), 2 collisions (:meth:`Batch.resolve_collisions`),
+3 moves, 4 targets (:meth:`Batch.visit_targets`), 5 the exit (:meth:`Batch.reach_exit`),
+6 payouts, then the step counter and expired windows (:meth:`Batch.expire_windows`), 7 world
+events (:mod:`hadq_env.vector.world_events`), 8 the end of the step (:meth:`Batch.end_of_step`).
+No phase loops over environments: only the setup of the environments that reset (their
+episode generators and layouts) and the choice of the cell of a due random ``debris``
+event go env by env, over just those environments.
+
+Agent arrays are ``(n_agents, num_envs)`` so that operations over agents run along long
+contiguous rows; target arrays are ``(num_envs, slots + 1)``, the last slot never present.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from gymnasium.utils import seeding
+
+from hadq_env import core
+from hadq_env.core import Event
+from hadq_env.vector import world_events
+from hadq_env.vector.tables import LayoutRows, Tables, layout_rows
+
+__all__ = ["Batch"]
+
+_MOVE = np.array(Event.MOVE, np.int8)  # 0-d constants: numpy converts a scalar operand on every call
+_STAY = np.array(Event.STAY, np.int8)
+_BUMP = np.array(Event.BUMP, np.int8)
+_COLLISION = np.array(Event.COLLISION, np.int8)
+_CLEAR = np.array(Event.CLEAR, np.int8)
+_PARTIAL = np.array(Event.PARTIAL, np.int8)
+_VISIT = np.array(Event.VISIT, np.int8)
+_EXIT = np.array(Event.EXIT, np.int8)
+_INACTIVE = np.array(Event.INACTIVE, np.int8)
+_ZERO = np.array(0, np.int64)
+_LAYOUT_ROWS_KEPT = 1024  # layouts kept compiled, shared by the envs of a batch
+
+
+class Batch:
+    """The state of every environment of a batch, and the phases that step it."""
+
+    def __init__(self, tables: Tables, fixed_roster: bool, seed: int | None) -> None:
+        self.tables = tb = tables
+        self.fixed_roster = fixed_roster
+        self.seed = seed
+        n, e, t1 = tb.n_agents, len(tb.env_scenario), tb.n_slots + 1
+        self.num_envs = e
+        self.rngs: list[np.random.Generator | None] = [None] * e
+        self._rows: dict[tuple[int, Any], LayoutRows] = {}
+        env_scn = tb.env_scenario
+        # Per-env constants.
+        self.env_cell = np.arange(e, dtype=np.int64)[None, :] * tb.n_cells  # (1, E)
+        self.agent_of = np.repeat(np.arange(n, dtype=np.int64), e)  # of flat ``agent * E + env``
+        self.env_of = np.tile(np.arange(e, dtype=np.int64), n)
+        self.ev = {
+            name: getattr(tb, f"ev_{name}")[env_scn]
+            for name in ("kind", "at", "rate", "count", "until", "cell", "slot", "leave_agent", "leave_type")
+        }
+        self.inactive_action = core.STAY if tb.n_actions > core.STAY else 0
+        # State (allocated here, filled by ``reset_envs``).
+        self.pos = np.zeros((n, e), np.int64)
+        self.active = np.zeros((n, e), bool)  # on the grid and in the episode
+        self.on_grid = np.zeros((n, e), bool)
+        self.exited = np.zeros((n, e), bool)
+        self.joined = np.zeros((n, e), bool)
+        self.events = np.zeros((n, e), np.int8)
+        self.t = np.zeros(e, np.int64)
+        self.layout = np.full(e, -1, np.int64)
+        self.obstacle = np.zeros(e * tb.n_cells, bool)  # flat env-cell
+        self.cell_slot = np.full(e * tb.n_cells, tb.n_slots, np.int64)
+        self.cell_present = np.zeros(e * tb.n_cells, bool)
+        self.cell_rubble = np.zeros(e * tb.n_cells, bool)
+        self.target_cell = np.zeros((e, t1), np.int64)
+        self.target_kind = np.full((e, t1), tb.counts_for.shape[1] - 1, np.int64)
+        self.present = np.zeros((e, t1), bool)
+        self.visitors = np.zeros((e, t1, n), bool)
+        self.helpers = np.zeros((e, t1, n), bool)
+        self.vcount = np.zeros((e, t1), np.int64)
+        self.deadline = np.zeros((e, t1), np.int64)  # last step of an open window, 0: none
+        # Per (env, slot, agent), flat: whether the agent's visit counts and what it pays;
+        # per (env, slot): the visits it needs (remade when an env's layout changes).
+        self.counts_at = np.zeros(e * t1 * n, bool)
+        self.find_at = np.zeros(e * t1 * n, np.float64)
+        self.needs_at = np.ones(e * t1, np.int64)
+        k = max(tb.n_events, 1)
+        self.fired = np.zeros((e, k), np.int64)
+        self.waiting = np.zeros((e, k), bool)
+        self.uniforms = np.zeros((e, k, tb.max_cycles + 1, 2), np.float64) if tb.n_events else None
+        self.needs_reset = np.zeros(e, bool)
+        self.over = np.zeros(e, bool)
+        self.version = 0  # counts changes of obstacles, for the observation cache
+        # Resets: which scenarios draw their episodes, the fixed layouts' rows.
+        self._draws = tb.per_episode | (np.asarray([len(w.events) for w in tb.worlds]) > 0)
+        fixed_rows = [layout_rows(tb, s, w) for s, w in enumerate(tb.worlds)]
+        self._fixed_present = np.stack([r.present for r in fixed_rows])
+        self._env_rows: list[LayoutRows | None] = [fixed_rows[s] for s in env_scn.tolist()]
+        for name in ("target_cell", "target_kind"):
+            getattr(self, name)[:] = np.stack([getattr(r, name) for r in fixed_rows])[env_scn]
+        self.cell_slot[:] = np.stack([r.cell_slot for r in fixed_rows])[env_scn].reshape(-1)
+        self.obstacle[:] = np.stack([r.obstacle for r in fixed_rows])[env_scn].reshape(-1)
+        self._on_map = (np.arange(n) < tb.n_map_agents)[:, None]
+        self._reset_events = np.where(self._on_map, Event.NONE, Event.INACTIVE).astype(np.int8)
+        self._remake_lookups(np.arange(e))
+        # The collision table (see ``resolve_collisions``).
+        index_type = np.int8 if n < 2**5 else np.int16 if n < 2**13 else np.int32
+        self._wanter = np.full(e * tb.n_cells + n * e + 1, -1, index_type)
+        self._stamp_max = int(np.iinfo(index_type).max) - n
+        self._stamp = -n
+        self._n_envs = np.array(e, np.int64)
+        self._agent_row = np.repeat(np.arange(n, dtype=index_type)[:, None], e, axis=1)
+        self._own_slot = e * tb.n_cells + np.arange(n * e, dtype=np.int64).reshape(n, e)
+        self._nobody = np.array(-1, np.int64)
+        self._n_actions = np.array(tb.n_actions, np.int64)
+        self._exit = np.array(tb.exit_cell, np.int64)
+        self._max_cycles = np.array(tb.max_cycles, np.int64)
+
+    # ------------------------------------------------------------------ episodes
+
+    def reset_envs(self, envs: np.ndarray, seed: int | None) -> None:
+        """Start a new episode in each env of ``envs`` (indices). An env whose scenario has
+        world events or per-episode layouts draws its episode from its generator, as
+        :func:`hadq_env.core.draw_episode` says (layout, then event entropy): env ``e``'s
+        generator is ``seeding.np_random(seed + e)`` when ``seed`` is given (or at its first
+        episode, from the constructor's seed or fresh entropy), else it goes on. Other envs
+        replay their fixed layout, which draws nothing that could matter."""
+        tb = self.tables
+        scn_of = tb.env_scenario[envs]
+        drawn = envs[self._draws[scn_of]]
+        fixed = envs[~self._draws[scn_of]]
+        if len(fixed):
+            s = tb.env_scenario[fixed]
+            self.present[fixed] = self._fixed_present[s]
+        new_layout = []
+        for e in drawn.tolist():  # the episode generators and layouts: per resetting env
+            if seed is not None or self.rngs[e] is None:
+                base = seed if seed is not None else self.seed
+                self.rngs[e], _ = seeding.np_random(None if base is None else base + e)
+            rng = self.rngs[e]
+            assert rng is not None
+            s = int(tb.env_scenario[e])
+            scn = tb.scenarios[s]
+            index, entropy = core.draw_episode(scn, rng)
+            world = tb.worlds[s] if index < 0 else core.world_at(scn, index)
+            if self._start(e, s, world, entropy):
+                new_layout.append(e)
+        self._reset_common(envs)
+        if new_layout:
+            self._remake_lookups(np.array(new_layout, np.int64))
+
+    def _start(self, e: int, s: int, world: core.World, entropy: int) -> bool:
+        """Env ``e``'s layout rows and event stream; whether its layout changed."""
+        tb = self.tables
+        key = (s, world)
+        rows = self._rows.get(key)
+        if rows is None:
+            if len(self._rows) >= _LAYOUT_ROWS_KEPT:
+                self._rows.pop(next(iter(self._rows)))
+            rows = self._rows[key] = layout_rows(tb, s, world)
+        self.present[e] = rows.present
+        if self.uniforms is not None and world.events:
+            self.uniforms[e, : len(world.events)] = core.event_stream(world, entropy)
+        cells = slice(e * tb.n_cells, (e + 1) * tb.n_cells)
+        if tb.per_env_obstacles:
+            self.obstacle[cells] = rows.obstacle
+        if self._env_rows[e] is rows and not world.events:
+            return False
+        self._env_rows[e] = rows
+        self.layout[e] = rows.layout_index
+        self.target_cell[e] = rows.target_cell
+        self.target_kind[e] = rows.target_kind
+        self.cell_slot[cells] = rows.cell_slot
+        return True
+
+    def _reset_common(self, envs: np.ndarray) -> None:
+        """What every reset does alike, for the envs ``envs`` (indices), after their rows."""
+        tb = self.tables
+        self.pos[:, envs] = tb.starts[:, None]
+        on_map = self._on_map
+        self.active[:, envs] = on_map
+        self.on_grid[:, envs] = on_map
+        self.joined[:, envs] = on_map
+        self.exited[:, envs] = False
+        self.events[:, envs] = self._reset_events
+        self.t[envs] = 0
+        self.visitors[envs] = False
+        self.helpers[envs] = False
+        self.vcount[envs] = 0
+        self.needs_reset[envs] = False
+        self.over[envs] = False
+        if tb.has_within:
+            self.deadline[envs] = 0
+        cell_rows = self.cell_present.reshape(self.num_envs, tb.n_cells)
+        slot = self.cell_slot.reshape(self.num_envs, tb.n_cells)[envs]
+        present_cell = np.take_along_axis(self.present[envs], slot, axis=1)
+        cell_rows[envs] = present_cell
+        if tb.has_rubble:
+            kind = np.take_along_axis(self.target_kind[envs], slot, axis=1)
+            self.cell_rubble.reshape(self.num_envs, tb.n_cells)[envs] = present_cell & tb.blocking[kind]
+        self.version += 1
+        if tb.n_events:
+            self.fired[envs] = 0
+            self.waiting[envs] = False
+            rewards = np.zeros((tb.n_agents, self.num_envs))
+            mask = np.zeros(self.num_envs, bool)
+            mask[envs] = True
+            world_events.apply(self, mask, rewards, Event.NONE)
+
+    def _remake_lookups(self, envs: np.ndarray) -> None:
+        """Per (env, slot, agent): counts and pays, per (env, slot): needs, for ``envs``."""
+        tb = self.tables
+        n, t1 = tb.n_agents, tb.n_slots + 1
+        kind = self.target_kind[envs]  # (k, t1)
+        counts = tb.counts_for[tb.agent_type[None, None, :], kind[:, :, None]]
+        find = tb.find[tb.agent_type[None, None, :], kind[:, :, None]]
+        self.counts_at.reshape(-1, t1, n)[envs] = counts
+        self.find_at.reshape(-1, t1, n)[envs] = find
+        self.needs_at.reshape(-1, t1)[envs] = tb.needs[kind]
+
+    # ------------------------------------------------------------------ one step
+
+    def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Advance every env one step with agent-major checked ``actions`` (N, E); the envs
+        whose episode ended in the previous step are reset instead (their actions ignored,
+        reward 0, no flag). Returns agent-major ``(rewards, terminated, truncated)``."""
+        tb = self.tables
+        resetting = self.needs_reset
+        act = self.active
+        pos = self.pos
+        idx = pos * self._n_actions + actions
+
+        # Phase 1. Intents and bumps; moves into present rubble are bumps or work on it.
+        dest, bump, mover, stay, workers = self.intents(idx, act)
+
+        # Phase 2. Collisions to a fixed point; moves onto an open exit never conflict.
+        if tb.exit_requires_clear:
+            exit_open = ~np.logical_or.reduce(self.present, axis=1)
+            checked = mover & ~((dest == self._exit) & exit_open)
+        else:
+            checked = mover & (dest != self._exit)
+        moving, collided = self.resolve_collisions(pos, act, dest, mover, checked, bump)
+
+        # Phase 3. Unblocked agents move.
+        new_pos = np.where(moving, dest, pos)
+        events = moving.view(np.int8) * _MOVE  # the masks are disjoint
+        events += bump.view(np.int8) * _BUMP
+        if stay is not None:
+            events += stay.view(np.int8) * _STAY
+        if workers is not None:
+            events += workers.view(np.int8) * _STAY
+        if collided is not None:
+            np.putmask(events, collided, _COLLISION)
+        events += (~act).view(np.int8) * _INACTIVE
+
+        # Phase 4. Targets: agents that moved onto a present target, and rubble workers.
+        new_here = new_pos + self.env_cell
+        hit = self.cell_present[new_here] & moving
+        paid = extra = None
+        if _any(hit) or workers is not None:
+            paid, extra = self.visit_targets(hit, workers, new_here, act, events)
+
+        # Phase 5. The exit.
+        on_exit = (new_pos == self._exit) & moving
+        if tb.exit_requires_clear:
+            on_exit &= ~np.logical_or.reduce(self.present, axis=1)
+        exits = _any(on_exit)
+        if exits:
+            np.putmask(events, on_exit, _EXIT)
+
+        # Phase 6. Rewards by outcome, distance shaping, joint payouts, the team sum.
+        base = tb.event_reward[events]
+        if paid is not None:
+            base.reshape(-1)[paid[0]] = paid[1]
+        if tb.shaping:
+            base += tb.shaping_move[idx] * moving
+        rewards = base if extra is None else extra + base
+        if tb.team:
+            rewards = np.where(act, rewards.sum(axis=0), 0.0)
+
+        # The step counter, expired windows; the agents that exited leave.
+        t = self.t
+        t += 1
+        if tb.has_within:
+            self.expire_windows()
+        self.pos = new_pos
+        self.events = events
+        if exits:
+            self.active = act & ~on_exit
+            self.on_grid &= ~on_exit
+            self.exited |= on_exit
+
+        # Phase 7. World events, in the envs whose episode goes on.
+        recalled = None
+        if tb.n_events:
+            going_on = ~(self.episode_over() | resetting)
+            if _any(going_on):
+                recalled = world_events.apply(self, going_on, rewards, Event.JOIN)
+
+        # Phase 8. The end of the step.
+        terminated, truncated = self.end_of_step(on_exit, recalled, resetting)
+        if _any(resetting):
+            ended = resetting.nonzero()[0]
+            self.reset_envs(ended, None)
+            rewards[:, ended] = 0.0
+        return rewards, terminated, truncated
+
+    def intents(
+        self, idx: np.ndarray, act: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None, np.ndarray | None]:
+        """Phase 1: ``(dest, bump, mover, stay, workers)``. ``dest`` is each agent's wanted
+        cell (-1: a bump), ``workers`` the agents whose move into present rubble of a kind
+        they clear is work on it from where they stand (``None``: nobody)."""
+        tb = self.tables
+        if tb.per_env_obstacles:
+            dest = tb.geo_next[idx]
+            inside = dest >= _ZERO
+            walled = self.obstacle[np.where(inside, dest, _ZERO) + self.env_cell]
+            dest = np.where(inside & ~walled, dest, -1)
+        else:
+            dest = tb.static_next[idx]
+        bump = (dest < _ZERO) & act
+        mover = act ^ bump  # bumps are active agents
+        stay = None
+        if tb.allow_stay:
+            stay = (dest == self.pos) & act
+            mover ^= stay  # as are stays, and a stay is no bump
+        workers = None
+        if tb.has_rubble and _any(self.cell_rubble):
+            into = mover & self.cell_rubble[np.maximum(dest, 0) + self.env_cell]
+            if _any(into):
+                slot = self.cell_slot[np.maximum(dest, 0) + self.env_cell]
+                e = np.arange(self.num_envs)[None, :]
+                n_slots1 = tb.n_slots + 1
+                can = self.counts_at[((e * n_slots1 + slot) * tb.n_agents) + np.arange(tb.n_agents)[:, None]]
+                workers = into & can
+                bump = bump | (into & ~can)
+                mover = mover & ~into
+                dest = np.where(into, -1, dest)
+                self._work_slot = slot
+                if not _any(workers):
+                    workers = None
+        return dest, bump, mover, stay, workers
+
+    def resolve_collisions(
+        self,
+        pos: np.ndarray,
+        act: np.ndarray,
+        dest: np.ndarray,
+        mover: np.ndarray,
+        checked: np.ndarray,
+        bump: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray | None]:
+        """Phase 2, ``(moving, collided)``: movers that stay unblocked after same-cell, swap
+        and into-a-stationary-occupant conflicts are resolved to a fixed point, and every
+        agent that collides (blocked, or run into while standing still without bumping).
+
+        No pair of agents is compared. Cells are keyed ``env * n_cells + cell`` and one
+        table, filled by one scatter, says which agent of the env wants each cell this step
+        (entries are ``stamp + agent index``, so entries of earlier steps read as "nobody"
+        and the table is never cleared; agents that want no cell write a slot of their own).
+        Reading it back at the wanted cells finds the cells wanted twice; reading it at the
+        agents' own cells finds who wants to move into each agent. The blocked chains then
+        grow from a frontier over the few agents involved."""
+        n = self.tables.n_agents
+        if n == 1:
+            return mover, None
+        table = self._wanter
+        stamp = self._stamp + n
+        if stamp > self._stamp_max:  # the entries would overflow: forget every earlier step
+            table.fill(-1)
+            stamp = 0
+        self._stamp = stamp
+        first = np.array(stamp, table.dtype)
+        mine = self._agent_row + first
+        want = np.where(checked, dest + self.env_cell, self._own_slot)
+        table[want] = mine
+        dup = table[want] != mine  # another agent wrote the same cell after it
+        here = np.where(act, pos + self.env_cell, self._nobody)
+        wanter = table[here]
+        wanted = wanter >= first
+        has_dup = _any(dup)
+        if not (has_dup or _any(wanted)):
+            return mover, None
+        # Agents are numbered ``i * num_envs + env`` from here on.
+        want, here = want.reshape(-1), here.reshape(-1)
+        occupied = wanted.reshape(-1).nonzero()[0]  # agents whose cell another agent wants
+        w = (wanter.reshape(-1)[occupied] - first) * self._n_envs + self.env_of[occupied]
+        wanted_by = np.empty(here.size, np.int64)
+        wanted_by.fill(-1)
+        wanted_by[occupied] = w
+        blocked = np.zeros(here.size, bool)
+        if has_dup:
+            loser = dup.reshape(-1).nonzero()[0]
+            blocked[loser] = True
+            blocked[(table[want[loser]] - first) * self._n_envs + self.env_of[loser]] = True  # the one left
+        # Swaps among checked movers (one leaving through the open exit does not count).
+        swap = want[occupied] == here[w]
+        blocked[occupied[swap]] = True
+        blocked[w[swap]] = True
+        moving = mover.reshape(-1) & ~blocked
+        # Moves into a cell whose occupant stays put, from the stationary agents outwards.
+        still = ~moving[occupied]
+        frontier = w[still]
+        while len(frontier):
+            frontier = frontier[moving[frontier]]
+            moving[frontier] = False
+            blocked[frontier] = True
+            frontier = wanted_by[frontier]
+            frontier = frontier[frontier >= 0]
+        if not _any(blocked):
+            return moving.reshape(mover.shape), None
+        # An agent standing still (not bumping) that another wanted to move into is run
+        # into: every agent that wanted its cell is blocked by now.
+        blocked[occupied[still & ~bump.reshape(-1)[occupied]]] = True
+        return moving.reshape(mover.shape), blocked.reshape(mover.shape)
+
+    def visit_targets(
+        self,
+        hit: np.ndarray,
+        workers: np.ndarray | None,
+        here: np.ndarray,
+        act: np.ndarray,
+        events: np.ndarray,
+    ) -> tuple[tuple[np.ndarray, np.ndarray] | None, np.ndarray | None]:
+        """Phase 4: counted visits, removals and partial help of the movers that reached a
+        present target (``hit``) and of the rubble workers, in ``possible_agents`` order per
+        target. Updates the targets and ``events``; returns the flat indices and find rewards
+        of paid visits, and the joint payouts (agent-major), if any.
+
+        Only rubble is visited by several agents in one step (a cell takes one mover); its
+        visits go in rounds, the ``r``-th visitor of every target in round ``r``."""
+        tb = self.tables
+        n, n_envs, t1 = tb.n_agents, self.num_envs, tb.n_slots + 1
+        flat = hit.reshape(-1).nonzero()[0]
+        slot = self.cell_slot[here.reshape(-1)[flat]]
+        if workers is not None:
+            w_flat = workers.reshape(-1).nonzero()[0]
+            flat = np.concatenate([flat, w_flat])
+            slot = np.concatenate([slot, self._work_slot.reshape(-1)[w_flat]])
+        hi, he = self.agent_of[flat], self.env_of[flat]
+        et = he * t1 + slot
+        rounds = [np.arange(len(flat))]
+        if workers is not None:  # several visitors per target: in agent order, round by round
+            order = np.lexsort((hi, et))
+            et_sorted = et[order]
+            start = np.r_[True, et_sorted[1:] != et_sorted[:-1]]
+            group_start = np.maximum.accumulate(np.where(start, np.arange(len(order)), 0))
+            rank = np.arange(len(order)) - group_start
+            rounds = [order[rank == r] for r in range(int(rank.max()) + 1)]
+        paid_idx: list[np.ndarray] = []
+        paid_val: list[np.ndarray] = []
+        extra: np.ndarray | None = None
+        present = self.present.reshape(-1)
+        visitors = self.visitors.reshape(-1)
+        helpers = self.helpers.reshape(-1)
+        vcount = self.vcount.reshape(-1)
+        for sel in rounds:
+            r_flat, r_hi, r_he, r_et = flat[sel], hi[sel], he[sel], et[sel]
+            live = present[r_et]  # rubble removed by an earlier visitor leaves the others as they are
+            seen = r_et * n + r_hi
+            counts = self.counts_at[seen] & live
+            new_visit = counts & ~visitors[seen]
+            if tb.has_order:
+                kind = self.target_kind.reshape(-1)[r_et]
+                next_type = tb.order[kind, vcount[r_et]]
+                new_visit &= (next_type < 0) | (next_type == tb.agent_type[r_hi])
+            partial = ~self.counts_at[seen] & live
+            if tb.partial_once:
+                partial &= ~helpers[seen]
+            if not (_any(new_visit) or _any(partial)):
+                continue  # only repeated visits: nothing changes, nothing is paid
+            if tb.has_within:
+                kind = self.target_kind.reshape(-1)[r_et]
+                opens = new_visit & (vcount[r_et] == 0) & (tb.within[kind] > 0)
+                self.deadline.reshape(-1)[r_et[opens]] = self.t[r_he[opens]] + 1 + tb.within[kind[opens]]
+            visitors[seen[new_visit]] = True
+            vcount[r_et[new_visit]] += 1  # distinct targets in a round: each at most once
+            needs = self.needs_at[r_et]
+            cleared = new_visit & (vcount[r_et] >= needs)
+            if _any(cleared):
+                self._remove(r_et[cleared], r_he[cleared])
+            visit = new_visit & ~cleared
+            helpers[seen[partial]] = True
+            code = np.where(cleared, _CLEAR, np.where(visit, _VISIT, _PARTIAL))
+            touched = new_visit | partial
+            events.reshape(-1)[r_flat[touched]] = code[touched]
+            paid = cleared | partial
+            if tb.visit_pays:
+                paid |= visit
+            paid_idx.append(r_flat[paid])
+            paid_val.append(self.find_at[seen[paid]])
+            joint = cleared & (needs > 1)
+            if tb.joint_clear and _any(joint):
+                je, jt, ji = r_he[joint], r_et[joint], r_hi[joint]
+                others = self.visitors.reshape(-1, n)[jt] & act[:, je].T
+                others[np.arange(len(je)), ji] = False
+                pay = np.where(others, self.find_at.reshape(-1, n)[jt], 0.0)
+                extra_t = np.zeros((n_envs, n), np.float64)
+                np.add.at(extra_t, je, pay)
+                extra = extra_t.T if extra is None else extra + extra_t.T
+        if not paid_idx:
+            return None, extra
+        return (np.concatenate(paid_idx), np.concatenate(paid_val)), extra
+
+    def _remove(self, et: np.ndarray, env: np.ndarray) -> None:
+        """Remove the targets ``et`` (flat ``env * (slots + 1) + slot``) of envs ``env``."""
+        tb = self.tables
+        self.present.reshape(-1)[et] = False
+        cell = self.target_cell.reshape(-1)[et] + env * tb.n_cells
+        self.cell_present[cell] = False
+        if tb.has_rubble:
+            self.cell_rubble[cell] = False
+        if tb.has_within:
+            self.deadline.reshape(-1)[et] = 0
+
+    def expire_windows(self) -> None:
+        """A timed target not removed by the last step of its window loses its progress
+        (its counted visitors are forgotten; partial help stays paid)."""
+        late = (self.deadline > 0) & (self.t[:, None] >= self.deadline)
+        if _any(late):
+            self.visitors[late] = False
+            self.vcount[late] = 0
+            self.deadline[late] = 0
+
+    def episode_over(self) -> np.ndarray:
+        """(E,): after ``max_cycles`` steps; or no agent on the grid (fixed roster: and no
+        join can still happen; dynamic roster: pending joins are dropped)."""
+        over = self.t >= self._max_cycles
+        nobody = ~np.logical_or.reduce(self.active, axis=0)
+        if self.fixed_roster and self.tables.n_events:
+            nobody &= ~world_events.join_pending(self)
+        return over | nobody
+
+    def end_of_step(
+        self, on_exit: np.ndarray, recalled: np.ndarray | None, resetting: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Phase 8: ``(terminated, truncated)``. Dynamic roster: an agent that exited is
+        terminated, a recalled one truncated, and at the end every agent still in the
+        episode is truncated. Fixed roster: nobody is done before the end; then every agent
+        that exited is terminated and every other one truncated, in the same step."""
+        over = self.episode_over() & ~resetting
+        self.over = over
+        ended = _any(over)
+        if self.fixed_roster:
+            if ended:
+                terminated = self.exited & over
+                truncated = ~self.exited & over
+            else:
+                terminated = np.zeros_like(on_exit)
+                truncated = np.zeros_like(on_exit)
+        else:
+            terminated = on_exit
+            truncated = self.active & over if ended else np.zeros_like(on_exit)
+            if recalled is not None:
+                truncated = truncated | recalled
+        if ended:
+            self.active = self.active & ~over
+        self.needs_reset = over
+        return terminated, truncated
+
+
+def _any(a: np.ndarray) -> bool:
+    """``a.any()`` for a bool array; a speed trick: ``count_nonzero`` skips the reduction
+    machinery and costs about a third on the small arrays of a step."""
+    return bool(np.count_nonzero(a))

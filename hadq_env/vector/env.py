@@ -1,0 +1,324 @@
+"""The facade: :class:`RescueVectorEnv`, a Gymnasium-style vector env over one batched engine."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+from gymnasium import spaces
+
+from hadq_env.observations import MAX_MASKED_TARGETS
+from hadq_env.scenario import Scenario
+from hadq_env.scenarios import resolve as resolve_scenario
+from hadq_env.vector import observe
+from hadq_env.vector.engine import Batch
+from hadq_env.vector.tables import compile_tables
+
+__all__ = ["ROSTERS", "VECTOR_OBS_MODES", "RescueVectorEnv"]
+
+VECTOR_OBS_MODES = ("position", "position_targets", "flat", "grid")
+ROSTERS = ("dynamic", "fixed")
+
+try:  # gymnasium >= 1.1 names the autoreset modes
+    from gymnasium.vector import AutoresetMode
+
+    _NEXT_STEP: Any = AutoresetMode.NEXT_STEP
+except ImportError:  # pragma: no cover - gymnasium 1.0
+    _NEXT_STEP = "NextStep"
+
+
+class RescueVectorEnv:
+    """``num_envs`` rescue worlds in lockstep; arrays are ``(num_envs, n_agents, ...)``
+    with agents in ``possible_agents`` order (see the package docstring).
+
+    ``scenario`` is what ``rescue_v0.parallel_env`` accepts, or a sequence of them with one
+    per environment: they must share the map size, agents, kind names and rules, and may
+    differ in their targets (padded to the largest count with targets that are never
+    present), obstacles, world events, layouts and in their kinds' ``clear_by``, ``needs``,
+    order, timing and find rewards. ``roster`` has the ParallelEnv's meaning: ``"dynamic"``
+    flags an agent done in the step it leaves, ``"fixed"`` holds every flag back until the
+    episode ends for all. ``seed`` seeds the spaces and the environments' episode
+    generators (env ``e``: ``seed + e``)."""
+
+    metadata: ClassVar[dict[str, Any]] = {"name": "rescue_v0_vector", "autoreset_mode": _NEXT_STEP}
+
+    def __init__(
+        self,
+        scenario: str | Path | Scenario | Sequence[str | Path | Scenario],
+        num_envs: int,
+        *,
+        obs_mode: str = "position",
+        roster: str = "dynamic",
+        seed: int | None = None,
+        **overrides: Any,
+    ) -> None:
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+            raise ValueError(f"RescueVectorEnv: num_envs must be a positive integer, got {num_envs!r}")
+        if obs_mode not in VECTOR_OBS_MODES:
+            raise ValueError(
+                f"RescueVectorEnv: obs_mode must be one of {', '.join(VECTOR_OBS_MODES)}; got {obs_mode!r}"
+            )
+        if roster not in ROSTERS:
+            raise ValueError(f"RescueVectorEnv: roster must be one of {', '.join(ROSTERS)}; got {roster!r}")
+        self.num_envs = n_envs = int(num_envs)
+        self.obs_mode = obs_mode
+        self.roster = roster
+        scns, env_scn = _resolve_batch(scenario, n_envs, overrides)
+        self._tables = tb = compile_tables(scns, env_scn)
+        self.scenarios: tuple[Scenario, ...] = tb.scenarios
+        self.worlds = tb.worlds
+        self.scenario, self.world = scns[0], tb.worlds[0]
+        self.possible_agents: list[str] = list(self.scenario.agent_ids)
+        self.n_agents = n = tb.n_agents
+        self.n_actions = tb.n_actions
+        self.n_cells = tb.n_cells
+        self.n_targets_max = tb.n_slots
+        self.env_scenario = env_scn.copy()  # per env: its index into ``scenarios``
+        self.env_scenario.setflags(write=False)
+        if obs_mode == "position_targets" and tb.n_slots > MAX_MASKED_TARGETS:
+            counts = [w.n_targets for w in tb.worlds]
+            raise ValueError(
+                f"RescueVectorEnv: obs_mode 'position_targets' supports at most {MAX_MASKED_TARGETS} "
+                f"targets; scenario {scns[counts.index(tb.n_slots)].name!r} has {tb.n_slots}"
+            )
+
+        # Spaces.
+        self.single_action_space = spaces.Discrete(tb.n_actions)
+        self.action_space = spaces.MultiDiscrete(np.full((n_envs, n), tb.n_actions, np.int64), seed=seed)
+        self.single_observation_space: spaces.Space[Any]
+        self.observation_space: spaces.Space[Any]
+        self._n_channels = 4 + tb.n_types + tb.n_kinds
+        if obs_mode in ("position", "position_targets"):
+            size = tb.n_cells * (2**tb.n_slots if obs_mode == "position_targets" else 1)
+            self.single_observation_space = spaces.Discrete(size)
+            self.observation_space = spaces.MultiDiscrete(np.full((n_envs, n), size, np.int64))
+        else:
+            shape: tuple[int, ...] = (self._n_channels, tb.rows, tb.cols)
+            if obs_mode == "flat":
+                shape = (self._n_channels * tb.n_cells,)
+            self.single_observation_space = spaces.Box(0.0, 1.0, shape, np.float32)
+            self.observation_space = spaces.Box(0.0, 1.0, (n_envs, n, *shape), np.float32)
+        self.single_observation_space.seed(seed)
+        self.observation_space.seed(seed)
+        self.state_space = spaces.Box(0.0, 1.0, (2 + tb.n_types + tb.n_kinds, tb.rows, tb.cols), np.float32)
+
+        # Info rows of the common case (obstacles never change, no rubble): per cell,
+        # [row, col] as one complex128 and the action mask as one int32 (4 actions) or int64.
+        cell_rc = np.stack(np.divmod(np.arange(tb.n_cells, dtype=np.int64), tb.cols), axis=1)
+        self._cell_rc = np.ascontiguousarray(cell_rc).view(np.complex128).reshape(-1)
+        self._static_masks = not (tb.per_env_obstacles or tb.has_rubble)
+        w = tb.worlds[0]
+        mask = np.array([w.action_mask(c) for c in range(tb.n_cells)], np.int8)
+        padded = np.zeros((tb.n_cells, 8), np.int8)
+        padded[:, : mask.shape[1]] = mask
+        self._cell_mask = padded[:, :4].copy().view(np.int32).reshape(-1) if mask.shape[1] == 4 else None
+        self._cell_mask8 = padded.view(np.int64).reshape(-1)
+
+        self._batch = Batch(tb, roster == "fixed", seed)
+        self._batch.reset_envs(np.arange(n_envs), None)
+        self._pristine = True  # the episodes drawn at construction are the first reset's
+
+    # ------------------------------------------------------------------ API
+
+    def reset(self, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict]:
+        """Start a new episode in every environment. With ``seed``, env ``e``'s episode
+        generator is remade from ``seed + e`` (and the spaces are seeded); without, each env
+        goes on with its own (right after construction, the episodes already drawn from the
+        constructor's ``seed`` are kept). ``options`` are ignored."""
+        if seed is not None:
+            self.action_space.seed(seed)
+            self.observation_space.seed(seed)
+            self.single_observation_space.seed(seed)
+        if seed is not None or not self._pristine:
+            self._batch.reset_envs(np.arange(self.num_envs), seed)
+        self._pristine = False
+        return self._observe(), self._infos()
+
+    def step(self, actions: Any) -> tuple[Any, np.ndarray, np.ndarray, np.ndarray, dict]:
+        """Advance every environment one step; ``actions`` is an integer array
+        ``(num_envs, n_agents)``. Agents not in the episode ignore their actions, and an
+        environment whose episode ended in the previous step is reset instead (NEXT_STEP)."""
+        self._pristine = False
+        rewards, terminated, truncated = self._batch.step(self._check_actions(actions).T)
+        return (
+            self._observe(),
+            _env_major(rewards, np.float32),
+            _env_major(terminated),
+            _env_major(truncated),
+            self._infos(),
+        )
+
+    def step_agent_major(
+        self, actions: Any, *, reset_ended: bool = False
+    ) -> tuple[Any, np.ndarray, np.ndarray, np.ndarray, Any]:
+        """:meth:`step` for learners that keep agent-major arrays: ``actions`` is an integer
+        array ``(n_agents, num_envs)``, checked as in :meth:`step`, and the result is
+        ``(observations, rewards, terminated, truncated, final_observations)`` with
+        ``n_agents`` first (observations ``(n_agents, num_envs, ...)``, rewards in float64)
+        and no infos. Building the env-major copies and the infos costs a batched learner a
+        fifth of its step; the arrays returned are fresh, and the rules are those of
+        :meth:`step`.
+
+        With ``reset_ended=True`` an environment whose episode ends in this step is reset at
+        once (Gymnasium's ``SAME_STEP`` autoreset, for this call): ``observations`` holds its
+        reset observation, ``final_observations`` the one its episode ended in, and the next
+        call steps it normally. Otherwise ``final_observations`` is ``observations`` and an
+        ended environment resets in the next call, as in :meth:`step`."""
+        self._pristine = False
+        a = np.asarray(actions)
+        b = self._batch
+        rewards, terminated, truncated = b.step(self._check_actions(a.T, "(n_agents, num_envs)").T)
+        final = obs = self._observe_agent_major()
+        if reset_ended and _any(b.needs_reset):
+            b.reset_envs(b.needs_reset.nonzero()[0], None)
+            obs = self._observe_agent_major()
+        return obs, rewards, terminated, truncated, final
+
+    def state(self) -> np.ndarray:
+        """``(num_envs, C_s, rows, cols)`` float32: every environment's global ``state()``
+        (obstacles, exit, one channel per agent type, one per target kind), as
+        ``parallel_env(...).state()`` returns it; its space is ``state_space`` (one env's)."""
+        return observe.state(self._batch)
+
+    def close(self) -> None:
+        """Nothing to release; present for the vector-env protocol."""
+
+    @property
+    def active(self) -> np.ndarray:
+        """``(num_envs, n_agents)`` bool: agents on the grid and in their episode (a copy)."""
+        return _env_major(self._batch.active)
+
+    # ------------------------------------------------------------------ checks
+
+    def _check_shape(self, actions: Any, layout: str = "(num_envs, n_agents)") -> np.ndarray:
+        """``actions`` as an int64 ``(num_envs, n_agents)`` array, or a ValueError (``layout``:
+        how the caller's array is laid out, for the message)."""
+        a = np.asarray(actions)
+        shape = (self.num_envs, self.n_agents)
+        if a.shape != shape:
+            given = a.shape if layout == "(num_envs, n_agents)" else a.shape[::-1]
+            expected = shape if layout == "(num_envs, n_agents)" else shape[::-1]
+            raise ValueError(
+                f"RescueVectorEnv.step: actions must have shape {expected} {layout}, got {given}"
+            )
+        if a.dtype != np.int64:
+            if a.dtype == bool or not np.issubdtype(a.dtype, np.integer):
+                raise ValueError(f"RescueVectorEnv.step: actions must be integers, got dtype {a.dtype}")
+            a = a.astype(np.int64)
+        return a
+
+    def _check_actions(self, actions: Any, layout: str = "(num_envs, n_agents)") -> np.ndarray:
+        a = self._check_shape(actions, layout)
+        if _any(a.view(np.uint64) >= np.uint64(self.n_actions)):  # negatives wrap to huge values
+            b = self._batch
+            live = (b.active & ~b.needs_reset).T
+            bad = live & ((a < 0) | (a >= self.n_actions))
+            if bad.any():
+                e, i = (int(x[0]) for x in np.nonzero(bad))
+                raise ValueError(
+                    f"RescueVectorEnv.step: action for agent {self.possible_agents[i]!r} in env {e} is out "
+                    f"of range: {int(a[e, i])} not in [0, {self.n_actions})"
+                )
+            a = np.where(live, a, 0)
+        return a
+
+    # ------------------------------------------------------------------ observations
+
+    def _show(self) -> np.ndarray | None:
+        """The rows that show an observation of their own, or ``None`` if all of them do."""
+        b = self._batch
+        if not _any(~b.on_grid):
+            return None
+        return observe.shown(b)
+
+    def _observe(self) -> np.ndarray:
+        b = self._batch
+        if self.obs_mode == "position":
+            return _env_major(b.pos)
+        if self.obs_mode == "position_targets":
+            return _env_major(observe.position_targets(b))
+        flat = observe.grids(b, self._show())
+        if self.obs_mode == "flat":
+            return flat
+        tb = self._tables
+        return flat.reshape(self.num_envs, self.n_agents, self._n_channels, tb.rows, tb.cols)
+
+    def _observe_agent_major(self) -> np.ndarray:
+        b = self._batch
+        if self.obs_mode == "position":
+            return b.pos.copy()
+        if self.obs_mode == "position_targets":
+            return observe.position_targets(b)
+        return np.swapaxes(self._observe(), 0, 1)
+
+    def _infos(self) -> dict[str, np.ndarray]:
+        b = self._batch
+        show = self._show()
+        if not self._static_masks:
+            return observe.infos(b, show if show is not None else np.ones_like(b.on_grid))
+        pos = _env_major(b.pos)
+        e, n = pos.shape
+        if self._cell_mask is not None:
+            mask = self._cell_mask.take(pos).view(np.int8).reshape(e, n, 4)
+        else:
+            mask = self._cell_mask8.take(pos).view(np.int8).reshape(e, n, 8)[:, :, : self.n_actions]
+        if show is not None:
+            mask = mask.copy()
+            inactive = np.zeros(self.n_actions, np.int8)
+            inactive[b.inactive_action] = 1
+            mask[~show.T] = inactive
+        return {
+            "position": self._cell_rc.take(pos).view(np.int64).reshape(e, n, 2),
+            "event": _env_major(b.events),
+            "action_mask": mask,
+            "active": _env_major(b.on_grid).view(np.int8),
+            "layout": np.repeat(b.layout[:, None], n, axis=1),
+        }
+
+
+def _any(a: np.ndarray) -> bool:
+    """``a.any()`` for a bool array; a speed trick: ``count_nonzero`` skips the reduction machinery."""
+    return bool(np.count_nonzero(a))
+
+
+def _env_major(a: np.ndarray, dtype: Any = None) -> np.ndarray:
+    """A fresh ``(num_envs, n_agents)`` copy of an internal ``(n_agents, num_envs)`` array.
+    A speed trick: with few agents and many envs, one strided copy per agent is about four
+    times faster than numpy's generic transposing copy."""
+    n, e = a.shape
+    if n > 4 or e < 256:
+        return np.array(a.T, dtype=dtype, order="C")
+    out = np.empty((e, n), dtype or a.dtype)
+    for i in range(n):
+        out[:, i] = a[i]
+    return out
+
+
+def _resolve_batch(
+    scenario: Any, n_envs: int, overrides: dict[str, Any]
+) -> tuple[list[Scenario], np.ndarray]:
+    """Distinct scenarios and each environment's index into them."""
+    if isinstance(scenario, (str, Path, Scenario)):
+        return [resolve_scenario(scenario, overrides)], np.zeros(n_envs, np.int64)
+    if not isinstance(scenario, Sequence):
+        kind = type(scenario).__name__
+        raise ValueError(
+            "RescueVectorEnv: scenario must be a preset name, a .toml path, a Scenario or a sequence "
+            f"of them (one per env), got {kind}"
+        )
+    items = list(scenario)
+    if len(items) != n_envs:
+        raise ValueError(
+            f"RescueVectorEnv: got {len(items)} scenarios for num_envs={n_envs}; give one per env"
+        )
+    distinct: dict[Scenario, int] = {}  # Scenarios are hashable: equal ones share an index
+    by_id: dict[int, int] = {}
+    index = np.zeros(n_envs, np.int64)
+    for e, item in enumerate(items):
+        key = id(item)
+        if key not in by_id:
+            by_id[key] = distinct.setdefault(resolve_scenario(item, overrides), len(distinct))
+        index[e] = by_id[key]
+    return list(distinct), index

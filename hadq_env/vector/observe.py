@@ -1,0 +1,120 @@
+"""Observations, infos and ``state()`` of a whole batch, as ``hadq_env.observations`` and
+the ParallelEnv build them for one environment. Rows of agents not on the grid (not yet
+joined, or gone in an earlier step) are those of an inactive fixed-roster agent: a zero
+observation (``position`` modes: the last or entry cell), event ``INACTIVE`` and one legal
+action."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from hadq_env.core import Event
+
+if TYPE_CHECKING:
+    from hadq_env.vector.engine import Batch
+
+__all__ = ["action_masks", "grids", "infos", "position_targets", "shown", "state"]
+
+
+def shown(b: Batch) -> np.ndarray:
+    """(N, E): the agents whose row is an observation of their own: on the grid, or gone in
+    this step (exited or recalled)."""
+    return b.on_grid | (b.events != Event.INACTIVE)
+
+
+def position_targets(b: Batch) -> np.ndarray:
+    """(N, E): ``cell + n_cells * mask``, bit ``j`` of ``mask`` set while slot ``j`` is present."""
+    bits = (1 << np.arange(b.tables.n_slots, dtype=np.int64)) * b.tables.n_cells
+    return b.pos + (b.present[:, :-1] @ bits)[None, :]
+
+
+def grids(b: Batch, show: np.ndarray | None) -> np.ndarray:
+    """The ``grid`` observation of every agent, flattened: ``(E, N, C * cells)`` float32.
+    ``show``: the rows to draw (``None``: all of them)."""
+    tb = b.tables
+    e, n, cells = b.num_envs, tb.n_agents, tb.n_cells
+    c = 4 + tb.n_types + tb.n_kinds
+    obs = np.zeros((e, n, c, cells), np.float32)
+    obs[:, :, 0, :] = _walls(b)[:, None, :]
+    obs[:, :, 1, tb.exit_cell] = 1.0
+    pos = b.pos.T  # (E, N)
+    eidx = np.arange(e)[:, None]
+    obs[eidx, np.arange(n)[None, :], 2, pos] = 1.0
+    if n > 1:
+        # Agent j as seen by agent i != j, while j is on the grid.
+        see = b.on_grid.T[:, None, :] & ~np.eye(n, dtype=bool)[None, :, :]
+        se, si, sj = np.nonzero(see)
+        obs[se, si, 3 + tb.agent_type[sj], pos[se, sj]] = 1.0
+    pe, pt = np.nonzero(b.present[:, :-1])
+    if len(pe):
+        cell = b.target_cell[pe, pt]
+        kind = b.target_kind[pe, pt] % tb.n_kinds
+        obs[pe, :, 3 + tb.n_types + kind, cell] = 1.0
+        seen = b.visitors[pe, pt, :] | b.helpers[pe, pt, :]
+        k, vi = np.nonzero(seen)
+        obs[pe[k], vi, c - 1, cell[k]] = 1.0
+    if show is not None:
+        obs[~show.T] = 0.0
+    return obs.reshape(e, n, c * cells)
+
+
+def _walls(b: Batch) -> np.ndarray:
+    """(E, cells) float32: obstacles, debris and present rubble."""
+    walls = b.obstacle.reshape(b.num_envs, -1)
+    if b.tables.has_rubble:
+        walls = walls | b.cell_rubble.reshape(b.num_envs, -1)
+    return walls.astype(np.float32)
+
+
+def state(b: Batch) -> np.ndarray:
+    """``(E, C_s, rows, cols)`` float32: each env's ``state()``."""
+    tb = b.tables
+    e, cells = b.num_envs, tb.n_cells
+    out = np.zeros((e, 2 + tb.n_types + tb.n_kinds, cells), np.float32)
+    out[:, 0] = _walls(b)
+    out[:, 1, tb.exit_cell] = 1.0
+    ai, ae = np.nonzero(b.on_grid)
+    out[ae, 2 + tb.agent_type[ai], b.pos[ai, ae]] = 1.0
+    pe, pt = np.nonzero(b.present[:, :-1])
+    out[pe, 2 + tb.n_types + b.target_kind[pe, pt] % tb.n_kinds, b.target_cell[pe, pt]] = 1.0
+    return out.reshape(e, -1, tb.rows, tb.cols)
+
+
+def action_masks(b: Batch, show: np.ndarray) -> np.ndarray:
+    """(E, N, A) int8: 1 for each action that is not a bump (``stay`` always 1); a move into
+    present rubble of a kind the agent cannot clear is a bump; one legal action off the grid."""
+    tb = b.tables
+    a = tb.n_actions
+    dest = tb.geo_next.reshape(tb.n_cells, a)[b.pos]  # (N, E, A)
+    inside = dest >= 0
+    here = np.where(inside, dest, 0) + b.env_cell[:, :, None]
+    ok = inside & ~b.obstacle[here]
+    if tb.has_rubble:
+        rubble = b.cell_rubble[here]
+        if rubble.any():
+            slot = b.cell_slot[here]
+            e = np.arange(b.num_envs)[None, :, None]
+            agent = np.arange(tb.n_agents)[:, None, None]
+            can = b.counts_at[(e * (tb.n_slots + 1) + slot) * tb.n_agents + agent]
+            ok &= ~rubble | can
+    mask = ok.astype(np.int8)  # ``stay`` leads to the agent's own cell: 1 unless debris fell there
+    inactive = np.zeros(a, np.int8)
+    inactive[b.inactive_action] = 1
+    mask[~show] = inactive
+    return np.ascontiguousarray(mask.transpose(1, 0, 2))
+
+
+def infos(b: Batch, show: np.ndarray) -> dict[str, np.ndarray]:
+    """The info arrays, each ``(E, N, ...)``."""
+    tb = b.tables
+    pos = b.pos.T
+    n = pos.shape[1]
+    return {
+        "position": np.stack(np.divmod(pos, tb.cols), axis=-1),
+        "event": np.ascontiguousarray(b.events.T),
+        "action_mask": action_masks(b, show),
+        "active": np.ascontiguousarray(b.on_grid.T).view(np.int8),
+        "layout": np.repeat(b.layout[:, None], n, axis=1),
+    }

@@ -1,0 +1,300 @@
+"""The tables a batch is stepped from, compiled once from the worlds of its scenarios.
+
+Everything the batched engine reads about the rules is here, as numpy arrays indexed the
+way the engine looks them up: cells ``row * cols + col``, agents in ``possible_agents``
+order, target kinds numbered ``scenario * n_kinds + kind`` (so that the scenarios of a batch
+may differ in what their kinds count for, need and pay; the last kind is "no target"),
+target slots padded to the batch's largest count (the last slot is "no target").
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from hadq_env import core
+from hadq_env.core import STAY, Event, World
+from hadq_env.scenario import Scenario
+
+__all__ = ["EVENT_CODES", "LayoutRows", "Tables", "compile_tables"]
+
+# World-event kinds as codes (``Tables.ev_kind``); 0 pads a scenario with fewer events.
+EVENT_CODES = {"spawn": 1, "debris": 2, "open": 3, "join": 4, "leave": 5}
+
+# Fields that every scenario of a batch shares; targets, obstacles, events and what a kind
+# counts for, needs and pays may differ.
+SHARED_WORLD = ("rows", "cols", "n_actions", "types", "kinds", "agent_type", "starts", "exit_cell")
+SHARED_SCENARIO = (
+    "shaping",
+    "max_cycles",
+    "allow_stay",
+    "joint_payout",
+    "partial_once",
+    "exit_requires_clear",
+    "reward_mode",
+)
+NEVER = np.iinfo(np.int64).max  # an ``at`` or ``until`` that is never reached
+
+
+@dataclass(frozen=True, eq=False)
+class LayoutRows:
+    """One layout (a :class:`~hadq_env.core.World`) as the rows an environment starts from."""
+
+    obstacle: np.ndarray  # (cells,) bool
+    target_cell: np.ndarray  # (slots + 1,) int64, 0 where not placed
+    target_kind: np.ndarray  # (slots + 1,) int64, batch kind numbers
+    present: np.ndarray  # (slots + 1,) bool, the layout's targets
+    cell_slot: np.ndarray  # (cells,) int64, the slot on each cell or ``slots``
+    layout_index: int
+
+
+@dataclass(frozen=True, eq=False)
+class Tables:
+    """The static tables of one batch (see the module docstring for the numbering)."""
+
+    scenarios: tuple[Scenario, ...]
+    worlds: tuple[World, ...]  # per distinct scenario: its fixed (or representative) layout
+    env_scenario: np.ndarray  # (E,) index into ``scenarios``
+    rows: int
+    cols: int
+    n_cells: int
+    n_actions: int
+    n_agents: int
+    n_map_agents: int
+    n_types: int
+    n_kinds: int
+    n_slots: int
+    agent_type: np.ndarray  # (N,)
+    starts: np.ndarray  # (N,) start cells, joiners' entry cells
+    exit_cell: int
+    entry: np.ndarray  # (cells,) bool: a start or a joiner's entry cell
+    geo_next: np.ndarray  # (cells * A,) destination ignoring obstacles, -1 off the grid
+    static_next: np.ndarray  # (cells * A,) destination with the first world's obstacles, -1: bump
+    shaping_move: np.ndarray  # (cells * A,) shaping of the move (0 off the grid)
+    distance: np.ndarray  # (cells,)
+    # Kinds: (types, kinds + 1), (kinds + 1,), (kinds + 1, max needs) and per kind.
+    counts_for: np.ndarray
+    needs: np.ndarray
+    find: np.ndarray
+    order: np.ndarray  # the type of the n-th counted visit, -1: any
+    within: np.ndarray
+    blocking: np.ndarray
+    # Rules.
+    event_reward: np.ndarray  # (len(Event),) base reward by outcome
+    max_cycles: int
+    allow_stay: bool
+    exit_requires_clear: bool
+    partial_once: bool
+    joint_clear: bool
+    visit_pays: bool
+    team: bool
+    shaping: bool
+    # World events, per distinct scenario (S, K); K = the most events of a scenario.
+    n_events: int
+    ev_kind: np.ndarray
+    ev_at: np.ndarray
+    ev_rate: np.ndarray  # < 0: an ``at`` event
+    ev_count: np.ndarray
+    ev_until: np.ndarray
+    ev_cell: np.ndarray  # -1: a random eligible cell
+    ev_slot: np.ndarray  # first target slot (spawn) or agent (join)
+    ev_leave_agent: np.ndarray
+    ev_leave_type: np.ndarray
+    # What the engine must step: each flag switches a family of rules on.
+    per_env_obstacles: bool  # layouts differ, or debris falls and walls open
+    has_rubble: bool
+    has_order: bool
+    has_within: bool
+    per_episode: np.ndarray  # (S,) bool: a new layout every reset
+    static: bool  # none of the dynamic world: the layouts' tables never change
+
+
+def compile_tables(scenarios: list[Scenario], env_scenario: np.ndarray) -> Tables:
+    """The tables of a batch whose env ``e`` plays ``scenarios[env_scenario[e]]``."""
+    worlds = [core.world_at(s, -1) for s in scenarios]
+    _check_compatible(worlds)
+    w = worlds[0]
+    scn = w.scenario
+    n_slots = max(x.n_targets for x in worlds)
+    n_types, n_kinds = len(w.types), len(w.kinds)
+    rows, cols, n_actions = w.rows, w.cols, w.n_actions
+    n_cells = rows * cols
+
+    geo = np.array([core._next_cells(rows, cols, (False,) * n_cells, c, n_actions) for c in range(n_cells)])
+    static_next = np.asarray(w.next_cell, np.int64).reshape(-1)
+    distance = np.asarray(w.distance, np.float64)
+    d0, d1 = distance[:, None], distance[np.maximum(geo, 0)]
+    sign = np.where(geo < 0, 0.0, (d1 < d0).astype(np.float64) - (d1 > d0))
+    if n_actions > STAY:
+        sign[:, STAY] = 0.0
+
+    kinds = [(s, x) for s, x in enumerate(worlds)]
+    counts_for = np.zeros((n_types, len(kinds) * n_kinds + 1), bool)
+    find = np.zeros((n_types, len(kinds) * n_kinds + 1), np.float64)
+    needs = np.ones(len(kinds) * n_kinds + 1, np.int64)
+    within = np.zeros(len(kinds) * n_kinds + 1, np.int64)
+    blocking = np.zeros(len(kinds) * n_kinds + 1, bool)
+    max_needs = max([1, *(n for x in worlds for n in x.needs)])
+    order = np.full((len(kinds) * n_kinds + 1, max_needs + 1), -1, np.int64)
+    for s, x in kinds:
+        base = s * n_kinds
+        counts_for[:, base : base + n_kinds] = np.asarray(x.counts_for, bool).reshape(n_types, n_kinds)
+        find[:, base : base + n_kinds] = np.asarray(x.find, np.float64).reshape(n_types, n_kinds)
+        for k in range(n_kinds):
+            needs[base + k] = x.needs[k]
+            within[base + k] = x.within[k]
+            blocking[base + k] = x.blocking[k]
+            order[base + k, : len(x.order[k])] = x.order[k]
+
+    rw = scn.rewards
+    event_reward = np.full(len(Event), rw.step, np.float64)
+    event_reward[[Event.NONE, Event.JOIN, Event.INACTIVE]] = 0.0
+    event_reward[Event.BUMP] = rw.bump
+    event_reward[Event.COLLISION] = rw.collision
+    event_reward[Event.EXIT] = rw.exit
+    event_reward = 0.0 + event_reward  # -0.0 pays 0.0, as in the core
+
+    n_events = max(len(x.events) for x in worlds)
+    shape = (len(worlds), n_events)
+    ev: dict[str, np.ndarray] = {
+        "kind": np.zeros(shape, np.int64),
+        "at": np.full(shape, NEVER, np.int64),
+        "rate": np.full(shape, -1.0),
+        "count": np.zeros(shape, np.int64),
+        "until": np.full(shape, NEVER, np.int64),
+        "cell": np.full(shape, -1, np.int64),
+        "slot": np.zeros(shape, np.int64),
+        "leave_agent": np.full(shape, -1, np.int64),
+        "leave_type": np.full(shape, -1, np.int64),
+    }
+    for s, x in enumerate(worlds):
+        for k, spec in enumerate(x.events):
+            ev["kind"][s, k] = EVENT_CODES[spec.kind]
+            if spec.at is not None:
+                ev["at"][s, k] = spec.at
+            else:
+                ev["rate"][s, k] = float(spec.rate or 0.0)
+            ev["count"][s, k] = spec.count
+            if spec.until is not None:
+                ev["until"][s, k] = spec.until
+            ev["cell"][s, k] = spec.cell
+            ev["slot"][s, k] = spec.slots[0] if spec.slots else 0
+            ev["leave_agent"][s, k] = spec.leave_agent
+            ev["leave_type"][s, k] = spec.leave_type
+
+    per_episode = np.array([s.layout_mode == "per_episode" for s in scenarios], bool)
+    moves_walls = bool(np.isin(ev["kind"], [EVENT_CODES["debris"], EVENT_CODES["open"]]).any())
+    distinct_walls = any(x.obstacle != w.obstacle for x in worlds[1:])
+    entry = np.zeros(n_cells, bool)
+    entry[list(w.starts)] = True
+    has_order = bool((order[:, 0] >= 0).any())
+    return Tables(
+        scenarios=tuple(scenarios),
+        worlds=tuple(worlds),
+        env_scenario=env_scenario,
+        rows=rows,
+        cols=cols,
+        n_cells=n_cells,
+        n_actions=n_actions,
+        n_agents=w.n_agents,
+        n_map_agents=w.n_map_agents,
+        n_types=n_types,
+        n_kinds=n_kinds,
+        n_slots=n_slots,
+        agent_type=np.asarray(w.agent_type, np.int64),
+        starts=np.asarray(w.starts, np.int64),
+        exit_cell=w.exit_cell,
+        entry=entry,
+        geo_next=geo.reshape(-1).astype(np.int64),
+        static_next=static_next,
+        shaping_move=(float(scn.shaping) * sign).reshape(-1),
+        distance=distance,
+        counts_for=counts_for,
+        needs=needs,
+        find=find,
+        order=order,
+        within=within,
+        blocking=blocking,
+        event_reward=event_reward,
+        max_cycles=scn.max_cycles,
+        allow_stay=scn.allow_stay,
+        exit_requires_clear=scn.exit_requires_clear,
+        partial_once=scn.partial_once,
+        joint_clear=scn.joint_payout == "clear",
+        visit_pays=scn.joint_payout == "visit",
+        team=scn.reward_mode == "team",
+        shaping=bool(scn.shaping),
+        n_events=n_events,
+        ev_kind=ev["kind"],
+        ev_at=ev["at"],
+        ev_rate=ev["rate"],
+        ev_count=ev["count"],
+        ev_until=ev["until"],
+        ev_cell=ev["cell"],
+        ev_slot=ev["slot"],
+        ev_leave_agent=ev["leave_agent"],
+        ev_leave_type=ev["leave_type"],
+        per_env_obstacles=bool(per_episode.any()) or moves_walls or distinct_walls,
+        has_rubble=bool(blocking.any()),
+        has_order=has_order,
+        has_within=bool(within.any()),
+        per_episode=per_episode,
+        static=not (per_episode.any() or n_events or blocking.any() or has_order or within.any()),
+    )
+
+
+def layout_rows(tables: Tables, s: int, world: World) -> LayoutRows:
+    """The starting rows of ``world``, a layout of distinct scenario ``s``."""
+    n_slots, n_cells = tables.n_slots, tables.n_cells
+    target_cell = np.zeros(n_slots + 1, np.int64)
+    target_kind = np.full(n_slots + 1, tables.counts_for.shape[1] - 1, np.int64)
+    present = np.zeros(n_slots + 1, bool)
+    cell_slot = np.full(n_cells, n_slots, np.int64)
+    for j, (cell, kind) in enumerate(zip(world.target_cell, world.target_kind, strict=True)):
+        target_kind[j] = s * tables.n_kinds + kind
+        if j < world.n_fixed_targets:
+            target_cell[j] = cell
+            present[j] = True
+            cell_slot[cell] = j
+    rows = LayoutRows(
+        obstacle=np.asarray(world.obstacle, bool),
+        target_cell=target_cell,
+        target_kind=target_kind,
+        present=present,
+        cell_slot=cell_slot,
+        layout_index=world.layout_index,
+    )
+    for a in (rows.obstacle, target_cell, target_kind, present, cell_slot):
+        a.setflags(write=False)
+    return rows
+
+
+def compatible(a: Scenario | World, b: Scenario | World) -> bool:
+    """Whether two scenarios can share one RescueVectorEnv (the same map size, agents, kind
+    names and rules; they may differ in targets, obstacles, events and in what their kinds
+    count for, need and pay)."""
+    try:
+        _check_compatible([x if isinstance(x, World) else core.world_at(x, -1) for x in (a, b)])
+    except ValueError:
+        return False
+    return True
+
+
+def _check_compatible(worlds: list[World]) -> None:
+    first = worlds[0]
+    for s, w in enumerate(worlds[1:], start=1):
+        pairs: list[tuple[str, Any, Any]] = [(n, getattr(w, n), getattr(first, n)) for n in SHARED_WORLD]
+        pairs += [(n, getattr(w.scenario, n), getattr(first.scenario, n)) for n in SHARED_SCENARIO]
+        pairs += [
+            (f"rewards.{n}", getattr(w.scenario.rewards, n), getattr(first.scenario.rewards, n))
+            for n in ("step", "bump", "collision", "exit")
+        ]
+        for name, value, expected in pairs:
+            if value != expected:
+                raise ValueError(
+                    f"RescueVectorEnv: scenario {w.scenario.name!r} (distinct scenario {s}) differs from "
+                    f"{first.scenario.name!r} in {name}; a batch may differ only in its targets, obstacles, "
+                    "world events, layouts and its kinds' clear_by, needs, order, timing and rewards"
+                )

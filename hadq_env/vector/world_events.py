@@ -1,0 +1,180 @@
+"""Phase 7 for a whole batch: the world events due at the end of a step, applied at once to
+every environment where they are due, in the order of ``scenario.events`` (the contract of
+:func:`hadq_env.core.apply_world_events`)."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from hadq_env.core import Event
+from hadq_env.vector.debris import debris_eligible
+from hadq_env.vector.tables import EVENT_CODES, NEVER
+
+if TYPE_CHECKING:
+    from hadq_env.vector.engine import Batch
+
+__all__ = ["apply", "join_pending"]
+
+_SPAWN, _DEBRIS, _OPEN, _JOIN, _LEAVE = (EVENT_CODES[k] for k in ("spawn", "debris", "open", "join", "leave"))
+
+
+def apply(b: Batch, envs: np.ndarray, rewards: np.ndarray, join_event: Event) -> np.ndarray | None:
+    """Apply the events due at the end of step ``b.t`` in the envs of mask ``envs``
+    (``t = 0``: at reset); joiners get ``join_event`` and reward 0 in ``rewards``. Returns
+    the agents recalled in this step (agent-major mask), or ``None``."""
+    tb = b.tables
+    ev = b.ev
+    t = b.t
+    every = np.arange(b.num_envs)
+    recalled: np.ndarray | None = None
+    joined = np.zeros_like(b.active)  # joined in this step: a ``leave`` by type skips them
+    for k in range(tb.n_events):
+        ok = envs & (b.fired[:, k] < ev["count"][:, k])
+        if not ok.any():
+            continue
+        due = b.waiting[:, k] | (ev["at"][:, k] == t)
+        rate = ev["rate"][:, k]
+        by_rate = ok & (rate >= 0) & (t >= 1) & (t <= ev["until"][:, k])
+        if by_rate.any():
+            assert b.uniforms is not None
+            u = b.uniforms[every, k, np.minimum(t, tb.max_cycles), 0]
+            due |= by_rate & (u < rate)
+        due &= ok
+        if not due.any():
+            continue
+        es = due.nonzero()[0]
+        codes = ev["kind"][es, k]
+        for code in np.unique(codes).tolist():
+            sub = es[codes == code]
+            if code == _LEAVE:
+                recalled = _leave(b, k, sub, joined, recalled)
+            else:
+                _place(b, k, code, sub, rewards, joined, join_event)
+    return recalled
+
+
+def _leave(
+    b: Batch, k: int, envs: np.ndarray, joined: np.ndarray, recalled: np.ndarray | None
+) -> np.ndarray | None:
+    """Recall, in each of ``envs``, the named agent if it is on the grid, or the
+    highest-numbered agent of the type on the grid that did not join in this step."""
+    tb = b.tables
+    by_id = b.ev["leave_agent"][envs, k]
+    by_type = b.ev["leave_type"][envs, k]
+    candidates = (tb.agent_type[:, None] == by_type[None, :]) & b.active[:, envs] & ~joined[:, envs]
+    highest = tb.n_agents - 1 - np.argmax(candidates[::-1], axis=0)
+    chosen = np.where(candidates.any(axis=0), highest, -1)
+    named = by_id >= 0
+    chosen[named] = np.where(b.active[by_id[named], envs[named]], by_id[named], -1)
+    b.fired[envs, k] += 1  # applied, whether or not an agent was on the grid
+    go = chosen >= 0
+    agent, env = chosen[go], envs[go]
+    if len(env):
+        b.active[agent, env] = False
+        b.on_grid[agent, env] = False
+        b.events[agent, env] = Event.LEAVE
+        if recalled is None:
+            recalled = np.zeros_like(b.active)
+        recalled[agent, env] = True
+    return recalled
+
+
+def _place(
+    b: Batch,
+    k: int,
+    code: int,
+    envs: np.ndarray,
+    rewards: np.ndarray,
+    joined: np.ndarray,
+    join_event: Event,
+) -> None:
+    """A ``spawn``, ``debris``, ``open`` or ``join`` due in ``envs``: on its fixed cell where
+    that is eligible (elsewhere it waits), or on a random eligible cell (none: skipped)."""
+    tb = b.tables
+    n_cells = tb.n_cells
+    cell = b.ev["cell"][envs, k]
+    fixed = cell >= 0
+    go_env: list[np.ndarray] = []
+    go_cell: list[np.ndarray] = []
+    if fixed.any():
+        fe, fc = envs[fixed], cell[fixed]
+        if code == _OPEN:
+            eligible = np.ones(len(fe), bool)  # an ``open`` on a free cell applies and does nothing
+        else:
+            at = fe * n_cells + fc
+            agent_on = ((b.pos[:, fe] == fc[None, :]) & b.on_grid[:, fe]).any(axis=0)
+            eligible = ~b.obstacle[at] & ~agent_on & ~b.cell_present[at]
+            if code != _JOIN:
+                eligible &= (fc != tb.exit_cell) & ~tb.entry[fc]
+        b.waiting[fe[~eligible], k] = True
+        go_env.append(fe[eligible])
+        go_cell.append(fc[eligible])
+    if not fixed.all():
+        re = envs[~fixed]
+        if code == _OPEN:
+            mask = b.obstacle.reshape(b.num_envs, n_cells)[re]
+        else:
+            mask = spawn_eligible(b, re)
+            if code == _DEBRIS:
+                mask = debris_eligible(b, re, mask)
+        count = mask.sum(axis=1)
+        has = count > 0
+        re, mask, count = re[has], mask[has], count[has]
+        assert b.uniforms is not None
+        u = b.uniforms[re, k, np.minimum(b.t[re], tb.max_cycles), 1]
+        nth = (u * count).astype(np.int64)  # ``eligible[int(u * len(eligible))]``
+        go_env.append(re)
+        go_cell.append(np.argmax(np.cumsum(mask, axis=1) > nth[:, None], axis=1))
+    env = np.concatenate(go_env)
+    if not len(env):
+        return
+    cell = np.concatenate(go_cell)
+    b.waiting[env, k] = False
+    slot = b.ev["slot"][env, k] + b.fired[env, k]
+    b.fired[env, k] += 1
+    at = env * n_cells + cell
+    if code == _SPAWN:
+        b.target_cell[env, slot] = cell
+        b.cell_slot[at] = slot
+        b.present[env, slot] = True
+        b.cell_present[at] = True
+        if tb.has_rubble:
+            b.cell_rubble[at] = tb.blocking[b.target_kind[env, slot]]
+    elif code in (_DEBRIS, _OPEN):
+        b.obstacle[at] = code == _DEBRIS
+        b.version += 1
+    else:  # join
+        b.pos[slot, env] = cell
+        b.active[slot, env] = True
+        b.on_grid[slot, env] = True
+        b.joined[slot, env] = True
+        b.events[slot, env] = join_event
+        rewards[slot, env] = 0.0
+        joined[slot, env] = True
+
+
+def spawn_eligible(b: Batch, envs: np.ndarray) -> np.ndarray:
+    """``(len(envs), cells)``: where a target may appear (or random debris fall): free, no
+    agent on the grid, no present target, not the exit, not a start or an entry cell."""
+    tb = b.tables
+    n_cells = tb.n_cells
+    free = ~b.obstacle.reshape(b.num_envs, n_cells)[envs]
+    free &= ~b.cell_present.reshape(b.num_envs, n_cells)[envs]
+    free &= ~tb.entry
+    free[:, tb.exit_cell] = False
+    agent, row = np.nonzero(b.on_grid[:, envs])
+    free[row, b.pos[agent, envs[row]]] = False
+    return free
+
+
+def join_pending(b: Batch) -> np.ndarray:
+    """(E,): a ``join`` that can still apply at the end of this or a later step."""
+    ev = b.ev
+    t = b.t[:, None]
+    left = (ev["kind"] == _JOIN) & (b.fired < ev["count"])
+    at = ev["at"]
+    by_at = (at != NEVER) & (t <= at) & (at <= b.tables.max_cycles - 1)
+    by_rate = (ev["rate"] >= 0) & (ev["until"] >= t)
+    return (left & (b.waiting | by_at | by_rate)).any(axis=1)

@@ -1,0 +1,165 @@
+"""RescueVectorEnv against the ParallelEnv, step for step: one batched engine, one semantics.
+
+Random scenarios (non-square maps, 1-20 agents of 1-3 types, target kinds with joint needs,
+every rule option, short horizons so that truncation and autoreset happen; then random world
+events, ordered, timed and blocking kinds and level sets on top) are stepped by a
+RescueVectorEnv and by one ``rescue_v0.parallel_env`` per batched environment, in lockstep,
+each fed different random actions (arbitrary integers for agents not in the episode), in
+both rosters and every observation mode. Sub-env ``e`` of a batch built with ``seed`` plays
+the episodes of a ParallelEnv reset with ``seed + e`` and then without a seed. Every
+observation, reward, flag and info agrees, across autoresets; the row of an agent that the
+ParallelEnv does not report (dynamic roster) is the inactive row.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
+from test_vector import scenario_batches
+from test_vector_dynamic import dynamic_scenarios
+
+from hadq_env import Event, Scenario, rescue_v0
+from hadq_env.scenarios import MAPS_DIR
+from hadq_env.vector import RescueVectorEnv
+
+OBS_MODES = ("position", "position_targets", "flat", "grid")
+INFO_KEYS = ("position", "event", "action_mask", "active", "layout")
+
+
+def run_differential(
+    scns: list[Scenario], obs_mode: str, roster: str, seed: int, action_seed: int, steps: int = 30
+) -> int:
+    """Step both fronts ``steps`` times; returns how many episodes ended (autoresets)."""
+    n_envs = len(scns)
+    try:
+        vec = RescueVectorEnv(scns, n_envs, obs_mode=obs_mode, roster=roster, seed=seed)
+    except ValueError as err:
+        assume("position_targets" not in str(err))  # more than 16 target slots
+        raise
+    envs = [rescue_v0.parallel_env(s, obs_mode=obs_mode, roster=roster) for s in scns]
+    try:
+        par_out = [(*par.reset(seed=seed + e), None) for e, par in enumerate(envs)]
+    except ValueError:
+        assume(False)  # no valid layout drawn
+    obs, infos = vec.reset()
+    for e, (p_obs, p_infos, _) in enumerate(par_out):
+        _compare(e, envs[e], obs_mode, (obs, None, None, None, infos), (p_obs, None, None, None, p_infos))
+    rng = np.random.default_rng(action_seed)
+    ended = 0
+    for _ in range(steps):
+        actions = rng.integers(0, vec.n_actions, (n_envs, vec.n_agents))
+        for e, par in enumerate(envs):
+            for i, agent in enumerate(par.possible_agents):
+                if agent not in par.agents or not par.core_state.active[i]:
+                    actions[e, i] = rng.integers(-5, 10)  # ignored, whatever it is
+        try:
+            out = vec.step(actions)
+        except ValueError as err:  # no valid draw for a later episode's layout
+            assume("(layout " not in str(err))
+            raise
+        for e, par in enumerate(envs):
+            if not par.agents:
+                ended += 1
+                p_obs, p_infos = par.reset()
+                zeros = dict.fromkeys(p_obs, 0.0)
+                falses = dict.fromkeys(p_obs, False)
+                _compare(e, par, obs_mode, out, (p_obs, zeros, falses, falses, p_infos))
+                for reset_output in out[1:4]:  # reward 0, no flag in the reset step
+                    assert not reset_output[e].any()
+            else:
+                acts = {a: int(actions[e, i]) for i, a in enumerate(par.possible_agents) if a in par.agents}
+                _compare(e, par, obs_mode, out, par.step(acts))
+    return ended
+
+
+def _compare(e: int, par: Any, obs_mode: str, vec_out: tuple[Any, ...], par_out: tuple[Any, ...]) -> None:
+    obs, rewards, terms, truncs, infos = vec_out
+    p_obs, p_rew, p_term, p_trunc, p_infos = par_out
+    if par.roster == "fixed":
+        assert list(p_obs) == par.possible_agents  # the fixed roster reports every agent
+    state = par.core_state
+    for i, agent in enumerate(par.possible_agents):
+        where = f"env {e}, agent {agent}"
+        if agent in p_obs:
+            assert np.array_equal(obs[e, i], p_obs[agent]), where
+            if rewards is not None:
+                assert rewards[e, i] == np.float32(p_rew[agent]), where
+                assert terms[e, i] == p_term[agent], where
+                assert truncs[e, i] == p_trunc[agent], where
+            info = p_infos[agent]
+            for key in INFO_KEYS:
+                assert np.array_equal(infos[key][e, i], info[key]), f"{where}, info {key}"
+            continue
+        # Not reported by the dynamic roster: the inactive row.
+        cell = state.pos[i]
+        if obs_mode == "position":
+            assert obs[e, i] == cell, where
+        elif obs_mode == "position_targets":
+            assert obs[e, i] == cell + par.world.n_cells * state.present, where
+        else:
+            assert not obs[e, i].any(), where
+        if rewards is not None:
+            assert rewards[e, i] == 0.0, where
+            assert not terms[e, i], where
+            assert not truncs[e, i], where
+        assert infos["event"][e, i] == Event.INACTIVE, where
+        assert infos["active"][e, i] == 0, where
+        assert infos["position"][e, i].tolist() == list(divmod(cell, par.world.cols)), where
+        assert infos["action_mask"][e, i].sum() == 1, where
+        assert infos["layout"][e, i] == par.world.layout_index, where
+
+
+@pytest.mark.parametrize("roster", ["dynamic", "fixed"])
+@pytest.mark.parametrize("obs_mode", OBS_MODES)
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
+@given(batch=scenario_batches(), seed=st.integers(0, 2**31), action_seed=st.integers(0, 2**32 - 1))
+def test_static_world(
+    obs_mode: str, roster: str, batch: tuple[list[Scenario], bool], seed: int, action_seed: int
+) -> None:
+    run_differential(batch[0], obs_mode, roster, seed, action_seed)
+
+
+@pytest.mark.parametrize("roster", ["dynamic", "fixed"])
+@pytest.mark.parametrize("obs_mode", ["position", "flat"])
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
+@given(
+    batch=scenario_batches(agents=(6, 20), rows=(2, 5), cols=(3, 7), wall_one_in=12),
+    seed=st.integers(0, 2**31),
+    action_seed=st.integers(0, 2**32 - 1),
+)
+def test_crowded_world(
+    obs_mode: str, roster: str, batch: tuple[list[Scenario], bool], seed: int, action_seed: int
+) -> None:
+    """6-20 agents on maps of 6-35 cells: same-cell conflicts, swaps, chains, rotations and
+    moves onto the exit happen in most steps."""
+    run_differential(batch[0], obs_mode, roster, seed, action_seed)
+
+
+@pytest.mark.parametrize("roster", ["dynamic", "fixed"])
+@pytest.mark.parametrize("obs_mode", OBS_MODES)
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
+@given(
+    scn=dynamic_scenarios(),
+    n_envs=st.integers(1, 3),
+    seed=st.integers(0, 2**31),
+    action_seed=st.integers(0, 2**32 - 1),
+)
+def test_dynamic_world(
+    obs_mode: str, roster: str, scn: Scenario, n_envs: int, seed: int, action_seed: int
+) -> None:
+    """World events (random lists), ordered, timed and blocking kinds, level sets."""
+    run_differential([scn] * n_envs, obs_mode, roster, seed, action_seed)
+
+
+@pytest.mark.parametrize(
+    "name", ["aftershock.toml", "level_set.toml", "collapsed_building.toml", "stretcher.toml"]
+)
+@pytest.mark.parametrize("roster", ["dynamic", "fixed"])
+@pytest.mark.parametrize("obs_mode", ["position", "grid"])
+def test_example_scenarios(name: str, roster: str, obs_mode: str) -> None:
+    scn = Scenario.from_toml(MAPS_DIR / name).replace(max_cycles=25)  # several autoresets
+    assert run_differential([scn] * 3, obs_mode, roster, seed=11, action_seed=5, steps=80) >= 3
