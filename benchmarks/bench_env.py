@@ -63,6 +63,13 @@ CASES += AGENT_CASES
 # The dynamic world (hadq_env/maps/aftershock.toml: debris, new victims, a late rescuer, a
 # recall), fixed roster: the ParallelEnv, and the vector env that steps it env by env.
 CASES += ["aftershock_parallel", "aftershock_vector_64"]
+# The open, dynamic world against the paper's map, both fronts, ``position`` observations,
+# timed over whole episodes: the level set (a new layout from hadq_env/maps/level_set.toml at
+# every reset) and the aftershock (world events; the fixed roster).
+WORLDS = ("experiment2", "level_set", "aftershock")
+WORLD_CASES = [f"world_{front}_{name}" for front in ("parallel", "vector") for name in WORLDS]
+WORLD_ENVS = 4096
+CASES += WORLD_CASES
 
 # (name, numerator, denominator, target) -- the targets we hold the env to.
 RATIOS = [
@@ -77,6 +84,10 @@ RATIOS = [
         0.5,
     ),
     ("ParallelEnv 64 agents / 2 agents, agent-steps", "agents_parallel_64", "agents_parallel_2", 1.0),
+    ("RescueVectorEnv 4096 level_set / experiment2", "world_vector_level_set", "world_vector_experiment2", 0.5),
+    ("RescueVectorEnv 4096 aftershock / experiment2", "world_vector_aftershock", "world_vector_experiment2", 0.1),
+    ("ParallelEnv level_set / experiment2", "world_parallel_level_set", "world_parallel_experiment2", 0.7),
+    ("ParallelEnv aftershock / experiment2", "world_parallel_aftershock", "world_parallel_experiment2", 0.25),
 ]
 
 
@@ -207,6 +218,8 @@ def run_case(case: str, seconds: float, seed: int = 0) -> float:
         return _run_scaling_case(case, seconds, seed)
     if case.startswith("agents_"):
         return _run_agents_case(case, seconds, seed)
+    if case.startswith("world_"):
+        return _run_world_case(case, seconds, seed)
     if case.startswith("aftershock_"):
         from hadq_env import rescue_v0
         from hadq_env.scenarios import MAPS_DIR
@@ -221,6 +234,59 @@ def run_case(case: str, seconds: float, seed: int = 0) -> float:
         venv = RescueVectorEnv(path, e, seed=seed)
         return _time_batch(venv, e, venv.n_agents, venv.n_actions, seconds, seed)
     raise ValueError(f"bench_env: unknown case {case!r}; cases: {', '.join(CASES)}")
+
+
+def world_scenario(name: str) -> Any:
+    """The scenario of a ``world_`` case: a preset, or an example map (aftershock: fixed roster)."""
+    from hadq_env.scenarios import MAPS_DIR
+
+    return name if name == "experiment2" else MAPS_DIR / f"{name}.toml"
+
+
+def _run_world_case(case: str, seconds: float, seed: int) -> float:
+    """Env-steps/s of ``world_{parallel|vector}_{name}``, over whole episodes: the ParallelEnv
+    is timed episode by episode until ``seconds`` have passed; the vector env in runs of
+    ``max_cycles + 1`` calls (every environment's episode ends and restarts within each run
+    of random moves, which exit early only by chance)."""
+    from hadq_env import rescue_v0
+    from hadq_env.vector import RescueVectorEnv
+
+    _, front, name = case.split("_", 2)
+    roster = "fixed" if name == "aftershock" else "dynamic"
+    scn = world_scenario(name)
+    rng = np.random.default_rng(seed)
+    if front == "parallel":
+        env = rescue_v0.parallel_env(scn, obs_mode="position", roster=roster)
+        env.reset(seed=seed)
+        agents = list(env.possible_agents)
+        n_actions = env.action_space(agents[0]).n
+        rows = rng.integers(0, n_actions, (POOL, len(agents))).tolist()
+        pool = [dict(zip(agents, row, strict=True)) for row in rows]
+        steps = 0
+        start = time.perf_counter()
+        while True:
+            env.reset()
+            while env.agents:
+                acts = pool[steps % POOL]
+                live = env.agents
+                env.step(acts if len(live) == len(agents) else {a: acts[a] for a in live})
+                steps += 1
+            now = time.perf_counter()
+            if now - start >= seconds:
+                return steps / (now - start)
+    venv = RescueVectorEnv(scn, WORLD_ENVS, obs_mode="position", roster=roster, seed=seed)
+    venv.reset()
+    run = venv.scenario.max_cycles + 1
+    pool = rng.integers(0, venv.n_actions, (16, WORLD_ENVS, venv.n_agents))
+    calls = 0
+    start = time.perf_counter()
+    while True:
+        for k in range(run):
+            venv.step(pool[k % 16])
+        calls += run
+        now = time.perf_counter()
+        if now - start >= seconds:
+            return calls * WORLD_ENVS / (now - start)
 
 
 # ---------------------------------------------------------------------- scaling
