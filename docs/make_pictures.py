@@ -1,7 +1,10 @@
-"""Regenerate the README's two pictures and the env card's example maps, from a checkout with
-the ``[record]`` extra:
+"""Regenerate every picture under ``docs/figures/`` that is not a report output, from a
+checkout with the ``[record]`` extra:
 
     python docs/make_pictures.py
+
+(The ``fig*.png`` there are copied from the reports of ``baselines``; see
+``docs/reproduction.md`` and ``docs/experiments.md``.)
 
 - ``docs/figures/experiment2.png``: the default scenario (``"experiment2"``, the paper's map)
   at reset, as ``render_mode="rgb_array"`` draws it.
@@ -9,20 +12,28 @@ the ``[record]`` extra:
   tabular Q-learners (``baselines.qlearning``, paper hyper-parameters) after 3000 training
   episodes with seed 0, at 4 frames per second, holding the last frame for a second.
 - ``docs/figures/map_<name>.png``: every example file ``hadq_env/maps/<name>.toml`` at reset,
-  for the env card (``docs/rescue.md``).
+  with the legend strip (``render_legend=True``), for the env card (``docs/rescue.md``).
+- ``docs/figures/aftershock.png``: ``aftershock.toml`` (``roster="fixed"``) after 45 random
+  steps from ``reset(seed=2)``, the actions drawn by ``numpy.random.default_rng(0)``, with
+  the legend strip.
+- ``docs/figures/level_set.png``: layouts 0, 1 and 2 of ``level_set.toml`` side by side,
+  16 px of white between them.
 
-All are deterministic: running the command again gives the same pixels, and
-``tests/test_docs.py`` checks that the files are what this script draws.
+The still pictures are palette PNGs (the renderer's few colours, exactly). All are
+deterministic: running the command again gives the same pixels, and ``tests/test_docs.py``
+checks that every file is what this script draws.
 """
 
 from __future__ import annotations
 
 import sys
+from collections.abc import Callable
+from functools import partial
 from pathlib import Path
 from typing import Any
 
-import imageio.v3 as iio
 import numpy as np
+from PIL import Image
 
 ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:  # baselines/ runs from a checkout (it is not installed)
@@ -39,10 +50,16 @@ EPISODES = 3000
 SEED = 0
 FPS = 4
 HOLD = 4  # extra copies of the last frame: a one-second pause before the GIF loops
+AFTERSHOCK = FIGURES / "aftershock.png"
+AFTERSHOCK_STEPS = 45
+LEVEL_SET = FIGURES / "level_set.png"
+LEVEL_SET_LAYOUTS = (0, 1, 2)
+LEVEL_SET_GAP = 16  # px of white between two layouts
+REPORT_OUTPUTS = "fig*.png"  # under FIGURES: copied from the baselines' reports, not drawn here
 
 
-def reset_frame(scenario: str | Path = "experiment2") -> np.ndarray:
-    env = rescue_v0.parallel_env(scenario, render_mode="rgb_array")
+def reset_frame(scenario: str | Path = "experiment2", *, legend: bool = False) -> np.ndarray:
+    env = rescue_v0.parallel_env(scenario, render_mode="rgb_array", render_legend=legend)
     env.reset(seed=SEED)
     return np.asarray(env.render())
 
@@ -50,6 +67,50 @@ def reset_frame(scenario: str | Path = "experiment2") -> np.ndarray:
 def map_pictures() -> dict[Path, Path]:
     """Example file -> its picture."""
     return {path: FIGURES / f"map_{path.stem}.png" for path in sorted(scenarios.MAPS_DIR.glob("*.toml"))}
+
+
+def aftershock_frame() -> np.ndarray:
+    """The dynamic world in mid-episode: debris, a spawned victim, an opened wall, a joiner."""
+    env = rescue_v0.parallel_env(
+        scenarios.MAPS_DIR / "aftershock.toml", render_mode="rgb_array", roster="fixed", render_legend=True
+    )
+    env.reset(seed=2)
+    rng = np.random.default_rng(0)
+    for _ in range(AFTERSHOCK_STEPS):
+        env.step({a: int(rng.integers(4)) for a in env.agents})
+    return np.asarray(env.render())
+
+
+def level_set_frame() -> np.ndarray:
+    """A few layouts of the level set, left to right."""
+    env = rescue_v0.parallel_env(scenarios.MAPS_DIR / "level_set.toml", render_mode="rgb_array")
+    frames = []
+    for layout in LEVEL_SET_LAYOUTS:
+        env.reset(seed=SEED, options={"layout": layout})
+        frames.append(np.asarray(env.render()))
+    gap = np.full((frames[0].shape[0], LEVEL_SET_GAP, 3), 255, np.uint8)
+    return np.concatenate([part for f in frames for part in (gap, f)][1:], axis=1)
+
+
+def still_pictures() -> dict[Path, Callable[[], np.ndarray]]:
+    """Every still picture this script draws -> the function that draws it."""
+    pictures: dict[Path, Callable[[], np.ndarray]] = {FRAME: reset_frame}
+    for source, picture in map_pictures().items():
+        pictures[picture] = partial(reset_frame, source, legend=True)
+    pictures[AFTERSHOCK] = aftershock_frame
+    pictures[LEVEL_SET] = level_set_frame
+    return pictures
+
+
+def write_png(frame: np.ndarray, path: Path) -> None:
+    """``frame`` as a palette PNG: the renderer's few colours, each kept exactly."""
+    colours, index = np.unique(frame.reshape(-1, 3), axis=0, return_inverse=True)
+    if len(colours) > 256:
+        raise ValueError(f"{path.name}: {len(colours)} colours do not fit a palette PNG")
+    height, width = frame.shape[:2]
+    image = Image.frombytes("P", (width, height), index.astype(np.uint8).tobytes())
+    image.putpalette(colours.astype(np.uint8).tobytes())
+    image.save(path, optimize=True)
 
 
 def greedy_frames() -> list[np.ndarray]:
@@ -78,11 +139,10 @@ def greedy_frames() -> list[np.ndarray]:
 def main() -> int:
     FIGURES.mkdir(parents=True, exist_ok=True)
     frames = greedy_frames()
-    iio.imwrite(FRAME, reset_frame(), extension=".png", optimize=True)
     write_video(frames + [frames[-1]] * HOLD, EPISODE, fps=FPS)
-    for source, picture in map_pictures().items():
-        iio.imwrite(picture, reset_frame(source), extension=".png", optimize=True)
-    for path in (FRAME, EPISODE, *map_pictures().values()):
+    for picture, draw in still_pictures().items():
+        write_png(draw(), picture)
+    for path in (EPISODE, *still_pictures()):
         print(f"{path.relative_to(ROOT)}: {path.stat().st_size} bytes")
     print(f"greedy episode: {len(frames) - 1} steps")
     return 0

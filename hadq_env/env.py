@@ -45,6 +45,7 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
         render_mode: str | None = None,
         roster: str = "dynamic",
         mask_in_obs: bool = False,
+        render_legend: bool = False,
         **overrides: Any,
     ) -> None:
         EzPickle.__init__(
@@ -55,8 +56,11 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
             render_mode=render_mode,
             roster=roster,
             mask_in_obs=mask_in_obs,
+            render_legend=render_legend,
             **overrides,
         )
+        if not isinstance(render_legend, (bool, np.bool_)):
+            raise ValueError(f"render_legend must be True or False, got {render_legend!r}")
         if not isinstance(mask_in_obs, (bool, np.bool_)):
             raise ValueError(f"mask_in_obs must be True or False, got {mask_in_obs!r}")
         if roster not in ROSTERS:
@@ -71,6 +75,7 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
         self.render_mode = render_mode
         self.roster = roster
         self.mask_in_obs = bool(mask_in_obs)
+        self.render_legend = bool(render_legend)
         self.np_random: np.random.Generator | None = None
         self._build(self.scenario)
         self._window: Any = None
@@ -325,7 +330,7 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
             return None
         if self.render_mode == "ansi":
             return render.ansi(self.world, self._state)
-        frame = render.rgb_array(self.world, self._state)
+        frame = render.rgb_array(self.world, self._state, legend=self.render_legend)
         if self.render_mode == "rgb_array":
             return frame
         if self._window is None:

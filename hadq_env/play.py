@@ -7,9 +7,10 @@ Two ways to control the agents (``--control``):
   the stay keys (with ``allow_stay``) are Return, E, O and numpad 5. A move is only chosen
   until every agent still on the grid has chosen one; then all move at once, as in the
   environment, so collisions happen as they would for learners.
-- ``one``: one agent at a time, moved with the arrows (or W A S D); Tab selects the next
-  agent still on the grid. Every key press is one step in which the other agents stay put,
-  so this mode turns ``allow_stay`` on (action ``4``) for the session.
+- ``one``: one agent at a time, moved with the arrows (or W A S D) and ringed in red on the
+  map; Tab selects the next agent still on the grid. Every key press is one step in which
+  the other agents stay put, so this mode turns ``allow_stay`` on (action ``4``) for the
+  session.
 
 Below the map a panel shows, per agent, its keys, the last step's reward and event, its
 return and its observation (the integer in the tabular ``obs_mode`` values, the shape in
@@ -32,7 +33,7 @@ import numpy as np
 os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
 import pygame
 
-from hadq_env import rescue_v0
+from hadq_env import render, rescue_v0
 from hadq_env.core import Event
 from hadq_env.env import RescueParallelEnv
 
@@ -212,7 +213,8 @@ def _describe(observation: Any) -> str:
 
 
 class Screen:
-    """The pygame window: the ``rgb_array`` frame with the text panel below it."""
+    """The pygame window: the ``rgb_array`` frame (in ``one`` control, the selected agent
+    ringed in red) with the text panel below it."""
 
     def __init__(self, game: Play) -> None:
         pygame.display.init()
@@ -227,7 +229,8 @@ class Screen:
 
     def draw(self, game: Play) -> None:
         self.surface.fill((255, 255, 255))
-        frame = game.env.render()
+        selected = game.env.possible_agents.index(game.selected) if game.control == "one" else None
+        frame = render.rgb_array(game.env.world, game.env.core_state, selected=selected)
         image = pygame.surfarray.make_surface(np.ascontiguousarray(frame.transpose(1, 0, 2)))
         self.surface.blit(image, (0, 0))
         y = self.map_size[1] + PANEL_LINE // 2

@@ -76,7 +76,7 @@ Scenarios (maps, agent types, target kinds, rewards) are data: see
 
 The default scenario is pictured at the top of the README. The example files shipped in
 `hadq_env/maps/` (`hadq_env.scenarios.MAPS_DIR`), at reset as `render_mode="rgb_array"`
-draws them (`python docs/make_pictures.py` redraws the pictures):
+draws them with `render_legend=True` (`python docs/make_pictures.py` redraws the pictures):
 
 - `aftershock.toml`, the open, dynamic world on 6 x 12: debris falls (brown), new victims
   appear, a wall opens, a third rescuer joins late and one is recalled:
@@ -237,8 +237,8 @@ cell, made once): copy them (`info["position"].copy()`) before changing them in 
 With up to four agents each has its own keys, in `possible_agents` order: the arrows, W A S
 D, I J K L, the numpad's 8 4 2 6 (stay, with `allow_stay`: Return, E, O, numpad 5); the
 agents move together once every agent on the grid has chosen. With `--control one` the
-arrows (or W A S D) move one agent, Tab selects the next, and the others stay put (the
-session turns `allow_stay` on). The panel below the map shows each agent's last reward,
+arrows (or W A S D) move one agent (ringed in red on the map), Tab selects the next, and the
+others stay put (the session turns `allow_stay` on). The panel below the map shows each agent's last reward,
 event, return and observation (`--obs`, default `position`); `r` resets, `q` or Esc quits.
 `python -m hadq_env.play --help` lists the options.
 
@@ -246,7 +246,8 @@ event, return and observation (`--obs`, default `position`); `r` resets, `q` or 
 
 ``` python
 rescue_v0.parallel_env(scenario="experiment2", *, obs_mode="flat", view_radius=None,
-                       render_mode=None, roster="dynamic", mask_in_obs=False, **overrides)
+                       render_mode=None, roster="dynamic", mask_in_obs=False,
+                       render_legend=False, **overrides)
 rescue_v0.env(...)       # same arguments, AEC version
 rescue_v0.raw_env(...)   # same arguments, AEC version without wrappers
 ```
@@ -259,6 +260,7 @@ rescue_v0.raw_env(...)   # same arguments, AEC version without wrappers
 | `render_mode` | `None` | `None`, `"human"`, `"rgb_array"` or `"ansi"` |
 | `roster` | `"dynamic"` | `"dynamic"`: agents appear in `env.agents` when they join and leave it when they exit or are recalled; `"fixed"`: `env.agents == env.possible_agents` for the whole episode, agents off the grid are inactive (see Dynamic world) |
 | `mask_in_obs` | `False` | observations are `{"observation": ..., "action_mask": ...}` dicts and infos have no `"action_mask"` (see Observation Space) |
+| `render_legend` | `False` | `"rgb_array"` and `"human"` frames get a legend strip of 64 px below the map (see Rendering) |
 
 Every other keyword names a `Scenario` field and overrides it in the chosen scenario (e.g.
 `max_cycles=100`, `shaping=0.0`); an unknown keyword is a `TypeError` naming it. The
@@ -354,18 +356,31 @@ assert infos["H_1"]["event"] == 11 and infos["H_1"]["active"] == 0  # INACTIVE u
 - `"rgb_array"`: a `uint8` array `(R*40, W*40, 3)`, 40 px cells as in the paper's tkinter
   scene, drawn in numpy (no display needed). The paper's look (its section IV): agent types as
   squares (the first type yellow, the second green, then cyan, magenta, orange, purple, pink,
-  brown), target kinds as triangles in distinct colours (crimson, coral, purple, teal, ...),
-  joint targets (kinds with `needs >= 2`) as black circles, obstacles as black blocks, the
-  exit as a blue circle, on a white background with thin grey grid lines. Each joint circle
-  carries its kind's letter in white (`x` for the paper's joint target), so several joint
-  kinds can be told apart. Removed targets and agents that left through the exit are not
-  drawn; an agent standing on a target is drawn over it. Debris that fell during the
-  episode is drawn brown, so a person tells it from the map's black walls; targets that
-  spawned are drawn like the others; agents not on the grid are not drawn. Rubble (a
-  blocking kind) is an orange-brown hatched block with its kind's letter in white, told apart
-  from walls, debris and victims; every counted visit to a target not yet removed shows as a
-  small disc along the top of its cell, in the visitor's type colour, so the progress of a
-  joint, ordered or timed target is visible.
+  brown), target kinds as triangles, joint targets (kinds with `needs >= 2`) as black circles,
+  obstacles as black blocks, the exit as a blue circle, on a white background with thin grey
+  grid lines. Colours say who does what, so a picture reads without a legend: a kind that one
+  type clears alone is a triangle in that type's colour (when the type clears several kinds,
+  in distinct shades of it: the kind of the type's own letter, `h` for `H`, in the colour
+  itself, the others in letter order, darker steps down to half its brightness), a kind that
+  any of several types clears alone a grey triangle. Every agent carries its type letter and
+  its number (`H0` for `H_0`), every target its kind letter (in white on a joint circle, so
+  several joint kinds are told apart); the letters are a 5 x 7 pixel font drawn by the
+  renderer, the same pixels on every machine. Removed targets and
+  agents that left through the exit are not drawn; an agent standing on a target is drawn
+  over it. Debris that fell during the episode is drawn brown, so a person tells it from the
+  map's black walls; targets that spawned are drawn like the others; agents not on the grid
+  are not drawn. Rubble (a blocking kind) is an orange-brown hatched block with its kind's
+  letter in white, told apart from walls, debris and victims. Every counted visit to a
+  target not yet removed shows as a pip along the top of its cell, a disc 10 px across (8 px
+  of the visitor's type colour in a 1 px black ring), drawn over an agent standing there, so
+  the progress of a joint, ordered or timed target is visible.
+- `render_legend=True` adds a legend strip of 64 px below the map to `"rgb_array"` and
+  `"human"` frames, which are then `(R*40 + 64, W*40, 3)`: each agent type with its colour,
+  each kind with its shape and colour and who clears it (`h: H` one type, `e: H/M` any of
+  them alone, `x: H+M` together, `o: M>H` in that order, `x: 2 of H/M/D` two of them,
+  `s: H+M in 3` within 3 steps), the exit, the walls and, when the scenario lets debris
+  fall, the debris. Entries fill up to three lines; those that do not fit a narrow map are
+  left out and the last line ends with `...`. Off by default, so frames keep the shape above.
 - `"ansi"`: the text map of the current state in the legend of [docs/scenarios.md](scenarios.md):
   agents shown by their type letter, present targets by their kind letter.
 - `"human"`: the `rgb_array` frame in a pygame window at `metadata["render_fps"]` (10)
@@ -414,6 +429,7 @@ def parallel_env(
     render_mode: str | None = None,
     roster: str = "dynamic",
     mask_in_obs: bool = False,
+    render_legend: bool = False,
     **overrides: Any,
 ) -> RescueParallelEnv:
     """The rescue grid as a ParallelEnv. ``scenario`` is a preset name, a ``.toml`` path or
@@ -425,6 +441,7 @@ def parallel_env(
         render_mode=render_mode,
         roster=roster,
         mask_in_obs=mask_in_obs,
+        render_legend=render_legend,
         **overrides,
     )
 
@@ -437,6 +454,7 @@ def raw_env(
     render_mode: str | None = None,
     roster: str = "dynamic",
     mask_in_obs: bool = False,
+    render_legend: bool = False,
     **overrides: Any,
 ) -> AECEnv:
     """The AEC version with no wrappers: PettingZoo's ``parallel_to_aec`` conversion."""
@@ -447,6 +465,7 @@ def raw_env(
         render_mode=render_mode,
         roster=roster,
         mask_in_obs=mask_in_obs,
+        render_legend=render_legend,
         **overrides,
     )
     return parallel_to_aec_wrapper(par)
@@ -460,6 +479,7 @@ def env(
     render_mode: str | None = None,
     roster: str = "dynamic",
     mask_in_obs: bool = False,
+    render_legend: bool = False,
     **overrides: Any,
 ) -> AECEnv:
     """The AEC version, wrapped as PettingZoo's own envs are (order enforcing)."""
@@ -470,6 +490,7 @@ def env(
         render_mode=render_mode,
         roster=roster,
         mask_in_obs=mask_in_obs,
+        render_legend=render_legend,
         **overrides,
     )
     return wrappers.OrderEnforcingWrapper(aec)

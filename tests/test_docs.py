@@ -378,7 +378,7 @@ def test_readme_pictures_are_what_the_command_draws():
 
     pictures = load_pictures_script()
     assert (pictures.EPISODES, pictures.SEED) == (3000, 0)  # as the README's caption says
-    np.testing.assert_array_equal(iio.imread(pictures.FRAME), pictures.reset_frame())
+    np.testing.assert_array_equal(iio.imread(pictures.FRAME), pictures.reset_frame())  # no legend
     frames = pictures.greedy_frames()
     distinct = [f for i, f in enumerate(frames) if i == 0 or not np.array_equal(f, frames[i - 1])]
     np.testing.assert_array_equal(iio.imread(pictures.EPISODE, index=None), np.stack(distinct))
@@ -403,8 +403,27 @@ def test_env_card_pictures_every_example_map():
     assert [(s.name, p.name) for s, p in made.items()] == shown
     assert sorted(s.name for s in made) == sorted(p.name for p in scenarios.MAPS_DIR.glob("*.toml"))
     for source, picture in made.items():
-        assert picture.stat().st_size < 300_000
-        np.testing.assert_array_equal(iio.imread(picture), pictures.reset_frame(source), err_msg=picture.name)
+        assert iio.imread(picture).shape[0] == 40 * len(Scenario.from_toml(source).layout) + 64  # legend
+
+
+def test_every_picture_in_docs_figures_is_what_make_pictures_draws_or_a_report_output():
+    """Pixel for pixel: when this fails after a change to the renderer, run
+    ``python docs/make_pictures.py`` (the GIF is checked by the README test above)."""
+    import imageio.v3 as iio
+
+    pictures = load_pictures_script()
+    figures = ROOT / "docs" / "figures"
+    stills = pictures.still_pictures()
+    reports = set(figures.glob(pictures.REPORT_OUTPUTS))
+    assert not reports & {*stills, pictures.EPISODE}
+    assert set(figures.iterdir()) == {*stills, pictures.EPISODE, *reports}  # nothing else lives there
+    sources = "\n".join(p.read_text(encoding="utf-8") for p in (ROOT / "baselines").rglob("*.py"))
+    for report in reports:
+        assert f'"{report.name}"' in sources, f"{report.name}: no baselines report writes it"
+    assert {p.name for p in stills} >= {"experiment2.png", "aftershock.png", "level_set.png"}
+    for path, draw in stills.items():
+        assert path.stat().st_size < 20_000, f"{path.name}: {path.stat().st_size} bytes"
+        np.testing.assert_array_equal(iio.imread(path), draw(), err_msg=path.name)
 
 
 def test_readme_fresh_clone_commands():

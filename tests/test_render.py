@@ -3,6 +3,7 @@ window headless, and that pygame is loaded only by the human window."""
 
 from __future__ import annotations
 
+import string
 import subprocess
 import sys
 import textwrap
@@ -29,17 +30,37 @@ M.h.x.
 
 YELLOW = (255, 255, 0)
 GREEN = (0, 255, 0)
+CYAN = (0, 255, 255)
 BLUE = (0, 0, 255)
 BLACK = (0, 0, 0)
 WHITE = (255, 255, 255)
+RED = (255, 0, 0)
+
+
+def px(frame: np.ndarray, y: int, x: int) -> tuple[int, ...]:
+    return tuple(int(v) for v in frame[y, x])
 
 
 def centre(frame: np.ndarray, row: int, col: int) -> tuple[int, ...]:
-    return tuple(int(v) for v in frame[row * 40 + 20, col * 40 + 20])
+    return px(frame, row * 40 + 20, col * 40 + 20)
+
+
+def square_fill(frame: np.ndarray, row: int, col: int) -> tuple[int, ...]:
+    """Inside an agent's square (rows 10..35, columns 7..32 of its cell), left of its label."""
+    return px(frame, row * 40 + 13, col * 40 + 10)
+
+
+def triangle_fill(frame: np.ndarray, row: int, col: int) -> tuple[int, ...]:
+    """Inside a target's triangle, above its letter."""
+    return px(frame, row * 40 + 14, col * 40 + 20)
 
 
 def block(frame: np.ndarray, row: int, col: int) -> np.ndarray:
     return frame[row * 40 : (row + 1) * 40, col * 40 : (col + 1) * 40]
+
+
+def ink(cell: np.ndarray, colour=BLACK) -> np.ndarray:
+    return (cell == colour).all(axis=-1)
 
 
 def small_env(render_mode: str | None = "rgb_array", **kw):
@@ -68,13 +89,16 @@ def headless(monkeypatch):
         (scenarios.MAPS_DIR / "corridor.toml", (120, 280, 3)),
     ],
 )
-def test_rgb_array_shape_and_dtype(scenario, shape):
+@pytest.mark.parametrize("legend", [False, True])
+def test_rgb_array_shape_and_dtype(scenario, shape, legend):
     if isinstance(scenario, str) and "\n" in scenario:
         scenario = Scenario.from_ascii(scenario)
-    env = rescue_v0.parallel_env(scenario, render_mode="rgb_array")
+    kw = {"render_legend": True} if legend else {}  # the default: no legend
+    env = rescue_v0.parallel_env(scenario, render_mode="rgb_array", **kw)
     env.reset()
     frame = env.render()
-    assert frame.shape == shape
+    rows, cols, _ = shape
+    assert frame.shape == ((rows + 64, cols, 3) if legend else shape)
     assert frame.dtype == np.uint8
     assert frame.flags.c_contiguous
 
@@ -86,43 +110,91 @@ def test_colours_at_known_cells():
     assert centre(frame, 0, 2) == BLACK  # obstacle block
     assert block(frame, 0, 2).max() == 0  # the whole cell is black
     assert centre(frame, 0, 5) == BLUE  # exit circle
-    assert tuple(frame[0 * 40 + 2, 5 * 40 + 2]) == WHITE  # a circle, not a block
-    assert centre(frame, 0, 0) == YELLOW  # first agent type H
-    assert centre(frame, 1, 0) == GREEN  # second agent type M
-    assert tuple(frame[0 * 40 + 9, 0 * 40 + 9]) == BLACK  # the squares' outline
-    assert centre(frame, 1, 2) == (220, 20, 60) == render.TARGET_COLOURS[0]  # kind h, a triangle
-    assert tuple(frame[1 * 40 + 8, 2 * 40 + 8]) == WHITE  # above a triangle's flank: background
-    assert tuple(frame[1 * 40 + 33, 2 * 40 + 8]) == render.TARGET_COLOURS[0]  # its base is wide
-    assert centre(frame, 1, 4) == BLACK  # joint target x, a black circle ...
-    assert tuple(frame[1 * 40 + 16, 4 * 40 + 13]) == WHITE  # ... with its letter's top-left stroke
-    assert tuple(frame[1 * 40 + 20, 4 * 40 + 8]) == BLACK  # the circle's rim, left of the letter
+    assert px(frame, 0 * 40 + 2, 5 * 40 + 2) == WHITE  # a circle, not a block
+    assert square_fill(frame, 0, 0) == YELLOW  # first agent type H
+    assert square_fill(frame, 1, 0) == GREEN  # second agent type M
+    assert px(frame, 0 * 40 + 10, 0 * 40 + 7) == BLACK  # the squares' outline ...
+    assert px(frame, 0 * 40 + 9, 0 * 40 + 7) == WHITE  # ... starts below the pip strip
+    assert triangle_fill(frame, 1, 2) == YELLOW  # kind h, the one kind H clears: H's colour
+    assert px(frame, 1 * 40 + 34, 2 * 40 + 20) == BLACK  # the triangle's outline
+    assert px(frame, 1 * 40 + 8, 2 * 40 + 8) == WHITE  # above a triangle's flank: background
+    assert px(frame, 1 * 40 + 33, 2 * 40 + 8) == YELLOW  # its base is wide
+    assert px(frame, 1 * 40 + 20, 4 * 40 + 8) == BLACK  # joint target x, a black circle ...
+    assert px(frame, 1 * 40 + 16, 4 * 40 + 13) == WHITE  # ... with its letter's top-left stroke
     assert centre(frame, 2, 3) == WHITE  # free cell
-    assert tuple(frame[40, 20]) == render.GRID_COLOUR  # grid line between rows 0 and 1
-    assert tuple(frame[60, 40]) == render.GRID_COLOUR  # grid line between columns 0 and 1
-    assert tuple(frame[119, 100]) == render.GRID_COLOUR  # bottom border
+    assert px(frame, 40, 20) == render.GRID_COLOUR  # grid line between rows 0 and 1
+    assert px(frame, 60, 40) == render.GRID_COLOUR  # grid line between columns 0 and 1
+    assert px(frame, 119, 100) == render.GRID_COLOUR  # bottom border
 
 
-def test_palettes_are_distinct_for_three_types_and_many_kinds():
-    text = """
-    H.M.D..@
-    a.b.c.d.
-    ..x.....
-    """
+# 3 x 8, three types: each has its own kind (h, m, d); H also clears e; any of M and D clears
+# a alone; x is joint (two agents of H, M and D, as from_ascii derives it). Sorted, the kinds are a d e h m x.
+THREE_TYPES = """
+H.M.D..@
+h.m.d.e.
+..x..a..
+"""
+
+
+def three_types_env(**kw):
     scn = Scenario.from_ascii(
-        text,
-        target_kinds={k: TargetKind(("H",)) for k in "abcd"},
-        rewards={"find": {t: {k: 1.0 for k in "abcd"} for t in "HMD"}},
+        THREE_TYPES, target_kinds={"e": TargetKind(("H",)), "a": TargetKind(("M", "D"))}
     )
-    env = rescue_v0.parallel_env(scn, render_mode="rgb_array")
+    return rescue_v0.parallel_env(scn, render_mode="rgb_array", **kw)
+
+
+def test_a_kind_takes_a_shade_of_the_colour_of_the_type_that_clears_it():
+    env = three_types_env()
     env.reset()
     frame = env.render()
-    squares = [centre(frame, 0, c) for c in (0, 2, 4)]
-    assert squares == [YELLOW, GREEN, render.AGENT_COLOURS[2]]
-    triangles = [centre(frame, 1, c) for c in (0, 2, 4, 6)]
-    assert triangles == list(render.TARGET_COLOURS[:4])
-    assert centre(frame, 2, 2) == BLACK  # x is joint (needs=2)
-    colours = squares + triangles + [BLUE, BLACK, WHITE, render.GRID_COLOUR]
-    assert len(set(colours)) == len(colours)
+    assert [square_fill(frame, 0, c) for c in (0, 2, 4)] == [YELLOW, GREEN, CYAN]
+    assert triangle_fill(frame, 1, 0) == YELLOW  # h: H's colour itself (its own letter first)
+    assert triangle_fill(frame, 1, 6) == (128, 128, 0)  # e: H's second kind, half as bright
+    assert triangle_fill(frame, 1, 2) == GREEN  # m
+    assert triangle_fill(frame, 1, 4) == CYAN  # d: D's colour, whatever the letters' order
+    assert triangle_fill(frame, 2, 5) == render.SHARED_COLOUR == (150, 150, 150)  # a: M or D
+    assert px(frame, 2 * 40 + 20, 2 * 40 + 8) == BLACK  # x: a joint kind stays a black circle
+    world = env.world
+    assert world.kinds == ("a", "d", "e", "h", "m", "x")
+    assert [render.kind_colour(world, k) for k in range(6)] == [
+        (150, 150, 150),
+        CYAN,
+        render.shade(YELLOW, 1, 2),
+        render.shade(YELLOW, 0, 2),
+        GREEN,
+        BLACK,
+    ]
+    assert render.shade(YELLOW, 1, 2) == (128, 128, 0)
+    assert render.shade(GREEN, 1, 3) == (0, 191, 0)
+    assert render.clearing_types(world, 0) == (1, 2)
+
+
+def test_agents_and_targets_carry_their_letters():
+    env = rescue_v0.parallel_env(Scenario.from_ascii("H.H.@\nM.h.."), render_mode="rgb_array")
+    env.reset()
+    frame = env.render()
+    assert env.possible_agents == ["H_0", "H_1", "M_0"]
+    big = render.text_mask("H", 2)
+    assert big.shape == (14, 10)
+    for col, number in ((0, "0"), (2, "1")):
+        label = ink(block(frame, 0, col))[16:30, 12:28]  # letter 14 x 10, number 7 x 5 beside it
+        np.testing.assert_array_equal(label[:, :10], big)
+        np.testing.assert_array_equal(label[7:, 11:], render.text_mask(number))
+        assert not label[:7, 10:].any()
+    assert not np.array_equal(block(frame, 0, 0), block(frame, 0, 2))  # H0 and H1 differ
+    np.testing.assert_array_equal(ink(block(frame, 1, 0))[16:30, 12:22], render.text_mask("M", 2))
+    triangle = block(frame, 1, 2)  # h in black on H's yellow, low in the triangle
+    np.testing.assert_array_equal(ink(triangle)[19:33, 15:25], render.text_mask("h", 2))
+    assert triangle_fill(frame, 1, 2) == YELLOW
+
+
+def test_text_mask_spaces_letters_by_one_column():
+    mask = render.text_mask("H+1", 1)
+    assert mask.shape == (7, 17)
+    assert not mask[:, 5].any()
+    assert not mask[:, 11].any()
+    np.testing.assert_array_equal(mask[:, 6:11], render.text_mask("+"))
+    assert render.text_mask("ab", 3).shape == (21, 33)
 
 
 def test_joint_kinds_are_told_apart_by_their_letter():
@@ -160,11 +232,13 @@ def test_joint_kinds_are_told_apart_by_their_letter():
     assert render.kind_colour(env.world, 0) == render.kind_colour(env.world, 1) == BLACK
 
 
-def test_every_kind_letter_has_its_own_glyph():
-    masks = {letter: render.glyph_mask(letter).tobytes() for letter in "abcdefghijklmnopqrstuvwxyz"}
-    assert len(set(masks.values())) == 26
-    with pytest.raises(ValueError, match="no glyph for 'H'"):
-        render.glyph_mask("H")
+def test_every_character_of_the_font_has_its_own_glyph():
+    chars = string.ascii_letters + string.digits + " :+/>-.,()"
+    masks = {ch: render.text_mask(ch).tobytes() for ch in chars}
+    assert len(set(masks.values())) == len(chars)
+    assert render.glyph_mask("x").shape == (40, 40)
+    with pytest.raises(ValueError, match="no glyph for '\\?'"):
+        render.text_mask("a?")
 
 
 def test_removed_target_is_not_drawn():
@@ -174,7 +248,7 @@ def test_removed_target_is_not_drawn():
     for action in (RIGHT, DOWN, RIGHT):  # H walks onto h and clears it
         _, _, _, _, infos = env.step({"H_0": action, "M_0": STAY})
     assert int(infos["H_0"]["event"]) == 5  # CLEAR
-    assert centre(env.render(), 1, 2) == YELLOW  # H stands there now
+    assert square_fill(env.render(), 1, 2) == YELLOW  # H stands there now
     env.step({"H_0": DOWN, "M_0": STAY})
     np.testing.assert_array_equal(block(env.render(), 1, 2), empty)
 
@@ -184,20 +258,21 @@ def test_partially_helped_target_stays_drawn():
     env.reset()
     for h_action, m_action in ((STAY, RIGHT), (STAY, RIGHT), (STAY, DOWN)):  # M helps h, moves on
         env.step({"H_0": h_action, "M_0": m_action})
-    assert centre(env.render(), 1, 2) == render.TARGET_COLOURS[0]
+    assert triangle_fill(env.render(), 1, 2) == YELLOW
 
 
 def test_exited_agent_disappears():
     env = rescue_v0.parallel_env(Scenario.from_ascii(".H@\nM..\n"), render_mode="rgb_array")
     env.reset()
     h_colour = render.AGENT_COLOURS[0]
-    assert (env.render() == h_colour).all(axis=-1).sum() == 20 * 20  # H's square, inside its outline
+    label = render.text_mask("H", 2).sum() + render.text_mask("0").sum()
+    assert (env.render() == h_colour).all(axis=-1).sum() == 22 * 22 - label  # inside the outline
     _, _, terms, _, _ = env.step({"H_0": RIGHT, "M_0": UP})
     assert terms["H_0"]
     frame = env.render()
     assert centre(frame, 0, 2) == BLUE
     assert not (frame == h_colour).all(axis=-1).any()
-    assert centre(frame, 0, 0) == GREEN
+    assert square_fill(frame, 0, 0) == GREEN
 
 
 def test_frames_do_not_alias_the_cached_background():
@@ -303,7 +378,7 @@ def test_pygame_is_not_imported_by_the_package_or_headless_rendering():
         from hadq_env import rescue_v0
         assert "pygame" not in sys.modules, "import hadq_env loaded pygame"
         for mode in ("rgb_array", "ansi"):
-            env = rescue_v0.parallel_env(render_mode=mode)
+            env = rescue_v0.parallel_env(render_mode=mode, render_legend=True)
             env.reset()
             env.step({a: 3 for a in env.agents})
             env.render()
@@ -341,3 +416,180 @@ def test_rubble_is_hatched_brown_with_its_letter_and_progress_pips_show_counted_
     assert env.core_state.visitors == [1]
     assert tuple(after[4, 4]) == render.agent_colour(0)  # one pip, M's colour (first type)
     assert tuple(after[4, 11]) == tuple(before[4, 11])  # no second pip
+
+
+def test_a_counted_visit_shows_as_a_pip_ten_pixels_across() -> None:
+    scn = Scenario.from_ascii("H..x.\n.M..@\n", allow_stay=True, shaping=0.0)  # x: needs H and M
+    env = rescue_v0.parallel_env(scn, render_mode="rgb_array")
+    env.reset(seed=0)
+    for _ in range(3):
+        env.step({"H_0": RIGHT, "M_0": STAY})  # H stands on x: one counted visit of two
+    assert env.core_state.visitors == [1]
+    cell = block(env.render(), 0, 3)
+    assert ink(cell, YELLOW)[:10].sum() == 52  # H's colour in the top strip: 8 px across
+    assert ink(cell, YELLOW)[6, 2:10].all()
+    assert ink(cell, YELLOW)[2:10, 6].all()
+    for y, x in ((1, 5), (10, 5), (5, 1), (5, 10)):  # its black ring: 10 px across
+        assert px(cell, y, x) == BLACK
+    assert px(cell, 0, 5) == px(cell, 5, 0) == render.GRID_COLOUR
+    assert px(cell, 11, 5) == px(cell, 5, 11) == WHITE
+    assert render.PIP_DIAMETER == 10
+    assert square_fill(env.render(), 0, 3) == YELLOW  # H, drawn under its pip
+
+
+def test_legend_strip_below_the_map() -> None:
+    env = three_types_env(render_legend=True)
+    env.reset()
+    frame = env.render()
+    assert render.LEGEND_HEIGHT == 64
+    assert frame.shape == (3 * 40 + 64, 8 * 40, 3)
+    plain = three_types_env()
+    plain.reset()
+    np.testing.assert_array_equal(frame[:120], plain.render())  # the map is the same
+    assert render.legend_items(env.world) == [
+        "H",
+        "M",
+        "D",
+        "a: M/D",
+        "d: D",
+        "e: H",
+        "h: H",
+        "m: M",
+        "x: 2 of H/M/D",
+        "exit",
+    ]  # no walls on this map, no debris in this scenario
+    strip = frame[120:]
+    assert (strip[0] == render.GRID_COLOUR).all()
+    # The first entry: H's square swatch (16 px at column 6, row 4) and its letter beside it.
+    assert px(strip, 4 + 8, 6 + 8) == YELLOW
+    assert px(strip, 4, 6) == BLACK  # its outline
+    np.testing.assert_array_equal(ink(strip)[5:19, 26:36], render.text_mask("H", 2))
+    colours = {tuple(int(v) for v in p) for p in strip.reshape(-1, 3)}
+    kinds = {render.kind_colour(env.world, k) for k in range(len(env.world.kinds))}
+    assert kinds | {YELLOW, GREEN, CYAN, BLUE} <= colours
+    assert render.OBSTACLE_COLOUR == BLACK
+    assert render.DEBRIS_COLOUR not in colours
+
+
+def test_legend_names_walls_debris_and_every_rule_of_clearing() -> None:
+    scn = Scenario.from_toml(scenarios.MAPS_DIR / "aftershock.toml")
+    world = rescue_v0.parallel_env(scn).world
+    assert render.legend_items(world) == ["H", "M", "h: H", "m: M", "x: H+M", "exit", "wall", "debris"]
+    text = "MH.o.s.@\nDHr.t.q.\n"
+    kinds = {
+        "o": TargetKind(("M", "H"), order=("M", "H")),
+        "s": TargetKind(("H", "M"), needs=2, within=3),
+        "r": TargetKind(("M",), blocking=True),
+        "t": TargetKind(("H", "M", "D"), needs=2),
+        "q": TargetKind(("H",), needs=2),
+    }
+    world = rescue_v0.parallel_env(Scenario.from_ascii(text, target_kinds=kinds)).world
+    assert world.types == ("M", "H", "D")  # the legend names types in this order
+    assert render.legend_items(world)[3:] == [
+        "o: M>H",
+        "q: 2 of H",
+        "r: M",
+        "s: M+H in 3",
+        "t: 2 of M/H/D",
+        "exit",
+    ]
+
+
+def test_legend_on_a_narrow_map_ends_with_dots() -> None:
+    env = three_types_env(render_legend=True, max_cycles=10)
+    narrow = rescue_v0.parallel_env(
+        Scenario.from_ascii("H.a\nMx@\n", target_kinds={"a": TargetKind(("H", "M"))}),
+        render_mode="rgb_array",
+        render_legend=True,
+    )
+    narrow.reset()
+    frame = narrow.render()
+    assert frame.shape == (80 + 64, 120, 3)
+    assert len(render.legend_items(narrow.world)) == 5  # H, M, a: H/M, x: H+M, exit
+    dots = render.text_mask("...", 2)
+    found = [
+        (y, x)
+        for y in range(80, 144 - 14)
+        for x in range(120 - dots.shape[1])
+        if np.array_equal(ink(frame[y : y + 14, x : x + dots.shape[1]]), dots)
+    ]
+    assert len(found) == 1
+    assert found[0][0] >= 80 + 40
+    assert env.render_legend
+
+
+def test_render_legend_must_be_a_bool() -> None:
+    with pytest.raises(ValueError, match="render_legend must be True or False, got 'yes'"):
+        rescue_v0.parallel_env(render_legend="yes")
+    aec = rescue_v0.env(render_mode="rgb_array", render_legend=True)
+    aec.reset()
+    assert aec.render().shape == (464, 400, 3)
+    assert rescue_v0.raw_env(render_legend=True).unwrapped.render_legend is True
+
+
+def test_env_card_documents_the_legend_height() -> None:
+    card = rescue_v0.__doc__ or ""
+    assert f"a legend strip of {render.LEGEND_HEIGHT} px below the map" in card
+    assert f"`(R*40 + {render.LEGEND_HEIGHT}, W*40, 3)`" in card
+
+
+@pytest.mark.usefixtures("headless")
+def test_human_window_shows_the_legend() -> None:
+    import pygame
+
+    env = rescue_v0.parallel_env(Scenario.from_ascii(SMALL_MAP), render_mode="human", render_legend=True)
+    env.reset()
+    assert pygame.display.get_surface().get_size() == (240, 120 + 64)
+    shown = pygame.surfarray.array3d(pygame.display.get_surface()).transpose(1, 0, 2)
+    np.testing.assert_array_equal(shown, render.rgb_array(env.world, env.core_state, legend=True))
+    env.close()
+
+
+def test_selected_agent_is_ringed_in_red() -> None:
+    env = small_env()
+    env.reset()
+    world, state = env.world, env.core_state
+    plain = render.rgb_array(world, state)
+    ringed = render.rgb_array(world, state, selected=1)  # M_0 at (1, 0)
+    changed = (plain != ringed).any(axis=-1)
+    assert changed[40:80, 0:40].sum() == 38 * 38 - 32 * 32  # a ring 3 px wide inside the cell
+    assert not changed[:40].any()
+    assert not changed[80:].any()
+    assert not changed[:, 40:].any()
+    assert px(ringed, 41, 20) == px(ringed, 78, 1) == RED
+    assert px(ringed, 44, 20) == px(plain, 44, 20)
+    with pytest.raises(ValueError, match=r"selected=2 is no agent index \(0..1\)"):
+        render.rgb_array(world, state, selected=2)
+
+
+@pytest.mark.usefixtures("headless")
+def test_play_one_at_a_time_rings_the_selected_agent() -> None:
+    import pygame
+
+    from hadq_env import play
+
+    game = play.Play(small_env(), control="one")
+    screen = play.Screen(game)
+
+    def ring_at(row: int, col: int) -> bool:
+        screen.draw(game)
+        shown = pygame.surfarray.array3d(pygame.display.get_surface()).transpose(1, 0, 2)
+        return px(shown, row * 40 + 2, col * 40 + 20) == RED
+
+    try:
+        assert game.selected == "H_0"
+        assert ring_at(0, 0)
+        assert not ring_at(1, 0)
+        game.press(pygame.K_TAB)
+        assert game.selected == "M_0"
+        assert ring_at(1, 0)
+        assert not ring_at(0, 0)
+        game.press(pygame.K_DOWN)  # M moves to (2, 0): the ring goes with it
+        assert ring_at(2, 0)
+        assert not ring_at(1, 0)
+        each = play.Play(small_env(), control="each")
+        screen.draw(each)
+        shown = pygame.surfarray.array3d(pygame.display.get_surface()).transpose(1, 0, 2)
+        np.testing.assert_array_equal(shown[:120, :240], each.env.render())  # no ring
+    finally:
+        pygame.display.quit()
