@@ -10,13 +10,15 @@ clears several kinds), a kind any of several types clears alone a grey triangle;
 agent carries its type letter and index (``H0``), every target its kind letter. Letters
 come from a 5 x 7 pixel font in this module, so frames are the same pixels everywhere.
 
-A frame is drawn in layers, bottom to top (:data:`LAYERS`): the static background
-(grid, walls, exit; drawn once per :class:`~hadq_env.core.World` and cached), obstacles
-changed during the episode, targets, agents, the progress pips of counted visits. A layer
-is a function ``(world, state, art, map_view) -> None`` that paints one 40 x 40 cell view
-at a time with :func:`_stamp`; add one by writing it and putting it in :data:`LAYERS`.
-With ``legend=True`` a strip of :data:`LEGEND_HEIGHT` px below the map names every type
-and kind and who clears it (see :func:`legend_items`).
+A frame is drawn in layers, bottom to top: the static background (grid, walls, exit; drawn
+once per :class:`~hadq_env.core.World` and cached with the world's sprites in ``_Art``),
+then :data:`LAYERS`: obstacles changed during the episode, targets, agents, the ring of the
+selected agent, the progress pips of counted visits. A layer is a function of a
+:class:`Scene` (world, state, art, the map part of the frame) that paints cells with
+``Scene.stamp``; add one by writing it and putting it in :data:`LAYERS` at its height (a
+static one belongs in ``_background``). With ``legend=True`` a strip of
+:data:`LEGEND_HEIGHT` px below the map names every type and kind and who clears it (see
+:func:`legend_items`).
 """
 
 from __future__ import annotations
@@ -45,9 +47,11 @@ __all__ = [
     "PIP_DIAMETER",
     "SELECTED_COLOUR",
     "SHARED_COLOUR",
+    "Scene",
     "Window",
     "agent_colour",
     "ansi",
+    "clearing_types",
     "glyph_mask",
     "kind_colour",
     "legend_items",
