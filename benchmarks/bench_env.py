@@ -84,8 +84,18 @@ RATIOS = [
         0.5,
     ),
     ("ParallelEnv 64 agents / 2 agents, agent-steps", "agents_parallel_64", "agents_parallel_2", 1.0),
-    ("RescueVectorEnv 4096 level_set / experiment2", "world_vector_level_set", "world_vector_experiment2", 0.5),
-    ("RescueVectorEnv 4096 aftershock / experiment2", "world_vector_aftershock", "world_vector_experiment2", 0.1),
+    (
+        "RescueVectorEnv 4096 level_set / experiment2",
+        "world_vector_level_set",
+        "world_vector_experiment2",
+        0.5,
+    ),
+    (
+        "RescueVectorEnv 4096 aftershock / experiment2",
+        "world_vector_aftershock",
+        "world_vector_experiment2",
+        0.1,
+    ),
     ("ParallelEnv level_set / experiment2", "world_parallel_level_set", "world_parallel_experiment2", 0.7),
     ("ParallelEnv aftershock / experiment2", "world_parallel_aftershock", "world_parallel_experiment2", 0.25),
 ]

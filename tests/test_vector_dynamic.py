@@ -12,11 +12,11 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from hypothesis import assume
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from test_vector import scenario_batches
 
-from hadq_env import Event, Scenario, TargetKind
+from hadq_env import Event, Scenario, TargetKind, rescue_v0
 from hadq_env.vector import RescueVectorEnv
 
 EVENT_KINDS = ("spawn", "debris", "open", "join", "leave")
@@ -130,3 +130,42 @@ def test_events_joins_and_recalls_in_the_batch_arrays() -> None:
     assert not trunc.any()
     assert vec.active[0].tolist() == [True, False, True]
     assert infos["event"][1].tolist() == infos["event"][0].tolist()  # no randomness involved
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
+@given(batch=scenario_batches(), seed=st.integers(0, 2**31), action_seed=st.integers(0, 2**32 - 1))
+def test_batched_debris_eligibility_is_the_cores(
+    batch: tuple[list[Scenario], bool], seed: int, action_seed: int
+) -> None:
+    """Where random debris may fall, for every env of a batch at once (the local test and
+    the pieces of the grid without each narrow cell), equals the core's rule (one
+    depth-first search per agent), step after step of random moves."""
+    from hadq_env import core
+    from hadq_env.vector import debris, world_events
+
+    never = {"kind": "debris", "rate": 0.0, "count": 1}  # eligibility is asked, nothing falls
+    scns = [s.replace(events=(never,)) for s in batch[0]]
+    n_envs = len(scns)
+    vec = RescueVectorEnv(scns, n_envs, seed=seed)
+    envs = [rescue_v0.parallel_env(s, obs_mode="position") for s in scns]
+    for e, par in enumerate(envs):
+        par.reset(seed=seed + e)
+    vec.reset()
+    b = vec._batch
+    every = np.arange(n_envs)
+    rng = np.random.default_rng(action_seed)
+    for _ in range(12):
+        got = debris.debris_eligible(b, every, world_events.spawn_eligible(b, every))
+        for e, par in enumerate(envs):
+            if par.agents:
+                expected = core.debris_eligible(par.world, par.core_state)
+                assert np.flatnonzero(got[e]).tolist() == expected, f"env {e}"
+        actions = rng.integers(0, vec.n_actions, (n_envs, vec.n_agents))
+        vec.step(actions)
+        for e, par in enumerate(envs):
+            if not par.agents:
+                par.reset()
+            else:
+                par.step(
+                    {a: int(actions[e, i]) for i, a in enumerate(par.possible_agents) if a in par.agents}
+                )

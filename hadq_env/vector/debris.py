@@ -10,7 +10,7 @@ around a cell join all its walkable neighbours up, down, left and right into one
 it, any path through the cell can go round it instead. Only the cells that fail this test
 (narrow passages, and cells next to the exit, where paths may end) are checked exactly, all
 of them at once: each such (environment, cell) pair labels the pieces of its grid without
-that cell by min-label propagation, and the cell is refused if some agent's piece then lacks
+that cell (``scipy.ndimage.label``), and the cell is refused if some agent's piece then lacks
 a wanted cell, or the exit, that its piece held before.
 """
 
@@ -19,6 +19,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 import numpy as np
+from scipy import ndimage
 
 from hadq_env import core
 
@@ -135,30 +136,17 @@ def debris_eligible(b: Batch, envs: np.ndarray, candidates: np.ndarray) -> np.nd
 
 
 def _pieces(walk: np.ndarray, rows: int, cols: int) -> np.ndarray:
-    """``(K, cells)`` labels of the pieces of ``K`` grids (walkable masks ``(K, cells)``):
-    each walkable cell gets the smallest cell index of its piece; unwalkable cells get
-    their own negative label, so that they share no piece."""
+    """``(K, cells)`` labels of the pieces of ``K`` grids (walkable masks ``(K, cells)``),
+    all labelled at once by ``scipy.ndimage.label`` (4-connected within each grid); cells
+    that are not walkable get their own negative label, so that they share no piece."""
     k, n_cells = walk.shape
-    big = np.int64(n_cells)
-    label = np.where(walk, np.arange(n_cells, dtype=np.int64)[None, :], big).reshape(k, rows, cols)
-    grid = walk.reshape(k, rows, cols)
-    while True:
-        new = label.copy()
-        np.minimum(new[:, 1:, :], label[:, :-1, :], out=new[:, 1:, :])
-        np.minimum(new[:, :-1, :], label[:, 1:, :], out=new[:, :-1, :])
-        np.minimum(new[:, :, 1:], label[:, :, :-1], out=new[:, :, 1:])
-        np.minimum(new[:, :, :-1], label[:, :, 1:], out=new[:, :, :-1])
-        new = np.where(grid, new, big)
-        # Pointer jumping: a cell's label is a cell of its piece, whose label may be smaller.
-        flat = new.reshape(k, n_cells)
-        jumped = np.take_along_axis(flat, np.minimum(flat, n_cells - 1), axis=1)
-        flat = np.where(flat < big, np.minimum(flat, jumped), big)
-        new = flat.reshape(k, rows, cols)
-        if np.array_equal(new, label):
-            break
-        label = new
-    out = label.reshape(k, n_cells)
-    return np.where(walk, out, -1 - np.arange(n_cells, dtype=np.int64)[None, :])
+    label, _ = ndimage.label(walk.reshape(k, rows, cols), structure=_IN_ONE_GRID)
+    return np.where(walk, label.reshape(k, n_cells), -1 - np.arange(n_cells, dtype=np.int64)[None, :])
+
+
+# 4-neighbours within one grid of a (grid, row, col) stack, never across grids.
+_IN_ONE_GRID = np.zeros((3, 3, 3), bool)
+_IN_ONE_GRID[1] = [[False, True, False], [True, True, True], [False, True, False]]
 
 
 def _core_eligible(b: Batch, e: int, candidates: np.ndarray) -> np.ndarray:

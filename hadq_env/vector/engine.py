@@ -16,15 +16,13 @@ contiguous rows; target arrays are ``(num_envs, slots + 1)``, the last slot neve
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 from gymnasium.utils import seeding
 
 from hadq_env import core
 from hadq_env.core import Event
 from hadq_env.vector import world_events
-from hadq_env.vector.tables import LayoutRows, Tables, layout_rows
+from hadq_env.vector.tables import LayoutBank, Tables
 
 __all__ = ["Batch"]
 
@@ -38,7 +36,6 @@ _VISIT = np.array(Event.VISIT, np.int8)
 _EXIT = np.array(Event.EXIT, np.int8)
 _INACTIVE = np.array(Event.INACTIVE, np.int8)
 _ZERO = np.array(0, np.int64)
-_LAYOUT_ROWS_KEPT = 1024  # layouts kept compiled, shared by the envs of a batch
 
 
 class Batch:
@@ -51,7 +48,6 @@ class Batch:
         n, e, t1 = tb.n_agents, len(tb.env_scenario), tb.n_slots + 1
         self.num_envs = e
         self.rngs: list[np.random.Generator | None] = [None] * e
-        self._rows: dict[tuple[int, Any], LayoutRows] = {}
         env_scn = tb.env_scenario
         # Per-env constants.
         self.env_cell = np.arange(e, dtype=np.int64)[None, :] * tb.n_cells  # (1, E)
@@ -96,13 +92,17 @@ class Batch:
         self.version = 0  # counts changes of obstacles, for the observation cache
         # Resets: which scenarios draw their episodes, the fixed layouts' rows.
         self._draws = tb.per_episode | (np.asarray([len(w.events) for w in tb.worlds]) > 0)
-        fixed_rows = [layout_rows(tb, s, w) for s, w in enumerate(tb.worlds)]
-        self._fixed_present = np.stack([r.present for r in fixed_rows])
-        self._env_rows: list[LayoutRows | None] = [fixed_rows[s] for s in env_scn.tolist()]
-        for name in ("target_cell", "target_kind"):
-            getattr(self, name)[:] = np.stack([getattr(r, name) for r in fixed_rows])[env_scn]
-        self.cell_slot[:] = np.stack([r.cell_slot for r in fixed_rows])[env_scn].reshape(-1)
-        self.obstacle[:] = np.stack([r.obstacle for r in fixed_rows])[env_scn].reshape(-1)
+        self._bank = LayoutBank(tb)
+        fixed = self._bank.fixed
+        self._fixed_present = self._bank.present[fixed]
+        self._fixed_cell_present = np.take_along_axis(self._fixed_present, self._bank.cell_slot[fixed], 1)
+        # Whether a reset has more to do than replay fixed layouts (draws, rubble, windows, joiners).
+        self._any_draws = bool(self._draws[env_scn].any()) or tb.has_rubble or tb.has_within
+        self._any_draws |= tb.n_map_agents < n
+        self._single = len(tb.scenarios) == 1
+        self._env_layout = fixed[env_scn]  # per env: its layout's index in the bank
+        self.cell_mask = np.zeros(e * tb.n_cells, np.int64)  # per env-cell: the action mask, 8 int8 packed
+        self._bank.copy_to(self, np.arange(e), self._env_layout)
         self._on_map = (np.arange(n) < tb.n_map_agents)[:, None]
         self._reset_events = np.where(self._on_map, Event.NONE, Event.INACTIVE).astype(np.int8)
         self._remake_lookups(np.arange(e))
@@ -121,22 +121,22 @@ class Batch:
 
     # ------------------------------------------------------------------ episodes
 
-    def reset_envs(self, envs: np.ndarray, seed: int | None) -> None:
-        """Start a new episode in each env of ``envs`` (indices). An env whose scenario has
-        world events or per-episode layouts draws its episode from its generator, as
+    def reset_envs(self, mask: np.ndarray, seed: int | None) -> None:
+        """Start a new episode in each env of ``mask``. An env whose scenario has world
+        events or per-episode layouts draws its episode from its generator, as
         :func:`hadq_env.core.draw_episode` says (layout, then event entropy): env ``e``'s
         generator is ``seeding.np_random(seed + e)`` when ``seed`` is given (or at its first
         episode, from the constructor's seed or fresh entropy), else it goes on. Other envs
         replay their fixed layout, which draws nothing that could matter."""
+        if not self._any_draws:
+            self._replay(mask)
+            return
         tb = self.tables
-        scn_of = tb.env_scenario[envs]
-        drawn = envs[self._draws[scn_of]]
-        fixed = envs[~self._draws[scn_of]]
-        if len(fixed):
-            s = tb.env_scenario[fixed]
-            self.present[fixed] = self._fixed_present[s]
-        new_layout = []
-        for e in drawn.tolist():  # the episode generators and layouts: per resetting env
+        envs = mask.nonzero()[0]
+        ids = self._env_layout[envs]  # a copy: the fixed envs keep their layout
+        drawn = self._draws[tb.env_scenario[envs]].nonzero()[0]
+        for j in drawn.tolist():  # the episode generators and layouts: per resetting env
+            e = int(envs[j])
             if seed is not None or self.rngs[e] is None:
                 base = seed if seed is not None else self.seed
                 self.rngs[e], _ = seeding.np_random(None if base is None else base + e)
@@ -146,35 +146,38 @@ class Batch:
             scn = tb.scenarios[s]
             index, entropy = core.draw_episode(scn, rng)
             world = tb.worlds[s] if index < 0 else core.world_at(scn, index)
-            if self._start(e, s, world, entropy):
-                new_layout.append(e)
+            ids[j] = self._bank.index(s, world)
+            if world.events:
+                assert self.uniforms is not None
+                self.uniforms[e, : len(world.events)] = core.event_stream(world, entropy)
+        self._bank.copy_to(self, envs, ids)
+        self._env_layout[envs] = ids
         self._reset_common(envs)
-        if new_layout:
-            self._remake_lookups(np.array(new_layout, np.int64))
+        if len(drawn):
+            self._remake_lookups(envs[drawn])
 
-    def _start(self, e: int, s: int, world: core.World, entropy: int) -> bool:
-        """Env ``e``'s layout rows and event stream; whether its layout changed."""
-        tb = self.tables
-        key = (s, world)
-        rows = self._rows.get(key)
-        if rows is None:
-            if len(self._rows) >= _LAYOUT_ROWS_KEPT:
-                self._rows.pop(next(iter(self._rows)))
-            rows = self._rows[key] = layout_rows(tb, s, world)
-        self.present[e] = rows.present
-        if self.uniforms is not None and world.events:
-            self.uniforms[e, : len(world.events)] = core.event_stream(world, entropy)
-        cells = slice(e * tb.n_cells, (e + 1) * tb.n_cells)
-        if tb.per_env_obstacles:
-            self.obstacle[cells] = rows.obstacle
-        if self._env_rows[e] is rows and not world.events:
-            return False
-        self._env_rows[e] = rows
-        self.layout[e] = rows.layout_index
-        self.target_cell[e] = rows.target_cell
-        self.target_kind[e] = rows.target_kind
-        self.cell_slot[cells] = rows.cell_slot
-        return True
+    def _replay(self, m: np.ndarray) -> None:
+        """:meth:`reset_envs` of a batch whose envs all replay their fixed layout, without
+        world events (the common case, so a fast path): agent-major arrays by masked
+        copies along their rows, env-major ones by the indices of the envs that reset."""
+        np.copyto(self.pos, self.tables.starts[:, None], where=m)
+        self.active |= m
+        self.on_grid |= m
+        np.copyto(self.exited, False, where=m)
+        np.copyto(self.events, _ZERO, where=m)  # Event.NONE
+        np.putmask(self.t, m, _ZERO)
+        e = m.nonzero()[0]
+        if self._single:
+            self.present[e] = self._fixed_present[0]
+            self.cell_present.reshape(self.num_envs, -1)[e] = self._fixed_cell_present[0]
+        else:
+            s = self.tables.env_scenario[e]
+            self.present[e] = self._fixed_present[s]
+            self.cell_present.reshape(self.num_envs, -1)[e] = self._fixed_cell_present[s]
+        self.visitors[e] = False
+        self.helpers[e] = False
+        self.vcount[e] = 0
+        self.needs_reset[e] = False
 
     def _reset_common(self, envs: np.ndarray) -> None:
         """What every reset does alike, for the envs ``envs`` (indices), after their rows."""
@@ -209,6 +212,24 @@ class Batch:
             mask = np.zeros(self.num_envs, bool)
             mask[envs] = True
             world_events.apply(self, mask, rewards, Event.NONE)
+
+    def refresh_masks(self, env: np.ndarray, cell: np.ndarray) -> None:
+        """After debris fell on, or an obstacle opened at, ``cell`` of ``env`` (pairs): the
+        action masks of that cell and the cells next to it."""
+        tb = self.tables
+        a = tb.n_actions
+        geo = tb.geo_next.reshape(tb.n_cells, a)
+        near = np.concatenate([cell[:, None], geo[cell, :4]], axis=1)  # (P, 5), -1 off the grid
+        env5 = np.repeat(env, 5)
+        near = near.reshape(-1)
+        keep = near >= 0
+        env5, near = env5[keep], near[keep]
+        dest = geo[near]  # (Q, A)
+        inside = dest >= 0
+        walled = self.obstacle[np.where(inside, dest, 0) + env5[:, None] * tb.n_cells]
+        masks = np.zeros((len(near), 8), np.int8)
+        masks[:, :a] = inside & ~walled
+        self.cell_mask[env5 * tb.n_cells + near] = masks.view(np.int64).reshape(-1)
 
     def _remake_lookups(self, envs: np.ndarray) -> None:
         """Per (env, slot, agent): counts and pays, per (env, slot): needs, for ``envs``."""
@@ -303,9 +324,7 @@ class Batch:
         # Phase 8. The end of the step.
         terminated, truncated = self.end_of_step(on_exit, recalled, resetting)
         if _any(resetting):
-            ended = resetting.nonzero()[0]
-            self.reset_envs(ended, None)
-            rewards[:, ended] = 0.0
+            self.reset_envs(resetting, None)
         return rewards, terminated, truncated
 
     def intents(
@@ -433,78 +452,89 @@ class Batch:
 
         Only rubble is visited by several agents in one step (a cell takes one mover); its
         visits go in rounds, the ``r``-th visitor of every target in round ``r``."""
-        tb = self.tables
-        n, n_envs, t1 = tb.n_agents, self.num_envs, tb.n_slots + 1
         flat = hit.reshape(-1).nonzero()[0]
         slot = self.cell_slot[here.reshape(-1)[flat]]
-        if workers is not None:
-            w_flat = workers.reshape(-1).nonzero()[0]
-            flat = np.concatenate([flat, w_flat])
-            slot = np.concatenate([slot, self._work_slot.reshape(-1)[w_flat]])
+        if workers is None:
+            return self._visit_round(flat, slot, act, events, first=True)
+        w_flat = workers.reshape(-1).nonzero()[0]
+        flat = np.concatenate([flat, w_flat])
+        slot = np.concatenate([slot, self._work_slot.reshape(-1)[w_flat]])
+        et = self.env_of[flat] * (self.tables.n_slots + 1) + slot
+        order = np.lexsort((self.agent_of[flat], et))
+        et_sorted = et[order]
+        start = np.r_[True, et_sorted[1:] != et_sorted[:-1]]
+        rank = np.arange(len(order)) - np.maximum.accumulate(np.where(start, np.arange(len(order)), 0))
+        paid: list[tuple[np.ndarray, np.ndarray]] = []
+        extra: np.ndarray | None = None
+        for r in range(int(rank.max()) + 1):
+            sel = order[rank == r]
+            r_paid, r_extra = self._visit_round(flat[sel], slot[sel], act, events, first=r == 0)
+            if r_paid is not None:
+                paid.append(r_paid)
+            if r_extra is not None:
+                extra = r_extra if extra is None else extra + r_extra
+        if not paid:
+            return None, extra
+        return (np.concatenate([p[0] for p in paid]), np.concatenate([p[1] for p in paid])), extra
+
+    def _visit_round(
+        self, flat: np.ndarray, slot: np.ndarray, act: np.ndarray, events: np.ndarray, first: bool
+    ) -> tuple[tuple[np.ndarray, np.ndarray] | None, np.ndarray | None]:
+        """Visits of the agents ``flat`` (``agent * num_envs + env``) to present slots
+        ``slot``, at most one per target (``first``: the targets are known present)."""
+        tb = self.tables
+        n, t1 = tb.n_agents, tb.n_slots + 1
         hi, he = self.agent_of[flat], self.env_of[flat]
         et = he * t1 + slot
-        rounds = [np.arange(len(flat))]
-        if workers is not None:  # several visitors per target: in agent order, round by round
-            order = np.lexsort((hi, et))
-            et_sorted = et[order]
-            start = np.r_[True, et_sorted[1:] != et_sorted[:-1]]
-            group_start = np.maximum.accumulate(np.where(start, np.arange(len(order)), 0))
-            rank = np.arange(len(order)) - group_start
-            rounds = [order[rank == r] for r in range(int(rank.max()) + 1)]
-        paid_idx: list[np.ndarray] = []
-        paid_val: list[np.ndarray] = []
-        extra: np.ndarray | None = None
-        present = self.present.reshape(-1)
+        seen = et * n + hi  # into visitors, helpers, counts_at and find_at: (env, target, agent)
+        counts = self.counts_at[seen]
         visitors = self.visitors.reshape(-1)
-        helpers = self.helpers.reshape(-1)
+        new_visit = counts & ~visitors[seen]
+        partial = ~counts
+        if not first:  # rubble removed by an earlier visitor leaves the others as they are
+            live = self.present.reshape(-1)[et]
+            new_visit &= live
+            partial &= live
         vcount = self.vcount.reshape(-1)
-        for sel in rounds:
-            r_flat, r_hi, r_he, r_et = flat[sel], hi[sel], he[sel], et[sel]
-            live = present[r_et]  # rubble removed by an earlier visitor leaves the others as they are
-            seen = r_et * n + r_hi
-            counts = self.counts_at[seen] & live
-            new_visit = counts & ~visitors[seen]
-            if tb.has_order:
-                kind = self.target_kind.reshape(-1)[r_et]
-                next_type = tb.order[kind, vcount[r_et]]
-                new_visit &= (next_type < 0) | (next_type == tb.agent_type[r_hi])
-            partial = ~self.counts_at[seen] & live
-            if tb.partial_once:
-                partial &= ~helpers[seen]
-            if not (_any(new_visit) or _any(partial)):
-                continue  # only repeated visits: nothing changes, nothing is paid
-            if tb.has_within:
-                kind = self.target_kind.reshape(-1)[r_et]
-                opens = new_visit & (vcount[r_et] == 0) & (tb.within[kind] > 0)
-                self.deadline.reshape(-1)[r_et[opens]] = self.t[r_he[opens]] + 1 + tb.within[kind[opens]]
-            visitors[seen[new_visit]] = True
-            vcount[r_et[new_visit]] += 1  # distinct targets in a round: each at most once
-            needs = self.needs_at[r_et]
-            cleared = new_visit & (vcount[r_et] >= needs)
-            if _any(cleared):
-                self._remove(r_et[cleared], r_he[cleared])
-            visit = new_visit & ~cleared
-            helpers[seen[partial]] = True
-            code = np.where(cleared, _CLEAR, np.where(visit, _VISIT, _PARTIAL))
-            touched = new_visit | partial
-            events.reshape(-1)[r_flat[touched]] = code[touched]
-            paid = cleared | partial
-            if tb.visit_pays:
-                paid |= visit
-            paid_idx.append(r_flat[paid])
-            paid_val.append(self.find_at[seen[paid]])
-            joint = cleared & (needs > 1)
-            if tb.joint_clear and _any(joint):
-                je, jt, ji = r_he[joint], r_et[joint], r_hi[joint]
-                others = self.visitors.reshape(-1, n)[jt] & act[:, je].T
-                others[np.arange(len(je)), ji] = False
-                pay = np.where(others, self.find_at.reshape(-1, n)[jt], 0.0)
-                extra_t = np.zeros((n_envs, n), np.float64)
-                np.add.at(extra_t, je, pay)
-                extra = extra_t.T if extra is None else extra + extra_t.T
-        if not paid_idx:
-            return None, extra
-        return (np.concatenate(paid_idx), np.concatenate(paid_val)), extra
+        if tb.has_order:
+            next_type = tb.order[self.target_kind.reshape(-1)[et], vcount[et]]
+            new_visit &= (next_type < 0) | (next_type == tb.agent_type[hi])
+        helpers = self.helpers.reshape(-1)
+        if tb.partial_once:
+            partial &= ~helpers[seen]
+        if not (_any(new_visit) or _any(partial)):
+            return None, None  # only repeated visits: nothing changes, nothing is paid
+        if tb.has_within:
+            kind = self.target_kind.reshape(-1)[et]
+            opens = new_visit & (vcount[et] == 0) & (tb.within[kind] > 0)
+            self.deadline.reshape(-1)[et[opens]] = self.t[he[opens]] + 1 + tb.within[kind[opens]]
+        visitors[seen[new_visit]] = True
+        vcount[et[new_visit]] += 1  # distinct targets: each at most once
+        needs = self.needs_at[et]
+        cleared = new_visit & (vcount[et] >= needs)
+        if _any(cleared):
+            self._remove(et[cleared], he[cleared])
+        visit = new_visit & ~cleared
+        helpers[seen[partial]] = True
+        flat_events = events.reshape(-1)
+        before = flat_events[flat]  # a visit that does not count keeps its move, stay or collision
+        flat_events[flat] = np.where(
+            cleared, _CLEAR, np.where(visit, _VISIT, np.where(partial, _PARTIAL, before))
+        )
+        paid = cleared | partial
+        if tb.visit_pays:
+            paid |= visit
+        extra = None
+        joint = cleared & (needs > 1)
+        if tb.joint_clear and _any(joint):
+            je, jt, ji = he[joint], et[joint], hi[joint]
+            others = self.visitors.reshape(-1, n)[jt] & act[:, je].T
+            others[np.arange(len(je)), ji] = False
+            pay = np.where(others, self.find_at.reshape(-1, n)[jt], 0.0)
+            extra_t = np.zeros((self.num_envs, n), np.float64)
+            np.add.at(extra_t, je, pay)
+            extra = extra_t.T
+        return (flat[paid], self.find_at[seen[paid]]), extra
 
     def _remove(self, et: np.ndarray, env: np.ndarray) -> None:
         """Remove the targets ``et`` (flat ``env * (slots + 1) + slot``) of envs ``env``."""

@@ -108,7 +108,7 @@ class RescueVectorEnv:
         # [row, col] as one complex128 and the action mask as one int32 (4 actions) or int64.
         cell_rc = np.stack(np.divmod(np.arange(tb.n_cells, dtype=np.int64), tb.cols), axis=1)
         self._cell_rc = np.ascontiguousarray(cell_rc).view(np.complex128).reshape(-1)
-        self._static_masks = not (tb.per_env_obstacles or tb.has_rubble)
+        self._env_cells = np.arange(n_envs, dtype=np.int64)[:, None] * tb.n_cells
         w = tb.worlds[0]
         mask = np.array([w.action_mask(c) for c in range(tb.n_cells)], np.int8)
         padded = np.zeros((tb.n_cells, 8), np.int8)
@@ -117,7 +117,7 @@ class RescueVectorEnv:
         self._cell_mask8 = padded.view(np.int64).reshape(-1)
 
         self._batch = Batch(tb, roster == "fixed", seed)
-        self._batch.reset_envs(np.arange(n_envs), None)
+        self._batch.reset_envs(np.ones(n_envs, bool), None)
         self._pristine = True  # the episodes drawn at construction are the first reset's
 
     # ------------------------------------------------------------------ API
@@ -132,7 +132,7 @@ class RescueVectorEnv:
             self.observation_space.seed(seed)
             self.single_observation_space.seed(seed)
         if seed is not None or not self._pristine:
-            self._batch.reset_envs(np.arange(self.num_envs), seed)
+            self._batch.reset_envs(np.ones(self.num_envs, bool), seed)
         self._pristine = False
         return self._observe(), self._infos()
 
@@ -172,7 +172,7 @@ class RescueVectorEnv:
         rewards, terminated, truncated = b.step(self._check_actions(a.T, "(n_agents, num_envs)").T)
         final = obs = self._observe_agent_major()
         if reset_ended and _any(b.needs_reset):
-            b.reset_envs(b.needs_reset.nonzero()[0], None)
+            b.reset_envs(b.needs_reset, None)
             obs = self._observe_agent_major()
         return obs, rewards, terminated, truncated, final
 
@@ -256,11 +256,15 @@ class RescueVectorEnv:
     def _infos(self) -> dict[str, np.ndarray]:
         b = self._batch
         show = self._show()
-        if not self._static_masks:
-            return observe.infos(b, show if show is not None else np.ones_like(b.on_grid))
         pos = _env_major(b.pos)
         e, n = pos.shape
-        if self._cell_mask is not None:
+        if self._tables.has_rubble and _any(b.cell_rubble):  # masks per type next to rubble
+            mask = observe.action_masks(b, show if show is not None else np.ones_like(b.on_grid))
+            show = None
+        elif self._tables.per_env_obstacles:  # each env's own masks per cell
+            at = pos + self._env_cells
+            mask = b.cell_mask.take(at).view(np.int8).reshape(e, n, 8)[:, :, : self.n_actions]
+        elif self._cell_mask is not None:
             mask = self._cell_mask.take(pos).view(np.int8).reshape(e, n, 4)
         else:
             mask = self._cell_mask8.take(pos).view(np.int8).reshape(e, n, 8)[:, :, : self.n_actions]

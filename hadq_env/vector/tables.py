@@ -18,7 +18,7 @@ from hadq_env import core
 from hadq_env.core import STAY, Event, World
 from hadq_env.scenario import Scenario
 
-__all__ = ["EVENT_CODES", "LayoutRows", "Tables", "compile_tables"]
+__all__ = ["EVENT_CODES", "LayoutBank", "Tables", "compile_tables"]
 
 # World-event kinds as codes (``Tables.ev_kind``); 0 pads a scenario with fewer events.
 EVENT_CODES = {"spawn": 1, "debris": 2, "open": 3, "join": 4, "leave": 5}
@@ -36,18 +36,6 @@ SHARED_SCENARIO = (
     "reward_mode",
 )
 NEVER = np.iinfo(np.int64).max  # an ``at`` or ``until`` that is never reached
-
-
-@dataclass(frozen=True, eq=False)
-class LayoutRows:
-    """One layout (a :class:`~hadq_env.core.World`) as the rows an environment starts from."""
-
-    obstacle: np.ndarray  # (cells,) bool
-    target_cell: np.ndarray  # (slots + 1,) int64, 0 where not placed
-    target_kind: np.ndarray  # (slots + 1,) int64, batch kind numbers
-    present: np.ndarray  # (slots + 1,) bool, the layout's targets
-    cell_slot: np.ndarray  # (cells,) int64, the slot on each cell or ``slots``
-    layout_index: int
 
 
 @dataclass(frozen=True, eq=False)
@@ -245,30 +233,83 @@ def compile_tables(scenarios: list[Scenario], env_scenario: np.ndarray) -> Table
     )
 
 
-def layout_rows(tables: Tables, s: int, world: World) -> LayoutRows:
-    """The starting rows of ``world``, a layout of distinct scenario ``s``."""
-    n_slots, n_cells = tables.n_slots, tables.n_cells
-    target_cell = np.zeros(n_slots + 1, np.int64)
-    target_kind = np.full(n_slots + 1, tables.counts_for.shape[1] - 1, np.int64)
-    present = np.zeros(n_slots + 1, bool)
-    cell_slot = np.full(n_cells, n_slots, np.int64)
-    for j, (cell, kind) in enumerate(zip(world.target_cell, world.target_kind, strict=True)):
-        target_kind[j] = s * tables.n_kinds + kind
-        if j < world.n_fixed_targets:
-            target_cell[j] = cell
-            present[j] = True
-            cell_slot[cell] = j
-    rows = LayoutRows(
-        obstacle=np.asarray(world.obstacle, bool),
-        target_cell=target_cell,
-        target_kind=target_kind,
-        present=present,
-        cell_slot=cell_slot,
-        layout_index=world.layout_index,
-    )
-    for a in (rows.obstacle, target_cell, target_kind, present, cell_slot):
-        a.setflags(write=False)
-    return rows
+class LayoutBank:
+    """The layouts a batch has played, compiled into rows an environment starts from and
+    stacked, so that the envs that reset copy theirs in one indexing per array: obstacles,
+    the action mask of each cell (8 int8 packed in one int64), target cells, kinds (batch
+    numbers) and presence, the slot on each cell (``slots``: none), the layout index."""
+
+    KEPT = 1024  # layouts kept; when full, the bank starts again after its fixed layouts
+
+    def __init__(self, tables: Tables) -> None:
+        self.tables = tables
+        self._index: dict[tuple[int, World], int] = {}
+        self._grow(16)
+        # The scenarios' fixed layouts first, kept for good (envs replay them without a copy).
+        self.fixed = np.array([self.index(s, w) for s, w in enumerate(tables.worlds)], np.int64)
+        self._permanent = dict(self._index)
+
+    def _grow(self, size: int) -> None:
+        tb = self.tables
+        old = getattr(self, "obstacle", None)
+        fresh = {
+            "obstacle": np.zeros((size, tb.n_cells), bool),
+            "cell_mask": np.zeros((size, tb.n_cells), np.int64),
+            "target_cell": np.zeros((size, tb.n_slots + 1), np.int64),
+            "target_kind": np.zeros((size, tb.n_slots + 1), np.int64),
+            "present": np.zeros((size, tb.n_slots + 1), bool),
+            "cell_slot": np.zeros((size, tb.n_cells), np.int64),
+            "layout_index": np.zeros(size, np.int64),
+        }
+        if old is not None:
+            for name, array in fresh.items():
+                array[: len(old)] = getattr(self, name)
+        for name, array in fresh.items():
+            setattr(self, name, array)
+
+    def index(self, s: int, world: World) -> int:
+        """The bank row of ``world``, a layout of distinct scenario ``s`` (compiled once)."""
+        key = (s, world)
+        row = self._index.get(key)
+        if row is not None:
+            return row
+        if len(self._index) >= self.KEPT:
+            self._index = dict(self._permanent)  # rows already copied to envs stay valid there
+        row = len(self._index)
+        if row >= len(self.obstacle):
+            self._grow(2 * len(self.obstacle))
+        self._fill(row, s, world)
+        self._index[key] = row
+        return row
+
+    def _fill(self, row: int, s: int, world: World) -> None:
+        tb = self.tables
+        self.obstacle[row] = world.obstacle
+        masks = np.zeros((tb.n_cells, 8), np.int8)
+        masks[:, : tb.n_actions] = [world.action_mask(c) for c in range(tb.n_cells)]
+        self.cell_mask[row] = masks.view(np.int64).reshape(-1)
+        self.target_cell[row] = 0
+        self.target_kind[row] = tb.counts_for.shape[1] - 1
+        self.present[row] = False
+        self.cell_slot[row] = tb.n_slots
+        for j, (cell, kind) in enumerate(zip(world.target_cell, world.target_kind, strict=True)):
+            self.target_kind[row, j] = s * tb.n_kinds + kind
+            if j < world.n_fixed_targets:
+                self.target_cell[row, j] = cell
+                self.present[row, j] = True
+                self.cell_slot[row, cell] = j
+        self.layout_index[row] = world.layout_index
+
+    def copy_to(self, batch: Any, envs: np.ndarray, rows: np.ndarray) -> None:
+        """Give env ``envs[i]`` the rows of bank row ``rows[i]``."""
+        n_envs = batch.num_envs
+        batch.obstacle.reshape(n_envs, -1)[envs] = self.obstacle[rows]
+        batch.cell_mask.reshape(n_envs, -1)[envs] = self.cell_mask[rows]
+        batch.target_cell[envs] = self.target_cell[rows]
+        batch.target_kind[envs] = self.target_kind[rows]
+        batch.present[envs] = self.present[rows]
+        batch.cell_slot.reshape(n_envs, -1)[envs] = self.cell_slot[rows]
+        batch.layout[envs] = self.layout_index[rows]
 
 
 def compatible(a: Scenario | World, b: Scenario | World) -> bool:

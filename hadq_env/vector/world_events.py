@@ -144,6 +144,7 @@ def _place(
             b.cell_rubble[at] = tb.blocking[b.target_kind[env, slot]]
     elif code in (_DEBRIS, _OPEN):
         b.obstacle[at] = code == _DEBRIS
+        b.refresh_masks(env, cell)
         b.version += 1
     else:  # join
         b.pos[slot, env] = cell
