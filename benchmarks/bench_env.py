@@ -287,12 +287,12 @@ def _run_world_case(case: str, seconds: float, seed: int) -> float:
     venv = RescueVectorEnv(scn, WORLD_ENVS, obs_mode="position", roster=roster, seed=seed)
     venv.reset()
     run = venv.scenario.max_cycles + 1
-    pool = rng.integers(0, venv.n_actions, (16, WORLD_ENVS, venv.n_agents))
+    batches = rng.integers(0, venv.n_actions, (16, WORLD_ENVS, venv.n_agents))
     calls = 0
     start = time.perf_counter()
     while True:
         for k in range(run):
-            venv.step(pool[k % 16])
+            venv.step(batches[k % 16])
         calls += run
         now = time.perf_counter()
         if now - start >= seconds:

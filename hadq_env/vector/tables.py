@@ -240,6 +240,13 @@ class LayoutBank:
     numbers) and presence, the slot on each cell (``slots``: none), the layout index."""
 
     KEPT = 1024  # layouts kept; when full, the bank starts again after its fixed layouts
+    obstacle: np.ndarray  # (rows of the bank, cells) and so on: see ``_grow``
+    cell_mask: np.ndarray
+    target_cell: np.ndarray
+    target_kind: np.ndarray
+    present: np.ndarray
+    cell_slot: np.ndarray
+    layout_index: np.ndarray
 
     def __init__(self, tables: Tables) -> None:
         self.tables = tables
@@ -251,7 +258,7 @@ class LayoutBank:
 
     def _grow(self, size: int) -> None:
         tb = self.tables
-        old = getattr(self, "obstacle", None)
+        old = getattr(self, "obstacle", None)  # None: the first allocation
         fresh = {
             "obstacle": np.zeros((size, tb.n_cells), bool),
             "cell_mask": np.zeros((size, tb.n_cells), np.int64),
