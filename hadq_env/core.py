@@ -10,6 +10,7 @@ reference, the renderer, the baselines) reads the world through this module.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -906,38 +907,49 @@ def cut_cells(world: World, obstacle: Any, sources: Sequence[int], wanted: set[i
     it reaches now. Agents leave at the open exit, so paths do not pass it (with
     ``exit_requires_clear`` they may): the exit counts as reached from any cell next to it.
 
-    Per source, one iterative depth-first search (Tarjan's articulation points): a cell ``c``
-    of the search tree cuts off the subtrees of its children ``v`` with ``low[v] >= disc[c]``;
-    it is a cut cell if those subtrees hold a wanted cell, or hold every reached cell next to
-    the exit (counting ``c`` itself)."""
+    One iterative depth-first search per piece of the grid that holds a source (Tarjan's
+    articulation points), O(cells) in all: without a cell ``c`` of the search tree, each
+    subtree of a child ``v`` with ``low[v] >= disc[c]`` is a piece of its own and the rest of
+    the piece stays together. ``c`` is a cut cell if one of the pieces left holds a source
+    but not every wanted cell of the piece, or no cell next to the exit while it had one.
+    A source standing on the exit (a joiner that entered there) walks from it: its search
+    is its own (:func:`_cut_cells_from`)."""
     rows, cols, exit_cell = world.rows, world.cols, world.exit_cell
     through_exit = world.scenario.exit_requires_clear
     n_cells = rows * cols
     neighbours = _neighbours(rows, cols)
-    is_wanted = [False] * n_cells
-    for cell in wanted:
-        is_wanted[cell] = True
-    if through_exit:
-        is_wanted[exit_cell] = True
-    near_exit = [False] * n_cells  # reaching such a cell reaches the exit
+    walkable = [not obstacle[c] for c in range(n_cells)]
     if not through_exit:
+        walkable[exit_cell] = False
+    is_source = [0] * n_cells
+    on_exit = []
+    for cell in sources:
+        if walkable[cell]:
+            is_source[cell] = 1
+        else:
+            on_exit.append(cell)
+    is_wanted = [0] * n_cells
+    for cell in wanted:
+        is_wanted[cell] = 1
+    near_exit = [0] * n_cells  # reaching such a cell reaches the exit
+    if through_exit:
+        is_wanted[exit_cell] = 1
+    else:
         for cell in neighbours[exit_cell]:
-            near_exit[cell] = True
+            near_exit[cell] = 1
+    disc = [-1] * n_cells
+    low = [0] * n_cells
+    n_src, n_want, n_near = is_source.copy(), is_wanted.copy(), near_exit.copy()  # per subtree
+    cut_off: dict[int, list[int]] = {}  # cell -> the children whose subtrees it cuts off
     cut: set[int] = set()
-    for src in sources:
-        walkable = [not obstacle[c] for c in range(n_cells)]
-        if not through_exit and src != exit_cell:
-            walkable[exit_cell] = False
-        disc = [-1] * n_cells
-        low = [0] * n_cells
-        n_wanted = [0] * n_cells  # wanted cells in the subtree
-        n_near = [0] * n_cells  # cells next to the exit in the subtree
-        lost_wanted = [0] * n_cells  # of the subtrees a cell cuts off
-        lost_near = [0] * n_cells
-        disc[src] = low[src] = 0
-        n_wanted[src], n_near[src] = int(is_wanted[src]), int(near_exit[src])
-        order = 1
-        stack = [(src, -1, iter(neighbours[src]))]
+    order = 0
+    for root in sources:
+        if not walkable[root] or disc[root] >= 0:
+            continue
+        piece = [root]
+        disc[root] = low[root] = order
+        order += 1
+        stack = [(root, -1, iter(neighbours[root]))]
         while stack:
             cell, parent, todo = stack[-1]
             child = next(todo, -1)
@@ -947,7 +959,7 @@ def cut_cells(world: World, obstacle: Any, sources: Sequence[int], wanted: set[i
                 if disc[child] < 0:
                     disc[child] = low[child] = order
                     order += 1
-                    n_wanted[child], n_near[child] = int(is_wanted[child]), int(near_exit[child])
+                    piece.append(child)
                     stack.append((child, cell, iter(neighbours[child])))
                 elif child != parent and disc[child] < low[cell]:
                     low[cell] = disc[child]
@@ -956,20 +968,71 @@ def cut_cells(world: World, obstacle: Any, sources: Sequence[int], wanted: set[i
             if parent >= 0:
                 if low[cell] < low[parent]:
                     low[parent] = low[cell]
-                if low[cell] >= disc[parent]:  # ``parent`` cuts this subtree off
-                    lost_wanted[parent] += n_wanted[cell]
-                    lost_near[parent] += n_near[cell]
-                n_wanted[parent] += n_wanted[cell]
+                if low[cell] >= disc[parent]:
+                    cut_off.setdefault(parent, []).append(cell)
+                n_src[parent] += n_src[cell]
+                n_want[parent] += n_want[cell]
                 n_near[parent] += n_near[cell]
-        reached_near = n_near[src] if src != exit_cell else 0  # a source on the exit has reached it
-        for cell in range(n_cells):
-            if disc[cell] > 0 and (
-                lost_wanted[cell] or (reached_near and lost_near[cell] + near_exit[cell] >= reached_near)
-            ):
-                cut.add(cell)
+        total_want, total_near, total_src = n_want[root], n_near[root], n_src[root]
+        for c in piece:
+            pieces = [(n_src[v], n_want[v], n_near[v]) for v in cut_off.get(c, ())]
+            pieces.append(
+                (
+                    total_src - is_source[c] - sum(p[0] for p in pieces),
+                    total_want - is_wanted[c] - sum(p[1] for p in pieces),
+                    total_near - near_exit[c] - sum(p[2] for p in pieces),
+                )
+            )
+            if any(src and (want < total_want or (total_near and not near)) for src, want, near in pieces):
+                cut.add(c)
+    for src in on_exit:
+        cut |= _cut_cells_from(world, obstacle, src, is_wanted, near_exit)
     return cut
 
 
+def _cut_cells_from(
+    world: World, obstacle: Any, src: int, is_wanted: list[int], near_exit: list[int]
+) -> set[int]:
+    """:func:`cut_cells` for one source standing on the (not walkable) exit: a search from
+    it, walking out of the exit but never back through it."""
+    neighbours = _neighbours(world.rows, world.cols)
+    n_cells = world.n_cells
+    walkable = [not obstacle[c] for c in range(n_cells)]
+    disc = [-1] * n_cells
+    low = [0] * n_cells
+    n_wanted = is_wanted.copy()
+    n_near = near_exit.copy()
+    lost_wanted = [0] * n_cells
+    lost_near = [0] * n_cells
+    disc[src] = low[src] = 0
+    order = 1
+    stack = [(src, -1, iter(neighbours[src]))]
+    while stack:
+        cell, parent, todo = stack[-1]
+        child = next(todo, -1)
+        if child >= 0:
+            if not walkable[child] or child == src:
+                continue
+            if disc[child] < 0:
+                disc[child] = low[child] = order
+                order += 1
+                stack.append((child, cell, iter(neighbours[child])))
+            elif child != parent and disc[child] < low[cell]:
+                low[cell] = disc[child]
+            continue
+        stack.pop()
+        if parent >= 0:
+            if low[cell] < low[parent]:
+                low[parent] = low[cell]
+            if low[cell] >= disc[parent]:  # ``parent`` cuts this subtree off
+                lost_wanted[parent] += n_wanted[cell]
+                lost_near[parent] += n_near[cell]
+            n_wanted[parent] += n_wanted[cell]
+            n_near[parent] += n_near[cell]
+    return {c for c in range(n_cells) if disc[c] > 0 and lost_wanted[c]}
+
+
+@functools.cache
 def _neighbours(rows: int, cols: int) -> tuple[tuple[int, ...], ...]:
     """Per cell, its cells up, down, left and right inside the grid."""
     out = []
