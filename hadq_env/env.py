@@ -6,6 +6,7 @@ builds observations, infos and renders. No rule of the world is decided here.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 from pathlib import Path
 from typing import Any, ClassVar
@@ -338,6 +339,22 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
             self._window.close()
             self._window = None
 
+    def __deepcopy__(self, memo: dict[int, Any]) -> RescueParallelEnv:
+        """The env at the same moment of the same episode (core state, ``np_random``, the
+        spaces' generators, step count, ``agents``), which then steps independently of this
+        one: look-ahead and tree search copy an env mid-episode. The scenario, the compiled
+        worlds and the read-only info arrays never change, so the copy shares them; no
+        window is copied. Pickling instead makes a fresh env from the arguments (EzPickle)."""
+        shared: list[Any] = [self.scenario, self.world, *self._worlds.values(), self._inactive_mask]
+        shared += [*self._position_info, *self._mask_info, *self._rubble_masks.values()]
+        for value in shared:
+            memo[id(value)] = value
+        new = type(self).__new__(type(self))
+        memo[id(self)] = new
+        for name, value in self.__dict__.items():
+            new.__dict__[name] = None if name == "_window" else copy.deepcopy(value, memo)
+        return new
+
     # ------------------------------------------------------------------ helpers
 
     @property
@@ -443,21 +460,18 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
         for agent, action in actions.items():
             if agent not in live:
                 continue  # done, not joined yet, or inactive: ignored, whatever it is
-            value = _as_action(action)
-            if value is None:
-                raise ValueError(
-                    f"action for agent {agent!r} must be an integer in [0, {n_actions}), got {action!r} "
-                    f"of type {type(action).__name__}"
-                )
-            if not 0 <= value < n_actions:
-                raise ValueError(
-                    f"action for agent {agent!r} is out of range: {value} not in [0, {n_actions})"
-                )
-            indices[self._index[agent]] = value
+            indices[self._index[agent]] = _checked_action(agent, action, n_actions)
         missing = [a for a in acting if a not in actions]
         if missing:
             raise ValueError(f"missing action for live agent(s): {', '.join(missing)}")
         return indices
+
+    def _check_action(self, agent: str, action: Any) -> None:
+        """Check one agent's action as ``step`` will (the AEC env checks each turn's action
+        in the call that passes it): agents not acting in the next step are ignored."""
+        i = self._index.get(agent)
+        if i is not None and agent in self.agents and self._state.active[i]:
+            _checked_action(agent, action, self.world.n_actions)
 
 
 _PLAIN_INTS = frozenset({int, np.int64, np.int32, np.intp})
@@ -482,6 +496,19 @@ def _as_action(action: Any) -> int | None:
     if isinstance(action, np.ndarray) and action.size == 1 and np.issubdtype(action.dtype, np.integer):
         return int(action.reshape(()))
     return None
+
+
+def _checked_action(agent: str, action: Any, n_actions: int) -> int:
+    """The integer of ``agent``'s ``action``; a ValueError naming both if it is not one in range."""
+    value = _as_action(action)
+    if value is None:
+        raise ValueError(
+            f"action for agent {agent!r} must be an integer in [0, {n_actions}), got {action!r} "
+            f"of type {type(action).__name__}"
+        )
+    if not 0 <= value < n_actions:
+        raise ValueError(f"action for agent {agent!r} is out of range: {value} not in [0, {n_actions})")
+    return value
 
 
 def _frozen(array: np.ndarray) -> np.ndarray:

@@ -60,8 +60,15 @@ Agent ids are `"{type}_{i}"`, `i` counting the agents of that type from 0 in rea
 (row by row, left to right) of their start cells; `possible_agents` lists all agents in that
 reading order. `rescue_v0.env()` is the AEC version (PettingZoo's `parallel_to_aec` plus the
 order-enforcing wrapper) and takes the same arguments; with pettingzoo >= 1.27,
-`pettingzoo.make("parallel", "hadq/rescue-v0", **kwargs)` works too. The environment
-pickles, so vectorising libraries can ship it to worker processes.
+`pettingzoo.make("parallel", "hadq/rescue-v0", **kwargs)` works too.
+
+Copies and pickles differ, on purpose. `copy.deepcopy(env)` (of the ParallelEnv or the AEC
+env, also in mid-episode) keeps the episode: the copy has the same state, step count,
+`agents`, `np_random` and space generators, and then steps independently of the original
+(the same actions give the same observations and rewards), for look-ahead and tree search.
+Pickling follows PettingZoo's convention (gymnasium's `EzPickle`), so that vectorising
+libraries can ship the environment to worker processes: an unpickled env is a fresh one
+built from the same arguments, to be `reset()` before use.
 
 `reset(seed=s)` seeds the action and observation spaces and sets `env.np_random` to a
 `numpy.random.Generator` made by `gymnasium.utils.seeding.np_random(s)`, as PettingZoo's own
@@ -159,7 +166,9 @@ that is not in `possible_agents` or a missing action for a live agent is a `Valu
 naming the agent and the value. Actions for agents of `possible_agents` that are not in
 `env.agents` (done, or not yet in the episode) are ignored without being checked (`None`
 included), as PettingZoo's own conversions do, because many libraries send an action for
-every possible agent in every step. A `step()` before the first `reset()` is a
+every possible agent in every step. In the AEC env (`rescue_v0.env()`, `raw_env()`) each
+agent's action is checked in the `step()` that passes it, although the parallel step runs
+at the last agent's turn. A `step()` before the first `reset()` is a
 `ValueError`; a `step()` after the episode ended (no agent left) changes nothing and returns
 empty dicts.
 
@@ -439,7 +448,8 @@ def raw_env(
     mask_in_obs: bool = False,
     **overrides: Any,
 ) -> AECEnv:
-    """The AEC version with no wrappers: PettingZoo's ``parallel_to_aec`` conversion."""
+    """The AEC version with no wrappers: PettingZoo's ``parallel_to_aec`` conversion, which
+    checks each turn's action in the ``step()`` that passes it."""
     par = parallel_env(
         scenario,
         obs_mode=obs_mode,
@@ -449,7 +459,7 @@ def raw_env(
         mask_in_obs=mask_in_obs,
         **overrides,
     )
-    return parallel_to_aec_wrapper(par)
+    return _RescueAEC(par)
 
 
 def env(
@@ -473,3 +483,17 @@ def env(
         **overrides,
     )
     return wrappers.OrderEnforcingWrapper(aec)
+
+
+class _RescueAEC(parallel_to_aec_wrapper):
+    """PettingZoo's AEC conversion, which collects a cycle's actions and sends them in one
+    parallel step at the last agent's turn; here each turn's action is checked at once, so
+    a bad action raises in the ``step()`` that passes it, not at a later agent's turn."""
+
+    env: RescueParallelEnv
+
+    def step(self, action: Any) -> None:
+        agent = self.agent_selection
+        if not (self.terminations[agent] or self.truncations[agent]):
+            self.env._check_action(agent, action)
+        super().step(action)

@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from hadq_env import Rewards, Scenario, TargetKind, rescue_v0, scenarios
+from hadq_env import Rewards, Scenario, TargetKind, WorldEvent, rescue_v0, scenarios
 
 # ---------------------------------------------------------------------- maps
 
@@ -361,6 +361,53 @@ def test_a_rejected_step_changes_nothing(env: Any) -> None:
     assert np.array_equal(env.state(), before)
     env.step({"H_0": 1, "M_0": 3})
     assert env.core_state.t == 1
+
+
+@pytest.mark.parametrize(
+    ("value", "message"),
+    [
+        (4, r"action for agent '{}' is out of range: 4 not in \[0, 4\)"),
+        ("up", r"action for agent '{}' must be an integer in \[0, 4\), got 'up' of type str"),
+        (None, r"action for agent '{}' must be an integer in \[0, 4\), got None of type NoneType"),
+    ],
+)
+def test_aec_bad_action_raises_in_the_step_that_passes_it(value: Any, message: str) -> None:
+    aec = rescue_v0.env(Scenario.from_ascii("H..\n...\nM.@"), obs_mode="position")
+    aec.reset(seed=0)
+    with pytest.raises(ValueError, match=message.format("H_0")):
+        aec.step(value)  # the first agent's turn: the parallel step would run at M_0's
+    assert aec.agent_selection == "H_0"
+    aec.step(3)
+    assert aec.agent_selection == "M_0"
+    with pytest.raises(ValueError, match=message.format("M_0")):
+        aec.step(value)
+    assert aec.agent_selection == "M_0"
+    assert aec.unwrapped.core_state.t == 0
+    aec.step(3)
+    assert aec.unwrapped.core_state.t == 1
+    assert aec.observe("H_0") == 1
+    assert aec.observe("M_0") == 7
+
+
+def test_aec_ignores_the_actions_of_inactive_and_done_agents_as_the_parallel_env_does() -> None:
+    scn = Scenario.from_ascii("H.@\nM..", events=[WorldEvent("join", at=5, agent_type="H")])
+    aec = rescue_v0.env(scn, obs_mode="position", roster="fixed")
+    aec.reset(seed=0)
+    assert aec.agents == ["H_0", "M_0", "H_1"]
+    aec.step(3)
+    aec.step(0)
+    aec.step("up")  # H_1 is inactive until step 5: its action is ignored, whatever it is
+    assert aec.unwrapped.core_state.t == 1
+    aec = rescue_v0.env(Scenario.from_ascii("H.@\nM.."), obs_mode="position")
+    aec.reset(seed=0)
+    for action in (3, 1, 3, 3):  # H_0 exits in step 2
+        aec.step(action)
+    assert aec.terminations["H_0"]
+    assert aec.agent_selection == "H_0"
+    aec.step(None)  # the done agent's turn, as PettingZoo requires
+    assert aec.agent_selection == "M_0"
+    with pytest.raises(ValueError, match=r"action for agent 'M_0' is out of range: 9"):
+        aec.step(9)
 
 
 # ---------------------------------------------------------------------- TOML files
