@@ -16,7 +16,9 @@ places where a library's PettingZoo bridge and the environment do not meet on th
   evaluation of any policy function through the Parallel API, so that every training
   script compares its learned policy with a random one in the same way.
 
-No MARL library is imported at module import time: each helper imports what it needs.
+No MARL library is imported at module import time: each helper imports what it needs, and
+a missing one is a ``DependencyNotInstalled`` naming the extra to install
+(``pip install "hadq-env[torchrl]"``, ``[sb3]``, ``[rllib]``, ``[benchmarl]``).
 """
 
 from __future__ import annotations
@@ -27,6 +29,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from pettingzoo import ParallelEnv
+
+from hadq_env.extras import require
 
 if TYPE_CHECKING:
     from hadq_env.env import RescueParallelEnv
@@ -71,6 +75,7 @@ def torchrl_env(env: ParallelEnv, **kwargs: Any) -> Any:
     """A TorchRL ``PettingZooWrapper`` with one group per agent type, ``use_mask=True``,
     ``done_on_any=False`` (an episode ends when every agent is done) and categorical
     actions; ``kwargs`` go to the wrapper (e.g. ``device``, ``return_state``)."""
+    require("torchrl", "torchrl_env", "torchrl", "tensordict")
     from torchrl.envs.libs.pettingzoo import PettingZooWrapper
 
     options: dict[str, Any] = {
@@ -91,6 +96,7 @@ def sb3_vec_env(env: ParallelEnv, n_copies: int = 1) -> Any:
     Unlike SuperSuit's own ``base_class="stable_baselines3"`` result, the returned env has
     a working ``seed()`` (SB3 calls it for ``PPO(..., seed=...)``): the seed is passed to the
     next ``reset``, as SB3's own vector envs do."""
+    require("sb3", "sb3_vec_env", "supersuit", "stable_baselines3")
     import supersuit as ss
 
     if n_copies < 1:
@@ -125,6 +131,7 @@ def rllib_env(config: Mapping[str, Any] | None = None) -> Any:
     """An RLlib env creator: ``register_env("hadq_rescue", rllib_env)``; the ``env_config``
     holds ``rescue_v0.parallel_env`` keywords (``scenario``, ``obs_mode``, ``max_cycles``...).
     RLlib's ``ParallelPettingZooEnv`` reads the agent ids at construction (it resets once)."""
+    require("rllib", "rllib_env", "ray.rllib")
     from ray.rllib.env.wrappers.pettingzoo_env import ParallelPettingZooEnv
 
     return ParallelPettingZooEnv(_make_env(dict(config or {})))
@@ -138,6 +145,7 @@ def benchmarl_task(**env_kwargs: Any) -> Any:
     group per agent type, ``done_on_any=False`` so an episode lasts until every agent is
     done) and the infos' ``action_mask`` as each group's mask. Discrete actions only;
     centralised critics (MAPPO) see the agents' observations, not ``state()``."""
+    require("benchmarl", "benchmarl_task", "benchmarl")
     return _benchmarl_task_class()("rescue", dict(env_kwargs))
 
 

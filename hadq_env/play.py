@@ -35,13 +35,15 @@ import pygame
 from hadq_env import rescue_v0
 from hadq_env.core import Event
 from hadq_env.env import RescueParallelEnv
+from hadq_env.observations import OBS_MODES
 
 __all__ = ["ACTION_WORDS", "KEY_SETS", "Play", "Screen", "main", "run"]
 
 UP, DOWN, LEFT, RIGHT, STAY = 0, 1, 2, 3, 4
 ACTION_WORDS = ("up", "down", "left", "right", "stay")
 
-# One key set per agent in ``--control each``: (label, {key code: action}).
+# One key set per agent in ``--control each``: (label, {key code: action}); the label's part
+# after "/" names the stay key, shown only when the scenario allows stay.
 KEY_SETS: tuple[tuple[str, dict[int, int]], ...] = (
     (
         "arrows/Return",
@@ -170,7 +172,8 @@ class Play:
             return
         self.reported = True
         returns = ", ".join(f"{a} {r:+g}" for a, r in self.returns.items())
-        print(f"{self.env.scenario.name}: {self.steps} steps, returns {returns}", flush=True)
+        steps = f"{self.steps} step{'' if self.steps == 1 else 's'}"
+        print(f"{self.env.scenario.name}: {steps}, returns {returns}", flush=True)
 
     def lines(self) -> list[str]:
         """The panel's text, top to bottom."""
@@ -178,7 +181,7 @@ class Play:
         lines = [f"{scn.name}  step {self.steps}/{scn.max_cycles}  control: {self.control}"]
         for i, agent in enumerate(self.env.possible_agents):
             if self.control == "each":
-                keys = KEY_SETS[i][0]
+                keys = KEY_SETS[i][0] if self.stay_allowed else KEY_SETS[i][0].split("/")[0]
             else:
                 keys = "arrows/WASD" if agent == self.selected else ""
             mark = ">" if self.control == "one" and agent == self.selected and not self.over else " "
@@ -259,7 +262,7 @@ def run(game: Play, *, fps: int = 30, max_frames: int | None = None) -> Play:
     return game
 
 
-def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
+def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="python -m hadq_env.play", description="Play the rescue grid with the keyboard."
     )
@@ -267,28 +270,38 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
         "scenario", nargs="?", default="experiment2", help="a preset name or a .toml file (experiment2)"
     )
     parser.add_argument(
-        "--obs", default="position", help="obs_mode whose observations the panel shows (position)"
+        "--obs",
+        default="position",
+        choices=OBS_MODES,
+        help="obs_mode whose observations the panel shows (position)",
     )
     parser.add_argument("--control", choices=CONTROLS, default=None, help="each (<= 4 agents) or one")
     parser.add_argument("--allow-stay", action="store_true", help="add the stay action (always on for one)")
     parser.add_argument("--max-cycles", type=int, default=None, help="override the scenario's horizon")
     parser.add_argument("--seed", type=int, default=0, help="the first reset's seed (0)")
     parser.add_argument("--fps", type=int, default=30, help="window refresh rate (30)")
-    return parser.parse_args(argv)
+    return parser
 
 
 def main(argv: Sequence[str] | None = None, *, max_frames: int | None = None) -> int:
-    args = parse_args(argv)
+    """The command: a mistake in the arguments (an unknown scenario, a bad map or TOML file,
+    an option the scenario does not allow) prints its message and exits with status 2."""
+    parser = _parser()
+    args = parser.parse_args(argv)
     overrides: dict[str, Any] = {}
     if args.max_cycles is not None:
         overrides["max_cycles"] = args.max_cycles
-    env = rescue_v0.parallel_env(args.scenario, obs_mode=args.obs, render_mode="rgb_array", **overrides)
-    control = args.control or ("each" if len(env.possible_agents) <= len(KEY_SETS) else "one")
-    if args.allow_stay or control == "one":
-        env = rescue_v0.parallel_env(
-            env.scenario.replace(allow_stay=True), obs_mode=args.obs, render_mode="rgb_array"
-        )
-    run(Play(env, control=control, seed=args.seed), fps=args.fps, max_frames=max_frames)
+    try:
+        env = rescue_v0.parallel_env(args.scenario, obs_mode=args.obs, render_mode="rgb_array", **overrides)
+        control = args.control or ("each" if len(env.possible_agents) <= len(KEY_SETS) else "one")
+        if args.allow_stay or control == "one":
+            env = rescue_v0.parallel_env(
+                env.scenario.replace(allow_stay=True), obs_mode=args.obs, render_mode="rgb_array"
+            )
+        game = Play(env, control=control, seed=args.seed)
+    except (ValueError, TypeError) as err:
+        parser.error(str(err))
+    run(game, fps=args.fps, max_frames=max_frames)
     env.close()
     return 0
 

@@ -23,6 +23,7 @@ have fewer frames than the episode, never a different timing. A GIF loops foreve
 from __future__ import annotations
 
 import argparse
+import os
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -86,23 +87,17 @@ def episode_frames(
 
 def write_video(frames: Sequence[np.ndarray], path: str | Path, *, fps: float) -> Path:
     """Write ``uint8 (height, width, 3)`` frames to ``path``, a ``.gif`` or ``.mp4`` file."""
-    path = Path(path)
+    path = _checked_path(path)
     suffix = path.suffix.lower()
-    if suffix not in FORMATS:
-        raise ValueError(f"record: cannot write {path.name!r}: the file name must end in .gif or .mp4")
     if not frames:
         raise ValueError("record: no frames to write")
     if fps <= 0:
         raise ValueError(f"record: fps must be positive, got {fps}")
-    iio = _imageio()
+    iio = _imageio(suffix)
     stack = np.stack(frames)
     if suffix == ".gif":
         iio.imwrite(path, stack, extension=".gif", duration=1000 / fps, loop=0)
         return path
-    try:
-        import imageio_ffmpeg  # noqa: F401  (imageio's MP4 writer)
-    except ImportError as err:
-        raise _missing("MP4 needs imageio's ffmpeg plugin: run `pip install imageio-ffmpeg`") from err
     # macro_block_size=1: any frame size (40 px cells are a multiple of 8 anyway, but other
     # envs' frames may not be), instead of imageio resizing the frames.
     iio.imwrite(path, stack, extension=".mp4", fps=fps, codec="libx264", macro_block_size=1)
@@ -121,8 +116,7 @@ def record_episode(
     """Play one episode of ``env`` with ``policy`` and write it to ``path`` (``.gif`` or
     ``.mp4``) at ``fps`` frames per second (default ``env.metadata["render_fps"]``)."""
     rate = float(fps if fps is not None else env.metadata.get("render_fps", 10))
-    if Path(path).suffix.lower() not in FORMATS:
-        raise ValueError(f"record: cannot write {Path(path).name!r}: the file name must end in .gif or .mp4")
+    _imageio(_checked_path(path).suffix.lower())  # before the episode is played
     frames, returns = episode_frames(env, policy, seed=seed, max_steps=max_steps)
     written = write_video(frames, path, fps=rate)
     return Recording(path=written, fps=rate, steps=len(frames) - 1, returns=returns)
@@ -137,11 +131,33 @@ def _frame(frame: Any, step: int) -> np.ndarray:
     return array
 
 
-def _imageio() -> Any:
+def _checked_path(path: str | Path) -> Path:
+    """``path`` if a video can be written there (a ``.gif`` or ``.mp4`` name in an existing,
+    writable directory), checked before an episode is played; else a ValueError saying why."""
+    path = Path(path)
+    if path.suffix.lower() not in FORMATS:
+        raise ValueError(f"record: cannot write {path.name!r}: the file name must end in .gif or .mp4")
+    folder = path.parent
+    if not folder.is_dir():
+        raise ValueError(f"record: cannot write {str(path)!r}: there is no directory {str(folder)!r}")
+    if path.is_dir():
+        raise ValueError(f"record: cannot write {str(path)!r}: it is a directory")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise ValueError(f"record: cannot write {str(path)!r}: the directory is not writable")
+    return path
+
+
+def _imageio(suffix: str = ".gif") -> Any:
+    """imageio's v3 API, with the ffmpeg plugin for ``.mp4``; if missing, what to install."""
     try:
         import imageio.v3 as iio
     except ImportError as err:
         raise _missing('recording needs imageio: run `pip install "hadq-env[record]"`') from err
+    if suffix == ".mp4":
+        try:
+            import imageio_ffmpeg  # noqa: F401  (imageio's MP4 writer)
+        except ImportError as err:
+            raise _missing("MP4 needs imageio's ffmpeg plugin: run `pip install imageio-ffmpeg`") from err
     return iio
 
 
@@ -152,6 +168,9 @@ def _missing(message: str) -> Exception:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """The command: a mistake in the arguments (an unknown scenario, a bad map or TOML file,
+    an output path that cannot be written) prints its message and exits with status 2, a
+    missing optional library with status 1; both before the episode is played."""
     parser = argparse.ArgumentParser(
         prog="python -m hadq_env.record", description="Record an episode of random actions."
     )
@@ -161,9 +180,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--fps", type=float, default=None, help="frames per second (render_fps, 10)")
     parser.add_argument("--max-steps", type=int, default=None, help="stop after this many steps")
     args = parser.parse_args(argv)
+    from gymnasium.error import DependencyNotInstalled
+
     from hadq_env import rescue_v0
 
-    env = rescue_v0.parallel_env(args.scenario, render_mode="rgb_array")
+    try:
+        out = _checked_path(args.out)
+        env = rescue_v0.parallel_env(args.scenario, render_mode="rgb_array")
+    except (ValueError, TypeError) as err:
+        parser.error(str(err))
+    try:
+        _imageio(out.suffix.lower())
+    except DependencyNotInstalled as err:
+        raise SystemExit(f"{parser.prog}: {err}") from None
     rec = record_episode(
         env, random_policy(env, args.seed), args.out, fps=args.fps, seed=args.seed, max_steps=args.max_steps
     )

@@ -45,8 +45,8 @@ def test_each_agent_has_its_keys_and_all_move_once_each_has_chosen():
     game = play.Play(small_env())
     assert game.lines() == [
         "custom  step 0/200  control: each",
-        " H_0  arrows/Return                   return +0  obs 0",
-        " M_0  WASD/E                          return +0  obs 6",
+        " H_0  arrows                          return +0  obs 0",
+        " M_0  WASD                            return +0  obs 6",
         "all move once each has chosen   r: reset   q/Esc: quit",
     ]
     game.press(pygame.K_RIGHT)  # H chooses right: nothing moves yet
@@ -62,8 +62,8 @@ def test_each_agent_has_its_keys_and_all_move_once_each_has_chosen():
     assert game.last == {"H_0": (-50.0, Event.BUMP), "M_0": (-50.0, Event.BUMP)}
     assert game.returns == {"H_0": -51.0, "M_0": -51.0}
     assert game.lines()[1:3] == [
-        " H_0  arrows/Return     -50 BUMP      return -51  obs 1",
-        " M_0  WASD/E            -50 BUMP      return -51  obs 12",
+        " H_0  arrows            -50 BUMP      return -51  obs 1",
+        " M_0  WASD              -50 BUMP      return -51  obs 12",
     ]
 
 
@@ -80,6 +80,10 @@ def test_keys_of_the_same_agent_change_its_choice_and_other_keys_are_ignored():
 
 def test_stay_keys_with_allow_stay():
     game = play.Play(small_env(allow_stay=True))
+    assert game.lines()[1:3] == [
+        " H_0  arrows/Return                   return +0  obs 0",
+        " M_0  WASD/E                          return +0  obs 6",
+    ]
     game.press(pygame.K_RETURN)
     game.press(pygame.K_d)
     assert positions(game) == {"H_0": (0, 0), "M_0": (1, 1)}
@@ -153,7 +157,7 @@ def test_quit_reports_an_unfinished_episode(capsys):
     game.press(pygame.K_s)
     assert game.press(pygame.K_ESCAPE) is False
     assert not game.running
-    assert capsys.readouterr().out == "custom: 1 steps, returns H_0 -1, M_0 -1\n"
+    assert capsys.readouterr().out == "custom: 1 step, returns H_0 -1, M_0 -1\n"
 
 
 @pytest.mark.usefixtures("display")

@@ -27,6 +27,7 @@ import numpy as np
 from baselines.cli import parse_dataclass
 from baselines.deep_rl.env import env_kwargs, make_env
 from baselines.deep_rl.training_report import against_random, write_results
+from hadq_env.extras import command_requires
 from hadq_env.integrations import (
     agent_groups,
     agent_type,
@@ -151,7 +152,9 @@ def run(config: Config) -> dict[str, Any]:
 
 
 def main(argv: list[str] | None = None) -> dict[str, Any]:
-    return run(parse_args(argv))
+    config = parse_args(argv)  # --help works without the libraries
+    command_requires("python -m baselines.rllib_ppo", "rllib", "ray.rllib", "torch")
+    return run(config)
 
 
 if __name__ == "__main__":

@@ -28,6 +28,7 @@ import numpy as np
 from baselines.cli import parse_dataclass
 from baselines.deep_rl.env import make_env
 from baselines.deep_rl.training_report import against_random, write_results
+from hadq_env.extras import command_requires
 from hadq_env.integrations import sb3_vec_env
 
 
@@ -127,7 +128,9 @@ def run(config: Config) -> dict[str, Any]:
 
 
 def main(argv: list[str] | None = None) -> dict[str, Any]:
-    return run(parse_args(argv))
+    config = parse_args(argv)  # --help works without the libraries
+    command_requires("python -m baselines.sb3_ppo", "sb3", "stable_baselines3", "supersuit", "torch")
+    return run(config)
 
 
 if __name__ == "__main__":

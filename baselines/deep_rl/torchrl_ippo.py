@@ -30,6 +30,7 @@ import numpy as np
 from baselines.cli import parse_dataclass
 from baselines.deep_rl.env import make_env
 from baselines.deep_rl.training_report import against_random, write_results
+from hadq_env.extras import command_requires
 from hadq_env.integrations import (
     agent_type,
     torchrl_env,
@@ -215,7 +216,9 @@ def run(config: Config) -> dict[str, Any]:
 
 
 def main(argv: list[str] | None = None) -> dict[str, Any]:
-    return run(parse_args(argv))
+    config = parse_args(argv)  # --help works without the libraries
+    command_requires("python -m baselines.torchrl_ippo", "torchrl", "torchrl", "tensordict", "torch")
+    return run(config)
 
 
 if __name__ == "__main__":
