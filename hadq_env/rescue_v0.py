@@ -270,7 +270,8 @@ rescue_v0.raw_env(...)   # same arguments, AEC version without wrappers
 | `mask_in_obs` | `False` | observations are `{"observation": ..., "action_mask": ...}` dicts and infos have no `"action_mask"` (see Observation Space) |
 
 Every other keyword names a `Scenario` field and overrides it in the chosen scenario (e.g.
-`max_cycles=100`, `shaping=0.0`); an unknown keyword is a `TypeError` naming it. The
+`max_cycles=100`, `shaping=0.0`); an unknown keyword is a `TypeError` naming it (and the
+field it is close to: `max_cycle (did you mean max_cycles?)`). The
 defaults below are what a `Scenario` built with `Scenario.from_ascii` or from a TOML file
 gets when the field is not given; the presets use them too, except `name` and, for
 `experiment3`, `random_targets` and `layout_seed`. `required` means the field has no

@@ -8,12 +8,13 @@ the exact world it was made with. The rules that act on it live in :mod:`hadq_en
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import math
 import numbers
 import string
 import sys
 from collections import deque
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import KW_ONLY, dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -243,7 +244,9 @@ class Scenario:
         given (docs/scenarios.md). Other keywords set :class:`Scenario` fields."""
         unknown = sorted(set(fields) - _FIELD_NAMES)
         if unknown:
-            raise TypeError(f"Scenario.from_ascii() got unknown keyword(s): {', '.join(unknown)}")
+            known = _FIELD_NAMES | set(_DERIVATION_KEYS)
+            named = ", ".join(name + _did_you_mean(name, known) for name in unknown)
+            raise TypeError(f"Scenario.from_ascii() got unknown keyword(s): {named}")
         layout = _map_lines(text)
         rewards = fields.pop("rewards", None)
         if isinstance(rewards, Rewards):
@@ -305,7 +308,8 @@ class Scenario:
         """A copy with some fields changed; an unknown field is a ``TypeError`` naming it."""
         unknown = sorted(set(changes) - _FIELD_NAMES)
         if unknown:
-            raise TypeError(f"Scenario has no field(s): {', '.join(unknown)}")
+            named = ", ".join(name + _did_you_mean(name, _FIELD_NAMES) for name in unknown)
+            raise TypeError(f"Scenario has no field(s): {named}")
         return dataclasses.replace(self, **changes)
 
     # ------------------------------------------------------------------ derived data
@@ -425,6 +429,14 @@ class Scenario:
 
 
 _FIELD_NAMES = frozenset(f.name for f in dataclasses.fields(Scenario))
+
+
+def _did_you_mean(name: str, known: Iterable[str], *, quote: bool = False) -> str:
+    """`` (did you mean max_cycles?)`` when a name of ``known`` is close to ``name``, else ""."""
+    close = difflib.get_close_matches(name, sorted(known), n=1)
+    if not close:
+        return ""
+    return f" (did you mean {close[0]!r}?)" if quote else f" (did you mean {close[0]}?)"
 
 
 def _kind_to_toml(kind: TargetKind) -> dict[str, Any]:
@@ -911,7 +923,7 @@ def _scenario_from_mapping(data: Mapping[str, Any], where: str) -> Scenario:
     known = _FIELD_NAMES - {"target_kinds"} | {"targets", *_DERIVATION_KEYS}
     for key in data:
         if key not in known:
-            raise ValueError(f"{where}: unknown key {key!r}")
+            raise ValueError(f"{where}: unknown key {key!r}{_did_you_mean(key, known, quote=True)}")
     if "layout" not in data:
         raise ValueError(f"{where}: missing key 'layout' (the text map)")
     layout = data.pop("layout")
@@ -927,9 +939,11 @@ def _scenario_from_mapping(data: Mapping[str, Any], where: str) -> Scenario:
     for kind, spec in targets.items():
         if not isinstance(spec, dict):
             raise ValueError(f"{where}: key 'targets.{kind}' must be a table")
-        extra = set(spec) - {"clear_by", "needs", "order", "within", "blocking"}
+        kind_keys = {"clear_by", "needs", "order", "within", "blocking"}
+        extra = sorted(set(spec) - kind_keys)
         if extra:
-            raise ValueError(f"{where}: unknown key 'targets.{kind}.{sorted(extra)[0]}'")
+            hint = _did_you_mean(extra[0], kind_keys, quote=True)
+            raise ValueError(f"{where}: unknown key 'targets.{kind}.{extra[0]}'{hint}")
         if "clear_by" not in spec:
             raise ValueError(f"{where}: missing key 'targets.{kind}.clear_by'")
         for key in ("clear_by", "order"):
@@ -957,7 +971,9 @@ def _scenario_from_mapping(data: Mapping[str, Any], where: str) -> Scenario:
     reward_keys = {"step", "bump", "collision", "exit", "find"}
     for key in rewards:
         if key not in reward_keys:
-            raise ValueError(f"{where}: unknown key 'rewards.{key}'")
+            raise ValueError(
+                f"{where}: unknown key 'rewards.{key}'{_did_you_mean(key, reward_keys, quote=True)}"
+            )
     if not isinstance(rewards.get("find", {}), dict):
         raise ValueError(f"{where}: key 'rewards.find' must be a table of [rewards.find.<type>] tables")
     for t, row in rewards.get("find", {}).items():

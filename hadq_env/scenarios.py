@@ -84,8 +84,24 @@ PRESETS: dict[str, Callable[..., Scenario]] = {
 def get(name: str) -> Scenario:
     """A preset by name."""
     if name not in PRESETS:
-        raise ValueError(f"unknown scenario preset {name!r}; presets: {', '.join(PRESETS)}")
+        raise ValueError(_not_a_preset(name))
     return PRESETS[name]()
+
+
+def _not_a_preset(name: str) -> str:
+    """Why ``name`` names no scenario: TOML text, a file whose name does not end in ``.toml``,
+    or an unknown preset; long text is cut to its first line's start."""
+    presets = ", ".join(PRESETS)
+    lines = name.strip().splitlines() or [name]
+    shown = repr(lines[0][:40]) + ("..." if len(lines) > 1 or len(lines[0]) > 40 else "")
+    if len(lines) > 1 or ("=" in name and "/" not in name and "\\" not in name):
+        return (
+            f"scenario {shown} looks like TOML text, not a preset name ({presets}) or a path ending "
+            "in .toml: pass Scenario.from_toml(text)"
+        )
+    if Path(name).suffix or "/" in name or "\\" in name:
+        return f"scenario {shown} is not a preset name ({presets}), and scenario files must end in .toml"
+    return f"unknown scenario preset {shown}; presets: {presets}"
 
 
 def resolve(scenario: str | Path | Scenario, overrides: dict[str, Any]) -> Scenario:

@@ -217,6 +217,73 @@ def test_unknown_preset() -> None:
         rescue_v0.parallel_env("experiment9")
 
 
+def test_unknown_keyword_suggests_the_close_field() -> None:
+    with pytest.raises(
+        TypeError,
+        match=r"^rescue_v0: unexpected keyword argument\(s\): max_cycle \(did you mean max_cycles\?\)$",
+    ):
+        rescue_v0.parallel_env(max_cycle=100)
+    with pytest.raises(
+        TypeError, match=r"unknown keyword\(s\): colour, own_rewards \(did you mean own_reward\?\)$"
+    ):
+        Scenario.from_ascii("H..@", own_rewards=3, colour="red")
+    with pytest.raises(
+        TypeError, match=r"^Scenario has no field\(s\): allowstay \(did you mean allow_stay\?\)$"
+    ):
+        scenarios.experiment2().replace(allowstay=True)
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ('layout = "H.@"\nmax_cycle = 5\n', r"unknown key 'max_cycle' \(did you mean 'max_cycles'\?\)$"),
+        (
+            'layout = "Hh@"\n[targets.h]\nclear_by = ["H"]\nneed = 1\n',
+            r"'targets.h.need' \(did you mean 'needs'\?\)$",
+        ),
+        ('layout = "H.@"\n[rewards]\nstepp = 1\n', r"unknown key 'rewards.stepp' \(did you mean 'step'\?\)$"),
+    ],
+)
+def test_unknown_toml_key_suggests_the_close_key(text: str, message: str) -> None:
+    with pytest.raises(ValueError, match=message):
+        Scenario.from_toml(text)
+
+
+@pytest.mark.parametrize(
+    ("scenario", "message"),
+    [
+        (
+            "maps/rescue.txt",
+            r"^scenario 'maps/rescue.txt' is not a preset name \(experiment1, experiment2, "
+            r"experiment3\), and scenario files must end in .toml$",
+        ),
+        ("rescue.TXT", r"^scenario 'rescue.TXT' is not a preset name .*must end in .toml$"),
+        (
+            'layout = "H.@"',
+            r"""^scenario 'layout = "H.@"' looks like TOML text, not a preset name \(experiment1, """
+            r"experiment2, experiment3\) or a path ending in .toml: pass Scenario.from_toml\(text\)$",
+        ),
+        (
+            "x" * 50,
+            r"^unknown scenario preset 'x{40}'\.\.\.; presets: experiment1, experiment2, experiment3$",
+        ),
+    ],
+)
+def test_a_string_that_names_no_scenario_says_why(scenario: str, message: str) -> None:
+    with pytest.raises(ValueError, match=message):
+        rescue_v0.parallel_env(scenario)
+
+
+def test_toml_text_given_as_scenario_is_cut_to_its_first_line() -> None:
+    text = Scenario.from_ascii("H" + "." * 60 + "@", max_cycles=9).to_toml()
+    with pytest.raises(
+        ValueError, match=r"^scenario 'name = \"custom\"'\.\.\. looks like TOML text"
+    ) as caught:
+        rescue_v0.parallel_env(text)
+    assert "H...." not in str(caught.value)
+    assert len(str(caught.value)) < 200
+
+
 def test_scenario_of_a_wrong_type() -> None:
     with pytest.raises(
         ValueError, match=r"scenario must be a preset name, a path to a .toml file or a Scenario"
