@@ -6,6 +6,7 @@ One command runs everything::
     python -m benchmarks.bench_env --skip-reproduce --skip-scaling --reps 3
     python -m benchmarks.bench_env --skip-reproduce --skip-scaling --reps 3 \
         --cases agents_parallel_2 agents_parallel_64 agents_vector_2x4096 agents_vector_64x128
+    python -m benchmarks.bench_env --check         # exit status 1 if a target ratio is missed
 
 Every measurement runs in a fresh Python process (``--worker CASE``), repetitions are
 interleaved (rep 1 of every case, then rep 2, ...) so that a change in machine load
@@ -374,6 +375,11 @@ def main(argv: list[str] | None = None) -> int:
         default="",
         help="extra arguments for baselines.reproduce, e.g. '--backend scalar' (default: none)",
     )
+    parser.add_argument(
+        "--check",
+        action="store_true",
+        help="exit with status 1 if a target ratio is missed (default: report it, exit 0)",
+    )
     parser.add_argument("--worker", help=argparse.SUPPRESS)
     parser.add_argument("--seed", type=int, default=0, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
@@ -414,15 +420,11 @@ def main(argv: list[str] | None = None) -> int:
     for case in skipped:
         print(f"{case:<22} {'skipped':>10}")
 
-    ratios = []
+    ratios = target_ratios(summary)
     print(f"\n{'ratio (medians)':<60} {'value':>8} {'target':>8}")
-    for name, num, den, target in RATIOS:
-        if num in summary and den in summary:
-            scale = agents_per_env_step(num) / agents_per_env_step(den)
-            value = scale * summary[num]["median"] / summary[den]["median"]
-            ok = value >= target
-            ratios.append({"name": name, "value": value, "target": target, "met": ok})
-            print(f"{name:<60} {value:>8.2f} {'>= ' + format(target, 'g'):>8} {'ok' if ok else 'MISSED'}")
+    for r in ratios:
+        target = ">= " + format(r["target"], "g")
+        print(f"{r['name']:<60} {r['value']:>8.2f} {target:>8} {'ok' if r['met'] else 'MISSED'}")
 
     result: dict[str, Any] = {
         "machine": machine,
@@ -463,7 +465,29 @@ def main(argv: list[str] | None = None) -> int:
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=2) + "\n")
     print(f"\nwrote {args.out}")
-    return 0
+    status = exit_status(ratios, check=args.check)
+    if status:
+        missed = ", ".join(r["name"] for r in ratios if not r["met"])
+        print(f"--check: target missed: {missed}", file=sys.stderr)
+    return status
+
+
+def target_ratios(summary: dict[str, dict[str, Any]]) -> list[dict[str, Any]]:
+    """Each ratio of :data:`RATIOS` whose two cases ran: its value (of the medians, per
+    agent-step for the ``agents_`` cases), its target and whether it is met."""
+    ratios = []
+    for name, num, den, target in RATIOS:
+        if num in summary and den in summary:
+            scale = agents_per_env_step(num) / agents_per_env_step(den)
+            value = scale * summary[num]["median"] / summary[den]["median"]
+            ratios.append({"name": name, "value": value, "target": target, "met": value >= target})
+    return ratios
+
+
+def exit_status(ratios: list[dict[str, Any]], *, check: bool) -> int:
+    """1 with ``--check`` if a measured ratio misses its target, else 0 (a ratio whose cases
+    did not run, e.g. without lb-foraging, is not measured and so not missed)."""
+    return int(check and not all(r["met"] for r in ratios))
 
 
 if __name__ == "__main__":
