@@ -18,6 +18,8 @@ that is shown as long as they were (e.g. while every agent bumps into a wall), s
 have fewer frames than the episode, never a different timing. A GIF loops forever.
 
 ``python -m hadq_env.record SCENARIO OUT.gif`` records an episode of random actions.
+:func:`record_episode` and the command check the output path (a ``.gif`` or ``.mp4`` name
+in an existing, writable directory) and that imageio is installed before they play.
 """
 
 from __future__ import annotations
