@@ -344,7 +344,7 @@ Off by default, so every scenario without these fields behaves as before.
 from hadq_env import Scenario, WorldEvent, rescue_v0
 
 scn = Scenario.from_ascii(
-    "H...#.\nM..#..\n.....@",
+    "H...#.\nM..#m.\n.....@",
     events=[
         WorldEvent("spawn", at=5, target="h", cell=(0, 5)),
         WorldEvent("debris", rate=0.05, count=3),

@@ -13,8 +13,9 @@ import math
 import numbers
 import string
 import sys
+import warnings
 from collections import deque
-from collections.abc import Iterable, Mapping
+from collections.abc import Collection, Iterable, Mapping
 from dataclasses import KW_ONLY, dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -27,7 +28,16 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover - exercised only on Python 3.10
     import tomli as tomllib
 
-__all__ = ["EVENT_KINDS", "Layout", "Rewards", "Scenario", "TargetKind", "WorldEvent"]
+__all__ = [
+    "EVENT_KINDS",
+    "IdleAgentTypeWarning",
+    "Layout",
+    "Rewards",
+    "Scenario",
+    "TargetKind",
+    "WorldEvent",
+    "idle_agent_types",
+]
 
 OBSTACLE = "#"
 FREE = "."
@@ -225,6 +235,7 @@ class Scenario:
         self._validate()
         _validate_events(self)
         _ = self.parsed  # places random targets and checks reachability now
+        _warn_idle_agent_types(self)
 
     # ------------------------------------------------------------------ construction
 
@@ -437,6 +448,36 @@ def _did_you_mean(name: str, known: Iterable[str], *, quote: bool = False) -> st
     if not close:
         return ""
     return f" (did you mean {close[0]!r}?)" if quote else f" (did you mean {close[0]}?)"
+
+
+class IdleAgentTypeWarning(UserWarning):
+    """A scenario has an agent type that clears no target kind: often a typo in the map (an
+    uppercase ``X`` for the target ``x`` makes an agent ``X_0`` of a new type)."""
+
+
+def idle_agent_types(scenario: Scenario, declared: Collection[str] = ()) -> tuple[str, ...]:
+    """The agent types (those on the map; joiners are of these) in no target kind's
+    ``clear_by``, except those in ``declared``: types meant to clear nothing (a scout, a
+    carrier) opt out by being listed there. A scenario without target kinds has none
+    (nothing to clear, so nothing is idle)."""
+    if not scenario.target_kinds:
+        return ()
+    clearing = {t for spec in scenario.target_kinds.values() for t in spec.clear_by}
+    return tuple(t for t in scenario.parsed.types if t not in clearing and t not in declared)
+
+
+def _warn_idle_agent_types(scenario: Scenario, declared: Collection[str] = ()) -> None:
+    """Warn, when a scenario is built, about its :func:`idle_agent_types`."""
+    idle = idle_agent_types(scenario, declared)
+    if idle:
+        names = ", ".join(repr(t) for t in idle)
+        warnings.warn(
+            f"scenario {scenario.name!r}: agent type(s) {names} clear no target kind (no kind's "
+            "clear_by names it); in the map an uppercase letter is an agent and a lowercase one a "
+            "target: is it a typo?",
+            IdleAgentTypeWarning,
+            stacklevel=4,
+        )
 
 
 def _kind_to_toml(kind: TargetKind) -> dict[str, Any]:

@@ -55,7 +55,7 @@ DYNAMIC = Scenario.from_ascii(
     """
     H...#.
     .M.#..
-    ......
+    ....m.
     ..h..@
     """,
     max_cycles=60,

@@ -3,6 +3,7 @@ message names the problem and where; nothing crashes with a bare KeyError/IndexE
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -10,6 +11,7 @@ import numpy as np
 import pytest
 
 from hadq_env import Rewards, Scenario, TargetKind, WorldEvent, rescue_v0, scenarios
+from hadq_env.scenario import IdleAgentTypeWarning, idle_agent_types
 
 # ---------------------------------------------------------------------- maps
 
@@ -200,6 +202,38 @@ def test_from_ascii_unknown_keyword() -> None:
 def test_replace_unknown_field() -> None:
     with pytest.raises(TypeError, match=r"Scenario has no field\(s\): colour"):
         scenarios.experiment2().replace(colour="red")
+
+
+# ---------------------------------------------------------------------- agent types that clear nothing
+
+
+def test_a_type_that_clears_no_kind_is_warned_about() -> None:
+    # An uppercase X for the joint target x: an agent X_0 of a type no kind is cleared by.
+    with pytest.warns(
+        IdleAgentTypeWarning, match=r"^scenario 'custom': agent type\(s\) 'X' clear no target kind"
+    ):
+        scn = Scenario.from_ascii("H.h.\nM.mX\n...@")
+    assert scn.agent_ids == ("H_0", "M_0", "X_0")
+    assert idle_agent_types(scn) == ("X",)
+    assert idle_agent_types(scn, declared={"X"}) == ()
+
+
+def test_a_toml_file_with_a_type_that_clears_no_kind_is_warned_about() -> None:
+    with pytest.warns(IdleAgentTypeWarning, match=r"^scenario 'typo': agent type\(s\) 'M', 'X' clear"):
+        Scenario.from_toml('name = "typo"\nlayout = ["HMX", "h.@"]\n')
+
+
+def test_no_warning_when_every_type_clears_a_kind_or_there_is_nothing_to_clear() -> None:
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", IdleAgentTypeWarning)
+        for preset in scenarios.PRESETS.values():
+            assert idle_agent_types(preset()) == ()
+        for path in sorted(scenarios.MAPS_DIR.glob("*.toml")):
+            assert idle_agent_types(Scenario.from_toml(path)) == ()
+        assert idle_agent_types(Scenario.from_ascii("HMD.@")) == ()  # no target kinds
+        assert idle_agent_types(Scenario.from_ascii("HM.x@")) == ()  # x is joint: both clear it
+        homogeneous = Scenario.from_ascii("HMh.@", rule="homogeneous")
+        assert idle_agent_types(homogeneous) == ()
 
 
 # ---------------------------------------------------------------------- env construction
