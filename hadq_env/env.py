@@ -469,6 +469,8 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
     def _check_action(self, agent: str, action: Any) -> None:
         """Check one agent's action as ``step`` will (the AEC env checks each turn's action
         in the call that passes it): agents not acting in the next step are ignored."""
+        if type(action) in _PLAIN_INTS and action in self._valid_actions:
+            return  # speed trick: an integer in range is valid for every agent
         i = self._index.get(agent)
         if i is not None and agent in self.agents and self._state.active[i]:
             _checked_action(agent, action, self.world.n_actions)
