@@ -449,8 +449,8 @@ def raw_env(
     mask_in_obs: bool = False,
     **overrides: Any,
 ) -> AECEnv:
-    """The AEC version with no wrappers: PettingZoo's ``parallel_to_aec`` conversion, which
-    checks each turn's action in the ``step()`` that passes it."""
+    """The AEC version with no wrappers: PettingZoo's ``parallel_to_aec`` conversion, here
+    checking each turn's action in the ``step()`` that passes it."""
     par = parallel_env(
         scenario,
         obs_mode=obs_mode,
