@@ -3,13 +3,15 @@ message names the problem and where; nothing crashes with a bare KeyError/IndexE
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
 
-from hadq_env import Rewards, Scenario, TargetKind, rescue_v0, scenarios
+from hadq_env import Rewards, Scenario, TargetKind, WorldEvent, rescue_v0, scenarios
+from hadq_env.scenario import IdleAgentTypeWarning, idle_agent_types
 
 # ---------------------------------------------------------------------- maps
 
@@ -202,6 +204,38 @@ def test_replace_unknown_field() -> None:
         scenarios.experiment2().replace(colour="red")
 
 
+# ---------------------------------------------------------------------- agent types that clear nothing
+
+
+def test_a_type_that_clears_no_kind_is_warned_about() -> None:
+    # An uppercase X for the joint target x: an agent X_0 of a type no kind is cleared by.
+    with pytest.warns(
+        IdleAgentTypeWarning, match=r"^scenario 'custom': agent type\(s\) 'X' clear no target kind"
+    ):
+        scn = Scenario.from_ascii("H.h.\nM.mX\n...@")
+    assert scn.agent_ids == ("H_0", "M_0", "X_0")
+    assert idle_agent_types(scn) == ("X",)
+    assert idle_agent_types(scn, declared={"X"}) == ()
+
+
+def test_a_toml_file_with_a_type_that_clears_no_kind_is_warned_about() -> None:
+    with pytest.warns(IdleAgentTypeWarning, match=r"^scenario 'typo': agent type\(s\) 'M', 'X' clear"):
+        Scenario.from_toml('name = "typo"\nlayout = ["HMX", "h.@"]\n')
+
+
+def test_no_warning_when_every_type_clears_a_kind_or_there_is_nothing_to_clear() -> None:
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", IdleAgentTypeWarning)
+        for preset in scenarios.PRESETS.values():
+            assert idle_agent_types(preset()) == ()
+        for path in sorted(scenarios.MAPS_DIR.glob("*.toml")):
+            assert idle_agent_types(Scenario.from_toml(path)) == ()
+        assert idle_agent_types(Scenario.from_ascii("HMD.@")) == ()  # no target kinds
+        assert idle_agent_types(Scenario.from_ascii("HM.x@")) == ()  # x is joint: both clear it
+        homogeneous = Scenario.from_ascii("HMh.@", rule="homogeneous")
+        assert idle_agent_types(homogeneous) == ()
+
+
 # ---------------------------------------------------------------------- env construction
 
 
@@ -215,6 +249,73 @@ def test_unknown_keyword_names_it() -> None:
 def test_unknown_preset() -> None:
     with pytest.raises(ValueError, match=r"unknown scenario preset 'experiment9'; presets: experiment1"):
         rescue_v0.parallel_env("experiment9")
+
+
+def test_unknown_keyword_suggests_the_close_field() -> None:
+    with pytest.raises(
+        TypeError,
+        match=r"^rescue_v0: unexpected keyword argument\(s\): max_cycle \(did you mean max_cycles\?\)$",
+    ):
+        rescue_v0.parallel_env(max_cycle=100)
+    with pytest.raises(
+        TypeError, match=r"unknown keyword\(s\): colour, own_rewards \(did you mean own_reward\?\)$"
+    ):
+        Scenario.from_ascii("H..@", own_rewards=3, colour="red")
+    with pytest.raises(
+        TypeError, match=r"^Scenario has no field\(s\): allowstay \(did you mean allow_stay\?\)$"
+    ):
+        scenarios.experiment2().replace(allowstay=True)
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ('layout = "H.@"\nmax_cycle = 5\n', r"unknown key 'max_cycle' \(did you mean 'max_cycles'\?\)$"),
+        (
+            'layout = "Hh@"\n[targets.h]\nclear_by = ["H"]\nneed = 1\n',
+            r"'targets.h.need' \(did you mean 'needs'\?\)$",
+        ),
+        ('layout = "H.@"\n[rewards]\nstepp = 1\n', r"unknown key 'rewards.stepp' \(did you mean 'step'\?\)$"),
+    ],
+)
+def test_unknown_toml_key_suggests_the_close_key(text: str, message: str) -> None:
+    with pytest.raises(ValueError, match=message):
+        Scenario.from_toml(text)
+
+
+@pytest.mark.parametrize(
+    ("scenario", "message"),
+    [
+        (
+            "maps/rescue.txt",
+            r"^scenario 'maps/rescue.txt' is not a preset name \(experiment1, experiment2, "
+            r"experiment3\), and scenario files must end in .toml$",
+        ),
+        ("rescue.TXT", r"^scenario 'rescue.TXT' is not a preset name .*must end in .toml$"),
+        (
+            'layout = "H.@"',
+            r"""^scenario 'layout = "H.@"' looks like TOML text, not a preset name \(experiment1, """
+            r"experiment2, experiment3\) or a path ending in .toml: pass Scenario.from_toml\(text\)$",
+        ),
+        (
+            "x" * 50,
+            r"^unknown scenario preset 'x{40}'\.\.\.; presets: experiment1, experiment2, experiment3$",
+        ),
+    ],
+)
+def test_a_string_that_names_no_scenario_says_why(scenario: str, message: str) -> None:
+    with pytest.raises(ValueError, match=message):
+        rescue_v0.parallel_env(scenario)
+
+
+def test_toml_text_given_as_scenario_is_cut_to_its_first_line() -> None:
+    text = Scenario.from_ascii("H" + "." * 60 + "@", max_cycles=9).to_toml()
+    with pytest.raises(
+        ValueError, match=r"^scenario 'name = \"custom\"'\.\.\. looks like TOML text"
+    ) as caught:
+        rescue_v0.parallel_env(text)
+    assert "H...." not in str(caught.value)
+    assert len(str(caught.value)) < 200
 
 
 def test_scenario_of_a_wrong_type() -> None:
@@ -361,6 +462,53 @@ def test_a_rejected_step_changes_nothing(env: Any) -> None:
     assert np.array_equal(env.state(), before)
     env.step({"H_0": 1, "M_0": 3})
     assert env.core_state.t == 1
+
+
+@pytest.mark.parametrize(
+    ("value", "message"),
+    [
+        (4, r"action for agent '{}' is out of range: 4 not in \[0, 4\)"),
+        ("up", r"action for agent '{}' must be an integer in \[0, 4\), got 'up' of type str"),
+        (None, r"action for agent '{}' must be an integer in \[0, 4\), got None of type NoneType"),
+    ],
+)
+def test_aec_bad_action_raises_in_the_step_that_passes_it(value: Any, message: str) -> None:
+    aec = rescue_v0.env(Scenario.from_ascii("H..\n...\nM.@"), obs_mode="position")
+    aec.reset(seed=0)
+    with pytest.raises(ValueError, match=message.format("H_0")):
+        aec.step(value)  # the first agent's turn: the parallel step would run at M_0's
+    assert aec.agent_selection == "H_0"
+    aec.step(3)
+    assert aec.agent_selection == "M_0"
+    with pytest.raises(ValueError, match=message.format("M_0")):
+        aec.step(value)
+    assert aec.agent_selection == "M_0"
+    assert aec.unwrapped.core_state.t == 0
+    aec.step(3)
+    assert aec.unwrapped.core_state.t == 1
+    assert aec.observe("H_0") == 1
+    assert aec.observe("M_0") == 7
+
+
+def test_aec_ignores_the_actions_of_inactive_and_done_agents_as_the_parallel_env_does() -> None:
+    scn = Scenario.from_ascii("H.@\nM..", events=[WorldEvent("join", at=5, agent_type="H")])
+    aec = rescue_v0.env(scn, obs_mode="position", roster="fixed")
+    aec.reset(seed=0)
+    assert aec.agents == ["H_0", "M_0", "H_1"]
+    aec.step(3)
+    aec.step(0)
+    aec.step("up")  # H_1 is inactive until step 5: its action is ignored, whatever it is
+    assert aec.unwrapped.core_state.t == 1
+    aec = rescue_v0.env(Scenario.from_ascii("H.@\nM.."), obs_mode="position")
+    aec.reset(seed=0)
+    for action in (3, 1, 3, 3):  # H_0 exits in step 2
+        aec.step(action)
+    assert aec.terminations["H_0"]
+    assert aec.agent_selection == "H_0"
+    aec.step(None)  # the done agent's turn, as PettingZoo requires
+    assert aec.agent_selection == "M_0"
+    with pytest.raises(ValueError, match=r"action for agent 'M_0' is out of range: 9"):
+        aec.step(9)
 
 
 # ---------------------------------------------------------------------- TOML files
