@@ -7,6 +7,8 @@ places where a library's PettingZoo bridge and the environment do not meet on th
   per agent type, read from the agent id prefix (``"H_0"`` -> ``"H"``).
 - :func:`torchrl_env`: TorchRL's ``PettingZooWrapper`` with one group per agent type, masks
   and whole episodes (``done_on_any=False``).
+- :func:`torchrl_vector_env`: a TorchRL ``EnvBase`` over the batched
+  :class:`~hadq_env.vector.RescueVectorEnv` (``batch_size=[num_envs]``, the same groups).
 - :func:`sb3_vec_env`: SuperSuit's ``concat_vec_envs_v1`` has no ``seed()``, which
   Stable-Baselines3 >= 2 calls when a model gets ``seed=...``; the returned vector env has one.
 - :func:`rllib_env`: an RLlib env creator (``register_env``) taking ``rescue_v0`` keywords.
@@ -42,6 +44,7 @@ __all__ = [
     "sb3_vec_env",
     "summarize",
     "torchrl_env",
+    "torchrl_vector_env",
 ]
 
 
@@ -236,3 +239,254 @@ def summarize(returns: list[dict[str, float]]) -> dict[str, Any]:
         "std_return": float(np.std(team)),
         "mean_return_per_agent": {a: float(np.mean([r[a] for r in returns])) for a in agents},
     }
+
+
+# ---------------------------------------------------------------------- TorchRL, batched
+
+
+def torchrl_vector_env(
+    scenario: Any,
+    num_envs: int,
+    *,
+    obs_mode: str = "flat",
+    seed: int | None = None,
+    device: Any = "cpu",
+    **overrides: Any,
+) -> Any:
+    """A TorchRL ``EnvBase`` over :class:`hadq_env.vector.RescueVectorEnv` (``num_envs``
+    worlds stepped in lockstep with numpy), ``batch_size=[num_envs]``, one group per agent
+    type as in :func:`torchrl_env`.
+
+    Each group ``g`` holds ``(g, "observation")``, ``(g, "action_mask")`` (moves that do
+    not bump), ``(g, "mask")`` (agents still in their episode), ``(g, "action")``,
+    ``(g, "reward")`` and ``(g, "done" | "terminated" | "truncated")``, each
+    ``[num_envs, n_agents_of_g, ...]``; an agent's done flags stay true from the step it
+    ends until its environment resets (as ``torchrl_env`` with ``done_on_any=False``). The
+    env-level ``done`` is true when every agent of that environment is done, ``terminated``
+    when every agent terminated, ``truncated`` when the horizon cut it.
+
+    Ended environments reset through TorchRL's partial ``"_reset"`` as usual; the vector env
+    has already reset them in the step that ended them (``step_agent_major(...,
+    reset_ended=True)``), so the step returns the final observation and ``_reset`` the
+    first one of the next episode. Scenarios of the dynamic world (world events,
+    per-episode layouts, ordered, timed or blocking kinds) are refused: their masks depend
+    on the episode's state, which that step does not return (use :func:`torchrl_env`)."""
+    return _torchrl_vector_env_class()(
+        scenario, num_envs, obs_mode=obs_mode, seed=seed, device=device, overrides=overrides
+    )
+
+
+def _mask_by_cell_only(scn: Any) -> bool:
+    """Whether an agent's action mask is a function of its cell alone: no world events
+    (debris, openings, joins), one fixed layout, no rubble; the batch is then stepped by
+    numpy, with done agents keeping their last cell in every observation mode."""
+    special = any(k.order or k.within is not None or k.blocking for k in scn.target_kinds.values())
+    return not scn.events and scn.layout_mode == "fixed" and not special
+
+
+@functools.cache
+def _torchrl_vector_env_class() -> type:
+    """The ``EnvBase`` subclass behind :func:`torchrl_vector_env` (defined lazily, once, so
+    that importing this module needs neither torch nor TorchRL)."""
+    import torch
+    from tensordict import TensorDict, TensorDictBase
+    from torchrl.data import Bounded, Categorical, Composite, Unbounded
+    from torchrl.envs import EnvBase
+
+    from hadq_env.observations import grid_channels
+    from hadq_env.vector import RescueVectorEnv
+
+    class RescueTorchRLVectorEnv(EnvBase):
+        """See :func:`torchrl_vector_env`."""
+
+        def __init__(
+            self,
+            scenario: Any,
+            num_envs: int,
+            *,
+            obs_mode: str,
+            seed: int | None,
+            device: Any,
+            overrides: dict[str, Any],
+        ) -> None:
+            venv = RescueVectorEnv(scenario, num_envs, obs_mode=obs_mode, seed=seed, **overrides)
+            refused = [s.name for s in venv.scenarios if not _mask_by_cell_only(s)]
+            if refused:
+                raise ValueError(
+                    f"torchrl_vector_env: scenario {refused[0]!r} is of the dynamic world (world events, "
+                    "per-episode layouts or ordered, timed or blocking kinds), whose action masks depend "
+                    "on the episode's state; use torchrl_env(rescue_v0.parallel_env(...)) for it"
+                )
+            super().__init__(device=device, batch_size=torch.Size([venv.num_envs]))
+            self.venv = venv
+            self.num_envs = e = venv.num_envs
+            self.obs_mode = obs_mode
+            self._next_seed = seed
+            self.group_map: dict[str, list[str]] = {}
+            for agent in venv.possible_agents:
+                self.group_map.setdefault(agent_type(agent), []).append(agent)
+            index = {a: i for i, a in enumerate(venv.possible_agents)}
+            self._rows = {g: np.array([index[a] for a in agents]) for g, agents in self.group_map.items()}
+            w = venv.world
+            self._cell_masks = np.array([w.action_mask(c) for c in range(w.n_cells)], bool)
+            self._self_channel = grid_channels(w).index("self")
+            n, a = venv.n_agents, venv.n_actions
+            self._terminated = np.zeros((n, e), bool)  # per agent, since its env's last reset
+            self._truncated = np.zeros((n, e), bool)
+            self._ended = np.zeros(e, bool)  # ended in the last step (the venv reset them)
+            self._obs: np.ndarray | None = None  # agent-major, the venv's current state
+
+            space: Any = venv.single_observation_space
+            obs_specs, act_specs, rew_specs, done_specs = {}, {}, {}, {}
+            for g, rows in self._rows.items():
+                shape = (e, len(rows))
+                if obs_mode in ("flat", "grid"):
+                    obs_spec: Any = Bounded(
+                        0.0, 1.0, shape=(*shape, *space.shape), dtype=torch.float32, device=device
+                    )
+                else:
+                    obs_spec = Categorical(int(space.n), shape=shape, device=device, dtype=torch.int64)
+                obs_specs[g] = Composite(
+                    observation=obs_spec,
+                    action_mask=Categorical(2, shape=(*shape, a), device=device, dtype=torch.bool),
+                    mask=Categorical(2, shape=shape, device=device, dtype=torch.bool),
+                    shape=shape,
+                    device=device,
+                )
+                act_specs[g] = Composite(
+                    action=Categorical(a, shape=shape, device=device, dtype=torch.int64),
+                    shape=shape,
+                    device=device,
+                )
+                rew_specs[g] = Composite(
+                    reward=Unbounded(shape=(*shape, 1), device=device, dtype=torch.float32),
+                    shape=shape,
+                    device=device,
+                )
+                done_specs[g] = Composite(
+                    {
+                        k: Categorical(2, shape=(*shape, 1), device=device, dtype=torch.bool)
+                        for k in _DONE_KEYS
+                    },
+                    shape=shape,
+                    device=device,
+                )
+            self.observation_spec = Composite(obs_specs, shape=(e,), device=device)
+            self.action_spec = Composite(act_specs, shape=(e,), device=device)
+            self.reward_spec = Composite(rew_specs, shape=(e,), device=device)
+            root = {k: Categorical(2, shape=(e, 1), device=device, dtype=torch.bool) for k in _DONE_KEYS}
+            self.done_spec = Composite({**root, **done_specs}, shape=(e,), device=device)
+
+        # -------------------------------------------------------------- TorchRL's hooks
+
+        def _set_seed(self, seed: int | None) -> None:
+            """Used by the next full reset (``RescueVectorEnv.reset(seed=...)``)."""
+            self._next_seed = seed
+
+        def _reset(self, tensordict: TensorDictBase | None = None, **kwargs: Any) -> TensorDictBase:
+            partial = self._reset_mask(tensordict)
+            if partial is None:
+                obs, _ = self.venv.reset(seed=self._next_seed)
+                self._next_seed = None
+                self._obs = np.swapaxes(obs, 0, 1)
+                self._terminated[:] = False
+                self._truncated[:] = False
+            else:
+                stale = partial & ~self._ended
+                if stale.any():
+                    raise ValueError(
+                        f"torchrl_vector_env: a partial reset can only restart environments whose "
+                        f"episode ended in the last step (RescueVectorEnv has reset those itself); env "
+                        f"{int(np.flatnonzero(stale)[0])} had not ended. Reset without '_reset' to "
+                        "restart every environment."
+                    )
+            self._ended = np.zeros(self.num_envs, bool)
+            assert self._obs is not None
+            return self._pack(self._obs, None)
+
+        def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
+            if self._obs is None:
+                raise RuntimeError("torchrl_vector_env: reset() before the first step()")
+            actions = np.zeros((self.venv.n_agents, self.num_envs), np.int64)
+            for g, rows in self._rows.items():
+                actions[rows] = tensordict.get((g, "action")).cpu().numpy().T
+            obs, rewards, terminated, truncated, final = self.venv.step_agent_major(actions, reset_ended=True)
+            self._terminated |= terminated
+            self._truncated |= truncated
+            ended: np.ndarray = np.logical_and.reduce(self._terminated | self._truncated, axis=0)
+            out = self._pack(final, rewards)
+            # The ended envs are at their reset state already: clear their flags now,
+            # the next _reset returns their first observation.
+            self._terminated[:, ended] = False
+            self._truncated[:, ended] = False
+            self._ended = ended
+            self._obs = obs
+            return out
+
+        # -------------------------------------------------------------- helpers
+
+        def _reset_mask(self, tensordict: TensorDictBase | None) -> np.ndarray | None:
+            """The envs that TorchRL asks to reset, or None for all of them."""
+            if tensordict is None:
+                return None
+            masks = []
+            for key in self.reset_keys:
+                value = tensordict.get(key, None)
+                if value is not None:
+                    masks.append(value.reshape(self.num_envs, -1).any(-1).cpu().numpy())
+            if not masks:
+                return None
+            mask = np.logical_or.reduce(masks)
+            return None if mask.all() else mask
+
+        def _positions(self, obs: np.ndarray) -> np.ndarray:
+            """Each agent's cell ``(n_agents, num_envs)``, read from its observation."""
+            n_cells = self.venv.n_cells
+            if self.obs_mode == "position":
+                return obs
+            if self.obs_mode == "position_targets":
+                return obs % n_cells
+            own = obs.reshape(*obs.shape[:2], -1, n_cells)[:, :, self._self_channel]
+            return own.argmax(-1)
+
+        def _pack(self, obs: np.ndarray, rewards: np.ndarray | None) -> TensorDictBase:
+            """A TensorDict of agent-major ``obs`` (and ``rewards``, after a step) with the
+            current done flags, split by group into ``[num_envs, n_agents_of_group, ...]``."""
+            e = self.num_envs
+            device = self.device
+            action_mask = self._cell_masks[self._positions(obs)]  # (n, e, actions)
+            term, trunc = self._terminated, self._truncated
+            done = term | trunc
+            data: dict[str, Any] = {}
+            for g, rows in self._rows.items():
+                group: dict[str, Any] = {
+                    "observation": _env_major_tensor(obs[rows]),
+                    "action_mask": _env_major_tensor(action_mask[rows]),
+                    "mask": _env_major_tensor(~done[rows]),
+                    "done": _env_major_tensor(done[rows]).unsqueeze(-1),
+                    "terminated": _env_major_tensor(term[rows]).unsqueeze(-1),
+                    "truncated": _env_major_tensor(trunc[rows]).unsqueeze(-1),
+                }
+                if rewards is not None:
+                    group["reward"] = _env_major_tensor(rewards[rows].astype(np.float32)).unsqueeze(-1)
+                data[g] = TensorDict(group, batch_size=(e, len(rows)))
+                action_spec = self.full_action_spec[g, "action"]
+                action_spec.update_mask(group["action_mask"].to(device))
+            all_done = done.all(axis=0)
+            all_term = term.all(axis=0)
+            data["done"] = torch.from_numpy(all_done).unsqueeze(-1)
+            data["terminated"] = torch.from_numpy(all_term).unsqueeze(-1)
+            data["truncated"] = torch.from_numpy(all_done & ~all_term).unsqueeze(-1)
+            return TensorDict(data, batch_size=(e,)).to(device)
+
+    return RescueTorchRLVectorEnv
+
+
+_DONE_KEYS = ("done", "terminated", "truncated")
+
+
+def _env_major_tensor(a: np.ndarray) -> Any:
+    """A torch tensor ``(num_envs, n, ...)`` of an agent-major array ``(n, num_envs, ...)``."""
+    import torch
+
+    return torch.from_numpy(np.ascontiguousarray(np.swapaxes(a, 0, 1)))
