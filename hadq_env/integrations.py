@@ -8,7 +8,8 @@ places where a library's PettingZoo bridge and the environment do not meet on th
 - :func:`torchrl_env`: TorchRL's ``PettingZooWrapper`` with one group per agent type, masks
   and whole episodes (``done_on_any=False``).
 - :func:`torchrl_vector_env`: a TorchRL ``EnvBase`` over the batched
-  :class:`~hadq_env.vector.RescueVectorEnv` (``batch_size=[num_envs]``, the same groups).
+  :class:`~hadq_env.vector.RescueVectorEnv` (``batch_size=[num_envs]``, the same groups);
+  :func:`benchmarl_vector_task`, a BenchMARL task over it.
 - :func:`sb3_vec_env`: SuperSuit's ``concat_vec_envs_v1`` has no ``seed()``, which
   Stable-Baselines3 >= 2 calls when a model gets ``seed=...``; the returned vector env has one.
 - :func:`rllib_env`: an RLlib env creator (``register_env``) taking ``rescue_v0`` keywords.
@@ -37,6 +38,7 @@ __all__ = [
     "agent_groups",
     "agent_type",
     "benchmarl_task",
+    "benchmarl_vector_task",
     "episode_returns",
     "policy_mapping_fn",
     "random_policy",
@@ -490,3 +492,75 @@ def _env_major_tensor(a: np.ndarray) -> Any:
     import torch
 
     return torch.from_numpy(np.ascontiguousarray(np.swapaxes(a, 0, 1)))
+
+
+def benchmarl_vector_task(**env_kwargs: Any) -> Any:
+    """A BenchMARL task over :func:`torchrl_vector_env`: ``env_kwargs`` are its keywords
+    (``scenario``, ``obs_mode``, scenario overrides such as ``max_cycles``); BenchMARL's
+    ``n_envs_per_worker`` worlds are one batched env, as for its VMAS tasks. Discrete
+    actions, masks, no ``state`` (as :func:`benchmarl_task`); static worlds only."""
+    return _benchmarl_vector_task_class()("rescue_vector", dict(env_kwargs))
+
+
+def _rebuild_benchmarl_vector_task(config: dict[str, Any]) -> Any:
+    """Unpickles a :func:`benchmarl_vector_task`."""
+    return benchmarl_vector_task(**config)
+
+
+@functools.cache
+def _benchmarl_vector_task_class() -> type:
+    """BenchMARL's PettingZoo task class over the batched env: its specs are read without
+    the batch dimension, as BenchMARL's VMAS tasks read theirs (defined lazily, once)."""
+    from benchmarl.environments.pettingzoo.common import PettingZooClass
+
+    class RescueVectorTask(PettingZooClass):
+        def __reduce__(self) -> tuple[Any, ...]:
+            return (_rebuild_benchmarl_vector_task, (dict(self.config),))
+
+        def get_env_fun(self, num_envs: int, continuous_actions: bool, seed: int | None, device: Any) -> Any:
+            config = dict(self.config)
+            scenario = config.pop("scenario", "experiment2")
+            return lambda: torchrl_vector_env(scenario, num_envs, seed=seed, device=device, **config)
+
+        def _group_entry(self, env: Any, key: str) -> Any:
+            spec = env.full_observation_spec_unbatched.clone()
+            for group in self.group_map(env):
+                for other in set(spec[group].keys()) - {key}:
+                    del spec[group][other]
+            return spec
+
+        def observation_spec(self, env: Any) -> Any:
+            return self._group_entry(env, "observation")
+
+        def action_mask_spec(self, env: Any) -> Any:
+            return self._group_entry(env, "action_mask")
+
+        def info_spec(self, env: Any) -> Any:
+            return None
+
+        def action_spec(self, env: Any) -> Any:
+            return env.full_action_spec_unbatched
+
+        def state_spec(self, env: Any) -> Any:
+            return None
+
+        def supports_continuous_actions(self) -> bool:
+            return False
+
+        def supports_discrete_actions(self) -> bool:
+            return True
+
+        def has_state(self) -> bool:
+            return False
+
+        def has_render(self, env: Any) -> bool:
+            return False
+
+        def max_steps(self, env: Any) -> int:
+            return int(env.venv.scenario.max_cycles)
+
+        @staticmethod
+        def env_name() -> str:
+            return "hadq_rescue_vector"
+
+    return RescueVectorTask
