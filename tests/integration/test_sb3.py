@@ -88,3 +88,30 @@ def test_docs_example_runs(doc_examples, tmp_path, monkeypatch):
 def test_docs_command_runs(doc_command, tmp_path):
     doc_command("sb3-cli", tmp_path / "out")
     assert (tmp_path / "out" / "results.json").is_file()
+
+
+def test_deep_rl_benchmark_counts_env_steps_and_checks_the_ratio(tmp_path, monkeypatch, capsys):
+    """``benchmarks.bench_deep_rl``: SB3's agent-steps become env-steps (2 agents on the
+    paper's map); ``--check`` fails when the batched side is missing or under 20x. The
+    batched side is replaced here, to test the table and the check alone."""
+    from benchmarks import bench_deep_rl
+
+    sb3 = bench_deep_rl._sb3_ppo_steps_per_s(1024, seed=0, threads=1)
+    assert sb3["agent_steps"] == 1024  # 4 copies x 2 agents x 128 steps: one rollout
+    assert sb3["env_steps"] == 512
+    assert sb3["env_steps_per_s"] == 512 / sb3["seconds"]
+
+    monkeypatch.setattr(bench_deep_rl, "_sb3_ppo_steps_per_s", lambda *args: sb3)
+    monkeypatch.setattr(bench_deep_rl, "_batched_ppo_steps_per_s", lambda *args: None)
+    assert bench_deep_rl.main(["--check"]) == 1
+    assert "not available" in capsys.readouterr().out
+    assert bench_deep_rl.main([]) == 0
+
+    speed = sb3["env_steps_per_s"]
+    for factor, code in ((19.5, 1), (20.0, 0)):
+        batched = {"env_steps": 4096, "seconds": 1.0, "env_steps_per_s": factor * speed}
+        monkeypatch.setattr(bench_deep_rl, "_batched_ppo_steps_per_s", lambda *args, b=batched: b)
+        out = tmp_path / f"bench{factor}.json"
+        assert bench_deep_rl.main(["--check", "--json", str(out)]) == code
+        assert json.loads(out.read_text())["ratio"] == pytest.approx(factor)
+        assert f"ratio batched / SB3: {factor:.1f}x" in capsys.readouterr().out
