@@ -258,7 +258,9 @@ def _run_world_case(case: str, seconds: float, seed: int) -> float:
     """Env-steps/s of ``world_{parallel|vector}_{name}``, over whole episodes: the ParallelEnv
     is timed episode by episode until ``seconds`` have passed; the vector env in runs of
     ``max_cycles + 1`` calls (every environment's episode ends and restarts within each run
-    of random moves, which exit early only by chance)."""
+    of random moves, which exit early only by chance). Both first play untimed episodes
+    (the ParallelEnv for ``seconds / 2``, the vector env one run), so that the layouts of a
+    level set are built before the clock starts, as they are once in a training run."""
     from hadq_env import rescue_v0
     from hadq_env.vector import RescueVectorEnv
 
@@ -273,22 +275,29 @@ def _run_world_case(case: str, seconds: float, seed: int) -> float:
         n_actions = env.action_space(agents[0]).n
         rows = rng.integers(0, n_actions, (POOL, len(agents))).tolist()
         pool = [dict(zip(agents, row, strict=True)) for row in rows]
-        steps = 0
-        start = time.perf_counter()
-        while True:
-            env.reset()
-            while env.agents:
-                acts = pool[steps % POOL]
-                live = env.agents
-                env.step(acts if len(live) == len(agents) else {a: acts[a] for a in live})
-                steps += 1
-            now = time.perf_counter()
-            if now - start >= seconds:
-                return steps / (now - start)
+
+        def episodes(duration: float) -> float:
+            steps = 0
+            start = time.perf_counter()
+            while True:
+                env.reset()
+                while env.agents:
+                    acts = pool[steps % POOL]
+                    live = env.agents
+                    env.step(acts if len(live) == len(agents) else {a: acts[a] for a in live})
+                    steps += 1
+                now = time.perf_counter()
+                if now - start >= duration:
+                    return steps / (now - start)
+
+        episodes(seconds / 2)  # warm-up: the level set's layouts are built once, as in training
+        return episodes(seconds)
     venv = RescueVectorEnv(scn, WORLD_ENVS, obs_mode="position", roster=roster, seed=seed)
     venv.reset()
     run = venv.scenario.max_cycles + 1
     batches = rng.integers(0, venv.n_actions, (16, WORLD_ENVS, venv.n_agents))
+    for k in range(run):  # warm-up: every env plays an episode (layouts built once, as in training)
+        venv.step(batches[k % 16])
     calls = 0
     start = time.perf_counter()
     while True:

@@ -265,6 +265,8 @@ class State:
     next_cell: Any = ()
     outcome: Any = ()
     version: int = 0
+    walls: int = 0  # counts changes of obstacles only (``version`` also counts spawns)
+    wall_cells: list[int] = field(default_factory=list)  # the cells that changed, in order
     fired: list[int] = field(default_factory=list)  # per event: times it applied
     waiting: list[bool] = field(default_factory=list)  # per event: fired on a cell not yet eligible
     uniforms: list[list[list[float]]] = field(default_factory=list)  # [event][t][0: fire, 1: cell]
@@ -273,7 +275,7 @@ class State:
         new = State(**{f: getattr(self, f) for f in self.__dataclass_fields__})
         for name in ("pos", "active", "on_grid", "visitors", "helpers", "events", "exited", "left"):
             setattr(new, name, getattr(self, name).copy())
-        for name in ("joined", "target_cell", "target_at", "fired", "waiting"):
+        for name in ("joined", "target_cell", "target_at", "fired", "waiting", "wall_cells"):
             setattr(new, name, getattr(self, name).copy())
         new.rule_cells = set(self.rule_cells)
         new.rubble = dict(self.rubble)
@@ -975,7 +977,12 @@ def cut_cells(world: World, obstacle: Any, sources: Sequence[int], wanted: set[i
                 n_near[parent] += n_near[cell]
         total_want, total_near, total_src = n_want[root], n_near[root], n_src[root]
         for c in piece:
-            pieces = [(n_src[v], n_want[v], n_near[v]) for v in cut_off.get(c, ())]
+            children = cut_off.get(c)
+            if children is None:  # the piece stays whole without ``c``: only ``c`` itself is lost
+                if total_src - is_source[c] and (is_wanted[c] or (total_near and total_near == near_exit[c])):
+                    cut.add(c)
+                continue
+            pieces = [(n_src[v], n_want[v], n_near[v]) for v in children]
             pieces.append(
                 (
                     total_src - is_source[c] - sum(p[0] for p in pieces),
@@ -1075,6 +1082,8 @@ def _set_obstacle(world: World, state: State, cell: int, value: bool) -> None:
                 state.next_cell[near], near, world.distance, rewards.step, rewards.bump, shaping
             )
     state.version += 1
+    state.walls += 1
+    state.wall_cells.append(cell)
 
 
 def action_mask(world: World, state: State, i: int) -> tuple[int, ...]:

@@ -107,6 +107,10 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
         self._zero_obs = np.zeros(self._encoder.space.shape or (), self._encoder.space.dtype)
         self._started = False
         self._rubble_masks: dict[tuple[int, ...], np.ndarray] = {}
+        self._masks: dict[tuple[int, ...], np.ndarray] = {}  # each distinct action mask, frozen
+        self._world_tables: dict[World, tuple[list[np.ndarray], list[dict[str, Any]]]] = {}
+        self._mask_info: list[np.ndarray] = []
+        self._cell_info: list[dict[str, Any]] = []
         # numpy scalars are immutable, so the ``position`` observation of each cell is made once.
         self._cell_obs = [np.int64(c) for c in range(w.n_cells)] if self.obs_mode == "position" else None
         # Every valid action value (int or numpy integer, by hash and equality) -> its int.
@@ -121,21 +125,31 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
         templates that ``step`` copies and completes with the event (never returned)."""
         self.world = world
         self._encoder.set_world(world)
-        self._tables_of(world, world.next_cell)
+        self._tables_of(world)
 
-    def _tables_of(self, world: World, next_cell: Any, version: int = 0) -> None:
-        """Per-cell action masks and info templates for the move table ``next_cell`` (the
-        world's, or the state's after debris fell or an obstacle opened: ``version`` is the
-        state's count of such changes, as the state changes its table in place)."""
-        self._tables_source = next_cell
-        self._tables_version = version
-        self._mask_info = [
-            _frozen(np.array([int(d != core.NO_CELL) for d in dests], np.int8)) for dests in next_cell
-        ]
-        self._cell_info: list[dict[str, Any]] = [
+    def _tables_of(self, world: World) -> None:
+        """Per-cell action masks and info templates of ``world``'s move table, built once per
+        world and kept with the last layouts played; :meth:`_follow_walls` then follows the
+        episode's debris and openings."""
+        self._walls_seen = 0
+        kept = self._world_tables.get(world)
+        if kept is not None:
+            self._mask_info, self._cell_info = kept
+            return
+        next_cell = world.next_cell
+        masks = self._masks
+        mask_info = []
+        for dests in next_cell:
+            key = tuple(int(d != core.NO_CELL) for d in dests)
+            mask = masks.get(key)
+            if mask is None:
+                mask = masks[key] = _frozen(np.array(key, np.int8))
+            mask_info.append(mask)
+        self._mask_info = mask_info
+        self._cell_info = [
             {
                 "position": self._position_info[c],
-                "action_mask": self._mask_info[c],
+                "action_mask": mask_info[c],
                 "event": Event.NONE,
                 "active": _ON_GRID,
                 "layout": world.layout_index,
@@ -145,6 +159,33 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
         if self.mask_in_obs:  # the mask is in the observation, so not in the infos too
             for info in self._cell_info:
                 del info["action_mask"]
+        if len(self._world_tables) >= core.WORLD_CACHE:
+            self._world_tables.pop(next(iter(self._world_tables)))
+        self._world_tables[world] = (self._mask_info, self._cell_info)
+
+    def _follow_walls(self, state: State) -> None:
+        """The masks and info templates of the cells around each obstacle that fell or opened
+        since the last call (the world's own tables stay as they are: these are copies)."""
+        changed = state.wall_cells[self._walls_seen :]
+        self._walls_seen = len(state.wall_cells)
+        if self._walls_seen == len(changed):  # the first change of the episode: copy the tables
+            self._mask_info = list(self._mask_info)
+            self._cell_info = list(self._cell_info)
+        cols, rows = self.world.cols, self.world.rows
+        for centre in changed:
+            r, c = divmod(centre, cols)
+            for nr, nc in ((r, c), (r - 1, c), (r + 1, c), (r, c - 1), (r, c + 1)):
+                if 0 <= nr < rows and 0 <= nc < cols:
+                    cell = nr * cols + nc
+                    key = tuple(int(d != core.NO_CELL) for d in state.next_cell[cell])
+                    mask = self._masks.get(key)
+                    if mask is None:
+                        mask = self._masks[key] = _frozen(np.array(key, np.int8))
+                    self._mask_info[cell] = mask
+                    info = dict(self._cell_info[cell])
+                    if "action_mask" in info:
+                        info["action_mask"] = mask
+                    self._cell_info[cell] = info
 
     # ------------------------------------------------------------------ PettingZoo API
 
@@ -195,8 +236,9 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
             self._encoder.set_world(world)
         self._state = core.reset(world, entropy, fixed_roster=self.roster == "fixed")
         new = self._state  # tables of its move table (debris may fall or a wall open at reset)
-        if new.next_cell is not self._tables_source or new.version != self._tables_version:
-            self._tables_of(world, new.next_cell, new.version)
+        self._tables_of(world)  # the same layout: forget the last episode's debris and openings
+        if new.walls:
+            self._follow_walls(new)
         self._started = True
         state = self._state
         if self.roster == "fixed":
@@ -251,8 +293,8 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
 
         reported = live
         if self._has_events:
-            if state.version != self._tables_version:  # debris fell, an obstacle opened, a target spawned
-                self._tables_of(self.world, state.next_cell, state.version)
+            if state.walls != self._walls_seen:  # debris fell or an obstacle opened
+                self._follow_walls(state)
             if self.roster == "dynamic" and Event.JOIN in state.events:
                 reported = live + [a for a in self.possible_agents if state.events[index[a]] == Event.JOIN]
         pos, events, on_grid = state.pos, state.events, state.on_grid
@@ -328,8 +370,8 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
         one: look-ahead and tree search copy an env mid-episode. The scenario, the compiled
         worlds and the read-only info arrays never change, so the copy shares them; no
         window is copied. Pickling instead makes a fresh env from the arguments (EzPickle)."""
-        shared: list[Any] = [self.scenario, self.world, *self._worlds.values(), self._inactive_mask]
-        shared += [*self._position_info, *self._mask_info, *self._rubble_masks.values()]
+        shared: list[Any] = [self.scenario, self.world, self._fixed_world, self._inactive_mask]
+        shared += [*self._position_info, *self._masks.values(), *self._rubble_masks.values()]
         for value in shared:
             memo[id(value)] = value
         new = type(self).__new__(type(self))
