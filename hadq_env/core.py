@@ -121,8 +121,20 @@ class World:
     layout_index: int = -1  # the layout played (-1: the scenario's fixed layout)
     entry_cells: frozenset[int] = field(default=frozenset())  # map starts and joiners' entry cells
     quiet: bool = False
-    """No world events, no timed kinds and individual rewards: a step that reaches no rule
-    cell only counts the step (see :func:`step`)."""
+    """No world events, no timed kinds, no hidden targets and individual rewards: a step that
+    reaches no rule cell only counts the step (see :func:`step`)."""
+    terrain: tuple[int, ...] = ()  # per cell: 0 plain, else 1 + index into ``terrain_chars`` (empty: none)
+    terrain_chars: tuple[str, ...] = ()  # the scenario's terrain characters, sorted
+    typed: bool = False
+    """Some type passes terrain or obstacles: moves read the per-type tables below."""
+    type_next_cell: tuple[tuple[tuple[int, ...], ...], ...] = ()  # [type][cell][action], when typed
+    type_outcome: tuple[tuple[tuple[Outcome, ...], ...], ...] = ()  # [type][cell][action], when typed
+    type_passes: tuple[frozenset[str], ...] = ()  # per type: the characters of its ``passes``
+    hidden: bool = False  # ``hidden_targets``: observations show discovered targets only
+    sense: tuple[int, ...] = ()  # per type: its sensing radius (Chebyshev; the whole grid for None)
+    type_needs: tuple[tuple[int, ...], ...] = ()
+    """Per kind: per type the count of a ``needs`` mapping (empty for a number)."""
+    type_agents: tuple[int, ...] = ()  # per type: bitmask of its agents (joiners included)
 
     @classmethod
     def from_scenario(cls, scenario: Scenario, layout: Layout | None = None, layout_index: int = -1) -> World:
@@ -133,7 +145,15 @@ class World:
         kinds = scenario.kinds
         n_actions = 5 if scenario.allow_stay else 4
         obstacle = tuple(bool(p.obstacles[r, c]) for r in range(rows) for c in range(cols))
-        next_cell = tuple(_next_cells(rows, cols, obstacle, cell, n_actions) for cell in range(rows * cols))
+        terrain_chars = tuple(sorted(scenario.terrain))
+        terrain: tuple[int, ...] = ()
+        if p.terrain is not None:
+            terrain = tuple(
+                terrain_chars.index(str(ch)) + 1 if ch else 0 for ch in p.terrain.ravel().tolist()
+            )
+        type_passes = tuple(frozenset(scenario.passes(t)) for t in types)
+        blocked = _blocked(obstacle, terrain, terrain_chars, frozenset())  # terrain: nobody's by default
+        next_cell = tuple(_next_cells(rows, cols, blocked, cell, n_actions) for cell in range(rows * cols))
         fixed_cells = [r * cols + c for r, c in p.targets]
         target_at = [NO_CELL] * (rows * cols)
         for j, cell in enumerate(fixed_cells):
@@ -179,6 +199,32 @@ class World:
                 )
             )
         n_slots = len(target_kind)
+        typed = any(type_passes)
+        type_next_cell = tuple(
+            tuple(
+                _next_cells(rows, cols, _blocked(obstacle, terrain, terrain_chars, passes), cell, n_actions)
+                for cell in range(rows * cols)
+            )
+            for passes in (type_passes if typed else ())
+        )
+        type_outcome = tuple(
+            tuple(
+                _cell_outcomes(table[cell], cell, distance, rewards.step, rewards.bump, scenario.shaping)
+                for cell in range(rows * cols)
+            )
+            for table in type_next_cell
+        )
+        big = rows + cols  # a Chebyshev radius that covers the grid
+        sense = tuple(
+            big if scenario.sense_radius(t) is None else int(scenario.sense_radius(t) or 0) for t in types
+        )
+        spec_needs = [scenario.target_kinds[k].needs for k in kinds]
+        type_needs = tuple(
+            tuple(int(n.get(t, 0)) for t in types) if not isinstance(n, int) else () for n in spec_needs
+        )
+        type_agents = tuple(
+            sum(1 << i for i, ty in enumerate(agent_type) if ty == t) for t in range(len(types))
+        )
         return cls(
             scenario=scenario,
             rows=rows,
@@ -197,7 +243,7 @@ class World:
             next_cell=next_cell,
             obstacle=obstacle,
             counts_for=tuple(tuple(t in scenario.target_kinds[k].clear_by for k in kinds) for t in types),
-            needs=tuple(scenario.target_kinds[k].needs for k in kinds),
+            needs=tuple(scenario.target_kinds[k].total_needs for k in kinds),
             order=tuple(tuple(types.index(t) for t in scenario.target_kinds[k].order) for k in kinds),
             within=tuple(scenario.target_kinds[k].within or 0 for k in kinds),
             blocking=tuple(scenario.target_kinds[k].blocking for k in kinds),
@@ -210,7 +256,18 @@ class World:
             entry_cells=frozenset(starts),
             quiet=not specs
             and not any(scenario.target_kinds[k].within for k in kinds)
-            and scenario.reward_mode != "team",
+            and scenario.reward_mode != "team"
+            and not scenario.hidden_targets,
+            terrain=terrain,
+            terrain_chars=terrain_chars,
+            typed=typed,
+            type_next_cell=type_next_cell,
+            type_outcome=type_outcome,
+            type_passes=type_passes,
+            hidden=scenario.hidden_targets,
+            sense=sense,
+            type_needs=type_needs,
+            type_agents=type_agents,
         )
 
     @property
@@ -226,9 +283,11 @@ class World:
     def n_cells(self) -> int:
         return self.rows * self.cols
 
-    def action_mask(self, cell: int) -> tuple[int, ...]:
-        """1 for each action that is not a bump from ``cell`` (``stay`` is always 1)."""
-        return tuple(int(dest != NO_CELL) for dest in self.next_cell[cell])
+    def action_mask(self, cell: int, type_index: int | None = None) -> tuple[int, ...]:
+        """1 for each action that is not a bump from ``cell`` (``stay`` is always 1), for an
+        agent of ``type_index`` when types pass different cells."""
+        table = self.next_cell if type_index is None or not self.typed else self.type_next_cell[type_index]
+        return tuple(int(dest != NO_CELL) for dest in table[cell])
 
 
 @dataclass
@@ -260,6 +319,10 @@ class State:
     obstacle: Any = ()  # per cell (the world's tuple until changed, then a list)
     next_cell: Any = ()
     outcome: Any = ()
+    type_next_cell: Any = ()  # per type, when typed (the world's until changed, then a list of tables)
+    type_outcome: Any = ()
+    discovered: int = -1  # bitmask of discovered slots (every bit, -1, without hidden targets)
+    found: list[int] = field(default_factory=list)  # per agent: targets it discovered in this step
     version: int = 0
     fired: list[int] = field(default_factory=list)  # per event: times it applied
     waiting: list[bool] = field(default_factory=list)  # per event: fired on a cell not yet eligible
@@ -280,6 +343,10 @@ class State:
                 self.next_cell.copy(),
                 self.outcome.copy(),
             )
+        if isinstance(self.type_next_cell, list):
+            new.type_next_cell = [table.copy() for table in self.type_next_cell]
+            new.type_outcome = [table.copy() for table in self.type_outcome]
+        new.found = self.found.copy()
         return new
 
 
@@ -325,6 +392,10 @@ def reset(world: World, entropy: int = 0, *, fixed_roster: bool = False) -> Stat
         obstacle=world.obstacle,
         next_cell=world.next_cell,
         outcome=world.outcome,
+        type_next_cell=world.type_next_cell,
+        type_outcome=world.type_outcome,
+        discovered=0 if world.hidden else -1,
+        found=[0] * n,
         fired=[0] * len(world.events),
         waiting=[False] * len(world.events),
         uniforms=event_uniforms(world, entropy),
@@ -332,6 +403,8 @@ def reset(world: World, entropy: int = 0, *, fixed_roster: bool = False) -> Stat
     if world.events:
         rewards = [0.0] * n
         apply_world_events(world, state, rewards, join_event=Event.NONE)
+    if world.hidden:
+        discover(world, state, None)  # reset pays nothing
     return state
 
 
@@ -371,15 +444,27 @@ def step(world: World, state: State, actions: list[int]) -> tuple[list[float], l
     free_cell = world.exit_cell if exit_open else NO_CELL
     wanted = set()
     conflict = False  # two movers want one cell
-    for i in range(n):
-        if active[i]:
-            events[i], cell, rewards[i] = outcome[pos[i]][actions[i]]
-            if cell != pos[i]:
-                dest[i] = cell
-                movers.append(i)
-                if cell != free_cell:
-                    conflict = conflict or cell in wanted
-                    wanted.add(cell)
+    if world.typed:  # per type: the loop below with each agent's own table
+        type_outcome, agent_type = state.type_outcome, world.agent_type
+        for i in range(n):
+            if active[i]:
+                events[i], cell, rewards[i] = type_outcome[agent_type[i]][pos[i]][actions[i]]
+                if cell != pos[i]:
+                    dest[i] = cell
+                    movers.append(i)
+                    if cell != free_cell:
+                        conflict = conflict or cell in wanted
+                        wanted.add(cell)
+    else:
+        for i in range(n):
+            if active[i]:
+                events[i], cell, rewards[i] = outcome[pos[i]][actions[i]]
+                if cell != pos[i]:
+                    dest[i] = cell
+                    movers.append(i)
+                    if cell != free_cell:
+                        conflict = conflict or cell in wanted
+                        wanted.add(cell)
     # Speed trick: rubble is rare, so the loop above does not look for it; this pass does.
     workers = work_on_rubble(world, state, events, rewards, dest, movers) if state.rubble else _NO_WORKERS
 
@@ -415,6 +500,8 @@ def finish_step(
 ) -> tuple[list[float], list[bool], list[bool]]:
     """Phases 6-8 after the moves, targets and exit: payouts, the step counter, expired
     windows, world events, the end of the step."""
+    if world.hidden:
+        return _finish_hidden_step(world, state, events, rewards, bonus, exiting)
     if bonus is not None or world.scenario.reward_mode == "team":
         rewards = payouts(world, events, rewards, bonus)
     state.t += 1
@@ -429,6 +516,61 @@ def finish_step(
         n = len(rewards)
         return rewards, [False] * n, [False] * n
     return end_of_step(world, state, rewards, exiting, recalled)
+
+
+def _finish_hidden_step(
+    world: World,
+    state: State,
+    events: list[Event],
+    rewards: list[float],
+    bonus: list[float] | None,
+    exiting: Sequence[int],
+) -> tuple[list[float], list[bool], list[bool]]:
+    """:func:`finish_step` with hidden targets: discovery comes after the world events (a
+    spawned target can be found in the step it appears), and its reward before the team sum."""
+    took_part = [e != Event.INACTIVE for e in events]
+    if bonus is not None:
+        rewards = [bonus[i] + rewards[i] for i in range(len(rewards))]
+    state.t += 1
+    if state.deadline:
+        expire_windows(state)
+    state.events = events
+    recalled: Sequence[int] = ()
+    if world.events and not _episode_over(world, state):
+        recalled = apply_world_events(world, state, rewards, join_event=Event.JOIN)
+    discover(world, state, rewards)
+    if world.scenario.reward_mode == "team":
+        rewards = _team_sum(rewards, took_part)
+    return end_of_step(world, state, rewards, exiting, recalled)
+
+
+def discover(world: World, state: State, rewards: list[float] | None) -> None:
+    """Hidden targets: every present, undiscovered target within the sensing radius of an agent
+    on the grid is discovered (for the whole team, for good). ``state.found[i]`` counts the
+    targets agent ``i`` sees in this step; each adds ``rewards.discover`` to its reward
+    (``rewards`` None: at reset, nothing is paid; a joiner is paid 0 in its join step)."""
+    found = [0] * len(state.pos)
+    hidden = state.present & ~state.discovered
+    if hidden:
+        cols, sense, agent_type = world.cols, world.sense, world.agent_type
+        seers = [
+            (divmod(state.pos[i], cols), sense[agent_type[i]], i)
+            for i in range(len(state.pos))
+            if state.on_grid[i]
+        ]
+        for j, cell in enumerate(state.target_cell):
+            if (hidden >> j) & 1:
+                r, c = divmod(cell, cols)
+                for (ar, ac), radius, i in seers:
+                    if abs(ar - r) <= radius and abs(ac - c) <= radius:
+                        found[i] += 1
+                        state.discovered |= 1 << j
+        pay = world.scenario.rewards.discover
+        if rewards is not None and pay:
+            for i, count in enumerate(found):
+                if count and state.events[i] != Event.JOIN:
+                    rewards[i] += count * pay
+    state.found = found
 
 
 _NO_WORKERS: tuple[tuple[int, int], ...] = ()  # the workers of a step without rubble
@@ -481,7 +623,8 @@ def resolve_collisions(
         dest[i] = NO_CELL
     occupant = {state.pos[i]: i for i in range(len(state.pos)) if state.active[i]}
     for i in blocked:
-        j = occupant.get(state.next_cell[state.pos[i]][actions[i]], -1)
+        table = state.type_next_cell[world.agent_type[i]] if world.typed else state.next_cell
+        j = occupant.get(table[state.pos[i]][actions[i]], -1)
         if j >= 0 and dest[j] == NO_CELL and events[j] != Event.BUMP:
             events[j] = Event.COLLISION  # run into while standing still
             rewards[j] = collision
@@ -578,6 +721,9 @@ def _visit(
         order = world.order[kind]
         if counted & bit or (order and order[counted.bit_count()] != ty):
             return bonus  # a repeated or out-of-order visit counts for nothing
+        per_type = world.type_needs[kind]
+        if per_type and (counted & world.type_agents[ty]).bit_count() >= per_type[ty]:
+            return bonus  # its type's count is already met
         if not counted and world.within[kind]:
             state.deadline[j] = state.t + 1 + world.within[kind]  # this is step t + 1
         state.visitors[j] = counted | bit
@@ -661,10 +807,14 @@ def payouts(
     if bonus is not None:
         rewards = [bonus[i] + rewards[i] for i in range(n)]
     if world.scenario.reward_mode == "team":
-        took_part = [e != Event.INACTIVE for e in events]
-        total = sum(rewards[i] for i in range(n) if took_part[i])
-        rewards = [total if took_part[i] else 0.0 for i in range(n)]
+        rewards = _team_sum(rewards, [e != Event.INACTIVE for e in events])
     return rewards
+
+
+def _team_sum(rewards: list[float], took_part: list[bool]) -> list[float]:
+    """Every agent that took part in the step gets the sum of their rewards; the others 0."""
+    total = sum(rewards[i] for i in range(len(rewards)) if took_part[i])
+    return [total if took_part[i] else 0.0 for i in range(len(rewards))]
 
 
 def end_of_step(
@@ -768,6 +918,8 @@ def apply_world_events(world: World, state: State, rewards: list[float], join_ev
             cell = ev.cell
         else:
             eligible = _eligible(world, state, ev.kind)
+            if ev.kind == "spawn" and world.scenario.typed:
+                eligible = spawn_reachable(world, state, ev.target_kind, eligible)
             if not eligible:
                 continue
             cell = eligible[int(state.uniforms[k][t][1] * len(eligible))]
@@ -831,6 +983,8 @@ def spawn_eligible(world: World, state: State) -> list[int]:
     occupied.update(state.target_cell[j] for j in range(len(state.target_cell)) if (state.present >> j) & 1)
     occupied.add(world.exit_cell)
     occupied.update(world.entry_cells)
+    if world.terrain:  # events use plain cells only
+        occupied.update(c for c in range(world.n_cells) if world.terrain[c])
     return [c for c in range(world.n_cells) if not state.obstacle[c] and c not in occupied]
 
 
@@ -848,6 +1002,8 @@ def debris_eligible(world: World, state: State) -> list[int]:
     """Cells random debris may fall on: those of :func:`spawn_eligible` whose loss cuts no
     agent on the grid off from a present target, the exit or a pending joiner's entry
     cell that it can reach now."""
+    if world.scenario.typed:
+        return debris_eligible_by_type(world, state)
     agents = [state.pos[i] for i in range(len(state.pos)) if state.on_grid[i]]
     wanted = {state.target_cell[j] for j in range(len(state.target_cell)) if (state.present >> j) & 1}
     wanted.add(world.exit_cell)
@@ -858,6 +1014,86 @@ def debris_eligible(world: World, state: State) -> list[int]:
         for c in spawn_eligible(world, state)
         if _reach_per_agent(world, state.obstacle, agents, wanted, c) == before
     ]
+
+
+def debris_eligible_by_type(world: World, state: State) -> list[int]:
+    """:func:`debris_eligible` with terrain or agent types: a cell whose loss cuts no agent on
+    the grid off from a present target, the exit or a pending joiner's entry cell that it
+    can reach now through the cells its own type passes (:func:`passable_cells`)."""
+    agents = [i for i in range(len(state.pos)) if state.on_grid[i]]
+    wanted = {state.target_cell[j] for j in range(len(state.target_cell)) if (state.present >> j) & 1}
+    wanted.add(world.exit_cell)
+    wanted.update(world.starts[i] for i in range(len(state.pos)) if not state.joined[i])
+    walkers = [i for i in agents if "#" not in world.type_passes[world.agent_type[i]]]  # debris stops them
+    cells = {ty: passable_cells(world, state, ty) for ty in {world.agent_type[i] for i in walkers}}
+    reach = [_walk(world, cells[world.agent_type[i]], state.pos[i], NO_CELL) for i in walkers]
+    eligible = []
+    for c in spawn_eligible(world, state):
+        for i, reached in zip(walkers, reach, strict=True):
+            if c in reached and wanted & reached != wanted & _walk(
+                world, cells[world.agent_type[i]], state.pos[i], c
+            ):
+                break
+        else:
+            eligible.append(c)
+    return eligible
+
+
+def passable_cells(world: World, state: State, type_index: int) -> list[bool]:
+    """Per cell, whether agents of ``type_index`` may enter it now: the current obstacles
+    (debris included) unless the type passes ``"#"``, terrain it does not pass, never the
+    border; present rubble counts as passable, as in the scenario's reachability checks."""
+    passes = world.type_passes[type_index] if world.type_passes else frozenset()
+    blocked = _blocked(state.obstacle, world.terrain, world.terrain_chars, passes)
+    return [not b for b in blocked]
+
+
+def spawn_reachable(world: World, state: State, kind: int, cells: list[int]) -> list[int]:
+    """Of ``cells``, those that enough agents on the grid of the kind's clearing types can reach
+    through the cells their types pass (per type for a ``needs`` mapping or an order)."""
+    spec_order, per_type = world.order[kind], world.type_needs[kind]
+    need: dict[int, int] = {}
+    if per_type:
+        need = {ty: n for ty, n in enumerate(per_type) if n}
+    elif spec_order:
+        need = {ty: spec_order.count(ty) for ty in spec_order}
+    by_type: dict[int, list[bool]] = {}
+    reach: list[tuple[int, set[int]]] = []
+    for i in range(len(state.pos)):
+        ty = world.agent_type[i]
+        if state.on_grid[i] and world.counts_for[ty][kind]:
+            if ty not in by_type:
+                by_type[ty] = passable_cells(world, state, ty)
+            reach.append((ty, _walk(world, by_type[ty], state.pos[i], NO_CELL)))
+    result = []
+    for c in cells:
+        if need:
+            ok = all(sum(1 for ty, r in reach if ty == t and c in r) >= n for t, n in need.items())
+        else:
+            ok = sum(1 for _, r in reach if c in r) >= world.needs[kind]
+        if ok:
+            result.append(c)
+    return result
+
+
+def _walk(world: World, passable: list[bool], src: int, blocked: int) -> set[int]:
+    """The cells reachable from ``src`` through ``passable`` cells but ``blocked``; paths do not
+    pass the open exit (with ``exit_requires_clear`` they may)."""
+    rows, cols = world.rows, world.cols
+    through_exit = world.scenario.exit_requires_clear
+    seen = {src}
+    queue = deque([src])
+    while queue:
+        cell = queue.popleft()
+        if cell == world.exit_cell and not through_exit and cell != src:
+            continue
+        r, c = divmod(cell, cols)
+        for nr, nc in ((r - 1, c), (r + 1, c), (r, c - 1), (r, c + 1)):
+            nxt = nr * cols + nc
+            if 0 <= nr < rows and 0 <= nc < cols and nxt not in seen and passable[nxt] and nxt != blocked:
+                seen.add(nxt)
+                queue.append(nxt)
+    return seen
 
 
 def _reach_per_agent(
@@ -920,21 +1156,34 @@ def _set_obstacle(world: World, state: State, cell: int, value: bool) -> None:
     rows, cols = world.rows, world.cols
     r, c = divmod(cell, cols)
     rewards, shaping = world.scenario.rewards, world.scenario.shaping
-    for nr, nc in ((r, c), (r - 1, c), (r + 1, c), (r, c - 1), (r, c + 1)):
-        if 0 <= nr < rows and 0 <= nc < cols:
-            near = nr * cols + nc
-            state.next_cell[near] = _next_cells(rows, cols, state.obstacle, near, world.n_actions)
-            state.outcome[near] = _cell_outcomes(
-                state.next_cell[near], near, world.distance, rewards.step, rewards.bump, shaping
-            )
+    tables = [(state.obstacle, state.next_cell, state.outcome)]  # terrain never changes, so plain cells
+    if world.typed:
+        if not isinstance(state.type_next_cell, list):
+            state.type_next_cell = [list(t) for t in state.type_next_cell]
+            state.type_outcome = [list(t) for t in state.type_outcome]
+        for ty, passes in enumerate(world.type_passes):
+            blocked = _blocked(state.obstacle, (), (), passes)  # a debris or open cell is plain
+            tables.append((blocked, state.type_next_cell[ty], state.type_outcome[ty]))
+    for blocked, next_cell, outcome in tables:
+        for nr, nc in ((r, c), (r - 1, c), (r + 1, c), (r, c - 1), (r, c + 1)):
+            if 0 <= nr < rows and 0 <= nc < cols:
+                near = nr * cols + nc
+                dests = list(_next_cells(rows, cols, blocked, near, world.n_actions))
+                for a, d in enumerate(dests):  # the terrain of the neighbours stays as compiled
+                    if d != NO_CELL and d != cell and next_cell[near][a] == NO_CELL:
+                        dests[a] = NO_CELL
+                next_cell[near] = tuple(dests)
+                outcome[near] = _cell_outcomes(
+                    next_cell[near], near, world.distance, rewards.step, rewards.bump, shaping
+                )
     state.version += 1
 
 
 def action_mask(world: World, state: State, i: int) -> tuple[int, ...]:
     """Agent ``i``'s action mask: 1 for each action that is not a bump from its cell (``stay``
     always 1), a move into present rubble its type cannot clear being a bump."""
-    dests = state.next_cell[state.pos[i]]
     ty = world.agent_type[i]
+    dests = (state.type_next_cell[ty] if world.typed else state.next_cell)[state.pos[i]]
     rubble = state.rubble
     return tuple(
         int(d != NO_CELL and (d not in rubble or world.counts_for[ty][world.target_kind[rubble[d]]]))
@@ -964,6 +1213,19 @@ def _shaped(base: float, d0: float, d1: float, shaping: float) -> float:
         elif d1 > d0:
             r -= shaping
     return 0.0 + r
+
+
+def _blocked(obstacle: Any, terrain: Sequence[int], chars: Sequence[str], passes: frozenset[str]) -> Any:
+    """Per cell, whether a type that passes ``passes`` cannot enter it: obstacles (unless it
+    passes ``"#"``) and terrain it does not pass. Without terrain or passes: ``obstacle``."""
+    if not terrain and "#" not in passes:
+        return obstacle
+    over = "#" in passes
+    cannot = [not (k and chars[k - 1] in passes) for k in terrain] if terrain else None
+    return [
+        (bool(obstacle[c]) and not over) or (cannot is not None and terrain[c] != 0 and cannot[c])
+        for c in range(len(obstacle))
+    ]
 
 
 def _next_cells(rows: int, cols: int, obstacle: Any, cell: int, n_actions: int) -> tuple[int, ...]:

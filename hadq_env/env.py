@@ -134,6 +134,7 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
                 "event": Event.NONE,
                 "active": _ON_GRID,
                 "layout": world.layout_index,
+                "discovered": 0,
             }
             for c in range(world.n_cells)
         ]
@@ -295,9 +296,13 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
         if self.mask_in_obs:
             for a in reported:
                 obs[a] = {"observation": obs[a], "action_mask": self._mask_of(index[a])}
-        elif state.rubble:  # per type next to rubble (speed trick: a pass of its own, rubble is rare)
+        elif state.rubble or self.world.typed:  # per type (speed trick: a pass of its own, both are rare)
             for a in reported:
                 infos[a]["action_mask"] = self._mask_of(index[a])
+        if self.world.hidden:
+            found = state.found
+            for a in reported:
+                infos[a]["discovered"] = found[index[a]]
         if True in terminated or True in truncated or reported is not live:
             term = {a: terminated[index[a]] for a in reported}
             trunc = {a: truncated[index[a]] for a in reported}
@@ -361,7 +366,7 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
         state = self._state
         if not state.on_grid[i] and state.events[i] == Event.INACTIVE:
             return self._inactive_mask
-        if not state.rubble:
+        if not state.rubble and not self.world.typed:
             return self._mask_info[state.pos[i]]
         mask = core.action_mask(self.world, state, i)
         cached = self._rubble_masks.get(mask)
@@ -375,8 +380,9 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
             return self._inactive(i)[1]
         info = self._cell_info[state.pos[i]].copy()
         info["event"] = Event(state.events[i])
-        if state.rubble and "action_mask" in info:
+        if (state.rubble or self.world.typed) and "action_mask" in info:
             info["action_mask"] = self._mask_of(i)
+        info["discovered"] = state.found[i] if self.world.hidden else 0
         if not state.on_grid[i]:
             info["active"] = _OFF_GRID
         return info
@@ -399,6 +405,7 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
             "event": Event.INACTIVE,
             "active": _OFF_GRID,
             "layout": self.world.layout_index,
+            "discovered": 0,
         }
         if self.mask_in_obs:
             del info["action_mask"]

@@ -22,6 +22,7 @@ def grid_channels(world: World) -> list[str]:
     """Names of the ``grid`` channels, in order."""
     return [
         "obstacles",
+        *(f"terrain:{ch}" for ch in world.terrain_chars),
         "exit",
         "self",
         *(f"agents:{t}" for t in world.types),
@@ -31,12 +32,14 @@ def grid_channels(world: World) -> list[str]:
 
 
 def state_channels(world: World) -> list[str]:
-    """Names of the ``state()`` channels, in order."""
+    """Names of the ``state()`` channels, in order (``discovered`` with hidden targets only)."""
     return [
         "obstacles",
+        *(f"terrain:{ch}" for ch in world.terrain_chars),
         "exit",
         *(f"agents:{t}" for t in world.types),
         *(f"targets:{k}" for k in world.kinds),
+        *(["discovered"] if world.hidden else []),
     ]
 
 
@@ -93,9 +96,11 @@ class ObservationEncoder:
             self._padded_static = self._padded(self._static)
         # For ``_full_view``: offsets into the flat grid, and its cache of the targets.
         n_cells = world.n_cells
-        self._self_offset = 2 * n_cells
-        self._agent_offset = [(3 + world.agent_type[i]) * n_cells for i in range(world.n_agents)]
+        n_terrain = len(world.terrain_chars)
+        self._self_offset = (2 + n_terrain) * n_cells
+        self._agent_offset = [(3 + n_terrain + world.agent_type[i]) * n_cells for i in range(world.n_agents)]
         self._seen_present = -1  # never a bitmask: the first encode builds the target part
+        self._seen_discovered = -2
         self._seen_visitors: list[int] = []
         self._seen_helpers: list[int] = []
         self._seen_version = -1
@@ -121,8 +126,8 @@ class ObservationEncoder:
     def encode(self, state: State, agent: int) -> Any:
         if self.mode == "position":
             return np.int64(state.pos[agent])
-        if self.mode == "position_targets":
-            return np.int64(state.pos[agent] + self.world.n_cells * state.present)
+        if self.mode == "position_targets":  # the bits of the targets the team has discovered
+            return np.int64(state.pos[agent] + self.world.n_cells * (state.present & state.discovered))
         if state.version:
             self._track_obstacles(state)
         if self.view_radius is None:
@@ -138,6 +143,7 @@ class ObservationEncoder:
         cells change."""
         if (
             state.present != self._seen_present
+            or state.discovered != self._seen_discovered
             or state.visitors != self._seen_visitors
             or state.helpers != self._seen_helpers
             or state.version != self._seen_version
@@ -159,15 +165,16 @@ class ObservationEncoder:
     def _update_targets(self, state: State) -> None:
         w = self.world
         n_cells = w.n_cells
-        target_channel = 3 + len(w.types)
+        target_channel = 3 + len(w.terrain_chars) + len(w.types)
         visited = (target_channel + len(w.kinds)) * n_cells
         flat = self._static.ravel().copy()
         visited_offsets: list[list[int]] = [[] for _ in range(w.n_agents)]
+        shown = state.present & state.discovered  # hidden targets: the discovered ones only
         for j, cell in enumerate(state.target_cell):
-            if (state.present >> j) & 1:
+            if (state.present >> j) & 1 and w.blocking[w.target_kind[j]]:
+                flat[cell] = 1.0  # rubble is impassable while present (found or not, as the mask says)
+            if (shown >> j) & 1:
                 flat[(target_channel + w.target_kind[j]) * n_cells + cell] = 1.0
-                if w.blocking[w.target_kind[j]]:
-                    flat[cell] = 1.0  # rubble is impassable while present
                 seen = state.visitors[j] | state.helpers[j]
                 for i in range(w.n_agents):
                     if (seen >> i) & 1:
@@ -175,6 +182,7 @@ class ObservationEncoder:
         self._with_targets = flat
         self._visited_offsets = visited_offsets
         self._seen_present = state.present
+        self._seen_discovered = state.discovered
         self._seen_visitors = state.visitors.copy()
         self._seen_helpers = state.helpers.copy()
         self._seen_version = state.version
@@ -185,21 +193,24 @@ class ObservationEncoder:
         w = self.world
         cols = w.cols
         n_types = len(w.types)
-        visited_channel = 3 + n_types + len(w.kinds)
+        base = len(w.terrain_chars)  # channels before the exit
+        visited_channel = base + 3 + n_types + len(w.kinds)
         grid = self._padded_static.copy()
         off = r = self.view_radius or 0
         for i, cell in enumerate(state.pos):
             if state.on_grid[i] or i == agent:
                 row, col = divmod(cell, cols)
-                channel = 2 if i == agent else 3 + w.agent_type[i]
+                channel = base + 2 if i == agent else base + 3 + w.agent_type[i]
                 grid[channel, row + off, col + off] = 1.0
         bit = 1 << agent
+        shown = state.present & state.discovered
         for j, cell in enumerate(state.target_cell):
-            if (state.present >> j) & 1:
+            if (state.present >> j) & 1 and w.blocking[w.target_kind[j]]:
                 row, col = divmod(cell, cols)
-                grid[3 + n_types + w.target_kind[j], row + off, col + off] = 1.0
-                if w.blocking[w.target_kind[j]]:
-                    grid[0, row + off, col + off] = 1.0  # rubble is impassable while present
+                grid[0, row + off, col + off] = 1.0  # rubble is impassable while present
+            if (shown >> j) & 1:
+                row, col = divmod(cell, cols)
+                grid[base + 3 + n_types + w.target_kind[j], row + off, col + off] = 1.0
                 if (state.visitors[j] | state.helpers[j]) & bit:
                     grid[visited_channel, row + off, col + off] = 1.0
         row, col = divmod(state.pos[agent], cols)
@@ -208,13 +219,20 @@ class ObservationEncoder:
 
 
 def static_grid(world: World, obstacle: Any = None) -> np.ndarray:
-    """Obstacles (``obstacle``, default the layout's) and the exit, other channels empty."""
+    """Obstacles (``obstacle``, default the layout's), the terrain and the exit, other channels empty."""
     grid = np.zeros((len(grid_channels(world)), world.rows, world.cols), np.float32)
-    grid[0] = np.asarray(world.obstacle if obstacle is None else obstacle, np.float32).reshape(
-        world.rows, world.cols
-    )
-    grid[1].flat[world.exit_cell] = 1.0
+    _fill_static(world, grid, world.obstacle if obstacle is None else obstacle)
     return grid
+
+
+def _fill_static(world: World, grid: np.ndarray, obstacle: Any) -> None:
+    """Channel 0 the obstacles, then one channel per terrain character, then the exit."""
+    grid[0] = np.asarray(obstacle, np.float32).reshape(world.rows, world.cols)
+    if world.terrain:
+        terrain = np.asarray(world.terrain).reshape(world.rows, world.cols)
+        for k in range(len(world.terrain_chars)):
+            grid[1 + k] = terrain == k + 1
+    grid[1 + len(world.terrain_chars)].flat[world.exit_cell] = 1.0
 
 
 def state_space(world: World) -> spaces.Box:
@@ -222,17 +240,20 @@ def state_space(world: World) -> spaces.Box:
 
 
 def global_state(world: World, state: State) -> np.ndarray:
-    """The global grid: obstacles, exit, one channel per agent type, one per target kind."""
+    """The global grid: obstacles, terrain, exit, one channel per agent type, one per target
+    kind (every present target), and with hidden targets the discovered ones."""
     n_types = len(world.types)
+    base = len(world.terrain_chars)
     grid = np.zeros((len(state_channels(world)), world.rows, world.cols), np.float32)
-    grid[0] = np.asarray(state.obstacle, np.float32).reshape(world.rows, world.cols)
-    grid[1].flat[world.exit_cell] = 1.0
+    _fill_static(world, grid, state.obstacle)
     for i, cell in enumerate(state.pos):
         if state.on_grid[i]:
-            grid[2 + world.agent_type[i]].flat[cell] = 1.0
+            grid[base + 2 + world.agent_type[i]].flat[cell] = 1.0
     for j, cell in enumerate(state.target_cell):
         if (state.present >> j) & 1:
-            grid[2 + n_types + world.target_kind[j]].flat[cell] = 1.0
+            grid[base + 2 + n_types + world.target_kind[j]].flat[cell] = 1.0
             if world.blocking[world.target_kind[j]]:
                 grid[0].flat[cell] = 1.0  # rubble is impassable while present
+            if world.hidden and (state.discovered >> j) & 1:
+                grid[-1].flat[cell] = 1.0
     return grid

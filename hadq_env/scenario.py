@@ -26,7 +26,7 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover - exercised only on Python 3.10
     import tomli as tomllib
 
-__all__ = ["EVENT_KINDS", "Layout", "Rewards", "Scenario", "TargetKind", "WorldEvent"]
+__all__ = ["EVENT_KINDS", "AgentType", "Layout", "Rewards", "Scenario", "TargetKind", "WorldEvent"]
 
 OBSTACLE = "#"
 FREE = "."
@@ -44,32 +44,123 @@ _DERIVATION_KEYS = ("rule", "own_reward", "partial_reward", "joint_reward", "hom
 
 
 _DERIVED_NEEDS: Any = object()  # ``needs`` not given: ``len(order)``, else 1
+_DERIVED_CLEAR_BY: Any = object()  # ``clear_by`` not given: the keys of a ``needs`` mapping
+
+
+class TypeCounts(Mapping[str, int]):
+    """A read-only mapping agent type -> count (a ``needs`` per type), kept in sorted key
+    order and hashed as its sorted items, so that a :class:`TargetKind` holding it (and the
+    :class:`Scenario` holding that) stays hashable."""
+
+    __slots__ = ("_items",)
+
+    def __init__(self, items: Mapping[str, int]) -> None:
+        self._items = dict(sorted((str(k), _plain(v)) for k, v in items.items()))
+
+    def __getitem__(self, key: str) -> int:
+        return self._items[key]
+
+    def __iter__(self) -> Any:
+        return iter(self._items)
+
+    def __len__(self) -> int:
+        return len(self._items)
+
+    def __hash__(self) -> int:
+        return hash(tuple(self._items.items()))
+
+    def __repr__(self) -> str:
+        return repr(self._items)
 
 
 @dataclass(frozen=True)
 class TargetKind:
     """Who clears a target kind: the agent types whose visits count, how many distinct such
-    agents must have stepped on a target before it is removed, and optionally in which
+    agents must have stepped on a target before it is removed (a number, or a mapping
+    type -> count: that many distinct agents of each listed type), and optionally in which
     order (``order``), within how many steps of the first counted visit (``within``), and
     whether the target is rubble that blocks its cell until removed (``blocking``)."""
 
-    clear_by: tuple[str, ...]
-    needs: int = _DERIVED_NEEDS
+    clear_by: tuple[str, ...] = _DERIVED_CLEAR_BY
+    needs: int | Mapping[str, int] = _DERIVED_NEEDS
     _: KW_ONLY
     order: tuple[str, ...] = ()
     within: int | None = None
     blocking: bool = False
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "clear_by", tuple(self.clear_by))
         if isinstance(self.order, str) or not isinstance(self.order, (tuple, list)):
             raise ValueError(f"order must be a sequence of agent types, got {self.order!r}")
         object.__setattr__(self, "order", tuple(self.order))
+        if isinstance(self.needs, Mapping):
+            needs = TypeCounts(self.needs)
+            for t, count in needs.items():
+                if not _is_int(count) or count < 1:
+                    raise ValueError(
+                        f"needs.{t}: must be a positive integer (agents of type {t!r}), got {count!r}"
+                    )
+            if not needs:
+                raise ValueError("needs: a mapping of agent type -> count names no agent type")
+            if self.order:
+                raise ValueError(
+                    "needs: a mapping of agent type -> count cannot be combined with order "
+                    "(an order already says which types visit, in sequence)"
+                )
+            object.__setattr__(self, "needs", needs)
+            if self.clear_by is _DERIVED_CLEAR_BY:
+                object.__setattr__(self, "clear_by", tuple(needs))
+            elif isinstance(self.clear_by, str) or sorted(self.clear_by) != list(needs):
+                raise ValueError(
+                    f"clear_by {self.clear_by!r} must be the types of needs {list(needs)} (or left out)"
+                )
+        elif self.clear_by is _DERIVED_CLEAR_BY:
+            object.__setattr__(self, "clear_by", ())  # reported by the scenario: clears nobody
+        object.__setattr__(self, "clear_by", tuple(self.clear_by))
         if self.needs is _DERIVED_NEEDS:
             object.__setattr__(self, "needs", len(self.order) or 1)
         object.__setattr__(self, "needs", _plain(self.needs))
         object.__setattr__(self, "within", _plain(self.within))
         object.__setattr__(self, "blocking", _plain(self.blocking))
+
+    @property
+    def total_needs(self) -> int:
+        """How many distinct agents make counted visits before the target is removed: ``needs``,
+        or the sum of a per-type mapping (payouts, events and derived rewards use this)."""
+        needs = self.needs
+        return sum(needs.values()) if isinstance(needs, Mapping) else needs
+
+
+@dataclass(frozen=True)
+class AgentType:
+    """What one agent type can do beyond clearing targets: the terrain characters it may enter
+    (``passes``; ``"#"`` crosses obstacles and debris) and the Chebyshev distance at which it
+    senses hidden targets (``sense_radius``; ``None``: the whole grid)."""
+
+    _: KW_ONLY
+    passes: tuple[str, ...] = ()
+    sense_radius: int | None = None
+
+    def __post_init__(self) -> None:
+        passes = self.passes
+        if isinstance(passes, str) or not isinstance(passes, (tuple, list)):
+            raise ValueError(f"passes must be a list of terrain characters (or '#'), got {passes!r}")
+        for ch in passes:
+            if not isinstance(ch, str) or len(ch) != 1:
+                raise ValueError(f"passes: {ch!r} is not one map character")
+        if len(set(passes)) != len(passes):
+            raise ValueError(f"passes: {list(passes)} names a character twice")
+        object.__setattr__(self, "passes", tuple(passes))
+        radius = _plain(self.sense_radius)
+        if radius is not None and (not _is_int(radius) or radius < 0):
+            raise ValueError(f"sense_radius must be a non-negative integer or None, got {radius!r}")
+        object.__setattr__(self, "sense_radius", radius)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The keys that are set, as in a TOML ``[agents.<T>]`` table."""
+        data: dict[str, Any] = {"passes": list(self.passes)}
+        if self.sense_radius is not None:
+            data["sense_radius"] = self.sense_radius
+        return data
 
 
 @dataclass(frozen=True)
@@ -82,9 +173,10 @@ class Rewards:
     collision: float = -10.0
     exit: float = 100.0
     find: Mapping[str, Mapping[str, float]] = field(default_factory=dict)
+    discover: float = 0.0  # to each agent that sees a hidden target in the step it is discovered
 
     def __post_init__(self) -> None:
-        for name in ("step", "bump", "collision", "exit"):
+        for name in ("step", "bump", "collision", "exit", "discover"):
             object.__setattr__(self, name, _number(getattr(self, name), f"rewards.{name}"))
         find = {
             str(t): {str(k): _number(v, f"rewards.find.{t}.{k}") for k, v in row.items()}
@@ -94,7 +186,7 @@ class Rewards:
 
     def __hash__(self) -> int:
         find = tuple((t, tuple(sorted(row.items()))) for t, row in sorted(self.find.items()))
-        return hash((self.step, self.bump, self.collision, self.exit, find))
+        return hash((self.step, self.bump, self.collision, self.exit, find, self.discover))
 
 
 @dataclass(frozen=True)
@@ -144,6 +236,7 @@ class Layout:
     agent_types: tuple[str, ...]  # one per agent
     targets: tuple[tuple[int, int], ...]  # fixed and random, in reading order
     target_kinds: tuple[str, ...]  # one per target
+    terrain: np.ndarray | None = None  # str (rows, cols): the terrain character of each cell, "" for none
 
     @property
     def types(self) -> tuple[str, ...]:
@@ -174,16 +267,16 @@ class Scenario:
     start_layout: int = 0
     random_obstacles: float = 0.0
     events: tuple[WorldEvent, ...] = ()
+    terrain: Mapping[str, str] = field(default_factory=dict)
+    agent_types: Mapping[str, AgentType] = field(default_factory=dict)
+    hidden_targets: bool = False
 
     def __hash__(self) -> int:
         """Equal scenarios hash equal (the mappings are hashed as sorted items)."""
-        kinds = tuple((k, v) for k, v in sorted(self.target_kinds.items()))
-        values = [
-            getattr(self, f.name)
-            for f in dataclasses.fields(self)
-            if f.name not in ("target_kinds", "random_targets")
-        ]
-        return hash((kinds, tuple(sorted(self.random_targets.items())), *values))
+        mappings = ("target_kinds", "random_targets", "terrain", "agent_types")
+        items = tuple(tuple(sorted(getattr(self, name).items())) for name in mappings)
+        values = [getattr(self, f.name) for f in dataclasses.fields(self) if f.name not in mappings]
+        return hash((*items, *values))
 
     def __post_init__(self) -> None:
         layout = self.layout
@@ -221,6 +314,20 @@ class Scenario:
         else:
             raise ValueError(f"events must be a list of events, got {type(events).__name__}")
         object.__setattr__(self, "events", events)
+        if not isinstance(self.terrain, Mapping):
+            raise ValueError(
+                f"terrain must be a table of map character -> name, got {type(self.terrain).__name__}"
+            )
+        object.__setattr__(self, "terrain", dict(self.terrain))
+        if not isinstance(self.agent_types, Mapping):
+            raise ValueError(
+                "agent_types must be a table of agent type -> AgentType, "
+                f"got {type(self.agent_types).__name__}"
+            )
+        object.__setattr__(
+            self, "agent_types", {str(t): _as_agent_type(v, str(t)) for t, v in self.agent_types.items()}
+        )
+        object.__setattr__(self, "hidden_targets", _plain(self.hidden_targets))
         self._validate()
         _validate_events(self)
         _ = self.parsed  # places random targets and checks reachability now
@@ -283,7 +390,7 @@ class Scenario:
             "layout": "\n".join(self.layout) + "\n",
         }
         for f in dataclasses.fields(self):
-            if f.name in ("name", "layout", "target_kinds", "rewards", "random_targets", "events"):
+            if f.name in _TOML_TABLES:
                 continue
             if getattr(self, f.name) is not None:  # TOML has no null: an omitted key is None
                 data[f.name] = getattr(self, f.name)
@@ -297,6 +404,16 @@ class Scenario:
             "exit": self.rewards.exit,
             "find": {t: dict(row) for t, row in self.rewards.find.items()},
         }
+        # The capability fields are written only when set, so a scenario without them has the
+        # TOML text (and the stored runs' digests) it had before they existed.
+        if self.rewards.discover:
+            data["rewards"]["discover"] = self.rewards.discover
+        if self.hidden_targets:
+            data["hidden_targets"] = True
+        if self.terrain:
+            data["terrain"] = dict(self.terrain)
+        if self.agent_types:
+            data["agents"] = {t: spec.to_dict() for t, spec in self.agent_types.items()}
         if self.events:
             data["events"] = [ev.to_dict() for ev in self.events]
         return tomli_w.dumps(data, multiline_strings=True)
@@ -361,6 +478,21 @@ class Scenario:
         return tuple(ids)
 
     @property
+    def typed(self) -> bool:
+        """Terrain or agent types are given: reachability is checked per type (docs/rules.md)."""
+        return bool(self.terrain or self.agent_types)
+
+    def passes(self, agent_type: str) -> tuple[str, ...]:
+        """The terrain characters (and ``"#"``) that agents of ``agent_type`` may enter."""
+        spec = self.agent_types.get(agent_type)
+        return spec.passes if spec is not None else ()
+
+    def sense_radius(self, agent_type: str) -> int | None:
+        """The Chebyshev radius at which ``agent_type`` senses hidden targets (None: everywhere)."""
+        spec = self.agent_types.get(agent_type)
+        return spec.sense_radius if spec is not None else None
+
+    @property
     def kinds(self) -> tuple[str, ...]:
         """Target kinds in sorted order (the order of observation and state channels)."""
         return tuple(sorted(self.target_kinds))
@@ -390,7 +522,7 @@ class Scenario:
             raise ValueError(f"joint_payout must be 'clear' or 'visit', got {self.joint_payout!r}")
         if self.reward_mode not in ("individual", "team"):
             raise ValueError(f"reward_mode must be 'individual' or 'team', got {self.reward_mode!r}")
-        for name in ("allow_stay", "partial_once", "exit_requires_clear"):
+        for name in ("allow_stay", "partial_once", "exit_requires_clear", "hidden_targets"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"{name} must be true or false, got {getattr(self, name)!r}")
         if self.layout_mode not in ("fixed", "per_episode"):
@@ -404,12 +536,24 @@ class Scenario:
                 )
         if not _is_int(self.start_layout) or self.start_layout < 0:
             raise ValueError(f"start_layout must be a non-negative integer, got {self.start_layout!r}")
+        for ch, tname in self.terrain.items():
+            if not isinstance(ch, str) or len(ch) != 1 or not _is_terrain_char(ch):
+                raise ValueError(
+                    f"terrain: {ch!r} cannot be a terrain character (one printable ASCII character that "
+                    "is not a letter, a digit, '.', '#', '@' or a space)"
+                )
+            if not isinstance(tname, str) or not tname:
+                raise ValueError(
+                    f"terrain.{ch}: the terrain's name must be a non-empty string, got {tname!r}"
+                )
         obstacles = self.random_obstacles
         if not isinstance(obstacles, float) or not 0.0 <= obstacles < 1.0:
             raise ValueError(f"random_obstacles must be a number in [0, 1), got {obstacles!r}")
         for kind, spec in self.target_kinds.items():
             if len(kind) != 1 or kind not in string.ascii_lowercase:
                 raise ValueError(f"target kind {kind!r}: kinds are single lowercase letters")
+            if isinstance(spec.needs, Mapping):
+                continue  # checked when built; its types are checked against the map
             if not isinstance(spec.needs, int) or isinstance(spec.needs, bool) or spec.needs < 1:
                 raise ValueError(
                     f"target kind {kind!r}: needs must be a positive integer, got {spec.needs!r}"
@@ -425,11 +569,42 @@ class Scenario:
 
 
 _FIELD_NAMES = frozenset(f.name for f in dataclasses.fields(Scenario))
+_TOML_TABLES = (
+    "name",
+    "layout",
+    "target_kinds",
+    "rewards",
+    "random_targets",
+    "events",
+    "terrain",
+    "agent_types",
+    "hidden_targets",
+)
+
+
+def _is_terrain_char(ch: str) -> bool:
+    """One printable ASCII character that is not alphanumeric, ``.``, ``#``, ``@`` or a space."""
+    return ch in string.punctuation and ch not in (OBSTACLE, FREE, EXIT)
+
+
+def _as_agent_type(value: Any, t: str) -> AgentType:
+    if isinstance(value, AgentType):
+        return value
+    if not isinstance(value, Mapping):
+        raise ValueError(f"agent_types.{t}: an AgentType or a table of its keys, got {type(value).__name__}")
+    unknown = sorted(set(value) - {"passes", "sense_radius"})
+    if unknown:
+        raise ValueError(f"agent_types.{t}.{unknown[0]}: unknown key (keys: passes, sense_radius)")
+    try:
+        return AgentType(**dict(value))
+    except ValueError as err:
+        raise ValueError(f"agent_types.{t}: {err}") from None
 
 
 def _kind_to_toml(kind: TargetKind) -> dict[str, Any]:
     """A ``[targets.<kind>]`` table: ``clear_by`` and ``needs`` always, the others when set."""
-    table: dict[str, Any] = {"clear_by": list(kind.clear_by), "needs": kind.needs}
+    needs = dict(kind.needs) if isinstance(kind.needs, Mapping) else kind.needs
+    table: dict[str, Any] = {"clear_by": list(kind.clear_by), "needs": needs}
     if kind.order:
         table["order"] = list(kind.order)
     if kind.within is not None:
@@ -559,7 +734,7 @@ def _derive(
         for t in types:
             if t not in spec.clear_by:
                 value = partial_reward
-            elif isinstance(spec.needs, int) and spec.needs >= 2:  # a bad needs is reported later
+            elif isinstance(spec.total_needs, int) and spec.total_needs >= 2:  # a bad needs is reported later
                 value = joint_reward
             elif rule == "homogeneous":
                 value = homogeneous_reward
@@ -600,8 +775,9 @@ def _parse_map(scn: Scenario) -> tuple[Layout, np.ndarray]:
     for r, row in enumerate(layout):
         if len(row) != width:
             raise ValueError(f"map row {r}: ragged rows, length {len(row)} but row 0 has length {width}")
-    allowed = set(OBSTACLE + FREE + EXIT + string.ascii_letters)
+    allowed = set(OBSTACLE + FREE + EXIT + string.ascii_letters) | set(scn.terrain)
     obstacles = np.zeros((len(layout), width), dtype=bool)
+    terrain = np.full((len(layout), width), "", dtype="<U1")
     exits, starts, types, targets, tkinds = [], [], [], [], []
     for r, row in enumerate(layout):
         for c, ch in enumerate(row):
@@ -612,6 +788,8 @@ def _parse_map(scn: Scenario) -> tuple[Layout, np.ndarray]:
                 )
             if ch == OBSTACLE:
                 obstacles[r, c] = True
+            elif ch in scn.terrain:
+                terrain[r, c] = ch
             elif ch == EXIT:
                 exits.append((r, c))
             elif ch in string.ascii_uppercase:
@@ -627,6 +805,16 @@ def _parse_map(scn: Scenario) -> tuple[Layout, np.ndarray]:
     if not starts:
         raise ValueError("map: no agent (an uppercase letter marks an agent's start cell)")
     type_set = set(types)
+    for t, capability in scn.agent_types.items():
+        if t not in type_set:
+            raise ValueError(f"agent_types: unknown agent type {t!r} (types on the map: {sorted(type_set)})")
+        for ch in capability.passes:
+            if ch != OBSTACLE and ch not in scn.terrain:
+                declared = ", ".join(repr(x) for x in sorted(scn.terrain)) or "none"
+                raise ValueError(
+                    f"agent_types.{t}.passes: {ch!r} is neither '#' nor a terrain character "
+                    f"(declared in terrain: {declared})"
+                )
     for k in dict.fromkeys(tkinds):
         if k not in scn.target_kinds:
             where = targets[tkinds.index(k)]
@@ -634,6 +822,18 @@ def _parse_map(scn: Scenario) -> tuple[Layout, np.ndarray]:
                 f"map row {where[0]}, column {where[1]}: target kind {k!r} has no rule in target_kinds"
             )
     for k, spec in scn.target_kinds.items():
+        if isinstance(spec.needs, Mapping):
+            every = [*types, *_joiner_types(scn, type_set)]
+            for t, count in spec.needs.items():
+                if t not in type_set:
+                    raise ValueError(
+                        f"target kind {k!r}: needs names agent type {t!r}, which is not on the map"
+                    )
+                if count > every.count(t):
+                    raise ValueError(
+                        f"target kind {k!r}: needs.{t}={count} but the map and its joiners have only "
+                        f"{every.count(t)} agent(s) of type {t!r}"
+                    )
         if not spec.clear_by:
             raise ValueError(f"target kind {k!r}: clear_by names no agent type")
         for t in spec.clear_by:
@@ -650,10 +850,10 @@ def _parse_map(scn: Scenario) -> tuple[Layout, np.ndarray]:
                     f"but the map and its joiners have only {have}"
                 )
         able = sum(1 for t in every if t in spec.clear_by)
-        if spec.needs > able:
+        if spec.total_needs > able:
             raise ValueError(
-                f"target kind {k!r}: needs={spec.needs} but only {able} agent(s) on the map can clear it "
-                "(joiners included)"
+                f"target kind {k!r}: needs={spec.total_needs} but only {able} agent(s) on the map can "
+                "clear it (joiners included)"
             )
     for atype, find_row in scn.rewards.find.items():
         if atype not in type_set:
@@ -681,6 +881,7 @@ def _parse_map(scn: Scenario) -> tuple[Layout, np.ndarray]:
         agent_types=tuple(types),
         targets=tuple(targets),
         target_kinds=tuple(tkinds),
+        terrain=terrain if scn.terrain else None,
     )
     return base, reach
 
@@ -701,6 +902,8 @@ def _draw_layout(
     through = None if scn.exit_requires_clear else exit_cell
     targets, tkinds = list(base.targets), list(base.target_kinds)
     rows, cols = base.rows, base.cols
+    if scn.typed:
+        return _draw_typed_layout(scn, base, rng, which, with_obstacles)
     if scn.random_obstacles > 0 and with_obstacles:
         kept = set(starts) | set(targets) | {exit_cell} | _event_cells(scn)
         candidates = [
@@ -750,6 +953,144 @@ def _draw_layout(
         if not reach[r, c]:
             raise ValueError(f"map row {r}, column {c}: target {k!r} is unreachable from every start")
     return dataclasses.replace(base, obstacles=obstacles, targets=tuple(targets), target_kinds=tuple(tkinds))
+
+
+def _draw_typed_layout(
+    scn: Scenario, base: Layout, rng: np.random.Generator, which: str, with_obstacles: bool
+) -> Layout:
+    """:func:`_draw_layout` with terrain or agent types: random obstacles and random targets on
+    plain free cells only, each check per type (:func:`_typed_problem`); random targets drawn
+    kind by kind (alphabetical), each among the cells enough of its clearing agents reach."""
+    obstacles = base.obstacles
+    terrain = base.terrain if base.terrain is not None else np.full(obstacles.shape, "", "<U1")
+    targets, tkinds = list(base.targets), list(base.target_kinds)
+    rows, cols = base.rows, base.cols
+    plain = [(r, c) for r in range(rows) for c in range(cols) if not obstacles[r, c] and not terrain[r, c]]
+    if scn.random_obstacles > 0 and with_obstacles:
+        kept = set(base.agent_starts) | set(targets) | {base.exit} | _event_cells(scn)
+        candidates = [cell for cell in plain if cell not in kept]
+        count = int(scn.random_obstacles * len(candidates))
+        for _ in range(MAX_OBSTACLE_DRAWS):
+            drawn = obstacles.copy()
+            for idx in rng.choice(len(candidates), size=count, replace=False):
+                drawn[candidates[int(idx)]] = True
+            if _typed_problem(scn, base, drawn, targets, tkinds) is None:
+                obstacles = drawn
+                break
+        else:
+            raise ValueError(
+                f"random_obstacles: no draw{which} keeps every target reachable by the agents that clear "
+                f"it and the exit by every agent type after {MAX_OBSTACLE_DRAWS} tries; "
+                "lower random_obstacles"
+            )
+    if sum(scn.random_targets.values()):
+        reach = _reach_by_agent(scn, base, obstacles)
+        taken = set(base.agent_starts) | set(targets) | {base.exit}
+        for k in sorted(scn.random_targets):
+            count = scn.random_targets[k]
+            if not count:
+                continue
+            spec = scn.target_kinds[k]
+            free = [
+                cell
+                for cell in plain
+                if not obstacles[cell] and cell not in taken and _enough_reach(scn, base, spec, reach, cell)
+            ]
+            if count > len(free):
+                raise ValueError(
+                    f"random_targets.{k}: {count} random targets but only {len(free)} free cells that enough "
+                    f"of the agents clearing {k!r} can reach{which}"
+                )
+            for idx in rng.choice(len(free), size=count, replace=False):
+                targets.append(free[int(idx)])
+                tkinds.append(k)
+                taken.add(free[int(idx)])
+        order = sorted(range(len(targets)), key=lambda i: targets[i])
+        targets = [targets[i] for i in order]
+        tkinds = [tkinds[i] for i in order]
+    problem = _typed_problem(scn, base, obstacles, targets, tkinds)
+    if problem is not None:
+        raise ValueError(problem + which)
+    return dataclasses.replace(base, obstacles=obstacles, targets=tuple(targets), target_kinds=tuple(tkinds))
+
+
+def _agent_sources(scn: Scenario, base: Layout, obstacles: np.ndarray) -> list[tuple[str, tuple[int, int]]]:
+    """(type, cell) of every agent that can ever be on the grid: the map's agents at their
+    starts, then each possible joiner at its entry cell (one on a wall is left out: it waits
+    until an ``open`` frees its cell)."""
+    sources = list(zip(base.agent_types, base.agent_starts, strict=True))
+    for ev in scn.events:
+        if ev.kind != "join" or ev.agent_type not in base.agent_types:
+            continue
+        cell = ev.cell if ev.cell is not None else base.agent_starts[base.agent_types.index(ev.agent_type)]
+        if obstacles[cell] and OBSTACLE not in scn.passes(ev.agent_type):
+            continue
+        sources.extend([(ev.agent_type, cell)] * (1 if ev.at is not None else _count(ev)))
+    return sources
+
+
+def passable(scn: Scenario, agent_type: str, obstacles: np.ndarray, terrain: np.ndarray | None) -> np.ndarray:
+    """bool (rows, cols): the cells agents of ``agent_type`` may enter: free cells, the terrain
+    characters it passes, and obstacles if it passes ``"#"`` (the border never)."""
+    passes = scn.passes(agent_type)
+    cells = np.ones(obstacles.shape, bool) if OBSTACLE in passes else ~obstacles
+    if terrain is not None:
+        cells &= (terrain == "") | np.isin(terrain, [ch for ch in passes if ch != OBSTACLE])
+    return cells
+
+
+def _reach_by_agent(scn: Scenario, base: Layout, obstacles: np.ndarray) -> list[tuple[str, np.ndarray]]:
+    """Per agent that can ever be on the grid, its type and the cells it can walk to through
+    the cells its type passes (paths do not pass the open exit, as in :func:`_reachable`)."""
+    through = None if scn.exit_requires_clear else base.exit
+    grids: dict[str, np.ndarray] = {}
+    cache: dict[tuple[str, tuple[int, int]], np.ndarray] = {}
+    result = []
+    for t, cell in _agent_sources(scn, base, obstacles):
+        if (t, cell) not in cache:
+            if t not in grids:
+                grids[t] = ~passable(scn, t, obstacles, base.terrain)
+            cache[(t, cell)] = _reachable(grids[t], [cell], through)
+        result.append((t, cache[(t, cell)]))
+    return result
+
+
+def _enough_reach(
+    scn: Scenario, base: Layout, spec: TargetKind, reach: list[tuple[str, np.ndarray]], cell: tuple[int, int]
+) -> bool:
+    """Whether as many distinct agents of the kind's clearing types reach ``cell`` as it needs
+    (per type for a ``needs`` mapping or an ``order``, in all otherwise)."""
+    needs = spec.needs
+    if isinstance(needs, Mapping) or spec.order:
+        per_type = needs if isinstance(needs, Mapping) else {t: spec.order.count(t) for t in spec.order}
+        return all(sum(1 for t, r in reach if t == ty and r[cell]) >= n for ty, n in per_type.items())
+    return sum(1 for t, r in reach if t in spec.clear_by and r[cell]) >= needs
+
+
+def _typed_problem(
+    scn: Scenario,
+    base: Layout,
+    obstacles: np.ndarray,
+    targets: list[tuple[int, int]],
+    tkinds: list[str],
+) -> str | None:
+    """What breaks the per-type reachability rule on this layout, or None: every target reached
+    by as many distinct agents of its clearing types as it needs, the exit by some agent of
+    each type. Rubble (a blocking target) counts as passable."""
+    reach = _reach_by_agent(scn, base, obstacles)
+    er, ec = base.exit
+    for t in base.types:
+        if not any(r[base.exit] for ty, r in reach if ty == t):
+            return f"map: the exit at row {er}, column {ec} is unreachable for every agent of type {t!r}"
+    for (r, c), k in zip(targets, tkinds, strict=True):
+        spec = scn.target_kinds[k]
+        if not _enough_reach(scn, base, spec, reach, (r, c)):
+            return (
+                f"map row {r}, column {c}: target {k!r} cannot be reached by enough of the agents that clear "
+                f"it (needs {dict(spec.needs) if isinstance(spec.needs, Mapping) else spec.total_needs} "
+                f"of types {list(spec.clear_by)}, through the cells each type passes)"
+            )
+    return None
 
 
 def _event_cells(scn: Scenario) -> set[tuple[int, int]]:
@@ -839,6 +1180,12 @@ def _validate_events(scn: Scenario) -> None:
                 raise ValueError(f"{where}.cell: must be [row, col], got {cell!r}")
             if not (0 <= cell[0] < p.rows and 0 <= cell[1] < p.cols):
                 raise ValueError(f"{where}.cell: {list(cell)} is outside the {p.rows} x {p.cols} grid")
+            if p.terrain is not None and p.terrain[cell]:
+                ch = str(p.terrain[cell])
+                raise ValueError(
+                    f"{where}.cell: {list(cell)} is terrain {ch!r} ({scn.terrain[ch]}); "
+                    "events use plain cells"
+                )
         if ev.kind == "spawn":
             if ev.target is None:
                 raise ValueError(f"{where}.target: required for 'spawn' (the target kind)")
@@ -908,7 +1255,7 @@ def _read_toml_source(source: str | Path) -> tuple[str, str]:
 
 def _scenario_from_mapping(data: Mapping[str, Any], where: str) -> Scenario:
     data = dict(data)
-    known = _FIELD_NAMES - {"target_kinds"} | {"targets", *_DERIVATION_KEYS}
+    known = _FIELD_NAMES - {"target_kinds", "agent_types"} | {"targets", "agents", *_DERIVATION_KEYS}
     for key in data:
         if key not in known:
             raise ValueError(f"{where}: unknown key {key!r}")
@@ -930,7 +1277,8 @@ def _scenario_from_mapping(data: Mapping[str, Any], where: str) -> Scenario:
         extra = set(spec) - {"clear_by", "needs", "order", "within", "blocking"}
         if extra:
             raise ValueError(f"{where}: unknown key 'targets.{kind}.{sorted(extra)[0]}'")
-        if "clear_by" not in spec:
+        per_type = isinstance(spec.get("needs"), dict)
+        if "clear_by" not in spec and not per_type:
             raise ValueError(f"{where}: missing key 'targets.{kind}.clear_by'")
         for key in ("clear_by", "order"):
             value = spec.get(key, [])
@@ -938,8 +1286,17 @@ def _scenario_from_mapping(data: Mapping[str, Any], where: str) -> Scenario:
                 raise ValueError(f"{where}: key 'targets.{kind}.{key}' must be a list of agent types")
         order = tuple(spec.get("order", ()))
         needs = spec.get("needs", len(order) or 1)
-        if not isinstance(needs, int) or isinstance(needs, bool) or needs < 1:
-            raise ValueError(f"{where}: key 'targets.{kind}.needs' must be a positive integer, got {needs!r}")
+        if per_type:
+            for t, count in needs.items():
+                if not isinstance(count, int) or isinstance(count, bool) or count < 1:
+                    raise ValueError(
+                        f"{where}: key 'targets.{kind}.needs.{t}' must be a positive integer, got {count!r}"
+                    )
+        elif not isinstance(needs, int) or isinstance(needs, bool) or needs < 1:
+            raise ValueError(
+                f"{where}: key 'targets.{kind}.needs' must be a positive integer or a table of "
+                f"type = count, got {needs!r}"
+            )
         within = spec.get("within")
         if within is not None and (not isinstance(within, int) or isinstance(within, bool) or within < 1):
             raise ValueError(f"{where}: key 'targets.{kind}.within' must be an integer >= 1, got {within!r}")
@@ -948,13 +1305,22 @@ def _scenario_from_mapping(data: Mapping[str, Any], where: str) -> Scenario:
             raise ValueError(
                 f"{where}: key 'targets.{kind}.blocking' must be true or false, got {blocking!r}"
             )
-        kinds[kind] = TargetKind(
-            tuple(spec["clear_by"]), needs, order=order, within=within, blocking=blocking
-        )
+        clear_by = tuple(spec["clear_by"]) if "clear_by" in spec else _DERIVED_CLEAR_BY
+        try:
+            kinds[kind] = TargetKind(clear_by, needs, order=order, within=within, blocking=blocking)
+        except ValueError as err:
+            raise ValueError(f"{where}: key 'targets.{kind}': {err}") from None
+    agents = data.pop("agents", {})
+    if not isinstance(agents, dict) or not all(isinstance(v, dict) for v in agents.values()):
+        raise ValueError(f"{where}: key 'agents' must be a table of [agents.<type>] tables")
+    if agents:
+        data["agent_types"] = agents
+    if "terrain" in data and not isinstance(data["terrain"], dict):
+        raise ValueError(f"{where}: key 'terrain' must be a table of character = name")
     rewards = data.pop("rewards", {})
     if not isinstance(rewards, dict):
         raise ValueError(f"{where}: key 'rewards' must be a table")
-    reward_keys = {"step", "bump", "collision", "exit", "find"}
+    reward_keys = {"step", "bump", "collision", "exit", "find", "discover"}
     for key in rewards:
         if key not in reward_keys:
             raise ValueError(f"{where}: unknown key 'rewards.{key}'")

@@ -747,6 +747,7 @@ class RescueVectorEnv:
             "action_mask": self._cell_mask.take(pos).view(np.int8).reshape(e, n, -1)[:, :, : self.n_actions],
             "active": _env_major(self._on_grid).view(np.int8),
             "layout": np.full((e, n), -1, np.int64),
+            "discovered": np.zeros((e, n), np.int64),
         }
 
 
@@ -822,10 +823,14 @@ def compatible(a: Scenario | World, b: Scenario | World) -> bool:
 
 
 def _is_dynamic(scn: Scenario) -> bool:
-    """World events, per-episode layouts, or ordered, timed or blocking target kinds: stepped
-    by the core, with the fixed roster."""
-    special = any(k.order or k.within is not None or k.blocking for k in scn.target_kinds.values())
-    return bool(scn.events) or scn.layout_mode != "fixed" or special
+    """World events, per-episode layouts, ordered, timed, blocking or per-type joint target
+    kinds, terrain, agent types or hidden targets: stepped by the core, with the fixed roster."""
+    special = any(
+        k.order or k.within is not None or k.blocking or not isinstance(k.needs, int)
+        for k in scn.target_kinds.values()
+    )
+    capabilities = bool(scn.terrain or scn.agent_types or scn.hidden_targets)
+    return bool(scn.events) or scn.layout_mode != "fixed" or special or capabilities
 
 
 def _check_compatible(worlds: list[World]) -> None:
@@ -986,8 +991,10 @@ class _CoreBatch:
         mask = np.zeros((n_envs, n, self.world.n_actions), np.int8)
         active = np.zeros((n_envs, n), np.int8)
         layout = np.zeros((n_envs, n), np.int64)
+        discovered = np.zeros((n_envs, n), np.int64)
         for e, state in enumerate(self.states):
             layout[e] = self.env_world[e].layout_index
+            discovered[e] = state.found  # zeros without hidden targets
             for i, cell in enumerate(state.pos):
                 position[e, i] = divmod(cell, cols)
                 event[e, i] = state.events[i]
@@ -996,4 +1003,11 @@ class _CoreBatch:
                     mask[e, i] = self.inactive_mask
                 else:
                     mask[e, i] = core.action_mask(self.env_world[e], state, i)
-        return {"position": position, "event": event, "action_mask": mask, "active": active, "layout": layout}
+        return {
+            "position": position,
+            "event": event,
+            "action_mask": mask,
+            "active": active,
+            "layout": layout,
+            "discovered": discovered,
+        }

@@ -218,9 +218,9 @@ def check_infos(env: RescueParallelEnv, infos: dict[str, dict[str, Any]]) -> Non
     n_actions = env.action_space(env.possible_agents[0]).n
     for info in infos.values():
         if env.mask_in_obs:
-            assert set(info) == {"position", "event", "active", "layout"}
+            assert set(info) == {"position", "event", "active", "layout", "discovered"}
         else:
-            assert set(info) == {"position", "action_mask", "event", "active", "layout"}
+            assert set(info) == {"position", "action_mask", "event", "active", "layout", "discovered"}
             assert isinstance(info["action_mask"], np.ndarray)
             assert info["action_mask"].dtype == np.int8
             assert info["action_mask"].shape == (n_actions,)

@@ -123,7 +123,7 @@ def check_spaces(env: Any, obs: dict[str, Any], infos: dict[str, Any], ref: Refe
         assert space.contains(o), (a, o)
         assert np.asarray(o).dtype == space.dtype
     for info in infos.values():
-        assert set(info) == {"position", "action_mask", "event", "active", "layout"}
+        assert set(info) == {"position", "action_mask", "event", "active", "layout", "discovered"}
         assert info["position"].dtype == np.int64
         assert info["position"].shape == (2,)
         assert info["action_mask"].dtype == np.int8

@@ -131,6 +131,7 @@ def _check_against(
                 assert np.array_equal(infos["action_mask"][e, i], info["action_mask"]), where
                 assert infos["active"][e, i] == info["active"], where
                 assert infos["layout"][e, i] == info["layout"], where
+                assert infos["discovered"][e, i] == info["discovered"], where
             else:  # done earlier in this episode (it exited): nothing happens to it
                 assert rewards[e, i] == 0.0, where
                 assert not terms[e, i], where

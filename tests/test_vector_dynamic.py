@@ -128,7 +128,7 @@ def _compare(e: int, par: Any, vec_out: tuple[Any, ...], par_out: tuple[Any, ...
             assert terms[e, i] == p_term[agent], where
             assert truncs[e, i] == p_trunc[agent], where
         info = p_infos[agent]
-        for key in ("position", "event", "action_mask", "active", "layout"):
+        for key in ("position", "event", "action_mask", "active", "layout", "discovered"):
             assert np.array_equal(infos[key][e, i], info[key]), f"{where}, info {key}"
 
 
