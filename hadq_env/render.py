@@ -30,12 +30,15 @@ __all__ = [
     "JOINT_LABEL_COLOUR",
     "OBSTACLE_COLOUR",
     "TARGET_COLOURS",
+    "TERRAIN_COLOURS",
+    "UNDISCOVERED",
     "Window",
     "agent_colour",
     "ansi",
     "glyph_mask",
     "kind_colour",
     "rgb_array",
+    "terrain_colour",
 ]
 
 CELL = 40
@@ -75,6 +78,18 @@ TARGET_COLOURS: tuple[Colour, ...] = (
     (255, 105, 180),  # hot pink
     (112, 128, 144),  # slate grey
 )
+
+# Terrain characters in sorted order (``world.terrain_chars``), drawn under everything else.
+TERRAIN_COLOURS: tuple[Colour, ...] = (
+    (150, 200, 255),  # light blue (water, say)
+    (230, 210, 150),  # sand
+    (170, 220, 150),  # pale green
+    (210, 180, 220),  # lilac
+    (200, 200, 200),  # light grey
+    (255, 220, 180),  # peach
+)
+UNDISCOVERED = 0.3  # hidden targets not yet discovered: their sprite at this opacity over the cell
+UNDISCOVERED_CHAR = "?"  # and this character in ``ansi``
 
 _SQUARE_INSET = 8  # agent square: 24 px inside a 40 px cell
 _OUTLINE = 2  # dark border so yellow stays visible on white
@@ -116,17 +131,23 @@ _FONT: dict[str, tuple[str, ...]] = {
 
 
 def ansi(world: World, state: State) -> str:
-    """The text map of the current state: removed targets are gone, agents stand where they are."""
+    """The text map of the current state: removed targets are gone, agents stand where they are,
+    terrain shows its character and a hidden target not yet discovered shows ``?``."""
     grid = [
         ["#" if state.obstacle[r * world.cols + c] else "." for c in range(world.cols)]
         for r in range(world.rows)
     ]
+    for cell, k in enumerate(world.terrain):
+        if k:
+            r, c = divmod(cell, world.cols)
+            grid[r][c] = world.terrain_chars[k - 1]
     er, ec = divmod(world.exit_cell, world.cols)
     grid[er][ec] = "@"
     for j, cell in enumerate(state.target_cell):
         if (state.present >> j) & 1:
             r, c = divmod(cell, world.cols)
-            grid[r][c] = world.kinds[world.target_kind[j]]
+            found = (state.discovered >> j) & 1
+            grid[r][c] = world.kinds[world.target_kind[j]] if found else UNDISCOVERED_CHAR
     for i, cell in enumerate(state.pos):
         if state.on_grid[i]:
             r, c = divmod(cell, world.cols)
@@ -158,6 +179,9 @@ def rgb_array(world: World, state: State) -> np.ndarray:
         _draw_changed_obstacles(world, state, frame)
     for j, cell in enumerate(state.target_cell):
         if (state.present >> j) & 1:
+            if not (state.discovered >> j) & 1:  # hidden and not yet discovered: faint
+                _stamp_faint(frame, cell, cols, art.target_sprites[world.target_kind[j]])
+                continue
             _stamp(frame, cell, cols, art.target_sprites[world.target_kind[j]])
             if state.visitors[j]:
                 _draw_progress(world, state.visitors[j], cell, frame)
@@ -252,6 +276,20 @@ def _stamp(frame: np.ndarray, cell: int, cols: int, sprite: Sprite) -> None:
         view[mask] = colour
 
 
+def _stamp_faint(frame: np.ndarray, cell: int, cols: int, sprite: Sprite) -> None:
+    """A sprite at ``UNDISCOVERED`` opacity over what the cell shows (an undiscovered target)."""
+    r, c = divmod(cell, cols)
+    view = frame[r * CELL : (r + 1) * CELL, c * CELL : (c + 1) * CELL]
+    for mask, colour in sprite:
+        mixed = UNDISCOVERED * colour.astype(np.float32) + (1 - UNDISCOVERED) * view[mask].astype(np.float32)
+        view[mask] = np.rint(mixed).astype(np.uint8)
+
+
+def terrain_colour(index: int) -> Colour:
+    """The colour of terrain character ``index`` (index into ``world.terrain_chars``)."""
+    return TERRAIN_COLOURS[index % len(TERRAIN_COLOURS)]
+
+
 def _layer(mask: np.ndarray, colour: Colour) -> Sprite:
     return [(mask, np.array(colour, np.uint8))]
 
@@ -311,6 +349,10 @@ def _background(world: World) -> np.ndarray:
     frame[:, ::CELL] = GRID_COLOUR
     frame[-1, :] = GRID_COLOUR
     frame[:, -1] = GRID_COLOUR
+    for cell, k in enumerate(world.terrain):  # under everything else
+        if k:
+            r, c = divmod(cell, world.cols)
+            frame[r * CELL + 1 : (r + 1) * CELL, c * CELL + 1 : (c + 1) * CELL] = terrain_colour(k - 1)
     obstacle = np.asarray(world.obstacle, bool).reshape(world.rows, world.cols)
     blocks = np.repeat(np.repeat(obstacle, CELL, axis=0), CELL, axis=1)
     frame[blocks] = OBSTACLE_COLOUR

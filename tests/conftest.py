@@ -65,7 +65,7 @@ class Runner:
         """(row, col, kind) of every target present, read from the global state."""
         scn = self.env.scenario
         state = self.env.state()
-        first = 2 + len(scn.parsed.types)
+        first = 2 + len(scn.terrain) + len(scn.parsed.types)
         found = []
         for k, kind in enumerate(scn.kinds):
             for r, c in zip(*np.nonzero(state[first + k]), strict=True):

@@ -127,6 +127,21 @@ CONFIGS: list[tuple[str, dict[str, Any]]] = [
     ("map-aftershock", {"scenario": scenarios.MAPS_DIR / "aftershock.toml"}),
     ("map-aftershock-fixed", {"scenario": scenarios.MAPS_DIR / "aftershock.toml", "roster": "fixed"}),
     ("map-level-set", {"scenario": scenarios.MAPS_DIR / "level_set.toml", "obs_mode": "grid"}),
+    ("map-flood", {"scenario": scenarios.MAPS_DIR / "flood.toml"}),
+    (
+        "map-flood-position-targets",
+        {"scenario": scenarios.MAPS_DIR / "flood.toml", "obs_mode": "position_targets"},
+    ),
+    (
+        "map-flood-fixed-grid-view",
+        {
+            "scenario": scenarios.MAPS_DIR / "flood.toml",
+            "roster": "fixed",
+            "obs_mode": "grid",
+            "view_radius": 2,
+        },
+    ),
+    ("map-flood-mask", {"scenario": scenarios.MAPS_DIR / "flood.toml", "mask_in_obs": True}),
     ("events-dynamic", {"scenario": DYNAMIC, "obs_mode": "position_targets"}),
     ("events-fixed", {"scenario": DYNAMIC, "roster": "fixed", "obs_mode": "grid", "view_radius": 1}),
     ("events-fixed-mask", {"scenario": DYNAMIC, "roster": "fixed", "mask_in_obs": True, "allow_stay": True}),

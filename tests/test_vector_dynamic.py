@@ -195,9 +195,62 @@ def test_events_joins_and_recalls_in_the_batch_arrays() -> None:
 
 
 @pytest.mark.parametrize(
-    "name", ["aftershock.toml", "level_set.toml", "collapsed_building.toml", "stretcher.toml"]
+    "name", ["aftershock.toml", "level_set.toml", "collapsed_building.toml", "stretcher.toml", "flood.toml"]
 )
 @pytest.mark.parametrize("obs_mode", ["position", "grid"])
 def test_example_scenarios_match_the_fixed_roster_parallel_env(name: str, obs_mode: str) -> None:
     scn = Scenario.from_toml(MAPS_DIR / name).replace(max_cycles=25)  # several autoresets
     _run(scn, 3, obs_mode, seed=11, action_seed=5, steps=80)
+
+
+CAPABLE = """
+G..~~.b
+.D.~~..
+..x..B@
+"""
+
+
+@st.composite
+def capability_scenarios(draw: st.DrawFn) -> Scenario:
+    """The map above with water only the boat (and sometimes the drone) passes, a drone over
+    walls, hidden targets, needs per type, and sometimes events, team rewards and rubble."""
+    drone_passes = draw(st.sampled_from([("#",), ("#", "~"), ()]))
+    x_needs: Any = draw(st.sampled_from([{"B": 1, "G": 1}, 2, {"G": 1}]))
+    events: list[dict[str, Any]] = []
+    if draw(st.booleans()):
+        events.append({"kind": "spawn", "rate": 0.5, "count": 2, "target": "g"})
+    if draw(st.booleans()):
+        events.append({"kind": "debris", "rate": 0.5, "count": 2})
+    if draw(st.booleans()):
+        events.append({"kind": "join", "at": draw(st.integers(0, 3)), "agent_type": "G", "cell": [0, 1]})
+    scn = Scenario.from_ascii(
+        CAPABLE,
+        terrain={"~": "water"},
+        agent_types={
+            "B": {"passes": ["~"], "sense_radius": draw(st.sampled_from([0, 1, None]))},
+            "D": {"passes": list(drone_passes), "sense_radius": draw(st.sampled_from([2, None]))},
+            "G": {"sense_radius": draw(st.sampled_from([0, 1]))},
+        },
+        target_kinds={
+            "b": TargetKind(("B",), blocking=draw(st.booleans())),
+            "g": TargetKind(("G",)),
+            "x": TargetKind(("B", "G"), x_needs) if isinstance(x_needs, int) else TargetKind(needs=x_needs),
+        },
+        hidden_targets=draw(st.booleans()),
+        rewards={"discover": draw(st.sampled_from([0.0, 2.5]))},
+        reward_mode=draw(st.sampled_from(["individual", "team"])),
+        joint_payout=draw(st.sampled_from(["clear", "visit"])),
+        allow_stay=draw(st.booleans()),
+        events=tuple(events),
+        max_cycles=draw(st.integers(5, 20)),
+    )
+    return scn
+
+
+@pytest.mark.parametrize("obs_mode", ["position_targets", "flat"])
+@settings(max_examples=25, deadline=None)
+@given(scn=capability_scenarios(), n_envs=st.integers(1, 3), seed=st.integers(0, 2**31))
+def test_capability_scenarios_match_the_fixed_roster_parallel_env(
+    obs_mode: str, scn: Scenario, n_envs: int, seed: int
+) -> None:
+    _run(scn, n_envs, obs_mode, seed, action_seed=seed, steps=40)
