@@ -4,9 +4,10 @@ from __future__ import annotations
 
 from hadq_env import rescue_v0, scenarios
 from hadq_env.core import Event
-from hadq_env.scenario import Rewards, Scenario, TargetKind, WorldEvent
+from hadq_env.scenario import AgentType, Rewards, Scenario, TargetKind, WorldEvent
 
 __all__ = [
+    "AgentType",
     "Event",
     "Rewards",
     "Scenario",

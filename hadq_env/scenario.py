@@ -107,12 +107,10 @@ class TargetKind:
                     "(an order already says which types visit, in sequence)"
                 )
             object.__setattr__(self, "needs", needs)
-            if self.clear_by is _DERIVED_CLEAR_BY:
-                object.__setattr__(self, "clear_by", tuple(needs))
-            elif isinstance(self.clear_by, str) or sorted(self.clear_by) != list(needs):
-                raise ValueError(
-                    f"clear_by {self.clear_by!r} must be the types of needs {list(needs)} (or left out)"
-                )
+            given = self.clear_by
+            if given is not _DERIVED_CLEAR_BY and (isinstance(given, str) or sorted(given) != list(needs)):
+                raise ValueError(f"clear_by {given!r} must be the types of needs {list(needs)} (or left out)")
+            object.__setattr__(self, "clear_by", tuple(needs))  # in the sorted order of needs
         elif self.clear_by is _DERIVED_CLEAR_BY:
             object.__setattr__(self, "clear_by", ())  # reported by the scenario: clears nobody
         object.__setattr__(self, "clear_by", tuple(self.clear_by))

@@ -214,3 +214,20 @@ def test_main_picks_the_control_by_the_number_of_agents(monkeypatch, tmp_path):
     five.write_text(Scenario.from_ascii("HMDRS.@\n.......\n").to_toml(), encoding="utf-8")
     play.main([str(five)])  # more agents than key sets: one at a time
     assert chosen[-1] == ("one", True)
+
+
+@pytest.mark.usefixtures("display")
+def test_main_plays_flood_with_terrain_and_hidden_victims(capsys):
+    # flood.toml's four agents each have their keys: G_0 arrows, D_0 W A S D, G_1 I J K L and
+    # B_0 the numpad. One step of all four (the boat onto the water); with the team reward
+    # every return is the team's, that of the same step in the environment.
+    path = scenarios.MAPS_DIR / "flood.toml"
+    post_keys(pygame.K_DOWN, pygame.K_s, pygame.K_i, pygame.K_KP8, pygame.K_q)
+    assert play.main([str(path), "--fps", "1000"], max_frames=100) == 0
+    env = rescue_v0.parallel_env(path)
+    env.reset(seed=0)
+    _, rewards, _, _, infos = env.step({"G_0": 1, "D_0": 1, "G_1": 0, "B_0": 0})
+    assert infos["B_0"]["event"] is Event.MOVE
+    total = rewards["G_0"]
+    expected = f"flood: 1 steps, returns G_0 {total:+g}, D_0 {total:+g}, G_1 {total:+g}, B_0 {total:+g}\n"
+    assert capsys.readouterr().out == expected
