@@ -594,7 +594,7 @@ def test_agent_type_and_needs_validate_themselves() -> None:
         TargetKind(("H", "M"), needs={"H": 1, "M": 1}, order=("H", "M"))
     with pytest.raises(ValueError, match=r"clear_by \('H',\) must be the types of needs \['H', 'M'\]"):
         TargetKind(("H",), needs={"H": 1, "M": 1})
-    with pytest.raises(ValueError, match="needs.M: must be a positive integer"):
+    with pytest.raises(ValueError, match=r"needs\.M: must be a positive integer"):
         TargetKind(needs={"H": 1, "M": 0})
     kind = TargetKind(needs={"M": 1, "H": 2})
     assert list(kind.needs) == ["H", "M"]
@@ -640,7 +640,8 @@ def test_toml_round_trip_and_flood_map() -> None:
     assert scn.terrain == {"~": "water"}
     assert scn.agent_types["D"] == AgentType(passes=("#", "~"), sense_radius=4)
     assert dict(scn.target_kinds["x"].needs) == {"B": 1, "G": 1}
-    assert scn.hidden_targets and scn.reward_mode == "team"
+    assert scn.hidden_targets
+    assert scn.reward_mode == "team"
     plain = Scenario.from_ascii("H.h\n..@")
     text = plain.to_toml()
     for key in ("terrain", "agents", "hidden_targets", "discover"):
