@@ -63,6 +63,9 @@ CASES += AGENT_CASES
 # The dynamic world (hadq_env/maps/aftershock.toml: debris, new victims, a late rescuer, a
 # recall), fixed roster: the ParallelEnv, and the vector env that steps it env by env.
 CASES += ["aftershock_parallel", "aftershock_vector_64"]
+# Capabilities per type (hadq_env/maps/flood.toml: terrain, a drone, hidden victims, needs per
+# type, team reward): the ParallelEnv in the tabular ``position`` mode.
+CASES += ["flood_parallel"]
 
 # (name, numerator, denominator, target) -- the targets we hold the env to.
 RATIOS = [
@@ -77,6 +80,7 @@ RATIOS = [
         0.5,
     ),
     ("ParallelEnv 64 agents / 2 agents, agent-steps", "agents_parallel_64", "agents_parallel_2", 1.0),
+    ("ParallelEnv flood.toml position / experiment2 position", "flood_parallel", "parallel_position", 0.5),
 ]
 
 
@@ -220,6 +224,13 @@ def run_case(case: str, seconds: float, seed: int = 0) -> float:
         e = int(case.rsplit("_", 1)[1])
         venv = RescueVectorEnv(path, e, seed=seed)
         return _time_batch(venv, e, venv.n_agents, venv.n_actions, seconds, seed)
+    if case == "flood_parallel":
+        from hadq_env import rescue_v0
+        from hadq_env.scenarios import MAPS_DIR
+
+        return _time_dict_env(
+            rescue_v0.parallel_env(MAPS_DIR / "flood.toml", obs_mode="position"), seconds, seed
+        )
     raise ValueError(f"bench_env: unknown case {case!r}; cases: {', '.join(CASES)}")
 
 

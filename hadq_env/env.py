@@ -115,6 +115,7 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
         """Play ``world`` (a layout of the scenario): the encoder and the per-cell info
         templates that ``step`` copies and completes with the event (never returned)."""
         self.world = world
+        self._capable = world.typed or world.hidden
         self._encoder.set_world(world)
         self._tables_of(world, world.next_cell)
 
@@ -296,13 +297,11 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
         if self.mask_in_obs:
             for a in reported:
                 obs[a] = {"observation": obs[a], "action_mask": self._mask_of(index[a])}
-        elif state.rubble or self.world.typed:  # per type (speed trick: a pass of its own, both are rare)
+        elif state.rubble:  # per type next to rubble (speed trick: a pass of its own, rubble is rare)
             for a in reported:
                 infos[a]["action_mask"] = self._mask_of(index[a])
-        if self.world.hidden:
-            found = state.found
-            for a in reported:
-                infos[a]["discovered"] = found[index[a]]
+        if self._capable:  # speed trick: one check for the masks per type and the discoveries
+            self._capability_infos(reported, infos)
         if True in terminated or True in truncated or reported is not live:
             term = {a: terminated[index[a]] for a in reported}
             trunc = {a: truncated[index[a]] for a in reported}
@@ -316,6 +315,16 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
         if self.render_mode == "human":
             self.render()
         return obs, rew, term, trunc, infos
+
+    def _capability_infos(self, reported: list[str], infos: dict[str, dict[str, Any]]) -> None:
+        """The action masks of types that pass terrain or obstacles, and each agent's discoveries."""
+        index, found = self._index, self._state.found
+        if self.world.typed and not self.mask_in_obs:
+            for a in reported:
+                infos[a]["action_mask"] = self._mask_of(index[a])
+        if self.world.hidden:
+            for a in reported:
+                infos[a]["discovered"] = found[index[a]]
 
     def state(self) -> np.ndarray:
         return global_state(self.world, self._state)

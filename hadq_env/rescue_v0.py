@@ -37,6 +37,13 @@ visits count towards clearing it, and how many distinct such agents must have st
 before it is removed. In the paper's scenarios `h` is cleared by `H`, `m` by `M`, and `x` is
 the joint target, removed only when both an `H` and an `M` agent have found it.
 
+A *derived* joint kind (a kind letter that is no agent type on the map, like the paper's `x`)
+is `TargetKind(<every type>, needs=2)`: it needs two distinct visitors of its clearing types,
+of any types, so two `H` agents remove it too. To ask for one agent of each type, give
+`needs` as a mapping from type to count, `TargetKind(needs={"H": 1, "M": 1})` (TOML
+`needs = {H = 1, M = 1}`; `clear_by` is then its keys): a visit by a type whose count is
+already met does not count. The presets keep `needs=2`, so the reproduction is unchanged.
+
 All agents move at once. One step:
 
 1. *Bump.* An agent whose move leads outside the grid or into an obstacle stays put.
@@ -92,6 +99,14 @@ draws them (`python docs/make_pictures.py` redraws the pictures):
 
   ![corridor.toml at reset](figures/map_corridor.png)
 
+- `flood.toml`, 8 x 12, agents that differ in what they can do: flooded streets (light blue)
+  that only the boat `B` passes, a drone `D` that flies over walls and water, senses victims 4
+  cells away and clears nothing, ground rescuers `G` that sense 1 cell around them, hidden
+  victims (faint until someone comes near) and a victim `x` that needs one boat and one ground
+  rescuer (`needs = {B = 1, G = 1}`), with one team reward:
+
+  ![flood.toml at reset](figures/map_flood.png)
+
 - `large_three_types.toml`, 12 x 16 with three agent types `H`, `M`, `D` (yellow, green,
   cyan), their own kinds `h`, `m`, `d` and a joint `x`:
 
@@ -118,14 +133,19 @@ dtype is its space's dtype. `R x W` is the grid, `T` the number of agent types (
 first appearance on the map, `H`, `M` for the paper), `K` the number of target kinds
 (sorted, `h`, `m`, `x` for the paper).
 
-The `"grid"` tensor has `C = 4 + T + K` channels, in this order (9 for the default scenario):
+The `"grid"` tensor has `C = 4 + G + T + K` channels, `G` the number of terrain characters
+(0 without `terrain`), in this order (9 for the default scenario):
 
 1. obstacles (in egocentric views also the cells outside the grid),
+1. one channel per terrain character, in sorted order (none without `terrain`),
 2. the exit,
 3. this agent (`self`),
 4. one channel per agent type: the *other* agents of that type on the grid,
 5. one channel per target kind: present targets,
 6. present targets this agent has already visited or helped.
+
+With `hidden_targets=True` the target channels, the visited channel and the
+`position_targets` bits show only the targets the team has discovered (see Capabilities).
 
 | `obs_mode` | space | default scenario |
 |---|---|---|
@@ -145,10 +165,11 @@ obs_mode>, "action_mask": <np.int8 array>}` with the matching space
 convention of PettingZoo's classic environments that Tianshou and others read masks from; the
 observation keeps its own dtype.
 
-`state()` returns the global grid as float32 `(C_s, R, W)` with `C_s = 2 + T + K` channels:
-obstacles, the exit, one channel per agent type (every agent of that type on the grid), one
-per target kind (present targets); `(7, 10, 10)` for the default scenario, matching
-`env.state_space`.
+`state()` returns the global grid as float32 `(C_s, R, W)` with `C_s = 2 + G + T + K`
+channels: obstacles, one per terrain character (sorted), the exit, one channel per agent type
+(every agent of that type on the grid), one per target kind (every present target, discovered
+or not); with `hidden_targets=True` one more, last: the discovered targets. `(7, 10, 10)` for
+the default scenario, matching `env.state_space`.
 
 ## Action Space
 
@@ -187,6 +208,7 @@ The fields of `Rewards(step, bump, collision, exit, find)`:
 | `collision` | `-10.0` | blocked by, or run into by, another agent |
 | `exit` | `100.0` | reaching the exit |
 | `find` | `{}` | `find[type][kind]`: clearing, partial help and joint visits; derived from the map when not given (see [docs/scenarios.md](scenarios.md)) |
+| `discover` | `0.0` | with `hidden_targets`: added to each agent that sees a target in the step it is discovered (see Capabilities) |
 
 - `joint_payout="clear"` (default): a counted visit to a `needs>=2` target that does not yet
   remove it earns `rewards.step` (event `VISIT`); when the target is removed, every agent
@@ -211,6 +233,12 @@ The fields of `Rewards(step, bump, collision, exit, find)`:
 - World events: an agent that joins gets 0 in that step (`JOIN`); an agent recalled keeps
   that step's reward (`LEAVE`); an inactive agent (`roster="fixed"`) gets 0 (`INACTIVE`) and
   no joint payouts.
+- Needs per type (`needs={"H": 1, "M": 1}`): a visit by a type whose count is met is paid as
+  a move (`MOVE`, `rewards.step`); for payouts and events the kind counts as `needs = 2`
+  (the sum of the counts). A move into terrain the agent's type does not pass is a bump.
+- Hidden targets: `rewards.discover` per target an agent sees in the step it is discovered,
+  on top of the other rewards and shaping and before the team sum (0 for a joiner in its
+  join step, nothing at reset).
 
 ## Infos
 
@@ -224,6 +252,7 @@ numeric (so TorchRL can build specs from them):
 | `"event"` | `hadq_env.Event` (an `IntEnum`): `NONE` after reset, then `MOVE`, `STAY`, `BUMP`, `COLLISION`, `CLEAR`, `PARTIAL`, `VISIT`, `EXIT`, `JOIN` (entered the grid in this step), `LEAVE` (recalled in this step) or `INACTIVE` (not on the grid, `roster="fixed"`) |
 | `"active"` | `np.int8`: 1 while the agent is on the grid after this step, 0 once it exited or was recalled and before it joins |
 | `"layout"` | `int`: the layout index played (`layout_mode="per_episode"`), `-1` for the fixed layout |
+| `"discovered"` | `int`: how many hidden targets this agent discovered in this step (at reset: how many it sees); always 0 without `hidden_targets` |
 
 With `mask_in_obs=True` the mask is in the observation instead (see Observation Space) and
 `infos[agent]` has no `"action_mask"` key (TorchRL refuses a mask in both places).
@@ -287,6 +316,9 @@ default; `derived` means it is derived from the map when not given.
 | `start_layout` | `0` | `"per_episode"`: the level set's first layout index |
 | `random_obstacles` | `0.0` | density in [0, 1) of extra obstacles on free cells (never a start, the exit or a target) |
 | `events` | `()` | a tuple of `WorldEvent`: targets that appear, debris, obstacles that open, agents that join or leave (see Dynamic world) |
+| `terrain` | `{}` | map character -> terrain name (`{"~": "water"}`); a cell of that character is terrain (see Capabilities) |
+| `agent_types` | `{}` | agent type -> `AgentType(passes=(), sense_radius=None)`: the terrain (and `"#"`) it may enter, the radius at which it senses hidden targets |
+| `hidden_targets` | `False` | targets are shown only once an agent senses them (see Capabilities) |
 
 ```python
 from hadq_env import rescue_v0, scenarios
@@ -349,6 +381,51 @@ assert env.agents == ["H_0", "M_0", "H_1"]
 assert infos["H_1"]["event"] == 11 and infos["H_1"]["active"] == 0  # INACTIVE until step 10
 ```
 
+## Capabilities
+
+Off by default, so every scenario without these fields behaves as before.
+[rules.md](rules.md) states every rule; in short:
+
+- **Terrain.** `terrain={"~": "water"}` makes every `~` of the map a terrain cell (any
+  printable ASCII punctuation but `.`, `#`, `@`). Terrain is permanent and is an obstacle
+  for every type that does not pass it: a move into it is a `BUMP` and its action mask
+  says so. Random targets, obstacles, spawns and debris use plain free cells only.
+- **Agent types.** `agent_types={"B": AgentType(passes=("~",))}` lets the boat `B` enter
+  water; `"#"` in `passes` crosses walls and debris (a drone), never the border and never
+  present rubble it cannot clear. `sense_radius=r` is the Chebyshev distance (through walls)
+  at which the type senses hidden targets, `None` the whole grid. A type not listed passes
+  nothing and senses everything.
+- **Hidden targets.** With `hidden_targets=True` a target is *discovered* once an agent on
+  the grid is within its type's `sense_radius` of it (at reset, or at the end of a step,
+  after moves, targets and world events); discovery is shared by the team and never undone.
+  Observations show discovered targets only; `state()` shows every target plus a discovered
+  channel; `infos[a]["discovered"]` counts the targets `a` discovered in this step;
+  `rewards.discover` pays them. A visit to an undiscovered target counts as usual.
+- **Needs per type.** `TargetKind(needs={"B": 1, "G": 1})`: removed once one boat and one
+  ground rescuer have made counted visits, in any order (see Description).
+- **Reachability.** With terrain or agent types, every target must be reachable, through the
+  cells each type passes, by as many distinct agents of its clearing types as it needs, and
+  the exit by some agent of each type (a `ValueError` naming the target or the exit).
+  `RescueVectorEnv` steps these scenarios through the core, one environment at a time.
+
+```python
+from hadq_env import AgentType, Scenario, TargetKind, rescue_v0
+
+scn = Scenario.from_ascii(
+    "G.~~..\nG.~~.b\n..x..B\n.....@",
+    terrain={"~": "water"},
+    agent_types={"B": AgentType(passes=("~",), sense_radius=1), "G": AgentType(sense_radius=1)},
+    target_kinds={"b": TargetKind(("B",)), "x": TargetKind(needs={"B": 1, "G": 1})},
+    hidden_targets=True,
+    rewards={"discover": 1.0},
+)
+env = rescue_v0.parallel_env(scn, obs_mode="grid")
+observations, infos = env.reset(seed=0)
+assert observations["G_0"].shape == (1 + 1 + 1 + 1 + 2 + 2 + 1, 4, 6)  # a water channel
+assert {a: info["discovered"] for a, info in infos.items()} == {"G_0": 0, "G_1": 0, "B_0": 1}
+assert infos["G_0"]["action_mask"].tolist() == [0, 1, 0, 1]
+```
+
 ## Rendering
 
 - `"rgb_array"`: a `uint8` array `(R*40, W*40, 3)`, 40 px cells as in the paper's tkinter
@@ -365,9 +442,12 @@ assert infos["H_1"]["event"] == 11 and infos["H_1"]["active"] == 0  # INACTIVE u
   blocking kind) is an orange-brown hatched block with its kind's letter in white, told apart
   from walls, debris and victims; every counted visit to a target not yet removed shows as a
   small disc along the top of its cell, in the visitor's type colour, so the progress of a
-  joint, ordered or timed target is visible.
+  joint, ordered or timed target is visible. Terrain is drawn under everything else, one
+  colour per terrain character (light blue for the first, then sand, pale green, ...), and a
+  hidden target not yet discovered is drawn faint (its sprite at 30% over the cell).
 - `"ansi"`: the text map of the current state in the legend of [docs/scenarios.md](scenarios.md):
-  agents shown by their type letter, present targets by their kind letter.
+  agents shown by their type letter, present targets by their kind letter (`?` for a hidden
+  target not yet discovered), terrain by its character.
 - `"human"`: the `rgb_array` frame in a pygame window at `metadata["render_fps"]` (10)
   frames per second, drawn on `reset` and every `step`; `close()` closes it. pygame is
   imported only when the window opens (`import hadq_env` and the other modes never load

@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 from pettingzoo import ParallelEnv
 
-from hadq_env import Event, Rewards, Scenario, TargetKind, WorldEvent, rescue_v0, scenarios
+from hadq_env import AgentType, Event, Rewards, Scenario, TargetKind, WorldEvent, rescue_v0, scenarios
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -260,8 +260,10 @@ def test_env_card_observation_shapes_match_the_code():
 
 def test_toml_schema_lists_every_key_with_its_default():
     top = table_rows(section(SCENARIOS_DOC, "Top-level keys", level=3))
-    # target_kinds and rewards are the [targets.<kind>] and [rewards] tables below
-    fields = {f.name: f for f in dataclasses.fields(Scenario) if f.name not in ("target_kinds", "rewards")}
+    # target_kinds, rewards, terrain and agent_types are the [targets.<kind>], [rewards],
+    # [terrain] and [agents.<type>] tables below
+    tables = ("target_kinds", "rewards", "terrain", "agent_types")
+    fields = {f.name: f for f in dataclasses.fields(Scenario) if f.name not in tables}
     derivation = {
         name: p.default
         for name, p in inspect.signature(Scenario.from_ascii).parameters.items()
@@ -289,7 +291,13 @@ def test_toml_schema_lists_every_key_with_its_default():
 
     targets = table_rows(section(SCENARIOS_DOC, "`[targets.<kind>]`", level=3))
     assert targets.keys() == {f.name for f in dataclasses.fields(TargetKind)}
-    assert targets["clear_by"][1] == "required"
+    assert targets["clear_by"][1] == "required unless `needs` is a table"
+
+    agents = table_rows(section(SCENARIOS_DOC, "`[terrain]` and `[agents.<type>]`", level=3))
+    assert list(agents) == [f.name for f in dataclasses.fields(AgentType)]
+    assert tomllib.loads(f"v = {unticked(agents['passes'][1])}")["v"] == list(AgentType().passes)
+    assert agents["sense_radius"][1] == "omitted"
+    assert AgentType().sense_radius is None
     assert tomllib.loads(f"v = {unticked(targets['needs'][1])}")["v"] == TargetKind(("H",)).needs
 
     rewards = table_rows(section(SCENARIOS_DOC, "`[rewards]` and `[rewards.find.<type>]`", level=3))
