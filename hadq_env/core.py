@@ -132,9 +132,16 @@ class World:
     type_passes: tuple[frozenset[str], ...] = ()  # per type: the characters of its ``passes``
     hidden: bool = False  # ``hidden_targets``: observations show discovered targets only
     sense: tuple[int, ...] = ()  # per type: its sensing radius (Chebyshev; the whole grid for None)
+    sensed: tuple[tuple[int, ...], ...] = ()
+    """With hidden targets, [type][cell]: bitmask of the cells an agent of that type on that
+    cell senses (bit ``c`` for cell ``c``), so discovery is one ``&`` per agent."""
     type_needs: tuple[tuple[int, ...], ...] = ()
     """Per kind: per type the count of a ``needs`` mapping (empty for a number)."""
     type_agents: tuple[int, ...] = ()  # per type: bitmask of its agents (joiners included)
+    team: bool = False  # ``reward_mode="team"``
+    light: bool = False
+    """Quiet but for the team sum or hidden targets: a step that reaches no rule cell takes
+    the second fast path of :func:`step`."""
 
     @classmethod
     def from_scenario(cls, scenario: Scenario, layout: Layout | None = None, layout_index: int = -1) -> World:
@@ -266,8 +273,13 @@ class World:
             type_passes=type_passes,
             hidden=scenario.hidden_targets,
             sense=sense,
+            sensed=tuple(_sensed(rows, cols, radius) for radius in sense) if scenario.hidden_targets else (),
             type_needs=type_needs,
             type_agents=type_agents,
+            team=scenario.reward_mode == "team",
+            light=not specs
+            and not any(scenario.target_kinds[k].within for k in kinds)
+            and (scenario.reward_mode == "team" or scenario.hidden_targets),
         )
 
     @property
@@ -323,6 +335,7 @@ class State:
     type_outcome: Any = ()
     discovered: int = -1  # bitmask of discovered slots (every bit, -1, without hidden targets)
     found: list[int] = field(default_factory=list)  # per agent: targets it discovered in this step
+    hidden_cells: tuple[int, int, int] = (0, -1, 0)  # (hidden slots, version, their cells): a cache
     version: int = 0
     fired: list[int] = field(default_factory=list)  # per event: times it applied
     waiting: list[bool] = field(default_factory=list)  # per event: fired on a cell not yet eligible
@@ -487,6 +500,28 @@ def step(world: World, state: State, actions: list[int]) -> tuple[list[float], l
         state.t = t
         state.events = events
         return rewards, [False] * n, [False] * n
+    if world.light and t < scn.max_cycles and True in active:
+        # Speed trick: the same for a world whose only extras are the team sum and discovery.
+        state.t = t
+        state.events = events
+        if world.hidden:  # only a mover can sense a target nobody sensed before
+            key, version, cells = state.hidden_cells
+            if key != state.present & ~state.discovered or version != state.version:
+                cells = _hidden_cells(state)
+            sensed, agent_type = world.sensed, world.agent_type
+            seen = False
+            if cells:
+                for i in movers:
+                    if sensed[agent_type[i]][pos[i]] & cells:
+                        seen = True
+                        break
+            if seen:
+                discover(world, state, rewards)
+            elif any(state.found):
+                state.found = [0] * n
+        if world.team:
+            rewards = _team_sum(rewards, events)
+        return rewards, [False] * n, [False] * n
     return finish_step(world, state, events, rewards, None, ())
 
 
@@ -528,7 +563,8 @@ def _finish_hidden_step(
 ) -> tuple[list[float], list[bool], list[bool]]:
     """:func:`finish_step` with hidden targets: discovery comes after the world events (a
     spawned target can be found in the step it appears), and its reward before the team sum."""
-    took_part = [e != Event.INACTIVE for e in events]
+    team = world.team
+    took_part = events.copy() if team else []  # the events before joins and recalls change them
     if bonus is not None:
         rewards = [bonus[i] + rewards[i] for i in range(len(rewards))]
     state.t += 1
@@ -538,9 +574,15 @@ def _finish_hidden_step(
     recalled: Sequence[int] = ()
     if world.events and not _episode_over(world, state):
         recalled = apply_world_events(world, state, rewards, join_event=Event.JOIN)
-    discover(world, state, rewards)
-    if world.scenario.reward_mode == "team":
+    if state.present & ~state.discovered:
+        discover(world, state, rewards)
+    elif any(state.found):  # nothing left to discover: nobody discovered anything
+        state.found = [0] * len(rewards)
+    if team:
         rewards = _team_sum(rewards, took_part)
+    if not (exiting or recalled) and state.t < world.scenario.max_cycles and True in state.active:
+        n = len(rewards)  # speed trick: the common step, nobody is done (as in ``finish_step``)
+        return rewards, [False] * n, [False] * n
     return end_of_step(world, state, rewards, exiting, recalled)
 
 
@@ -549,20 +591,18 @@ def discover(world: World, state: State, rewards: list[float] | None) -> None:
     on the grid is discovered (for the whole team, for good). ``state.found[i]`` counts the
     targets agent ``i`` sees in this step; each adds ``rewards.discover`` to its reward
     (``rewards`` None: at reset, nothing is paid; a joiner is paid 0 in its join step)."""
-    found = [0] * len(state.pos)
+    n = len(state.pos)
+    found = [0] * n
     hidden = state.present & ~state.discovered
     if hidden:
-        cols, sense, agent_type = world.cols, world.sense, world.agent_type
-        seers = [
-            (divmod(state.pos[i], cols), sense[agent_type[i]], i)
-            for i in range(len(state.pos))
-            if state.on_grid[i]
-        ]
-        for j, cell in enumerate(state.target_cell):
-            if (hidden >> j) & 1:
-                r, c = divmod(cell, cols)
-                for (ar, ac), radius, i in seers:
-                    if abs(ar - r) <= radius and abs(ac - c) <= radius:
+        target_cell = state.target_cell
+        cells = _hidden_cells(state)
+        sensed, agent_type, pos, on_grid = world.sensed, world.agent_type, state.pos, state.on_grid
+        for i in range(n):
+            if on_grid[i] and sensed[agent_type[i]][pos[i]] & cells:
+                seen = sensed[agent_type[i]][pos[i]] & cells
+                for j in range(len(target_cell)):
+                    if (hidden >> j) & 1 and (seen >> target_cell[j]) & 1:
                         found[i] += 1
                         state.discovered |= 1 << j
         pay = world.scenario.rewards.discover
@@ -571,6 +611,32 @@ def discover(world: World, state: State, rewards: list[float] | None) -> None:
                 if count and state.events[i] != Event.JOIN:
                     rewards[i] += count * pay
     state.found = found
+
+
+def _hidden_cells(state: State) -> int:
+    """The cells of the present, undiscovered targets as a bitmask (cached in the state)."""
+    hidden = state.present & ~state.discovered
+    key, version, cells = state.hidden_cells
+    if key != hidden or version != state.version:
+        cells = 0
+        for j, cell in enumerate(state.target_cell):
+            if (hidden >> j) & 1:
+                cells |= 1 << cell
+        state.hidden_cells = (hidden, state.version, cells)
+    return cells
+
+
+def _sensed(rows: int, cols: int, radius: int) -> tuple[int, ...]:
+    """Per cell, the bitmask of the cells within Chebyshev ``radius`` of it."""
+    masks = []
+    for cell in range(rows * cols):
+        r, c = divmod(cell, cols)
+        mask = 0
+        for nr in range(max(0, r - radius), min(rows, r + radius + 1)):
+            for nc in range(max(0, c - radius), min(cols, c + radius + 1)):
+                mask |= 1 << (nr * cols + nc)
+        masks.append(mask)
+    return tuple(masks)
 
 
 _NO_WORKERS: tuple[tuple[int, int], ...] = ()  # the workers of a step without rubble
@@ -807,14 +873,17 @@ def payouts(
     if bonus is not None:
         rewards = [bonus[i] + rewards[i] for i in range(n)]
     if world.scenario.reward_mode == "team":
-        rewards = _team_sum(rewards, [e != Event.INACTIVE for e in events])
+        rewards = _team_sum(rewards, events)
     return rewards
 
 
-def _team_sum(rewards: list[float], took_part: list[bool]) -> list[float]:
-    """Every agent that took part in the step gets the sum of their rewards; the others 0."""
-    total = sum(rewards[i] for i in range(len(rewards)) if took_part[i])
-    return [total if took_part[i] else 0.0 for i in range(len(rewards))]
+def _team_sum(rewards: list[float], events: list[Event]) -> list[float]:
+    """Every agent that took part in the step (its event at the start of the payouts is not
+    ``INACTIVE``) gets the sum of their rewards; the others 0."""
+    total = sum(rewards)  # an agent that took no part has 0.0 here, which changes no sum
+    if _INACTIVE not in events:
+        return [total] * len(rewards)
+    return [0.0 if e == _INACTIVE else total for e in events]
 
 
 def end_of_step(

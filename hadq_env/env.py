@@ -119,15 +119,24 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
         self._encoder.set_world(world)
         self._tables_of(world, world.next_cell)
 
-    def _tables_of(self, world: World, next_cell: Any, version: int = 0) -> None:
+    def _tables_of(self, world: World, next_cell: Any, version: int = 0, type_next_cell: Any = None) -> None:
         """Per-cell action masks and info templates for the move table ``next_cell`` (the
         world's, or the state's after debris fell or an obstacle opened: ``version`` is the
-        state's count of such changes, as the state changes its table in place)."""
+        state's count of such changes, as the state changes its table in place), and the
+        per-type masks of a world whose types pass different cells (``type_next_cell``)."""
         self._tables_source = next_cell
         self._tables_version = version
         self._mask_info = [
             _frozen(np.array([int(d != core.NO_CELL) for d in dests], np.int8)) for dests in next_cell
         ]
+        tables = world.type_next_cell if type_next_cell is None else type_next_cell
+        self._type_masks = [
+            [_frozen(np.array([int(d != core.NO_CELL) for d in dests], np.int8)) for dests in table]
+            for table in tables
+        ]
+        # Per agent, its type's masks, when types pass different cells and infos hold masks.
+        typed = world.typed and not self.mask_in_obs
+        self._agent_masks = [self._type_masks[t] for t in world.agent_type] if typed else []
         self._cell_info: list[dict[str, Any]] = [
             {
                 "position": self._position_info[c],
@@ -207,7 +216,7 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
         self._state = core.reset(world, entropy, fixed_roster=self.roster == "fixed")
         new = self._state  # tables of its move table (debris may fall or a wall open at reset)
         if new.next_cell is not self._tables_source or new.version != self._tables_version:
-            self._tables_of(world, new.next_cell, new.version)
+            self._tables_of(world, new.next_cell, new.version, new.type_next_cell)
         self._started = True
         state = self._state
         if self.roster == "fixed":
@@ -270,7 +279,7 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
         reported = live
         if self._has_events:
             if state.version != self._tables_version:  # debris fell, an obstacle opened, a target spawned
-                self._tables_of(self.world, state.next_cell, state.version)
+                self._tables_of(self.world, state.next_cell, state.version, state.type_next_cell)
             if self.roster == "dynamic" and Event.JOIN in state.events:
                 reported = live + [a for a in self.possible_agents if state.events[index[a]] == Event.JOIN]
         pos, events, on_grid = state.pos, state.events, state.on_grid
@@ -300,8 +309,17 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
         elif state.rubble:  # per type next to rubble (speed trick: a pass of its own, rubble is rare)
             for a in reported:
                 infos[a]["action_mask"] = self._mask_of(index[a])
-        if self._capable:  # speed trick: one check for the masks per type and the discoveries
-            self._capability_infos(reported, infos)
+        if self._capable:  # masks per type and discoveries (speed trick: written out, one check)
+            if self._agent_masks and not state.rubble:  # with rubble the pass above did it
+                agent_masks = self._agent_masks
+                for a in reported:
+                    i = index[a]
+                    if on_grid[i] or events[i] is not _INACTIVE:
+                        infos[a]["action_mask"] = agent_masks[i][pos[i]]
+            found = state.found
+            if self.world.hidden and any(found):  # the templates say 0
+                for a in reported:
+                    infos[a]["discovered"] = found[index[a]]
         if True in terminated or True in truncated or reported is not live:
             term = {a: terminated[index[a]] for a in reported}
             trunc = {a: truncated[index[a]] for a in reported}
@@ -315,16 +333,6 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
         if self.render_mode == "human":
             self.render()
         return obs, rew, term, trunc, infos
-
-    def _capability_infos(self, reported: list[str], infos: dict[str, dict[str, Any]]) -> None:
-        """The action masks of types that pass terrain or obstacles, and each agent's discoveries."""
-        index, found = self._index, self._state.found
-        if self.world.typed and not self.mask_in_obs:
-            for a in reported:
-                infos[a]["action_mask"] = self._mask_of(index[a])
-        if self.world.hidden:
-            for a in reported:
-                infos[a]["discovered"] = found[index[a]]
 
     def state(self) -> np.ndarray:
         return global_state(self.world, self._state)
@@ -375,7 +383,9 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
         state = self._state
         if not state.on_grid[i] and state.events[i] == Event.INACTIVE:
             return self._inactive_mask
-        if not state.rubble and not self.world.typed:
+        if not state.rubble:
+            if self.world.typed:
+                return self._type_masks[self.world.agent_type[i]][state.pos[i]]
             return self._mask_info[state.pos[i]]
         mask = core.action_mask(self.world, state, i)
         cached = self._rubble_masks.get(mask)
@@ -477,6 +487,7 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
 
 
 _PLAIN_INTS = frozenset({int, np.int64, np.int32, np.intp})
+_INACTIVE = Event.INACTIVE
 _ON_GRID, _OFF_GRID = np.int8(1), np.int8(0)  # the ``active`` info values
 _WORLD_CACHE = 64
 ROSTERS = ("dynamic", "fixed")
