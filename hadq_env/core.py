@@ -519,8 +519,8 @@ def step(world: World, state: State, actions: list[int]) -> tuple[list[float], l
                 discover(world, state, rewards)
             elif any(state.found):
                 state.found = [0] * n
-        if world.team:
-            rewards = _team_sum(rewards, events)
+        if world.team:  # ``_team_sum`` written out for the common step
+            rewards = [sum(rewards)] * n if _INACTIVE not in events else _team_sum(rewards, events)
         return rewards, [False] * n, [False] * n
     return finish_step(world, state, events, rewards, None, ())
 
