@@ -307,8 +307,8 @@ class State:
     """Everything that changes during an episode. ``present`` and the per-target ``visitors``
     / ``helpers`` are bitmasks (bit ``j`` = target slot ``j``; bit ``i`` = agent ``i``).
     ``obstacle``, ``next_cell`` and ``outcome`` start as the world's tables and are copied
-    on the first ``debris`` or ``open``; ``version`` counts changes of obstacles and target
-    cells, so observation caches know when to rebuild."""
+    on the first ``debris`` or ``open``; ``version`` counts changes of obstacles, target
+    cells and (in a step) discovered targets, so observation caches know when to rebuild."""
 
     t: int
     pos: list[int]
@@ -605,6 +605,8 @@ def discover(world: World, state: State, rewards: list[float] | None) -> None:
                     if (hidden >> j) & 1 and (seen >> target_cell[j]) & 1:
                         found[i] += 1
                         state.discovered |= 1 << j
+        if rewards is not None and state.discovered & hidden:
+            state.version += 1  # what observations show changed (a reset rebuilds them anyway)
         pay = world.scenario.rewards.discover
         if rewards is not None and pay:
             for i, count in enumerate(found):

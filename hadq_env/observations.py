@@ -100,7 +100,6 @@ class ObservationEncoder:
         self._self_offset = (2 + n_terrain) * n_cells
         self._agent_offset = [(3 + n_terrain + world.agent_type[i]) * n_cells for i in range(world.n_agents)]
         self._seen_present = -1  # never a bitmask: the first encode builds the target part
-        self._seen_discovered = -2
         self._seen_visitors: list[int] = []
         self._seen_helpers: list[int] = []
         self._seen_version = -1
@@ -143,7 +142,6 @@ class ObservationEncoder:
         cells change."""
         if (
             state.present != self._seen_present
-            or state.discovered != self._seen_discovered
             or state.visitors != self._seen_visitors
             or state.helpers != self._seen_helpers
             or state.version != self._seen_version
@@ -182,7 +180,6 @@ class ObservationEncoder:
         self._with_targets = flat
         self._visited_offsets = visited_offsets
         self._seen_present = state.present
-        self._seen_discovered = state.discovered
         self._seen_visitors = state.visitors.copy()
         self._seen_helpers = state.helpers.copy()
         self._seen_version = state.version

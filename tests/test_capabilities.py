@@ -13,6 +13,7 @@ from conftest import DOWN, LEFT, RIGHT, STAY, UP, Runner
 
 from hadq_env import AgentType, Event, Scenario, TargetKind, rescue_v0
 from hadq_env.scenarios import MAPS_DIR
+from hadq_env.vector import RescueVectorEnv
 
 WATER = {"~": "water"}
 BOAT = {"B": AgentType(passes=("~",))}
@@ -94,8 +95,6 @@ def test_a_drone_without_the_terrain_bumps_into_it_and_the_vector_env_agrees() -
     _, infos = env.reset(seed=0)
     assert infos["D_0"]["action_mask"].tolist() == [0, 1, 0, 0]
     assert infos["B_0"]["action_mask"].tolist() == [0, 1, 1, 0]
-    from hadq_env.vector import RescueVectorEnv
-
     vec = RescueVectorEnv(scn, 2, seed=0)
     _, vinfos = vec.reset()
     assert vinfos["action_mask"][1].tolist() == [[0, 1, 0, 0], [0, 1, 1, 0], [1, 0, 0, 1]]
@@ -172,9 +171,12 @@ def test_several_agents_seeing_one_target_in_one_step_are_each_paid() -> None:
         """,
         obs_mode="grid",
     )
+    assert run.obs["H_0"][5].sum() == 0.0  # channels: obstacles, exit, self, H, M, h, visited
     s = run.step(H_0=RIGHT, M_0=LEFT)
     assert {a: i["discovered"] for a, i in s.infos.items()} == {"H_0": 1, "M_0": 1}
     assert s.rewards == {"H_0": 2.0, "M_0": 2.0}
+    assert s.obs["H_0"][5].tolist() == [[0, 0, 1, 0, 0], [0] * 5, [0] * 5]
+    assert s.obs["M_0"][5].tolist() == s.obs["H_0"][5].tolist()
 
 
 def test_discovery_is_added_before_the_team_sum() -> None:
@@ -666,7 +668,7 @@ def test_renders_draw_terrain_and_mark_undiscovered_targets() -> None:
     assert all(int(v) > 150 for v in faint)
 
 
-def test_the_aec_env_and_play_run_on_flood() -> None:
+def test_the_aec_env_runs_on_flood() -> None:
     from pettingzoo.test import api_test
 
     api_test(rescue_v0.env(scenario=MAPS_DIR / "flood.toml"), num_cycles=30)
