@@ -747,8 +747,18 @@ class RescueVectorEnv:
             "action_mask": self._cell_mask.take(pos).view(np.int8).reshape(e, n, -1)[:, :, : self.n_actions],
             "active": _env_major(self._on_grid).view(np.int8),
             "layout": np.full((e, n), -1, np.int64),
-            "discovered": np.zeros((e, n), np.int64),
+            "discovered": self._no_discoveries(e, n),
         }
+
+    def _no_discoveries(self, e: int, n: int) -> np.ndarray:
+        """The ``discovered`` info of a batch without hidden targets: zeros, made once and
+        read-only (speed trick: no allocation per step)."""
+        zeros: np.ndarray | None = self.__dict__.get("_zero_discovered")
+        if zeros is None or zeros.shape != (e, n):
+            zeros = np.zeros((e, n), np.int64)
+            zeros.setflags(write=False)
+            self._zero_discovered = zeros
+        return zeros
 
 
 def _any_agent(a: np.ndarray) -> np.ndarray:
