@@ -71,6 +71,9 @@ WORLDS = ("experiment2", "level_set", "aftershock")
 WORLD_CASES = [f"world_{front}_{name}" for front in ("parallel", "vector") for name in WORLDS]
 WORLD_ENVS = 4096
 CASES += WORLD_CASES
+# Capabilities per type (hadq_env/maps/flood.toml: terrain, a drone, hidden victims, needs per
+# type, team reward): the ParallelEnv in the tabular ``position`` mode.
+CASES += ["flood_parallel"]
 
 # (name, numerator, denominator, target) -- the targets we hold the env to.
 RATIOS = [
@@ -99,6 +102,7 @@ RATIOS = [
     ),
     ("ParallelEnv level_set / experiment2", "world_parallel_level_set", "world_parallel_experiment2", 0.7),
     ("ParallelEnv aftershock / experiment2", "world_parallel_aftershock", "world_parallel_experiment2", 0.25),
+    ("ParallelEnv flood.toml position / experiment2 position", "flood_parallel", "parallel_position", 0.5),
 ]
 
 
@@ -244,6 +248,13 @@ def run_case(case: str, seconds: float, seed: int = 0) -> float:
         e = int(case.rsplit("_", 1)[1])
         venv = RescueVectorEnv(path, e, seed=seed)
         return _time_batch(venv, e, venv.n_agents, venv.n_actions, seconds, seed)
+    if case == "flood_parallel":
+        from hadq_env import rescue_v0
+        from hadq_env.scenarios import MAPS_DIR
+
+        return _time_dict_env(
+            rescue_v0.parallel_env(MAPS_DIR / "flood.toml", obs_mode="position"), seconds, seed
+        )
     raise ValueError(f"bench_env: unknown case {case!r}; cases: {', '.join(CASES)}")
 
 

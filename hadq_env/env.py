@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -108,7 +109,9 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
         self._started = False
         self._rubble_masks: dict[tuple[int, ...], np.ndarray] = {}
         self._masks: dict[tuple[int, ...], np.ndarray] = {}  # each distinct action mask, frozen
-        self._world_tables: dict[World, tuple[list[np.ndarray], list[dict[str, Any]]]] = {}
+        self._world_tables: dict[World, _Tables] = {}  # per world: masks, info templates, masks per type
+        self._type_masks: list[list[np.ndarray]] = []
+        self._agent_masks: list[list[np.ndarray]] = []
         self._mask_info: list[np.ndarray] = []
         self._cell_info: list[dict[str, Any]] = []
         # numpy scalars are immutable, so the ``position`` observation of each cell is made once.
@@ -124,64 +127,71 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
         """Play ``world`` (a layout of the scenario): the encoder and the per-cell info
         templates that ``step`` copies and completes with the event (never returned)."""
         self.world = world
+        self._capable = world.typed or world.hidden
         self._encoder.set_world(world)
         self._tables_of(world)
 
     def _tables_of(self, world: World) -> None:
-        """Per-cell action masks and info templates of ``world``'s move table, built once per
-        world and kept with the last layouts played; :meth:`_follow_walls` then follows the
-        episode's debris and openings."""
+        """Per-cell action masks and info templates of ``world``'s move tables (and the masks
+        per type of a world whose types pass different cells), built once per world and kept
+        with the last layouts played; :meth:`_follow_walls` then follows the episode's debris
+        and openings."""
         self._walls_seen = 0
         kept = self._world_tables.get(world)
-        if kept is not None:
-            self._mask_info, self._cell_info = kept
-            return
-        next_cell = world.next_cell
-        masks = self._masks
-        mask_info = []
-        for dests in next_cell:
-            key = tuple(int(d != core.NO_CELL) for d in dests)
-            mask = masks.get(key)
-            if mask is None:
-                mask = masks[key] = _frozen(np.array(key, np.int8))
-            mask_info.append(mask)
-        self._mask_info = mask_info
-        self._cell_info = [
-            {
-                "position": self._position_info[c],
-                "action_mask": mask_info[c],
-                "event": Event.NONE,
-                "active": _ON_GRID,
-                "layout": world.layout_index,
-            }
-            for c in range(world.n_cells)
-        ]
-        if self.mask_in_obs:  # the mask is in the observation, so not in the infos too
-            for info in self._cell_info:
-                del info["action_mask"]
-        if len(self._world_tables) >= core.WORLD_CACHE:
-            self._world_tables.pop(next(iter(self._world_tables)))
-        self._world_tables[world] = (self._mask_info, self._cell_info)
+        if kept is None:
+            mask_info = [self._mask(dests) for dests in world.next_cell]
+            type_masks = [[self._mask(dests) for dests in table] for table in world.type_next_cell]
+            cell_info = [
+                {
+                    "position": self._position_info[c],
+                    "action_mask": mask_info[c],
+                    "event": Event.NONE,
+                    "active": _ON_GRID,
+                    "layout": world.layout_index,
+                    "discovered": 0,
+                }
+                for c in range(world.n_cells)
+            ]
+            if self.mask_in_obs:  # the mask is in the observation, so not in the infos too
+                for info in cell_info:
+                    del info["action_mask"]
+            if len(self._world_tables) >= core.WORLD_CACHE:
+                self._world_tables.pop(next(iter(self._world_tables)))
+            kept = self._world_tables[world] = (mask_info, cell_info, type_masks)
+        self._mask_info, self._cell_info, self._type_masks = kept
+        # Per agent, its type's masks, when types pass different cells and infos hold masks.
+        typed = world.typed and not self.mask_in_obs
+        self._agent_masks = [self._type_masks[t] for t in world.agent_type] if typed else []
+
+    def _mask(self, dests: Sequence[int]) -> np.ndarray:
+        """The frozen action mask of a cell whose moves lead to ``dests`` (one array per mask)."""
+        key = tuple(int(d != core.NO_CELL) for d in dests)
+        mask = self._masks.get(key)
+        if mask is None:
+            mask = self._masks[key] = _frozen(np.array(key, np.int8))
+        return mask
 
     def _follow_walls(self, state: State) -> None:
         """The masks and info templates of the cells around each obstacle that fell or opened
         since the last call (the world's own tables stay as they are: these are copies)."""
         changed = state.wall_cells[self._walls_seen :]
         self._walls_seen = len(state.wall_cells)
+        world = self.world
         if self._walls_seen == len(changed):  # the first change of the episode: copy the tables
             self._mask_info = list(self._mask_info)
             self._cell_info = list(self._cell_info)
-        cols, rows = self.world.cols, self.world.rows
+            self._type_masks = [list(t) for t in self._type_masks]
+            if self._agent_masks:
+                self._agent_masks = [self._type_masks[t] for t in world.agent_type]
+        cols, rows = world.cols, world.rows
         for centre in changed:
             r, c = divmod(centre, cols)
             for nr, nc in ((r, c), (r - 1, c), (r + 1, c), (r, c - 1), (r, c + 1)):
                 if 0 <= nr < rows and 0 <= nc < cols:
                     cell = nr * cols + nc
-                    key = tuple(int(d != core.NO_CELL) for d in state.next_cell[cell])
-                    mask = self._masks.get(key)
-                    if mask is None:
-                        mask = self._masks[key] = _frozen(np.array(key, np.int8))
-                    self._mask_info[cell] = mask
+                    mask = self._mask_info[cell] = self._mask(state.next_cell[cell])
+                    for ty, table in enumerate(state.type_next_cell):
+                        self._type_masks[ty][cell] = self._mask(table[cell])
                     info = dict(self._cell_info[cell])
                     if "action_mask" in info:
                         info["action_mask"] = mask
@@ -324,6 +334,17 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
         elif state.rubble:  # per type next to rubble (speed trick: a pass of its own, rubble is rare)
             for a in reported:
                 infos[a]["action_mask"] = self._mask_of(index[a])
+        if self._capable:  # masks per type and discoveries (speed trick: written out, one check)
+            if self._agent_masks and not state.rubble:  # with rubble the pass above did it
+                agent_masks = self._agent_masks
+                for a in reported:
+                    i = index[a]
+                    if on_grid[i] or events[i] is not _INACTIVE:
+                        infos[a]["action_mask"] = agent_masks[i][pos[i]]
+            found = state.found
+            if self.world.hidden and any(found):  # the templates say 0
+                for a in reported:
+                    infos[a]["discovered"] = found[index[a]]
         if True in terminated or True in truncated or reported is not live:
             term = {a: terminated[index[a]] for a in reported}
             trunc = {a: truncated[index[a]] for a in reported}
@@ -404,6 +425,8 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
         if not state.on_grid[i] and state.events[i] == Event.INACTIVE:
             return self._inactive_mask
         if not state.rubble:
+            if self.world.typed:
+                return self._type_masks[self.world.agent_type[i]][state.pos[i]]
             return self._mask_info[state.pos[i]]
         mask = core.action_mask(self.world, state, i)
         cached = self._rubble_masks.get(mask)
@@ -417,8 +440,9 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
             return self._inactive(i)[1]
         info = self._cell_info[state.pos[i]].copy()
         info["event"] = Event(state.events[i])
-        if state.rubble and "action_mask" in info:
+        if (state.rubble or self.world.typed) and "action_mask" in info:
             info["action_mask"] = self._mask_of(i)
+        info["discovered"] = state.found[i] if self.world.hidden else 0
         if not state.on_grid[i]:
             info["active"] = _OFF_GRID
         return info
@@ -441,6 +465,7 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
             "event": Event.INACTIVE,
             "active": _OFF_GRID,
             "layout": self.world.layout_index,
+            "discovered": 0,
         }
         if self.mask_in_obs:
             del info["action_mask"]
@@ -501,7 +526,9 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
             _checked_action(agent, action, self.world.n_actions)
 
 
+_Tables = tuple[list[np.ndarray], list[dict[str, Any]], list[list[np.ndarray]]]
 _PLAIN_INTS = frozenset({int, np.int64, np.int32, np.intp})
+_INACTIVE = Event.INACTIVE
 _ON_GRID, _OFF_GRID = np.int8(1), np.int8(0)  # the ``active`` info values
 ROSTERS = ("dynamic", "fixed")
 

@@ -47,6 +47,8 @@ __all__ = [
     "PIP_DIAMETER",
     "SELECTED_COLOUR",
     "SHARED_COLOUR",
+    "TERRAIN_COLOURS",
+    "UNDISCOVERED",
     "Scene",
     "Window",
     "agent_colour",
@@ -57,6 +59,7 @@ __all__ = [
     "legend_items",
     "rgb_array",
     "shade",
+    "terrain_colour",
     "text_mask",
 ]
 
@@ -98,6 +101,17 @@ _PIP_FIRST = 6.0  # the first pip's centre, px from the cell's top and left edge
 _PIP_PITCH = 9  # four pips side by side along the top of the cell, their rings touching
 _SQUARE = (10, 36, 7, 33)  # agent square: rows 10..35, columns 7..32 (26 px), below the pips
 _OUTLINE = 2  # dark border so yellow stays visible on white
+# Terrain characters in sorted order (``world.terrain_chars``), drawn under everything else.
+TERRAIN_COLOURS: tuple[Colour, ...] = (
+    (150, 200, 255),  # light blue (water, say)
+    (230, 210, 150),  # sand
+    (170, 220, 150),  # pale green
+    (210, 180, 220),  # lilac
+    (200, 200, 200),  # light grey
+    (255, 220, 180),  # peach
+)
+UNDISCOVERED = 0.3  # hidden targets not yet discovered: their sprite at this opacity over the cell
+UNDISCOVERED_CHAR = "?"  # and this character in ``ansi``
 _TRIANGLE_INSET = 5
 _EXIT_RADIUS = 16
 _JOINT_RADIUS = 14
@@ -109,17 +123,23 @@ _LABEL_SCALE = 2  # target and agent letters: 10 x 14 px; an agent's index at sc
 
 
 def ansi(world: World, state: State) -> str:
-    """The text map of the current state: removed targets are gone, agents stand where they are."""
+    """The text map of the current state: removed targets are gone, agents stand where they are,
+    terrain shows its character and a hidden target not yet discovered shows ``?``."""
     grid = [
         ["#" if state.obstacle[r * world.cols + c] else "." for c in range(world.cols)]
         for r in range(world.rows)
     ]
+    for cell, k in enumerate(world.terrain):
+        if k:
+            r, c = divmod(cell, world.cols)
+            grid[r][c] = world.terrain_chars[k - 1]
     er, ec = divmod(world.exit_cell, world.cols)
     grid[er][ec] = "@"
     for j, cell in enumerate(state.target_cell):
         if (state.present >> j) & 1:
             r, c = divmod(cell, world.cols)
-            grid[r][c] = world.kinds[world.target_kind[j]]
+            found = (state.discovered >> j) & 1
+            grid[r][c] = world.kinds[world.target_kind[j]] if found else UNDISCOVERED_CHAR
     for i, cell in enumerate(state.pos):
         if state.on_grid[i]:
             r, c = divmod(cell, world.cols)
@@ -204,6 +224,18 @@ class Scene:
         r, c = divmod(cell, self.world.cols)
         _paint_cell(self.view[r * CELL : (r + 1) * CELL, c * CELL : (c + 1) * CELL], sprite)
 
+    def stamp_faint(self, cell: int, sprite: Sprite) -> None:
+        """``sprite`` as :meth:`stamp` paints it, at :data:`UNDISCOVERED` opacity over what
+        ``cell`` shows."""
+        r, c = divmod(cell, self.world.cols)
+        view = self.view[r * CELL : (r + 1) * CELL, c * CELL : (c + 1) * CELL]
+        drawn = view.copy()
+        _paint_cell(drawn, sprite)
+        covered = np.logical_or.reduce([mask for mask, _ in sprite])
+        mixed = UNDISCOVERED * drawn[covered].astype(np.float32)
+        mixed += (1 - UNDISCOVERED) * view[covered].astype(np.float32)
+        view[covered] = np.rint(mixed).astype(np.uint8)
+
 
 def rgb_array(world: World, state: State, *, legend: bool = False, selected: int | None = None) -> np.ndarray:
     """The current state as an RGB frame, ``uint8 (rows*40, cols*40, 3)``; with ``legend``,
@@ -238,11 +270,15 @@ def _changed_obstacles(scene: Scene) -> None:
 
 
 def _targets(scene: Scene) -> None:
-    """Every target not yet removed, in its kind's sprite."""
+    """Every target not yet removed, in its kind's sprite; a hidden target not yet discovered
+    faint (its sprite at :data:`UNDISCOVERED` opacity over the cell)."""
     state, sprites, kind = scene.state, scene.art.target_sprites, scene.world.target_kind
     for j, cell in enumerate(state.target_cell):
         if (state.present >> j) & 1:
-            scene.stamp(cell, sprites[kind[j]])
+            if (state.discovered >> j) & 1:
+                scene.stamp(cell, sprites[kind[j]])
+            else:
+                scene.stamp_faint(cell, sprites[kind[j]])
 
 
 def _agents(scene: Scene) -> None:
@@ -456,6 +492,11 @@ _SELECTED_RING = _layer(
 )
 
 
+def terrain_colour(index: int) -> Colour:
+    """The colour of terrain character ``index`` (index into ``world.terrain_chars``)."""
+    return TERRAIN_COLOURS[index % len(TERRAIN_COLOURS)]
+
+
 def _background(world: World) -> np.ndarray:
     height, width = world.rows * CELL, world.cols * CELL
     frame = np.empty((height, width, 3), np.uint8)
@@ -464,6 +505,10 @@ def _background(world: World) -> np.ndarray:
     frame[:, ::CELL] = GRID_COLOUR
     frame[-1, :] = GRID_COLOUR
     frame[:, -1] = GRID_COLOUR
+    for cell, k in enumerate(world.terrain):  # under everything else
+        if k:
+            r, c = divmod(cell, world.cols)
+            frame[r * CELL + 1 : (r + 1) * CELL, c * CELL + 1 : (c + 1) * CELL] = terrain_colour(k - 1)
     obstacle = np.asarray(world.obstacle, bool).reshape(world.rows, world.cols)
     blocks = np.repeat(np.repeat(obstacle, CELL, axis=0), CELL, axis=1)
     frame[blocks] = OBSTACLE_COLOUR

@@ -27,7 +27,7 @@ from hadq_env.scenarios import MAPS_DIR
 from hadq_env.vector import RescueVectorEnv
 
 OBS_MODES = ("position", "position_targets", "flat", "grid")
-INFO_KEYS = ("position", "event", "action_mask", "active", "layout")
+INFO_KEYS = ("position", "event", "action_mask", "active", "layout", "discovered")
 
 
 def run_differential(
@@ -111,6 +111,7 @@ def _compare(e: int, par: Any, obs_mode: str, vec_out: tuple[Any, ...], par_out:
         assert infos["position"][e, i].tolist() == list(divmod(cell, par.world.cols)), where
         assert infos["action_mask"][e, i].sum() == 1, where
         assert infos["layout"][e, i] == par.world.layout_index, where
+        assert infos["discovered"][e, i] == 0, where
 
 
 @pytest.mark.parametrize("roster", ["dynamic", "fixed"])

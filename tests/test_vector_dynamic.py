@@ -12,11 +12,13 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from test_vector import scenario_batches
 
 from hadq_env import Event, Scenario, TargetKind, rescue_v0
+from hadq_env.scenarios import MAPS_DIR
 from hadq_env.vector import RescueVectorEnv
 
 EVENT_KINDS = ("spawn", "debris", "open", "join", "leave")
@@ -169,3 +171,9 @@ def test_batched_debris_eligibility_is_the_cores(
                 par.step(
                     {a: int(actions[e, i]) for i, a in enumerate(par.possible_agents) if a in par.agents}
                 )
+
+
+def test_capabilities_are_refused_with_a_clear_error() -> None:
+    """The batched engine does not step capabilities per type yet: it says so, naming them."""
+    with pytest.raises(ValueError, match=r"scenario 'flood' gives agent types capabilities .*parallel_env"):
+        RescueVectorEnv(MAPS_DIR / "flood.toml", 2)

@@ -89,6 +89,8 @@ class Batch:
         self.uniforms = np.zeros((e, k, tb.max_cycles + 1, 2), np.float64) if tb.n_events else None
         self.needs_reset = np.zeros(e, bool)
         self.over = np.zeros(e, bool)
+        self.no_discoveries = np.zeros((e, n), np.int64)  # the ``discovered`` info: no hidden targets
+        self.no_discoveries.setflags(write=False)
         self.version = 0  # counts changes of obstacles, for the observation cache
         # Resets: which scenarios draw their episodes, the fixed layouts' rows.
         self._draws = tb.per_episode | (np.asarray([len(w.events) for w in tb.worlds]) > 0)

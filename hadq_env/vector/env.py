@@ -279,6 +279,7 @@ class RescueVectorEnv:
             "action_mask": mask,
             "active": _env_major(b.on_grid).view(np.int8),
             "layout": np.repeat(b.layout[:, None], n, axis=1),
+            "discovered": b.no_discoveries,
         }
 
 

@@ -117,4 +117,5 @@ def infos(b: Batch, show: np.ndarray) -> dict[str, np.ndarray]:
         "action_mask": action_masks(b, show),
         "active": np.ascontiguousarray(b.on_grid.T).view(np.int8),
         "layout": np.repeat(b.layout[:, None], n, axis=1),
+        "discovered": b.no_discoveries,
     }

@@ -102,6 +102,13 @@ class Tables:
 def compile_tables(scenarios: list[Scenario], env_scenario: np.ndarray) -> Tables:
     """The tables of a batch whose env ``e`` plays ``scenarios[env_scenario[e]]``."""
     worlds = [core.world_at(s, -1) for s in scenarios]
+    for w in worlds:
+        if w.terrain or w.typed or w.hidden or any(w.type_needs):
+            raise ValueError(
+                f"RescueVectorEnv: scenario {w.scenario.name!r} gives agent types capabilities "
+                "(terrain, agent_types, hidden_targets or a needs mapping), which the batched engine "
+                "does not step yet; use rescue_v0.parallel_env for it"
+            )
     _check_compatible(worlds)
     w = worlds[0]
     scn = w.scenario
