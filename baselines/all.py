@@ -12,8 +12,9 @@ from __future__ import annotations
 import sys
 from collections.abc import Callable, Sequence
 
-from baselines.paper import dynamic, experiments, ordered, scale, sensitivity
-from baselines.paper.command import make_parser
+from baselines.paper import experiments, sensitivity
+from baselines.studies import dynamic, ordered, scale
+from baselines.tabular.command import make_parser
 
 STUDIES: dict[str, Callable[[Sequence[str]], int]] = {
     "reproduce": lambda argv: experiments.main(

@@ -2,14 +2,14 @@
 and with world events.
 
 ``python -m baselines.dynamic --help`` lists the options; the conditions, the runs and the
-report are :mod:`baselines.paper.dynamic` (outputs in ``--out/dynamic/``).
+report are :mod:`baselines.studies.dynamic` (outputs in ``--out/dynamic/``).
 """
 
 from __future__ import annotations
 
 import sys
 
-from baselines.paper.dynamic import main
+from baselines.studies.dynamic import main
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -28,7 +28,7 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:  # baselines/ runs from a checkout (it is not installed)
     sys.path.insert(0, str(ROOT))
 
-from baselines.paper.qlearning import QConfig, greedy_rollout, train  # noqa: E402
+from baselines.tabular.qlearning import QConfig, greedy_rollout, train  # noqa: E402
 from hadq_env import rescue_v0, scenarios  # noqa: E402
 from hadq_env.record import episode_frames, write_video  # noqa: E402
 

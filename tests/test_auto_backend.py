@@ -6,12 +6,12 @@ from collections import Counter
 
 import pytest
 
-from baselines.paper import auto_backend
-from baselines.paper.auto_backend import AUTO, plan
-from baselines.paper.backends import DEFAULT_BACKEND, BackendOptions, get_backend, run_spec
 from baselines.paper.experiments import EXPERIMENTS, build_specs
-from baselines.paper.runs import QConfig, RunSpec
-from baselines.paper.vector_qlearning import exact_in_float32
+from baselines.tabular import auto_backend
+from baselines.tabular.auto_backend import AUTO, plan
+from baselines.tabular.backends import DEFAULT_BACKEND, BackendOptions, get_backend, run_spec
+from baselines.tabular.runs import QConfig, RunSpec
+from baselines.tabular.vector_qlearning import exact_in_float32
 from hadq_env import Scenario, scenarios
 
 

@@ -17,11 +17,11 @@ import numpy as np
 import pytest
 
 from baselines.cli import parse_seeds
-from baselines.paper.backends import run_spec
 from baselines.paper.experiments import build_specs
-from baselines.paper.qlearning import QConfig, greedy_rollout, train
-from baselines.paper.runs import RunSpec
-from baselines.paper.stats import diff_ci, mean_ci, t_quantile
+from baselines.tabular.backends import run_spec
+from baselines.tabular.qlearning import QConfig, greedy_rollout, train
+from baselines.tabular.runs import RunSpec
+from baselines.tabular.stats import diff_ci, mean_ci, t_quantile
 from hadq_env import Event, Scenario
 from hadq_env.core import World, reset, step
 
@@ -364,7 +364,7 @@ def test_build_specs_experiment3_layout_follows_the_seed() -> None:
 def _synthetic(
     experiment: str, seeds: list[int], totals: object, greedy: object
 ) -> list[tuple[RunSpec, object]]:
-    from baselines.paper.runs import RunResult
+    from baselines.tabular.runs import RunResult
 
     out = []
     for spec in build_specs(experiment, seeds, 20, QConfig(), targets=[2, 4, 6, 8]):
@@ -436,7 +436,7 @@ def test_a_registered_backend_plugs_into_the_scripts(
     order, and its runs are kept apart from the scalar learner's (another ``learner``)."""
     import types
 
-    from baselines.paper import backends
+    from baselines.tabular import backends
 
     seen: dict[str, object] = {}
 

@@ -10,7 +10,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from baselines.paper.runs import RunResult, RunSpec
 from baselines.paper.sensitivity import (
     PAPER_READING,
     READINGS,
@@ -22,6 +21,7 @@ from baselines.paper.sensitivity import (
     measured_totals,
     with_partial,
 )
+from baselines.tabular.runs import RunResult, RunSpec
 from hadq_env import Event, scenarios
 
 

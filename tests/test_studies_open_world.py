@@ -14,8 +14,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from baselines.paper import dynamic, ordered, scale
-from baselines.paper.study import METRICS, Evaluation, evaluate
+from baselines.studies import dynamic, ordered, scale
+from baselines.studies.study import METRICS, Evaluation, evaluate
 from hadq_env import WorldEvent
 from hadq_env.scenario import Scenario, TargetKind
 

@@ -8,10 +8,10 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from baselines.paper.backends import BackendOptions, get_backend, run_spec
-from baselines.paper.qlearning import QConfig, _epsilon_greedy, greedy_rollout, train
-from baselines.paper.runs import RunSpec
-from baselines.paper.vector_qlearning import VECTOR, _batches, _TieBreak, train_batch
+from baselines.tabular.backends import BackendOptions, get_backend, run_spec
+from baselines.tabular.qlearning import QConfig, _epsilon_greedy, greedy_rollout, train
+from baselines.tabular.runs import RunSpec
+from baselines.tabular.vector_qlearning import VECTOR, _batches, _TieBreak, train_batch
 from hadq_env import Event, Scenario, scenarios
 
 SMALL = """
@@ -44,7 +44,7 @@ def test_same_runs_and_greedy_policy_as_the_scalar_learner_on_a_small_map() -> N
 
 def test_refills_of_the_random_buffers_keep_each_stream(monkeypatch: pytest.MonkeyPatch) -> None:
     """Buffers of 6 uniforms for 2 agents: a refill in most steps, with 0 or 2 left unread."""
-    from baselines.paper import vector_qlearning
+    from baselines.tabular import vector_qlearning
 
     monkeypatch.setattr(vector_qlearning, "_BLOCK", 6)
     scn = Scenario.from_ascii(SMALL, max_cycles=40)

@@ -21,9 +21,9 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from baselines.cli import dataclass_from_args
-from baselines.paper.backends import get_backend
-from baselines.paper.command import gather, make_parser, metas_of, missing, record_call, train
-from baselines.paper.runs import QConfig, RunSpec
+from baselines.tabular.backends import get_backend
+from baselines.tabular.command import gather, make_parser, metas_of, missing, record_call, train
+from baselines.tabular.runs import QConfig, RunSpec
 from hadq_env import scenarios
 from hadq_env.scenario import Scenario
 

@@ -15,7 +15,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.axes import Axes
 
-from baselines.paper.stats import Interval, curve_ci, diff_ci
+from baselines.tabular.stats import Interval, curve_ci, diff_ci
 from hadq_env import core
 from hadq_env.core import Event, World
 

@@ -1,7 +1,7 @@
 """CSV files, figures and ``report.md`` from finished runs, with the paper's claims tested.
 
 The three claims and their tests (K = episodes // 10, at least 1; 95% intervals are
-Student t intervals over seeds, Welch's for differences, see :mod:`baselines.paper.stats`):
+Student t intervals over seeds, Welch's for differences, see :mod:`baselines.tabular.stats`):
 
 (a) *Homogeneous accumulates faster early* (paper, Fig. 6): per seed, the accumulated total
     reward after the first K episodes; difference experiment 1 - experiment 2.
@@ -30,8 +30,8 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from baselines.paper.plots import plot_learning_curves, plot_plan, plot_targets
-from baselines.paper.runs import Results, RunResult, RunSpec
-from baselines.paper.stats import Interval, diff_ci, mean_ci
+from baselines.tabular.runs import Results, RunResult, RunSpec
+from baselines.tabular.stats import Interval, diff_ci, mean_ci
 from hadq_env.core import Event, World
 
 __all__ = [

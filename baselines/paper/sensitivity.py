@@ -35,8 +35,6 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from baselines.paper.backends import get_backend
-from baselines.paper.command import make_parser, metas_of, missing, record_call, train
 from baselines.paper.experiments import DEFAULT_EPISODES, EXPERIMENTS, TARGET_COUNTS, experiment_scenarios
 from baselines.paper.report import (
     Claim,
@@ -49,9 +47,11 @@ from baselines.paper.report import (
     window_sizes,
     write_rows_csv,
 )
-from baselines.paper.runs import QConfig, Results, RunResult, RunSpec
-from baselines.paper.stats import Interval
-from baselines.paper.store import load_run
+from baselines.tabular.backends import get_backend
+from baselines.tabular.command import make_parser, metas_of, missing, record_call, train
+from baselines.tabular.runs import QConfig, Results, RunResult, RunSpec
+from baselines.tabular.stats import Interval
+from baselines.tabular.store import load_run
 from hadq_env.scenario import Scenario
 
 __all__ = ["DEFAULT_SEEDS", "PAPER_READING", "READINGS", "Reading", "Training", "main", "verdicts"]

@@ -23,7 +23,7 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
-from baselines.paper.runs import RunResult, RunSpec
+from baselines.tabular.runs import RunResult, RunSpec
 
 __all__ = ["load_meta", "load_run", "provenance", "run_path", "save_run", "spec_identity"]
 

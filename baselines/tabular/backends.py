@@ -37,7 +37,7 @@ defaults to :data:`DEFAULT_BACKEND`. ``run`` receives every spec of a call at on
 batched backend may group them freely (e.g. all seeds and target counts of one map).
 
 The ``scalar`` backend here runs :func:`run_spec` (the readable learner of
-:mod:`baselines.paper.qlearning` plus a greedy evaluation) in worker processes.
+:mod:`baselines.tabular.qlearning` plus a greedy evaluation) in worker processes.
 """
 
 from __future__ import annotations
@@ -52,8 +52,8 @@ from dataclasses import dataclass, field
 from multiprocessing import get_context
 from typing import Any
 
-from baselines.paper.qlearning import greedy_rollout, train
-from baselines.paper.runs import RunResult, RunSpec
+from baselines.tabular.qlearning import greedy_rollout, train
+from baselines.tabular.runs import RunResult, RunSpec
 
 __all__ = [
     "BACKENDS",
@@ -126,10 +126,10 @@ SCALAR = Backend(name="scalar", learner="scalar", run=_run_scalar)
 
 # name -> "module:attribute" of a Backend; imported on use.
 BACKENDS: dict[str, str] = {
-    "auto": "baselines.paper.auto_backend:AUTO",
-    "scalar": "baselines.paper.backends:SCALAR",
-    "vector": "baselines.paper.vector_qlearning:VECTOR",
-    "ray": "baselines.paper.ray_backend:RAY",
+    "auto": "baselines.tabular.auto_backend:AUTO",
+    "scalar": "baselines.tabular.backends:SCALAR",
+    "vector": "baselines.tabular.vector_qlearning:VECTOR",
+    "ray": "baselines.tabular.ray_backend:RAY",
 }
 # What --backend is when it is not given.
 DEFAULT_BACKEND = "auto"  # the scalar learner's numbers, batched where that is faster
@@ -141,7 +141,7 @@ def get_backend(name: str) -> Backend:
     module, _, attr = BACKENDS[name].partition(":")
     backend = getattr(importlib.import_module(module), attr)
     if not isinstance(backend, Backend):
-        raise ValueError(f"backend {name!r}: {BACKENDS[name]} is not a baselines.paper.backends.Backend")
+        raise ValueError(f"backend {name!r}: {BACKENDS[name]} is not a baselines.tabular.backends.Backend")
     return backend
 
 

@@ -1,13 +1,13 @@
 """What the studies of the open world share: a training run judged by greedy episodes on
 other layouts, saved and resumed like the paper's runs.
 
-The paper's runs (:class:`~baselines.paper.runs.RunSpec`) are judged by one greedy episode on
+The paper's runs (:class:`~baselines.tabular.runs.RunSpec`) are judged by one greedy episode on
 the layout they were trained on. The studies beyond the paper ask other questions (how much
 of the world do the learners rescue on layouts they never saw, with world events, with 16
 agents?), so a :class:`StudySpec` is a training run plus a list of :class:`Evaluation`: each
 a scenario (a held-out level set, the same one with events, ...) played greedily for a
 number of episodes. :func:`run_study_spec` trains with the readable scalar learner
-(:func:`baselines.paper.qlearning.train`, which plays per-episode layouts as any PettingZoo
+(:func:`baselines.tabular.qlearning.train`, which plays per-episode layouts as any PettingZoo
 client does: one seeded reset, then the env's own stream) and measures every evaluation.
 
 Backends: ``scalar`` (and ``auto``, the default) run :func:`run_study_spec` in ``--jobs``
@@ -39,10 +39,10 @@ from typing import Any
 
 import numpy as np
 
-from baselines.paper.qlearning import train
-from baselines.paper.runs import QConfig
-from baselines.paper.stats import Interval, mean_ci
-from baselines.paper.store import provenance
+from baselines.tabular.qlearning import train
+from baselines.tabular.runs import QConfig
+from baselines.tabular.stats import Interval, mean_ci
+from baselines.tabular.store import provenance
 from hadq_env import Event, rescue_v0
 from hadq_env.scenario import Scenario
 
@@ -274,7 +274,7 @@ def _run_pool(specs: Sequence[StudySpec], jobs: int) -> Iterator[tuple[StudySpec
 def _run_ray(
     specs: Sequence[StudySpec], jobs: int, address: str | None
 ) -> Iterator[tuple[StudySpec, dict[str, Any]]]:
-    from baselines.paper.ray_backend import ray_map
+    from baselines.tabular.ray_backend import ray_map
 
     return ray_map(run_study_spec, specs, jobs, address)
 
@@ -294,7 +294,7 @@ def run_study(
 ) -> int:
     """A study command's body: train what ``--out`` lacks, gather every finished run of
     ``specs``, record the call, ``write(found, call)`` the outputs and say where they are."""
-    from baselines.paper.command import record_call
+    from baselines.tabular.command import record_call
 
     trained, reused = execute(specs, args, prog)
     found = [(spec, *loaded) for spec in specs if (loaded := load_study_run(args.out, spec)) is not None]
@@ -345,7 +345,7 @@ def execute(specs: Sequence[StudySpec], args: argparse.Namespace, prog: str) -> 
 
 @dataclass(frozen=True)
 class Named:
-    """What :func:`baselines.paper.command.record_call` reads of a backend: its name."""
+    """What :func:`baselines.tabular.command.record_call` reads of a backend: its name."""
 
     name: str
 

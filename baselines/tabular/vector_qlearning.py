@@ -1,6 +1,6 @@
 """Batched independent tabular Q-learning: many runs learn at once on one RescueVectorEnv.
 
-The algorithm is the scalar learner's (:mod:`baselines.paper.qlearning`), run for ``R`` runs in
+The algorithm is the scalar learner's (:mod:`baselines.tabular.qlearning`), run for ``R`` runs in
 lockstep: run ``r`` owns environment ``r`` of a :class:`~hadq_env.vector.RescueVectorEnv`,
 its Q-tables ``q[r]`` (``(n_agents, n_states, n_actions)``) and its own
 ``numpy.random.default_rng(seed)``. Each step every live agent of every run picks an
@@ -23,7 +23,7 @@ and find rewards (experiment 1 next to experiment 2) share one batched environme
 
 The ``vector`` backend (``--backend vector``) groups the specs it is given into batches,
 trains the batches in ``--jobs`` worker processes and evaluates each run's greedy policy
-with the scalar :func:`~baselines.paper.qlearning.greedy_rollout`.
+with the scalar :func:`~baselines.tabular.qlearning.greedy_rollout`.
 """
 
 from __future__ import annotations
@@ -37,9 +37,9 @@ from multiprocessing import get_context
 
 import numpy as np
 
-from baselines.paper.backends import Backend, BackendOptions
-from baselines.paper.qlearning import greedy_rollout
-from baselines.paper.runs import QConfig, RunResult, RunSpec, scenario_from_toml
+from baselines.tabular.backends import Backend, BackendOptions
+from baselines.tabular.qlearning import greedy_rollout
+from baselines.tabular.runs import QConfig, RunResult, RunSpec, scenario_from_toml
 from hadq_env.core import World
 from hadq_env.scenario import Scenario
 from hadq_env.vector import RescueVectorEnv, compatible

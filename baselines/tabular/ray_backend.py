@@ -4,7 +4,7 @@
     python -m baselines.experiment3 --backend ray --address auto         # join a running cluster
     python -m baselines.experiment3 --backend ray --address ray://head:10001
 
-Each task calls :func:`baselines.paper.backends.run_spec`, the very function the ``scalar``
+Each task calls :func:`baselines.tabular.backends.run_spec`, the very function the ``scalar``
 backend runs in its worker processes, and a result depends only on its spec; so the
 numbers are bit-identical to the scalar backend's (``learner="scalar"``: runs saved by
 either backend are reused by the other). Results are yielded as tasks finish and the
@@ -25,8 +25,8 @@ from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any, TypeVar
 
-from baselines.paper.backends import Backend, BackendOptions, run_spec
-from baselines.paper.runs import RunResult, RunSpec
+from baselines.tabular.backends import Backend, BackendOptions, run_spec
+from baselines.tabular.runs import RunResult, RunSpec
 
 __all__ = ["RAY", "ray_map"]
 

@@ -3,7 +3,7 @@
 
 An experiment module (the paper's three in :mod:`baselines.paper.experiments`, the
 sensitivity study in :mod:`baselines.paper.sensitivity`) builds its list of
-:class:`~baselines.paper.runs.RunSpec` and writes its own outputs; the rest is here, so a new
+:class:`~baselines.tabular.runs.RunSpec` and writes its own outputs; the rest is here, so a new
 study is one more module that calls :func:`make_parser`, :func:`train_missing`,
 :func:`gather` and :func:`record_call`.
 """
@@ -21,10 +21,10 @@ from pathlib import Path
 from typing import Any
 
 from baselines.cli import add_dataclass_arguments, parse_seeds
-from baselines.paper import backends
-from baselines.paper.backends import BACKENDS, DEFAULT_BACKEND, Backend, BackendOptions, get_backend
-from baselines.paper.runs import QConfig, Results, RunSpec
-from baselines.paper.store import load_meta, load_run, provenance, save_run
+from baselines.tabular import backends
+from baselines.tabular.backends import BACKENDS, DEFAULT_BACKEND, Backend, BackendOptions, get_backend
+from baselines.tabular.runs import QConfig, Results, RunSpec
+from baselines.tabular.store import load_meta, load_run, provenance, save_run
 
 __all__ = ["CORE_OPTIONS", "gather", "make_parser", "metas_of", "missing", "positive", "record_call", "train"]
 

@@ -29,10 +29,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from baselines.paper.command import make_parser, positive
 from baselines.paper.report import seed_text
-from baselines.paper.runs import QConfig
-from baselines.paper.study import (
+from baselines.studies.study import (
     METRICS,
     Evaluation,
     Found,
@@ -42,6 +40,8 @@ from baselines.paper.study import (
     run_study,
     section_provenance,
 )
+from baselines.tabular.command import make_parser, positive
+from baselines.tabular.runs import QConfig
 from hadq_env.scenario import Scenario, TargetKind
 
 __all__ = ["GRID", "RECIPE", "Recipe", "build_specs", "main", "scale_scenario"]

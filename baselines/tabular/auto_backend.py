@@ -1,6 +1,6 @@
 """The ``auto`` backend (the default): the scalar learner's numbers, computed the fastest way.
 
-The batched learner (:mod:`baselines.paper.vector_qlearning`) reproduces the scalar learner
+The batched learner (:mod:`baselines.tabular.vector_qlearning`) reproduces the scalar learner
 bit for bit whenever every reward is exact in float32, but a lockstep step costs a fixed
 overhead (numpy calls, about 120 us on a 2-core machine) plus a little per run, while the
 scalar learner costs about 9 us per env step. So batching pays only for many runs at once:
@@ -19,9 +19,9 @@ from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from multiprocessing import get_context
 
-from baselines.paper.backends import Backend, BackendOptions, run_spec
-from baselines.paper.runs import RunResult, RunSpec
-from baselines.paper.vector_qlearning import (
+from baselines.tabular.backends import Backend, BackendOptions, run_spec
+from baselines.tabular.runs import RunResult, RunSpec
+from baselines.tabular.vector_qlearning import (
     MAX_BATCH,
     MIN_SPLIT,
     _batches,

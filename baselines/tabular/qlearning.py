@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from baselines.paper.runs import QConfig
+from baselines.tabular.runs import QConfig
 from hadq_env import rescue_v0
 from hadq_env.scenario import Scenario
 

@@ -27,10 +27,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from baselines.paper.command import make_parser, positive
 from baselines.paper.report import seed_text
-from baselines.paper.runs import QConfig
-from baselines.paper.study import (
+from baselines.studies.study import (
     METRICS,
     Evaluation,
     Found,
@@ -40,6 +38,8 @@ from baselines.paper.study import (
     run_study,
     section_provenance,
 )
+from baselines.tabular.command import make_parser, positive
+from baselines.tabular.runs import QConfig
 from hadq_env.scenario import Scenario, WorldEvent
 from hadq_env.scenarios import MAPS_DIR
 

@@ -24,10 +24,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from baselines.paper.command import make_parser
 from baselines.paper.report import seed_text
-from baselines.paper.runs import QConfig
-from baselines.paper.study import (
+from baselines.studies.study import (
     METRICS,
     Evaluation,
     Found,
@@ -37,6 +35,8 @@ from baselines.paper.study import (
     run_study,
     section_provenance,
 )
+from baselines.tabular.command import make_parser
+from baselines.tabular.runs import QConfig
 from hadq_env.scenario import Scenario
 from hadq_env.scenarios import MAPS_DIR
 
