@@ -19,10 +19,11 @@ import argparse
 import time
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 from baselines.cli import dataclass_from_args
 from baselines.tabular.backends import get_backend
-from baselines.tabular.command import gather, make_parser, metas_of, missing, record_call, train
+from baselines.tabular.command import gather, make_parser, metas_of, paper_runs, run_command
 from baselines.tabular.runs import QConfig, RunSpec
 from hadq_env import scenarios
 from hadq_env.scenario import Scenario
@@ -118,31 +119,15 @@ def main(
     out: Path = args.out
     backend = get_backend(args.backend)
     started = time.perf_counter()
-
     specs = [s for e in experiments for s in build_specs(e, args.seeds, args.episodes, config, targets)]
-    todo = missing(specs, backend, args)
-    reused = len(specs) - len(todo)
-    print(f"{prog}: {len(specs)} runs, {reused} already in {out}, {len(todo)} to train")
-    trained = train(todo, backend, args)
 
-    every = [s for e in EXPERIMENTS for s in build_specs(e, args.seeds, args.episodes, config, targets)]
-    results = gather(out, every, backend.learner, len(args.seeds))
-    call = record_call(
-        out,
-        prog=prog,
-        argv=argv,
-        trained=trained,
-        reused=reused,
-        started=started,
-        backend=backend,
-        jobs=args.jobs,
-    )
-    from baselines.paper.report import write_outputs
+    def write(call: dict[str, Any]) -> list[Path]:
+        from baselines.paper.report import write_outputs
 
-    written = write_outputs(out, results, call=call, metas=metas_of(out, results, backend.learner))
-    print(
-        f"{prog}: trained {trained} runs, reused {reused}, {call['wall_time_s']:.1f} s; "
-        f"wrote {len(written)} files"
+        every = [s for e in EXPERIMENTS for s in build_specs(e, args.seeds, args.episodes, config, targets)]
+        results = gather(out, every, backend.learner, len(args.seeds))
+        return write_outputs(out, results, call=call, metas=metas_of(out, results, backend.learner))
+
+    return run_command(
+        specs, paper_runs(backend), args, argv, prog, started=started, write=write, report=out / "report.md"
     )
-    print(f"{prog}: report: {out / 'report.md'}")
-    return 0

@@ -48,7 +48,7 @@ from baselines.paper.report import (
     write_rows_csv,
 )
 from baselines.tabular.backends import get_backend
-from baselines.tabular.command import make_parser, metas_of, missing, record_call, train
+from baselines.tabular.command import make_parser, metas_of, paper_runs, run_command
 from baselines.tabular.runs import QConfig, Results, RunResult, RunSpec
 from baselines.tabular.stats import Interval
 from baselines.tabular.store import load_run
@@ -428,37 +428,24 @@ def main(argv: Sequence[str] | None = None, *, prog: str = "python -m baselines.
     backend = get_backend(args.backend)
     started = time.perf_counter()
     specs = list({s: None for t in TRAININGS for s in build_specs(t, args.seeds, args.episodes)})
-    todo = missing(specs, backend, args)
-    reused = len(specs) - len(todo)
-    print(f"{prog}: {len(specs)} runs, {reused} already in {out}, {len(todo)} to train")
-    trained = train(todo, backend, args)
-    results = {}
-    for training in TRAININGS:
-        found = gather_training(out, training, args.seeds, args.episodes, backend.learner)
-        if found:
-            results[training] = found
-    call = record_call(
-        out,
-        prog=prog,
-        argv=argv,
-        trained=trained,
-        reused=reused,
-        started=started,
-        backend=backend,
-        jobs=args.jobs,
+
+    def write(call: dict[str, Any]) -> list[Path]:
+        results = {}
+        for training in TRAININGS:
+            found = gather_training(out, training, args.seeds, args.episodes, backend.learner)
+            if found:
+                results[training] = found
+        unique: Results = {}  # experiment 1's runs serve both partial rewards: count them once
+        for res in results.values():
+            for experiment, configs in res.items():
+                for key, runs in configs.items():
+                    unique.setdefault(experiment, {}).setdefault(key, [])
+                    known = {spec for spec, _ in unique[experiment][key]}
+                    unique[experiment][key] += [(s, r) for s, r in runs if s not in known]
+        metas = metas_of(out, unique, backend.learner)
+        return write_outputs(out, results, seeds=args.seeds, episodes=args.episodes, call=call, metas=metas)
+
+    report = out / "sensitivity" / "report.md"
+    return run_command(
+        specs, paper_runs(backend), args, argv, prog, started=started, write=write, report=report
     )
-    unique: Results = {}  # experiment 1's runs serve both partial rewards: count them once
-    for res in results.values():
-        for experiment, configs in res.items():
-            for key, runs in configs.items():
-                unique.setdefault(experiment, {}).setdefault(key, [])
-                known = {spec for spec, _ in unique[experiment][key]}
-                unique[experiment][key] += [(s, r) for s, r in runs if s not in known]
-    metas = metas_of(out, unique, backend.learner)
-    written = write_outputs(out, results, seeds=args.seeds, episodes=args.episodes, call=call, metas=metas)
-    print(
-        f"{prog}: trained {trained} runs, reused {reused}, {call['wall_time_s']:.1f} s; "
-        f"wrote {len(written)} files"
-    )
-    print(f"{prog}: report: {out / 'sensitivity' / 'report.md'}")
-    return 0

@@ -25,38 +25,36 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import hashlib
 import json
-import os
-import tempfile
 import time
 from collections.abc import Callable, Iterator, Sequence
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass
-from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from baselines.tabular import pool
+from baselines.tabular.backends import BackendOptions
+from baselines.tabular.command import Runs, run_command
 from baselines.tabular.qlearning import train
 from baselines.tabular.runs import QConfig
 from baselines.tabular.stats import Interval, mean_ci
-from baselines.tabular.store import provenance
+from baselines.tabular.store import provenance, read_run, spec_path, write_json
 from hadq_env import Event, rescue_v0
 from hadq_env.scenario import Scenario
 
 __all__ = [
     "METRICS",
     "Evaluation",
-    "Named",
     "StudySpec",
     "evaluate",
-    "execute",
     "load_study_run",
+    "run_study",
     "run_study_spec",
     "save_study_run",
     "section_provenance",
+    "study_runs",
 ]
 
 FORMAT = 1
@@ -189,7 +187,7 @@ def run_study_spec(spec: StudySpec) -> dict[str, Any]:
     """Train one run with the scalar learner, then play every evaluation greedily."""
     scenario = Scenario.from_toml(spec.scenario_toml)
     start = time.perf_counter()
-    trained = train(scenario, spec.config, spec.seed, episodes=spec.episodes)
+    trained = train(scenario, spec.config, spec.seed, episodes=spec.episodes, on_episode=pool.episode_done)
     train_seconds = time.perf_counter() - start
     tables = dict(zip(trained.agents, trained.q_tables, strict=True))
     tail = max(1, spec.episodes // 10)
@@ -214,69 +212,49 @@ def run_study_spec(spec: StudySpec) -> dict[str, Any]:
 
 
 def study_run_path(out: Path, spec: StudySpec) -> Path:
-    blob = json.dumps(spec.identity(), sort_keys=True).encode()
-    digest = hashlib.sha256(blob).hexdigest()[:12]
-    return Path(out) / spec.study / "runs" / spec.key / f"seed-{spec.seed}_{digest}.json"
+    return spec_path(Path(out) / spec.study / "runs" / spec.key, f"seed-{spec.seed}", spec.identity())
 
 
 def save_study_run(out: Path, spec: StudySpec, result: dict[str, Any], backend: str) -> Path:
-    """Write one run atomically (a temporary file moved into place)."""
-    path = study_run_path(out, spec)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    """Write one run atomically (the store's :func:`~baselines.tabular.store.write_json`)."""
     data = {"spec": spec.identity(), "result": result, "meta": {**provenance(), "backend": backend}}
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.stem, suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as fh:
-            json.dump(data, fh)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    return write_json(study_run_path(out, spec), data)
 
 
 def load_study_run(out: Path, spec: StudySpec) -> tuple[dict[str, Any], dict[str, Any]] | None:
     """``(result, meta)`` of a saved run, or None if it was not run with exactly this spec."""
-    path = study_run_path(out, spec)
-    if not path.exists():
-        return None
-    try:
-        data = json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as err:
-        raise ValueError(f"{path}: unreadable run file ({err}); delete it or rerun with --force") from None
-    if data.get("spec") != spec.identity():
-        return None
-    return data["result"], data.get("meta", {})
+    data = read_run(study_run_path(out, spec), spec.identity())
+    return None if data is None else (data["result"], data.get("meta", {}))
 
 
 # ---------------------------------------------------------------- execution
 
 
-def _run_pool(specs: Sequence[StudySpec], jobs: int) -> Iterator[tuple[StudySpec, dict[str, Any]]]:
-    jobs = max(1, min(jobs, len(specs)))
-    if jobs == 1:
-        for spec in specs:
-            yield spec, run_study_spec(spec)
-        return
-    pool = ProcessPoolExecutor(max_workers=jobs, mp_context=get_context("spawn"))
-    try:
+def study_runs(backend: str, prog: str) -> Runs[StudySpec, dict[str, Any]]:
+    """A study's runs under ``--backend``: :func:`run_study_spec` in the process pool (``ray``:
+    as Ray tasks), saved in ``--out/<study>/runs/``."""
+
+    def run(
+        specs: Sequence[StudySpec], options: BackendOptions
+    ) -> Iterator[tuple[StudySpec, dict[str, Any]]]:
+        if backend == "ray":
+            from baselines.tabular.ray_backend import ray_map
+
+            progress = options.progress
+            on_done = None if progress is None else lambda spec: progress(spec.episodes)
+            return ray_map(run_study_spec, specs, options.jobs, options.extra.get("address"), on_done)
+        if backend == "vector":
+            print(f"{prog}: the batched learner does not serve this study; training with the scalar learner")
         # The largest runs first, so the last worker is not left with one long run.
         order = sorted(specs, key=lambda s: -len(s.scenario_toml) * s.episodes)
-        pending: dict[Future[dict[str, Any]], StudySpec] = {pool.submit(run_study_spec, s): s for s in order}
-        while pending:
-            done, _ = wait(pending, return_when=FIRST_COMPLETED)
-            for fut in done:
-                yield pending.pop(fut), fut.result()
-    finally:
-        pool.shutdown(wait=True, cancel_futures=True)
+        return pool.imap_unordered(run_study_spec, order, options.jobs, options.progress)
 
-
-def _run_ray(
-    specs: Sequence[StudySpec], jobs: int, address: str | None
-) -> Iterator[tuple[StudySpec, dict[str, Any]]]:
-    from baselines.tabular.ray_backend import ray_map
-
-    return ray_map(run_study_spec, specs, jobs, address)
+    return Runs(
+        backend=backend,
+        run=run,
+        load=lambda out, spec: load_study_run(out, spec),
+        save=lambda out, spec, result: save_study_run(out, spec, result, backend),
+    )
 
 
 Found = list[tuple["StudySpec", dict[str, Any], dict[str, Any]]]  # (spec, result, meta) in --out
@@ -292,62 +270,17 @@ def run_study(
     folder: str,
     write: Callable[[Found, dict[str, Any]], list[Path]],
 ) -> int:
-    """A study command's body: train what ``--out`` lacks, gather every finished run of
-    ``specs``, record the call, ``write(found, call)`` the outputs and say where they are."""
-    from baselines.tabular.command import record_call
+    """A study command's body (:func:`~baselines.tabular.command.run_command`): train what
+    ``--out`` lacks, then ``write(found, call)`` the outputs from every finished run of
+    ``specs``."""
 
-    trained, reused = execute(specs, args, prog)
-    found = [(spec, *loaded) for spec in specs if (loaded := load_study_run(args.out, spec)) is not None]
-    call = record_call(
-        args.out,
-        prog=prog,
-        argv=argv,
-        trained=trained,
-        reused=reused,
-        started=started,
-        backend=Named(args.backend),  # type: ignore[arg-type]
-        jobs=args.jobs,
-    )
-    written = write(found, call)
-    print(
-        f"{prog}: trained {trained} runs, reused {reused}, {call['wall_time_s']:.1f} s; "
-        f"wrote {len(written)} files"
-    )
-    print(f"{prog}: report: {args.out / folder / 'report.md'}")
-    return 0
+    def write_found(call: dict[str, Any]) -> list[Path]:
+        found = [(spec, *loaded) for spec in specs if (loaded := load_study_run(args.out, spec)) is not None]
+        return write(found, call)
 
-
-def execute(specs: Sequence[StudySpec], args: argparse.Namespace, prog: str) -> tuple[int, int]:
-    """Train the specs ``--out`` lacks (all with ``--force``) under a progress bar, saving each
-    as it finishes. Returns (runs trained, runs reused)."""
-    todo = [s for s in specs if args.force or load_study_run(args.out, s) is None]
-    reused = len(specs) - len(todo)
-    print(f"{prog}: {len(specs)} runs, {reused} already in {args.out}, {len(todo)} to train")
-    if not todo:
-        return 0, reused
-    if args.backend == "vector":
-        print(f"{prog}: the batched learner does not serve this study; training with the scalar learner")
-    from tqdm import tqdm
-
-    if args.backend == "ray":
-        runs = _run_ray(todo, args.jobs, getattr(args, "address", None))
-    else:
-        runs = _run_pool(todo, args.jobs)
-    count = 0
-    with tqdm(total=len(todo), unit="run", disable=args.no_progress, dynamic_ncols=True) as bar:
-        for spec, result in runs:
-            save_study_run(args.out, spec, result, args.backend)
-            count += 1
-            bar.set_postfix_str(spec.run_id, refresh=False)
-            bar.update()
-    return count, reused
-
-
-@dataclass(frozen=True)
-class Named:
-    """What :func:`baselines.tabular.command.record_call` reads of a backend: its name."""
-
-    name: str
+    report = args.out / folder / "report.md"
+    runs = study_runs(args.backend, prog)
+    return run_command(specs, runs, args, argv, prog, started=started, write=write_found, report=report)
 
 
 # ---------------------------------------------------------------- reporting helpers

@@ -16,9 +16,8 @@ Its results are the scalar learner's, so it declares ``learner="scalar"``: runs 
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator, Sequence
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
-from multiprocessing import get_context
 
+from baselines.tabular import pool
 from baselines.tabular.backends import Backend, BackendOptions, run_spec
 from baselines.tabular.runs import RunResult, RunSpec
 from baselines.tabular.vector_qlearning import (
@@ -67,29 +66,19 @@ def plan(specs: Sequence[RunSpec], jobs: int) -> tuple[list[list[RunSpec]], list
     return batches, scalar
 
 
+def _run_task(task: Task) -> list[RunResult]:
+    fn, members = task
+    return fn(members)
+
+
 def _run_auto(specs: Sequence[RunSpec], options: BackendOptions) -> Iterator[tuple[RunSpec, RunResult]]:
     if not specs:
         return
-    jobs = max(1, options.jobs)
-    batches, scalar = plan(specs, jobs)
+    batches, scalar = plan(specs, max(1, options.jobs))
     # Longest first: batches (each as long as a whole run), then single scalar runs.
     tasks: list[Task] = [(run_batch, b) for b in batches] + [(_scalar_task, [s]) for s in scalar]
-    if jobs == 1 or len(tasks) == 1:
-        for fn, members in tasks:
-            yield from zip(members, fn(members), strict=True)
-        return
-    pool = ProcessPoolExecutor(max_workers=min(jobs, len(tasks)), mp_context=get_context("spawn"))
-    try:
-        pending: dict[Future[list[RunResult]], list[RunSpec]] = {
-            pool.submit(fn, members): members for fn, members in tasks
-        }
-        while pending:
-            done, _ = wait(pending, return_when=FIRST_COMPLETED)
-            for fut in done:
-                yield from zip(pending.pop(fut), fut.result(), strict=True)
-    finally:
-        # On an interrupt do not start the queued tasks; the ones in progress are lost.
-        pool.shutdown(wait=True, cancel_futures=True)
+    for (_, members), results in pool.imap_unordered(_run_task, tasks, options.jobs, options.progress):
+        yield from zip(members, results, strict=True)
 
 
 AUTO = Backend(name="auto", learner="scalar", run=_run_auto)

@@ -47,11 +47,10 @@ import importlib
 import os
 import time
 from collections.abc import Callable, Iterator, Sequence
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
-from multiprocessing import get_context
 from typing import Any
 
+from baselines.tabular import pool
 from baselines.tabular.qlearning import greedy_rollout, train
 from baselines.tabular.runs import RunResult, RunSpec
 
@@ -69,6 +68,8 @@ __all__ = [
 class BackendOptions:
     jobs: int = 1
     extra: dict[str, Any] = field(default_factory=dict)
+    progress: Callable[[int], None] | None = None
+    """called in the caller's process with training episodes as they finish"""
 
 
 RunFn = Callable[[Sequence[RunSpec], BackendOptions], Iterator[tuple[RunSpec, RunResult]]]
@@ -86,7 +87,7 @@ def run_spec(spec: RunSpec, keep_q_tables: bool = False) -> RunResult:
     """Train with the scalar learner and evaluate the greedy policy once."""
     start = time.perf_counter()
     scenario = spec.scenario()
-    trained = train(scenario, spec.config, spec.seed, episodes=spec.episodes)
+    trained = train(scenario, spec.config, spec.seed, episodes=spec.episodes, on_episode=pool.episode_done)
     greedy = greedy_rollout(scenario, trained.q_tables, spec.config)
     return RunResult(
         totals=trained.totals,
@@ -103,23 +104,8 @@ def run_spec(spec: RunSpec, keep_q_tables: bool = False) -> RunResult:
 
 
 def _run_scalar(specs: Sequence[RunSpec], options: BackendOptions) -> Iterator[tuple[RunSpec, RunResult]]:
-    """In this process for ``jobs == 1``, else a pool of ``jobs`` spawned worker processes
-    (spawn, not fork: the caller may hold threads, e.g. tqdm's monitor)."""
-    jobs = max(1, min(options.jobs, len(specs)))
-    if jobs == 1:
-        for spec in specs:
-            yield spec, run_spec(spec)
-        return
-    pool = ProcessPoolExecutor(max_workers=jobs, mp_context=get_context("spawn"))
-    try:
-        pending: dict[Future[RunResult], RunSpec] = {pool.submit(run_spec, s): s for s in specs}
-        while pending:
-            done, _ = wait(pending, return_when=FIRST_COMPLETED)
-            for fut in done:
-                yield pending.pop(fut), fut.result()
-    finally:
-        # On an interrupt do not start the queued runs; the ones in progress are lost.
-        pool.shutdown(wait=True, cancel_futures=True)
+    """:func:`run_spec` for every spec in the process pool of ``jobs`` workers."""
+    return pool.imap_unordered(run_spec, specs, options.jobs, options.progress)
 
 
 SCALAR = Backend(name="scalar", learner="scalar", run=_run_scalar)

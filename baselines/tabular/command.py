@@ -1,11 +1,11 @@
-"""What every experiment command shares: its options, training the runs ``--out`` lacks
-(saving each as it finishes), gathering the finished runs, and the record of the call.
+"""The one command flow of every tabular command: its options, training the runs ``--out``
+lacks (saving each as it finishes), the record of the call, and the outputs.
 
-An experiment module (the paper's three in :mod:`baselines.paper.experiments`, the
-sensitivity study in :mod:`baselines.paper.sensitivity`) builds its list of
-:class:`~baselines.tabular.runs.RunSpec` and writes its own outputs; the rest is here, so a new
-study is one more module that calls :func:`make_parser`, :func:`train_missing`,
-:func:`gather` and :func:`record_call`.
+A command (the paper's experiments in :mod:`baselines.paper.experiments`, the sensitivity
+study, the studies of :mod:`baselines.studies`) parses its options with :func:`make_parser`,
+builds its list of specs and calls :func:`run_command` with how its runs are trained, found
+and saved (:class:`Runs`: :func:`paper_runs` for the paper's runs) and a function that
+writes its outputs; the rest is here.
 """
 
 from __future__ import annotations
@@ -16,17 +16,29 @@ import datetime
 import json
 import sys
 import time
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Generic, Protocol, TypeVar
 
 from baselines.cli import add_dataclass_arguments, parse_seeds
 from baselines.tabular import backends
 from baselines.tabular.backends import BACKENDS, DEFAULT_BACKEND, Backend, BackendOptions, get_backend
-from baselines.tabular.runs import QConfig, Results, RunSpec
+from baselines.tabular.runs import QConfig, Results, RunResult, RunSpec
 from baselines.tabular.store import load_meta, load_run, provenance, save_run
 
-__all__ = ["CORE_OPTIONS", "gather", "make_parser", "metas_of", "missing", "positive", "record_call", "train"]
+__all__ = [
+    "CORE_OPTIONS",
+    "Runs",
+    "gather",
+    "make_parser",
+    "metas_of",
+    "paper_runs",
+    "positive",
+    "record_call",
+    "run_command",
+    "train",
+]
 
 
 def positive(text: str) -> int:
@@ -90,28 +102,99 @@ CORE_OPTIONS = frozenset(
 """Options of the commands themselves; every other parsed option belongs to a backend."""
 
 
-def missing(specs: Sequence[RunSpec], backend: Backend, args: argparse.Namespace) -> list[RunSpec]:
-    """The specs ``--out`` does not hold for this backend's learner (all of them with ``--force``)."""
-    return [s for s in specs if args.force or load_run(args.out, s, backend.learner) is None]
+class Spec(Protocol):
+    """What the command flow reads of a run's spec (``RunSpec``, ``StudySpec``)."""
+
+    @property
+    def run_id(self) -> str: ...
+
+    @property
+    def episodes(self) -> int: ...
 
 
-def train(todo: Sequence[RunSpec], backend: Backend, args: argparse.Namespace) -> int:
-    """Train ``todo``, saving each run in ``--out`` the moment the backend yields it, under a
-    progress bar. Returns the number of runs trained."""
+S = TypeVar("S", bound=Spec)
+R = TypeVar("R")
+
+
+@dataclass(frozen=True)
+class Runs(Generic[S, R]):
+    """How a command's runs are trained (``run``, a backend's), found in ``--out`` (``load``:
+    ``None`` when absent) and saved there (``save``, the moment each is finished);
+    ``backend`` names it in the call."""
+
+    backend: str
+    run: Callable[[Sequence[S], BackendOptions], Iterator[tuple[S, R]]]
+    load: Callable[[Path, S], object]
+    save: Callable[[Path, S, R], object]
+
+
+def paper_runs(backend: Backend) -> Runs[RunSpec, RunResult]:
+    """The paper's runs under ``backend``: saved in ``--out/runs/`` under its learner's name."""
+    meta = provenance()
+    return Runs(
+        backend=backend.name,
+        run=backend.run,
+        load=lambda out, spec: load_run(out, spec, backend.learner),
+        save=lambda out, spec, result: save_run(out, spec, result, backend.learner, backend.name, meta),
+    )
+
+
+def run_command(
+    specs: Sequence[S],
+    runs: Runs[S, R],
+    args: argparse.Namespace,
+    argv: Sequence[str] | None,
+    prog: str,
+    *,
+    started: float,
+    write: Callable[[dict[str, Any]], list[Path]],
+    report: Path,
+) -> int:
+    """The body of every tabular command: train the runs of ``specs`` that ``--out`` lacks
+    (all of them with ``--force``) under a progress bar, record the call in
+    ``--out/calls.jsonl``, ``write(call)`` the outputs from every finished run and say where
+    the ``report`` is."""
+    todo = [s for s in specs if args.force or runs.load(args.out, s) is None]
+    reused = len(specs) - len(todo)
+    print(f"{prog}: {len(specs)} runs, {reused} already in {args.out}, {len(todo)} to train")
+    trained = train(todo, runs, args)
+    call = record_call(
+        args.out,
+        prog=prog,
+        argv=argv,
+        trained=trained,
+        reused=reused,
+        started=started,
+        backend=runs.backend,
+        jobs=args.jobs,
+    )
+    written = write(call)
+    print(
+        f"{prog}: trained {trained} runs, reused {reused}, {call['wall_time_s']:.1f} s; "
+        f"wrote {len(written)} files"
+    )
+    print(f"{prog}: report: {report}")
+    return 0
+
+
+def train(todo: Sequence[S], runs: Runs[S, R], args: argparse.Namespace) -> int:
+    """Train ``todo``, saving each run in ``--out`` the moment the backend yields it. The
+    progress bar counts training episodes as the learners finish them (a batch of runs moves
+    it during training, not only at its end), so its rate and ETA are those of the work
+    itself. Returns the number of runs trained."""
     if not todo:
         return 0
     from tqdm import tqdm
 
     extra = {k: v for k, v in vars(args).items() if k not in CORE_OPTIONS}
-    options = BackendOptions(jobs=args.jobs, extra=extra)
-    meta = provenance()
     count = 0
-    with tqdm(total=len(todo), unit="run", disable=args.no_progress, dynamic_ncols=True) as bar:
-        for spec, result in backend.run(todo, options):
-            save_run(args.out, spec, result, backend.learner, backend.name, meta)
+    total = sum(s.episodes for s in todo)
+    with tqdm(total=total, unit="episode", disable=args.no_progress, dynamic_ncols=True) as bar:
+        options = BackendOptions(jobs=args.jobs, extra=extra, progress=bar.update)
+        for spec, result in runs.run(todo, options):
+            runs.save(args.out, spec, result)
             count += 1
-            bar.set_postfix_str(spec.run_id, refresh=False)
-            bar.update()
+            bar.set_postfix_str(f"{count}/{len(todo)} runs, last {spec.run_id}")
     return count
 
 
@@ -147,7 +230,7 @@ def record_call(
     trained: int,
     reused: int,
     started: float,
-    backend: Backend,
+    backend: str,
     jobs: int,
 ) -> dict[str, Any]:
     """Append this call to ``out/calls.jsonl`` (the history the reports' timings come from)."""
@@ -156,7 +239,7 @@ def record_call(
         "trained": trained,
         "reused": reused,
         "wall_time_s": time.perf_counter() - started,
-        "backend": backend.name,
+        "backend": backend,
         "jobs": jobs,
         "finished_utc": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
     }

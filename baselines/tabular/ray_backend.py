@@ -52,11 +52,16 @@ def _code_to_ship() -> list[str]:
 
 
 def ray_map(
-    fn: Callable[[S], R], specs: Sequence[S], jobs: int, address: str | None
+    fn: Callable[[S], R],
+    specs: Sequence[S],
+    jobs: int,
+    address: str | None,
+    on_done: Callable[[S], None] | None = None,
 ) -> Iterator[tuple[S, R]]:
     """``(spec, fn(spec))`` for every spec, one Ray task each, yielded as tasks finish. Joins
     the cluster at ``address`` (left running) or starts a local instance with ``jobs`` CPUs
-    (shut down after); an interrupted call cancels the tasks in flight."""
+    (shut down after); an interrupted call cancels the tasks in flight. ``on_done(spec)`` is
+    called as each task finishes (Ray tasks report no progress while they run)."""
     import ray
 
     started_here = not ray.is_initialized()
@@ -73,7 +78,10 @@ def ray_map(
             done, _ = ray.wait(list(pending), num_returns=1)
             for ref in done:
                 spec = pending.pop(ref)
-                yield spec, ray.get(ref)
+                result = ray.get(ref)
+                if on_done is not None:
+                    on_done(spec)
+                yield spec, result
     finally:
         for ref in pending:  # interrupted: the runs in flight are lost, as with the scalar backend
             ray.cancel(ref, force=True)
@@ -82,7 +90,9 @@ def ray_map(
 
 
 def _run_ray(specs: Sequence[RunSpec], options: BackendOptions) -> Iterator[tuple[RunSpec, RunResult]]:
-    return ray_map(run_spec, specs, options.jobs, options.extra.get("address"))
+    progress = options.progress
+    on_done = None if progress is None else lambda spec: progress(spec.episodes)
+    return ray_map(run_spec, specs, options.jobs, options.extra.get("address"), on_done)
 
 
 RAY = Backend(name="ray", learner="scalar", run=_run_ray, add_arguments=add_arguments)

@@ -30,13 +30,12 @@ from __future__ import annotations
 
 import functools
 import time
-from collections.abc import Iterator, Sequence
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
-from multiprocessing import get_context
 
 import numpy as np
 
+from baselines.tabular import pool
 from baselines.tabular.backends import Backend, BackendOptions
 from baselines.tabular.qlearning import greedy_rollout
 from baselines.tabular.runs import QConfig, RunResult, RunSpec, scenario_from_toml
@@ -77,10 +76,17 @@ class BatchResult:
 
 
 def train_batch(
-    scenarios: Sequence[Scenario], config: QConfig, seeds: Sequence[int], *, episodes: int
+    scenarios: Sequence[Scenario],
+    config: QConfig,
+    seeds: Sequence[int],
+    *,
+    episodes: int,
+    on_episodes: Callable[[int], None] | None = None,
 ) -> BatchResult:
     """Train ``len(seeds)`` independent runs at once; run ``r`` learns on ``scenarios[r]``
-    with ``numpy.random.default_rng(seeds[r])`` for ``episodes`` episodes."""
+    with ``numpy.random.default_rng(seeds[r])`` for ``episodes`` episodes. ``on_episodes(n)``
+    is called whenever ``n`` of the runs' first ``episodes`` episodes have just ended (for
+    progress bars)."""
     if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
         raise ValueError(f"train_batch: episodes must be a positive integer, got {episodes!r}")
     if len(scenarios) != len(seeds) or not seeds:
@@ -138,6 +144,8 @@ def train_batch(
         if np.count_nonzero(ended):
             done = ended.nonzero()[0]
             log.append((done, total[done], t, exited[done]))
+            if on_episodes is not None:
+                on_episodes(int(np.count_nonzero(ended & learning)))
             finished += ended
             np.less(finished, episodes, out=learning)
             n_learning = int(np.count_nonzero(learning))
@@ -335,7 +343,9 @@ def run_batch(batch: Sequence[RunSpec]) -> list[RunResult]:
     start = time.perf_counter()
     scns = [s.scenario() for s in batch]
     config: QConfig = batch[0].config
-    trained = train_batch(scns, config, [s.seed for s in batch], episodes=batch[0].episodes)
+    trained = train_batch(
+        scns, config, [s.seed for s in batch], episodes=batch[0].episodes, on_episodes=pool.report
+    )
     share = (time.perf_counter() - start) / len(batch)
     results = []
     for r, scn in enumerate(scns):
@@ -358,27 +368,13 @@ def run_batch(batch: Sequence[RunSpec]) -> list[RunResult]:
 
 
 def _run_vector(specs: Sequence[RunSpec], options: BackendOptions) -> Iterator[tuple[RunSpec, RunResult]]:
-    """Batches in this process for ``jobs == 1`` (or one batch), else in ``jobs`` spawned
-    worker processes; every run of a batch is yielded when the batch finishes."""
+    """The batches in the process pool of ``jobs`` workers; every run of a batch is yielded
+    when the batch finishes (its episodes are counted toward progress as they end)."""
     if not specs:
         return
-    jobs = max(1, options.jobs)
-    batches = _batches(specs, MAX_BATCH, jobs)
-    if jobs == 1 or len(batches) == 1:
-        for batch in batches:
-            yield from zip(batch, run_batch(batch), strict=True)
-        return
-    pool = ProcessPoolExecutor(max_workers=min(jobs, len(batches)), mp_context=get_context("spawn"))
-    try:
-        pending: dict[Future[list[RunResult]], list[RunSpec]] = {
-            pool.submit(run_batch, b): b for b in batches
-        }
-        while pending:
-            done, _ = wait(pending, return_when=FIRST_COMPLETED)
-            for fut in done:
-                yield from zip(pending.pop(fut), fut.result(), strict=True)
-    finally:
-        pool.shutdown(wait=True, cancel_futures=True)
+    batches = _batches(specs, MAX_BATCH, max(1, options.jobs))
+    for batch, results in pool.imap_unordered(run_batch, batches, options.jobs, options.progress):
+        yield from zip(batch, results, strict=True)
 
 
 # v2: the learner reads the env's float64 rewards (v1 read the float32 ones of ``step``).
