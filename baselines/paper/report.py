@@ -21,7 +21,6 @@ studies re-test the claims on other readings of the data with the same code.
 
 from __future__ import annotations
 
-import csv
 import json
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -30,6 +29,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from baselines.paper.plots import plot_learning_curves, plot_plan, plot_targets
+from baselines.tabular.outputs import section_provenance, seed_text, write_csv
 from baselines.tabular.runs import Results, RunResult, RunSpec
 from baselines.tabular.stats import Interval, diff_ci, mean_ci
 from hadq_env.core import Event, World
@@ -43,7 +43,6 @@ __all__ = [
     "claim_c",
     "greedy_row",
     "write_outputs",
-    "write_rows_csv",
 ]
 
 PAPER_TABLE_II = {2: 14.0, 3: 17.0, 4: 19.0, 5: 18.0, 6: 20.0, 7: 16.0, 8: 15.0}
@@ -162,13 +161,6 @@ def claim_c(per_target: Mapping[int, Sequence[float]]) -> tuple[dict[int, Interv
 # ---------------------------------------------------------------- CSV files
 
 
-def _write_csv(path: Path, header: Sequence[str], rows: Sequence[Sequence[Any]]) -> None:
-    with path.open("w", newline="") as fh:
-        writer = csv.writer(fh)
-        writer.writerow(header)
-        writer.writerows(rows)
-
-
 def write_totals_csv(out: Path, experiment: str, key: str, runs: Runs) -> Path:
     """``csv/<experiment>_<key>_totals.csv``: per-episode totals, one column per seed."""
     path = out / "csv" / f"{experiment}_{key}_totals.csv"
@@ -176,33 +168,13 @@ def write_totals_csv(out: Path, experiment: str, key: str, runs: Runs) -> Path:
     episodes = runs[0][0].episodes
     header = ["episode", *(f"seed_{s.seed}" for s, _ in runs)]
     rows = [[e + 1, *(repr(r.totals[e]) for _, r in runs)] for e in range(episodes)]
-    _write_csv(path, header, rows)
-    return path
-
-
-def csv_cell(value: Any) -> Any:
-    """Floats as ``repr`` (which round-trips the double exactly), ``None`` as an empty cell."""
-    if value is None:
-        return ""
-    return repr(value) if isinstance(value, float) else value
-
-
-def write_rows_csv(path: Path, rows: Sequence[NamedTuple]) -> Path:
-    """One line per named row, the field names as the header."""
-    if not rows:
-        raise ValueError(f"{path}: no rows to write")
-    fields = rows[0]._fields
-    _write_csv(path, fields, [[csv_cell(getattr(row, f)) for f in fields] for row in rows])
-    return path
+    return write_csv(path, header, rows)
 
 
 def write_greedy_csv(out: Path, rows: Sequence[GreedyRow]) -> Path:
     """``csv/greedy.csv``: the greedy evaluation of every run."""
     path = out / "csv" / "greedy.csv"
-    if not rows:
-        _write_csv(path, GreedyRow._fields, [])
-        return path
-    return write_rows_csv(path, rows)
+    return write_csv(path, GreedyRow._fields, rows)
 
 
 # ---------------------------------------------------------------- report sections
@@ -357,23 +329,17 @@ def section_claims(claims: Sequence[Claim]) -> list[str]:
     ]
 
 
-def section_provenance(
+def paper_provenance(
     out: Path, n_runs: int, call: dict[str, Any], metas: Sequence[dict[str, Any]]
 ) -> list[str]:
     """Compute time, the calls that trained the runs, commits and versions."""
-    commits = sorted({str(m.get("git_commit", "unknown")) for m in metas})
-    versions = sorted({json.dumps(m.get("versions", {}), sort_keys=True) for m in metas})
-    total_wall = sum(float(m.get("wall_time_s", 0.0)) for m in metas)
-    return [
-        "## Provenance",
-        "",
-        f"- runs: {n_runs}, their own compute time summed: {total_wall:.1f} s",
-        *(f"- {_call_text(c)}" for c in _calls(out, call)),
-        f"- git commit(s) of the runs: {', '.join(commits)}",
-        *(f"- versions: {v}" for v in versions),
-        "- every run's scenario (TOML), hyper-parameters, seed, versions and commit: `runs/**.json`",
-        "",
-    ]
+    return section_provenance(
+        n_runs,
+        sum(float(m.get("wall_time_s", 0.0)) for m in metas),
+        [_call_text(c) for c in _calls(out, call)],
+        metas,
+        ["every run's scenario (TOML), hyper-parameters, seed, versions and commit: `runs/**.json`"],
+    )
 
 
 def settings_line(runs: Runs) -> str:
@@ -427,7 +393,7 @@ def write_outputs(
         *greedy_diff,
         *plan_lines,
         *exp3_lines,
-        *section_provenance(out, len(all_runs), call, metas),
+        *paper_provenance(out, len(all_runs), call, metas),
     ]
     report.write_text("\n".join(lines))
     written.append(report)
@@ -453,12 +419,6 @@ def _call_text(c: dict[str, Any]) -> str:
         f"reused {c.get('reused')}, backend {c.get('backend')}, jobs {c.get('jobs')}, "
         f"{float(c.get('wall_time_s', 0.0)):.1f} s wall before writing outputs"
     )
-
-
-def seed_text(seeds: Sequence[int]) -> str:
-    if list(seeds) == list(range(seeds[0], seeds[0] + len(seeds))):
-        return f"{seeds[0]}..{seeds[-1]}"
-    return ", ".join(map(str, seeds))
 
 
 def _plan_text(world: World, r: RunResult) -> str:

@@ -42,13 +42,12 @@ from baselines.paper.report import (
     claim_a,
     claim_b,
     claim_c,
-    section_provenance,
-    seed_text,
+    paper_provenance,
     window_sizes,
-    write_rows_csv,
 )
 from baselines.tabular.backends import get_backend
 from baselines.tabular.command import make_parser, metas_of, paper_runs, run_command
+from baselines.tabular.outputs import seed_text, write_rows_csv
 from baselines.tabular.runs import QConfig, Results, RunResult, RunSpec
 from baselines.tabular.stats import Interval
 from baselines.tabular.store import load_run
@@ -406,7 +405,7 @@ def write_outputs(
         "![sensitivity](fig_sensitivity.png)",
         "",
         *section_changes(rows, readings),
-        *section_provenance(out, n_runs, call, metas),
+        *paper_provenance(out, n_runs, call, metas),
         "- the scenario of experiments 1 and 2 of each trained combination: `sensitivity/scenarios/`",
         "",
     ]

@@ -21,24 +21,22 @@ evaluation), ``fig_dynamic.png``, ``scenarios/`` and ``runs/``.
 from __future__ import annotations
 
 import argparse
-import csv
 import time
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from baselines.paper.report import seed_text
 from baselines.studies.study import (
     METRICS,
     Evaluation,
     Found,
     StudySpec,
-    fmt,
     interval,
     run_study,
-    section_provenance,
+    study_provenance,
 )
 from baselines.tabular.command import make_parser, positive
+from baselines.tabular.outputs import fmt, seed_text, write_csv
 from baselines.tabular.runs import QConfig
 from hadq_env.scenario import Scenario, WorldEvent
 from hadq_env.scenarios import MAPS_DIR
@@ -184,10 +182,7 @@ def write_outputs(
                 }
             )
     csv_path = folder / "dynamic.csv"
-    with csv_path.open("w", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=COLUMNS)
-        writer.writeheader()
-        writer.writerows({c: repr(v) if isinstance(v, float) else v for c, v in r.items()} for r in rows)
+    write_csv(csv_path, COLUMNS, rows)
     written.append(csv_path)
     written.append(plot_dynamic(folder / "fig_dynamic.png", rows, conditions))
     n_eval = found[0][0].evaluations[0].episodes
@@ -223,7 +218,7 @@ def write_outputs(
             lines.append(f"| {c} | {' | '.join(cells)} | {fmt(gap, digits)} |")
         lines.append("")
     lines += ["![dynamic](fig_dynamic.png)", "", *_findings(rows, conditions), ""]
-    lines += section_provenance(folder, [m for *_, m in found], [r for _, _, r, _ in found], call)
+    lines += study_provenance(folder, [m for *_, m in found], [r for _, _, r, _ in found], call)
     report.write_text("\n".join(lines))
     written.append(report)
     return written

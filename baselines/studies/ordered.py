@@ -18,24 +18,22 @@ Outputs in ``--out/ordered/``: ``report.md``, ``ordered.csv`` (one row per run),
 from __future__ import annotations
 
 import argparse
-import csv
 import time
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from baselines.paper.report import seed_text
 from baselines.studies.study import (
     METRICS,
     Evaluation,
     Found,
     StudySpec,
-    fmt,
     interval,
     run_study,
-    section_provenance,
+    study_provenance,
 )
 from baselines.tabular.command import make_parser
+from baselines.tabular.outputs import fmt, seed_text, write_csv
 from baselines.tabular.runs import QConfig
 from hadq_env.scenario import Scenario
 from hadq_env.scenarios import MAPS_DIR
@@ -154,10 +152,7 @@ def write_outputs(
         row.update({f"removed_{k}": greedy.get(f"removed_{k}", "") for k in all_kinds if k in _kinds(name)})
         rows.append(row)
     csv_path = folder / "ordered.csv"
-    with csv_path.open("w", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=columns, restval="")
-        writer.writeheader()
-        writer.writerows({c: repr(v) if isinstance(v, float) else v for c, v in r.items()} for r in rows)
+    write_csv(csv_path, columns, rows)
     written.append(csv_path)
     written.append(plot_ordered(folder / "fig_ordered.png", rows))
     lines += [
@@ -199,7 +194,7 @@ def write_outputs(
                 f"episodes (mean fraction {fmt(interval([float(r[f'removed_{kind}']) for r in mine]))})."
             )
     lines.append("")
-    lines += section_provenance(folder, [m for *_, m in found], [r for _, r, _ in found], call)
+    lines += study_provenance(folder, [m for *_, m in found], [r for _, r, _ in found], call)
     report.write_text("\n".join(lines))
     written.append(report)
     return written

@@ -20,7 +20,6 @@ and ``runs/``.
 from __future__ import annotations
 
 import argparse
-import csv
 import itertools
 import math
 import time
@@ -29,18 +28,17 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from baselines.paper.report import seed_text
 from baselines.studies.study import (
     METRICS,
     Evaluation,
     Found,
     StudySpec,
-    fmt,
     interval,
     run_study,
-    section_provenance,
+    study_provenance,
 )
 from baselines.tabular.command import make_parser, positive
+from baselines.tabular.outputs import fmt, seed_text, write_csv
 from baselines.tabular.runs import QConfig
 from hadq_env.scenario import Scenario, TargetKind
 
@@ -214,10 +212,7 @@ def write_outputs(
     rows = [_row(s, n, k, r, scenarios[(n, k)]) for s, n, k, r, _ in found if (n, k) in complete]
     rows.sort(key=lambda r: (r["K"], r["N"], r["seed"]))
     csv_path = folder / "scale.csv"
-    with csv_path.open("w", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=COLUMNS)
-        writer.writeheader()
-        writer.writerows({c: repr(v) if isinstance(v, float) else v for c, v in r.items()} for r in rows)
+    write_csv(csv_path, COLUMNS, rows)
     written.append(csv_path)
     written.append(plot_scale(folder / "fig_scale.png", rows))
     r = RECIPE
@@ -253,7 +248,7 @@ def write_outputs(
             f"| {iv('collisions_per_agent_step', 3)} | {iv('train_env_steps_per_s', 0)} |"
         )
     lines += ["", "![scale](fig_scale.png)", "", *_findings(rows), ""]
-    lines += section_provenance(folder, [m for *_, m in found], [x for _, _, _, x, _ in found], call)
+    lines += study_provenance(folder, [m for *_, m in found], [x for _, _, _, x, _ in found], call)
     report.write_text("\n".join(lines))
     written.append(report)
     return written

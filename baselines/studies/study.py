@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
@@ -37,6 +36,7 @@ import numpy as np
 from baselines.tabular import pool
 from baselines.tabular.backends import BackendOptions
 from baselines.tabular.command import Runs, run_command
+from baselines.tabular.outputs import section_provenance
 from baselines.tabular.qlearning import train
 from baselines.tabular.runs import QConfig
 from baselines.tabular.stats import Interval, mean_ci
@@ -53,7 +53,7 @@ __all__ = [
     "run_study",
     "run_study_spec",
     "save_study_run",
-    "section_provenance",
+    "study_provenance",
     "study_runs",
 ]
 
@@ -290,25 +290,20 @@ def interval(values: Sequence[float]) -> Interval:
     return mean_ci(list(values))
 
 
-def fmt(iv: Interval, digits: int = 2) -> str:
-    return f"{iv.mean:.{digits}f} [{iv.lo:.{digits}f}, {iv.hi:.{digits}f}]"
-
-
-def section_provenance(
+def study_provenance(
     folder: Path, metas: Sequence[dict[str, Any]], results: Sequence[dict[str, Any]], call: dict[str, Any]
 ) -> list[str]:
-    commits = sorted({str(m.get("git_commit", "unknown")) for m in metas})
-    versions = sorted({json.dumps(m.get("versions", {}), sort_keys=True) for m in metas})
-    compute = sum(float(r.get("wall_time_s", 0.0)) for r in results)
-    return [
-        "## Provenance",
-        "",
-        f"- runs: {len(results)}, their own compute time summed: {compute:.1f} s",
-        f"- this call: `{call['command']}`, trained {call['trained']}, reused {call['reused']}, "
-        f"{call['wall_time_s']:.1f} s wall, backend {call['backend']}, {call['jobs']} jobs",
-        f"- git commit(s) of the runs: {', '.join(commits)}",
-        *(f"- versions: {v}" for v in versions),
-        f"- the scenarios (TOML): `{folder.name}/scenarios/`; every run's spec (scenario, evaluations, "
-        f"hyper-parameters, seed), result, versions and commit: `{folder.name}/runs/**.json`",
-        "",
-    ]
+    """The provenance section of a study's report: its runs, this call, commits and versions."""
+    return section_provenance(
+        len(results),
+        sum(float(r.get("wall_time_s", 0.0)) for r in results),
+        [
+            f"this call: `{call['command']}`, trained {call['trained']}, reused {call['reused']}, "
+            f"{call['wall_time_s']:.1f} s wall, backend {call['backend']}, {call['jobs']} jobs"
+        ],
+        metas,
+        [
+            f"the scenarios (TOML): `{folder.name}/scenarios/`; every run's spec (scenario, evaluations, "
+            f"hyper-parameters, seed), result, versions and commit: `{folder.name}/runs/**.json`"
+        ],
+    )
