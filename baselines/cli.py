@@ -100,14 +100,12 @@ def parse_seeds(text: str) -> list[int]:
         else:
             count = int(text)
             if count < 1:
-                raise ValueError
+                raise argparse.ArgumentTypeError(f"a count must be at least 1, got {text!r}")
             seeds = list(range(count))
     except ValueError:
         raise argparse.ArgumentTypeError(
-            f"--seeds: expected a count N, a list a,b,c or a range a-b, got {text!r}"
+            f"expected a count N, a list a,b,c or a range a-b, got {text!r}"
         ) from None
     if not seeds or any(s < 0 for s in seeds) or len(set(seeds)) != len(seeds):
-        raise argparse.ArgumentTypeError(
-            f"--seeds: seeds must be distinct non-negative integers, got {text!r}"
-        )
+        raise argparse.ArgumentTypeError(f"seeds must be distinct non-negative integers, got {text!r}")
     return seeds

@@ -3,9 +3,11 @@ statistics helpers, and every CLI end to end (outputs, resume, kill and resume, 
 
 from __future__ import annotations
 
+import argparse
 import csv
 import json
 import os
+import re
 import runpy
 import signal
 import subprocess
@@ -215,7 +217,7 @@ def test_parse_seeds() -> None:
     assert parse_seeds("7,") == [7]
     assert parse_seeds("2-4") == [2, 3, 4]
     for bad in ("0", "a", "1,1", "-3"):
-        with pytest.raises(Exception, match="--seeds"):
+        with pytest.raises(argparse.ArgumentTypeError, match=r"at least 1|expected a count|distinct"):
             parse_seeds(bad)
 
 
@@ -224,6 +226,127 @@ def test_help_text_comes_from_the_dataclass_docstrings(capsys: pytest.CaptureFix
     text = " ".join(capsys.readouterr().out.split())
     assert "--alpha ALPHA learning rate (paper: 0.01) (default: 0.01)" in text
     assert "--obs-mode OBS_MODE tabular state" in text
+
+
+TABULAR_COMMANDS = (
+    "experiment1",
+    "experiment2",
+    "experiment3",
+    "reproduce",
+    "sensitivity",
+    "scale",
+    "dynamic",
+    "ordered",
+    "all",
+)
+
+
+def _help(module: str, capsys: pytest.CaptureFixture[str]) -> str:
+    _cli(module, ["--help"])
+    return capsys.readouterr().out
+
+
+def _options(text: str) -> dict[str, str]:
+    """``--flag`` -> its help text (joined over lines), from an argparse ``--help``."""
+    body = text.split("options:", 1)[1].split("\n\n")
+    options: dict[str, str] = {}
+    flag = None
+    for block in body:
+        for line in block.splitlines():
+            match = re.match(r"^  (--[\w-]+)(?: [A-Z_{},]+| \{[^}]*\})?\s*(.*)$", line)
+            if match and match.group(1) != "--help":
+                flag = match.group(1)
+                options[flag] = match.group(2)
+            elif line.startswith("      ") and flag is not None:
+                options[flag] += " " + line.strip()
+            else:
+                flag = None
+    return {k: " ".join(v.split()) for k, v in options.items()}
+
+
+@pytest.mark.parametrize("command", TABULAR_COMMANDS)
+def test_help_shows_every_default_in_plain_text(command: str, capsys: pytest.CaptureFixture[str]) -> None:
+    text = _help(command, capsys)
+    assert not re.search(r":(data|func|class|mod|meth):|``", text), text
+    options = _options(text)
+    assert {"--seeds", "--episodes", "--out", "--jobs", "--backend"} <= set(options)
+    for flag, help_text in options.items():
+        assert "(default: " in help_text, f"{command} {flag}: {help_text!r}"
+
+
+@pytest.mark.parametrize(
+    ("command", "seeds", "episodes"),
+    [
+        ("reproduce", "20", "3000"),
+        ("sensitivity", "10", "3000"),
+        ("scale", "5", "1000"),
+        ("ordered", "5", "2000"),
+    ],
+)
+def test_help_states_the_defaults_the_command_runs_with(
+    command: str, seeds: str, episodes: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    options = _options(_help(command, capsys))
+    assert options["--seeds"].endswith(f"(default: {seeds})")
+    assert options["--episodes"].endswith(f"(default: {episodes})")
+
+
+def test_all_help_says_each_commands_own_defaults(capsys: pytest.CaptureFixture[str]) -> None:
+    text = _help("all", capsys)
+    options = _options(text)
+    assert options["--seeds"].endswith("(default: each command's own, below)")
+    assert options["--episodes"].endswith("(default: each command's own, below)")
+    table = text.split("each command's own defaults (an option left out takes them):\n", 1)[1]
+    assert [line.split() for line in table.strip().splitlines()] == [
+        ["reproduce", "--seeds", "20", "--episodes", "3000"],
+        ["sensitivity", "--seeds", "10", "--episodes", "3000"],
+        ["scale", "--seeds", "5", "--episodes", "1000"],
+        ["dynamic", "--seeds", "10", "--episodes", "3000"],
+        ["ordered", "--seeds", "5", "--episodes", "2000"],
+    ]
+
+
+@pytest.mark.parametrize(
+    ("command", "args", "message"),
+    [
+        ("experiment1", ["--seeds", "0"], "argument --seeds: a count must be at least 1, got '0'"),
+        ("scale", ["--seeds", "0"], "argument --seeds: a count must be at least 1, got '0'"),
+        ("all", ["--seeds", "0"], "argument --seeds: a count must be at least 1, got '0'"),
+        ("experiment2", ["--episodes", "0"], "argument --episodes: must be at least 1, got '0'"),
+        ("sensitivity", ["--jobs", "-2"], "argument --jobs: must be at least 1, got '-2'"),
+        ("dynamic", ["--eval-episodes", "0"], "argument --eval-episodes: must be at least 1, got '0'"),
+        (
+            "experiment3",
+            ["--targets", "0,2"],
+            "argument --targets: every count must be at least 1, got '0,2'",
+        ),
+        ("ordered", ["--episodes", "x"], "argument --episodes: expected an integer of at least 1, got 'x'"),
+    ],
+)
+def test_a_bad_count_is_a_usage_error_saying_at_least_1(
+    command: str, args: list[str], message: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """argparse's usage error (exit status 2) with the message, before anything is trained."""
+    with pytest.raises(SystemExit) as stop:
+        _cli(command, [*args, "--out", str(tmp_path)])
+    assert stop.value.code == 2
+    assert message in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_bad_count_prints_no_traceback(tmp_path: Path) -> None:
+    proc = subprocess.run(
+        [sys.executable, "-m", "baselines.experiment1", "--seeds", "0", "--out", str(tmp_path)],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 2
+    assert proc.stderr.splitlines()[-1] == (
+        "python -m baselines.experiment1: error: argument --seeds: a count must be at least 1, got '0'"
+    )
+    assert "Traceback" not in proc.stderr
 
 
 # ---------------------------------------------------------------- CLIs end to end

@@ -256,7 +256,7 @@ def test_budget_options_are_checked(capsys: pytest.CaptureFixture[str]) -> None:
     for main in (scale.main, dynamic.main):
         with pytest.raises(SystemExit):
             main(["--eval-episodes", "0"])
-        assert "argument --eval-episodes: expected a positive integer, got '0'" in capsys.readouterr().err
+        assert "argument --eval-episodes: must be at least 1, got '0'" in capsys.readouterr().err
 
 
 def test_the_experiments_page_states_the_recipe_and_conditions_of_the_code() -> None:

@@ -84,10 +84,10 @@ def _parse_targets(text: str) -> list[int]:
         values = [int(v) for v in text.split(",") if v.strip()]
     except ValueError:
         values = []
-    if not values or any(v < 1 for v in values) or len(set(values)) != len(values):
-        raise argparse.ArgumentTypeError(
-            f"--targets: expected distinct positive integers a,b,c, got {text!r}"
-        )
+    if any(v < 1 for v in values):
+        raise argparse.ArgumentTypeError(f"every count must be at least 1, got {text!r}")
+    if not values or len(set(values)) != len(values):
+        raise argparse.ArgumentTypeError(f"expected distinct integers a,b,c, got {text!r}")
     return sorted(values)
 
 

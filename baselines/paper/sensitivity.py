@@ -24,7 +24,6 @@ trained combination; every run file in ``--out/runs/`` holds its own exact scena
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import itertools
 import time
@@ -421,7 +420,6 @@ def main(argv: Sequence[str] | None = None, *, prog: str = "python -m baselines.
     parser = make_parser(
         prog, __doc__ or "", seeds=DEFAULT_SEEDS, episodes=DEFAULT_EPISODES, with_qconfig=False
     )
-    parser.formatter_class = argparse.RawDescriptionHelpFormatter
     args = parser.parse_args(argv)
     out: Path = args.out
     backend = get_backend(args.backend)

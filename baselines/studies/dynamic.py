@@ -20,7 +20,6 @@ evaluation), ``fig_dynamic.png``, ``scenarios/`` and ``runs/``.
 
 from __future__ import annotations
 
-import argparse
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -254,7 +253,6 @@ def main(argv: Sequence[str] | None = None, *, prog: str = "python -m baselines.
     parser = make_parser(
         prog, __doc__ or "", seeds=DEFAULT_SEEDS, episodes=DEFAULT_EPISODES, with_qconfig=False
     )
-    parser.formatter_class = argparse.RawDescriptionHelpFormatter
     parser.add_argument(
         "--eval-episodes", type=positive, default=EVAL_EPISODES, help="greedy episodes per evaluation"
     )

@@ -17,7 +17,6 @@ Outputs in ``--out/ordered/``: ``report.md``, ``ordered.csv`` (one row per run),
 
 from __future__ import annotations
 
-import argparse
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -204,7 +203,6 @@ def main(argv: Sequence[str] | None = None, *, prog: str = "python -m baselines.
     parser = make_parser(
         prog, __doc__ or "", seeds=DEFAULT_SEEDS, episodes=DEFAULT_EPISODES, with_qconfig=False
     )
-    parser.formatter_class = argparse.RawDescriptionHelpFormatter
     args = parser.parse_args(argv)
     started = time.perf_counter()
     specs = build_specs(args.seeds, args.episodes)

@@ -284,7 +284,6 @@ def main(argv: Sequence[str] | None = None, *, prog: str = "python -m baselines.
     parser = make_parser(
         prog, __doc__ or "", seeds=DEFAULT_SEEDS, episodes=DEFAULT_EPISODES, with_qconfig=False
     )
-    parser.formatter_class = argparse.RawDescriptionHelpFormatter
     parser.add_argument(
         "--grid",
         default=",".join(f"{n}x{k}" for n, k in GRID),

@@ -14,7 +14,9 @@ import argparse
 import dataclasses
 import datetime
 import json
+import re
 import sys
+import textwrap
 import time
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
@@ -29,11 +31,13 @@ from baselines.tabular.store import load_meta, load_run, provenance, save_run
 
 __all__ = [
     "CORE_OPTIONS",
+    "HelpFormatter",
     "Runs",
     "gather",
     "make_parser",
     "metas_of",
     "paper_runs",
+    "plain_text",
     "positive",
     "record_call",
     "run_command",
@@ -42,37 +46,87 @@ __all__ = [
 
 
 def positive(text: str) -> int:
+    """A count option (``--episodes``, ``--jobs``, ...): an integer of at least 1."""
     try:
         value = int(text)
     except ValueError:
-        value = 0
+        raise argparse.ArgumentTypeError(f"expected an integer of at least 1, got {text!r}") from None
     if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {text!r}")
     return value
+
+
+class HelpFormatter(argparse.RawDescriptionHelpFormatter, argparse.ArgumentDefaultsHelpFormatter):
+    """The description as written (its paragraphs and lists kept), every option's default."""
+
+
+_ROLE = re.compile(r":(?:data|func|class|meth|mod|attr|obj):`~?([^`]+)`")
+
+
+def plain_text(doc: str) -> str:
+    """A module docstring as ``--help`` prints it: Sphinx roles become the bare name (a
+    function's with ``()``; ``~a.b.c`` the last part), double backquotes are dropped."""
+
+    def name(match: re.Match[str]) -> str:
+        target = match.group(1)
+        short = target.rsplit(".", 1)[-1] if match.group(0).count("~") else target
+        return short + "()" if match.group(0).startswith((":func:", ":meth:")) else short
+
+    text = _ROLE.sub(name, doc).replace("``", "")
+    return "\n\n".join(_reflow(block) for block in text.strip().split("\n\n"))
+
+
+def _reflow(block: str) -> str:
+    """One paragraph filled to the width the docstrings are written at; a list keeps one item a
+    line group, its continuation lines indented under the text."""
+    lines = block.split("\n")
+    if not lines[0].startswith("- "):
+        return textwrap.fill(" ".join(line.strip() for line in lines), _WIDTH)
+    items: list[list[str]] = []
+    for line in lines:
+        if line.startswith("- ") or not items:
+            items.append([line])
+        else:
+            items[-1].append(line.strip())
+    return "\n".join(textwrap.fill(" ".join(item), _WIDTH, subsequent_indent="  ") for item in items)
+
+
+_WIDTH = 92
 
 
 def make_parser(
     prog: str,
     description: str,
     *,
-    seeds: int,
-    episodes: int,
+    seeds: int | None,
+    episodes: int | None,
     own_options: Callable[[argparse.ArgumentParser], None] | None = None,
     with_qconfig: bool = True,
+    epilog: str | None = None,
 ) -> argparse.ArgumentParser:
     """The options of every experiment command (``--seeds``, ``--episodes``, ``--out``,
     ``--jobs``, ``--force``, ``--backend``, ``--no-progress``), then the command's
-    ``own_options``, the learner's hyper-parameters (``with_qconfig``) and each backend's."""
+    ``own_options``, the learner's hyper-parameters (``with_qconfig``) and each backend's.
+    ``--help`` prints ``description`` as plain text and every default; ``seeds`` or
+    ``episodes`` ``None``: no default here (a command that runs others, each with its own,
+    says which in ``epilog``)."""
     parser = argparse.ArgumentParser(
-        prog=prog, description=description, formatter_class=argparse.ArgumentDefaultsHelpFormatter
+        prog=prog, description=plain_text(description), epilog=epilog, formatter_class=HelpFormatter
     )
+    seeds_help = "seeds: a count N (seeds 0..N-1), a list a,b,c, or an inclusive range a-b"
+    episodes_help = "training episodes per run"
     parser.add_argument(
         "--seeds",
         type=parse_seeds,
-        default=str(seeds),
-        help="seeds: a count N (seeds 0..N-1), a list a,b,c, or an inclusive range a-b",
+        default=argparse.SUPPRESS if seeds is None else str(seeds),
+        help=seeds_help + (" (default: each command's own, below)" if seeds is None else ""),
     )
-    parser.add_argument("--episodes", type=positive, default=episodes, help="training episodes per run")
+    parser.add_argument(
+        "--episodes",
+        type=positive,
+        default=argparse.SUPPRESS if episodes is None else episodes,
+        help=episodes_help + (" (default: each command's own, below)" if episodes is None else ""),
+    )
     parser.add_argument(
         "--out", type=Path, default=Path("results"), help="output folder (runs, CSV, PNG, report)"
     )
