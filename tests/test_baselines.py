@@ -23,7 +23,7 @@ from baselines.paper.experiments import build_specs
 from baselines.tabular.backends import run_spec
 from baselines.tabular.qlearning import QConfig, greedy_rollout, train
 from baselines.tabular.runs import RunSpec
-from baselines.tabular.stats import diff_ci, mean_ci, t_quantile
+from baselines.tabular.stats import diff_ci, mean_ci, normal_quantile, t_quantile, wilson_ci
 from hadq_env import Event, Scenario
 from hadq_env.core import World, reset, step
 
@@ -209,6 +209,35 @@ def test_intervals() -> None:
     d = diff_ci([10.0, 11.0, 12.0, 13.0], [0.0, 1.0, 2.0, 3.0])
     assert d.mean == 10.0
     assert d.lo > 0
+
+
+def test_normal_quantile() -> None:
+    assert normal_quantile(0.975) == pytest.approx(1.959963984540054, abs=1e-12)
+    assert normal_quantile(0.5) == pytest.approx(0.0, abs=1e-12)
+    assert normal_quantile(0.05) == pytest.approx(-1.6448536269514722, abs=1e-12)
+
+
+def test_wilson_interval_of_rates() -> None:
+    # 2 successes in 10 trials: the textbook Wilson 95% interval (0.0567, 0.5098).
+    iv = wilson_ci([1.0, 1.0] + [0.0] * 8)
+    assert (iv.mean, iv.n) == (0.2, 10)
+    assert iv.lo == pytest.approx(0.0566821514544, abs=1e-12)
+    assert iv.hi == pytest.approx(0.5098375284634, abs=1e-12)
+    # A rescue rate of 0.10 at 2 seeds: the t interval is [-1.17, 1.37]; Wilson stays in [0, 1].
+    iv = wilson_ci([0.2, 0.0])
+    assert iv.mean == pytest.approx(0.1)
+    assert iv.lo == pytest.approx(0.0047463852045, abs=1e-12)
+    assert iv.hi == pytest.approx(0.7213494327902, abs=1e-12)
+    assert mean_ci([0.2, 0.0]).lo < 0 < iv.lo
+    # All zeros, all ones: one end at the bound, the other z^2 / (n + z^2) away.
+    z2 = 1.959963984540054**2
+    iv = wilson_ci([0.0] * 10)
+    assert (iv.lo, iv.hi) == (0.0, pytest.approx(z2 / (10 + z2), abs=1e-12))
+    iv = wilson_ci([1.0])
+    assert (iv.lo, iv.hi) == (pytest.approx(1 - z2 / (1 + z2), abs=1e-12), 1.0)
+    for bad in ([], [1.5], [-0.1, 0.5]):
+        with pytest.raises(ValueError, match="wilson_ci"):
+            wilson_ci(bad)
 
 
 def test_parse_seeds() -> None:

@@ -13,7 +13,8 @@ on :data:`EVALUATIONS`:
 - ``held-out + events``: the same layouts while the world changes (:data:`EVENTS`: debris
   falls, victims appear, a second H joins late and acts on H_0's table).
 
-The generalisation gap of a metric is ``seen - held-out`` per seed, with its 95% interval.
+The generalisation gap of a metric is ``seen - held-out`` per seed, with its 95% t interval (rates get
+Wilson intervals, which stay inside [0, 1]).
 Outputs in ``--out/dynamic/``: ``report.md``, ``dynamic.csv`` (one row per run and
 evaluation), ``fig_dynamic.png``, ``scenarios/`` and ``runs/``.
 """
@@ -26,6 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from baselines.studies.study import (
+    INTERVALS,
     METRICS,
     Evaluation,
     Found,
@@ -37,6 +39,7 @@ from baselines.studies.study import (
 from baselines.tabular.command import make_parser, positive
 from baselines.tabular.outputs import fmt, seed_text, write_csv
 from baselines.tabular.runs import QConfig
+from baselines.tabular.stats import mean_ci
 from hadq_env.scenario import Scenario, WorldEvent
 from hadq_env.scenarios import MAPS_DIR
 
@@ -122,7 +125,7 @@ def plot_dynamic(path: Path, rows: Sequence[dict[str, Any]], conditions: Sequenc
     for ax, metric in zip(axes, shown, strict=True):
         for j, ev in enumerate(EVALUATIONS):
             ivs = [
-                interval([r[metric] for r in rows if r["training"] == c and r["evaluation"] == ev])
+                interval(metric, [r[metric] for r in rows if r["training"] == c and r["evaluation"] == ev])
                 for c in conditions
             ]
             xs = [i + (j - 1) * width for i in range(len(conditions))]
@@ -193,7 +196,7 @@ def write_outputs(
         f"layouts), *held-out* (layouts {HELD_OUT}.. never drawn in training), *held-out + events* "
         "(the same layouts with debris (up to 4, rate 0.05 until step 60), 2 random h victims (rate "
         "0.03), an m victim at step 30 and a second H joining at step 20, acting on H_0's table). "
-        "Mean and 95% t interval over seeds.",
+        + INTERVALS,
         "",
     ]
     for metric, digits in (("rescue_rate", 2), ("success", 2), ("reward_per_agent", 1), ("makespan", 1)):
@@ -212,8 +215,8 @@ def write_outputs(
                 ]
                 for ev in EVALUATIONS
             }
-            gap = interval([a - b for a, b in zip(by_ev["seen"], by_ev["held-out"], strict=True)])
-            cells = [fmt(interval(by_ev[ev]), digits) for ev in EVALUATIONS]
+            gap = mean_ci([a - b for a, b in zip(by_ev["seen"], by_ev["held-out"], strict=True)])
+            cells = [fmt(interval(metric, by_ev[ev]), digits) for ev in EVALUATIONS]
             lines.append(f"| {c} | {' | '.join(cells)} | {fmt(gap, digits)} |")
         lines.append("")
     lines += ["![dynamic](fig_dynamic.png)", "", *_findings(rows, conditions), ""]
@@ -234,9 +237,9 @@ def _findings(rows: Sequence[dict[str, Any]], conditions: Sequence[str]) -> list
         ]
 
     for c in conditions:
-        gap = interval([a - b for a, b in zip(values(c, "seen"), values(c, "held-out"), strict=True)])
+        gap = mean_ci([a - b for a, b in zip(values(c, "seen"), values(c, "held-out"), strict=True)])
         verdict = "a gap" if gap.lo > 0 else "held-out higher" if gap.hi < 0 else "no gap shown"
-        events = interval(
+        events = mean_ci(
             [a - b for a, b in zip(values(c, "held-out + events"), values(c, "held-out"), strict=True)]
         )
         lines.append(

@@ -8,7 +8,8 @@ is learned with the paper's learners under both tabular states of :data:`STATES`
 alone, or the cell and which targets are still present, which lets an agent tell "rubble
 cleared" from "not yet"), and the learned greedy policy is played once on the map (the map
 is fixed and the greedy policy deterministic). The report gives, per map and state, the
-fraction of each kind removed, the rescue rate and success, with 95% intervals over seeds;
+fraction of each kind removed, the rescue rate and success, with 95% intervals over seeds
+(Wilson score intervals, inside [0, 1]);
 the kinds that need the order or the window are :data:`ORDERED_KINDS`.
 
 Outputs in ``--out/ordered/``: ``report.md``, ``ordered.csv`` (one row per run),
@@ -23,6 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from baselines.studies.study import (
+    INTERVALS,
     METRICS,
     Evaluation,
     Found,
@@ -34,6 +36,7 @@ from baselines.studies.study import (
 from baselines.tabular.command import make_parser
 from baselines.tabular.outputs import fmt, seed_text, write_csv
 from baselines.tabular.runs import QConfig
+from baselines.tabular.stats import wilson_ci
 from hadq_env.scenario import Scenario
 from hadq_env.scenarios import MAPS_DIR
 
@@ -93,7 +96,7 @@ def plot_ordered(path: Path, rows: Sequence[dict[str, Any]]) -> Path:
             mine = [r for r in rows if r["map"] == name and r["state"] == state]
             if not mine:
                 continue
-            ivs = [interval([float(r.get(f"removed_{k}", r.get(k, 0.0))) for r in mine]) for k in kinds]
+            ivs = [wilson_ci([float(r.get(f"removed_{k}", r.get(k, 0.0))) for r in mine]) for k in kinds]
             xs = [i + (j - 0.5) * width for i in range(len(kinds))]
             interval_bars(ax, xs, ivs, width, state)
         ax.set_xticks(range(len(kinds)))
@@ -157,9 +160,8 @@ def write_outputs(
     lines += [
         f"Settings: {len(seeds)} seeds ({seed_text(list(seeds))}), {episodes} training episodes per run, "
         f"alpha {QConfig().alpha}, gamma {QConfig().gamma}, epsilon {QConfig().epsilon}; one greedy "
-        "episode per run on the map it learned (fixed layout, deterministic policy). Mean and 95% t "
-        "interval over seeds; a *removed* column is the fraction of that kind's targets the greedy "
-        "episode removed.",
+        "episode per run on the map it learned (fixed layout, deterministic policy); a *removed* "
+        f"column is the fraction of that kind's targets the greedy episode removed. {INTERVALS}",
         "",
     ]
     for name in MAPS:
@@ -176,9 +178,9 @@ def write_outputs(
             if (name, state) not in done:
                 continue
             mine = [r for r in rows if (r["map"], r["state"]) == (name, state)]
-            cells = [fmt(interval([float(r[f"removed_{k}"]) for r in mine])) for k in kinds]
+            cells = [fmt(wilson_ci([float(r[f"removed_{k}"]) for r in mine])) for k in kinds]
             cells += [
-                fmt(interval([r[m] for r in mine]), d)
+                fmt(interval(m, [r[m] for r in mine]), d)
                 for m, d in (("rescue_rate", 2), ("success", 2), ("makespan", 1))
             ]
             lines.append(f"| {state} | {' | '.join(cells)} |")
@@ -190,7 +192,7 @@ def write_outputs(
             all_removed = sum(1 for r in mine if float(r[f"removed_{kind}"]) == 1.0)
             lines.append(
                 f"- {name}, {state}: every `{kind}` removed in {all_removed} of {len(mine)} seeds' greedy "
-                f"episodes (mean fraction {fmt(interval([float(r[f'removed_{kind}']) for r in mine]))})."
+                f"episodes (mean fraction {fmt(wilson_ci([float(r[f'removed_{kind}']) for r in mine]))})."
             )
     lines.append("")
     lines += study_provenance(folder, [m for *_, m in found], [r for _, r, _ in found], call)

@@ -13,8 +13,8 @@ that holds up as the team grows. Greedy evaluation plays layouts the training ca
 drawn (indices from 2**24 up).
 
 Outputs in ``--out/scale/``: ``report.md`` (a table per metric with 95% intervals over
-seeds), ``scale.csv`` (one row per run), ``fig_scale.png``, ``scenarios/N<n>-K<k>.toml``
-and ``runs/``.
+seeds: Wilson for rates, t otherwise), ``scale.csv`` (one row per run), ``fig_scale.png``,
+``scenarios/N<n>-K<k>.toml`` and ``runs/``.
 """
 
 from __future__ import annotations
@@ -29,6 +29,7 @@ from pathlib import Path
 from typing import Any
 
 from baselines.studies.study import (
+    INTERVALS,
     METRICS,
     Evaluation,
     Found,
@@ -162,7 +163,7 @@ def plot_scale(path: Path, rows: Sequence[dict[str, Any]]) -> Path:
     for ax, metric in zip(axes, shown, strict=True):
         for k in sorted({r["K"] for r in rows}):
             ns = sorted({r["N"] for r in rows if r["K"] == k})
-            ivs = [interval([r[metric] for r in rows if r["N"] == n and r["K"] == k]) for n in ns]
+            ivs = [interval(metric, [r[metric] for r in rows if r["N"] == n and r["K"] == k]) for n in ns]
             means = [iv.mean for iv in ivs]
             ax.errorbar(
                 ns,
@@ -220,8 +221,8 @@ def write_outputs(
         f"Settings: {len(seeds)} seeds ({seed_text(list(seeds))}), {episodes} training episodes per run, "
         f"state `position`, alpha {QConfig().alpha}, gamma {QConfig().gamma}, epsilon {QConfig().epsilon}; "
         f"greedy evaluation on {found[0][0].evaluations[0].episodes} layouts never drawn in training "
-        f"(indices {FRESH_LAYOUTS}..). Mean and 95% t interval over seeds (each seed: the mean over "
-        "its evaluation episodes).",
+        f"(indices {FRESH_LAYOUTS}..). Each seed's value is the mean over its evaluation episodes. "
+        f"{INTERVALS}",
         "",
         f"Map recipe: rows = ceil(sqrt({r.cells_per_agent} N)), cols = rows + 2; agents in the first "
         f"columns, types dealt round robin; exit bottom-right; {r.targets_per_agent} own-kind victim per "
@@ -240,7 +241,7 @@ def write_outputs(
         scn = scenarios[(n, k)]
 
         def iv(metric: str, digits: int = 2, mine: list[dict[str, Any]] = mine) -> str:
-            return fmt(interval([x[metric] for x in mine]), digits)
+            return fmt(interval(metric, [x[metric] for x in mine]), digits)
 
         lines.append(
             f"| {n} | {k} | {len(scn.layout)} x {len(scn.layout[0])} | {mine[0]['targets']} "
@@ -264,7 +265,7 @@ def _findings(rows: Sequence[dict[str, Any]]) -> list[str]:
         first, last = ns[0], ns[-1]
 
         def at(n: int, metric: str, k: int = k) -> Any:
-            return interval([r[metric] for r in rows if r["N"] == n and r["K"] == k])
+            return interval(metric, [r[metric] for r in rows if r["N"] == n and r["K"] == k])
 
         a, b = at(first, "rescue_rate"), at(last, "rescue_rate")
         trend = "falls" if b.hi < a.lo else "rises" if b.lo > a.hi else "does not change beyond the intervals"

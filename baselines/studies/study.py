@@ -39,16 +39,19 @@ from baselines.tabular.command import Runs, run_command
 from baselines.tabular.outputs import section_provenance
 from baselines.tabular.qlearning import train
 from baselines.tabular.runs import QConfig
-from baselines.tabular.stats import Interval, mean_ci
+from baselines.tabular.stats import Interval, mean_ci, wilson_ci
 from baselines.tabular.store import provenance, read_run, spec_path, write_json
 from hadq_env import Event, rescue_v0
 from hadq_env.scenario import Scenario
 
 __all__ = [
+    "INTERVALS",
     "METRICS",
     "Evaluation",
     "StudySpec",
     "evaluate",
+    "interval",
+    "is_rate",
     "load_study_run",
     "run_study",
     "run_study_spec",
@@ -286,8 +289,24 @@ def run_study(
 # ---------------------------------------------------------------- reporting helpers
 
 
-def interval(values: Sequence[float]) -> Interval:
-    return mean_ci(list(values))
+RATES = ("rescue_rate", "success")
+"""Metrics that are proportions (so are the ``removed_<kind>`` fractions)."""
+
+INTERVALS = (
+    "Mean over seeds and 95% interval: for a rate (rescue rate, success, a fraction removed) the "
+    "Wilson score interval with one trial per seed, which stays inside [0, 1]; for other metrics "
+    "and for differences, Student's t."
+)
+"""How the studies' reports state their intervals."""
+
+
+def is_rate(metric: str) -> bool:
+    return metric in RATES or metric.startswith("removed_")
+
+
+def interval(metric: str, values: Sequence[float]) -> Interval:
+    """The mean of ``metric`` over seeds with its 95% interval: Wilson for a rate, t otherwise."""
+    return wilson_ci(list(values)) if is_rate(metric) else mean_ci(list(values))
 
 
 def study_provenance(

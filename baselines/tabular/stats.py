@@ -1,9 +1,16 @@
-"""Means and 95% intervals over seeds (Student t), with no dependency beyond numpy.
+"""Means and 95% intervals over seeds, with no dependency beyond numpy.
 
-The t quantile is exact for integer degrees of freedom: the t distribution's CDF has a
-closed form then (Abramowitz & Stegun 26.7.3-4), inverted by bisection. Welch's interval
-for a difference of means rounds its degrees of freedom down, which widens it slightly
-(conservative).
+Means of unbounded quantities (rewards, steps) get Student's t interval. The t quantile is
+exact for integer degrees of freedom: the t distribution's CDF has a closed form then
+(Abramowitz & Stegun 26.7.3-4), inverted by bisection. Welch's interval for a difference of
+means rounds its degrees of freedom down, which widens it slightly (conservative).
+
+Rates (a proportion per seed, in [0, 1]: a rescue rate, a success) get the Wilson score
+interval with one trial per seed (:func:`wilson_ci`), which stays inside [0, 1] where a t
+interval does not (0.0 and 0.2 at two seeds: t gives [-1.17, 1.37]). With ``n`` seeds of
+mean ``p`` it uses the variance ``p (1 - p) / n``, the largest any ``n`` values in [0, 1]
+with that mean can have (the Bhatia-Davis inequality), so it is never narrower than the
+normal interval from the seeds' own spread would be.
 """
 
 from __future__ import annotations
@@ -13,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Interval", "curve_ci", "diff_ci", "mean_ci", "t_quantile"]
+__all__ = ["Interval", "curve_ci", "diff_ci", "mean_ci", "normal_quantile", "t_quantile", "wilson_ci"]
 
 
 def _t_cdf(t: float, df: int) -> float:
@@ -73,6 +80,41 @@ def mean_ci(values: np.ndarray | list[float], level: float = 0.95) -> Interval:
         return Interval(m, m, m, 1)
     half = t_quantile(0.5 + level / 2, n - 1) * float(x.std(ddof=1)) / math.sqrt(n)
     return Interval(m, m - half, m + half, n)
+
+
+def normal_quantile(p: float) -> float:
+    """The ``p`` quantile of the standard normal distribution (bisection on ``math.erf``)."""
+    if not 0.0 < p < 1.0:
+        raise ValueError(f"normal_quantile: p must be in (0, 1), got {p}")
+    lo, hi = -40.0, 40.0
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if 0.5 * (1.0 + math.erf(mid / math.sqrt(2.0))) < p:
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
+
+
+def wilson_ci(values: np.ndarray | list[float], level: float = 0.95) -> Interval:
+    """Mean of rates in [0, 1] (one per seed) and the Wilson score interval with one trial per
+    seed: ``(p + z^2 / 2n +- z sqrt(p (1 - p) / n + z^2 / 4n^2)) / (1 + z^2 / n)``."""
+    x = np.asarray(values, dtype=np.float64)
+    n = len(x)
+    if n == 0:
+        raise ValueError("wilson_ci: no values")
+    if np.any((x < 0.0) | (x > 1.0)) or np.any(np.isnan(x)):
+        raise ValueError(f"wilson_ci: rates must be in [0, 1], got {x.tolist()}")
+    p = float(x.mean())
+    z = normal_quantile(0.5 + level / 2)
+    z2 = z * z
+    denom = 1.0 + z2 / n
+    centre = (p + z2 / (2 * n)) / denom
+    half = z / denom * math.sqrt(p * (1.0 - p) / n + z2 / (4 * n * n))
+    # At p = 0 (or 1) the bound is exact; rounding would leave it 1e-17 off.
+    lo = 0.0 if p == 0.0 else max(0.0, centre - half)
+    hi = 1.0 if p == 1.0 else min(1.0, centre + half)
+    return Interval(p, lo, hi, n)
 
 
 def diff_ci(a: np.ndarray | list[float], b: np.ndarray | list[float], level: float = 0.95) -> Interval:
