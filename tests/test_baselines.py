@@ -20,10 +20,11 @@ import pytest
 
 from baselines.cli import parse_seeds
 from baselines.paper.experiments import build_specs
-from baselines.tabular.backends import run_spec
+from baselines.tabular.backends import BackendOptions, get_backend, run_spec
 from baselines.tabular.qlearning import QConfig, greedy_rollout, train
 from baselines.tabular.runs import RunSpec
 from baselines.tabular.stats import diff_ci, mean_ci, normal_quantile, t_quantile, wilson_ci
+from baselines.tabular.vector_qlearning import VECTOR
 from hadq_env import Event, Scenario
 from hadq_env.core import World, reset, step
 
@@ -497,6 +498,94 @@ def test_killed_call_resumes_to_the_same_results_as_an_uninterrupted_one(tmp_pat
     straight = tmp_path / "straight"
     subprocess.run([*base, "--jobs", "2", "--out", str(straight)], cwd=ROOT, env=env, check=True)
     assert _results(killed) == _results(straight)  # bitwise, whatever --jobs
+
+
+def _descendants(pid: int) -> set[int]:
+    """Live (not zombie) processes below ``pid``, from ``/proc``."""
+    parents: dict[int, int] = {}
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if fields[0] != "Z":
+            parents[int(stat.parent.name)] = int(fields[1])
+    found: set[int] = set()
+    todo = [pid]
+    while todo:
+        parent = todo.pop()
+        children = {p for p, pp in parents.items() if pp == parent}
+        found |= children
+        todo += children
+    return found
+
+
+def _alive(pids: set[int]) -> set[int]:
+    alive = set()
+    for p in pids:
+        try:
+            state = Path(f"/proc/{p}/stat").read_text().rsplit(")", 1)[1].split()[0]
+        except OSError:
+            continue
+        if state != "Z":
+            alive.add(p)
+    return alive
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_pool_workers_exit_when_the_command_is_killed(tmp_path: Path) -> None:
+    env = {**os.environ, "MPLBACKEND": "Agg", "PYTHONPATH": str(ROOT)}
+    cmd = [sys.executable, "-m", "baselines.experiment3", "--backend", "scalar", "--jobs", "2"]
+    args = ["--seeds", "4", "--episodes", "100000", "--targets", "2", "--no-progress", "--out", str(tmp_path)]
+    proc = subprocess.Popen([*cmd, *args], cwd=ROOT, env=env, stdout=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 120
+        workers: set[int] = set()
+        while len(workers) < 2 and time.monotonic() < deadline and proc.poll() is None:
+            time.sleep(0.05)
+            workers = {
+                p for p in _descendants(proc.pid) if b"spawn_main" in Path(f"/proc/{p}/cmdline").read_bytes()
+            }
+        assert len(workers) >= 2, "the pool's workers did not start"
+        below = _descendants(proc.pid)  # the workers and multiprocessing's resource tracker
+        proc.send_signal(signal.SIGKILL)
+    finally:
+        proc.wait()
+    deadline = time.monotonic() + 10
+    while _alive(below) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert _alive(below) == set()
+
+
+def test_progress_counts_episodes_while_a_batch_trains() -> None:
+    """The batched learner reports episodes as they end, before its batch's results exist."""
+    specs = build_specs("experiment3", [0, 1, 2], 12, QConfig(), targets=[2, 3])
+    seen: list[int] = []
+    before_first_result: list[int] = []
+    for _ in VECTOR.run(specs, BackendOptions(jobs=1, progress=seen.append)):
+        before_first_result = before_first_result or list(seen)
+    assert sum(seen) == 6 * 12
+    assert before_first_result == seen  # one batch: every count came during its training
+    assert len(seen) > 1
+    assert max(seen) <= 6
+
+
+def test_progress_counts_every_episode_through_the_pool() -> None:
+    specs = build_specs("experiment2", [0, 1, 2], 15, QConfig())
+    seen: list[int] = []
+    results = dict(get_backend("scalar").run(specs, BackendOptions(jobs=2, progress=seen.append)))
+    assert len(results) == 3
+    assert sum(seen) == 3 * 15
+
+
+def test_the_progress_bar_counts_training_episodes(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    _cli("experiment1", ["--episodes", "20", "--seeds", "2", "--jobs", "1", "--out", str(tmp_path)])
+    err = capsys.readouterr().err
+    assert "40/40" in err
+    assert "episode" in err
+    assert "2/2 runs, last experiment1/homogeneous/seed-1" in err
 
 
 def test_build_specs_experiment3_layout_follows_the_seed() -> None:
