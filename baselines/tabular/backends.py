@@ -29,6 +29,11 @@ The interface, for whoever adds a backend (``--backend vector``, ``--backend ray
   holds the parsed values of the options ``add_arguments`` added (e.g. ``--address``).
   ``add_arguments`` is called for every registered backend when a CLI builds its parser,
   so backend modules must import their heavy dependencies (ray, ...) inside ``run`` only.
+- ``options.progress(n)`` (when set) is to be called in the caller's process with the number
+  of training episodes just finished, as they finish: it moves the progress bar. Running tasks
+  with :func:`baselines.tabular.pool.imap_unordered` and learners that call
+  :func:`baselines.tabular.pool.report` does that; a backend that cannot see inside a run
+  calls it with the run's episodes when the run is done (``ray``).
 
 Registering: add one line to :data:`BACKENDS` mapping the name to ``"module:attribute"``;
 the module is imported only when that backend is used or a parser is built. The
@@ -37,7 +42,8 @@ defaults to :data:`DEFAULT_BACKEND`. ``run`` receives every spec of a call at on
 batched backend may group them freely (e.g. all seeds and target counts of one map).
 
 The ``scalar`` backend here runs :func:`run_spec` (the readable learner of
-:mod:`baselines.tabular.qlearning` plus a greedy evaluation) in worker processes.
+:mod:`baselines.tabular.qlearning` plus a greedy evaluation) in the process pool of
+:mod:`baselines.tabular.pool`.
 """
 
 from __future__ import annotations
