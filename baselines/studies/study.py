@@ -294,8 +294,9 @@ RATES = ("rescue_rate", "success")
 
 INTERVALS = (
     "Mean over seeds and 95% interval: for a rate (rescue rate, success, a fraction removed) the "
-    "Wilson score interval with one trial per seed, which stays inside [0, 1]; for other metrics "
-    "and for differences, Student's t."
+    "Wilson score interval with one trial per seed, which stays inside [0, 1] and is conservative "
+    "(it assumes the largest spread rates with that mean can have, so it is wide when the seeds "
+    "agree); for other metrics and for differences, Student's t."
 )
 """How the studies' reports state their intervals."""
 
