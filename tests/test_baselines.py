@@ -3,9 +3,11 @@ statistics helpers, and every CLI end to end (outputs, resume, kill and resume, 
 
 from __future__ import annotations
 
+import argparse
 import csv
 import json
 import os
+import re
 import runpy
 import signal
 import subprocess
@@ -17,11 +19,12 @@ import numpy as np
 import pytest
 
 from baselines.cli import parse_seeds
-from baselines.paper.backends import run_spec
 from baselines.paper.experiments import build_specs
-from baselines.paper.qlearning import QConfig, greedy_rollout, train
-from baselines.paper.runs import RunSpec
-from baselines.paper.stats import diff_ci, mean_ci, t_quantile
+from baselines.tabular.backends import BackendOptions, get_backend, run_spec
+from baselines.tabular.qlearning import QConfig, greedy_rollout, train
+from baselines.tabular.runs import RunSpec
+from baselines.tabular.stats import diff_ci, mean_ci, normal_quantile, t_quantile, wilson_ci
+from baselines.tabular.vector_qlearning import VECTOR
 from hadq_env import Event, Scenario
 from hadq_env.core import World, reset, step
 
@@ -209,13 +212,42 @@ def test_intervals() -> None:
     assert d.lo > 0
 
 
+def test_normal_quantile() -> None:
+    assert normal_quantile(0.975) == pytest.approx(1.959963984540054, abs=1e-12)
+    assert normal_quantile(0.5) == pytest.approx(0.0, abs=1e-12)
+    assert normal_quantile(0.05) == pytest.approx(-1.6448536269514722, abs=1e-12)
+
+
+def test_wilson_interval_of_rates() -> None:
+    # 2 successes in 10 trials: the textbook Wilson 95% interval (0.0567, 0.5098).
+    iv = wilson_ci([1.0, 1.0] + [0.0] * 8)
+    assert (iv.mean, iv.n) == (0.2, 10)
+    assert iv.lo == pytest.approx(0.0566821514544, abs=1e-12)
+    assert iv.hi == pytest.approx(0.5098375284634, abs=1e-12)
+    # A rescue rate of 0.10 at 2 seeds: the t interval is [-1.17, 1.37]; Wilson stays in [0, 1].
+    iv = wilson_ci([0.2, 0.0])
+    assert iv.mean == pytest.approx(0.1)
+    assert iv.lo == pytest.approx(0.0047463852045, abs=1e-12)
+    assert iv.hi == pytest.approx(0.7213494327902, abs=1e-12)
+    assert mean_ci([0.2, 0.0]).lo < 0 < iv.lo
+    # All zeros, all ones: one end at the bound, the other z^2 / (n + z^2) away.
+    z2 = 1.959963984540054**2
+    iv = wilson_ci([0.0] * 10)
+    assert (iv.lo, iv.hi) == (0.0, pytest.approx(z2 / (10 + z2), abs=1e-12))
+    iv = wilson_ci([1.0])
+    assert (iv.lo, iv.hi) == (pytest.approx(1 - z2 / (1 + z2), abs=1e-12), 1.0)
+    for bad in ([], [1.5], [-0.1, 0.5]):
+        with pytest.raises(ValueError, match="wilson_ci"):
+            wilson_ci(bad)
+
+
 def test_parse_seeds() -> None:
     assert parse_seeds("3") == [0, 1, 2]
     assert parse_seeds("4,7") == [4, 7]
     assert parse_seeds("7,") == [7]
     assert parse_seeds("2-4") == [2, 3, 4]
     for bad in ("0", "a", "1,1", "-3"):
-        with pytest.raises(Exception, match="--seeds"):
+        with pytest.raises(argparse.ArgumentTypeError, match=r"at least 1|expected a count|distinct"):
             parse_seeds(bad)
 
 
@@ -224,6 +256,127 @@ def test_help_text_comes_from_the_dataclass_docstrings(capsys: pytest.CaptureFix
     text = " ".join(capsys.readouterr().out.split())
     assert "--alpha ALPHA learning rate (paper: 0.01) (default: 0.01)" in text
     assert "--obs-mode OBS_MODE tabular state" in text
+
+
+TABULAR_COMMANDS = (
+    "experiment1",
+    "experiment2",
+    "experiment3",
+    "reproduce",
+    "sensitivity",
+    "scale",
+    "dynamic",
+    "ordered",
+    "all",
+)
+
+
+def _help(module: str, capsys: pytest.CaptureFixture[str]) -> str:
+    _cli(module, ["--help"])
+    return capsys.readouterr().out
+
+
+def _options(text: str) -> dict[str, str]:
+    """``--flag`` -> its help text (joined over lines), from an argparse ``--help``."""
+    body = text.split("options:", 1)[1].split("\n\n")
+    options: dict[str, str] = {}
+    flag = None
+    for block in body:
+        for line in block.splitlines():
+            match = re.match(r"^  (--[\w-]+)(?: [A-Z_{},]+| \{[^}]*\})?\s*(.*)$", line)
+            if match and match.group(1) != "--help":
+                flag = match.group(1)
+                options[flag] = match.group(2)
+            elif line.startswith("      ") and flag is not None:
+                options[flag] += " " + line.strip()
+            else:
+                flag = None
+    return {k: " ".join(v.split()) for k, v in options.items()}
+
+
+@pytest.mark.parametrize("command", TABULAR_COMMANDS)
+def test_help_shows_every_default_in_plain_text(command: str, capsys: pytest.CaptureFixture[str]) -> None:
+    text = _help(command, capsys)
+    assert not re.search(r":(data|func|class|mod|meth):|``", text), text
+    options = _options(text)
+    assert {"--seeds", "--episodes", "--out", "--jobs", "--backend"} <= set(options)
+    for flag, help_text in options.items():
+        assert "(default: " in help_text, f"{command} {flag}: {help_text!r}"
+
+
+@pytest.mark.parametrize(
+    ("command", "seeds", "episodes"),
+    [
+        ("reproduce", "20", "3000"),
+        ("sensitivity", "10", "3000"),
+        ("scale", "5", "1000"),
+        ("ordered", "5", "2000"),
+    ],
+)
+def test_help_states_the_defaults_the_command_runs_with(
+    command: str, seeds: str, episodes: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    options = _options(_help(command, capsys))
+    assert options["--seeds"].endswith(f"(default: {seeds})")
+    assert options["--episodes"].endswith(f"(default: {episodes})")
+
+
+def test_all_help_says_each_commands_own_defaults(capsys: pytest.CaptureFixture[str]) -> None:
+    text = _help("all", capsys)
+    options = _options(text)
+    assert options["--seeds"].endswith("(default: each command's own, below)")
+    assert options["--episodes"].endswith("(default: each command's own, below)")
+    table = text.split("each command's own defaults (an option left out takes them):\n", 1)[1]
+    assert [line.split() for line in table.strip().splitlines()] == [
+        ["reproduce", "--seeds", "20", "--episodes", "3000"],
+        ["sensitivity", "--seeds", "10", "--episodes", "3000"],
+        ["scale", "--seeds", "5", "--episodes", "1000"],
+        ["dynamic", "--seeds", "10", "--episodes", "3000"],
+        ["ordered", "--seeds", "5", "--episodes", "2000"],
+    ]
+
+
+@pytest.mark.parametrize(
+    ("command", "args", "message"),
+    [
+        ("experiment1", ["--seeds", "0"], "argument --seeds: a count must be at least 1, got '0'"),
+        ("scale", ["--seeds", "0"], "argument --seeds: a count must be at least 1, got '0'"),
+        ("all", ["--seeds", "0"], "argument --seeds: a count must be at least 1, got '0'"),
+        ("experiment2", ["--episodes", "0"], "argument --episodes: must be at least 1, got '0'"),
+        ("sensitivity", ["--jobs", "-2"], "argument --jobs: must be at least 1, got '-2'"),
+        ("dynamic", ["--eval-episodes", "0"], "argument --eval-episodes: must be at least 1, got '0'"),
+        (
+            "experiment3",
+            ["--targets", "0,2"],
+            "argument --targets: every count must be at least 1, got '0,2'",
+        ),
+        ("ordered", ["--episodes", "x"], "argument --episodes: expected an integer of at least 1, got 'x'"),
+    ],
+)
+def test_a_bad_count_is_a_usage_error_saying_at_least_1(
+    command: str, args: list[str], message: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """argparse's usage error (exit status 2) with the message, before anything is trained."""
+    with pytest.raises(SystemExit) as stop:
+        _cli(command, [*args, "--out", str(tmp_path)])
+    assert stop.value.code == 2
+    assert message in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_bad_count_prints_no_traceback(tmp_path: Path) -> None:
+    proc = subprocess.run(
+        [sys.executable, "-m", "baselines.experiment1", "--seeds", "0", "--out", str(tmp_path)],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 2
+    assert proc.stderr.splitlines()[-1] == (
+        "python -m baselines.experiment1: error: argument --seeds: a count must be at least 1, got '0'"
+    )
+    assert "Traceback" not in proc.stderr
 
 
 # ---------------------------------------------------------------- CLIs end to end
@@ -347,6 +500,94 @@ def test_killed_call_resumes_to_the_same_results_as_an_uninterrupted_one(tmp_pat
     assert _results(killed) == _results(straight)  # bitwise, whatever --jobs
 
 
+def _descendants(pid: int) -> set[int]:
+    """Live (not zombie) processes below ``pid``, from ``/proc``."""
+    parents: dict[int, int] = {}
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if fields[0] != "Z":
+            parents[int(stat.parent.name)] = int(fields[1])
+    found: set[int] = set()
+    todo = [pid]
+    while todo:
+        parent = todo.pop()
+        children = {p for p, pp in parents.items() if pp == parent}
+        found |= children
+        todo += children
+    return found
+
+
+def _alive(pids: set[int]) -> set[int]:
+    alive = set()
+    for p in pids:
+        try:
+            state = Path(f"/proc/{p}/stat").read_text().rsplit(")", 1)[1].split()[0]
+        except OSError:
+            continue
+        if state != "Z":
+            alive.add(p)
+    return alive
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_pool_workers_exit_when_the_command_is_killed(tmp_path: Path) -> None:
+    env = {**os.environ, "MPLBACKEND": "Agg", "PYTHONPATH": str(ROOT)}
+    cmd = [sys.executable, "-m", "baselines.experiment3", "--backend", "scalar", "--jobs", "2"]
+    args = ["--seeds", "4", "--episodes", "100000", "--targets", "2", "--no-progress", "--out", str(tmp_path)]
+    proc = subprocess.Popen([*cmd, *args], cwd=ROOT, env=env, stdout=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 120
+        workers: set[int] = set()
+        while len(workers) < 2 and time.monotonic() < deadline and proc.poll() is None:
+            time.sleep(0.05)
+            workers = {
+                p for p in _descendants(proc.pid) if b"spawn_main" in Path(f"/proc/{p}/cmdline").read_bytes()
+            }
+        assert len(workers) >= 2, "the pool's workers did not start"
+        below = _descendants(proc.pid)  # the workers and multiprocessing's resource tracker
+        proc.send_signal(signal.SIGKILL)
+    finally:
+        proc.wait()
+    deadline = time.monotonic() + 10
+    while _alive(below) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert _alive(below) == set()
+
+
+def test_progress_counts_episodes_while_a_batch_trains() -> None:
+    """The batched learner reports episodes as they end, before its batch's results exist."""
+    specs = build_specs("experiment3", [0, 1, 2], 12, QConfig(), targets=[2, 3])
+    seen: list[int] = []
+    before_first_result: list[int] = []
+    for _ in VECTOR.run(specs, BackendOptions(jobs=1, progress=seen.append)):
+        before_first_result = before_first_result or list(seen)
+    assert sum(seen) == 6 * 12
+    assert before_first_result == seen  # one batch: every count came during its training
+    assert len(seen) > 1
+    assert max(seen) <= 6
+
+
+def test_progress_counts_every_episode_through_the_pool() -> None:
+    specs = build_specs("experiment2", [0, 1, 2], 15, QConfig())
+    seen: list[int] = []
+    results = dict(get_backend("scalar").run(specs, BackendOptions(jobs=2, progress=seen.append)))
+    assert len(results) == 3
+    assert sum(seen) == 3 * 15
+
+
+def test_the_progress_bar_counts_training_episodes(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    _cli("experiment1", ["--episodes", "20", "--seeds", "2", "--jobs", "1", "--out", str(tmp_path)])
+    err = capsys.readouterr().err
+    assert "40/40" in err
+    assert "episode" in err
+    assert "2/2 runs, last experiment1/homogeneous/seed-1" in err
+
+
 def test_build_specs_experiment3_layout_follows_the_seed() -> None:
     specs = build_specs("experiment3", [0, 1], 5, QConfig(), targets=[4])
     assert [s.key for s in specs] == ["targets-4", "targets-4"]
@@ -364,7 +605,7 @@ def test_build_specs_experiment3_layout_follows_the_seed() -> None:
 def _synthetic(
     experiment: str, seeds: list[int], totals: object, greedy: object
 ) -> list[tuple[RunSpec, object]]:
-    from baselines.paper.runs import RunResult
+    from baselines.tabular.runs import RunResult
 
     out = []
     for spec in build_specs(experiment, seeds, 20, QConfig(), targets=[2, 4, 6, 8]):
@@ -436,7 +677,7 @@ def test_a_registered_backend_plugs_into_the_scripts(
     order, and its runs are kept apart from the scalar learner's (another ``learner``)."""
     import types
 
-    from baselines.paper import backends
+    from baselines.tabular import backends
 
     seen: dict[str, object] = {}
 

@@ -14,8 +14,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from baselines.paper import dynamic, ordered, scale
-from baselines.paper.study import METRICS, Evaluation, evaluate
+from baselines.studies import dynamic, ordered, scale
+from baselines.studies.study import METRICS, Evaluation, evaluate
 from hadq_env import WorldEvent
 from hadq_env.scenario import Scenario, TargetKind
 
@@ -256,7 +256,7 @@ def test_budget_options_are_checked(capsys: pytest.CaptureFixture[str]) -> None:
     for main in (scale.main, dynamic.main):
         with pytest.raises(SystemExit):
             main(["--eval-episodes", "0"])
-        assert "argument --eval-episodes: expected a positive integer, got '0'" in capsys.readouterr().err
+        assert "argument --eval-episodes: must be at least 1, got '0'" in capsys.readouterr().err
 
 
 def test_the_experiments_page_states_the_recipe_and_conditions_of_the_code() -> None:

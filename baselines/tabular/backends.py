@@ -29,6 +29,11 @@ The interface, for whoever adds a backend (``--backend vector``, ``--backend ray
   holds the parsed values of the options ``add_arguments`` added (e.g. ``--address``).
   ``add_arguments`` is called for every registered backend when a CLI builds its parser,
   so backend modules must import their heavy dependencies (ray, ...) inside ``run`` only.
+- ``options.progress(n)`` (when set) is to be called in the caller's process with the number
+  of training episodes just finished, as they finish: it moves the progress bar. Running tasks
+  with :func:`baselines.tabular.pool.imap_unordered` and learners that call
+  :func:`baselines.tabular.pool.report` does that; a backend that cannot see inside a run
+  calls it with the run's episodes when the run is done (``ray``).
 
 Registering: add one line to :data:`BACKENDS` mapping the name to ``"module:attribute"``;
 the module is imported only when that backend is used or a parser is built. The
@@ -37,7 +42,8 @@ defaults to :data:`DEFAULT_BACKEND`. ``run`` receives every spec of a call at on
 batched backend may group them freely (e.g. all seeds and target counts of one map).
 
 The ``scalar`` backend here runs :func:`run_spec` (the readable learner of
-:mod:`baselines.paper.qlearning` plus a greedy evaluation) in worker processes.
+:mod:`baselines.tabular.qlearning` plus a greedy evaluation) in the process pool of
+:mod:`baselines.tabular.pool`.
 """
 
 from __future__ import annotations
@@ -47,13 +53,12 @@ import importlib
 import os
 import time
 from collections.abc import Callable, Iterator, Sequence
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
-from multiprocessing import get_context
 from typing import Any
 
-from baselines.paper.qlearning import greedy_rollout, train
-from baselines.paper.runs import RunResult, RunSpec
+from baselines.tabular import pool
+from baselines.tabular.qlearning import greedy_rollout, train
+from baselines.tabular.runs import RunResult, RunSpec
 
 __all__ = [
     "BACKENDS",
@@ -69,6 +74,8 @@ __all__ = [
 class BackendOptions:
     jobs: int = 1
     extra: dict[str, Any] = field(default_factory=dict)
+    progress: Callable[[int], None] | None = None
+    """called in the caller's process with training episodes as they finish"""
 
 
 RunFn = Callable[[Sequence[RunSpec], BackendOptions], Iterator[tuple[RunSpec, RunResult]]]
@@ -86,7 +93,7 @@ def run_spec(spec: RunSpec, keep_q_tables: bool = False) -> RunResult:
     """Train with the scalar learner and evaluate the greedy policy once."""
     start = time.perf_counter()
     scenario = spec.scenario()
-    trained = train(scenario, spec.config, spec.seed, episodes=spec.episodes)
+    trained = train(scenario, spec.config, spec.seed, episodes=spec.episodes, on_episode=pool.episode_done)
     greedy = greedy_rollout(scenario, trained.q_tables, spec.config)
     return RunResult(
         totals=trained.totals,
@@ -103,33 +110,18 @@ def run_spec(spec: RunSpec, keep_q_tables: bool = False) -> RunResult:
 
 
 def _run_scalar(specs: Sequence[RunSpec], options: BackendOptions) -> Iterator[tuple[RunSpec, RunResult]]:
-    """In this process for ``jobs == 1``, else a pool of ``jobs`` spawned worker processes
-    (spawn, not fork: the caller may hold threads, e.g. tqdm's monitor)."""
-    jobs = max(1, min(options.jobs, len(specs)))
-    if jobs == 1:
-        for spec in specs:
-            yield spec, run_spec(spec)
-        return
-    pool = ProcessPoolExecutor(max_workers=jobs, mp_context=get_context("spawn"))
-    try:
-        pending: dict[Future[RunResult], RunSpec] = {pool.submit(run_spec, s): s for s in specs}
-        while pending:
-            done, _ = wait(pending, return_when=FIRST_COMPLETED)
-            for fut in done:
-                yield pending.pop(fut), fut.result()
-    finally:
-        # On an interrupt do not start the queued runs; the ones in progress are lost.
-        pool.shutdown(wait=True, cancel_futures=True)
+    """:func:`run_spec` for every spec in the process pool of ``jobs`` workers."""
+    return pool.imap_unordered(run_spec, specs, options.jobs, options.progress)
 
 
 SCALAR = Backend(name="scalar", learner="scalar", run=_run_scalar)
 
 # name -> "module:attribute" of a Backend; imported on use.
 BACKENDS: dict[str, str] = {
-    "auto": "baselines.paper.auto_backend:AUTO",
-    "scalar": "baselines.paper.backends:SCALAR",
-    "vector": "baselines.paper.vector_qlearning:VECTOR",
-    "ray": "baselines.paper.ray_backend:RAY",
+    "auto": "baselines.tabular.auto_backend:AUTO",
+    "scalar": "baselines.tabular.backends:SCALAR",
+    "vector": "baselines.tabular.vector_qlearning:VECTOR",
+    "ray": "baselines.tabular.ray_backend:RAY",
 }
 # What --backend is when it is not given.
 DEFAULT_BACKEND = "auto"  # the scalar learner's numbers, batched where that is faster
@@ -141,7 +133,7 @@ def get_backend(name: str) -> Backend:
     module, _, attr = BACKENDS[name].partition(":")
     backend = getattr(importlib.import_module(module), attr)
     if not isinstance(backend, Backend):
-        raise ValueError(f"backend {name!r}: {BACKENDS[name]} is not a baselines.paper.backends.Backend")
+        raise ValueError(f"backend {name!r}: {BACKENDS[name]} is not a baselines.tabular.backends.Backend")
     return backend
 
 

@@ -13,14 +13,13 @@ that holds up as the team grows. Greedy evaluation plays layouts the training ca
 drawn (indices from 2**24 up).
 
 Outputs in ``--out/scale/``: ``report.md`` (a table per metric with 95% intervals over
-seeds), ``scale.csv`` (one row per run), ``fig_scale.png``, ``scenarios/N<n>-K<k>.toml``
-and ``runs/``.
+seeds: Wilson for rates, t otherwise), ``scale.csv`` (one row per run), ``fig_scale.png``,
+``scenarios/N<n>-K<k>.toml`` and ``runs/``.
 """
 
 from __future__ import annotations
 
 import argparse
-import csv
 import itertools
 import math
 import time
@@ -29,19 +28,19 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from baselines.paper.command import make_parser, positive
-from baselines.paper.report import seed_text
-from baselines.paper.runs import QConfig
-from baselines.paper.study import (
+from baselines.studies.study import (
+    INTERVALS,
     METRICS,
     Evaluation,
     Found,
     StudySpec,
-    fmt,
     interval,
     run_study,
-    section_provenance,
+    study_provenance,
 )
+from baselines.tabular.command import make_parser, positive
+from baselines.tabular.outputs import fmt, seed_text, write_csv
+from baselines.tabular.runs import QConfig
 from hadq_env.scenario import Scenario, TargetKind
 
 __all__ = ["GRID", "RECIPE", "Recipe", "build_specs", "main", "scale_scenario"]
@@ -164,7 +163,7 @@ def plot_scale(path: Path, rows: Sequence[dict[str, Any]]) -> Path:
     for ax, metric in zip(axes, shown, strict=True):
         for k in sorted({r["K"] for r in rows}):
             ns = sorted({r["N"] for r in rows if r["K"] == k})
-            ivs = [interval([r[metric] for r in rows if r["N"] == n and r["K"] == k]) for n in ns]
+            ivs = [interval(metric, [r[metric] for r in rows if r["N"] == n and r["K"] == k]) for n in ns]
             means = [iv.mean for iv in ivs]
             ax.errorbar(
                 ns,
@@ -214,10 +213,7 @@ def write_outputs(
     rows = [_row(s, n, k, r, scenarios[(n, k)]) for s, n, k, r, _ in found if (n, k) in complete]
     rows.sort(key=lambda r: (r["K"], r["N"], r["seed"]))
     csv_path = folder / "scale.csv"
-    with csv_path.open("w", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=COLUMNS)
-        writer.writeheader()
-        writer.writerows({c: repr(v) if isinstance(v, float) else v for c, v in r.items()} for r in rows)
+    write_csv(csv_path, COLUMNS, rows)
     written.append(csv_path)
     written.append(plot_scale(folder / "fig_scale.png", rows))
     r = RECIPE
@@ -225,8 +221,8 @@ def write_outputs(
         f"Settings: {len(seeds)} seeds ({seed_text(list(seeds))}), {episodes} training episodes per run, "
         f"state `position`, alpha {QConfig().alpha}, gamma {QConfig().gamma}, epsilon {QConfig().epsilon}; "
         f"greedy evaluation on {found[0][0].evaluations[0].episodes} layouts never drawn in training "
-        f"(indices {FRESH_LAYOUTS}..). Mean and 95% t interval over seeds (each seed: the mean over "
-        "its evaluation episodes).",
+        f"(indices {FRESH_LAYOUTS}..). Each seed's value is the mean over its evaluation episodes. "
+        f"{INTERVALS}",
         "",
         f"Map recipe: rows = ceil(sqrt({r.cells_per_agent} N)), cols = rows + 2; agents in the first "
         f"columns, types dealt round robin; exit bottom-right; {r.targets_per_agent} own-kind victim per "
@@ -245,7 +241,7 @@ def write_outputs(
         scn = scenarios[(n, k)]
 
         def iv(metric: str, digits: int = 2, mine: list[dict[str, Any]] = mine) -> str:
-            return fmt(interval([x[metric] for x in mine]), digits)
+            return fmt(interval(metric, [x[metric] for x in mine]), digits)
 
         lines.append(
             f"| {n} | {k} | {len(scn.layout)} x {len(scn.layout[0])} | {mine[0]['targets']} "
@@ -253,7 +249,7 @@ def write_outputs(
             f"| {iv('collisions_per_agent_step', 3)} | {iv('train_env_steps_per_s', 0)} |"
         )
     lines += ["", "![scale](fig_scale.png)", "", *_findings(rows), ""]
-    lines += section_provenance(folder, [m for *_, m in found], [x for _, _, _, x, _ in found], call)
+    lines += study_provenance(folder, [m for *_, m in found], [x for _, _, _, x, _ in found], call)
     report.write_text("\n".join(lines))
     written.append(report)
     return written
@@ -269,7 +265,7 @@ def _findings(rows: Sequence[dict[str, Any]]) -> list[str]:
         first, last = ns[0], ns[-1]
 
         def at(n: int, metric: str, k: int = k) -> Any:
-            return interval([r[metric] for r in rows if r["N"] == n and r["K"] == k])
+            return interval(metric, [r[metric] for r in rows if r["N"] == n and r["K"] == k])
 
         a, b = at(first, "rescue_rate"), at(last, "rescue_rate")
         trend = "falls" if b.hi < a.lo else "rises" if b.lo > a.hi else "does not change beyond the intervals"
@@ -289,7 +285,6 @@ def main(argv: Sequence[str] | None = None, *, prog: str = "python -m baselines.
     parser = make_parser(
         prog, __doc__ or "", seeds=DEFAULT_SEEDS, episodes=DEFAULT_EPISODES, with_qconfig=False
     )
-    parser.formatter_class = argparse.RawDescriptionHelpFormatter
     parser.add_argument(
         "--grid",
         default=",".join(f"{n}x{k}" for n, k in GRID),
