@@ -1,0 +1,144 @@
+"""``python -m baselines.benchmark``: train the missing runs of the chosen tasks, algorithms
+and seeds, saving each as it finishes, then write the outputs of every run asked for
+(docs/benchmark.md).
+
+    python -m baselines.benchmark                                  # the full default run
+    python -m baselines.benchmark --tasks corridor --algos ippo,random --seeds 2 --steps 20000
+"""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from baselines.benchmark.algos import ALGOS
+from baselines.benchmark.runner import BACKENDS, Job, execute, load_run, run_path
+from baselines.benchmark.tasks import TASKS
+
+__all__ = ["jobs_of", "main", "make_parser"]
+
+
+def _names(kind: str, registry: Sequence[str]) -> type:
+    def parse(text: str) -> list[str]:
+        names = [n.strip() for n in text.split(",") if n.strip()]
+        unknown = [n for n in names if n not in registry]
+        if unknown or not names:
+            raise argparse.ArgumentTypeError(
+                f"unknown {kind} {', '.join(map(repr, unknown)) or '(none given)'}; "
+                f"choose from {', '.join(registry)}"
+            )
+        return list(dict.fromkeys(names))
+
+    return parse  # type: ignore[return-value]
+
+
+def _positive(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return value
+
+
+def make_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="python -m baselines.benchmark",
+        description="Deep MARL reference results: train, evaluate and report (docs/benchmark.md).",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    parser.add_argument(
+        "--tasks", type=_names("task", list(TASKS)), default=list(TASKS), help="comma-separated task names"
+    )
+    parser.add_argument(
+        "--algos",
+        type=_names("algorithm", list(ALGOS)),
+        default=list(ALGOS),
+        help="comma-separated algorithms",
+    )
+    parser.add_argument("--seeds", type=_positive, default=5, help="seeds per (task, algorithm): 0..N-1")
+    parser.add_argument(
+        "--steps",
+        type=_positive,
+        default=None,
+        help="training env-steps of every run (default: each task's budget)",
+    )
+    parser.add_argument("--out", type=Path, default=Path("results/benchmark"), help="output folder")
+    parser.add_argument("--jobs", type=_positive, default=2, help="runs trained at once")
+    parser.add_argument("--force", action="store_true", help="retrain runs already saved in --out")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument(
+        "--backend",
+        choices=BACKENDS,
+        default="local",
+        help="local: worker processes; ray: Ray tasks on the cluster that ray.init(address='auto') "
+        "finds, else on a local Ray instance",
+    )
+    return parser
+
+
+def jobs_of(args: argparse.Namespace) -> list[Job]:
+    """Every run the call asks for, in task then algorithm then seed order; ``tabular_q``
+    only where a tabular state applies."""
+    jobs: list[Job] = []
+    for t in args.tasks:
+        task = TASKS[t]
+        for a in args.algos:
+            if not ALGOS[a].applies(task):
+                continue
+            budget = 0 if a == "random" else (args.steps or task.budget)
+            jobs.extend(Job(t, a, seed, budget) for seed in range(args.seeds))
+    return jobs
+
+
+def _saved(bar: Any, job: Job, record: dict[str, Any]) -> None:
+    # A run trains whole rollouts (tabular_q whole episodes): its env-steps differ a little
+    # from its budget, which the bar's total counts.
+    bar.update(job.budget - record["train_env_steps"])
+    bar.set_postfix_str(job.key)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = make_parser().parse_args(argv)
+    start = time.perf_counter()
+    jobs = jobs_of(args)
+    todo = [j for j in jobs if args.force or not run_path(args.out, j).exists()]
+    print(f"{len(jobs)} runs: {len(jobs) - len(todo)} saved in {args.out}, {len(todo)} to train")
+    from tqdm import tqdm
+
+    total = sum(j.budget for j in todo)
+    with tqdm(total=total, unit="step", unit_scale=True, disable=args.no_progress, dynamic_ncols=True) as bar:
+        execute(
+            todo,
+            args.out,
+            n_workers=args.jobs,
+            backend=args.backend,
+            on_steps=bar.update,
+            on_saved=lambda job, rec: _saved(bar, job, rec),
+        )
+    runs = [load_run(args.out, j) for j in jobs]
+    from baselines.benchmark.report import write_outputs
+
+    command = "python -m baselines.benchmark " + shlex.join(sys.argv[1:] if argv is None else list(argv))
+    paths = write_outputs(
+        args.out,
+        [r for r in runs if r is not None],
+        {
+            "command": command.strip(),
+            "wall_time_s": time.perf_counter() - start,
+            "trained": len(todo),
+            "reused": len(jobs) - len(todo),
+        },
+    )
+    print(f"report: {paths['report']}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

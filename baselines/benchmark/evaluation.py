@@ -1,0 +1,210 @@
+"""How every benchmark algorithm is evaluated and timed, the same for all of them (no torch).
+
+:func:`evaluate` plays a fixed number of episodes of a policy on the task's evaluation
+scenario, one environment per episode of a :class:`~hadq_env.vector.RescueVectorEnv`, and
+returns one record per episode:
+
+- ``return``: the reward of every agent summed over the episode;
+- ``rescue_rate``: the fraction of targets removed (targets on the map at the start plus
+  those that appeared during the episode; a target counts once when an agent's visit
+  removes it, the ``CLEAR`` event);
+- ``success``: every target removed and every agent out through the exit;
+- ``makespan``: the episode's length in steps (``max_cycles`` when it was cut).
+
+:class:`Training` is the loop's bookkeeping every learner shares: it counts training
+env-steps, reports them to a progress callback, evaluates the greedy policy before training,
+every ``eval_every`` env-steps and at the end, and times the training alone (evaluation
+excluded) for ``train_env_steps_per_s``.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+
+from hadq_env.core import Event
+
+__all__ = [
+    "EVAL_SEED_OFFSET",
+    "Outcome",
+    "Policy",
+    "Training",
+    "evaluate",
+    "present_targets",
+    "random_policy",
+]
+
+EVAL_SEED_OFFSET = 1_000_003
+"""A run of seed ``s`` evaluates on environments seeded ``s + EVAL_SEED_OFFSET``: the same
+episodes at every evaluation of the run and for every algorithm, never the training ones."""
+
+Policy = Callable[[np.ndarray, dict[str, np.ndarray]], np.ndarray]
+"""``(observations (E, N, ...), infos) -> actions (E, N)`` on a ``grid`` RescueVectorEnv."""
+
+
+class TaskLike(Protocol):
+    name: str
+    eval_every: int
+    eval_episodes: int
+
+    def make_env(
+        self, num_envs: int, *, seed: int, evaluation: bool = False, obs_mode: str = "grid"
+    ) -> Any: ...
+
+
+def present_targets(env: Any, obs: np.ndarray) -> np.ndarray:
+    """Targets present in each environment, ``(num_envs,)``: from ``env.state()`` when the env
+    has it, else from the target channels of the ``grid`` observations (all agents' views
+    or-ed, since an agent off the grid may see nothing)."""
+    w = env.world
+    n_types, n_kinds = len(w.types), len(w.kinds)
+    if hasattr(env, "state"):
+        grid = np.asarray(env.state())[:, 2 + n_types : 2 + n_types + n_kinds]
+        return grid.reshape(len(grid), -1).sum(axis=1).round().astype(np.int64)
+    grid = obs[:, :, 3 + n_types : 3 + n_types + n_kinds].max(axis=1)
+    return grid.reshape(len(grid), -1).sum(axis=1).round().astype(np.int64)
+
+
+def _distinct_clears(infos: dict[str, np.ndarray], cols: int) -> np.ndarray:
+    """Targets removed in this step per environment: distinct cells of ``CLEAR`` events."""
+    pos = infos["position"]
+    cell = np.where(infos["event"] == int(Event.CLEAR), pos[..., 0] * cols + pos[..., 1], -1)
+    cell = np.sort(cell, axis=1)
+    first = np.ones_like(cell, bool)
+    first[:, 1:] = cell[:, 1:] != cell[:, :-1]
+    return np.count_nonzero(first & (cell >= 0), axis=1)
+
+
+def evaluate(
+    task: TaskLike, policy: Policy, *, seed: int, episodes: int | None = None
+) -> list[dict[str, Any]]:
+    """Play ``episodes`` (default: the task's) episodes of ``policy``, one per environment,
+    on the task's evaluation scenario seeded ``seed``; one record per episode (module
+    docstring)."""
+    n = task.eval_episodes if episodes is None else episodes
+    env = task.make_env(n, seed=seed, evaluation=True)
+    obs, infos = env.reset(seed=seed)
+    cols = env.world.cols
+    layout = infos["layout"][:, 0].copy()
+    present = present_targets(env, obs)
+    seen = present.copy()
+    cleared = np.zeros(n, np.int64)
+    returns = np.zeros(n, np.float64)
+    length = np.zeros(n, np.int64)
+    done = np.zeros((n, env.n_agents), bool)
+    exited = np.zeros((n, env.n_agents), bool)
+    finished = np.zeros(n, bool)
+    success = np.zeros(n, bool)
+    while not finished.all():
+        actions = policy(obs, infos)
+        obs, rewards, terminated, truncated, infos = env.step(actions)
+        running = ~finished
+        returns += np.where(running, rewards.sum(axis=1, dtype=np.float64), 0.0)
+        length += running
+        removed = np.where(running, _distinct_clears(infos, cols), 0)
+        now = present_targets(env, obs)
+        seen += np.where(running, np.maximum(now - present + removed, 0), 0)
+        cleared += removed
+        present = now
+        done |= terminated | truncated
+        exited |= terminated
+        ended = running & done.all(axis=1)
+        success |= ended & (now == 0) & exited.all(axis=1)
+        finished |= ended
+    env.close()
+    rate = np.where(seen > 0, cleared / np.maximum(seen, 1), 1.0)
+    return [
+        {
+            "episode": e,
+            "layout": int(layout[e]),
+            "return": float(returns[e]),
+            "rescue_rate": float(rate[e]),
+            "success": bool(success[e]),
+            "makespan": int(length[e]),
+        }
+        for e in range(n)
+    ]
+
+
+def random_policy(seed: int) -> Policy:
+    """Uniformly random legal actions (the action masks), from ``default_rng(seed)``."""
+    rng = np.random.default_rng(seed)
+
+    def act(obs: np.ndarray, infos: dict[str, np.ndarray]) -> np.ndarray:
+        mask = infos["action_mask"]
+        return np.asarray((rng.random(mask.shape) * mask).argmax(axis=-1))
+
+    return act
+
+
+@dataclass
+class Outcome:
+    """What a learner hands back: its evaluations and how fast it trained."""
+
+    train_env_steps: int
+    train_seconds: float
+    evals: list[dict[str, Any]] = field(default_factory=list)  # per episode, with ``env_steps``
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def train_env_steps_per_s(self) -> float | None:
+        return self.train_env_steps / self.train_seconds if self.train_seconds > 0 else None
+
+
+class Training:
+    """The bookkeeping of one training run (module docstring). Call :meth:`start` once with
+    the greedy policy, :meth:`advance` after every batch of env-steps, :meth:`maybe_evaluate`
+    between updates and :meth:`finish` at the end."""
+
+    def __init__(
+        self, task: TaskLike, seed: int, budget: int, on_steps: Callable[[int], None] | None = None
+    ) -> None:
+        self.task = task
+        self.seed = seed
+        self.budget = budget
+        self.steps = 0
+        self._on_steps = on_steps
+        self._evals: list[dict[str, Any]] = []
+        self._next_eval = 0
+        self._last_eval = -1
+        self._seconds = 0.0
+        self._since: float | None = None
+
+    @property
+    def done(self) -> bool:
+        return self.steps >= self.budget
+
+    def _evaluate(self, policy: Policy) -> None:
+        if self._since is not None:
+            self._seconds += time.perf_counter() - self._since
+        for record in evaluate(self.task, policy, seed=self.seed + EVAL_SEED_OFFSET):
+            self._evals.append({"env_steps": self.steps, **record})
+        self._last_eval = self.steps
+        while self._next_eval <= self.steps:
+            self._next_eval += self.task.eval_every
+        self._since = time.perf_counter()
+
+    def start(self, policy: Policy) -> None:
+        self._evaluate(policy)
+
+    def advance(self, env_steps: int) -> None:
+        self.steps += env_steps
+        if self._on_steps is not None:
+            self._on_steps(env_steps)
+
+    def maybe_evaluate(self, policy: Policy) -> None:
+        if self.steps >= self._next_eval and not self.done:
+            self._evaluate(policy)
+
+    def finish(self, policy: Policy, **extra: Any) -> Outcome:
+        if self._since is not None:
+            self._seconds += time.perf_counter() - self._since
+            self._since = None
+        if self._last_eval != self.steps:
+            self._evaluate(policy)
+            self._since = None
+        return Outcome(self.steps, self._seconds, self._evals, dict(extra))

@@ -1,0 +1,140 @@
+"""The benchmark's task suite, fixed in code: what each task trains on, for how long, and how
+it is evaluated.
+
+A task is a scenario plus keyword overrides, a training budget in env-steps and an
+evaluation protocol: every ``eval_every`` training env-steps (and once before training and
+once at the end) the greedy policy plays ``eval_episodes`` episodes on the evaluation
+scenario. For a level set (``layout_mode = "per_episode"`` with ``num_layouts``) the agents
+train on the set's own layouts and are evaluated only on held-out layouts from
+``start_layout = 10_000`` on, so nothing is tuned on evaluation layouts.
+
+To add a task (a new map, or ``flood`` once that scenario exists), add one :class:`Task` to
+``TASKS``; the command line, the reports and the tests pick it up from there.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from hadq_env.scenario import Scenario
+from hadq_env.scenarios import MAPS_DIR, resolve
+from hadq_env.vector import RescueVectorEnv
+
+__all__ = ["EVAL_START_LAYOUT", "TASKS", "Task", "team8"]
+
+EVAL_START_LAYOUT = 10_000
+"""Held-out layouts of a level set start here (training uses the set's own layouts)."""
+
+TEAM8_MAP = """\
+HHMM........
+DDSS........
+............
+............
+............
+............
+............
+............
+............
+............
+............
+...........@
+"""
+
+
+def team8() -> Scenario:
+    """Eight agents of four types (two each of ``H``, ``M``, ``D``, ``S``) on a 12 x 12 floor;
+    every episode plays one of 200 layouts (random walls, two victims of each type's own kind
+    and one joint target ``x`` that two agents must visit), so a policy has to generalise."""
+    return Scenario.from_ascii(
+        TEAM8_MAP,
+        name="team8",
+        layout_mode="per_episode",
+        num_layouts=200,
+        random_obstacles=0.12,
+        random_targets={"h": 2, "m": 2, "d": 2, "s": 2, "x": 1},
+        target_kinds={"x": {"clear_by": ("H", "M", "D", "S"), "needs": 2}},
+        max_cycles=150,
+    )
+
+
+@dataclass(frozen=True)
+class Task:
+    """One benchmark task (see the module docstring)."""
+
+    name: str
+    scenario: str | Path | Callable[[], Scenario]
+    """a preset name, a ``.toml`` path, or a function that builds the Scenario"""
+    budget: int
+    """training env-steps of the default run (one env-step: one step of one environment)"""
+    eval_every: int
+    """training env-steps between two evaluations"""
+    eval_episodes: int = 32
+    """greedy episodes per evaluation"""
+    overrides: dict[str, Any] = field(default_factory=dict)
+    """Scenario field overrides, as ``rescue_v0.parallel_env(..., **overrides)`` takes them"""
+    tabular: bool = True
+    """whether the paper's tabular Q-learners (state: the agent's cell) apply: not where the
+    layout changes from episode to episode"""
+
+    def train_scenario(self) -> Scenario:
+        source = self.scenario() if callable(self.scenario) else self.scenario
+        return resolve(source, dict(self.overrides))
+
+    @property
+    def level_set(self) -> bool:
+        scn = self.train_scenario()
+        return scn.layout_mode == "per_episode" and scn.num_layouts is not None
+
+    def eval_scenario(self) -> Scenario:
+        """The training scenario, or for a level set the same set from layout 10 000 on."""
+        scn = self.train_scenario()
+        if scn.layout_mode == "per_episode" and scn.num_layouts is not None:
+            return scn.replace(start_layout=EVAL_START_LAYOUT)
+        return scn
+
+    def make_env(self, num_envs: int, *, seed: int, evaluation: bool = False, obs_mode: str = "grid") -> Any:
+        """A :class:`~hadq_env.vector.RescueVectorEnv` of this task (``evaluation``: on the
+        evaluation scenario), reset with ``seed`` by its first caller."""
+        scn = self.eval_scenario() if evaluation else self.train_scenario()
+        return RescueVectorEnv(scn, num_envs, obs_mode=obs_mode, seed=seed)
+
+    def describe(self) -> dict[str, Any]:
+        """What a saved run records about its task."""
+        scn = self.train_scenario()
+        source = self.scenario
+        return {
+            "name": self.name,
+            "scenario": source.__name__ if callable(source) else str(Path(source).name),
+            "overrides": dict(self.overrides),
+            "budget": self.budget,
+            "eval_every": self.eval_every,
+            "eval_episodes": self.eval_episodes,
+            "eval_start_layout": EVAL_START_LAYOUT if self.level_set else None,
+            "max_cycles": scn.max_cycles,
+            "agents": list(scn.agent_ids),
+        }
+
+
+def _map(name: str) -> Path:
+    return MAPS_DIR / f"{name}.toml"
+
+
+# Budgets: see docs/benchmark.md for how they were chosen (the full default run, every task
+# and algorithm with 5 seeds, fits in 90 minutes on 2 cores).
+TASKS: dict[str, Task] = {
+    t.name: t
+    for t in (
+        Task("experiment2", "experiment2", budget=200_000, eval_every=40_000),
+        Task("corridor", _map("corridor"), budget=100_000, eval_every=20_000),
+        Task("large_three_types", _map("large_three_types"), budget=200_000, eval_every=40_000),
+        Task("level_set", _map("level_set"), budget=100_000, eval_every=20_000, tabular=False),
+        Task("aftershock", _map("aftershock"), budget=50_000, eval_every=10_000),
+        Task("collapsed_building", _map("collapsed_building"), budget=100_000, eval_every=20_000),
+        Task("stretcher", _map("stretcher"), budget=100_000, eval_every=20_000),
+        Task("team8", team8, budget=50_000, eval_every=10_000, tabular=False),
+        # ``flood`` joins here once the scenario exists: Task("flood", _map("flood"), ...).
+    )
+}

@@ -1,0 +1,233 @@
+"""What the four on-policy learners of the benchmark (``ippo``, ``ippo_per_type``, ``mappo``,
+``happo``) share, because it is truly the same in each: the networks' building blocks, the
+masked categorical policy, the rollout on a :class:`~hadq_env.vector.RescueVectorEnv`, GAE,
+the critic's global state and the greedy policy for evaluation.
+
+Rows that carry no decision get no loss. A row ``(t, env, agent)`` is *live* when the agent
+is on the grid (``infos["active"]``) and its environment is not being reset in that step
+(Gymnasium's NEXT_STEP autoreset ignores the actions of an environment whose episode ended
+in the previous step). Every loss is a mean over live rows only. An agent's trajectory ends
+with the transition in which it terminates or truncates, or its environment's episode ends;
+truncation at ``max_cycles`` is treated as an end (no bootstrap, as in cleanrl's PPO).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+
+from baselines.benchmark.evaluation import Policy
+
+__all__ = [
+    "Collector",
+    "Rollout",
+    "gae",
+    "global_state",
+    "greedy_policy",
+    "layer_init",
+    "masked_logits",
+    "mlp",
+    "seed_everything",
+]
+
+
+def seed_everything(seed: int) -> None:
+    """One thread and a fixed torch seed: a run's result depends on its seed only (also in a
+    Ray worker or a process pool; numpy randomness comes from seeded generators)."""
+    torch.set_num_threads(1)
+    torch.manual_seed(seed)
+
+
+def layer_init(layer: nn.Linear, std: float = float(np.sqrt(2)), bias: float = 0.0) -> nn.Linear:
+    """cleanrl's orthogonal initialisation."""
+    nn.init.orthogonal_(layer.weight, std)
+    nn.init.constant_(layer.bias, bias)
+    return layer
+
+
+def mlp(n_in: int, hidden: int, n_out: int, out_std: float) -> nn.Sequential:
+    """Two tanh hidden layers, the output layer scaled by ``out_std`` (0.01 for logits, 1 for
+    values, as in cleanrl)."""
+    return nn.Sequential(
+        layer_init(nn.Linear(n_in, hidden)),
+        nn.Tanh(),
+        layer_init(nn.Linear(hidden, hidden)),
+        nn.Tanh(),
+        layer_init(nn.Linear(hidden, n_out), std=out_std),
+    )
+
+
+def masked_logits(logits: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """Illegal actions get a logit of -1e8: probability 0, and no NaN in the entropy."""
+    return torch.where(mask, logits, torch.full_like(logits, -1e8))
+
+
+def global_state(venv: Any, obs: np.ndarray, active: np.ndarray) -> np.ndarray:
+    """The critic's input ``(num_envs, C_s * rows * cols)``: ``venv.state()`` (each env's
+    ``parallel_env(...).state()``: obstacles, exit, one channel per agent type, one per
+    target kind) when the vector env has it.
+
+    Fallback for a vector env without ``state()``: the same channels rebuilt from the
+    ``grid`` observations ``obs`` (E, N, C, rows, cols): obstacles and exit from any agent's
+    view, each type's agents from the or of every agent's ``agents:<type>`` channel plus each
+    active agent's own ``self`` channel (an agent does not see itself in its type channel),
+    targets from the or of every agent's target channels (an agent off the grid may see
+    nothing in the dynamic world). It differs from ``state()`` only in that rubble is not
+    drawn as an obstacle."""
+    if hasattr(venv, "state"):
+        s = np.asarray(venv.state(), np.float32)
+        return s.reshape(len(s), -1)
+    w = venv.world
+    n_types, n_kinds = len(w.types), len(w.kinds)
+    e = obs.shape[0]
+    agents = obs[:, :, 3 : 3 + n_types].max(axis=1)
+    own = obs[:, :, 2] * active[:, :, None, None]  # (E, N, rows, cols)
+    types = np.asarray(w.agent_type)
+    for t in range(n_types):
+        if (types == t).any():
+            agents[:, t] = np.maximum(agents[:, t], own[:, types == t].max(axis=1))
+    out = np.concatenate(
+        [
+            obs[:, :, 0:2].max(axis=1),
+            agents,
+            obs[:, :, 3 + n_types : 3 + n_types + n_kinds].max(axis=1),
+        ],
+        axis=1,
+    )
+    return out.reshape(e, -1).astype(np.float32, copy=False)
+
+
+@dataclass
+class Rollout:
+    """``T`` lockstep steps of ``E`` environments with ``N`` agents; ``obs`` and ``state``
+    are flat features. ``next_*``: after the last step, for the bootstrap."""
+
+    obs: torch.Tensor  # (T, E, N, D)
+    mask: torch.Tensor  # (T, E, N, A) bool
+    actions: torch.Tensor  # (T, E, N) long
+    logp: torch.Tensor  # (T, E, N)
+    rewards: torch.Tensor  # (T, E, N), scaled
+    live: torch.Tensor  # (T, E, N) bool
+    done: torch.Tensor  # (T, E, N) bool: the agent's trajectory ends with this transition
+    env_done: torch.Tensor  # (T, E) bool: the environment's episode ends with it
+    state: torch.Tensor | None  # (T, E, S) with ``with_state``
+    next_obs: torch.Tensor  # (E, N, D)
+    next_live: torch.Tensor  # (E, N) bool
+    next_state: torch.Tensor | None  # (E, S)
+
+
+PolicyFn = Callable[[torch.Tensor, torch.Tensor], tuple[torch.Tensor, torch.Tensor]]
+"""``(obs (E, N, D), mask (E, N, A)) -> (actions (E, N), log-probabilities (E, N))``."""
+
+
+class Collector:
+    """Steps one training :class:`~hadq_env.vector.RescueVectorEnv` (``grid`` observations)
+    and keeps what crosses rollouts: the last observation and which envs reset next."""
+
+    def __init__(self, env: Any, seed: int, *, with_state: bool = False, reward_scale: float = 1.0) -> None:
+        self.env = env
+        self.with_state = with_state
+        self.reward_scale = reward_scale
+        obs, infos = env.reset(seed=seed)
+        self.n_envs, self.n_agents = obs.shape[:2]
+        self._obs, self._infos = obs, infos
+        self._resetting = np.zeros(self.n_envs, bool)
+        self._done = np.zeros((self.n_envs, self.n_agents), bool)
+
+    def _live(self) -> np.ndarray:
+        return self._infos["active"].astype(bool) & ~self._resetting[:, None]
+
+    def _mask(self) -> np.ndarray:
+        mask = self._infos["action_mask"].astype(bool)
+        mask[..., 0] |= ~mask.any(axis=-1)  # never a row without a legal action
+        return mask
+
+    def _state(self) -> np.ndarray:
+        return global_state(self.env, self._obs, self._infos["active"])
+
+    def features(self) -> torch.Tensor:
+        return torch.from_numpy(self._obs.reshape(self.n_envs, self.n_agents, -1))
+
+    def collect(self, steps: int, policy: PolicyFn) -> Rollout:
+        obs_l, mask_l, act_l, logp_l, rew_l, live_l, done_l, env_done_l, state_l = ([] for _ in range(9))
+        for _ in range(steps):
+            feat = self.features()
+            mask = torch.from_numpy(self._mask())
+            live = self._live()
+            if self.with_state:
+                state_l.append(torch.from_numpy(self._state()))
+            with torch.no_grad():
+                actions, logp = policy(feat, mask)
+            obs, rewards, terminated, truncated, infos = self.env.step(actions.numpy())
+            ended = terminated | truncated
+            self._done |= ended
+            env_end = np.asarray(self._done.all(axis=1))
+            obs_l.append(feat)
+            mask_l.append(mask)
+            act_l.append(actions)
+            logp_l.append(logp)
+            rew_l.append(torch.from_numpy(np.asarray(rewards, np.float32) * self.reward_scale))
+            live_l.append(torch.from_numpy(live))
+            done_l.append(torch.from_numpy(ended | env_end[:, None]))
+            env_done_l.append(torch.from_numpy(env_end))
+            self._done[env_end] = False
+            self._resetting = env_end
+            self._obs, self._infos = obs, infos
+        return Rollout(
+            obs=torch.stack(obs_l),
+            mask=torch.stack(mask_l),
+            actions=torch.stack(act_l),
+            logp=torch.stack(logp_l),
+            rewards=torch.stack(rew_l),
+            live=torch.stack(live_l),
+            done=torch.stack(done_l),
+            env_done=torch.stack(env_done_l),
+            state=torch.stack(state_l) if self.with_state else None,
+            next_obs=self.features(),
+            next_live=torch.from_numpy(self._live()),
+            next_state=torch.from_numpy(self._state()) if self.with_state else None,
+        )
+
+
+def gae(
+    rewards: torch.Tensor,
+    values: torch.Tensor,
+    live: torch.Tensor,
+    done: torch.Tensor,
+    next_value: torch.Tensor,
+    gamma: float,
+    lam: float,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Generalised advantage estimation over time (axis 0) for streams that skip rows that
+    are not live: a stream's next value is that of its next live row (``next_value`` after
+    the rollout, 0 where not live then); ``done`` cuts it. Returns ``(advantages, returns)``,
+    0 on rows that are not live."""
+    adv = torch.zeros_like(rewards)
+    last = torch.zeros_like(next_value)
+    nxt = next_value
+    for t in reversed(range(len(rewards))):
+        keep = 1.0 - done[t].float()
+        delta = rewards[t] + gamma * nxt * keep - values[t]
+        g = delta + gamma * lam * keep * last
+        adv[t] = torch.where(live[t], g, torch.zeros_like(g))
+        last = torch.where(live[t], g, last)
+        nxt = torch.where(live[t], values[t], nxt)
+    return adv, adv + values * live.float()
+
+
+def greedy_policy(logits_fn: Callable[[torch.Tensor], torch.Tensor]) -> Policy:
+    """The evaluation policy: the most probable legal action of ``logits_fn(obs (E, N, D))``."""
+
+    def act(obs: np.ndarray, infos: dict[str, np.ndarray]) -> np.ndarray:
+        feat = torch.from_numpy(obs.reshape(obs.shape[0], obs.shape[1], -1))
+        mask = torch.from_numpy(infos["action_mask"].astype(bool))
+        with torch.no_grad():
+            logits = masked_logits(logits_fn(feat), mask)
+        return logits.argmax(dim=-1).numpy()
+
+    return act
