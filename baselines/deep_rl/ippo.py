@@ -25,9 +25,9 @@ __all__ = ["Config", "train"]
 
 @dataclass
 class Config:
-    num_envs: int = 16
+    num_envs: int = 64
     """environments stepped in lockstep"""
-    num_steps: int = 64
+    num_steps: int = 32
     """lockstep steps per rollout (a rollout: num_envs * num_steps env-steps)"""
     hidden: int = 64
     """width of the two hidden layers of the actor and of the critic"""

@@ -13,7 +13,7 @@ truncation at ``max_cycles`` is treated as an end (no bootstrap, as in cleanrl's
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -26,6 +26,7 @@ from baselines.benchmark.evaluation import Policy
 __all__ = [
     "Collector",
     "Rollout",
+    "TypeNets",
     "gae",
     "global_state",
     "greedy_policy",
@@ -60,6 +61,27 @@ def mlp(n_in: int, hidden: int, n_out: int, out_std: float) -> nn.Sequential:
         nn.Tanh(),
         layer_init(nn.Linear(hidden, n_out), std=out_std),
     )
+
+
+class TypeNets(nn.Module):
+    """One network per agent type: ``forward`` maps ``(..., N, D)`` to ``(..., N, out)``,
+    each agent's rows through its type's network."""
+
+    def __init__(self, agent_type: Sequence[int], make: Callable[[], nn.Module]) -> None:
+        super().__init__()
+        types = torch.as_tensor(list(agent_type))
+        self.n_types = int(types.max()) + 1
+        self.nets = nn.ModuleList(make() for _ in range(self.n_types))
+        self.agents = [torch.nonzero(types == t).flatten() for t in range(self.n_types)]
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        parts = [
+            (idx, net(x[..., idx, :])) for idx, net in zip(self.agents, self.nets, strict=True) if len(idx)
+        ]
+        out = x.new_empty(*x.shape[:-1], parts[0][1].shape[-1])
+        for idx, y in parts:
+            out[..., idx, :] = y
+        return out
 
 
 def masked_logits(logits: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
