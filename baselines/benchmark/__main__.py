@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from baselines.benchmark.algos import ALGOS
-from baselines.benchmark.runner import BACKENDS, Job, execute, load_run, run_path
+from baselines.benchmark.runner import BACKENDS, Job, execute, load_run, missing
 from baselines.benchmark.tasks import TASKS
 
 __all__ = ["jobs_of", "main", "make_parser"]
@@ -108,7 +108,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = make_parser().parse_args(argv)
     start = time.perf_counter()
     jobs = jobs_of(args)
-    todo = [j for j in jobs if args.force or not run_path(args.out, j).exists()]
+    todo = missing(jobs, args.out, args.force)
     print(f"{len(jobs)} runs: {len(jobs) - len(todo)} saved in {args.out}, {len(todo)} to train")
     from tqdm import tqdm
 

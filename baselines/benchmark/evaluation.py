@@ -2,7 +2,7 @@
 
 :func:`evaluate` plays a fixed number of episodes of a policy on the task's evaluation
 scenario, one environment per episode of a :class:`~hadq_env.vector.RescueVectorEnv`, and
-returns one record per episode:
+returns one record per episode (``layout``: the layout it played, -1 for a fixed map):
 
 - ``return``: the reward of every agent summed over the episode;
 - ``rescue_rate``: the fraction of targets removed (targets on the map at the start plus
@@ -89,7 +89,8 @@ def evaluate(
     env = task.make_env(n, seed=seed, evaluation=True)
     obs, infos = env.reset(seed=seed)
     cols = env.world.cols
-    layout = infos["layout"][:, 0].copy()
+    per_episode = env.scenario.layout_mode == "per_episode"
+    layout = infos["layout"][:, 0].copy() if per_episode else np.full(n, -1)
     present = present_targets(env, obs)
     seen = present.copy()
     cleared = np.zeros(n, np.int64)
@@ -152,7 +153,9 @@ class Outcome:
 
     @property
     def train_env_steps_per_s(self) -> float | None:
-        return self.train_env_steps / self.train_seconds if self.train_seconds > 0 else None
+        if self.train_env_steps == 0 or self.train_seconds <= 0:
+            return None
+        return self.train_env_steps / self.train_seconds
 
 
 class Training:

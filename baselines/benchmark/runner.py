@@ -26,7 +26,7 @@ from typing import Any
 from baselines.benchmark.algos import ALGOS
 from baselines.benchmark.tasks import TASKS
 
-__all__ = ["BACKENDS", "Job", "execute", "load_run", "run_job", "run_path", "save_run"]
+__all__ = ["BACKENDS", "Job", "execute", "load_run", "missing", "run_job", "run_path", "save_run"]
 
 BACKENDS = ("local", "ray")
 RECORD_VERSION = 1
@@ -101,6 +101,11 @@ def save_run(out: Path, job: Job, record: dict[str, Any]) -> Path:
     tmp.write_text(json.dumps(record) + "\n")
     os.replace(tmp, path)
     return path
+
+
+def missing(jobs: Sequence[Job], out: Path, force: bool = False) -> list[Job]:
+    """The runs of ``jobs`` to train: those not saved in ``out`` (all of them with ``force``)."""
+    return [j for j in jobs if force or not run_path(out, j).exists()]
 
 
 def load_run(out: Path, job: Job) -> dict[str, Any] | None:

@@ -1,0 +1,183 @@
+"""The benchmark's registry, command line, evaluation and run store, without torch (the deep
+learners train in tests/integration/test_benchmark.py, in their own CI stage)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from baselines.benchmark import ALGOS, TASKS, Task
+from baselines.benchmark.__main__ import jobs_of, make_parser
+from baselines.benchmark.evaluation import Training, evaluate, random_policy
+from baselines.benchmark.runner import Job, execute, load_run, missing, run_path
+from baselines.benchmark.simple import train_tabular_q
+from hadq_env import Scenario, rescue_v0
+
+UP, RIGHT = 0, 3
+# H clears h on its first step and exits on its third; M walks under it and exits last.
+TWO_ROWS = "Hh.@\nM.m.\n"
+
+
+def _task(text: str = TWO_ROWS, **fields: Any) -> Task:
+    return Task(
+        "two_rows",
+        lambda: Scenario.from_ascii(text, max_cycles=10, name="two_rows"),
+        budget=250,
+        eval_every=100,
+        eval_episodes=3,
+        **fields,
+    )
+
+
+def _scripted(m_actions: list[int]) -> Any:
+    """H always right; M plays ``m_actions`` then repeats the last one."""
+    t = [0]
+
+    def act(obs: np.ndarray, infos: dict[str, np.ndarray]) -> np.ndarray:
+        m = m_actions[min(t[0], len(m_actions) - 1)]
+        t[0] += 1
+        return np.tile(np.array([RIGHT, m]), (obs.shape[0], 1))
+
+    return act
+
+
+def _parallel_return(text: str, m_actions: list[int]) -> tuple[float, int]:
+    env = rescue_v0.parallel_env(Scenario.from_ascii(text, max_cycles=10, name="two_rows"))
+    env.reset(seed=0)
+    total, t = 0.0, 0
+    while env.agents:
+        m = m_actions[min(t, len(m_actions) - 1)]
+        _, rewards, _, _, _ = env.step({a: RIGHT if a.startswith("H") else m for a in env.agents})
+        total += sum(rewards.values())
+        t += 1
+    return total, t
+
+
+def test_registry_has_the_suite() -> None:
+    required = {"experiment2", "corridor", "large_three_types", "level_set", "aftershock"}
+    required |= {"collapsed_building", "stretcher", "team8"}
+    assert required <= set(TASKS)
+    assert list(ALGOS) == ["random", "tabular_q", "ippo", "ippo_per_type", "mappo", "happo"]
+    team = TASKS["team8"].train_scenario()
+    assert len(team.agent_ids) == 8
+    assert team.layout_mode == "per_episode"
+    assert len({a.split("_")[0] for a in team.agent_ids}) == 4
+    for task in TASKS.values():
+        assert task.budget > 0
+        assert 0 < task.eval_every <= task.budget
+        assert task.eval_episodes == 32
+
+
+def test_level_sets_are_evaluated_on_held_out_layouts() -> None:
+    task = TASKS["level_set"]
+    assert task.train_scenario().start_layout == 0
+    assert task.eval_scenario().start_layout == 10_000
+    assert not task.tabular
+    records = evaluate(task, random_policy(0), seed=5, episodes=4)
+    assert [r["episode"] for r in records] == [0, 1, 2, 3]
+    assert all(10_000 <= r["layout"] < 10_200 for r in records)
+    fixed = TASKS["corridor"]
+    assert fixed.eval_scenario() == fixed.train_scenario()
+
+
+def test_evaluate_scores_each_episode() -> None:
+    # M walks right under H and up onto the exit after H left: all out, one target of two.
+    task = _task()
+    records = evaluate(task, _scripted([RIGHT, RIGHT, RIGHT, UP]), seed=0)
+    total, length = _parallel_return(TWO_ROWS, [RIGHT, RIGHT, RIGHT, UP])
+    assert length == 4
+    assert [r["return"] for r in records] == [total] * 3
+    assert {r["makespan"] for r in records} == {4}
+    # M passes over m at step 2 and clears it (its own kind): both targets removed.
+    assert {r["rescue_rate"] for r in records} == {1.0}
+    assert {r["success"] for r in records} == {True}
+
+
+def test_evaluate_counts_missed_targets_and_cut_episodes() -> None:
+    text = "Hh.@\nMm..\n"  # M goes up into H's start, then bumps forever: m stays
+    total, length = _parallel_return(text, [UP, UP])
+    assert length == 10
+    records = evaluate(_task(text), _scripted([UP]), seed=0)
+    assert records[0] == {
+        "episode": 0,
+        "layout": -1,
+        "return": total,
+        "rescue_rate": 0.5,
+        "success": False,
+        "makespan": 10,
+    }
+
+
+def test_training_evaluates_on_its_schedule_and_times_training_only() -> None:
+    task = _task()
+    training = Training(task, seed=0, budget=250)
+    policy = random_policy(0)
+    training.start(policy)
+    while not training.done:
+        training.advance(64)
+        training.maybe_evaluate(policy)
+    outcome = training.finish(policy)
+    assert sorted({e["env_steps"] for e in outcome.evals}) == [0, 128, 256]
+    assert len(outcome.evals) == 3 * task.eval_episodes
+    assert outcome.train_env_steps == 256
+    assert outcome.train_seconds >= 0.0
+
+
+def test_tabular_q_trains_within_its_budget() -> None:
+    outcome = train_tabular_q(TASKS["corridor"], 0, 1000)
+    steps = sorted({e["env_steps"] for e in outcome.evals})
+    assert steps[0] == 0
+    assert len(steps) == 2
+    assert 0 < outcome.train_env_steps <= 1000
+    assert outcome.extra["config"]["episodes"] == 1000 // 50
+
+
+def test_command_line_names_are_checked(capsys: pytest.CaptureFixture[str]) -> None:
+    args = make_parser().parse_args([])
+    assert args.tasks == list(TASKS)
+    assert args.algos == list(ALGOS)
+    assert (args.seeds, args.out, args.backend, args.jobs) == (5, Path("results/benchmark"), "local", 2)
+    with pytest.raises(SystemExit):
+        make_parser().parse_args(["--tasks", "corridor,flooded"])
+    assert "unknown task 'flooded'" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        make_parser().parse_args(["--algos", "ippo,qmix"])
+    assert "unknown algorithm 'qmix'" in capsys.readouterr().err
+
+
+def test_jobs_skip_tabular_q_where_no_tabular_state_applies() -> None:
+    args = make_parser().parse_args(
+        ["--tasks", "level_set,corridor", "--algos", "tabular_q,random", "--seeds", "2", "--steps", "500"]
+    )
+    jobs = jobs_of(args)
+    assert [(j.task, j.algo, j.seed, j.budget) for j in jobs] == [
+        ("level_set", "random", 0, 0),
+        ("level_set", "random", 1, 0),
+        ("corridor", "tabular_q", 0, 500),
+        ("corridor", "tabular_q", 1, 500),
+        ("corridor", "random", 0, 0),
+        ("corridor", "random", 1, 0),
+    ]
+
+
+def test_runs_are_saved_once_and_skipped_after(tmp_path: Path) -> None:
+    jobs = [Job("corridor", "random", 0, 0), Job("corridor", "tabular_q", 1, 500)]
+    assert missing(jobs, tmp_path) == jobs
+    steps: list[int] = []
+    execute(jobs, tmp_path, n_workers=1, on_steps=steps.append)
+    assert missing(jobs, tmp_path) == []
+    assert missing(jobs, tmp_path, force=True) == jobs
+    assert run_path(tmp_path, jobs[1]) == tmp_path / "runs/corridor/tabular_q/500/seed1.json"
+    record = load_run(tmp_path, jobs[1])
+    assert record is not None
+    assert sum(steps) == record["train_env_steps"]
+    assert record["task"]["name"] == "corridor"
+    assert (record["algo"], record["seed"], record["budget"]) == ("tabular_q", 1, 500)
+    for key in ("config", "versions", "git_commit", "machine", "train_env_steps_per_s", "evals"):
+        assert key in record
+    assert json.loads(run_path(tmp_path, jobs[0]).read_text())["train_env_steps_per_s"] is None
+    assert not list(tmp_path.rglob("*.tmp"))
