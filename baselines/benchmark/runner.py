@@ -209,7 +209,7 @@ def _execute_ray(
         runtime_env = {"py_modules": _code_to_ship()}
         try:
             ray.init(address="auto", runtime_env=runtime_env, log_to_driver=False)
-        except ConnectionError:
+        except (ConnectionError, RuntimeError):  # no cluster running: a local instance
             ray.init(
                 num_cpus=n_workers, include_dashboard=False, runtime_env=runtime_env, log_to_driver=False
             )

@@ -1,0 +1,116 @@
+"""The benchmark end to end (``.ci/stages/40-benchmark``, its own venv with the
+``[benchmark]`` extra): every algorithm trains on the corridor for a tiny budget, and the
+outputs are checked exactly; a second call trains nothing."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("torch")
+pytest.importorskip("rliable")
+
+from baselines.benchmark import ALGOS, TASKS
+from baselines.benchmark.__main__ import main
+from baselines.benchmark.runner import Job, load_run, run_job
+from baselines.deep_rl.onpolicy import global_state
+from hadq_env import rescue_v0
+from hadq_env.vector import RescueVectorEnv
+
+pytestmark = pytest.mark.integration
+
+STEPS = 2048  # one rollout of the deep learners (64 envs x 32 steps)
+EPISODE_KEYS = {"task", "algo", "seed", "env_steps", "episode", "layout", "return", "rescue_rate"}
+EPISODE_KEYS |= {"success", "makespan"}
+
+
+@pytest.fixture(scope="module")
+def bench(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("bench")
+    argv = ["--tasks", "corridor", "--algos", ",".join(ALGOS), "--seeds", "2", "--steps", str(STEPS)]
+    assert main([*argv, "--out", str(out), "--jobs", "2", "--no-progress"]) == 0
+    return out
+
+
+def test_every_run_is_saved(bench: Path) -> None:
+    files = sorted(p.relative_to(bench / "runs").as_posix() for p in (bench / "runs").rglob("*.json"))
+    expected = [f"corridor/{a}/{0 if a == 'random' else STEPS}/seed{s}.json" for a in ALGOS for s in (0, 1)]
+    assert files == sorted(expected)
+    for algo in ("ippo", "ippo_per_type", "mappo", "happo"):
+        record = load_run(bench, Job("corridor", algo, 0, STEPS))
+        assert record is not None
+        assert record["train_env_steps"] == STEPS
+        assert record["train_env_steps_per_s"] > 0
+        assert record["config"]["num_envs"] == 64
+        assert record["versions"]["torch"].startswith("2.")
+        assert sorted({e["env_steps"] for e in record["evals"]}) == [0, STEPS]
+
+
+def test_episodes_are_json_lines(bench: Path) -> None:
+    lines = (bench / "episodes.jsonl").read_text().splitlines()
+    rows = [json.loads(line) for line in lines]
+    assert all(set(r) == EPISODE_KEYS for r in rows)
+    per_run = {"random": 1, "tabular_q": 2, "ippo": 2, "ippo_per_type": 2, "mappo": 2, "happo": 2}
+    episodes = TASKS["corridor"].eval_episodes
+    assert len(rows) == 2 * episodes * sum(per_run.values())
+    for row in rows:
+        assert 0.0 <= row["rescue_rate"] <= 1.0
+        assert 1 <= row["makespan"] <= 50
+
+
+def test_summary_report_and_curves(bench: Path) -> None:
+    summary = json.loads((bench / "summary.json").read_text())
+    assert sorted(r["algo"] for r in summary) == sorted(ALGOS)
+    for row in summary:
+        assert row["seeds"] == [0, 1]
+        for metric in ("return", "rescue_rate", "success_rate", "makespan"):
+            assert row[metric]["low"] <= row[metric]["iqm"] <= row[metric]["high"]
+    assert {r["vs_random"] for r in summary if r["algo"] == "random"} == {"reference"}
+    report = (bench / "report.md").read_text()
+    for algo in ALGOS:
+        assert f"\n| {algo} | 2 |" in report
+    assert (bench / "curves" / "corridor.png").stat().st_size > 1000
+
+
+def test_a_second_call_trains_nothing(bench: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    stamps = {p: p.stat().st_mtime_ns for p in (bench / "runs").rglob("*.json")}
+    argv = ["--tasks", "corridor", "--algos", ",".join(ALGOS), "--seeds", "2", "--steps", str(STEPS)]
+    assert main([*argv, "--out", str(bench), "--no-progress"]) == 0
+    assert "12 runs: 12 saved" in capsys.readouterr().out
+    assert {p: p.stat().st_mtime_ns for p in (bench / "runs").rglob("*.json")} == stamps
+
+
+def test_a_run_depends_only_on_its_seed(bench: Path) -> None:
+    # Trained here in this process; saved above by a worker process.
+    for algo in ("ippo", "happo"):
+        job = Job("corridor", algo, 1, STEPS)
+        saved = load_run(bench, job)
+        assert saved is not None
+        assert run_job(job)["evals"] == saved["evals"]
+
+
+def test_ray_backend_gives_the_local_results(bench: Path, tmp_path: Path) -> None:
+    pytest.importorskip("ray")
+    argv = ["--tasks", "corridor", "--algos", "random,ippo", "--seeds", "1", "--steps", str(STEPS)]
+    assert main([*argv, "--out", str(tmp_path), "--jobs", "2", "--backend", "ray", "--no-progress"]) == 0
+    for job in (Job("corridor", "random", 0, 0), Job("corridor", "ippo", 0, STEPS)):
+        ray_run, local = load_run(tmp_path, job), load_run(bench, job)
+        assert ray_run is not None
+        assert local is not None
+        assert ray_run["evals"] == local["evals"]
+
+
+def test_global_state_fallback_matches_the_env_state() -> None:
+    scn = TASKS["corridor"].train_scenario()
+    venv = RescueVectorEnv(scn, 2, obs_mode="grid", seed=0)
+    obs, infos = venv.reset(seed=0)
+    env = rescue_v0.parallel_env(scn, obs_mode="grid")
+    env.reset(seed=0)
+    expected = np.asarray(env.state(), np.float32).reshape(-1)
+    state = global_state(venv, obs, infos["active"])
+    assert state.shape == (2, expected.size)
+    np.testing.assert_array_equal(state[0], expected)
+    np.testing.assert_array_equal(state[1], expected)
