@@ -163,7 +163,8 @@ def write_outputs(out: Path, runs: Sequence[dict[str, Any]], call: dict[str, Any
         "",
         f"Command: `{call.get('command', 'python -m baselines.benchmark')}`  ",
         f"Wall time of this call: {call.get('wall_time_s', 0.0):.0f} s "
-        f"({call.get('trained', 0)} runs trained, {call.get('reused', 0)} reused)  ",
+        f"({call.get('trained', 0)} runs trained, {call.get('reused', 0)} reused); "
+        f"the runs' own wall time summed: {sum(r['wall_time_s'] for r in runs):.0f} s  ",
         f"Commit(s): {', '.join(commits)}  ",
         "Versions: " + ", ".join(f"{k} {v}" for k, v in first["versions"].items()) + "  ",
         "Machine: " + ", ".join(f"{k} {v}" for k, v in first["machine"].items()),
