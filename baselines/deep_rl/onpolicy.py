@@ -102,7 +102,7 @@ def global_state(venv: Any, obs: np.ndarray, active: np.ndarray) -> np.ndarray:
     nothing in the dynamic world). It differs from ``state()`` only in that rubble is not
     drawn as an obstacle."""
     if hasattr(venv, "state"):
-        s = np.asarray(venv.state(), np.float32)
+        s = np.array(venv.state(), np.float32)  # a copy: the rollout keeps it
         return s.reshape(len(s), -1)
     w = venv.world
     n_types, n_kinds = len(w.types), len(w.kinds)
@@ -173,7 +173,9 @@ class Collector:
         return global_state(self.env, self._obs, self._infos["active"])
 
     def features(self) -> torch.Tensor:
-        return torch.from_numpy(self._obs.reshape(self.n_envs, self.n_agents, -1))
+        """The observations as flat features, copied (the rollout keeps them, and nothing
+        promises that the env does not reuse its arrays)."""
+        return torch.tensor(self._obs.reshape(self.n_envs, self.n_agents, -1), dtype=torch.float32)
 
     def collect(self, steps: int, policy: PolicyFn) -> Rollout:
         obs_l, mask_l, act_l, logp_l, rew_l, live_l, done_l, env_done_l, state_l = ([] for _ in range(9))
