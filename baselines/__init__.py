@@ -5,6 +5,9 @@
   three and writes the report.
 - ``python -m baselines.sb3_ppo`` / ``rllib_ppo`` / ``torchrl_ippo``: deep-RL training with
   Stable-Baselines3, Ray RLlib and TorchRL.
+- ``python -m baselines.benchmark``: deep MARL reference results (IPPO, per-type IPPO,
+  MAPPO, HAPPO beside random and tabular Q-learners) on a fixed task suite
+  (:mod:`baselines.benchmark`).
 
 Behind them are two packages. :mod:`baselines.paper` is the experiment pipeline: the learners
 (``qlearning``, ``vector_qlearning``), how runs are executed (``backends``, ``ray_backend``),

@@ -6,4 +6,9 @@ share is here too: the env they build from their flags (:mod:`.env`) and how a r
 learned policy against random ones written to ``results.json`` (:mod:`.training_report`). The
 command line comes from :mod:`baselines.cli`. Torch and the RL libraries are imported inside
 the functions that need them, so every module here imports without them.
+
+The benchmark's own PyTorch learners (``python -m baselines.benchmark``, docs/benchmark.md)
+are here too, one file each: :mod:`.ippo`, :mod:`.ippo_per_type`, :mod:`.mappo` and
+:mod:`.happo`, with what they share in :mod:`.onpolicy`. They import torch at the top; the
+benchmark's registry imports them only when a run needs them.
 """

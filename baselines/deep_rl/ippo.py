@@ -11,7 +11,6 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
-from typing import Any
 
 import numpy as np
 import torch
@@ -137,8 +136,4 @@ def train(
                 optimizer.step()
         training.maybe_evaluate(greedy)
     env.close()
-    return training.finish(greedy, config=config_dict(config))
-
-
-def config_dict(config: Config) -> dict[str, Any]:
-    return asdict(config)
+    return training.finish(greedy, config=asdict(config))
