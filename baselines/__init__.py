@@ -7,6 +7,9 @@
   ``python -m baselines.all`` runs the reproduction and every study.
 - ``python -m baselines.sb3_ppo`` / ``rllib_ppo`` / ``torchrl_ippo``: deep-RL training with
   Stable-Baselines3, Ray RLlib and TorchRL.
+- ``python -m baselines.benchmark``: deep MARL reference results (IPPO, per-type IPPO,
+  MAPPO, HAPPO beside random and tabular Q-learners) on a fixed task suite
+  (:mod:`baselines.benchmark`).
 
 Behind them are four packages. :mod:`baselines.tabular` holds the tabular learners and the one
 run machinery (backends, process pool, store, statistics, command flow, CSV and provenance)
