@@ -44,7 +44,7 @@ class Algo:
         if hasattr(module, "Config"):
             return dataclasses.asdict(module.Config())
         if self.tabular:
-            from baselines.paper.runs import QConfig
+            from baselines.tabular.runs import QConfig
 
             return QConfig().to_dict()
         return {}

@@ -67,7 +67,7 @@ def machine() -> dict[str, Any]:
 def run_job(job: Job, progress: Any = None) -> dict[str, Any]:
     """Train and evaluate one run; the record a run file holds. ``progress``: a queue that
     receives the number of training env-steps of every batch (the progress bar)."""
-    from baselines.paper.store import git_commit
+    from baselines.tabular.store import git_commit
 
     task, algo = TASKS[job.task], ALGOS[job.algo]
     on_steps: Callable[[int], None] | None = None

@@ -1,7 +1,7 @@
 """The two reference points beside the deep learners: ``random`` (uniformly random legal
 actions, no training) and ``tabular_q`` (the paper's independent tabular Q-learners).
 
-``tabular_q`` trains :func:`baselines.paper.vector_qlearning.train_batch` (one run, the
+``tabular_q`` trains :func:`baselines.tabular.vector_qlearning.train_batch` (one run, the
 paper's hyper-parameters, state: the agent's cell) for ``budget // max_cycles`` episodes,
 so at most the budget in env-steps (the steps it used are stored), then evaluates the
 greedy tables once: the learner hands back its tables only at the end, so its learning
@@ -47,8 +47,8 @@ def train_tabular_q(
     task: Any, seed: int, budget: int, config: Any = None, on_steps: Callable[[int], None] | None = None
 ) -> Outcome:
     # The paper's learner, imported by its public module name (not copied).
-    from baselines.paper.runs import QConfig
-    from baselines.paper.vector_qlearning import train_batch
+    from baselines.tabular.runs import QConfig
+    from baselines.tabular.vector_qlearning import train_batch
 
     qconfig = config or QConfig()
     scn = task.train_scenario()
