@@ -233,5 +233,5 @@ def test_main_plays_flood_with_terrain_and_hidden_victims(capsys):
     _, rewards, _, _, infos = env.step({"G_0": 1, "D_0": 1, "G_1": 0, "B_0": 0})
     assert infos["B_0"]["event"] is Event.MOVE
     total = rewards["G_0"]
-    expected = f"flood: 1 steps, returns G_0 {total:+g}, D_0 {total:+g}, G_1 {total:+g}, B_0 {total:+g}\n"
+    expected = f"flood: 1 step, returns G_0 {total:+g}, D_0 {total:+g}, G_1 {total:+g}, B_0 {total:+g}\n"
     assert capsys.readouterr().out == expected
