@@ -20,7 +20,7 @@ checkout with the ``[record]`` extra:
   16 px of white between them.
 
 The still pictures are palette PNGs (the renderer's few colours, exactly). All are
-deterministic: running the command again gives the same pixels, and ``tests/test_docs.py``
+deterministic: running the command again gives the same pixels, and ``tests/project/test_docs.py``
 checks that every file is what this script draws.
 """
 

@@ -1,5 +1,5 @@
 """RescueVectorEnv on the dynamic world: an exact case, and the strategy of random dynamic
-scenarios that tests/test_vector_differential.py runs against the ParallelEnv.
+scenarios that tests/vector/test_vector_differential.py runs against the ParallelEnv.
 
 Random scenarios (those of the static strategy) get random world events (spawn, debris,
 open, join, leave; at a step or at a rate, on fixed or random cells), kinds made ordered,
@@ -9,75 +9,15 @@ an unlimited one, with random targets and obstacles.
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from test_vector import scenario_batches
+from strategies import scenario_batches
 
-from hadq_env import Event, Scenario, TargetKind, rescue_v0
+from hadq_env import Event, Scenario, rescue_v0
 from hadq_env.scenarios import MAPS_DIR
 from hadq_env.vector import RescueVectorEnv
-
-EVENT_KINDS = ("spawn", "debris", "open", "join", "leave")
-
-
-@st.composite
-def dynamic_scenarios(draw: st.DrawFn) -> Scenario:
-    base = draw(scenario_batches())[0][0]
-    rows, cols = base.parsed.rows, base.parsed.cols
-    types = sorted(set(base.parsed.agent_types))
-    events: list[dict[str, Any]] = []
-    for _ in range(draw(st.integers(0, 4))):
-        kind = draw(st.sampled_from(EVENT_KINDS if base.kinds else EVENT_KINDS[1:]))
-        ev: dict[str, Any] = {"kind": kind}
-        if draw(st.booleans()):
-            ev["at"] = draw(st.integers(0, base.max_cycles))
-        else:
-            ev["rate"] = draw(st.sampled_from([0.25, 0.5, 1.0]))
-            ev["count"] = draw(st.integers(1, 3))
-            if draw(st.booleans()):
-                ev["until"] = draw(st.integers(1, base.max_cycles))
-        if kind in ("spawn", "debris", "open", "join") and draw(st.booleans()):
-            ev["cell"] = [draw(st.integers(0, rows - 1)), draw(st.integers(0, cols - 1))]
-        if kind == "spawn":
-            ev["target"] = draw(st.sampled_from(sorted(base.kinds)))
-        elif kind == "join":
-            ev["agent_type"] = draw(st.sampled_from(types))
-        elif kind == "leave":
-            ev["agent"] = draw(st.sampled_from([*base.agent_ids, *types]))
-        events.append(ev)
-    fields: dict[str, Any] = {"events": tuple(events)}
-    if draw(st.booleans()):
-        fields["layout_mode"] = "per_episode"
-        fields["num_layouts"] = draw(st.sampled_from([None, 1, 3]))
-        fields["random_obstacles"] = draw(st.sampled_from([0.0, 0.1, 0.25]))
-        fields["random_targets"] = {k: draw(st.integers(0, 2)) for k in base.random_targets}
-    special = {}  # some kinds made ordered, timed or rubble
-    for k, spec in base.target_kinds.items():
-        if draw(st.booleans()):
-            order: tuple[str, ...] = ()
-            if draw(st.booleans()):
-                pick = st.sampled_from(spec.clear_by)
-                order = tuple(draw(st.lists(pick, min_size=spec.needs, max_size=spec.needs)))
-            within = draw(st.sampled_from([None, 1, 3]))
-            blocking = draw(st.booleans())
-            if order or within is not None or blocking:
-                special[k] = TargetKind(
-                    spec.clear_by, spec.needs, order=order, within=within, blocking=blocking
-                )
-    if special:
-        fields["target_kinds"] = {**base.target_kinds, **special}
-    assume(events or "layout_mode" in fields or special)  # static worlds take the vectorised path
-    try:
-        scn = base.replace(**fields)
-        scn.parsed  # noqa: B018 - builds (and checks) the representative layout
-    except ValueError:
-        assume(False)  # e.g. a join on a wall, more random targets than cells
-    return scn
-
 
 AFTERSHOCK = """
 H.#..

@@ -19,8 +19,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
-from test_vector import scenario_batches
-from test_vector_dynamic import dynamic_scenarios
+from strategies import dynamic_scenarios, scenario_batches
 
 from hadq_env import Event, Scenario, rescue_v0
 from hadq_env.scenarios import MAPS_DIR

@@ -260,7 +260,7 @@ def test_budget_options_are_checked(capsys: pytest.CaptureFixture[str]) -> None:
 
 
 def test_the_experiments_page_states_the_recipe_and_conditions_of_the_code() -> None:
-    text = (Path(__file__).resolve().parent.parent / "docs" / "experiments.md").read_text()
+    text = (Path(__file__).resolve().parents[2] / "docs" / "experiments.md").read_text()
     r = scale.RECIPE
     assert f"rows = ceil(sqrt({r.cells_per_agent} N)), cols = rows + 2" in text
     assert f"| own victims | {r.targets_per_agent} per agent" in text

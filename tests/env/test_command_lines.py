@@ -16,7 +16,7 @@ from gymnasium.error import DependencyNotInstalled
 from hadq_env import Scenario, integrations, rescue_v0
 from hadq_env.record import record_episode
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def run(module: str, *args: str, block: tuple[str, ...] = ()) -> subprocess.CompletedProcess[str]:

@@ -28,7 +28,7 @@ from baselines.tabular.vector_qlearning import VECTOR
 from hadq_env import Event, Scenario
 from hadq_env.core import World, reset, step
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 
 # ---------------------------------------------------------------- the learner vs value iteration
 
