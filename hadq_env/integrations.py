@@ -278,20 +278,13 @@ def torchrl_vector_env(
     Ended environments reset through TorchRL's partial ``"_reset"`` as usual; the vector env
     has already reset them in the step that ended them (``step_agent_major(...,
     reset_ended=True)``), so the step returns the final observation and ``_reset`` the
-    first one of the next episode. Scenarios of the dynamic world (world events,
-    per-episode layouts, ordered, timed or blocking kinds) are refused: their masks depend
-    on the episode's state, which that step does not return (use :func:`torchrl_env`)."""
+    first one of the next episode. The masks are the vector env's own
+    (:meth:`~hadq_env.vector.RescueVectorEnv.action_masks`), so every world the batched engine
+    steps works here, the dynamic one included; an agent not yet joined counts as in its
+    episode (its mask allows one action) until it leaves."""
     return _torchrl_vector_env_class()(
         scenario, num_envs, obs_mode=obs_mode, seed=seed, device=device, overrides=overrides
     )
-
-
-def _mask_by_cell_only(scn: Any) -> bool:
-    """Whether an agent's action mask is a function of its cell alone: no world events
-    (debris, openings, joins), one fixed layout, no rubble; the batch is then stepped by
-    numpy, with done agents keeping their last cell in every observation mode."""
-    special = any(k.order or k.within is not None or k.blocking for k in scn.target_kinds.values())
-    return not scn.events and scn.layout_mode == "fixed" and not special
 
 
 @functools.cache
@@ -303,7 +296,6 @@ def _torchrl_vector_env_class() -> type:
     from torchrl.data import Bounded, Categorical, Composite, Unbounded
     from torchrl.envs import EnvBase
 
-    from hadq_env.observations import grid_channels
     from hadq_env.vector import RescueVectorEnv
 
     class RescueTorchRLVectorEnv(EnvBase):
@@ -320,13 +312,6 @@ def _torchrl_vector_env_class() -> type:
             overrides: dict[str, Any],
         ) -> None:
             venv = RescueVectorEnv(scenario, num_envs, obs_mode=obs_mode, seed=seed, **overrides)
-            refused = [s.name for s in venv.scenarios if not _mask_by_cell_only(s)]
-            if refused:
-                raise ValueError(
-                    f"torchrl_vector_env: scenario {refused[0]!r} is of the dynamic world (world events, "
-                    "per-episode layouts or ordered, timed or blocking kinds), whose action masks depend "
-                    "on the episode's state; use torchrl_env(rescue_v0.parallel_env(...)) for it"
-                )
             super().__init__(device=device, batch_size=torch.Size([venv.num_envs]))
             self.venv = venv
             self.num_envs = e = venv.num_envs
@@ -337,9 +322,6 @@ def _torchrl_vector_env_class() -> type:
                 self.group_map.setdefault(agent_type(agent), []).append(agent)
             index = {a: i for i, a in enumerate(venv.possible_agents)}
             self._rows = {g: np.array([index[a] for a in agents]) for g, agents in self.group_map.items()}
-            w = venv.world
-            self._cell_masks = np.array([w.action_mask(c) for c in range(w.n_cells)], bool)
-            self._self_channel = grid_channels(w).index("self")
             n, a = venv.n_agents, venv.n_actions
             self._terminated = np.zeros((n, e), bool)  # per agent, since its env's last reset
             self._truncated = np.zeros((n, e), bool)
@@ -449,22 +431,12 @@ def _torchrl_vector_env_class() -> type:
             mask = np.logical_or.reduce(masks)
             return None if mask.all() else mask
 
-        def _positions(self, obs: np.ndarray) -> np.ndarray:
-            """Each agent's cell ``(n_agents, num_envs)``, read from its observation."""
-            n_cells = self.venv.n_cells
-            if self.obs_mode == "position":
-                return obs
-            if self.obs_mode == "position_targets":
-                return obs % n_cells
-            own = obs.reshape(*obs.shape[:2], -1, n_cells)[:, :, self._self_channel]
-            return own.argmax(-1)
-
         def _pack(self, obs: np.ndarray, rewards: np.ndarray | None) -> TensorDictBase:
             """A TensorDict of agent-major ``obs`` (and ``rewards``, after a step) with the
             current done flags, split by group into ``[num_envs, n_agents_of_group, ...]``."""
             e = self.num_envs
             device = self.device
-            action_mask = self._cell_masks[self._positions(obs)]  # (n, e, actions)
+            action_mask = np.swapaxes(self.venv.action_masks(), 0, 1).astype(bool)  # (n, e, actions)
             term, trunc = self._terminated, self._truncated
             done = term | trunc
             data: dict[str, Any] = {}

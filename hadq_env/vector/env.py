@@ -253,15 +253,20 @@ class RescueVectorEnv:
             return observe.position_targets(b)
         return np.swapaxes(self._observe(), 0, 1)
 
-    def _infos(self) -> dict[str, np.ndarray]:
+    def action_masks(self) -> np.ndarray:
+        """``(num_envs, n_agents, n_actions)`` int8: the action masks of the current state, as
+        the infos of the last ``reset`` or ``step`` hold them (after ``step_agent_major(...,
+        reset_ended=True)``, which returns no infos, the masks of the state it left, the reset
+        state of the environments it reset)."""
+        return self._masks(self._show())
+
+    def _masks(self, show: np.ndarray | None) -> np.ndarray:
         b = self._batch
-        show = self._show()
         pos = _env_major(b.pos)
         e, n = pos.shape
         if self._tables.has_rubble and _any(b.cell_rubble):  # masks per type next to rubble
-            mask = observe.action_masks(b, show if show is not None else np.ones_like(b.on_grid))
-            show = None
-        elif self._tables.per_env_obstacles:  # each env's own masks per cell
+            return observe.action_masks(b, show if show is not None else np.ones_like(b.on_grid))
+        if self._tables.per_env_obstacles:  # each env's own masks per cell
             at = pos + self._env_cells
             mask = b.cell_mask.take(at).view(np.int8).reshape(e, n, 8)[:, :, : self.n_actions]
         elif self._cell_mask is not None:
@@ -273,10 +278,16 @@ class RescueVectorEnv:
             inactive = np.zeros(self.n_actions, np.int8)
             inactive[b.inactive_action] = 1
             mask[~show.T] = inactive
+        return mask
+
+    def _infos(self) -> dict[str, np.ndarray]:
+        b = self._batch
+        pos = _env_major(b.pos)
+        n = pos.shape[1]
         return {
-            "position": self._cell_rc.take(pos).view(np.int64).reshape(e, n, 2),
+            "position": self._cell_rc.take(pos).view(np.int64).reshape(*pos.shape, 2),
             "event": _env_major(b.events),
-            "action_mask": mask,
+            "action_mask": self._masks(self._show()),
             "active": _env_major(b.on_grid).view(np.int8),
             "layout": np.repeat(b.layout[:, None], n, axis=1),
             "discovered": b.no_discoveries,

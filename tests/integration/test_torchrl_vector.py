@@ -187,9 +187,31 @@ def test_partial_reset_of_a_running_env_is_refused():
         env.reset(td)
 
 
-def test_dynamic_world_is_refused():
-    with pytest.raises(ValueError, match=r"scenario 'aftershock' is of the dynamic world"):
-        torchrl_vector_env(scenarios.MAPS_DIR / "aftershock.toml", 2)
+def test_the_dynamic_world_runs_with_the_vector_envs_masks():
+    """The aftershock map (debris, spawns, a joiner, a recall): the specs hold, and after every
+    step the masks are those of the vector env's state, legal moves only."""
+    import torch
+    from tensordict import TensorDict
+    from torchrl.envs.utils import check_env_specs
+
+    env = torchrl_vector_env(scenarios.MAPS_DIR / "aftershock.toml", 3, seed=1, max_cycles=20)
+    check_env_specs(env)
+    rows = {g: [env.venv.possible_agents.index(a) for a in agents] for g, agents in env.group_map.items()}
+    td = env.reset()
+    rng = np.random.default_rng(0)
+    for _ in range(45):
+        masks = env.venv.action_masks().astype(bool)
+        for g, r in rows.items():
+            assert td[g, "action_mask"].numpy().tolist() == masks[:, r].tolist()
+        actions = np.array([[rng.choice(np.flatnonzero(m)) for m in env_masks] for env_masks in masks])
+        td_in = TensorDict(
+            {
+                g: TensorDict({"action": torch.from_numpy(actions[:, r])}, [3, len(r)])
+                for g, r in rows.items()
+            },
+            [3],
+        )
+        _, td = env.step_and_maybe_reset(td_in)
 
 
 def test_set_seed_reaches_the_vector_env():
