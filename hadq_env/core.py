@@ -1220,8 +1220,8 @@ def cut_cells(world: World, obstacle: Any, sources: Sequence[int], wanted: set[i
     subtree of a child ``v`` with ``low[v] >= disc[c]`` is a piece of its own and the rest of
     the piece stays together. ``c`` is a cut cell if one of the pieces left holds a source
     but not every wanted cell of the piece, or no cell next to the exit while it had one.
-    A source standing on the exit (a joiner that entered there) walks from it: its search
-    is its own (:func:`_cut_cells_from`)."""
+    A source standing on the exit (a joiner that entered there) walks out of it but never
+    back through it: its search is its own."""
     rows, cols, exit_cell = world.rows, world.cols, world.exit_cell
     through_exit = world.scenario.exit_requires_clear
     n_cells = rows * cols
@@ -1245,90 +1245,52 @@ def cut_cells(world: World, obstacle: Any, sources: Sequence[int], wanted: set[i
     else:
         for cell in neighbours[exit_cell]:
             near_exit[cell] = 1
-    disc = [-1] * n_cells
-    low = [0] * n_cells
-    n_src, n_want, n_near = is_source.copy(), is_wanted.copy(), near_exit.copy()  # per subtree
-    cut_off: dict[int, list[int]] = {}  # cell -> the children whose subtrees it cuts off
     cut: set[int] = set()
-    order = 0
+    disc = [-1] * n_cells
     for root in sources:
-        if not walkable[root] or disc[root] >= 0:
-            continue
-        piece = [root]
-        disc[root] = low[root] = order
-        order += 1
-        stack = [(root, -1, iter(neighbours[root]))]
-        while stack:
-            cell, parent, todo = stack[-1]
-            child = next(todo, -1)
-            if child >= 0:
-                if not walkable[child]:
-                    continue
-                if disc[child] < 0:
-                    disc[child] = low[child] = order
-                    order += 1
-                    piece.append(child)
-                    stack.append((child, cell, iter(neighbours[child])))
-                elif child != parent and disc[child] < low[cell]:
-                    low[cell] = disc[child]
-                continue
-            stack.pop()
-            if parent >= 0:
-                if low[cell] < low[parent]:
-                    low[parent] = low[cell]
-                if low[cell] >= disc[parent]:
-                    cut_off.setdefault(parent, []).append(cell)
-                n_src[parent] += n_src[cell]
-                n_want[parent] += n_want[cell]
-                n_near[parent] += n_near[cell]
-        total_want, total_near, total_src = n_want[root], n_near[root], n_src[root]
-        for c in piece:
-            children = cut_off.get(c)
-            if children is None:  # the piece stays whole without ``c``: only ``c`` itself is lost
-                if total_src - is_source[c] and (is_wanted[c] or (total_near and total_near == near_exit[c])):
-                    cut.add(c)
-                continue
-            pieces = [(n_src[v], n_want[v], n_near[v]) for v in children]
-            pieces.append(
-                (
-                    total_src - is_source[c] - sum(p[0] for p in pieces),
-                    total_want - is_wanted[c] - sum(p[1] for p in pieces),
-                    total_near - near_exit[c] - sum(p[2] for p in pieces),
-                )
-            )
-            if any(src and (want < total_want or (total_near and not near)) for src, want, near in pieces):
-                cut.add(c)
-    for src in on_exit:
-        cut |= _cut_cells_from(world, obstacle, src, is_wanted, near_exit)
+        if walkable[root] and disc[root] < 0:
+            cut |= _cuts_of_piece(root, walkable, neighbours, disc, is_source, is_wanted, near_exit)
+    for root in on_exit:  # it has reached the exit; its search walks out, never back in
+        alone = [0] * n_cells
+        alone[root] = 1
+        searched = [-1] * n_cells
+        cut |= _cuts_of_piece(root, walkable, neighbours, searched, alone, is_wanted, [0] * n_cells, root)
     return cut
 
 
-def _cut_cells_from(
-    world: World, obstacle: Any, src: int, is_wanted: list[int], near_exit: list[int]
+def _cuts_of_piece(
+    root: int,
+    walkable: list[bool],
+    neighbours: tuple[tuple[int, ...], ...],
+    disc: list[int],
+    is_source: list[int],
+    is_wanted: list[int],
+    near_exit: list[int],
+    outside: int = -1,
 ) -> set[int]:
-    """:func:`cut_cells` for one source standing on the (not walkable) exit: a search from
-    it, walking out of the exit but never back through it."""
-    neighbours = _neighbours(world.rows, world.cols)
-    n_cells = world.n_cells
-    walkable = [not obstacle[c] for c in range(n_cells)]
-    disc = [-1] * n_cells
+    """The cut cells (:func:`cut_cells`) of the piece of the grid that holds ``root``, by one
+    iterative depth-first search that marks its cells in ``disc`` (shared by the pieces of
+    one call, so a piece is searched once). ``outside`` (a source on the exit: ``root``
+    itself) is a cell the search starts from but never walks back into."""
+    n_cells = len(walkable)
     low = [0] * n_cells
-    n_wanted = is_wanted.copy()
-    n_near = near_exit.copy()
-    lost_wanted = [0] * n_cells
-    lost_near = [0] * n_cells
-    disc[src] = low[src] = 0
-    order = 1
-    stack = [(src, -1, iter(neighbours[src]))]
+    n_src, n_want, n_near = is_source.copy(), is_wanted.copy(), near_exit.copy()  # per subtree
+    cut_off: dict[int, list[int]] = {}  # cell -> the children whose subtrees it cuts off
+    order = 0
+    piece = [root]
+    disc[root] = low[root] = order
+    order += 1
+    stack = [(root, -1, iter(neighbours[root]))]
     while stack:
         cell, parent, todo = stack[-1]
         child = next(todo, -1)
         if child >= 0:
-            if not walkable[child] or child == src:
+            if not walkable[child] or child == outside:
                 continue
             if disc[child] < 0:
                 disc[child] = low[child] = order
                 order += 1
+                piece.append(child)
                 stack.append((child, cell, iter(neighbours[child])))
             elif child != parent and disc[child] < low[cell]:
                 low[cell] = disc[child]
@@ -1337,12 +1299,30 @@ def _cut_cells_from(
         if parent >= 0:
             if low[cell] < low[parent]:
                 low[parent] = low[cell]
-            if low[cell] >= disc[parent]:  # ``parent`` cuts this subtree off
-                lost_wanted[parent] += n_wanted[cell]
-                lost_near[parent] += n_near[cell]
-            n_wanted[parent] += n_wanted[cell]
+            if low[cell] >= disc[parent]:
+                cut_off.setdefault(parent, []).append(cell)
+            n_src[parent] += n_src[cell]
+            n_want[parent] += n_want[cell]
             n_near[parent] += n_near[cell]
-    return {c for c in range(n_cells) if disc[c] > 0 and lost_wanted[c]}
+    total_want, total_near, total_src = n_want[root], n_near[root], n_src[root]
+    cut: set[int] = set()
+    for c in piece:
+        children = cut_off.get(c)
+        if children is None:  # the piece stays whole without ``c``: only ``c`` itself is lost
+            if total_src - is_source[c] and (is_wanted[c] or (total_near and total_near == near_exit[c])):
+                cut.add(c)
+            continue
+        pieces = [(n_src[v], n_want[v], n_near[v]) for v in children]
+        pieces.append(
+            (
+                total_src - is_source[c] - sum(p[0] for p in pieces),
+                total_want - is_wanted[c] - sum(p[1] for p in pieces),
+                total_near - near_exit[c] - sum(p[2] for p in pieces),
+            )
+        )
+        if any(src and (want < total_want or (total_near and not near)) for src, want, near in pieces):
+            cut.add(c)
+    return cut
 
 
 @functools.cache

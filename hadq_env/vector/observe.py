@@ -1,4 +1,4 @@
-"""Observations, infos and ``state()`` of a whole batch, as ``hadq_env.observations`` and
+"""Observations, action masks and ``state()`` of a whole batch, as ``hadq_env.observations`` and
 the ParallelEnv build them for one environment. Rows of agents not on the grid (not yet
 joined, or gone in an earlier step) are those of an inactive fixed-roster agent: a zero
 observation (``position`` modes: the last or entry cell), event ``INACTIVE`` and one legal
@@ -15,7 +15,7 @@ from hadq_env.core import Event
 if TYPE_CHECKING:
     from hadq_env.vector.engine import Batch
 
-__all__ = ["action_masks", "grids", "infos", "position_targets", "shown", "state"]
+__all__ = ["action_masks", "grids", "position_targets", "shown", "state"]
 
 
 def shown(b: Batch) -> np.ndarray:
@@ -104,18 +104,3 @@ def action_masks(b: Batch, show: np.ndarray) -> np.ndarray:
     inactive[b.inactive_action] = 1
     mask[~show] = inactive
     return np.ascontiguousarray(mask.transpose(1, 0, 2))
-
-
-def infos(b: Batch, show: np.ndarray) -> dict[str, np.ndarray]:
-    """The info arrays, each ``(E, N, ...)``."""
-    tb = b.tables
-    pos = b.pos.T
-    n = pos.shape[1]
-    return {
-        "position": np.stack(np.divmod(pos, tb.cols), axis=-1),
-        "event": np.ascontiguousarray(b.events.T),
-        "action_mask": action_masks(b, show),
-        "active": np.ascontiguousarray(b.on_grid.T).view(np.int8),
-        "layout": np.repeat(b.layout[:, None], n, axis=1),
-        "discovered": b.no_discoveries,
-    }

@@ -378,3 +378,17 @@ def test_random_debris_eligibility_matches_an_independent_reachability_check() -
         assert core_rules.debris_eligible(world, state) == expected, trial
         checked += len(core_rules.spawn_eligible(world, state)) - len(expected)
     assert checked > 0  # some cells were refused because they would cut something off
+
+
+def test_a_cut_cell_for_an_agent_beside_one_standing_on_the_exit() -> None:
+    # An agent on the exit (a joiner that entered there) walks out of it, but nobody walks
+    # through it: without cell (1, 1), H at (2, 1) reaches (0, 1)... only through the exit.
+    scn = Scenario.from_ascii("#.\n.h\n@H\n#.\n#.", shaping=0.0)
+    world = core_rules.World.from_scenario(scn)
+    cell = {(r, c): r * 2 + c for r in range(5) for c in range(2)}
+    sources = [cell[2, 0], cell[2, 1]]  # one agent on the exit, H beside it
+    wanted = {cell[1, 0], cell[4, 1]}
+    cut = core_rules.cut_cells(world, world.obstacle, sources, wanted)
+    # (1, 1): H would lose (1, 0); (3, 1): both would lose (4, 1). (The wanted cells and the
+    # agents' cells count as cut too, but debris never falls there.)
+    assert cut - wanted - set(sources) == {cell[1, 1], cell[3, 1]}
