@@ -88,10 +88,8 @@ class Batch:
         self.waiting = np.zeros((e, k), bool)
         self.uniforms = np.zeros((e, k, tb.max_cycles + 1, 2), np.float64) if tb.n_events else None
         self.needs_reset = np.zeros(e, bool)
-        self.over = np.zeros(e, bool)
         self.no_discoveries = np.zeros((e, n), np.int64)  # the ``discovered`` info: no hidden targets
         self.no_discoveries.setflags(write=False)
-        self.version = 0  # counts changes of obstacles, for the observation cache
         # Resets: which scenarios draw their episodes, the fixed layouts' rows.
         self._draws = tb.per_episode | (np.asarray([len(w.events) for w in tb.worlds]) > 0)
         self._bank = LayoutBank(tb)
@@ -196,7 +194,6 @@ class Batch:
         self.helpers[envs] = False
         self.vcount[envs] = 0
         self.needs_reset[envs] = False
-        self.over[envs] = False
         if tb.has_within:
             self.deadline[envs] = 0
         cell_rows = self.cell_present.reshape(self.num_envs, tb.n_cells)
@@ -206,7 +203,6 @@ class Batch:
         if tb.has_rubble:
             kind = np.take_along_axis(self.target_kind[envs], slot, axis=1)
             self.cell_rubble.reshape(self.num_envs, tb.n_cells)[envs] = present_cell & tb.blocking[kind]
-        self.version += 1
         if tb.n_events:
             self.fired[envs] = 0
             self.waiting[envs] = False
@@ -575,7 +571,6 @@ class Batch:
         episode is truncated. Fixed roster: nobody is done before the end; then every agent
         that exited is terminated and every other one truncated, in the same step."""
         over = self.episode_over() & ~resetting
-        self.over = over
         ended = _any(over)
         if self.fixed_roster:
             if ended:

@@ -96,7 +96,6 @@ class Tables:
     has_order: bool
     has_within: bool
     per_episode: np.ndarray  # (S,) bool: a new layout every reset
-    static: bool  # none of the dynamic world: the layouts' tables never change
 
 
 def compile_tables(scenarios: list[Scenario], env_scenario: np.ndarray) -> Tables:
@@ -236,7 +235,6 @@ def compile_tables(scenarios: list[Scenario], env_scenario: np.ndarray) -> Table
         has_order=has_order,
         has_within=bool(within.any()),
         per_episode=per_episode,
-        static=not (per_episode.any() or n_events or blocking.any() or has_order or within.any()),
     )
 
 

@@ -145,7 +145,6 @@ def _place(
     elif code in (_DEBRIS, _OPEN):
         b.obstacle[at] = code == _DEBRIS
         b.refresh_masks(env, cell)
-        b.version += 1
     else:  # join
         b.pos[slot, env] = cell
         b.active[slot, env] = True
