@@ -418,8 +418,8 @@ Off by default, so every scenario without these fields behaves as before.
 - **Reachability.** With terrain or agent types, every target must be reachable, through the
   cells each type passes, by as many distinct agents of its clearing types as it needs, and
   the exit by some agent of each type (a `ValueError` naming the target or the exit).
-  `RescueVectorEnv` does not step these fields yet: it refuses such a scenario with a
-  `ValueError` that says so.
+  `RescueVectorEnv` steps these fields as this env does (masks, discoveries and
+  observations included).
 
 ```python
 from hadq_env import AgentType, Scenario, TargetKind, rescue_v0
@@ -444,7 +444,8 @@ assert infos["G_0"]["action_mask"].tolist() == [0, 1, 0, 1]
 `hadq_env.vector.RescueVectorEnv(scenario, num_envs, *, obs_mode="position",
 roster="dynamic", seed=None, **overrides)` steps `num_envs` copies of a scenario in lockstep
 with numpy, one batched engine for the whole world (per-episode layouts and level sets, world
-events, joins and recalls, ordered, timed and blocking kinds), with the rules of this card:
+events, joins and recalls, ordered, timed and blocking kinds, terrain, passes, hidden targets
+and needs per type), with the rules of this card:
 arrays `(num_envs, n_agents, ...)` in `possible_agents` order, `roster` with the meaning it
 has here, the row of an agent not yet joined or gone that of an inactive fixed-roster agent,
 Gymnasium's `NEXT_STEP` autoreset, and environment `e` playing the episodes of this env

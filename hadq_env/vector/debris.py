@@ -26,7 +26,7 @@ from hadq_env import core
 if TYPE_CHECKING:
     from hadq_env.vector.engine import Batch
 
-__all__ = ["debris_eligible"]
+__all__ = ["debris_eligible", "pieces"]
 
 # The eight cells around a cell, clockwise from the one above, as (row, col) offsets.
 _RING = ((-1, 0), (-1, 1), (0, 1), (1, 1), (1, 0), (1, -1), (0, -1), (-1, -1))
@@ -62,25 +62,48 @@ _LOCALLY_SAFE = _locally_safe_table()
 
 def debris_eligible(b: Batch, envs: np.ndarray, candidates: np.ndarray) -> np.ndarray:
     """``candidates`` (``(len(envs), cells)``, the spawn-eligible cells of ``envs``) less the
-    cells whose loss would cut an agent off from something it reaches now."""
+    cells whose loss would cut an agent off from something it reaches now. With terrain or
+    agent types (:func:`hadq_env.core.debris_eligible_by_type`), each type's agents walk the
+    cells it passes, one test per type; a type that passes "#" crosses debris and is cut off
+    by none."""
+    tb = b.tables
+    n_cells = tb.n_cells
+    obstacle = b.obstacle.reshape(b.num_envs, n_cells)[envs]
+    on_grid = b.on_grid[:, envs]
+    if not tb.typed:
+        return _eligible(b, envs, candidates, ~obstacle, np.where(on_grid, b.pos[:, envs], -1), None)
+    out = candidates
+    for ty in range(tb.n_types):
+        mine = tb.agent_type == ty
+        if tb.type_over[ty] or not (on_grid & mine[:, None]).any():
+            continue
+        walk = ~(obstacle | tb.type_block[ty][None, :])
+        src = np.where(on_grid & mine[:, None], b.pos[:, envs], -1)
+        out = out & _eligible(b, envs, candidates, walk, src, ty)
+    return out
+
+
+def _eligible(
+    b: Batch, envs: np.ndarray, candidates: np.ndarray, walk: np.ndarray, src: np.ndarray, ty: int | None
+) -> np.ndarray:
+    """:func:`debris_eligible` for the sources ``src`` (``(N, D)`` cells, -1: none) that walk
+    the cells ``walk`` (``(D, cells)``, a copy this may change); ``ty``: their type (``None``:
+    every agent, untyped)."""
     tb = b.tables
     rows, cols, n_cells, exit_cell = tb.rows, tb.cols, tb.n_cells, tb.exit_cell
     through_exit = tb.exit_requires_clear
-    walk = ~b.obstacle.reshape(b.num_envs, n_cells)[envs]
     if not through_exit:
         walk[:, exit_cell] = False
-    on_grid = b.on_grid[:, envs]
-    src = np.where(on_grid, b.pos[:, envs], -1)  # (N, D) the agents' cells, -1 off the grid
     if not through_exit and (src == exit_cell).any():
         # An agent standing on the exit (it joined there): the exit is walkable from it
         # only, which the batched test does not model; such rare envs take the core's rule.
         on_exit = (src == exit_cell).any(axis=0)
         out = candidates.copy()
         for d in on_exit.nonzero()[0].tolist():
-            out[d] = _core_eligible(b, int(envs[d]), candidates[d])
+            out[d] = _core_eligible(b, int(envs[d]), candidates[d], ty)
         rest = ~on_exit
         if rest.any():
-            out[rest] = debris_eligible(b, envs[rest], candidates[rest])
+            out[rest] = _eligible(b, envs[rest], candidates[rest], walk[rest], src[:, rest], ty)
         return out
 
     # The local test, for every candidate of every env at once.
@@ -110,10 +133,10 @@ def debris_eligible(b: Batch, envs: np.ndarray, candidates: np.ndarray) -> np.nd
         wanted[:, exit_cell] = True
     else:
         wanted[:, exit_cell] = False  # the exit is reached through the cells next to it
-    before = _pieces(walk, rows, cols)
+    before = pieces(walk, rows, cols)
     cut_walk = walk[pair_env]
     cut_walk[np.arange(len(pair_env)), pair_cell] = False
-    after = _pieces(cut_walk, rows, cols)
+    after = pieces(cut_walk, rows, cols)
     lost = np.zeros(len(pair_env), bool)
     b_pairs = before[pair_env]  # (P, cells)
     w_pairs = wanted[pair_env]
@@ -135,7 +158,7 @@ def debris_eligible(b: Batch, envs: np.ndarray, candidates: np.ndarray) -> np.nd
     return out
 
 
-def _pieces(walk: np.ndarray, rows: int, cols: int) -> np.ndarray:
+def pieces(walk: np.ndarray, rows: int, cols: int) -> np.ndarray:
     """``(K, cells)`` labels of the pieces of ``K`` grids (walkable masks ``(K, cells)``),
     all labelled at once by ``scipy.ndimage.label`` (4-connected within each grid); cells
     that are not walkable get their own negative label, so that they share no piece."""
@@ -149,13 +172,18 @@ _IN_ONE_GRID = np.zeros((3, 3, 3), bool)
 _IN_ONE_GRID[1] = [[False, True, False], [True, True, True], [False, True, False]]
 
 
-def _core_eligible(b: Batch, e: int, candidates: np.ndarray) -> np.ndarray:
-    """The core's rule for env ``e`` (for the rare env with an agent on the exit)."""
+def _core_eligible(b: Batch, e: int, candidates: np.ndarray, ty: int | None) -> np.ndarray:
+    """The core's rule for env ``e`` (for the rare env with an agent on the exit), for the
+    agents of type ``ty`` through the cells it passes (``None``: every agent, untyped)."""
     tb = b.tables
     n_cells = tb.n_cells
     world = tb.worlds[int(tb.env_scenario[e])]
-    obstacle = b.obstacle[e * n_cells : (e + 1) * n_cells].tolist()
-    sources = sorted({int(b.pos[i, e]) for i in range(tb.n_agents) if b.on_grid[i, e]})
+    blocked = b.obstacle[e * n_cells : (e + 1) * n_cells]
+    if ty is not None:
+        blocked = blocked | tb.type_block[ty]
+    obstacle = blocked.tolist()
+    agents = [i for i in range(tb.n_agents) if ty is None or tb.agent_type[i] == ty]
+    sources = sorted({int(b.pos[i, e]) for i in agents if b.on_grid[i, e]})
     wanted = set(np.flatnonzero(b.cell_present[e * n_cells : (e + 1) * n_cells]).tolist())
     wanted.update(int(tb.starts[i]) for i in range(tb.n_agents) if not b.joined[i, e])
     cut = core.cut_cells(world, obstacle, sources, wanted)

@@ -90,6 +90,15 @@ class Batch:
         self.needs_reset = np.zeros(e, bool)
         self.no_discoveries = np.zeros((e, n), np.int64)  # the ``discovered`` info: no hidden targets
         self.no_discoveries.setflags(write=False)
+        # Hidden targets: the slots the team has discovered, and what each agent found in this step.
+        self.discovered = np.zeros((e, t1), bool)
+        self.found = np.zeros((n, e), np.int64)
+        self._agent_sense = tb.sense[tb.agent_type][:, None]  # (N, 1)
+        # Moves per type: each agent's offset into the per-type tables.
+        self._agent_over = tb.type_over[tb.agent_type][:, None]  # (N, 1)
+        self._agent_block = (tb.agent_type * tb.n_cells)[:, None]  # (N, 1) into ``type_block`` flat
+        self._agent_next = (tb.agent_type * tb.n_cells * tb.n_actions)[:, None]  # into ``type_static_next``
+        self._type_block = tb.type_block.reshape(-1)
         # Resets: which scenarios draw their episodes, the fixed layouts' rows.
         self._draws = tb.per_episode | (np.asarray([len(w.events) for w in tb.worlds]) > 0)
         self._bank = LayoutBank(tb)
@@ -128,8 +137,13 @@ class Batch:
         generator is ``seeding.np_random(seed + e)`` when ``seed`` is given (or at its first
         episode, from the constructor's seed or fresh entropy), else it goes on. Other envs
         replay their fixed layout, which draws nothing that could matter."""
+        if self.tables.hidden:
+            mask = mask.copy()  # it may be ``needs_reset``, which the reset clears
         if not self._any_draws:
             self._replay(mask)
+            if self.tables.hidden:
+                self.discovered[mask] = False
+                self.discover(mask, None)
             return
         tb = self.tables
         envs = mask.nonzero()[0]
@@ -155,6 +169,9 @@ class Batch:
         self._reset_common(envs)
         if len(drawn):
             self._remake_lookups(envs[drawn])
+        if tb.hidden:
+            self.discovered[envs] = False
+            self.discover(mask, None)  # after the events at reset; reset pays nothing
 
     def _replay(self, m: np.ndarray) -> None:
         """:meth:`reset_envs` of a batch whose envs all replay their fixed layout, without
@@ -297,7 +314,7 @@ class Batch:
         if tb.shaping:
             base += tb.shaping_move[idx] * moving
         rewards = base if extra is None else extra + base
-        if tb.team:
+        if tb.team and not tb.hidden:
             rewards = np.where(act, rewards.sum(axis=0), 0.0)
 
         # The step counter, expired windows; the agents that exited leave.
@@ -314,10 +331,15 @@ class Batch:
 
         # Phase 7. World events, in the envs whose episode goes on.
         recalled = None
+        took_part = act.copy() if tb.hidden and tb.team else act  # joins below change ``active`` in place
         if tb.n_events:
             going_on = ~(self.episode_over() | resetting)
             if _any(going_on):
                 recalled = world_events.apply(self, going_on, rewards, Event.JOIN)
+        if tb.hidden:  # discovery after the world events, its reward before the team sum
+            self.discover(~resetting, rewards)
+            if tb.team:
+                rewards = np.where(took_part, rewards.sum(axis=0), 0.0)
 
         # Phase 8. The end of the step.
         terminated, truncated = self.end_of_step(on_exit, recalled, resetting)
@@ -332,7 +354,17 @@ class Batch:
         cell (-1: a bump), ``workers`` the agents whose move into present rubble of a kind
         they clear is work on it from where they stand (``None``: nobody)."""
         tb = self.tables
-        if tb.per_env_obstacles:
+        if tb.moves_by_type:  # each agent's own type's table: terrain it passes, obstacles or not
+            if tb.per_env_obstacles:
+                dest = tb.geo_next[idx]
+                inside = dest >= _ZERO
+                at = np.where(inside, dest, _ZERO)
+                walled = self.obstacle[at + self.env_cell] & ~self._agent_over
+                walled |= self._type_block[at + self._agent_block]
+                dest = np.where(inside & ~walled, dest, -1)
+            else:
+                dest = tb.type_static_next[idx + self._agent_next]
+        elif tb.per_env_obstacles:
             dest = tb.geo_next[idx]
             inside = dest >= _ZERO
             walled = self.obstacle[np.where(inside, dest, _ZERO) + self.env_cell]
@@ -497,6 +529,11 @@ class Batch:
         if tb.has_order:
             next_type = tb.order[self.target_kind.reshape(-1)[et], vcount[et]]
             new_visit &= (next_type < 0) | (next_type == tb.agent_type[hi])
+        if tb.has_type_needs:  # a needs mapping: the visit counts while its type's count is not met
+            ty = tb.agent_type[hi]
+            same_type = tb.agent_type[None, :] == ty[:, None]  # (V, N)
+            of_type = (self.visitors.reshape(-1, n)[et] & same_type).sum(axis=1)
+            new_visit &= of_type < tb.type_need[self.target_kind.reshape(-1)[et], ty]
         helpers = self.helpers.reshape(-1)
         if tb.partial_once:
             partial &= ~helpers[seen]
@@ -533,6 +570,33 @@ class Batch:
             np.add.at(extra_t, je, pay)
             extra = extra_t.T
         return (flat[paid], self.find_at[seen[paid]]), extra
+
+    def discover(self, envs: np.ndarray, rewards: np.ndarray | None) -> None:
+        """Hidden targets, in the envs of mask ``envs``: every present, undiscovered target
+        within the sensing radius (Chebyshev) of an agent on the grid is discovered for the
+        whole team, for good. ``found`` counts the targets each agent sees in this step; each
+        adds ``rewards.discover`` to its reward in ``rewards`` (``None``: at reset, nothing is
+        paid; a joiner is paid nothing in its join step). The other envs' counts are kept."""
+        tb = self.tables
+        found = np.zeros_like(self.found)
+        hidden = self.present & ~self.discovered
+        hidden &= envs[:, None]
+        if _any(hidden):
+            he, ht = hidden.nonzero()  # (env, slot) pairs
+            cell = self.target_cell[he, ht]
+            pos = self.pos[:, he]  # (N, P)
+            cols = tb.cols
+            sense = self._agent_sense
+            seen = np.abs(pos // cols - cell // cols) <= sense
+            seen &= np.abs(pos % cols - cell % cols) <= sense
+            seen &= self.on_grid[:, he]
+            self.discovered[he, ht] |= seen.any(axis=0)
+            np.add.at(found.T, he, seen.T.astype(np.int64))
+            if rewards is not None and tb.discover_reward:
+                pay = found * tb.discover_reward
+                pay[self.events == Event.JOIN] = 0.0
+                rewards += pay
+        np.copyto(self.found, found, where=envs[None, :])
 
     def _remove(self, et: np.ndarray, env: np.ndarray) -> None:
         """Remove the targets ``et`` (flat ``env * (slots + 1) + slot``) of envs ``env``."""

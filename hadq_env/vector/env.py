@@ -89,7 +89,7 @@ class RescueVectorEnv:
         self.action_space = spaces.MultiDiscrete(np.full((n_envs, n), tb.n_actions, np.int64), seed=seed)
         self.single_observation_space: spaces.Space[Any]
         self.observation_space: spaces.Space[Any]
-        self._n_channels = 4 + tb.n_types + tb.n_kinds
+        self._n_channels = 4 + tb.n_terrain + tb.n_types + tb.n_kinds
         if obs_mode in ("position", "position_targets"):
             size = tb.n_cells * (2**tb.n_slots if obs_mode == "position_targets" else 1)
             self.single_observation_space = spaces.Discrete(size)
@@ -102,7 +102,8 @@ class RescueVectorEnv:
             self.observation_space = spaces.Box(0.0, 1.0, (n_envs, n, *shape), np.float32)
         self.single_observation_space.seed(seed)
         self.observation_space.seed(seed)
-        self.state_space = spaces.Box(0.0, 1.0, (2 + tb.n_types + tb.n_kinds, tb.rows, tb.cols), np.float32)
+        n_state = 2 + tb.n_terrain + tb.n_types + tb.n_kinds + int(tb.hidden)  # hidden: "discovered"
+        self.state_space = spaces.Box(0.0, 1.0, (n_state, tb.rows, tb.cols), np.float32)
 
         # Info rows of the common case (obstacles never change, no rubble): per cell,
         # [row, col] as one complex128 and the action mask as one int32 (4 actions) or int64.
@@ -178,7 +179,8 @@ class RescueVectorEnv:
 
     def state(self) -> np.ndarray:
         """``(num_envs, C_s, rows, cols)`` float32: every environment's global ``state()``
-        (obstacles, exit, one channel per agent type, one per target kind), as
+        (obstacles, terrain, exit, one channel per agent type, one per target kind, with
+        hidden targets the discovered ones), as
         ``parallel_env(...).state()`` returns it; its space is ``state_space`` (one env's)."""
         return observe.state(self._batch)
 
@@ -264,9 +266,10 @@ class RescueVectorEnv:
         b = self._batch
         pos = _env_major(b.pos)
         e, n = pos.shape
-        if self._tables.has_rubble and _any(b.cell_rubble):  # masks per type next to rubble
+        tb = self._tables
+        if tb.moves_by_type or (tb.has_rubble and _any(b.cell_rubble)):  # masks per type
             return observe.action_masks(b, show if show is not None else np.ones_like(b.on_grid))
-        if self._tables.per_env_obstacles:  # each env's own masks per cell
+        if tb.per_env_obstacles:  # each env's own masks per cell
             at = pos + self._env_cells
             mask = b.cell_mask.take(at).view(np.int8).reshape(e, n, 8)[:, :, : self.n_actions]
         elif self._cell_mask is not None:
@@ -290,7 +293,7 @@ class RescueVectorEnv:
             "action_mask": self._masks(self._show()),
             "active": _env_major(b.on_grid).view(np.int8),
             "layout": np.repeat(b.layout[:, None], n, axis=1),
-            "discovered": b.no_discoveries,
+            "discovered": _env_major(b.found) if self._tables.hidden else b.no_discoveries,
         }
 
 

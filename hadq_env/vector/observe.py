@@ -25,9 +25,16 @@ def shown(b: Batch) -> np.ndarray:
 
 
 def position_targets(b: Batch) -> np.ndarray:
-    """(N, E): ``cell + n_cells * mask``, bit ``j`` of ``mask`` set while slot ``j`` is present."""
+    """(N, E): ``cell + n_cells * mask``, bit ``j`` of ``mask`` set while slot ``j`` is present
+    (with hidden targets: present and discovered)."""
     bits = (1 << np.arange(b.tables.n_slots, dtype=np.int64)) * b.tables.n_cells
-    return b.pos + (b.present[:, :-1] @ bits)[None, :]
+    return b.pos + (_shown_targets(b) @ bits)[None, :]
+
+
+def _shown_targets(b: Batch) -> np.ndarray:
+    """(E, slots): the targets observations show: present (and discovered, when hidden)."""
+    present = b.present[:, :-1]
+    return present & b.discovered[:, :-1] if b.tables.hidden else present
 
 
 def grids(b: Batch, show: np.ndarray | None) -> np.ndarray:
@@ -35,23 +42,26 @@ def grids(b: Batch, show: np.ndarray | None) -> np.ndarray:
     ``show``: the rows to draw (``None``: all of them)."""
     tb = b.tables
     e, n, cells = b.num_envs, tb.n_agents, tb.n_cells
-    c = 4 + tb.n_types + tb.n_kinds
+    z = tb.n_terrain  # terrain channels after the obstacles
+    c = 4 + z + tb.n_types + tb.n_kinds
     obs = np.zeros((e, n, c, cells), np.float32)
     obs[:, :, 0, :] = _walls(b)[:, None, :]
-    obs[:, :, 1, tb.exit_cell] = 1.0
+    for ch in range(z):
+        obs[:, :, 1 + ch, :] = tb.terrain == ch + 1
+    obs[:, :, 1 + z, tb.exit_cell] = 1.0
     pos = b.pos.T  # (E, N)
     eidx = np.arange(e)[:, None]
-    obs[eidx, np.arange(n)[None, :], 2, pos] = 1.0
+    obs[eidx, np.arange(n)[None, :], 2 + z, pos] = 1.0
     if n > 1:
         # Agent j as seen by agent i != j, while j is on the grid.
         see = b.on_grid.T[:, None, :] & ~np.eye(n, dtype=bool)[None, :, :]
         se, si, sj = np.nonzero(see)
-        obs[se, si, 3 + tb.agent_type[sj], pos[se, sj]] = 1.0
-    pe, pt = np.nonzero(b.present[:, :-1])
+        obs[se, si, 3 + z + tb.agent_type[sj], pos[se, sj]] = 1.0
+    pe, pt = np.nonzero(_shown_targets(b))
     if len(pe):
         cell = b.target_cell[pe, pt]
         kind = b.target_kind[pe, pt] % tb.n_kinds
-        obs[pe, :, 3 + tb.n_types + kind, cell] = 1.0
+        obs[pe, :, 3 + z + tb.n_types + kind, cell] = 1.0
         seen = b.visitors[pe, pt, :] | b.helpers[pe, pt, :]
         k, vi = np.nonzero(seen)
         obs[pe[k], vi, c - 1, cell[k]] = 1.0
@@ -72,25 +82,38 @@ def state(b: Batch) -> np.ndarray:
     """``(E, C_s, rows, cols)`` float32: each env's ``state()``."""
     tb = b.tables
     e, cells = b.num_envs, tb.n_cells
-    out = np.zeros((e, 2 + tb.n_types + tb.n_kinds, cells), np.float32)
+    z = tb.n_terrain
+    out = np.zeros((e, 2 + z + tb.n_types + tb.n_kinds + tb.hidden, cells), np.float32)
     out[:, 0] = _walls(b)
-    out[:, 1, tb.exit_cell] = 1.0
+    for ch in range(z):
+        out[:, 1 + ch] = tb.terrain == ch + 1
+    out[:, 1 + z, tb.exit_cell] = 1.0
     ai, ae = np.nonzero(b.on_grid)
-    out[ae, 2 + tb.agent_type[ai], b.pos[ai, ae]] = 1.0
+    out[ae, 2 + z + tb.agent_type[ai], b.pos[ai, ae]] = 1.0
     pe, pt = np.nonzero(b.present[:, :-1])
-    out[pe, 2 + tb.n_types + b.target_kind[pe, pt] % tb.n_kinds, b.target_cell[pe, pt]] = 1.0
+    out[pe, 2 + z + tb.n_types + b.target_kind[pe, pt] % tb.n_kinds, b.target_cell[pe, pt]] = 1.0
+    if tb.hidden:  # the discovered channel: present targets the team has found
+        de, dt = np.nonzero(_shown_targets(b))
+        out[de, -1, b.target_cell[de, dt]] = 1.0
     return out.reshape(e, -1, tb.rows, tb.cols)
 
 
 def action_masks(b: Batch, show: np.ndarray) -> np.ndarray:
-    """(E, N, A) int8: 1 for each action that is not a bump (``stay`` always 1); a move into
-    present rubble of a kind the agent cannot clear is a bump; one legal action off the grid."""
+    """(E, N, A) int8: 1 for each action that is not a bump (``stay`` always 1), through the
+    cells the agent's type passes; a move into present rubble of a kind the agent cannot
+    clear is a bump; one legal action off the grid."""
     tb = b.tables
     a = tb.n_actions
     dest = tb.geo_next.reshape(tb.n_cells, a)[b.pos]  # (N, E, A)
     inside = dest >= 0
-    here = np.where(inside, dest, 0) + b.env_cell[:, :, None]
-    ok = inside & ~b.obstacle[here]
+    at = np.where(inside, dest, 0)
+    here = at + b.env_cell[:, :, None]
+    if tb.moves_by_type:  # the cells each agent's type passes
+        walled = b.obstacle[here] & ~tb.type_over[tb.agent_type][:, None, None]
+        walled |= tb.type_block.reshape(-1)[at + (tb.agent_type * tb.n_cells)[:, None, None]]
+        ok = inside & ~walled
+    else:
+        ok = inside & ~b.obstacle[here]
     if tb.has_rubble:
         rubble = b.cell_rubble[here]
         if rubble.any():

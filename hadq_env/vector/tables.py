@@ -25,7 +25,21 @@ EVENT_CODES = {"spawn": 1, "debris": 2, "open": 3, "join": 4, "leave": 5}
 
 # Fields that every scenario of a batch shares; targets, obstacles, events and what a kind
 # counts for, needs and pays may differ.
-SHARED_WORLD = ("rows", "cols", "n_actions", "types", "kinds", "agent_type", "starts", "exit_cell")
+SHARED_WORLD = (
+    "rows",
+    "cols",
+    "n_actions",
+    "types",
+    "kinds",
+    "agent_type",
+    "starts",
+    "exit_cell",
+    "terrain",
+    "terrain_chars",
+    "type_passes",
+    "hidden",
+    "sense",
+)
 SHARED_SCENARIO = (
     "shaping",
     "max_cycles",
@@ -34,6 +48,7 @@ SHARED_SCENARIO = (
     "partial_once",
     "exit_requires_clear",
     "reward_mode",
+    "typed",
 )
 NEVER = np.iinfo(np.int64).max  # an ``at`` or ``until`` that is never reached
 
@@ -96,18 +111,26 @@ class Tables:
     has_order: bool
     has_within: bool
     per_episode: np.ndarray  # (S,) bool: a new layout every reset
+    # Capabilities per agent type: terrain, passes, hidden targets, needs per type.
+    typed: bool  # the scenario's reachability rules go per type (terrain or agent types)
+    moves_by_type: bool  # terrain or some type's passes: moves read the per-type tables below
+    terrain: np.ndarray  # (cells,) 0 plain, else 1 + index into ``terrain_chars``
+    n_terrain: int
+    type_over: np.ndarray  # (types,) bool: the type passes "#" (obstacles and debris)
+    type_block: np.ndarray  # (types, cells) bool: terrain the type does not pass
+    type_static_next: np.ndarray  # (types * cells * A,) destinations with the first world's obstacles
+    hidden: bool
+    sense: np.ndarray  # (types,) Chebyshev sensing radius (the whole grid for None)
+    discover_reward: float
+    type_need: np.ndarray  # (kinds + 1, types): a needs mapping's count per type, n_agents + 1 without one
+    has_type_needs: bool
+    spawn_need: np.ndarray  # (kinds + 1, types): agents of each type a spawn needs to reach it
+    spawn_by_type: np.ndarray  # (kinds + 1,) bool: ``spawn_need`` applies (a mapping or an order)
 
 
 def compile_tables(scenarios: list[Scenario], env_scenario: np.ndarray) -> Tables:
     """The tables of a batch whose env ``e`` plays ``scenarios[env_scenario[e]]``."""
     worlds = [core.world_at(s, -1) for s in scenarios]
-    for w in worlds:
-        if w.terrain or w.typed or w.hidden or any(w.type_needs):
-            raise ValueError(
-                f"RescueVectorEnv: scenario {w.scenario.name!r} gives agent types capabilities "
-                "(terrain, agent_types, hidden_targets or a needs mapping), which the batched engine "
-                "does not step yet; use rescue_v0.parallel_env for it"
-            )
     _check_compatible(worlds)
     w = worlds[0]
     scn = w.scenario
@@ -132,8 +155,18 @@ def compile_tables(scenarios: list[Scenario], env_scenario: np.ndarray) -> Table
     blocking = np.zeros(len(kinds) * n_kinds + 1, bool)
     max_needs = max([1, *(n for x in worlds for n in x.needs)])
     order = np.full((len(kinds) * n_kinds + 1, max_needs + 1), -1, np.int64)
+    type_need = np.full((len(kinds) * n_kinds + 1, n_types), w.n_agents + 1, np.int64)
+    spawn_need = np.zeros((len(kinds) * n_kinds + 1, n_types), np.int64)
+    spawn_by_type = np.zeros(len(kinds) * n_kinds + 1, bool)
     for s, x in kinds:
         base = s * n_kinds
+        for k in range(n_kinds):
+            if x.type_needs[k]:
+                type_need[base + k] = spawn_need[base + k] = x.type_needs[k]
+                spawn_by_type[base + k] = True
+            elif x.order[k]:
+                spawn_need[base + k] = np.bincount(x.order[k], minlength=n_types)
+                spawn_by_type[base + k] = True
         counts_for[:, base : base + n_kinds] = np.asarray(x.counts_for, bool).reshape(n_types, n_kinds)
         find[:, base : base + n_kinds] = np.asarray(x.find, np.float64).reshape(n_types, n_kinds)
         for k in range(n_kinds):
@@ -184,6 +217,17 @@ def compile_tables(scenarios: list[Scenario], env_scenario: np.ndarray) -> Table
     entry = np.zeros(n_cells, bool)
     entry[list(w.starts)] = True
     has_order = bool((order[:, 0] >= 0).any())
+
+    terrain = np.asarray(w.terrain or (0,) * n_cells, np.int64)
+    type_over = np.array(["#" in p for p in w.type_passes], bool)
+    type_block = np.zeros((n_types, n_cells), bool)
+    for ty, passes in enumerate(w.type_passes):
+        for k, ch in enumerate(w.terrain_chars):
+            if ch not in passes:
+                type_block[ty] |= terrain == k + 1
+    blocked = (np.asarray(w.obstacle, bool)[None, :] & ~type_over[:, None]) | type_block  # (types, cells)
+    inside = geo >= 0
+    type_static_next = np.where(inside[None] & ~blocked[:, np.maximum(geo, 0)], geo[None], -1)
     return Tables(
         scenarios=tuple(scenarios),
         worlds=tuple(worlds),
@@ -235,6 +279,20 @@ def compile_tables(scenarios: list[Scenario], env_scenario: np.ndarray) -> Table
         has_order=has_order,
         has_within=bool(within.any()),
         per_episode=per_episode,
+        typed=scn.typed,
+        moves_by_type=bool(w.terrain) or w.typed,
+        terrain=terrain,
+        n_terrain=len(w.terrain_chars),
+        type_over=type_over,
+        type_block=type_block,
+        type_static_next=type_static_next.reshape(-1).astype(np.int64),
+        hidden=w.hidden,
+        sense=np.asarray(w.sense, np.int64),
+        discover_reward=float(scn.rewards.discover),
+        type_need=type_need,
+        has_type_needs=bool((type_need <= w.n_agents).any()),
+        spawn_need=spawn_need,
+        spawn_by_type=spawn_by_type,
     )
 
 
@@ -342,7 +400,7 @@ def _check_compatible(worlds: list[World]) -> None:
         pairs += [(n, getattr(w.scenario, n), getattr(first.scenario, n)) for n in SHARED_SCENARIO]
         pairs += [
             (f"rewards.{n}", getattr(w.scenario.rewards, n), getattr(first.scenario.rewards, n))
-            for n in ("step", "bump", "collision", "exit")
+            for n in ("step", "bump", "collision", "exit", "discover")
         ]
         for name, value, expected in pairs:
             if value != expected:

@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from hadq_env.core import Event
-from hadq_env.vector.debris import debris_eligible
+from hadq_env.vector.debris import debris_eligible, pieces
 from hadq_env.vector.tables import EVENT_CODES, NEVER
 
 if TYPE_CHECKING:
@@ -119,6 +119,9 @@ def _place(
             mask = spawn_eligible(b, re)
             if code == _DEBRIS:
                 mask = debris_eligible(b, re, mask)
+            elif code == _SPAWN and tb.typed:
+                slot = b.ev["slot"][re, k] + b.fired[re, k]
+                mask = spawn_reachable(b, re, b.target_kind[re, slot], mask)
         count = mask.sum(axis=1)
         has = count > 0
         re, mask, count = re[has], mask[has], count[has]
@@ -164,9 +167,67 @@ def spawn_eligible(b: Batch, envs: np.ndarray) -> np.ndarray:
     free &= ~b.cell_present.reshape(b.num_envs, n_cells)[envs]
     free &= ~tb.entry
     free[:, tb.exit_cell] = False
+    if tb.n_terrain:
+        free &= tb.terrain == 0  # events use plain cells only
     agent, row = np.nonzero(b.on_grid[:, envs])
     free[row, b.pos[agent, envs[row]]] = False
     return free
+
+
+def passable(b: Batch, envs: np.ndarray, ty: int) -> np.ndarray:
+    """``(len(envs), cells)``: the cells agents of type ``ty`` may enter now (the current
+    obstacles unless the type passes "#", not terrain it does not pass; present rubble
+    counts as passable), as :func:`hadq_env.core.passable_cells`."""
+    tb = b.tables
+    obstacle = b.obstacle.reshape(b.num_envs, tb.n_cells)[envs]
+    blocked = tb.type_block[ty][None, :] if tb.type_over[ty] else obstacle | tb.type_block[ty][None, :]
+    return np.broadcast_to(~blocked, obstacle.shape)
+
+
+def spawn_reachable(b: Batch, envs: np.ndarray, kind: np.ndarray, candidates: np.ndarray) -> np.ndarray:
+    """Of ``candidates`` (``(len(envs), cells)``), the cells that enough agents on the grid of
+    the clearing types of ``kind`` (per env, batch numbering) reach through the cells their
+    types pass: per type for a ``needs`` mapping or an order, else in all
+    (:func:`hadq_env.core.spawn_reachable`). One labelling of the grids per agent type."""
+    tb = b.tables
+    n_cells, exit_cell = tb.n_cells, tb.exit_cell
+    by_type = tb.spawn_by_type[kind]  # (D,)
+    total = np.zeros(candidates.shape, np.int64)  # clearing agents that reach each cell
+    ok = np.ones(candidates.shape, bool)  # every type's count met (``by_type`` envs)
+    rows = np.arange(len(envs))
+    for ty in range(tb.n_types):
+        counts = tb.counts_for[ty, kind]  # (D,)
+        agents = (tb.agent_type == ty).nonzero()[0]
+        src = b.on_grid[agents][:, envs] & counts[None, :]  # (n_ty, D)
+        need = tb.spawn_need[kind, ty]  # (D,)
+        if not src.any():
+            ok &= ~(by_type & (need > 0))[:, None]
+            continue
+        walk = passable(b, envs, ty).copy()
+        if not tb.exit_requires_clear:
+            walk[:, exit_cell] = False  # paths do not pass the open exit
+        label = pieces(walk, tb.rows, tb.cols)
+        reach = np.zeros(candidates.shape, np.int64)
+        for a, agent in enumerate(agents.tolist()):
+            cell = b.pos[agent, envs]
+            mine = label == label[rows, cell][:, None]
+            on_exit = cell == exit_cell
+            if not tb.exit_requires_clear and on_exit.any():  # it walks out of the exit
+                near = np.zeros((len(envs), n_cells), bool)
+                for c in _neighbours(tb.rows, tb.cols, exit_cell):
+                    near |= (label == label[:, c][:, None]) & walk[:, c][:, None]
+                mine = np.where(on_exit[:, None], near, mine)
+            reach += mine & src[a][:, None]
+        total += reach
+        ok &= ~(by_type & (need > 0))[:, None] | (reach >= need[:, None])
+    enough = np.where(by_type[:, None], ok, total >= tb.needs[kind][:, None])
+    return candidates & enough
+
+
+def _neighbours(rows: int, cols: int, cell: int) -> list[int]:
+    r, c = divmod(cell, cols)
+    near = ((r - 1, c), (r + 1, c), (r, c - 1), (r, c + 1))
+    return [nr * cols + nc for nr, nc in near if 0 <= nr < rows and 0 <= nc < cols]
 
 
 def join_pending(b: Batch) -> np.ndarray:

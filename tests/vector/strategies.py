@@ -1,5 +1,6 @@
 """Hypothesis strategies of random scenarios for the vector env's tests: static batches
-(``scenario_batches``) and the dynamic world on top of them (``dynamic_scenarios``)."""
+(``scenario_batches``), the dynamic world on top of them (``dynamic_scenarios``) and agent
+types with capabilities (``capability_scenarios``)."""
 
 from __future__ import annotations
 
@@ -158,4 +159,53 @@ def dynamic_scenarios(draw: st.DrawFn) -> Scenario:
         scn.parsed  # noqa: B018 - builds (and checks) the representative layout
     except ValueError:
         assume(False)  # e.g. a join on a wall, more random targets than cells
+    return scn
+
+
+CAPABLE = """
+G..~~.b
+.D.~~..
+..x..B@
+"""
+
+
+@st.composite
+def capability_scenarios(draw: st.DrawFn) -> Scenario:
+    """The map above with water only the boat (and sometimes the drone) passes, a drone over
+    walls, hidden targets, needs per type (two ground rescuers when one joins), and sometimes
+    events, team rewards and rubble."""
+    drone_passes = draw(st.sampled_from([("#",), ("#", "~"), ()]))
+    events: list[dict[str, Any]] = []
+    join = draw(st.booleans())
+    if join:  # a second ground rescuer, so that a kind may need two
+        events.append({"kind": "join", "at": draw(st.integers(0, 3)), "agent_type": "G", "cell": [0, 1]})
+    needs = [{"B": 1, "G": 1}, 2, {"G": 1}, *([{"B": 1, "G": 2}] if join else [])]
+    x_needs: Any = draw(st.sampled_from(needs))
+    if draw(st.booleans()):
+        events.append({"kind": "spawn", "rate": 0.5, "count": 2, "target": draw(st.sampled_from("gx"))})
+    if draw(st.booleans()):
+        events.append({"kind": "debris", "rate": 0.5, "count": 2})
+    if draw(st.booleans()):
+        events.append({"kind": "leave", "at": draw(st.integers(1, 6)), "agent": draw(st.sampled_from("BDG"))})
+    scn = Scenario.from_ascii(
+        CAPABLE,
+        terrain={"~": "water"},
+        agent_types={
+            "B": {"passes": ["~"], "sense_radius": draw(st.sampled_from([0, 1, None]))},
+            "D": {"passes": list(drone_passes), "sense_radius": draw(st.sampled_from([2, None]))},
+            "G": {"sense_radius": draw(st.sampled_from([0, 1]))},
+        },
+        target_kinds={
+            "b": TargetKind(("B",), blocking=draw(st.booleans())),
+            "g": TargetKind(("G",)),
+            "x": TargetKind(("B", "G"), x_needs) if isinstance(x_needs, int) else TargetKind(needs=x_needs),
+        },
+        hidden_targets=draw(st.booleans()),
+        rewards={"discover": draw(st.sampled_from([0.0, 2.5]))},
+        reward_mode=draw(st.sampled_from(["individual", "team"])),
+        joint_payout=draw(st.sampled_from(["clear", "visit"])),
+        allow_stay=draw(st.booleans()),
+        events=tuple(events),
+        max_cycles=draw(st.integers(5, 20)),
+    )
     return scn

@@ -128,14 +128,16 @@ AGENT_MAJOR_CASES = [
     ("experiment3", "position_targets"),
     ("experiment1", "flat"),
     ("aftershock", "position"),
+    ("flood", "grid"),
 ]
 
 
 def _twins(scenario: str, obs_mode: str, num_envs: int, max_cycles: int) -> list[RescueVectorEnv]:
-    """Two equal vector envs, reset (``aftershock``: the example map of the dynamic world)."""
+    """Two equal vector envs, reset (``aftershock``, ``flood``: the example maps of the
+    dynamic world and of agent types with capabilities)."""
     from hadq_env.scenarios import MAPS_DIR
 
-    where = MAPS_DIR / "aftershock.toml" if scenario == "aftershock" else scenario
+    where = MAPS_DIR / f"{scenario}.toml" if scenario in ("aftershock", "flood") else scenario
     envs = [RescueVectorEnv(where, num_envs, obs_mode=obs_mode, seed=5, max_cycles=max_cycles) for _ in "ab"]
     for env in envs:
         env.reset()
@@ -145,7 +147,8 @@ def _twins(scenario: str, obs_mode: str, num_envs: int, max_cycles: int) -> list
 @pytest.mark.parametrize(("scenario", "obs_mode"), AGENT_MAJOR_CASES)
 def test_step_agent_major_is_step_transposed(scenario: str, obs_mode: str) -> None:
     """Two envs fed the same actions, one through each step, across autoresets (max_cycles
-    20) and, on the aftershock map, the core-stepped dynamic world."""
+    20), on the aftershock map the dynamic world and on the flood map terrain, passes and
+    hidden targets."""
     env_major, agent_major = _twins(scenario, obs_mode, 6, 20)
     rng = np.random.default_rng(1)
     for _ in range(60):

@@ -2,7 +2,8 @@
 
 Random scenarios (non-square maps, 1-20 agents of 1-3 types, target kinds with joint needs,
 every rule option, short horizons so that truncation and autoreset happen; then random world
-events, ordered, timed and blocking kinds and level sets on top) are stepped by a
+events, ordered, timed and blocking kinds and level sets on top; agent types with terrain,
+passes, sensing radii, hidden targets and needs per type) are stepped by a
 RescueVectorEnv and by one ``rescue_v0.parallel_env`` per batched environment, in lockstep,
 each fed different random actions (arbitrary integers for agents not in the episode), in
 both rosters and every observation mode. Sub-env ``e`` of a batch built with ``seed`` plays
@@ -19,7 +20,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
-from strategies import dynamic_scenarios, scenario_batches
+from strategies import capability_scenarios, dynamic_scenarios, scenario_batches
 
 from hadq_env import Event, Scenario, rescue_v0
 from hadq_env.scenarios import MAPS_DIR
@@ -98,7 +99,7 @@ def _compare(e: int, par: Any, obs_mode: str, vec_out: tuple[Any, ...], par_out:
         if obs_mode == "position":
             assert obs[e, i] == cell, where
         elif obs_mode == "position_targets":
-            assert obs[e, i] == cell + par.world.n_cells * state.present, where
+            assert obs[e, i] == cell + par.world.n_cells * (state.present & state.discovered), where
         else:
             assert not obs[e, i].any(), where
         if rewards is not None:
@@ -155,8 +156,25 @@ def test_dynamic_world(
     run_differential([scn] * n_envs, obs_mode, roster, seed, action_seed)
 
 
+@pytest.mark.parametrize("roster", ["dynamic", "fixed"])
+@pytest.mark.parametrize("obs_mode", OBS_MODES)
+@settings(max_examples=30, deadline=None)
+@given(
+    scn=capability_scenarios(),
+    n_envs=st.integers(1, 3),
+    seed=st.integers(0, 2**31),
+    action_seed=st.integers(0, 2**32 - 1),
+)
+def test_capability_scenarios(
+    obs_mode: str, roster: str, scn: Scenario, n_envs: int, seed: int, action_seed: int
+) -> None:
+    """Terrain and passes per type, a drone over walls, hidden targets and discovery, needs
+    per type, with events, rubble and team rewards on top."""
+    run_differential([scn] * n_envs, obs_mode, roster, seed, action_seed, steps=40)
+
+
 @pytest.mark.parametrize(
-    "name", ["aftershock.toml", "level_set.toml", "collapsed_building.toml", "stretcher.toml"]
+    "name", ["aftershock.toml", "level_set.toml", "collapsed_building.toml", "stretcher.toml", "flood.toml"]
 )
 @pytest.mark.parametrize("roster", ["dynamic", "fixed"])
 @pytest.mark.parametrize("obs_mode", ["position", "grid"])

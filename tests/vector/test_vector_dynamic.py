@@ -10,13 +10,11 @@ an unlimited one, with random targets and obstacles.
 from __future__ import annotations
 
 import numpy as np
-import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from strategies import scenario_batches
+from strategies import capability_scenarios, scenario_batches
 
 from hadq_env import Event, Scenario, rescue_v0
-from hadq_env.scenarios import MAPS_DIR
 from hadq_env.vector import RescueVectorEnv
 
 AFTERSHOCK = """
@@ -82,11 +80,24 @@ def test_batched_debris_eligibility_is_the_cores(
     """Where random debris may fall, for every env of a batch at once (the local test and
     the pieces of the grid without each narrow cell), equals the core's rule (one
     depth-first search per agent), step after step of random moves."""
+    _check_eligibility(batch[0], seed, action_seed)
+
+
+@settings(max_examples=40, deadline=None)
+@given(scn=capability_scenarios(), n_envs=st.integers(1, 3), seed=st.integers(0, 2**31))
+def test_batched_eligibility_per_type_is_the_cores(scn: Scenario, n_envs: int, seed: int) -> None:
+    """With terrain and agent types: debris per type (each type walks the cells it passes, a
+    type over walls is cut off by nothing) and the cells a spawn of each kind may take
+    (enough agents of its clearing types reach it) equal the core's rules."""
+    _check_eligibility([scn] * n_envs, seed, seed, spawns=True)
+
+
+def _check_eligibility(scns: list[Scenario], seed: int, action_seed: int, spawns: bool = False) -> None:
     from hadq_env import core
     from hadq_env.vector import debris, world_events
 
     never = {"kind": "debris", "rate": 0.0, "count": 1}  # eligibility is asked, nothing falls
-    scns = [s.replace(events=(never,)) for s in batch[0]]
+    scns = [s.replace(events=(*s.events, never)) for s in scns]
     n_envs = len(scns)
     vec = RescueVectorEnv(scns, n_envs, seed=seed)
     envs = [rescue_v0.parallel_env(s, obs_mode="position") for s in scns]
@@ -97,11 +108,21 @@ def test_batched_debris_eligibility_is_the_cores(
     every = np.arange(n_envs)
     rng = np.random.default_rng(action_seed)
     for _ in range(12):
-        got = debris.debris_eligible(b, every, world_events.spawn_eligible(b, every))
+        candidates = world_events.spawn_eligible(b, every)
+        got = debris.debris_eligible(b, every, candidates)
         for e, par in enumerate(envs):
             if par.agents:
                 expected = core.debris_eligible(par.world, par.core_state)
                 assert np.flatnonzero(got[e]).tolist() == expected, f"env {e}"
+        if spawns:
+            for k, name in enumerate(vec.world.kinds):
+                kind = np.asarray([vec.scenarios.index(s) for s in scns]) * len(vec.world.kinds) + k
+                reach = world_events.spawn_reachable(b, every, kind, candidates)
+                for e, par in enumerate(envs):
+                    if par.agents:
+                        cells = core.spawn_eligible(par.world, par.core_state)
+                        expected = core.spawn_reachable(par.world, par.core_state, k, cells)
+                        assert np.flatnonzero(reach[e]).tolist() == expected, f"env {e}, kind {name}"
         actions = rng.integers(0, vec.n_actions, (n_envs, vec.n_agents))
         vec.step(actions)
         for e, par in enumerate(envs):
@@ -111,9 +132,3 @@ def test_batched_debris_eligibility_is_the_cores(
                 par.step(
                     {a: int(actions[e, i]) for i, a in enumerate(par.possible_agents) if a in par.agents}
                 )
-
-
-def test_capabilities_are_refused_with_a_clear_error() -> None:
-    """The batched engine does not step capabilities per type yet: it says so, naming them."""
-    with pytest.raises(ValueError, match=r"scenario 'flood' gives agent types capabilities .*parallel_env"):
-        RescueVectorEnv(MAPS_DIR / "flood.toml", 2)
