@@ -66,8 +66,9 @@ CASES += AGENT_CASES
 CASES += ["aftershock_parallel", "aftershock_vector_64"]
 # The open, dynamic world against the paper's map, both fronts, ``position`` observations,
 # timed over whole episodes: the level set (a new layout from hadq_env/maps/level_set.toml at
-# every reset) and the aftershock (world events; the fixed roster).
-WORLDS = ("experiment2", "level_set", "aftershock")
+# every reset), the aftershock (world events; the fixed roster) and the flood (capabilities
+# per type: terrain, a drone over walls, hidden victims, needs per type, team reward).
+WORLDS = ("experiment2", "level_set", "aftershock", "flood")
 WORLD_CASES = [f"world_{front}_{name}" for front in ("parallel", "vector") for name in WORLDS]
 WORLD_ENVS = 4096
 CASES += WORLD_CASES

@@ -2,7 +2,9 @@
 
 :class:`RescueVectorEnv` steps every environment at once with the rules of
 :mod:`hadq_env.core` (docs/rules.md), the whole world included: per-episode layouts and level
-sets, world events, joins and recalls, both rosters, ordered, timed and blocking kinds. It
+sets, world events, joins and recalls, both rosters, ordered, timed and blocking kinds, and
+capabilities per agent type (terrain and ``passes``, hidden targets and discovery, needs per
+type). It
 returns the same :class:`~hadq_env.core.Event` codes as the ParallelEnv;
 ``tests/vector/`` checks it step for step against ``rescue_v0.parallel_env``.
 

@@ -37,7 +37,8 @@ class RescueVectorEnv:
     per environment: they must share the map size, agents, kind names and rules, and may
     differ in their targets (padded to the largest count with targets that are never
     present), obstacles, world events, layouts and in their kinds' ``clear_by``, ``needs``,
-    order, timing and find rewards. ``roster`` has the ParallelEnv's meaning: ``"dynamic"``
+    order, timing and find rewards (terrain, agent types' capabilities, ``hidden_targets``
+    and ``rewards.discover`` are shared). ``roster`` has the ParallelEnv's meaning: ``"dynamic"``
     flags an agent done in the step it leaves, ``"fixed"`` holds every flag back until the
     episode ends for all. ``seed`` seeds the spaces and the environments' episode
     generators (env ``e``: ``seed + e``)."""

@@ -173,7 +173,7 @@ G..~~.b
 def capability_scenarios(draw: st.DrawFn) -> Scenario:
     """The map above with water only the boat (and sometimes the drone) passes, a drone over
     walls, hidden targets, needs per type (two ground rescuers when one joins), and sometimes
-    events, team rewards and rubble."""
+    events, per-episode layouts, team rewards and rubble."""
     drone_passes = draw(st.sampled_from([("#",), ("#", "~"), ()]))
     events: list[dict[str, Any]] = []
     join = draw(st.booleans())
@@ -186,9 +186,20 @@ def capability_scenarios(draw: st.DrawFn) -> Scenario:
     if draw(st.booleans()):
         events.append({"kind": "debris", "rate": 0.5, "count": 2})
     if draw(st.booleans()):
+        events.append({"kind": "open", "rate": 0.5, "count": 1})
+    if draw(st.booleans()):
         events.append({"kind": "leave", "at": draw(st.integers(1, 6)), "agent": draw(st.sampled_from("BDG"))})
+    layouts: dict[str, Any] = {}
+    if draw(st.booleans()):  # per-episode layouts: random walls and targets on plain cells
+        layouts = {
+            "layout_mode": "per_episode",
+            "num_layouts": draw(st.sampled_from([None, 3])),
+            "random_obstacles": draw(st.sampled_from([0.1, 0.2])),
+            "random_targets": {"g": draw(st.integers(0, 1))},
+        }
     scn = Scenario.from_ascii(
         CAPABLE,
+        **layouts,
         terrain={"~": "water"},
         agent_types={
             "B": {"passes": ["~"], "sense_radius": draw(st.sampled_from([0, 1, None]))},

@@ -249,6 +249,11 @@ def test_bad_input_is_a_clear_error() -> None:
     join = {"kind": "join", "at": 3, "agent_type": "H"}
     with pytest.raises(ValueError, match=r"differs from 'experiment2' in agent_type; a batch"):
         RescueVectorEnv([scenarios.experiment2(), scenarios.experiment2(events=(join,))], 2)
+    flood = Scenario.from_toml(scenarios.MAPS_DIR / "flood.toml")
+    with pytest.raises(ValueError, match=r"differs from 'flood' in hidden; a batch"):
+        RescueVectorEnv([flood, flood.replace(hidden_targets=False)], 2)
+    with pytest.raises(ValueError, match=r"differs from 'flood' in type_passes; a batch"):
+        RescueVectorEnv([flood, flood.replace(agent_types={**flood.agent_types, "D": {"passes": ["#"]}})], 2)
     with pytest.raises(ValueError, match="roster must be one of dynamic, fixed; got 'static'"):
         RescueVectorEnv("experiment2", 1, roster="static")
     with pytest.raises(ValueError, match=r"agent 'H_0' in env 0 is out of range: 9"):

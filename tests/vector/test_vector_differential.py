@@ -22,7 +22,7 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from strategies import capability_scenarios, dynamic_scenarios, scenario_batches
 
-from hadq_env import Event, Scenario, rescue_v0
+from hadq_env import Event, Scenario, TargetKind, rescue_v0
 from hadq_env.scenarios import MAPS_DIR
 from hadq_env.vector import RescueVectorEnv
 
@@ -38,7 +38,8 @@ def run_differential(
     try:
         vec = RescueVectorEnv(scns, n_envs, obs_mode=obs_mode, roster=roster, seed=seed)
     except ValueError as err:
-        assume("position_targets" not in str(err))  # more than 16 target slots
+        # More than 16 target slots, or no valid draw of the first episode's layout.
+        assume("position_targets" not in str(err) and "(layout " not in str(err))
         raise
     envs = [rescue_v0.parallel_env(s, obs_mode=obs_mode, roster=roster) for s in scns]
     try:
@@ -171,6 +172,24 @@ def test_capability_scenarios(
     """Terrain and passes per type, a drone over walls, hidden targets and discovery, needs
     per type, with events, rubble and team rewards on top."""
     run_differential([scn] * n_envs, obs_mode, roster, seed, action_seed, steps=40)
+
+
+@pytest.mark.parametrize("obs_mode", ["position_targets", "flat"])
+@settings(max_examples=25, deadline=None)
+@given(
+    scn=capability_scenarios(),
+    needs=st.sampled_from([{"B": 1, "G": 1}, {"G": 1}, 1]),
+    seed=st.integers(0, 2**31),
+    action_seed=st.integers(0, 2**32 - 1),
+)
+def test_capability_batches_mixing_needs(
+    obs_mode: str, scn: Scenario, needs: Any, seed: int, action_seed: int
+) -> None:
+    """A batch whose envs differ in a kind's ``needs`` (a mapping in one, a number or
+    another mapping in the other)."""
+    kind = TargetKind(("B", "G"), needs) if isinstance(needs, int) else TargetKind(needs=needs)
+    other = scn.replace(target_kinds={**scn.target_kinds, "x": kind})
+    run_differential([scn, other, scn], obs_mode, "dynamic", seed, action_seed, steps=40)
 
 
 @pytest.mark.parametrize(

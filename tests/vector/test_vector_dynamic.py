@@ -10,7 +10,7 @@ an unlimited one, with random targets and obstacles.
 from __future__ import annotations
 
 import numpy as np
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from strategies import capability_scenarios, scenario_batches
 
@@ -101,8 +101,11 @@ def _check_eligibility(scns: list[Scenario], seed: int, action_seed: int, spawns
     n_envs = len(scns)
     vec = RescueVectorEnv(scns, n_envs, seed=seed)
     envs = [rescue_v0.parallel_env(s, obs_mode="position") for s in scns]
-    for e, par in enumerate(envs):
-        par.reset(seed=seed + e)
+    try:
+        for e, par in enumerate(envs):
+            par.reset(seed=seed + e)
+    except ValueError:
+        assume(False)  # no valid layout drawn
     vec.reset()
     b = vec._batch
     every = np.arange(n_envs)
