@@ -94,6 +94,11 @@ class Batch:
         self.discovered = np.zeros((e, t1), bool)
         self.found = np.zeros((n, e), np.int64)
         self._agent_sense = tb.sense[tb.agent_type][:, None]  # (N, 1)
+        self._chebyshev = None  # (cells * cells,) the Chebyshev distance of two cells, on small grids
+        if tb.hidden and tb.n_cells <= 1024:
+            r, c = np.divmod(np.arange(tb.n_cells), tb.cols)
+            far = np.maximum(np.abs(r[:, None] - r[None, :]), np.abs(c[:, None] - c[None, :]))
+            self._chebyshev = far.reshape(-1).astype(np.int64)
         # Moves per type: each agent's offset into the per-type tables.
         self._agent_over = tb.type_over[tb.agent_type][:, None]  # (N, 1)
         self._agent_block = (tb.agent_type * tb.n_cells)[:, None]  # (N, 1) into ``type_block`` flat
@@ -582,16 +587,20 @@ class Batch:
         hidden = self.present & ~self.discovered
         hidden &= envs[:, None]
         if _any(hidden):
-            he, ht = hidden.nonzero()  # (env, slot) pairs
+            he, ht = hidden.nonzero()  # (env, slot) pairs, by env
             cell = self.target_cell[he, ht]
             pos = self.pos[:, he]  # (N, P)
-            cols = tb.cols
             sense = self._agent_sense
-            seen = np.abs(pos // cols - cell // cols) <= sense
-            seen &= np.abs(pos % cols - cell % cols) <= sense
+            if self._chebyshev is not None:
+                seen = self._chebyshev[pos * tb.n_cells + cell] <= sense
+            else:
+                cols = tb.cols
+                seen = np.abs(pos // cols - cell // cols) <= sense
+                seen &= np.abs(pos % cols - cell % cols) <= sense
             seen &= self.on_grid[:, he]
             self.discovered[he, ht] |= seen.any(axis=0)
-            np.add.at(found.T, he, seen.T.astype(np.int64))
+            first = np.r_[True, he[1:] != he[:-1]].nonzero()[0]  # each env's first pair
+            found[:, he[first]] = np.add.reduceat(seen.view(np.int8), first, axis=1, dtype=np.int64)
             if rewards is not None and tb.discover_reward:
                 pay = found * tb.discover_reward
                 pay[self.events == Event.JOIN] = 0.0

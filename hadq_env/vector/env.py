@@ -117,6 +117,12 @@ class RescueVectorEnv:
         padded[:, : mask.shape[1]] = mask
         self._cell_mask = padded[:, :4].copy().view(np.int32).reshape(-1) if mask.shape[1] == 4 else None
         self._cell_mask8 = padded.view(np.int64).reshape(-1)
+        # Moves per type over fixed obstacles: per (type, cell) the mask, 8 int8 packed, and
+        # each agent's offset into it.
+        type_mask = np.zeros((tb.n_types, tb.n_cells, 8), np.int8)
+        type_mask[:, :, : tb.n_actions] = tb.type_static_next.reshape(tb.n_types, tb.n_cells, -1) >= 0
+        self._type_mask8 = type_mask.view(np.int64).reshape(-1)
+        self._agent_cells = (tb.agent_type * tb.n_cells)[None, :]  # (1, N)
 
         self._batch = Batch(tb, roster == "fixed", seed)
         self._batch.reset_envs(np.ones(n_envs, bool), None)
@@ -268,9 +274,12 @@ class RescueVectorEnv:
         pos = _env_major(b.pos)
         e, n = pos.shape
         tb = self._tables
-        if tb.moves_by_type or (tb.has_rubble and _any(b.cell_rubble)):  # masks per type
+        if (tb.has_rubble and _any(b.cell_rubble)) or (tb.moves_by_type and tb.per_env_obstacles):
             return observe.action_masks(b, show if show is not None else np.ones_like(b.on_grid))
-        if tb.per_env_obstacles:  # each env's own masks per cell
+        if tb.moves_by_type:  # the masks of each agent's type
+            at = pos + self._agent_cells
+            mask = self._type_mask8.take(at).view(np.int8).reshape(e, n, 8)[:, :, : self.n_actions]
+        elif tb.per_env_obstacles:  # each env's own masks per cell
             at = pos + self._env_cells
             mask = b.cell_mask.take(at).view(np.int8).reshape(e, n, 8)[:, :, : self.n_actions]
         elif self._cell_mask is not None:
