@@ -135,3 +135,37 @@ def _check_eligibility(scns: list[Scenario], seed: int, action_seed: int, spawns
                 par.step(
                     {a: int(actions[e, i]) for i, a in enumerate(par.possible_agents) if a in par.agents}
                 )
+
+
+def test_discovery_in_the_batch_arrays() -> None:
+    # Hidden h, sensed one cell around. Env 0: H and M both come within one cell of it in one
+    # step and are each paid the discover reward; env 1: only M does, and the team sees it.
+    scn = Scenario.from_ascii(
+        """
+        H.h.M
+        .....
+        ....@
+        """,
+        hidden_targets=True,
+        rewards={"discover": 3.0},
+        shaping=0.0,
+        agent_types={"H": {"sense_radius": 1}, "M": {"sense_radius": 1}},
+        target_kinds={"h": {"clear_by": ("H",)}},
+    )
+    vec = RescueVectorEnv(scn, 2, obs_mode="position_targets", seed=0)
+    obs, infos = vec.reset()
+    assert obs.tolist() == [[0, 4], [0, 4]]  # nothing discovered: no target bit
+    assert infos["discovered"].tolist() == [[0, 0], [0, 0]]
+    assert vec.state_space.shape == (6, 3, 5)  # obstacles, exit, H, M, h, discovered
+    assert not vec.state()[:, -1].any()
+    up, down, left, right = range(4)
+    obs, rewards, _, _, infos = vec.step(np.array([[right, left], [down, left]]))
+    assert obs.tolist() == [[1 + 15, 3 + 15], [5 + 15, 3 + 15]]
+    assert rewards.tolist() == [[2.0, 2.0], [-1.0, 2.0]]  # step -1, discover +3 each
+    assert infos["discovered"].tolist() == [[1, 1], [0, 1]]
+    assert vec.state()[:, -1].reshape(2, -1).nonzero()[1].tolist() == [2, 2]
+    obs, rewards, _, _, infos = vec.step(np.array([[right, right], [up, right]]))
+    assert obs.tolist() == [[2, 4], [0 + 15, 4 + 15]]  # env 0: H cleared it; env 1: still found
+    assert rewards.tolist() == [[10.0, -1.0], [-1.0, -1.0]]
+    assert infos["event"].tolist() == [[Event.CLEAR, Event.MOVE], [Event.MOVE, Event.MOVE]]
+    assert infos["discovered"].tolist() == [[0, 0], [0, 0]]
