@@ -5,7 +5,10 @@ phases of :func:`hadq_env.core.step`, under the same names (docs/rules.md): 1 in
 bumps (:meth:`Batch.intents`, rubble included), 2 collisions (:meth:`Batch.resolve_collisions`),
 3 moves, 4 targets (:meth:`Batch.visit_targets`), 5 the exit (:meth:`Batch.reach_exit`),
 6 payouts, then the step counter and expired windows (:meth:`Batch.expire_windows`), 7 world
-events (:mod:`hadq_env.vector.world_events`), 8 the end of the step (:meth:`Batch.end_of_step`).
+events (:mod:`hadq_env.vector.world_events`) and, with hidden targets, discovery
+(:meth:`Batch.discover`; the team sum after it), 8 the end of the step (:meth:`Batch.end_of_step`).
+Agents move through the cells their own type passes (terrain, and obstacles for a type that
+passes "#"), and a kind's ``needs`` may count per type.
 No phase loops over environments: only the setup of the environments that reset (their
 episode generators and layouts) and the choice of the cell of a due random ``debris``
 event go env by env, over just those environments.
