@@ -169,3 +169,31 @@ def test_discovery_in_the_batch_arrays() -> None:
     assert rewards.tolist() == [[10.0, -1.0], [-1.0, -1.0]]
     assert infos["event"].tolist() == [[Event.CLEAR, Event.MOVE], [Event.MOVE, Event.MOVE]]
     assert infos["discovered"].tolist() == [[0, 0], [0, 0]]
+
+
+def test_a_joiner_discovers_in_its_join_step_unpaid() -> None:
+    # H_1 joins next to the hidden m at the end of step 1: it discovers m (its info counts
+    # it) but is paid 0 in its join step; H_0 discovers h in the same step and is paid.
+    scn = Scenario.from_ascii(
+        """
+        H.h.M
+        .....
+        m...@
+        """,
+        hidden_targets=True,
+        rewards={"discover": 3.0},
+        shaping=0.0,
+        agent_types={"H": {"sense_radius": 1}, "M": {"sense_radius": 1}},
+        target_kinds={"h": {"clear_by": ("H",)}, "m": {"clear_by": ("M",)}},
+        events=({"kind": "join", "at": 1, "agent_type": "H", "cell": [1, 0]},),
+    )
+    for roster in ("dynamic", "fixed"):
+        vec = RescueVectorEnv(scn, 1, obs_mode="position_targets", roster=roster, seed=0)
+        assert vec.possible_agents == ["H_0", "M_0", "H_1"]
+        vec.reset()
+        down, right = 1, 3
+        obs, rewards, _, _, infos = vec.step(np.array([[right, down, 0]]))
+        assert infos["event"].tolist() == [[Event.MOVE, Event.MOVE, Event.JOIN]]
+        assert infos["discovered"].tolist() == [[1, 0, 1]]
+        assert rewards.tolist() == [[2.0, -1.0, 0.0]]
+        assert obs.tolist() == [[1 + 15 * 3, 9 + 15 * 3, 5 + 15 * 3]]  # h (slot 0) and m (slot 1) found
