@@ -126,8 +126,8 @@ class World:
     layout_index: int = -1  # the layout played (-1: the scenario's fixed layout)
     entry_cells: frozenset[int] = field(default=frozenset())  # map starts and joiners' entry cells
     quiet: bool = False
-    """No world events, no timed kinds, no hidden targets and individual rewards: a step that
-    reaches no rule cell only counts the step (see :func:`step`)."""
+    """No world events and no timed kinds: a step that reaches no rule cell only counts the
+    step, discovers and sums the team's rewards (:func:`quiet_end`)."""
     terrain: tuple[int, ...] = ()  # per cell: 0 plain, else 1 + index into ``terrain_chars`` (empty: none)
     terrain_chars: tuple[str, ...] = ()  # the scenario's terrain characters, sorted
     typed: bool = False
@@ -144,9 +144,6 @@ class World:
     """Per kind: per type the count of a ``needs`` mapping (empty for a number)."""
     type_agents: tuple[int, ...] = ()  # per type: bitmask of its agents (joiners included)
     team: bool = False  # ``reward_mode="team"``
-    light: bool = False
-    """Quiet but for the team sum or hidden targets: a step that reaches no rule cell takes
-    the second fast path of :func:`step`."""
 
     @classmethod
     def from_scenario(cls, scenario: Scenario, layout: Layout | None = None, layout_index: int = -1) -> World:
@@ -266,10 +263,7 @@ class World:
             events=tuple(specs),
             layout_index=layout_index,
             entry_cells=frozenset(starts),
-            quiet=not specs
-            and not any(scenario.target_kinds[k].within for k in kinds)
-            and scenario.reward_mode != "team"
-            and not scenario.hidden_targets,
+            quiet=not specs and not any(scenario.target_kinds[k].within for k in kinds),
             terrain=terrain,
             terrain_chars=terrain_chars,
             typed=typed,
@@ -282,9 +276,6 @@ class World:
             type_needs=type_needs,
             type_agents=type_agents,
             team=scenario.reward_mode == "team",
-            light=not specs
-            and not any(scenario.target_kinds[k].within for k in kinds)
-            and (scenario.reward_mode == "team" or scenario.hidden_targets),
         )
 
     @property
@@ -481,20 +472,41 @@ def step(world: World, state: State, actions: list[int]) -> tuple[list[float], l
     (ignored for inactive agents). Returns per-agent ``(rewards, terminated, truncated)``;
     the outcome of each agent is left in ``state.events``.
 
-    The phases, in order: 1 intents and bumps, 2 collisions, 3 moves, 4 targets, 5 exit
-    (4-5 only when a mover reached a target or the exit), 6 payouts, then the step counter,
-    7 world events, 8 the end of the step (truncation, the end of the episode). Speed trick:
-    phases 1 and 3 are written out here, as their two calls took some 7% of the common step."""
-    scn = world.scenario
-    exit_open = state.present == 0 or not scn.exit_requires_clear  # the status at the start of the step
-    pos, active, outcome = state.pos, state.active, state.outcome
+    The phases, in order: 1 intents (bumps, stays, work on rubble), 2 collisions, 3 moves,
+    4 targets and 5 exit (only when a mover reached a rule cell or worked on rubble), then
+    6 payouts, 7 world events and 8 the end of the step. The common step of a quiet world
+    (nobody reached a rule cell) ends in :func:`quiet_end`, the one fast path."""
+    exit_open = state.present == 0 or not world.scenario.exit_requires_clear  # at the start of the step
+    events, rewards, dest, movers, crowded = intents(world, state, actions, exit_open)
+    # Speed trick: rubble is rare, so ``intents`` does not look for it; this pass does.
+    workers = work_on_rubble(world, state, events, rewards, dest, movers) if state.rubble else _NO_WORKERS
+    if crowded and (movers or workers):
+        movers = resolve_collisions(world, state, actions, events, rewards, dest, movers, exit_open)
+    pos = state.pos
+    # Speed trick: most steps reach no rule cell and work on no rubble (no ``before``, no phases 4-5).
+    rule_step = bool(workers) or not state.rule_cells.isdisjoint(dest)
+    before = pos.copy() if rule_step else pos
+    for i in movers:  # phase 3: unblocked agents move
+        pos[i] = dest[i]
+    if not rule_step:
+        if world.quiet:
+            return quiet_end(world, state, events, rewards, movers)
+        return finish_step(world, state, events, rewards, None, ())
+    bonus = visit_targets(world, state, events, rewards, movers, workers, before)
+    exiting = reach_exit(world, state, events, rewards, movers, before)
+    return finish_step(world, state, events, rewards, bonus, exiting)
 
-    # Phase 1. Bumps and stays; the rest want to move. ``state.outcome`` holds each agent's
-    # event, destination and reward as if nothing else interfered; an outcome whose
-    # destination is not the agent's cell is a move (``dest``: the wanted cell, ``NO_CELL``
-    # for none). Moves into present rubble are then turned into bumps or work on it.
-    # Speed trick: the loop also collects phase 2's pre-check, so the common step skips it:
-    # no conflict is possible if the wanted cells (but the open exit) are distinct and hold no agent.
+
+def intents(
+    world: World, state: State, actions: list[int], exit_open: bool
+) -> tuple[list[Event], list[float], list[int], list[int], bool]:
+    """Phase 1. Each active agent's event, wanted cell and reward as if nothing else
+    interfered (one lookup in the outcome tables, per type when typed); an agent whose wanted
+    cell is not its own is a mover. Returns ``(events, rewards, dest, movers, crowded)``:
+    ``dest`` the wanted cells (``NO_CELL`` for none), ``crowded`` False when no conflict is
+    possible (the wanted cells but the open exit are distinct and hold no agent), so that
+    the common step skips phase 2."""
+    pos, active = state.pos, state.active
     n = len(pos)
     events = [_INACTIVE] * n
     rewards = [0.0] * n
@@ -502,73 +514,45 @@ def step(world: World, state: State, actions: list[int]) -> tuple[list[float], l
     movers = []
     free_cell = world.exit_cell if exit_open else NO_CELL
     wanted = set()
-    conflict = False  # two movers want one cell
-    if world.typed:  # per type: the loop below with each agent's own table
-        type_outcome, agent_type = state.type_outcome, world.agent_type
-        for i in range(n):
-            if active[i]:
-                events[i], cell, rewards[i] = type_outcome[agent_type[i]][pos[i]][actions[i]]
-                if cell != pos[i]:
-                    dest[i] = cell
-                    movers.append(i)
-                    if cell != free_cell:
-                        conflict = conflict or cell in wanted
-                        wanted.add(cell)
+    crowded = False  # two movers want one cell
+    if world.typed:
+        tables, agent_type = state.type_outcome, world.agent_type
+        outcomes = [tables[agent_type[i]] for i in range(n)]
     else:
-        for i in range(n):
-            if active[i]:
-                events[i], cell, rewards[i] = outcome[pos[i]][actions[i]]
-                if cell != pos[i]:
-                    dest[i] = cell
-                    movers.append(i)
-                    if cell != free_cell:
-                        conflict = conflict or cell in wanted
-                        wanted.add(cell)
-    # Speed trick: rubble is rare, so the loop above does not look for it; this pass does.
-    workers = work_on_rubble(world, state, events, rewards, dest, movers) if state.rubble else _NO_WORKERS
+        outcomes = [state.outcome] * n
+    for i in range(n):
+        if active[i]:
+            events[i], cell, rewards[i] = outcomes[i][pos[i]][actions[i]]
+            if cell != pos[i]:
+                dest[i] = cell
+                movers.append(i)
+                if cell != free_cell:
+                    crowded = crowded or cell in wanted
+                    wanted.add(cell)
+    return events, rewards, dest, movers, crowded or not wanted.isdisjoint(pos)
 
-    if movers or workers:
-        if conflict or not wanted.isdisjoint(pos):  # also for fewer movers after the rubble pass
-            movers = resolve_collisions(world, state, actions, events, rewards, dest, movers, exit_open)
-        # Speed trick: most steps reach no rule cell and work on no rubble (no ``before``, no phases 4-5).
-        if workers or not state.rule_cells.isdisjoint(dest):
-            before = pos.copy()
-            for i in movers:  # phase 3: unblocked agents move
-                pos[i] = dest[i]
-            bonus = visit_targets(world, state, events, rewards, movers, workers, before)
-            exiting = reach_exit(world, state, events, rewards, movers, before)
-            return finish_step(world, state, events, rewards, bonus, exiting)
-        for i in movers:  # phase 3: unblocked agents move
-            pos[i] = dest[i]
-    t = state.t + 1
-    if world.quiet and t < scn.max_cycles and True in active:
-        # Speed trick: a quiet world's common step has no payout, window, event or end left to do.
-        state.t = t
-        state.events = events
-        return rewards, [False] * n, [False] * n
-    if world.light and t < scn.max_cycles and True in active:
-        # Speed trick: the same for a world whose only extras are the team sum and discovery.
-        state.t = t
-        state.events = events
-        if world.hidden:  # only a mover can sense a target nobody sensed before
-            key, version, cells = state.hidden_cells
-            if key != state.present & ~state.discovered or version != state.version:
-                cells = _hidden_cells(state)
-            sensed, agent_type = world.sensed, world.agent_type
-            seen = False
-            if cells:
-                for i in movers:
-                    if sensed[agent_type[i]][pos[i]] & cells:
-                        seen = True
-                        break
-            if seen:
-                discover(world, state, rewards)
-            elif any(state.found):
-                state.found = [0] * n
-        if world.team:  # ``_team_sum`` written out for the common step
-            rewards = [sum(rewards)] * n if _INACTIVE not in events else _team_sum(rewards, events)
-        return rewards, [False] * n, [False] * n
-    return finish_step(world, state, events, rewards, None, ())
+
+def quiet_end(
+    world: World, state: State, events: list[Event], rewards: list[float], movers: list[int]
+) -> tuple[list[float], list[bool], list[bool]]:
+    """Phases 6-8 of the common step of a quiet world (no world events, no timed kinds;
+    nobody reached a rule cell): the step counter, discovery (only a mover can sense a
+    target nobody sensed before), the team sum, the end of the step."""
+    state.t += 1
+    state.events = events
+    n = len(rewards)
+    if world.hidden:
+        key, version, cells = state.hidden_cells
+        if key != state.present & ~state.discovered or version != state.version:
+            cells = _hidden_cells(state)
+        sensed, agent_type, pos = world.sensed, world.agent_type, state.pos
+        if cells and any(sensed[agent_type[i]][pos[i]] & cells for i in movers):
+            discover(world, state, rewards)
+        elif any(state.found):
+            state.found = [0] * n
+    if world.team:  # ``_team_sum`` written out for the common step
+        rewards = [sum(rewards)] * n if _INACTIVE not in events else _team_sum(rewards, events)
+    return end_of_step(world, state, rewards, (), ())
 
 
 def finish_step(
@@ -592,10 +576,6 @@ def finish_step(
     recalled: Sequence[int] = ()
     if world.events and not _episode_over(world, state):
         recalled = apply_world_events(world, state, rewards, join_event=Event.JOIN)
-    if not (exiting or recalled) and state.t < world.scenario.max_cycles and True in state.active:
-        # Speed trick: the common step, nobody is done (``_episode_over`` inlined).
-        n = len(rewards)
-        return rewards, [False] * n, [False] * n
     return end_of_step(world, state, rewards, exiting, recalled)
 
 
@@ -626,9 +606,6 @@ def _finish_hidden_step(
         state.found = [0] * len(rewards)
     if team:
         rewards = _team_sum(rewards, took_part)
-    if not (exiting or recalled) and state.t < world.scenario.max_cycles and True in state.active:
-        n = len(rewards)  # speed trick: the common step, nobody is done (as in ``finish_step``)
-        return rewards, [False] * n, [False] * n
     return end_of_step(world, state, rewards, exiting, recalled)
 
 
@@ -944,6 +921,8 @@ def end_of_step(
     n = len(state.pos)
     terminated = [False] * n
     truncated = [False] * n
+    if not (exiting or recalled) and state.t < world.scenario.max_cycles and True in state.active:
+        return rewards, terminated, truncated  # speed trick: the common step, nobody is done
     state.over = _episode_over(world, state)
     if state.fixed_roster:
         if state.over:

@@ -256,9 +256,7 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
         else:
             agents = [a for i, a in enumerate(self.possible_agents) if state.active[i]]
         self._set_live(agents)
-        index_of = self._index
-        observations = {a: self._observation(index_of[a]) for a in self.agents}
-        infos = {a: self._info(index_of[a]) for a in self.agents}
+        observations, infos = self._report(self.agents)
         if self.render_mode == "human":
             self.render()
         return observations, infos
@@ -307,44 +305,8 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
                 self._follow_walls(state)
             if self.roster == "dynamic" and Event.JOIN in state.events:
                 reported = live + [a for a in self.possible_agents if state.events[index[a]] == Event.JOIN]
-        pos, events, on_grid = state.pos, state.events, state.on_grid
-        cell_obs, encode = self._cell_obs, self._encode
-        cell_info = self._cell_info
-        obs: dict[str, Any] = {}
-        infos: dict[str, dict[str, Any]] = {}
-        rew: dict[str, float] = {}
-        for a in reported:
-            i = index[a]
-            c = pos[i]
-            if on_grid[i]:
-                obs[a] = cell_obs[c] if cell_obs is not None else encode(state, i)
-                infos[a] = info = cell_info[c].copy()
-                info["event"] = events[i]
-            elif events[i] != Event.INACTIVE:  # exited or recalled in this step
-                obs[a] = cell_obs[c] if cell_obs is not None else encode(state, i)
-                infos[a] = info = cell_info[c].copy()
-                info["event"] = events[i]
-                info["active"] = _OFF_GRID
-            else:
-                obs[a], infos[a] = self._inactive(i)
-            rew[a] = rewards[i]
-        if self.mask_in_obs:
-            for a in reported:
-                obs[a] = {"observation": obs[a], "action_mask": self._mask_of(index[a])}
-        elif state.rubble:  # per type next to rubble (speed trick: a pass of its own, rubble is rare)
-            for a in reported:
-                infos[a]["action_mask"] = self._mask_of(index[a])
-        if self._capable:  # masks per type and discoveries (speed trick: written out, one check)
-            if self._agent_masks and not state.rubble:  # with rubble the pass above did it
-                agent_masks = self._agent_masks
-                for a in reported:
-                    i = index[a]
-                    if on_grid[i] or events[i] is not _INACTIVE:
-                        infos[a]["action_mask"] = agent_masks[i][pos[i]]
-            found = state.found
-            if self.world.hidden and any(found):  # the templates say 0
-                for a in reported:
-                    infos[a]["discovered"] = found[index[a]]
+        obs, infos = self._report(reported)
+        rew = {a: rewards[index[a]] for a in reported}
         if True in terminated or True in truncated or reported is not live:
             term = {a: terminated[index[a]] for a in reported}
             trunc = {a: truncated[index[a]] for a in reported}
@@ -408,15 +370,48 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
         """The core's state of the current episode (read it, do not change it)."""
         return self._state
 
-    def _observation(self, i: int) -> Any:
-        state = self._state
-        if not state.on_grid[i] and state.events[i] == Event.INACTIVE:
-            obs = self._inactive(i)[0]
-        else:
-            obs = self._encoder.encode(state, i)
+    def _report(self, reported: list[str]) -> tuple[dict[str, Any], dict[str, dict[str, Any]]]:
+        """The observations and infos of ``reported`` after a reset or a step: the one builder
+        of both (speed trick: per-cell templates copied, masks per type and rubble in passes
+        of their own)."""
+        state, index = self._state, self._index
+        pos, events, on_grid = state.pos, state.events, state.on_grid
+        cell_obs, encode = self._cell_obs, self._encode
+        cell_info = self._cell_info
+        obs: dict[str, Any] = {}
+        infos: dict[str, dict[str, Any]] = {}
+        for a in reported:
+            i = index[a]
+            c = pos[i]
+            if on_grid[i]:
+                obs[a] = cell_obs[c] if cell_obs is not None else encode(state, i)
+                infos[a] = info = cell_info[c].copy()
+                info["event"] = events[i]
+            elif events[i] != Event.INACTIVE:  # exited or recalled in this step
+                obs[a] = cell_obs[c] if cell_obs is not None else encode(state, i)
+                infos[a] = info = cell_info[c].copy()
+                info["event"] = events[i]
+                info["active"] = _OFF_GRID
+            else:
+                obs[a], infos[a] = self._inactive(i)
         if self.mask_in_obs:
-            return {"observation": obs, "action_mask": self._mask_of(i)}
-        return obs
+            for a in reported:
+                obs[a] = {"observation": obs[a], "action_mask": self._mask_of(index[a])}
+        elif state.rubble:  # per type next to rubble (speed trick: a pass of its own, rubble is rare)
+            for a in reported:
+                infos[a]["action_mask"] = self._mask_of(index[a])
+        if self._capable:  # masks per type and discoveries (speed trick: written out, one check)
+            if self._agent_masks and not state.rubble:  # with rubble the pass above did it
+                agent_masks = self._agent_masks
+                for a in reported:
+                    i = index[a]
+                    if on_grid[i] or events[i] is not _INACTIVE:
+                        infos[a]["action_mask"] = agent_masks[i][pos[i]]
+            found = state.found
+            if self.world.hidden and any(found):  # the templates say 0
+                for a in reported:
+                    infos[a]["discovered"] = found[index[a]]
+        return obs, infos
 
     def _mask_of(self, i: int) -> np.ndarray:
         """Agent ``i``'s action mask: one allowed action while inactive, else its cell's, or
@@ -433,19 +428,6 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
         if cached is None:
             cached = self._rubble_masks[mask] = _frozen(np.array(mask, np.int8))
         return cached
-
-    def _info(self, i: int) -> dict[str, Any]:
-        state = self._state
-        if not state.on_grid[i] and state.events[i] == Event.INACTIVE:
-            return self._inactive(i)[1]
-        info = self._cell_info[state.pos[i]].copy()
-        info["event"] = Event(state.events[i])
-        if (state.rubble or self.world.typed) and "action_mask" in info:
-            info["action_mask"] = self._mask_of(i)
-        info["discovered"] = state.found[i] if self.world.hidden else 0
-        if not state.on_grid[i]:
-            info["active"] = _OFF_GRID
-        return info
 
     def _inactive(self, i: int) -> tuple[Any, dict[str, Any]]:
         """Observation and info of an agent off the grid in the fixed roster: zeros (in the

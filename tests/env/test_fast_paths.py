@@ -1,10 +1,12 @@
-"""The core's fast path for quiet worlds (``World.quiet``) changes no outcome: the same
-episodes stepped through the general path give the same results and states."""
+"""The core's fast path for quiet worlds (``World.quiet``: no world events, no timed kinds)
+changes no outcome: the same episodes stepped through the general path give the same
+results and states, team rewards, rubble and hidden targets included."""
 
 from __future__ import annotations
 
 import dataclasses
 import random
+from pathlib import Path
 
 import pytest
 
@@ -20,9 +22,13 @@ from hadq_env.scenarios import MAPS_DIR, resolve
         ("experiment2", {"max_cycles": 7}),
         ("experiment2", {"exit_requires_clear": True}),
         ("experiment3", {}),
+        ("experiment2", {"reward_mode": "team"}),
+        (MAPS_DIR / "collapsed_building.toml", {}),
+        (MAPS_DIR / "flood.toml", {}),
+        (MAPS_DIR / "flood.toml", {"reward_mode": "individual", "max_cycles": 9}),
     ],
 )
-def test_quiet_fast_path_matches_the_general_path(name: str, overrides: dict[str, object]) -> None:
+def test_quiet_fast_path_matches_the_general_path(name: str | Path, overrides: dict[str, object]) -> None:
     world = core.World.from_scenario(resolve(name, overrides))
     assert world.quiet
     general = dataclasses.replace(world, quiet=False)
@@ -34,10 +40,13 @@ def test_quiet_fast_path_matches_the_general_path(name: str, overrides: dict[str
             fast, slow = core.reset(world), core.reset(general)
         actions = [rng.randrange(world.n_actions) for _ in range(world.n_agents)]
         assert core.step(world, fast, actions) == core.step(general, slow, actions)
-        for f in ("t", "pos", "active", "on_grid", "events", "present", "visitors", "helpers", "over"):
+        fields = ("t", "pos", "active", "on_grid", "events", "present", "visitors", "helpers", "over")
+        for f in (*fields, "discovered", "found", "rubble"):
             assert getattr(fast, f) == getattr(slow, f), f
 
 
-def test_worlds_with_team_rewards_or_world_events_are_not_quiet() -> None:
-    assert not core.World.from_scenario(resolve("experiment2", {"reward_mode": "team"})).quiet
+def test_worlds_with_world_events_or_timed_kinds_are_not_quiet() -> None:
+    assert core.World.from_scenario(resolve("experiment2", {"reward_mode": "team"})).quiet
+    assert core.World.from_scenario(resolve(MAPS_DIR / "flood.toml", {})).quiet
     assert not core.World.from_scenario(resolve(MAPS_DIR / "aftershock.toml", {})).quiet
+    assert not core.World.from_scenario(resolve(MAPS_DIR / "stretcher.toml", {})).quiet
