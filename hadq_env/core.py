@@ -27,21 +27,21 @@ __all__ = [
     "NO_CELL",
     "STAY",
     "Event",
-    "EventSpec",
     "State",
     "World",
+    "WorldEventSpec",
     "action_mask",
     "cut_cells",
     "debris_eligible",
     "draw_episode",
-    "event_stream",
-    "event_uniforms",
     "join_eligible",
     "open_eligible",
     "reset",
     "spawn_eligible",
     "step",
     "world_at",
+    "world_event_stream",
+    "world_event_uniforms",
 ]
 
 UP, DOWN, LEFT, RIGHT, STAY = 0, 1, 2, 3, 4
@@ -71,7 +71,7 @@ _INACTIVE = Event.INACTIVE  # speed trick: an enum attribute lookup costs more t
 
 
 @dataclass(frozen=True)
-class EventSpec:
+class WorldEventSpec:
     """One world event compiled against a world: cells as indices, kinds and types as
     indices, and the agent slots of a ``join`` (one per possible firing)."""
 
@@ -122,7 +122,7 @@ class World:
     shaping included, so that the common step (a plain move, stay or bump) is one lookup."""
     rule_cells: frozenset[int]
     """The fixed target cells and the exit: a step whose movers reach none skips the rule phases."""
-    events: tuple[EventSpec, ...] = ()
+    world_events: tuple[WorldEventSpec, ...] = ()  # the scenario's ``events``, compiled
     layout_index: int = -1  # the layout played (-1: the scenario's fixed layout)
     entry_cells: frozenset[int] = field(default=frozenset())  # map starts and joiners' entry cells
     quiet: bool = False
@@ -203,7 +203,7 @@ class World:
                 else:
                     leave_agent = scenario.agent_ids.index(ev.agent)
             specs.append(
-                EventSpec(
+                WorldEventSpec(
                     ev.kind, ev.at, ev.rate, count, ev.until, cell, kind_index, slots, leave_agent, leave_type
                 )
             )
@@ -260,7 +260,7 @@ class World:
             distance=distance,
             outcome=outcome,
             rule_cells=frozenset((*fixed_cells, exit_cell)),
-            events=tuple(specs),
+            world_events=tuple(specs),
             layout_index=layout_index,
             entry_cells=frozenset(starts),
             quiet=not specs and not any(scenario.target_kinds[k].within for k in kinds),
@@ -364,19 +364,19 @@ class State:
 # ---------------------------------------------------------------------- reset
 
 
-def event_stream(world: World, entropy: int) -> np.ndarray:
+def world_event_stream(world: World, entropy: int) -> np.ndarray:
     """The event stream of one episode: ``u[k, t] = [fire, cell]``, uniforms in [0, 1) for
     event ``k`` at the end of step ``t`` (``t = 0``: at reset), drawn at once from
     ``default_rng(SeedSequence(entropy))`` as ``random((len(events), max_cycles + 1, 2))``."""
     rng = np.random.default_rng(np.random.SeedSequence(entropy))
-    return rng.random((len(world.events), world.scenario.max_cycles + 1, 2))
+    return rng.random((len(world.world_events), world.scenario.max_cycles + 1, 2))
 
 
-def event_uniforms(world: World, entropy: int) -> list[list[list[float]]]:
-    """:func:`event_stream` as nested lists (what :func:`step` reads); empty without events."""
-    if not world.events:
+def world_event_uniforms(world: World, entropy: int) -> list[list[list[float]]]:
+    """:func:`world_event_stream` as nested lists (what :func:`step` reads); empty without events."""
+    if not world.world_events:
         return []
-    return event_stream(world, entropy).tolist()
+    return world_event_stream(world, entropy).tolist()
 
 
 def draw_episode(scenario: Scenario, rng: np.random.Generator, layout: int | None = None) -> tuple[int, int]:
@@ -446,11 +446,11 @@ def reset(world: World, entropy: int = 0, *, fixed_roster: bool = False) -> Stat
         type_outcome=world.type_outcome,
         discovered=0 if world.hidden else -1,
         found=[0] * n,
-        fired=[0] * len(world.events),
-        waiting=[False] * len(world.events),
-        uniforms=event_uniforms(world, entropy),
+        fired=[0] * len(world.world_events),
+        waiting=[False] * len(world.world_events),
+        uniforms=world_event_uniforms(world, entropy),
     )
-    if world.events:
+    if world.world_events:
         rewards = [0.0] * n
         apply_world_events(world, state, rewards, join_event=Event.NONE)
     if world.hidden:
@@ -574,7 +574,7 @@ def finish_step(
         expire_windows(state)
     state.events = events
     recalled: Sequence[int] = ()
-    if world.events and not _episode_over(world, state):
+    if world.world_events and not _episode_over(world, state):
         recalled = apply_world_events(world, state, rewards, join_event=Event.JOIN)
     return end_of_step(world, state, rewards, exiting, recalled)
 
@@ -598,7 +598,7 @@ def _finish_hidden_step(
         expire_windows(state)
     state.events = events
     recalled: Sequence[int] = ()
-    if world.events and not _episode_over(world, state):
+    if world.world_events and not _episode_over(world, state):
         recalled = apply_world_events(world, state, rewards, join_event=Event.JOIN)
     if state.present & ~state.discovered:
         discover(world, state, rewards)
@@ -955,7 +955,7 @@ def _episode_over(world: World, state: State) -> bool:
 def _join_pending(world: World, state: State) -> bool:
     """A ``join`` that can still apply at the end of this or a later step."""
     t, last = state.t, world.scenario.max_cycles - 1
-    for k, ev in enumerate(world.events):
+    for k, ev in enumerate(world.world_events):
         if ev.kind != "join" or state.fired[k] >= ev.count:
             continue
         if state.waiting[k]:
@@ -985,7 +985,7 @@ def apply_world_events(world: World, state: State, rewards: list[float], join_ev
     t = state.t
     recalled: list[int] = []
     joined: list[int] = []
-    for k, ev in enumerate(world.events):
+    for k, ev in enumerate(world.world_events):
         if state.fired[k] >= ev.count:
             continue
         if state.waiting[k]:
@@ -1043,7 +1043,7 @@ def apply_world_events(world: World, state: State, rewards: list[float], join_ev
     return recalled
 
 
-def _leaving_agent(world: World, state: State, ev: EventSpec, joined: list[int]) -> int:
+def _leaving_agent(world: World, state: State, ev: WorldEventSpec, joined: list[int]) -> int:
     """The agent a ``leave`` recalls: the named one if it is on the grid, or the
     highest-numbered agent of the type on the grid that did not join in this step; -1: none."""
     if ev.leave_agent >= 0:

@@ -61,7 +61,7 @@ All agents move at once. One step:
    cell until every target is removed.
 6. *Truncation.* After `max_cycles` steps all remaining agents are truncated.
 7. *World events* (off by default): at the end of the step targets may appear, debris fall,
-   walls open, agents join or be recalled (see Dynamic world).
+   walls open, agents join or be recalled (see Open world).
 
 Agent ids are `"{type}_{i}"`, `i` counting the agents of that type from 0 in reading order
 (row by row, left to right) of their start cells; `possible_agents` lists all agents in that
@@ -81,7 +81,7 @@ built from the same arguments, to be `reset()` before use.
 `numpy.random.Generator` made by `gymnasium.utils.seeding.np_random(s)`, as PettingZoo's own
 environments do (SuperSuit's `frame_skip` reads it); `reset()` without a seed continues that
 generator. The rules are deterministic: only per-episode layouts and random world events
-draw from it (see Dynamic world).
+draw from it (see Open world).
 
 Scenarios (maps, agent types, target kinds, rewards) are data: see
 [docs/scenarios.md](scenarios.md) for the text map legend and the TOML format.
@@ -296,7 +296,7 @@ rescue_v0.raw_env(...)   # same arguments, AEC version without wrappers
 | `obs_mode` | `"flat"` | `"flat"`, `"grid"`, `"position"` or `"position_targets"` (see Observation Space) |
 | `view_radius` | `None` | egocentric view of `2r+1` cells a side for `"flat"` and `"grid"`; `None` sees the whole grid |
 | `render_mode` | `None` | `None`, `"human"`, `"rgb_array"` or `"ansi"` |
-| `roster` | `"dynamic"` | `"dynamic"`: agents appear in `env.agents` when they join and leave it when they exit or are recalled; `"fixed"`: `env.agents == env.possible_agents` for the whole episode, agents off the grid are inactive (see Dynamic world) |
+| `roster` | `"dynamic"` | `"dynamic"`: agents appear in `env.agents` when they join and leave it when they exit or are recalled; `"fixed"`: `env.agents == env.possible_agents` for the whole episode, agents off the grid are inactive (see Open world) |
 | `mask_in_obs` | `False` | observations are `{"observation": ..., "action_mask": ...}` dicts and infos have no `"action_mask"` (see Observation Space) |
 | `render_legend` | `False` | `"rgb_array"` and `"human"` frames get a legend strip of 64 px below the map (see Rendering) |
 
@@ -323,11 +323,11 @@ default; `derived` means it is derived from the map when not given.
 | `exit_requires_clear` | `False` | the exit opens only once every target is removed |
 | `reward_mode` | `"individual"` | `"individual"` or `"team"` |
 | `name` | `"custom"` | the scenario's name (the presets set `"experiment1"`, ...) |
-| `layout_mode` | `"fixed"` | `"fixed"`: random obstacles and targets drawn once with `layout_seed`; `"per_episode"`: drawn anew at every reset (see Dynamic world) |
+| `layout_mode` | `"fixed"` | `"fixed"`: random obstacles and targets drawn once with `layout_seed`; `"per_episode"`: drawn anew at every reset (see Open world) |
 | `num_layouts` | `None` | `"per_episode"`: the level set's size, layouts `start_layout .. start_layout + num_layouts - 1`; `None` unlimited |
 | `start_layout` | `0` | `"per_episode"`: the level set's first layout index |
 | `random_obstacles` | `0.0` | density in [0, 1) of extra obstacles on free cells (never a start, the exit or a target) |
-| `events` | `()` | a tuple of `WorldEvent`: targets that appear, debris, obstacles that open, agents that join or leave (see Dynamic world) |
+| `events` | `()` | a tuple of `WorldEvent`: targets that appear, debris, obstacles that open, agents that join or leave (see Open world) |
 | `terrain` | `{}` | map character -> terrain name (`{"~": "water"}`); a cell of that character is terrain (see Capabilities) |
 | `agent_types` | `{}` | agent type -> `AgentType(passes=(), sense_radius=None)`: the terrain (and `"#"`) it may enter, the radius at which it senses hidden targets |
 | `hidden_targets` | `False` | targets are shown only once an agent senses them (see Capabilities) |
@@ -340,7 +340,7 @@ env = rescue_v0.parallel_env(scenarios.experiment3(n_targets=6, layout_seed=3))
 env = rescue_v0.parallel_env(scenarios.MAPS_DIR / "large_three_types.toml", render_mode="rgb_array")
 ```
 
-## Dynamic world
+## Open world
 
 Off by default, so every scenario without these fields behaves as before.
 [rules.md](rules.md) states every rule; in short:

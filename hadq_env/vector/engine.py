@@ -86,10 +86,10 @@ class Batch:
         self.counts_at = np.zeros(e * t1 * n, bool)
         self.find_at = np.zeros(e * t1 * n, np.float64)
         self.needs_at = np.ones(e * t1, np.int64)
-        k = max(tb.n_events, 1)
+        k = max(tb.n_world_events, 1)
         self.fired = np.zeros((e, k), np.int64)
         self.waiting = np.zeros((e, k), bool)
-        self.uniforms = np.zeros((e, k, tb.max_cycles + 1, 2), np.float64) if tb.n_events else None
+        self.uniforms = np.zeros((e, k, tb.max_cycles + 1, 2), np.float64) if tb.n_world_events else None
         self.needs_reset = np.zeros(e, bool)
         self.no_discoveries = np.zeros((e, n), np.int64)  # the ``discovered`` info: no hidden targets
         self.no_discoveries.setflags(write=False)
@@ -108,7 +108,7 @@ class Batch:
         self._agent_next = (tb.agent_type * tb.n_cells * tb.n_actions)[:, None]  # into ``type_static_next``
         self._type_block = tb.type_block.reshape(-1)
         # Resets: which scenarios draw their episodes, the fixed layouts' rows.
-        self._draws = tb.per_episode | (np.asarray([len(w.events) for w in tb.worlds]) > 0)
+        self._draws = tb.per_episode | (np.asarray([len(w.world_events) for w in tb.worlds]) > 0)
         self._bank = LayoutBank(tb)
         fixed = self._bank.fixed
         self._fixed_present = self._bank.present[fixed]
@@ -169,9 +169,9 @@ class Batch:
             index, entropy = core.draw_episode(scn, rng)
             world = tb.worlds[s] if index < 0 else core.world_at(scn, index)
             ids[j] = self._bank.index(s, world)
-            if world.events:
+            if world.world_events:
                 assert self.uniforms is not None
-                self.uniforms[e, : len(world.events)] = core.event_stream(world, entropy)
+                self.uniforms[e, : len(world.world_events)] = core.world_event_stream(world, entropy)
         self._bank.copy_to(self, envs, ids)
         self._env_layout[envs] = ids
         self._reset_common(envs)
@@ -228,7 +228,7 @@ class Batch:
         if tb.has_rubble:
             kind = np.take_along_axis(self.target_kind[envs], slot, axis=1)
             self.cell_rubble.reshape(self.num_envs, tb.n_cells)[envs] = present_cell & tb.blocking[kind]
-        if tb.n_events:
+        if tb.n_world_events:
             self.fired[envs] = 0
             self.waiting[envs] = False
             rewards = np.zeros((tb.n_agents, self.num_envs))
@@ -340,7 +340,7 @@ class Batch:
         # Phase 7. World events, in the envs whose episode goes on.
         recalled = None
         took_part = act.copy() if tb.hidden and tb.team else act  # joins below change ``active`` in place
-        if tb.n_events:
+        if tb.n_world_events:
             going_on = ~(self.episode_over() | resetting)
             if _any(going_on):
                 recalled = world_events.apply(self, going_on, rewards, Event.JOIN)
@@ -635,7 +635,7 @@ class Batch:
         join can still happen; dynamic roster: pending joins are dropped)."""
         over = self.t >= self._max_cycles
         nobody = ~np.logical_or.reduce(self.active, axis=0)
-        if self.fixed_roster and self.tables.n_events:
+        if self.fixed_roster and self.tables.n_world_events:
             nobody &= ~world_events.join_pending(self)
         return over | nobody
 

@@ -95,7 +95,7 @@ class Tables:
     team: bool
     shaping: bool
     # World events, per distinct scenario (S, K); K = the most events of a scenario.
-    n_events: int
+    n_world_events: int
     ev_kind: np.ndarray
     ev_at: np.ndarray
     ev_rate: np.ndarray  # < 0: an ``at`` event
@@ -183,8 +183,8 @@ def compile_tables(scenarios: list[Scenario], env_scenario: np.ndarray) -> Table
     event_reward[Event.EXIT] = rw.exit
     event_reward = 0.0 + event_reward  # -0.0 pays 0.0, as in the core
 
-    n_events = max(len(x.events) for x in worlds)
-    shape = (len(worlds), n_events)
+    n_world_events = max(len(x.world_events) for x in worlds)
+    shape = (len(worlds), n_world_events)
     ev: dict[str, np.ndarray] = {
         "kind": np.zeros(shape, np.int64),
         "at": np.full(shape, NEVER, np.int64),
@@ -197,7 +197,7 @@ def compile_tables(scenarios: list[Scenario], env_scenario: np.ndarray) -> Table
         "leave_type": np.full(shape, -1, np.int64),
     }
     for s, x in enumerate(worlds):
-        for k, spec in enumerate(x.events):
+        for k, spec in enumerate(x.world_events):
             ev["kind"][s, k] = EVENT_CODES[spec.kind]
             if spec.at is not None:
                 ev["at"][s, k] = spec.at
@@ -264,7 +264,7 @@ def compile_tables(scenarios: list[Scenario], env_scenario: np.ndarray) -> Table
         visit_pays=scn.joint_payout == "visit",
         team=scn.reward_mode == "team",
         shaping=bool(scn.shaping),
-        n_events=n_events,
+        n_world_events=n_world_events,
         ev_kind=ev["kind"],
         ev_at=ev["at"],
         ev_rate=ev["rate"],

@@ -30,7 +30,7 @@ def apply(b: Batch, envs: np.ndarray, rewards: np.ndarray, join_event: Event) ->
     every = np.arange(b.num_envs)
     recalled: np.ndarray | None = None
     joined = np.zeros_like(b.active)  # joined in this step: a ``leave`` by type skips them
-    for k in range(tb.n_events):
+    for k in range(tb.n_world_events):
         ok = envs & (b.fired[:, k] < ev["count"][:, k])
         if not ok.any():
             continue
