@@ -8,8 +8,8 @@ scenario. For a level set (``layout_mode = "per_episode"`` with ``num_layouts``)
 train on the set's own layouts and are evaluated only on held-out layouts from
 ``start_layout = 10_000`` on, so nothing is tuned on evaluation layouts.
 
-To add a task (a new map, or ``flood`` once that scenario exists), add one :class:`Task` to
-``TASKS``; the command line, the reports and the tests pick it up from there.
+To add a task (a new map), add one :class:`Task` to ``TASKS``; the command line, the reports
+and the tests pick it up from there.
 """
 
 from __future__ import annotations
@@ -135,6 +135,6 @@ TASKS: dict[str, Task] = {
         Task("collapsed_building", _map("collapsed_building"), budget=100_000, eval_every=20_000),
         Task("stretcher", _map("stretcher"), budget=100_000, eval_every=20_000),
         Task("team8", team8, budget=50_000, eval_every=10_000, tabular=False),
-        # ``flood`` joins here once the scenario exists: Task("flood", _map("flood"), ...).
+        Task("flood", _map("flood"), budget=50_000, eval_every=10_000),
     )
 }
