@@ -281,7 +281,8 @@ def torchrl_vector_env(
     first one of the next episode. The masks are the vector env's own
     (:meth:`~hadq_env.vector.RescueVectorEnv.action_masks`), so every world the batched engine
     steps works here, the dynamic one included; an agent not yet joined counts as in its
-    episode (its mask allows one action) until it leaves."""
+    episode (its mask allows one action) until it leaves, or until its environment's episode
+    ends (then it is truncated, also when it never joined)."""
     return _torchrl_vector_env_class()(
         scenario, num_envs, obs_mode=obs_mode, seed=seed, device=device, overrides=overrides
     )
@@ -405,7 +406,10 @@ def _torchrl_vector_env_class() -> type:
             obs, rewards, terminated, truncated, final = self.venv.step_agent_major(actions, reset_ended=True)
             self._terminated |= terminated
             self._truncated |= truncated
-            ended: np.ndarray = np.logical_and.reduce(self._terminated | self._truncated, axis=0)
+            ended = self.venv.episode_ended
+            # An agent without a flag when its environment's episode ends (one that never
+            # joined) is truncated with it, so every agent of an ended environment is done.
+            self._truncated[:, ended] |= ~self._terminated[:, ended]
             out = self._pack(final, rewards)
             # The ended envs are at their reset state already: clear their flags now,
             # the next _reset returns their first observation.

@@ -96,13 +96,12 @@ def evaluate(
     cleared = np.zeros(n, np.int64)
     returns = np.zeros(n, np.float64)
     length = np.zeros(n, np.int64)
-    done = np.zeros((n, env.n_agents), bool)
     exited = np.zeros((n, env.n_agents), bool)
     finished = np.zeros(n, bool)
     success = np.zeros(n, bool)
     while not finished.all():
         actions = policy(obs, infos)
-        obs, rewards, terminated, truncated, infos = env.step(actions)
+        obs, rewards, terminated, _, infos = env.step(actions)
         running = ~finished
         returns += np.where(running, rewards.sum(axis=1, dtype=np.float64), 0.0)
         length += running
@@ -111,9 +110,8 @@ def evaluate(
         seen += np.where(running, np.maximum(now - present + removed, 0), 0)
         cleared += removed
         present = now
-        done |= terminated | truncated
         exited |= terminated
-        ended = running & done.all(axis=1)
+        ended = running & env.episode_ended  # an agent that never joined has no flag
         success |= ended & (now == 0) & exited.all(axis=1)
         finished |= ended
     env.close()

@@ -159,7 +159,6 @@ class Collector:
         self.n_envs, self.n_agents = obs.shape[:2]
         self._obs, self._infos = obs, infos
         self._resetting = np.zeros(self.n_envs, bool)
-        self._done = np.zeros((self.n_envs, self.n_agents), bool)
 
     def _live(self) -> np.ndarray:
         return self._infos["active"].astype(bool) & ~self._resetting[:, None]
@@ -189,8 +188,7 @@ class Collector:
                 actions, logp = policy(feat, mask)
             obs, rewards, terminated, truncated, infos = self.env.step(actions.numpy())
             ended = terminated | truncated
-            self._done |= ended
-            env_end = np.asarray(self._done.all(axis=1))
+            env_end = self.env.episode_ended  # not every agent has a flag (one that never joined)
             obs_l.append(feat)
             mask_l.append(mask)
             act_l.append(actions)
@@ -199,7 +197,6 @@ class Collector:
             live_l.append(torch.from_numpy(live))
             done_l.append(torch.from_numpy(ended | env_end[:, None]))
             env_done_l.append(torch.from_numpy(env_end))
-            self._done[env_end] = False
             self._resetting = env_end
             self._obs, self._infos = obs, infos
         return Rollout(

@@ -140,7 +140,7 @@ def train_batch(
             total += rewards[i]  # 0 for agents that are done
             exited += terminated[i]
         live ^= terminated | truncated  # only live agents end
-        ended = ~(live[0] | live[1]) if n_agents == 2 else ~np.logical_or.reduce(live, axis=0)
+        ended = env.episode_ended  # not "no agent live": one that never joined has no flag
         if np.count_nonzero(ended):
             done = ended.nonzero()[0]
             log.append((done, total[done], t, exited[done]))

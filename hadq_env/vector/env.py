@@ -127,6 +127,7 @@ class RescueVectorEnv:
         self._batch = Batch(tb, roster == "fixed", seed)
         self._batch.reset_envs(np.ones(n_envs, bool), None)
         self._pristine = True  # the episodes drawn at construction are the first reset's
+        self._ended = np.zeros(n_envs, bool)
 
     # ------------------------------------------------------------------ API
 
@@ -142,6 +143,7 @@ class RescueVectorEnv:
         if seed is not None or not self._pristine:
             self._batch.reset_envs(np.ones(self.num_envs, bool), seed)
         self._pristine = False
+        self._ended = np.zeros(self.num_envs, bool)
         return self._observe(), self._infos()
 
     def step(self, actions: Any) -> tuple[Any, np.ndarray, np.ndarray, np.ndarray, dict]:
@@ -150,6 +152,7 @@ class RescueVectorEnv:
         environment whose episode ended in the previous step is reset instead (NEXT_STEP)."""
         self._pristine = False
         rewards, terminated, truncated = self._batch.step(self._check_actions(actions).T)
+        self._ended = self._batch.needs_reset.copy()
         return (
             self._observe(),
             _env_major(rewards, np.float32),
@@ -178,6 +181,7 @@ class RescueVectorEnv:
         a = np.asarray(actions)
         b = self._batch
         rewards, terminated, truncated = b.step(self._check_actions(a.T, "(n_agents, num_envs)").T)
+        self._ended = b.needs_reset.copy()
         final = obs = self._observe_agent_major()
         if reset_ended and _any(b.needs_reset):
             b.reset_envs(b.needs_reset, None)
@@ -193,6 +197,15 @@ class RescueVectorEnv:
 
     def close(self) -> None:
         """Nothing to release; present for the vector-env protocol."""
+
+    @property
+    def episode_ended(self) -> np.ndarray:
+        """``(num_envs,)`` bool: the environments whose episode ended in the last step (with
+        the NEXT_STEP autoreset they reset in the next one; ``step_agent_major(...,
+        reset_ended=True)`` has reset them already). With ``roster="dynamic"`` an agent that
+        never joined gets no flag, so the flags seen so far do not tell when an episode
+        ends; this does."""
+        return self._ended.copy()
 
     @property
     def active(self) -> np.ndarray:

@@ -112,6 +112,23 @@ def test_evaluate_counts_missed_targets_and_cut_episodes() -> None:
     }
 
 
+def test_evaluate_ends_an_episode_that_ends_before_a_pending_join() -> None:
+    # H clears h and exits in 3 steps; the second H would join at step 8, but nobody is left
+    # on the grid, so the episode ends (the join dropped) with no flag for the joiner.
+    join = {"kind": "join", "at": 8, "agent_type": "H", "cell": [0, 0]}
+    task = Task(
+        "early_end",
+        lambda: Scenario.from_ascii("Hh.@", max_cycles=10, events=(join,), name="early_end"),
+        budget=250,
+        eval_every=100,
+        eval_episodes=2,
+    )
+    records = evaluate(task, lambda obs, infos: np.full(obs.shape[:2], RIGHT), seed=0)
+    assert {r["makespan"] for r in records} == {3}
+    assert {r["rescue_rate"] for r in records} == {1.0}
+    assert {r["success"] for r in records} == {False}  # the second H never got out
+
+
 def test_training_evaluates_on_its_schedule_and_times_training_only() -> None:
     task = _task()
     training = Training(task, seed=0, budget=250)

@@ -302,3 +302,16 @@ def test_docs_example_runs(doc_examples, tmp_path, monkeypatch):
     for i, code in enumerate(doc_examples("torchrl-vector")):
         name = f"integrations.md torchrl-vector example {i}"
         exec(compile(code, name, "exec"), {"__name__": "__doc_example__"})
+
+
+def test_an_episode_that_ends_before_a_join_ends_for_every_agent():
+    """H exits in the first step, so the episode ends (dynamic roster: nobody on the grid, the
+    pending join of the second H dropped); that H never joined and has no flag of its own in
+    the vector env, yet its group reports it truncated and the world done, and the next
+    step plays the next episode."""
+    scn = Scenario.from_ascii("H@", events=({"kind": "join", "at": 5, "agent_type": "H", "cell": [0, 0]},))
+    env = torchrl_vector_env(scn, 1, obs_mode="position")
+    rollout = env.rollout(2, break_when_any_done=False)
+    assert rollout["next", "done"][0, :, 0].tolist() == [True, True]
+    assert rollout["next", "H", "terminated"][0, 0, :, 0].tolist() == [True, False]
+    assert rollout["next", "H", "truncated"][0, 0, :, 0].tolist() == [False, True]

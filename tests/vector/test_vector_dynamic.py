@@ -197,3 +197,31 @@ def test_a_joiner_discovers_in_its_join_step_unpaid() -> None:
         assert infos["discovered"].tolist() == [[1, 0, 1]]
         assert rewards.tolist() == [[2.0, -1.0, 0.0]]
         assert obs.tolist() == [[1 + 15 * 3, 9 + 15 * 3, 5 + 15 * 3]]  # h (slot 0) and m (slot 1) found
+
+
+def test_episode_ended_marks_an_end_before_a_pending_join() -> None:
+    """H exits in the second step. Dynamic roster: the episode ends (nobody on the grid, the
+    pending join dropped) with a flag for H only, ``episode_ended`` says so, and the next step
+    resets the environment. Fixed roster: the join is still to come, the episode goes on."""
+    join = {"kind": "join", "at": 5, "agent_type": "H", "cell": [0, 0]}
+    scn = Scenario.from_ascii("H.\n.@", events=(join,), shaping=0.0)
+    up, down, right = 0, 1, 3
+    vec = RescueVectorEnv(scn, 2)
+    vec.reset(seed=0)
+    assert vec.episode_ended.tolist() == [False, False]
+    vec.step(np.array([[right, 0], [down, 0]]))
+    assert vec.episode_ended.tolist() == [False, False]
+    _, _, term, trunc, _ = vec.step(np.array([[down, 0], [up, 0]]))
+    assert term.tolist() == [[True, False], [False, False]]
+    assert trunc.tolist() == [[False, False], [False, False]]
+    assert vec.episode_ended.tolist() == [True, False]
+    _, _, _, _, info = vec.step(np.array([[up, 0], [down, 0]]))
+    assert vec.episode_ended.tolist() == [False, False]
+    assert info["position"][0, 0].tolist() == [0, 0]  # env 0 reset: H back at its start
+
+    fixed = RescueVectorEnv(scn, 1, roster="fixed")
+    fixed.reset(seed=0)
+    fixed.step(np.array([[right, 0]]))
+    _, _, term, _, _ = fixed.step(np.array([[down, 0]]))
+    assert term.tolist() == [[False, False]]
+    assert fixed.episode_ended.tolist() == [False]
