@@ -108,7 +108,7 @@ def train_batch(
     width_0d = np.array(width, np.int64)
 
     uniforms = _Uniforms(seeds, n_agents)
-    state, _ = env.reset()
+    state, _ = env.reset(seed=list(seeds))  # run r's episodes from seeds[r], as the scalar learner's
     state = np.ascontiguousarray(state.T)
     live = np.ones((n_agents, n_runs), bool)
     learning = np.ones(n_runs, bool)  # fewer than ``episodes`` finished: a finished run's tables stay

@@ -19,6 +19,8 @@ contiguous rows; target arrays are ``(num_envs, slots + 1)``, the last slot neve
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 from gymnasium.utils import seeding
 
@@ -138,13 +140,13 @@ class Batch:
 
     # ------------------------------------------------------------------ episodes
 
-    def reset_envs(self, mask: np.ndarray, seed: int | None) -> None:
+    def reset_envs(self, mask: np.ndarray, seeds: Sequence[int | None] | None) -> None:
         """Start a new episode in each env of ``mask``. An env whose scenario has world
         events or per-episode layouts draws its episode from its generator, as
         :func:`hadq_env.core.draw_episode` says (layout, then event entropy): env ``e``'s
-        generator is ``seeding.np_random(seed + e)`` when ``seed`` is given (or at its first
-        episode, from the constructor's seed or fresh entropy), else it goes on. Other envs
-        replay their fixed layout, which draws nothing that could matter."""
+        generator is ``seeding.np_random(seeds[e])`` when ``seeds`` is given (or at its first
+        episode, from the constructor's seed plus ``e`` or fresh entropy), else it goes on.
+        Other envs replay their fixed layout, which draws nothing that could matter."""
         if self.tables.hidden:
             mask = mask.copy()  # it may be ``needs_reset``, which the reset clears
         if not self._any_draws:
@@ -159,9 +161,10 @@ class Batch:
         drawn = self._draws[tb.env_scenario[envs]].nonzero()[0]
         for j in drawn.tolist():  # the episode generators and layouts: per resetting env
             e = int(envs[j])
-            if seed is not None or self.rngs[e] is None:
-                base = seed if seed is not None else self.seed
-                self.rngs[e], _ = seeding.np_random(None if base is None else base + e)
+            if seeds is not None:
+                self.rngs[e], _ = seeding.np_random(seeds[e])
+            elif self.rngs[e] is None:
+                self.rngs[e], _ = seeding.np_random(None if self.seed is None else self.seed + e)
             rng = self.rngs[e]
             assert rng is not None
             s = int(tb.env_scenario[e])

@@ -131,17 +131,32 @@ class RescueVectorEnv:
 
     # ------------------------------------------------------------------ API
 
-    def reset(self, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict]:
-        """Start a new episode in every environment. With ``seed``, env ``e``'s episode
-        generator is remade from ``seed + e`` (and the spaces are seeded); without, each env
-        goes on with its own (right after construction, the episodes already drawn from the
-        constructor's ``seed`` are kept). ``options`` are ignored."""
-        if seed is not None:
+    def reset(
+        self, seed: int | Sequence[int | None] | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[Any, dict]:
+        """Start a new episode in every environment. With an integer ``seed``, env ``e``'s
+        episode generator is remade from ``seed + e`` and the spaces are seeded; with a list
+        (one per env, as Gymnasium's vector envs take it), env ``e``'s from ``seed[e]`` (None:
+        fresh entropy), the spaces untouched; without, each env goes on with its own (right
+        after construction, the episodes already drawn from the constructor's ``seed`` are
+        kept). ``options`` are ignored."""
+        seeds: list[int | None] | None = None
+        if isinstance(seed, Sequence):
+            seeds = list(seed)
+            if len(seeds) != self.num_envs or not all(s is None or _is_int(s) for s in seeds):
+                raise ValueError(
+                    f"RescueVectorEnv.reset: seed must be an integer, None or a list of {self.num_envs} "
+                    f"integers (or None), one per env; got {seed!r}"
+                )
+        elif seed is not None:
+            if not _is_int(seed):
+                raise ValueError(f"RescueVectorEnv.reset: seed must be an integer, got {seed!r}")
             self.action_space.seed(seed)
             self.observation_space.seed(seed)
             self.single_observation_space.seed(seed)
-        if seed is not None or not self._pristine:
-            self._batch.reset_envs(np.ones(self.num_envs, bool), seed)
+            seeds = [int(seed) + e for e in range(self.num_envs)]
+        if seeds is not None or not self._pristine:
+            self._batch.reset_envs(np.ones(self.num_envs, bool), seeds)
         self._pristine = False
         self._ended = np.zeros(self.num_envs, bool)
         return self._observe(), self._infos()
@@ -318,6 +333,10 @@ class RescueVectorEnv:
             "layout": np.repeat(b.layout[:, None], n, axis=1),
             "discovered": _env_major(b.found) if self._tables.hidden else b.no_discoveries,
         }
+
+
+def _is_int(x: Any) -> bool:
+    return isinstance(x, (int, np.integer)) and not isinstance(x, bool)
 
 
 def _any(a: np.ndarray) -> bool:

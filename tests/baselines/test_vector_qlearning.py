@@ -42,6 +42,39 @@ def test_same_runs_and_greedy_policy_as_the_scalar_learner_on_a_small_map() -> N
     assert [events[-1] for events in greedy.events] == [Event.EXIT, Event.EXIT]
 
 
+@pytest.mark.parametrize(
+    "scn",
+    [
+        Scenario.from_ascii(
+            "H...\nM...\n...@",
+            max_cycles=30,
+            layout_mode="per_episode",
+            num_layouts=20,
+            random_targets={"h": 1, "m": 1},
+            random_obstacles=0.1,
+        ),
+        Scenario.from_ascii(
+            SMALL,
+            max_cycles=40,
+            events=(
+                {"kind": "spawn", "rate": 0.1, "target": "h", "count": 2},
+                {"kind": "debris", "rate": 0.05, "count": 2},
+            ),
+        ),
+    ],
+    ids=["level_set", "world_events"],
+)
+def test_runs_that_draw_episodes_are_the_scalar_learners(scn: Scenario) -> None:
+    # Run r's layouts and world events come from its own seed, as the scalar learner's env
+    # reset with that seed: the same numbers bit for bit, whatever the batch.
+    config = QConfig(alpha=0.1)
+    batch = train_batch([scn] * 2, config, [0, 5], episodes=60)
+    for r, seed in enumerate([0, 5]):
+        scalar = train(scn, config, seed, episodes=60)
+        assert batch.totals[r] == scalar.totals
+        assert batch.lengths[r] == scalar.lengths
+
+
 def test_refills_of_the_random_buffers_keep_each_stream(monkeypatch: pytest.MonkeyPatch) -> None:
     """Buffers of 6 uniforms for 2 agents: a refill in most steps, with 0 or 2 left unread."""
     from baselines.tabular import vector_qlearning

@@ -10,11 +10,13 @@ an unlimited one, with random targets and obstacles.
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from strategies import capability_scenarios, scenario_batches
 
 from hadq_env import Event, Scenario, rescue_v0
+from hadq_env.scenarios import MAPS_DIR
 from hadq_env.vector import RescueVectorEnv
 
 AFTERSHOCK = """
@@ -225,3 +227,23 @@ def test_episode_ended_marks_an_end_before_a_pending_join() -> None:
     _, _, term, _, _ = fixed.step(np.array([[down, 0]]))
     assert term.tolist() == [[False, False]]
     assert fixed.episode_ended.tolist() == [False]
+
+
+def test_reset_takes_one_seed_per_env_as_gymnasiums_vector_envs_do() -> None:
+    """``reset(seed=[a, b])``: env 0 draws the layout of ``parallel_env(...).reset(seed=a)``,
+    env 1 that of ``seed=b`` (a level set with world events); an integer ``s`` is
+    the list ``[s, s + 1]``; a list of the wrong length or with a non-integer is refused."""
+    scn = Scenario.from_toml(MAPS_DIR / "aftershock.toml").replace(layout_mode="per_episode", num_layouts=50)
+    vec = RescueVectorEnv(scn, 2)
+    _, info = vec.reset(seed=[7, 3])
+    for e, seed in enumerate([7, 3]):
+        env = rescue_v0.parallel_env(scn, obs_mode="position")
+        _, pinfo = env.reset(seed=seed)
+        assert info["layout"][e, 0] == pinfo[env.agents[0]]["layout"]
+    _, by_list = vec.reset(seed=[5, 6])
+    _, by_int = vec.reset(seed=5)
+    assert by_list["layout"].tolist() == by_int["layout"].tolist()
+    with pytest.raises(ValueError, match=r"a list of 2 integers \(or None\), one per env; got \[1\]"):
+        vec.reset(seed=[1])
+    with pytest.raises(ValueError, match=r"seed must be an integer, got 1\.5"):
+        vec.reset(seed=1.5)  # type: ignore[arg-type]
