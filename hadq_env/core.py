@@ -515,14 +515,13 @@ def intents(
     free_cell = world.exit_cell if exit_open else NO_CELL
     wanted = set()
     crowded = False  # two movers want one cell
-    if world.typed:
-        tables, agent_type = state.type_outcome, world.agent_type
-        outcomes = [tables[agent_type[i]] for i in range(n)]
-    else:
-        outcomes = [state.outcome] * n
+    outcome = state.outcome
+    tables, agent_type = state.type_outcome, world.agent_type
+    typed = world.typed
     for i in range(n):
         if active[i]:
-            events[i], cell, rewards[i] = outcomes[i][pos[i]][actions[i]]
+            table = tables[agent_type[i]] if typed else outcome
+            events[i], cell, rewards[i] = table[pos[i]][actions[i]]
             if cell != pos[i]:
                 dest[i] = cell
                 movers.append(i)
@@ -552,6 +551,8 @@ def quiet_end(
             state.found = [0] * n
     if world.team:  # ``_team_sum`` written out for the common step
         rewards = [sum(rewards)] * n if _INACTIVE not in events else _team_sum(rewards, events)
+    if state.t < world.scenario.max_cycles and True in state.active:
+        return rewards, [False] * n, [False] * n  # speed trick: ``end_of_step``'s first check inlined
     return end_of_step(world, state, rewards, (), ())
 
 

@@ -256,7 +256,7 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
         else:
             agents = [a for i, a in enumerate(self.possible_agents) if state.active[i]]
         self._set_live(agents)
-        observations, infos = self._report(self.agents)
+        observations, infos, _ = self._report(self.agents, None)
         if self.render_mode == "human":
             self.render()
         return observations, infos
@@ -305,8 +305,7 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
                 self._follow_walls(state)
             if self.roster == "dynamic" and Event.JOIN in state.events:
                 reported = live + [a for a in self.possible_agents if state.events[index[a]] == Event.JOIN]
-        obs, infos = self._report(reported)
-        rew = {a: rewards[index[a]] for a in reported}
+        obs, infos, rew = self._report(reported, rewards)
         if True in terminated or True in truncated or reported is not live:
             term = {a: terminated[index[a]] for a in reported}
             trunc = {a: truncated[index[a]] for a in reported}
@@ -370,19 +369,24 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
         """The core's state of the current episode (read it, do not change it)."""
         return self._state
 
-    def _report(self, reported: list[str]) -> tuple[dict[str, Any], dict[str, dict[str, Any]]]:
-        """The observations and infos of ``reported`` after a reset or a step: the one builder
-        of both (speed trick: per-cell templates copied, masks per type and rubble in passes
-        of their own)."""
+    def _report(
+        self, reported: list[str], rewards: list[float] | None
+    ) -> tuple[dict[str, Any], dict[str, dict[str, Any]], dict[str, float]]:
+        """The observations, infos and (after a step, from the core's ``rewards``) rewards of
+        ``reported``: the one builder of them for reset and step (speed trick: per-cell
+        templates copied, masks per type and rubble in passes of their own)."""
         state, index = self._state, self._index
         pos, events, on_grid = state.pos, state.events, state.on_grid
         cell_obs, encode = self._cell_obs, self._encode
         cell_info = self._cell_info
         obs: dict[str, Any] = {}
         infos: dict[str, dict[str, Any]] = {}
+        rew: dict[str, float] = {}
         for a in reported:
             i = index[a]
             c = pos[i]
+            if rewards is not None:
+                rew[a] = rewards[i]
             if on_grid[i]:
                 obs[a] = cell_obs[c] if cell_obs is not None else encode(state, i)
                 infos[a] = info = cell_info[c].copy()
@@ -411,7 +415,7 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
             if self.world.hidden and any(found):  # the templates say 0
                 for a in reported:
                     infos[a]["discovered"] = found[index[a]]
-        return obs, infos
+        return obs, infos, rew
 
     def _mask_of(self, i: int) -> np.ndarray:
         """Agent ``i``'s action mask: one allowed action while inactive, else its cell's, or
