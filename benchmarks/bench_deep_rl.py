@@ -4,7 +4,8 @@
     python -m benchmarks.bench_deep_rl --check          # exit 1 unless batched >= 20x SB3
 
 Both learners train on scenario ``experiment2`` with ``flat`` observations, one after the
-other in this process, with the same torch thread count (``--threads``). The unit is the
+other in this process, each on one torch thread (as every run of ``baselines.benchmark``:
+the learners fix it so that a run depends on its seed only). The unit is the
 env-step: one step of one environment with all its agents. SB3 counts agent-steps (in
 SuperSuit's vector env every agent is one sub-environment, and ``black_death_v3`` keeps
 agents that have left in the batch until the episode ends), so its env-steps are its
@@ -38,7 +39,7 @@ OBS_MODE = "flat"
 REQUIRED_RATIO = 20.0
 
 
-def _sb3_ppo_steps_per_s(agent_steps: int, seed: int, threads: int) -> dict[str, Any]:
+def _sb3_ppo_steps_per_s(agent_steps: int, seed: int) -> dict[str, Any]:
     """SB3 PPO's training speed: env-steps per second of ``model.learn()``."""
     import torch
     from stable_baselines3 import PPO
@@ -47,7 +48,7 @@ def _sb3_ppo_steps_per_s(agent_steps: int, seed: int, threads: int) -> dict[str,
     from hadq_env import rescue_v0
     from hadq_env.integrations import sb3_vec_env
 
-    torch.set_num_threads(threads)
+    torch.set_num_threads(1)
     config = Config(scenario=SCENARIO, obs_mode=OBS_MODE, timesteps=agent_steps, seed=seed)
     env = rescue_v0.parallel_env(SCENARIO, obs_mode=OBS_MODE)
     n_agents = len(env.possible_agents)
@@ -79,11 +80,9 @@ def _sb3_ppo_steps_per_s(agent_steps: int, seed: int, threads: int) -> dict[str,
     }
 
 
-def _batched_ppo_steps_per_s(env_steps: int, seed: int, threads: int) -> dict[str, Any] | None:
+def _batched_ppo_steps_per_s(env_steps: int, seed: int) -> dict[str, Any] | None:
     """The batched IPPO's ``train_env_steps_per_s`` on the same task, or None where
     ``baselines.deep_rl.ippo`` (or the task registry it trains on) is not in the checkout."""
-    import torch
-
     try:
         tasks = importlib.import_module("baselines.benchmark").TASKS
         ippo = importlib.import_module("baselines.deep_rl.ippo")
@@ -91,7 +90,6 @@ def _batched_ppo_steps_per_s(env_steps: int, seed: int, threads: int) -> dict[st
         if err.name in ("baselines.benchmark", "baselines.deep_rl.ippo"):
             return None
         raise
-    torch.set_num_threads(threads)
     outcome = ippo.train(tasks[SCENARIO], seed, env_steps)
     speed = outcome.train_env_steps_per_s
     return {
@@ -108,13 +106,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         "--batched-env-steps", type=int, default=200_000, help="batched PPO budget in env-steps"
     )
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--threads", type=int, default=1, help="torch CPU threads for both learners")
     parser.add_argument("--json", type=Path, default=None, help="also write the figures to this file")
     parser.add_argument(
         "--check", action="store_true", help=f"exit 1 unless the ratio is >= {REQUIRED_RATIO:g}"
     )
     args = parser.parse_args(argv)
-    for name in ("sb3_agent_steps", "batched_env_steps", "threads"):
+    for name in ("sb3_agent_steps", "batched_env_steps"):
         if getattr(args, name) < 1:
             parser.error(f"--{name.replace('_', '-')} must be at least 1, got {getattr(args, name)}")
     return args
@@ -129,12 +126,12 @@ def _row(name: str, result: dict[str, Any] | None) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
-    sb3 = _sb3_ppo_steps_per_s(args.sb3_agent_steps, args.seed, args.threads)
-    batched = _batched_ppo_steps_per_s(args.batched_env_steps, args.seed, args.threads)
+    sb3 = _sb3_ppo_steps_per_s(args.sb3_agent_steps, args.seed)
+    batched = _batched_ppo_steps_per_s(args.batched_env_steps, args.seed)
     ratio = None
     if batched is not None and batched["env_steps_per_s"] is not None:
         ratio = batched["env_steps_per_s"] / sb3["env_steps_per_s"]
-    print(f"scenario {SCENARIO}, obs_mode {OBS_MODE}, torch threads {args.threads}, {os.cpu_count()} CPUs")
+    print(f"scenario {SCENARIO}, obs_mode {OBS_MODE}, one torch thread each, {os.cpu_count()} CPUs")
     print("| learner | env-steps/s | env-steps | seconds |")
     print("|---|---|---|---|")
     print(_row("SB3 PPO through SuperSuit (learn() alone)", sb3))
@@ -148,7 +145,7 @@ def main(argv: list[str] | None = None) -> int:
         record = {
             "scenario": SCENARIO,
             "obs_mode": OBS_MODE,
-            "threads": args.threads,
+            "threads": 1,
             "cpus": os.cpu_count(),
             "python": platform.python_version(),
             "sb3": sb3,

@@ -28,6 +28,7 @@ from baselines.benchmark.evaluation import Outcome, TaskLike, Training
 from baselines.deep_rl.onpolicy import (
     Collector,
     TypeNets,
+    factor_rows,
     gae,
     greedy_policy,
     masked_logits,
@@ -80,7 +81,9 @@ def train(
     n_agents, n_actions = env.n_agents, env.n_actions
     n_obs = int(np.prod(env.single_observation_space.shape))
     actor = TypeNets(env.world.agent_type, lambda: mlp(n_obs, config.hidden, n_actions, out_std=0.01))
-    actor_opts = [optim.Adam(net.parameters(), lr=config.learning_rate, eps=1e-5) for net in actor.nets]
+    actor_opts = [
+        optim.Adam(net.parameters(), lr=config.learning_rate, eps=1e-5, fused=True) for net in actor.nets
+    ]
     critic: nn.Module | None = None
     critic_opt: optim.Adam | None = None
 
@@ -101,7 +104,7 @@ def train(
         assert ro.next_state is not None
         if critic is None:  # the state's size is known once the collector has produced one
             critic = mlp(ro.state.shape[-1], config.hidden, 1, out_std=1.0)
-            critic_opt = optim.Adam(critic.parameters(), lr=config.learning_rate, eps=1e-5)
+            critic_opt = optim.Adam(critic.parameters(), lr=config.learning_rate, eps=1e-5, fused=True)
         assert critic_opt is not None
         lr = config.learning_rate * (1.0 - update / n_updates)
         for opt in [*actor_opts, critic_opt]:
@@ -122,12 +125,12 @@ def train(
         )
 
         pairs = team_live.reshape(-1)
-        b_obs = ro.obs.reshape(-1, n_agents, n_obs)[pairs]
+        b_obs = factor_rows(ro.obs.reshape(-1, n_agents, n_obs)[pairs])
         b_mask = ro.mask.reshape(-1, n_agents, n_actions)[pairs]
         b_actions = ro.actions.reshape(-1, n_agents)[pairs]
         b_logp = ro.logp.reshape(-1, n_agents)[pairs]
         b_live = ro.live.reshape(-1, n_agents)[pairs].float()
-        b_state = ro.state.reshape(-1, ro.state.shape[-1])[pairs]
+        b_state = factor_rows(ro.state.reshape(-1, ro.state.shape[-1])[pairs])
         b_ret = returns.reshape(-1)[pairs]
         b_adv = advantages.reshape(-1)[pairs]
         b_adv = (b_adv - b_adv.mean()) / (b_adv.std(unbiased=False) + 1e-8)  # once, as HARL does

@@ -17,7 +17,15 @@ import torch
 from torch import nn, optim
 
 from baselines.benchmark.evaluation import Outcome, TaskLike, Training
-from baselines.deep_rl.onpolicy import Collector, gae, greedy_policy, masked_logits, mlp, seed_everything
+from baselines.deep_rl.onpolicy import (
+    Collector,
+    factor_rows,
+    gae,
+    greedy_policy,
+    masked_logits,
+    mlp,
+    seed_everything,
+)
 
 __all__ = ["Config", "train"]
 
@@ -75,7 +83,7 @@ def train(
     n_types = len(env.world.types)
     onehot = torch.eye(n_types)[torch.as_tensor(env.world.agent_type)]  # (N, n_types)
     agent = Agent(n_obs, n_types, n_actions, config.hidden)
-    optimizer = optim.Adam(agent.parameters(), lr=config.learning_rate, eps=1e-5)
+    optimizer = optim.Adam(agent.parameters(), lr=config.learning_rate, eps=1e-5, fused=True)
 
     def inputs(obs: torch.Tensor) -> torch.Tensor:  # (..., N, D) -> (..., N, D + n_types)
         return torch.cat([obs, onehot.expand(*obs.shape[:-1], n_types)], dim=-1)
@@ -104,7 +112,7 @@ def train(
 
         # Flatten to rows, keep the live ones.
         live = ro.live.reshape(-1)
-        b_obs = inputs(ro.obs).reshape(-1, n_obs + n_types)[live]
+        b_obs = factor_rows(inputs(ro.obs).reshape(-1, n_obs + n_types)[live])
         b_mask = ro.mask.reshape(-1, n_actions)[live]
         b_actions = ro.actions.reshape(-1)[live]
         b_logp = ro.logp.reshape(-1)[live]
@@ -116,9 +124,8 @@ def train(
             order = torch.randperm(n_rows)
             for start in range(0, n_rows, mb_size):
                 mb = order[start : start + mb_size]
-                dist = torch.distributions.Categorical(
-                    logits=masked_logits(agent.actor(b_obs[mb]), b_mask[mb])
-                )
+                obs = b_obs[mb]
+                dist = torch.distributions.Categorical(logits=masked_logits(agent.actor(obs), b_mask[mb]))
                 logratio = dist.log_prob(b_actions[mb]) - b_logp[mb]
                 ratio = logratio.exp()
                 adv = b_adv[mb]
@@ -126,7 +133,7 @@ def train(
                 pg_loss = torch.max(
                     -adv * ratio, -adv * ratio.clamp(1 - config.clip_coef, 1 + config.clip_coef)
                 )
-                v_loss = 0.5 * (agent.critic(b_obs[mb]).squeeze(-1) - b_ret[mb]).pow(2)
+                v_loss = 0.5 * (agent.critic(obs).squeeze(-1) - b_ret[mb]).pow(2)
                 loss = (
                     pg_loss.mean() - config.ent_coef * dist.entropy().mean() + config.vf_coef * v_loss.mean()
                 )

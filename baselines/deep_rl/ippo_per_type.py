@@ -21,6 +21,7 @@ from baselines.benchmark.evaluation import Outcome, TaskLike, Training
 from baselines.deep_rl.onpolicy import (
     Collector,
     TypeNets,
+    factor_rows,
     gae,
     greedy_policy,
     masked_logits,
@@ -78,7 +79,7 @@ def train(
     actor = TypeNets(env.world.agent_type, lambda: mlp(n_obs, config.hidden, n_actions, out_std=0.01))
     critic = TypeNets(env.world.agent_type, lambda: mlp(n_obs, config.hidden, 1, out_std=1.0))
     params = [*actor.parameters(), *critic.parameters()]
-    optimizer = optim.Adam(params, lr=config.learning_rate, eps=1e-5)
+    optimizer = optim.Adam(params, lr=config.learning_rate, eps=1e-5, fused=True)
 
     def act(obs: torch.Tensor, mask: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         dist = torch.distributions.Categorical(logits=masked_logits(actor(obs), mask))
@@ -105,7 +106,7 @@ def train(
         # Flatten to rows with their agent's type, keep the live ones.
         live = ro.live.reshape(-1)
         b_type = agent_type.expand(*ro.live.shape).reshape(-1)[live]
-        b_obs = ro.obs.reshape(-1, n_obs)[live]
+        b_obs = factor_rows(ro.obs.reshape(-1, n_obs)[live])
         b_mask = ro.mask.reshape(-1, n_actions)[live]
         b_actions = ro.actions.reshape(-1)[live]
         b_logp = ro.logp.reshape(-1)[live]
@@ -125,14 +126,13 @@ def train(
                     if not sel.any():
                         continue
                     rows = mb[sel]
-                    dist = torch.distributions.Categorical(
-                        logits=masked_logits(a_net(b_obs[rows]), b_mask[rows])
-                    )
+                    obs = b_obs[rows]
+                    dist = torch.distributions.Categorical(logits=masked_logits(a_net(obs), b_mask[rows]))
                     ratio = (dist.log_prob(b_actions[rows]) - b_logp[rows]).exp()
                     a = adv[sel]
                     clipped = ratio.clamp(1 - config.clip_coef, 1 + config.clip_coef)
                     pg_loss = torch.max(-a * ratio, -a * clipped)
-                    v_loss = 0.5 * (c_net(b_obs[rows]).squeeze(-1) - b_ret[rows]).pow(2)
+                    v_loss = 0.5 * (c_net(obs).squeeze(-1) - b_ret[rows]).pow(2)
                     # Sums over this type's rows; divided by all rows below: the mean over rows.
                     loss = loss + (
                         pg_loss.sum() - config.ent_coef * dist.entropy().sum() + config.vf_coef * v_loss.sum()

@@ -21,6 +21,7 @@ from baselines.benchmark.evaluation import Outcome, TaskLike, Training
 from baselines.deep_rl.onpolicy import (
     Collector,
     TypeNets,
+    factor_rows,
     gae,
     greedy_policy,
     masked_logits,
@@ -97,7 +98,7 @@ def train(
         if critic is None:  # the state's size is known once the collector has produced one
             critic = mlp(ro.state.shape[-1], config.hidden, 1, out_std=1.0)
             params = [*actor.parameters(), *critic.parameters()]
-            optimizer = optim.Adam(params, lr=config.learning_rate, eps=1e-5)
+            optimizer = optim.Adam(params, lr=config.learning_rate, eps=1e-5, fused=True)
         assert optimizer is not None
         optimizer.param_groups[0]["lr"] = config.learning_rate * (1.0 - update / n_updates)
 
@@ -119,12 +120,12 @@ def train(
 
         # Minibatches of (step, env) pairs in which some agent acts.
         pairs = team_live.reshape(-1)
-        b_obs = ro.obs.reshape(-1, n_agents, n_obs)[pairs]
+        b_obs = factor_rows(ro.obs.reshape(-1, n_agents, n_obs)[pairs])
         b_mask = ro.mask.reshape(-1, n_agents, n_actions)[pairs]
         b_actions = ro.actions.reshape(-1, n_agents)[pairs]
         b_logp = ro.logp.reshape(-1, n_agents)[pairs]
         b_live = ro.live.reshape(-1, n_agents)[pairs].float()
-        b_state = ro.state.reshape(-1, ro.state.shape[-1])[pairs]
+        b_state = factor_rows(ro.state.reshape(-1, ro.state.shape[-1])[pairs])
         b_adv = advantages.reshape(-1)[pairs]
         b_ret = returns.reshape(-1)[pairs]
         n_pairs = len(b_obs)

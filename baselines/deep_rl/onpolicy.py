@@ -3,6 +3,11 @@
 masked categorical policy, the rollout on a :class:`~hadq_env.vector.RescueVectorEnv`, GAE,
 the critic's global state and the greedy policy for evaluation.
 
+The update's inputs are :class:`FactoredRows`: the columns that are the same in every row of
+a rollout (the fixed map of a grid view, most empty cells) are folded into the first layer's
+bias, so its matrix product covers only the columns that vary (about a quarter of the paper's
+map). That is the same function and gradient as the dense product, summed in another order.
+
 Rows that carry no decision get no loss. A row ``(t, env, agent)`` is *live* when the agent
 is on the grid (``infos["active"]``) and its environment is not being reset in that step
 (Gymnasium's NEXT_STEP autoreset ignores the actions of an environment whose episode ended
@@ -19,14 +24,18 @@ from typing import Any
 
 import numpy as np
 import torch
+import torch.nn.functional as F
 from torch import nn
 
 from baselines.benchmark.evaluation import Policy
 
 __all__ = [
     "Collector",
+    "FactoredLinear",
+    "FactoredRows",
     "Rollout",
     "TypeNets",
+    "factor_rows",
     "gae",
     "global_state",
     "greedy_policy",
@@ -51,11 +60,55 @@ def layer_init(layer: nn.Linear, std: float = float(np.sqrt(2)), bias: float = 0
     return layer
 
 
+@dataclass(frozen=True)
+class FactoredRows:
+    """Feature rows ``x`` (..., D) with the columns that are equal in every row factored out:
+    ``shared`` (D,) holds their values (0 in the other columns), ``values`` (..., V) the
+    other ``columns`` (V,). Indexing selects rows, as on ``x``."""
+
+    shared: torch.Tensor
+    columns: torch.Tensor
+    values: torch.Tensor
+
+    def __getitem__(self, index: Any) -> FactoredRows:
+        if isinstance(index, torch.Tensor) and index.dtype == torch.long and index.dim() == 1:
+            return FactoredRows(self.shared, self.columns, self.values.index_select(0, index))  # faster
+        return FactoredRows(self.shared, self.columns, self.values[index])
+
+    def __len__(self) -> int:
+        return len(self.values)
+
+
+def factor_rows(x: torch.Tensor) -> FactoredRows:
+    """``x`` (..., D) as :class:`FactoredRows` (with no rows, every column counts as varying)."""
+    flat = x.reshape(-1, x.shape[-1])
+    if len(flat):
+        same = torch.from_numpy((flat.numpy() == flat[0].numpy()).all(axis=0))  # torch's is slower
+        shared = torch.where(same, flat[0], torch.zeros(()))
+    else:
+        same, shared = torch.zeros(x.shape[-1], dtype=torch.bool), x.new_zeros(x.shape[-1])
+    columns = torch.nonzero(~same).flatten()
+    return FactoredRows(shared, columns, x.index_select(-1, columns))
+
+
+class FactoredLinear(nn.Linear):
+    """``nn.Linear`` that also takes :class:`FactoredRows`: ``W[:, columns] @ values + (W @ shared
+    + b)``, the dense layer's value and gradients, with a product over the varying columns
+    only."""
+
+    def forward(self, x: torch.Tensor | FactoredRows) -> torch.Tensor:
+        if isinstance(x, torch.Tensor):
+            return super().forward(x)
+        return F.linear(
+            x.values, self.weight.index_select(1, x.columns), F.linear(x.shared, self.weight, self.bias)
+        )
+
+
 def mlp(n_in: int, hidden: int, n_out: int, out_std: float) -> nn.Sequential:
     """Two tanh hidden layers, the output layer scaled by ``out_std`` (0.01 for logits, 1 for
-    values, as in cleanrl)."""
+    values, as in cleanrl); the first layer also takes :class:`FactoredRows`."""
     return nn.Sequential(
-        layer_init(nn.Linear(n_in, hidden)),
+        layer_init(FactoredLinear(n_in, hidden)),
         nn.Tanh(),
         layer_init(nn.Linear(hidden, hidden)),
         nn.Tanh(),
@@ -74,11 +127,12 @@ class TypeNets(nn.Module):
         self.nets = nn.ModuleList(make() for _ in range(self.n_types))
         self.agents = [torch.nonzero(types == t).flatten() for t in range(self.n_types)]
 
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
+    def forward(self, x: torch.Tensor | FactoredRows) -> torch.Tensor:
         parts = [
             (idx, net(x[..., idx, :])) for idx, net in zip(self.agents, self.nets, strict=True) if len(idx)
         ]
-        out = x.new_empty(*x.shape[:-1], parts[0][1].shape[-1])
+        first = parts[0][1]
+        out = first.new_empty(*first.shape[:-2], sum(len(idx) for idx, _ in parts), first.shape[-1])
         for idx, y in parts:
             out[..., idx, :] = y
         return out

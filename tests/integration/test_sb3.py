@@ -96,7 +96,7 @@ def test_deep_rl_benchmark_counts_env_steps_and_checks_the_ratio(tmp_path, monke
     batched side is replaced here, to test the table and the check alone."""
     from benchmarks import bench_deep_rl
 
-    sb3 = bench_deep_rl._sb3_ppo_steps_per_s(1024, seed=0, threads=1)
+    sb3 = bench_deep_rl._sb3_ppo_steps_per_s(1024, seed=0)
     assert sb3["agent_steps"] == 1024  # 4 copies x 2 agents x 128 steps: one rollout
     assert sb3["env_steps"] == 512
     assert sb3["env_steps_per_s"] == 512 / sb3["seconds"]

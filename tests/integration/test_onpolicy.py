@@ -1,0 +1,107 @@
+"""The deep learners' shared first layer (``baselines.deep_rl.onpolicy``): on factored rows it
+computes the dense layer's value and gradients (run by ``.ci/stages/40-benchmark``)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pytest.importorskip("torch")
+
+import torch
+
+from baselines.deep_rl.onpolicy import FactoredRows, TypeNets, factor_rows, mlp
+from hadq_env import Scenario
+from hadq_env.vector import RescueVectorEnv
+
+pytestmark = pytest.mark.integration
+
+MAP = """
+H..h..
+..#m..
+M..##@
+"""
+
+
+def _rollout_rows(steps: int = 12) -> torch.Tensor:
+    """Flat ``grid`` views of every agent over a few random steps: (rows, D), 0s and 1s."""
+    env = RescueVectorEnv(Scenario.from_ascii(MAP), 4, obs_mode="grid")
+    obs, infos = env.reset(seed=3)
+    rng = np.random.default_rng(0)
+    rows = [obs.reshape(-1, obs[0, 0].size)]
+    for _ in range(steps):
+        actions = np.array([[rng.choice(np.flatnonzero(m)) for m in e] for e in infos["action_mask"]])
+        obs, _, _, _, infos = env.step(actions)
+        rows.append(obs.reshape(-1, obs[0, 0].size))
+    return torch.from_numpy(np.concatenate(rows)).float()
+
+
+def test_factor_rows_splits_the_columns_that_vary() -> None:
+    x = torch.tensor([[1.0, 0.0, 2.0, 0.0], [1.0, 1.0, 2.0, 0.0], [1.0, 0.0, 2.0, 3.0]])
+    rows = factor_rows(x)
+    assert rows.columns.tolist() == [1, 3]
+    assert rows.shared.tolist() == [1.0, 0.0, 2.0, 0.0]
+    assert rows.values.tolist() == [[0.0, 0.0], [1.0, 0.0], [0.0, 3.0]]
+    assert len(rows) == 3
+    assert rows[1:].values.tolist() == [[1.0, 0.0], [0.0, 3.0]]
+
+
+def test_no_rows_leave_every_column_varying() -> None:
+    rows = factor_rows(torch.zeros(0, 2, 5))
+    assert rows.columns.tolist() == [0, 1, 2, 3, 4]
+    assert rows.values.shape == (0, 2, 5)
+    assert len(rows) == 0
+
+
+def test_a_grid_view_varies_in_few_columns() -> None:
+    x = _rollout_rows()
+    rows = factor_rows(x)
+    walls = x[0].reshape(-1, 3, 6)[0]  # channel 0: obstacles, the same in every view
+    assert torch.equal(rows.shared.reshape(-1, 3, 6)[0], walls)
+    assert 0 < len(rows.columns) < x.shape[1] // 2
+    assert torch.equal(rows.values, x[:, rows.columns])
+
+
+def _grads(net: torch.nn.Module, x: torch.Tensor | FactoredRows) -> tuple[torch.Tensor, list[torch.Tensor]]:
+    net.zero_grad()
+    out = net(x)
+    (out * torch.linspace(-1, 1, out.numel()).reshape(out.shape)).sum().backward()
+    return out.detach(), [p.grad.clone() for p in net.parameters()]
+
+
+def test_the_first_layer_gives_the_dense_value_and_gradients() -> None:
+    torch.manual_seed(0)
+    x = _rollout_rows()
+    net = mlp(x.shape[1], 16, 5, out_std=0.01)
+    pick = torch.randperm(len(x))[:40]
+    dense_out, dense_grads = _grads(net, x[pick])
+    out, grads = _grads(net, factor_rows(x)[pick])
+    torch.testing.assert_close(out, dense_out, rtol=0, atol=1e-6)
+    for g, d in zip(grads, dense_grads, strict=True):
+        torch.testing.assert_close(g, d, rtol=0, atol=1e-5)
+
+
+def test_rows_that_are_all_alike_leave_only_the_bias() -> None:
+    torch.manual_seed(0)
+    x = _rollout_rows()[:1].expand(6, -1)
+    rows = factor_rows(x)
+    assert len(rows.columns) == 0
+    net = mlp(x.shape[1], 8, 3, out_std=1.0)
+    dense_out, dense_grads = _grads(net, x)
+    out, grads = _grads(net, rows)
+    torch.testing.assert_close(out, dense_out, rtol=0, atol=1e-6)
+    for g, d in zip(grads, dense_grads, strict=True):
+        torch.testing.assert_close(g, d, rtol=0, atol=1e-5)
+
+
+def test_type_nets_take_factored_rows_per_agent() -> None:
+    torch.manual_seed(0)
+    flat = _rollout_rows()
+    x = flat.reshape(-1, 2, flat.shape[1])  # (pairs, 2 agents, D)
+    nets = TypeNets([1, 0], lambda: mlp(x.shape[-1], 8, 4, out_std=0.01))
+    dense_out, dense_grads = _grads(nets, x[3:17])
+    out, grads = _grads(nets, factor_rows(x)[3:17])
+    assert out.shape == (14, 2, 4)
+    torch.testing.assert_close(out, dense_out, rtol=0, atol=1e-6)
+    for g, d in zip(grads, dense_grads, strict=True):
+        torch.testing.assert_close(g, d, rtol=0, atol=1e-5)
