@@ -9,7 +9,14 @@ at random), all agents move at once, and each agent updates its own table with
     Q(s, a) += alpha * (r + gamma * max_a' Q(s', a') - Q(s, a))
 
 where the bootstrap term is dropped when the agent terminated (reached the exit) and kept
-when it was only truncated (``max_cycles`` reached: the episode was cut, not finished).
+when it was only truncated (``max_cycles`` reached, or recalled: the episode was cut for it,
+not finished).
+
+An agent acts and learns only while it is in ``env.agents`` (PettingZoo's convention). One
+that joins during an episode takes its first state from the observation of the step in which
+it joins (a step it took no part in: no action, no update, no random draw), so its table
+holds nothing from before it was on the grid; one that never joined in a run keeps an
+all-zero table.
 
 The learner drives the environment only through the public PettingZoo ParallelEnv API
 (``rescue_v0.parallel_env(scenario=..., obs_mode=...)``). All randomness of a run comes from
@@ -51,9 +58,11 @@ class TrainResult:
 class GreedyRollout:
     """One episode of the greedy joint policy."""
 
-    trajectory: list[list[tuple[int, int]]]  # per agent: (row, col) from the start until it is done
+    # per agent: (row, col) from its first cell (at reset, or where it joined) until it is
+    # done; empty for an agent that never joined
+    trajectory: list[list[tuple[int, int]]]
     total: float  # reward summed over agents and steps
-    events: list[list[int]]  # per agent: the Event of each step it was live
+    events: list[list[int]]  # per agent: the Event of each step it acted in (one fewer than cells)
     length: int  # joint steps until every agent was done
 
 
@@ -130,13 +139,17 @@ def train(
     for episode in range(episodes):
         if episode:
             obs, _ = env.reset()
-        state = {a: int(obs[a]) for a in agents}
+        # Only the agents on the grid have a state: one that joins later gets it from the
+        # observation of the step in which it joins, and acts from the next step on.
+        state = {a: int(o) for a, o in obs.items()}
         total = 0.0
         steps = 0
         exited = 0
         while env.agents:
             actions = {a: _epsilon_greedy(q[index[a]][state[a]], epsilon, uniforms) for a in env.agents}
             obs, rewards, terminations, _, _ = env.step(actions)
+            if len(obs) > len(actions):  # agents joined in this step: no action, nothing to learn
+                state.update((a, int(o)) for a, o in obs.items() if a not in actions)
             for a, action in actions.items():
                 table = q[index[a]]
                 s = state[a]
@@ -165,26 +178,31 @@ def train(
 def greedy_rollout(
     scenario: Scenario, q_tables: list[np.ndarray] | list[QTable], config: QConfig
 ) -> GreedyRollout:
-    """Run one episode with every agent acting greedily on its table (ties: lowest action index,
-    no randomness). Returns each agent's path, the total reward and each agent's events."""
+    """Run one episode with every agent acting greedily on its table while it is in
+    ``env.agents`` (ties: lowest action index, no randomness). Returns each agent's path, the
+    total reward and each agent's events."""
     env = _make_env(scenario, config)
     agents = list(env.possible_agents)
     tables = [t.tolist() if isinstance(t, np.ndarray) else t for t in q_tables]
     if len(tables) != len(agents):
         raise ValueError(f"greedy_rollout: {len(tables)} Q-tables for {len(agents)} agents")
+    index = {a: i for i, a in enumerate(agents)}
     obs, infos = env.reset()
-    trajectory = [[_cell(infos[a])] for a in agents]
+    trajectory: list[list[tuple[int, int]]] = [[] for _ in agents]
     events: list[list[int]] = [[] for _ in agents]
+    for a in obs:  # the agents on the grid at reset; joiners start where they join
+        trajectory[index[a]].append(_cell(infos[a]))
     total = 0.0
     length = 0
     while env.agents:
-        actions = {a: _greedy(tables[i][int(obs[a])]) for i, a in enumerate(agents) if a in env.agents}
+        actions = {a: _greedy(tables[index[a]][int(obs[a])]) for a in env.agents}
         obs, rewards, _, _, infos = env.step(actions)
-        for a in actions:
-            i = agents.index(a)
-            total += rewards[a]
+        for a in obs:
+            i = index[a]
             trajectory[i].append(_cell(infos[a]))
-            events[i].append(int(infos[a]["event"]))
+            if a in actions:
+                total += rewards[a]
+                events[i].append(int(infos[a]["event"]))
         length += 1
     env.close()
     return GreedyRollout(trajectory=trajectory, total=total, events=events, length=length)

@@ -11,15 +11,17 @@ with ties broken at random), all environments step, and every live agent updates
 
 without the bootstrap term when it terminated and with it when it was truncated.
 
-A run consumes its random stream exactly as the scalar learner does (two uniforms per live
-agent per step, agents in order), and the environments implement the same rules, so a run
-here reproduces the scalar run of the same seed bit for bit whenever every reward is an
-integer (every preset: integer rewards and shaping 1), so that each sum of rewards is exact
-whatever the order of its terms; the env's float64 rewards
-(:meth:`~hadq_env.vector.RescueVectorEnv.step_agent_major`) usually match otherwise too,
-but nothing promises it. Runs that differ only in their
-targets (experiment 3's target counts and layouts) or in their kinds' ``clear_by``, ``needs``
-and find rewards (experiment 1 next to experiment 2) share one batched environment.
+An agent is live while it is on the grid (in the scalar env's ``env.agents``): one that has not
+joined yet, or has left, neither draws random numbers nor learns, and a joiner acts from the
+step after the one in which it joins. A run consumes its random stream exactly as the scalar
+learner does (two uniforms per live agent per step, agents in order), and the environments
+implement the same rules, so a run here reproduces the scalar run of the same seed bit for bit
+whenever every reward is an integer (every preset: integer rewards and shaping 1), so that each
+sum of rewards is exact whatever the order of its terms; the env's float64 rewards
+(:meth:`~hadq_env.vector.RescueVectorEnv.step_agent_major`) usually match otherwise too, but
+nothing promises it. Runs that differ only in their targets (experiment 3's target counts and
+layouts) or in their kinds' ``clear_by``, ``needs`` and find rewards (experiment 1 next to
+experiment 2) share one batched environment.
 
 The ``vector`` backend (``--backend vector``) groups the specs it is given into batches,
 trains the batches in ``--jobs`` worker processes and evaluates each run's greedy policy
@@ -110,7 +112,11 @@ def train_batch(
     uniforms = _Uniforms(seeds, n_agents)
     state, _ = env.reset(seed=list(seeds))  # run r's episodes from seeds[r], as the scalar learner's
     state = np.ascontiguousarray(state.T)
-    live = np.ones((n_agents, n_runs), bool)
+    # Live: in the scalar env's ``env.agents``, i.e. on the grid. Without joins that is every
+    # agent at reset, less those that ended; with joins the env says who is on the grid, and an
+    # agent not yet joined neither draws nor learns (its row is an inactive one).
+    joins = any(ev.kind == "join" for scn in scenarios for ev in scn.events)
+    live = env.active.T if joins else np.ones((n_agents, n_runs), bool)
     learning = np.ones(n_runs, bool)  # fewer than ``episodes`` finished: a finished run's tables stay
     finished = np.zeros(n_runs, np.int64)
     total = np.zeros(n_runs, np.float64)
@@ -139,7 +145,6 @@ def train_batch(
         for i in range(n_agents):  # agents in order, as the scalar learner adds them
             total += rewards[i]  # 0 for agents that are done
             exited += terminated[i]
-        live ^= terminated | truncated  # only live agents end
         ended = env.episode_ended  # not "no agent live": one that never joined has no flag
         if np.count_nonzero(ended):
             done = ended.nonzero()[0]
@@ -151,7 +156,11 @@ def train_batch(
             n_learning = int(np.count_nonzero(learning))
             np.putmask(total, ended, 0.0)
             np.putmask(exited, ended, 0)
-        live |= ended  # reset by the env: its next step starts the next episode
+        if joins:  # on the grid after this step and the resets: a joiner acts from the next step
+            live = env.active.T
+        else:  # only live agents end; an ended env was reset and its next step starts an episode
+            live ^= terminated | truncated
+            live |= ended
         state = next_state
         t += 1
 

@@ -185,6 +185,29 @@ def test_greedy_rollout_breaks_ties_to_the_lowest_action() -> None:
     assert rollout.trajectory[1][:4] == [(4, 0), (3, 0), (2, 0), (1, 0)]
 
 
+@pytest.mark.parametrize("at", [4, 6])
+def test_greedy_rollout_moves_a_joiner_only_from_when_it_is_on_the_grid(at: int) -> None:
+    """3 x 7, zero tables (every agent picks up): H_1 joins at (0, 6) at the end of step
+    ``at`` of 5. Joining at step 4 it acts once, a bump; its join due at step 6 never comes."""
+    join = {"kind": "join", "agent_type": "H", "at": at, "cell": [0, 6]}
+    scenario = Scenario.from_ascii("H.h..#.\n.#...m.\nM.....@\n", max_cycles=5, events=(join,))
+    zeros = [np.zeros((21, 4)) for _ in range(3)]
+    rollout = greedy_rollout(scenario, zeros, QConfig())
+    assert rollout.length == 5
+    assert rollout.trajectory[0] == [(0, 0)] * 6  # H_0 bumps into the top border
+    assert rollout.events[0] == [Event.BUMP] * 5
+    # M_0 steps up (away from the exit: -1 - 1) and then collides with H_0 (-10) four times.
+    assert rollout.trajectory[1] == [(2, 0)] + [(1, 0)] * 5
+    assert rollout.events[1] == [Event.MOVE] + [Event.COLLISION] * 4
+    if at == 4:
+        assert rollout.trajectory[2] == [(0, 6), (0, 6)]
+        assert rollout.events[2] == [Event.BUMP]
+        assert rollout.total == 5 * -50 - 2 - 4 * 10 - 50
+    else:
+        assert rollout.trajectory[2] == rollout.events[2] == []
+        assert rollout.total == 5 * -50 - 2 - 4 * 10
+
+
 def test_config_is_validated() -> None:
     with pytest.raises(ValueError, match="alpha"):
         QConfig(alpha=0.0)

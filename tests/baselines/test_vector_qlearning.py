@@ -13,12 +13,27 @@ from baselines.tabular.qlearning import QConfig, _epsilon_greedy, greedy_rollout
 from baselines.tabular.runs import RunSpec
 from baselines.tabular.vector_qlearning import VECTOR, _batches, _TieBreak, train_batch
 from hadq_env import Event, Scenario, scenarios
+from hadq_env.scenarios import MAPS_DIR
 
 SMALL = """
 H.h#
 M..m
 #..@
 """
+
+# 3 x 7. A joiner enters at (0, 6) (cell 6), which nobody on the map reaches in 4 steps, and
+# acts there: up, left (the wall) and right bump, down moves closer to the exit.
+JOIN_MAP = """
+H.h..#.
+.#...m.
+M.....@
+"""
+
+
+def _late_h(at: int, max_cycles: int) -> Scenario:
+    """JOIN_MAP with a third rescuer, H_1, joining at (0, 6) at the end of step ``at``."""
+    join = {"kind": "join", "agent_type": "H", "at": at, "cell": [0, 6]}
+    return Scenario.from_ascii(JOIN_MAP, max_cycles=max_cycles, events=(join,))
 
 
 def test_same_runs_and_greedy_policy_as_the_scalar_learner_on_a_small_map() -> None:
@@ -61,8 +76,20 @@ def test_same_runs_and_greedy_policy_as_the_scalar_learner_on_a_small_map() -> N
                 {"kind": "debris", "rate": 0.05, "count": 2},
             ),
         ),
+        # Agents that join (at a fixed step and cell, and at a random step on M's start cell)
+        # and one that is recalled: an agent draws and learns only while it is on the grid.
+        Scenario.from_ascii(
+            JOIN_MAP,
+            max_cycles=30,
+            events=(
+                {"kind": "join", "agent_type": "H", "at": 8, "cell": [0, 6]},
+                {"kind": "join", "agent_type": "M", "rate": 0.1, "count": 1},
+                {"kind": "leave", "agent": "M_0", "at": 15},
+            ),
+        ),
+        Scenario.from_toml(MAPS_DIR / "aftershock.toml"),
     ],
-    ids=["level_set", "world_events"],
+    ids=["level_set", "world_events", "joins", "aftershock"],
 )
 def test_runs_that_draw_episodes_are_the_scalar_learners(scn: Scenario) -> None:
     # Run r's layouts and world events come from its own seed, as the scalar learner's env
@@ -73,6 +100,47 @@ def test_runs_that_draw_episodes_are_the_scalar_learners(scn: Scenario) -> None:
         scalar = train(scn, config, seed, episodes=60)
         assert batch.totals[r] == scalar.totals
         assert batch.lengths[r] == scalar.lengths
+        assert batch.exits[r] == scalar.exits
+        for mine, theirs in zip(batch.q_tables[r], scalar.q_tables, strict=True):
+            assert np.array_equal(mine, theirs)
+
+
+def test_an_agent_whose_join_never_comes_keeps_an_all_zero_table() -> None:
+    """Every episode ends at step 5, before the join due at step 6: H_1 never acts."""
+    scn = _late_h(at=6, max_cycles=5)
+    config = QConfig(alpha=0.1)
+    batch = train_batch([scn] * 2, config, [0, 1], episodes=30)
+    assert batch.agents == ["H_0", "M_0", "H_1"]
+    for r, seed in enumerate([0, 1]):
+        scalar = train(scn, config, seed, episodes=30)
+        assert scalar.agents == batch.agents
+        assert scalar.lengths == batch.lengths[r] == [5] * 30
+        for tables in (scalar.q_tables, batch.q_tables[r]):
+            assert np.array_equal(tables[2], np.zeros((21, 4)))
+            assert np.count_nonzero(tables[0]) > 0
+            assert np.count_nonzero(tables[1]) > 0
+        for mine, theirs in zip(batch.q_tables[r], scalar.q_tables, strict=True):
+            assert np.array_equal(mine, theirs)
+
+
+def test_a_joiner_learns_only_from_the_steps_after_it_joined() -> None:
+    """H_1 joins at the end of step 4 and acts in step 5, the last: one update per episode,
+    always at its entry cell (its 4 steps off the grid leave nothing in its table)."""
+    scn = _late_h(at=4, max_cycles=5)
+    config = QConfig(alpha=0.1)
+    # Seed 0: H_1's one pick (from an all-tied row) is up, a bump: reward -50, and the
+    # bootstrap reads the row of the cell it stayed on, all zero before the update.
+    expected = np.zeros((21, 4))
+    expected[6, 0] = 0.1 * -50.0
+    assert np.array_equal(train(scn, config, 0, episodes=1).q_tables[2], expected)
+    assert np.array_equal(train_batch([scn], config, [0], episodes=1).q_tables[0][2], expected)
+    batch = train_batch([scn] * 2, config, [0, 1], episodes=40)
+    for r, seed in enumerate([0, 1]):
+        scalar = train(scn, config, seed, episodes=40)
+        for tables in (scalar.q_tables, batch.q_tables[r]):
+            assert set(np.nonzero(tables[2])[0].tolist()) == {6}
+        for mine, theirs in zip(batch.q_tables[r], scalar.q_tables, strict=True):
+            assert np.array_equal(mine, theirs)
 
 
 def test_refills_of_the_random_buffers_keep_each_stream(monkeypatch: pytest.MonkeyPatch) -> None:
