@@ -44,12 +44,20 @@ def iqm_interval(values: Sequence[float]) -> tuple[float, float, float]:
     from rliable import library, metrics
 
     scores = np.asarray(values, np.float64).reshape(-1, 1)  # (runs, tasks)
-    point, interval = library.get_interval_estimates(
-        {"x": scores},
-        lambda s: np.array([metrics.aggregate_iqm(s)]),
-        reps=BOOTSTRAP_REPS,
-        random_state=np.random.RandomState(0),
-    )
+    # rliable 1.2's StratifiedBootstrap resamples with numpy's global generator
+    # (np.random.choice) whatever random_state says: seed that for the call, then restore it,
+    # so that the same runs always give the same interval.
+    saved = np.random.get_state()  # noqa: NPY002 (the global generator is what rliable uses)
+    np.random.seed(0)  # noqa: NPY002
+    try:
+        point, interval = library.get_interval_estimates(
+            {"x": scores},
+            lambda s: np.array([metrics.aggregate_iqm(s)]),
+            reps=BOOTSTRAP_REPS,
+            random_state=np.random.RandomState(0),
+        )
+    finally:
+        np.random.set_state(saved)  # noqa: NPY002
     return float(point["x"][0]), float(interval["x"][0, 0]), float(interval["x"][1, 0])
 
 

@@ -15,6 +15,7 @@ pytest.importorskip("rliable")
 
 from baselines.benchmark import ALGOS, TASKS
 from baselines.benchmark.__main__ import main
+from baselines.benchmark.report import iqm_interval
 from baselines.benchmark.runner import Job, load_run, run_job
 from baselines.deep_rl.onpolicy import global_state
 from hadq_env import rescue_v0
@@ -114,3 +115,18 @@ def test_global_state_fallback_matches_the_env_state() -> None:
     assert state.shape == (2, expected.size)
     np.testing.assert_array_equal(state[0], expected)
     np.testing.assert_array_equal(state[1], expected)
+
+
+def test_an_interval_depends_only_on_its_scores() -> None:
+    scores = [3.0, -1.0, 7.5, 2.0, 11.0, 0.5, 4.0, 6.0]
+    # numpy's global generator, the one rliable draws from: left as it was, and its state
+    # does not matter
+    np.random.seed(123)  # noqa: NPY002
+    before = np.random.get_state()[1].copy()  # noqa: NPY002
+    first = iqm_interval(scores)
+    assert np.array_equal(np.random.get_state()[1], before)  # noqa: NPY002
+    np.random.rand(5)  # noqa: NPY002
+    assert iqm_interval(scores) == first
+    point, low, high = first
+    assert point == 3.75  # the mean of the middle half: 2, 3, 4, 6
+    assert low < point < high
