@@ -94,7 +94,7 @@ def run_spec(spec: RunSpec, keep_q_tables: bool = False) -> RunResult:
     start = time.perf_counter()
     scenario = spec.scenario()
     trained = train(scenario, spec.config, spec.seed, episodes=spec.episodes, on_episode=pool.episode_done)
-    greedy = greedy_rollout(scenario, trained.q_tables, spec.config)
+    greedy = greedy_rollout(scenario, trained.q_tables, spec.config, seed=spec.seed)
     return RunResult(
         totals=trained.totals,
         lengths=trained.lengths,

@@ -176,18 +176,22 @@ def train(
 
 
 def greedy_rollout(
-    scenario: Scenario, q_tables: list[np.ndarray] | list[QTable], config: QConfig
+    scenario: Scenario,
+    q_tables: list[np.ndarray] | list[QTable],
+    config: QConfig,
+    seed: int | None = None,
 ) -> GreedyRollout:
-    """Run one episode with every agent acting greedily on its table while it is in
-    ``env.agents`` (ties: lowest action index, no randomness). Returns each agent's path, the
-    total reward and each agent's events."""
+    """Run one episode, reset with ``seed``, with every agent acting greedily on its table
+    while it is in ``env.agents`` (ties: lowest action index: the policy draws nothing; the
+    seed fixes what the world draws, per-episode layouts and world events). Returns each
+    agent's path, the total reward and each agent's events."""
     env = _make_env(scenario, config)
     agents = list(env.possible_agents)
     tables = [t.tolist() if isinstance(t, np.ndarray) else t for t in q_tables]
     if len(tables) != len(agents):
         raise ValueError(f"greedy_rollout: {len(tables)} Q-tables for {len(agents)} agents")
     index = {a: i for i, a in enumerate(agents)}
-    obs, infos = env.reset()
+    obs, infos = env.reset(seed=seed)
     trajectory: list[list[tuple[int, int]]] = [[] for _ in agents]
     events: list[list[int]] = [[] for _ in agents]
     for a in obs:  # the agents on the grid at reset; joiners start where they join

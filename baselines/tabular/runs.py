@@ -82,7 +82,8 @@ class RunResult:
 
     totals: list[float]  # per training episode: reward summed over agents and steps
     lengths: list[int]  # per training episode: joint steps
-    greedy_total: float  # total reward of one episode of the greedy policy (deterministic ties)
+    # one episode of the greedy policy (deterministic ties), reset with the run's seed
+    greedy_total: float  # its total reward
     greedy_length: int
     greedy_trajectory: list[list[tuple[int, int]]]  # per agent: (row, col) cells of the greedy episode
     greedy_events: list[list[int]]  # per agent: Event value of each of its greedy steps

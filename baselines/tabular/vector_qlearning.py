@@ -359,7 +359,7 @@ def run_batch(batch: Sequence[RunSpec]) -> list[RunResult]:
     results = []
     for r, scn in enumerate(scns):
         t0 = time.perf_counter()
-        greedy = greedy_rollout(scn, trained.q_tables[r], config)
+        greedy = greedy_rollout(scn, trained.q_tables[r], config, seed=batch[r].seed)
         results.append(
             RunResult(
                 totals=trained.totals[r],

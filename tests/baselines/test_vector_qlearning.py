@@ -57,25 +57,29 @@ def test_same_runs_and_greedy_policy_as_the_scalar_learner_on_a_small_map() -> N
     assert [events[-1] for events in greedy.events] == [Event.EXIT, Event.EXIT]
 
 
+LEVEL_SET = Scenario.from_ascii(
+    "H...\nM...\n...@",
+    max_cycles=30,
+    layout_mode="per_episode",
+    num_layouts=20,
+    random_targets={"h": 1, "m": 1},
+    random_obstacles=0.1,
+)
+WORLD_EVENTS = Scenario.from_ascii(
+    SMALL,
+    max_cycles=40,
+    events=(
+        {"kind": "spawn", "rate": 0.1, "target": "h", "count": 2},
+        {"kind": "debris", "rate": 0.05, "count": 2},
+    ),
+)
+
+
 @pytest.mark.parametrize(
     "scn",
     [
-        Scenario.from_ascii(
-            "H...\nM...\n...@",
-            max_cycles=30,
-            layout_mode="per_episode",
-            num_layouts=20,
-            random_targets={"h": 1, "m": 1},
-            random_obstacles=0.1,
-        ),
-        Scenario.from_ascii(
-            SMALL,
-            max_cycles=40,
-            events=(
-                {"kind": "spawn", "rate": 0.1, "target": "h", "count": 2},
-                {"kind": "debris", "rate": 0.05, "count": 2},
-            ),
-        ),
+        LEVEL_SET,
+        WORLD_EVENTS,
         # Agents that join (at a fixed step and cell, and at a random step on M's start cell)
         # and one that is recalled: an agent draws and learns only while it is on the grid.
         Scenario.from_ascii(
@@ -246,6 +250,20 @@ def _welch_t(a: list[float], b: list[float]) -> float:
     ma, mb = np.mean(a), np.mean(b)
     va, vb = np.var(a, ddof=1), np.var(b, ddof=1)
     return float((ma - mb) / math.sqrt(va / len(a) + vb / len(b)))
+
+
+@pytest.mark.parametrize("scn", [LEVEL_SET, WORLD_EVENTS], ids=["level_set", "world_events"])
+def test_the_greedy_episode_is_the_runs_own_on_worlds_that_draw(scn: Scenario) -> None:
+    # The greedy episode resets with the run's seed: its layout and world events are the
+    # same in both backends and in every call.
+    specs = [_spec("study", "key", scn, seed, QConfig(alpha=0.1), 20) for seed in (0, 5)]
+    vector = dict(VECTOR.run(specs, BackendOptions(jobs=1)))
+    for spec in specs:
+        scalar = run_spec(spec)
+        assert vector[spec].greedy_trajectory == scalar.greedy_trajectory
+        assert vector[spec].greedy_events == scalar.greedy_events
+        assert vector[spec].greedy_total == scalar.greedy_total
+        assert run_spec(spec).greedy_trajectory == scalar.greedy_trajectory
 
 
 def test_learning_curves_are_statistically_indistinguishable_on_experiment2() -> None:
