@@ -112,11 +112,9 @@ def train_batch(
     uniforms = _Uniforms(seeds, n_agents)
     state, _ = env.reset(seed=list(seeds))  # run r's episodes from seeds[r], as the scalar learner's
     state = np.ascontiguousarray(state.T)
-    # Live: in the scalar env's ``env.agents``, i.e. on the grid. Without joins that is every
-    # agent at reset, less those that ended; with joins the env says who is on the grid, and an
-    # agent not yet joined neither draws nor learns (its row is an inactive one).
-    joins = any(ev.kind == "join" for scn in scenarios for ev in scn.events)
-    live = env.active.T if joins else np.ones((n_agents, n_runs), bool)
+    # Live: in the scalar env's ``env.agents``, i.e. on the grid, as the env says: an agent not
+    # yet joined neither draws nor learns (its row is an inactive one).
+    live = env.active.T
     learning = np.ones(n_runs, bool)  # fewer than ``episodes`` finished: a finished run's tables stay
     finished = np.zeros(n_runs, np.int64)
     total = np.zeros(n_runs, np.float64)
@@ -133,7 +131,7 @@ def train_batch(
         actions = ties.choose(values, u_pick, u_explore < epsilon)
 
         # An ended episode's env resets in this step, and the bootstrap reads its final state.
-        next_state, rewards, terminated, truncated, final = env.step_agent_major(actions, reset_ended=True)
+        next_state, rewards, terminated, _truncated, final = env.step_agent_major(actions, reset_ended=True)
         best_next = ties.best(q.take(base_row + final, axis=0))
         target = np.where(terminated, rewards, rewards + gamma * best_next)
         # Every (agent, run) owns its rows, so the cells are distinct; where nothing is
@@ -156,11 +154,7 @@ def train_batch(
             n_learning = int(np.count_nonzero(learning))
             np.putmask(total, ended, 0.0)
             np.putmask(exited, ended, 0)
-        if joins:  # on the grid after this step and the resets: a joiner acts from the next step
-            live = env.active.T
-        else:  # only live agents end; an ended env was reset and its next step starts an episode
-            live ^= terminated | truncated
-            live |= ended
+        live = env.active.T  # after this step and the resets: a joiner acts from the next step
         state = next_state
         t += 1
 
