@@ -9,18 +9,26 @@ returns one record per episode (``layout``: the layout it played, -1 for a fixed
   those that appeared during the episode; a target counts once when an agent's visit
   removes it, the ``CLEAR`` event);
 - ``success``: every target removed and every agent out through the exit;
+- ``discounted_return``: the same sum with step ``t`` (from 0) weighted by ``DISCOUNT ** t``,
+  the learners' discount;
 - ``makespan``: the episode's length in steps (``max_cycles`` when it was cut).
 
+A policy draws any randomness from the generator that :func:`evaluate` hands it, made from
+the evaluation's seed: the same policy plays the same episodes every time it is evaluated.
+
 :class:`Training` is the loop's bookkeeping every learner shares: it counts training
-env-steps, reports them to a progress callback, evaluates the greedy policy before training,
-every ``eval_every`` env-steps and at the end, and times the training alone (evaluation
-excluded) for ``train_env_steps_per_s``.
+env-steps, reports them to a progress callback, evaluates the policy as trained
+(``"sampled"``: actions drawn from its distribution) and its ``"greedy"`` version (the most
+probable action) on the same seeded episodes before training, every ``eval_every``
+env-steps and at the end, and times the training alone (evaluation excluded) for
+``train_env_steps_per_s``. A policy with no greedy version (``random``, the reference
+policies) is evaluated as ``"sampled"`` only.
 """
 
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
@@ -29,8 +37,11 @@ import numpy as np
 from hadq_env.core import Event
 
 __all__ = [
+    "DISCOUNT",
     "EVAL_SEED_OFFSET",
+    "POLICY_KINDS",
     "Outcome",
+    "Policies",
     "Policy",
     "Training",
     "evaluate",
@@ -42,8 +53,18 @@ EVAL_SEED_OFFSET = 1_000_003
 """A run of seed ``s`` evaluates on environments seeded ``s + EVAL_SEED_OFFSET``: the same
 episodes at every evaluation of the run and for every algorithm, never the training ones."""
 
-Policy = Callable[[np.ndarray, dict[str, np.ndarray]], np.ndarray]
-"""``(observations (E, N, ...), infos) -> actions (E, N)`` on a ``grid`` RescueVectorEnv."""
+DISCOUNT = 0.99
+"""The discount of ``discounted_return``: the deep learners' gamma."""
+
+POLICY_KINDS = ("sampled", "greedy")
+"""How a trained policy is played at evaluation: as trained, or its most probable action."""
+
+Policy = Callable[[np.ndarray, dict[str, np.ndarray], np.random.Generator], np.ndarray]
+"""``(observations (E, N, ...), infos, rng) -> actions (E, N)`` on a ``grid`` RescueVectorEnv;
+``rng`` is the evaluation's generator (module docstring)."""
+
+Policies = Mapping[str, Policy]
+"""A learner's policies by kind (``POLICY_KINDS``): ``{"sampled": ..., "greedy": ...}``."""
 
 
 class TaskLike(Protocol):
@@ -83,11 +104,12 @@ def evaluate(
     task: TaskLike, policy: Policy, *, seed: int, episodes: int | None = None
 ) -> list[dict[str, Any]]:
     """Play ``episodes`` (default: the task's) episodes of ``policy``, one per environment,
-    on the task's evaluation scenario seeded ``seed``; one record per episode (module
-    docstring)."""
+    on the task's evaluation scenario seeded ``seed`` (env ``e``: ``seed + e``), the policy's
+    generator ``default_rng(seed)``; one record per episode (module docstring)."""
     n = task.eval_episodes if episodes is None else episodes
     env = task.make_env(n, seed=seed, evaluation=True)
     obs, infos = env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
     cols = env.world.cols
     per_episode = env.scenario.layout_mode == "per_episode"
     layout = infos["layout"][:, 0].copy() if per_episode else np.full(n, -1)
@@ -95,15 +117,18 @@ def evaluate(
     seen = present.copy()
     cleared = np.zeros(n, np.int64)
     returns = np.zeros(n, np.float64)
+    discounted = np.zeros(n, np.float64)
     length = np.zeros(n, np.int64)
     exited = np.zeros((n, env.n_agents), bool)
     finished = np.zeros(n, bool)
     success = np.zeros(n, bool)
     while not finished.all():
-        actions = policy(obs, infos)
+        actions = policy(obs, infos, rng)
         obs, rewards, terminated, _, infos = env.step(actions)
         running = ~finished
-        returns += np.where(running, rewards.sum(axis=1, dtype=np.float64), 0.0)
+        team = np.where(running, rewards.sum(axis=1, dtype=np.float64), 0.0)
+        returns += team
+        discounted += team * DISCOUNT ** length.astype(np.float64)
         length += running
         removed = np.where(running, _distinct_clears(infos, cols), 0)
         now = present_targets(env, obs)
@@ -121,6 +146,7 @@ def evaluate(
             "episode": e,
             "layout": int(layout[e]),
             "return": float(returns[e]),
+            "discounted_return": float(discounted[e]),
             "rescue_rate": float(rate[e]),
             "success": bool(success[e]),
             "makespan": int(length[e]),
@@ -129,15 +155,10 @@ def evaluate(
     ]
 
 
-def random_policy(seed: int) -> Policy:
-    """Uniformly random legal actions (the action masks), from ``default_rng(seed)``."""
-    rng = np.random.default_rng(seed)
-
-    def act(obs: np.ndarray, infos: dict[str, np.ndarray]) -> np.ndarray:
-        mask = infos["action_mask"]
-        return np.asarray((rng.random(mask.shape) * mask).argmax(axis=-1))
-
-    return act
+def random_policy(obs: np.ndarray, infos: dict[str, np.ndarray], rng: np.random.Generator) -> np.ndarray:
+    """Uniformly random legal actions (the action masks)."""
+    mask = infos["action_mask"]
+    return np.asarray((rng.random(mask.shape) * mask).argmax(axis=-1))
 
 
 @dataclass
@@ -146,8 +167,10 @@ class Outcome:
 
     train_env_steps: int
     train_seconds: float
-    evals: list[dict[str, Any]] = field(default_factory=list)  # per episode, with ``env_steps``
+    evals: list[dict[str, Any]] = field(default_factory=list)  # per episode: ``env_steps``, ``policy``
     extra: dict[str, Any] = field(default_factory=dict)
+    weights: dict[str, Any] | None = None
+    """the final policy's parameters (``torch.save``-able), saved beside the run file"""
 
     @property
     def train_env_steps_per_s(self) -> float | None:
@@ -158,7 +181,7 @@ class Outcome:
 
 class Training:
     """The bookkeeping of one training run (module docstring). Call :meth:`start` once with
-    the greedy policy, :meth:`advance` after every batch of env-steps, :meth:`maybe_evaluate`
+    the policies, :meth:`advance` after every batch of env-steps, :meth:`maybe_evaluate`
     between updates and :meth:`finish` at the end."""
 
     def __init__(
@@ -179,33 +202,38 @@ class Training:
     def done(self) -> bool:
         return self.steps >= self.budget
 
-    def _evaluate(self, policy: Policy) -> None:
+    def _evaluate(self, policies: Policies) -> None:
         if self._since is not None:
             self._seconds += time.perf_counter() - self._since
-        for record in evaluate(self.task, policy, seed=self.seed + EVAL_SEED_OFFSET):
-            self._evals.append({"env_steps": self.steps, **record})
+        unknown = set(policies) - set(POLICY_KINDS)
+        if unknown or "sampled" not in policies:
+            raise ValueError(f"policies must be 'sampled' and optionally 'greedy', got {sorted(policies)}")
+        for kind in POLICY_KINDS:
+            if kind in policies:
+                for record in evaluate(self.task, policies[kind], seed=self.seed + EVAL_SEED_OFFSET):
+                    self._evals.append({"env_steps": self.steps, "policy": kind, **record})
         self._last_eval = self.steps
         while self._next_eval <= self.steps:
             self._next_eval += self.task.eval_every
         self._since = time.perf_counter()
 
-    def start(self, policy: Policy) -> None:
-        self._evaluate(policy)
+    def start(self, policies: Policies) -> None:
+        self._evaluate(policies)
 
     def advance(self, env_steps: int) -> None:
         self.steps += env_steps
         if self._on_steps is not None:
             self._on_steps(env_steps)
 
-    def maybe_evaluate(self, policy: Policy) -> None:
+    def maybe_evaluate(self, policies: Policies) -> None:
         if self.steps >= self._next_eval and not self.done:
-            self._evaluate(policy)
+            self._evaluate(policies)
 
-    def finish(self, policy: Policy, **extra: Any) -> Outcome:
+    def finish(self, policies: Policies, weights: dict[str, Any] | None = None, **extra: Any) -> Outcome:
         if self._since is not None:
             self._seconds += time.perf_counter() - self._since
             self._since = None
         if self._last_eval != self.steps:
-            self._evaluate(policy)
+            self._evaluate(policies)
             self._since = None
-        return Outcome(self.steps, self._seconds, self._evals, dict(extra))
+        return Outcome(self.steps, self._seconds, self._evals, dict(extra), weights)

@@ -3,7 +3,9 @@ tasks, each saved as one JSON file the moment it finishes and skipped when it is
 
 A run's file is ``<out>/runs/<task>/<algo>/<budget>/seed<seed>.json``, written to a
 temporary name and renamed (an interrupted call never leaves half a file), so calling the
-command again trains only what is missing. A run depends only on its (task, algorithm,
+command again trains only what is missing. A learner with parameters also leaves its final
+policy's weights beside it, ``seed<seed>.pt`` (``torch.save`` of a dict of state dicts),
+written before the run file. A run depends only on its (task, algorithm,
 seed, budget): the learners seed numpy and torch from the seed and use one torch thread,
 so the ``local`` and ``ray`` backends give the same numbers.
 """
@@ -26,7 +28,17 @@ from typing import Any
 from baselines.benchmark.algos import ALGOS
 from baselines.benchmark.tasks import TASKS
 
-__all__ = ["BACKENDS", "Job", "execute", "load_run", "missing", "run_job", "run_path", "save_run"]
+__all__ = [
+    "BACKENDS",
+    "Job",
+    "execute",
+    "load_run",
+    "missing",
+    "run_job",
+    "run_path",
+    "save_run",
+    "weights_path",
+]
 
 BACKENDS = ("local", "ray")
 RECORD_VERSION = 1
@@ -50,6 +62,23 @@ def run_path(out: Path, job: Job) -> Path:
     return out / "runs" / job.task / job.algo / str(job.budget) / f"seed{job.seed}.json"
 
 
+def weights_path(out: Path, job: Job) -> Path:
+    return run_path(out, job).with_suffix(".pt")
+
+
+def _serialise(weights: dict[str, Any] | None) -> bytes | None:
+    """The weights as ``torch.save`` bytes: they cross processes and Ray as plain bytes."""
+    if weights is None:
+        return None
+    import io
+
+    import torch
+
+    buffer = io.BytesIO()
+    torch.save(weights, buffer)
+    return buffer.getvalue()
+
+
 def versions() -> dict[str, str]:
     found = {"python": platform.python_version()}
     for dist in ("hadq-env", "numpy", "gymnasium", "pettingzoo", "torch", "rliable"):
@@ -65,8 +94,9 @@ def machine() -> dict[str, Any]:
 
 
 def run_job(job: Job, progress: Any = None) -> dict[str, Any]:
-    """Train and evaluate one run; the record a run file holds. ``progress``: a queue that
-    receives the number of training env-steps of every batch (the progress bar)."""
+    """Train and evaluate one run; the record a run file holds, with the final weights (as
+    bytes) under ``"weights"`` for :func:`save_run` to store beside it. ``progress``: a queue
+    that receives the number of training env-steps of every batch (the progress bar)."""
     from baselines.tabular.store import git_commit
 
     task, algo = TASKS[job.task], ALGOS[job.algo]
@@ -91,15 +121,26 @@ def run_job(job: Job, progress: Any = None) -> dict[str, Any]:
         "git_commit": git_commit(),
         "machine": machine(),
         "evals": outcome.evals,
+        "weights": _serialise(outcome.weights),
     }
 
 
+def _write_atomic(path: Path, data: bytes) -> None:
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp.write_bytes(data)
+    os.replace(tmp, path)
+
+
 def save_run(out: Path, job: Job, record: dict[str, Any]) -> Path:
+    """Save a record of :func:`run_job`: its weights (if any) first, then the run file, so a
+    saved run always has its weights."""
     path = run_path(out, job)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(json.dumps(record) + "\n")
-    os.replace(tmp, path)
+    record = dict(record)
+    weights = record.pop("weights", None)
+    if weights is not None:
+        _write_atomic(weights_path(out, job), weights)
+    _write_atomic(path, (json.dumps(record) + "\n").encode())
     return path
 
 

@@ -2,11 +2,13 @@
 actions, no training) and ``tabular_q`` (the paper's independent tabular Q-learners).
 
 ``tabular_q`` trains :func:`baselines.tabular.vector_qlearning.train_batch` (one run, the
-paper's hyper-parameters, state: the agent's cell) for ``budget // max_cycles`` episodes,
-so at most the budget in env-steps (the steps it used are stored), then evaluates the
-greedy tables once: the learner hands back its tables only at the end, so its learning
-curve has two points, before and after training. Its greedy action is the paper's: the
-highest Q-value, ties to the lowest action index.
+paper's hyper-parameters, state: the agent's cell) for exactly the budget in env-steps, as
+the deep learners count them (the episode running then is cut), then evaluates its tables
+once: the learner hands back its tables only at the end, so its learning curve has two
+points, before and after training. Its greedy action is the paper's: the highest Q-value,
+ties to the lowest action index; its sampled policy is the one it trained with,
+epsilon-greedy (with probability ``epsilon`` any action uniformly, else the highest Q-value,
+ties broken uniformly).
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from baselines.benchmark.evaluation import Outcome, Policy, TaskLike, Training, random_policy
+from baselines.benchmark.evaluation import Outcome, Policies, TaskLike, Training, random_policy
 
 __all__ = ["train_random", "train_tabular_q"]
 
@@ -24,23 +26,32 @@ __all__ = ["train_random", "train_tabular_q"]
 def train_random(
     task: TaskLike, seed: int, budget: int, config: Any = None, on_steps: Callable[[int], None] | None = None
 ) -> Outcome:
-    """No training: one evaluation of random legal actions (``default_rng(seed)``)."""
+    """No training: one evaluation of random legal actions."""
     training = Training(task, seed, 0, on_steps)
-    policy = random_policy(seed)
-    training.start(policy)
-    return training.finish(policy, config={})
+    policies = {"sampled": random_policy}
+    training.start(policies)
+    return training.finish(policies, config={})
 
 
-def _greedy_tables(tables: np.ndarray, cols: int) -> Policy:
-    """``tables`` (N, cells, A): each agent's greedy action in its cell."""
+def _table_policies(tables: np.ndarray, cols: int, epsilon: float) -> Policies:
+    """``tables`` (N, cells, A): each agent's greedy and epsilon-greedy action in its cell."""
     agents = np.arange(tables.shape[0])
 
-    def act(obs: np.ndarray, infos: dict[str, np.ndarray]) -> np.ndarray:
+    def values(infos: dict[str, np.ndarray]) -> np.ndarray:
         pos = infos["position"]
-        cell = pos[..., 0] * cols + pos[..., 1]  # (E, N)
-        return np.asarray(tables[agents[None, :], cell].argmax(axis=-1))
+        return np.asarray(tables[agents[None, :], pos[..., 0] * cols + pos[..., 1]])  # (E, N, A)
 
-    return act
+    def greedy(obs: np.ndarray, infos: dict[str, np.ndarray], rng: np.random.Generator) -> np.ndarray:
+        return values(infos).argmax(axis=-1)
+
+    def sampled(obs: np.ndarray, infos: dict[str, np.ndarray], rng: np.random.Generator) -> np.ndarray:
+        q = values(infos)
+        tied = q == q.max(axis=-1, keepdims=True)
+        best = (rng.random(q.shape) * tied).argmax(axis=-1)  # a uniform pick among the ties
+        explore = rng.random(q.shape[:-1]) < epsilon
+        return np.where(explore, rng.integers(0, q.shape[-1], q.shape[:-1]), best)
+
+    return {"sampled": sampled, "greedy": greedy}
 
 
 def train_tabular_q(
@@ -52,14 +63,16 @@ def train_tabular_q(
 
     qconfig = config or QConfig()
     scn = task.train_scenario()
-    episodes = max(1, budget // scn.max_cycles)
     training = Training(task, seed, budget, on_steps)
     probe = task.make_env(1, seed=seed)
     zeros = np.zeros((probe.n_agents, probe.n_cells, probe.n_actions))
     cols = probe.world.cols
     probe.close()
-    training.start(_greedy_tables(zeros, cols))
-    result = train_batch([scn], qconfig, [seed], episodes=episodes)
-    training.advance(int(sum(result.lengths[0])))
+    training.start(_table_policies(zeros, cols, qconfig.epsilon))
+    # Every episode takes at least one step: ``budget`` episodes outlast the budget.
+    result = train_batch([scn], qconfig, [seed], episodes=budget, max_env_steps=budget)
+    training.advance(budget)
     tables = np.stack(result.q_tables[0])
-    return training.finish(_greedy_tables(tables, cols), config={**qconfig.to_dict(), "episodes": episodes})
+    policies = _table_policies(tables, cols, qconfig.epsilon)
+    episodes = len(result.totals[0])
+    return training.finish(policies, config={**qconfig.to_dict(), "episodes_completed": episodes})

@@ -19,9 +19,9 @@ from torch import nn, optim
 from baselines.benchmark.evaluation import Outcome, TaskLike, Training
 from baselines.deep_rl.onpolicy import (
     Collector,
+    eval_policies,
     factor_rows,
     gae,
-    greedy_policy,
     masked_logits,
     mlp,
     seed_everything,
@@ -93,9 +93,9 @@ def train(
         actions = dist.sample()
         return actions, dist.log_prob(actions)
 
-    greedy = greedy_policy(lambda obs: agent.actor(inputs(obs)))
+    policies = eval_policies(lambda obs: agent.actor(inputs(obs)))
     training = Training(task, seed, budget, on_steps)
-    training.start(greedy)
+    training.start(policies)
     batch = config.num_envs * config.num_steps
     n_updates = -(-budget // batch)
     for update in range(n_updates):
@@ -141,6 +141,7 @@ def train(
                 loss.backward()
                 nn.utils.clip_grad_norm_(agent.parameters(), config.max_grad_norm)
                 optimizer.step()
-        training.maybe_evaluate(greedy)
+        training.maybe_evaluate(policies)
     env.close()
-    return training.finish(greedy, config=asdict(config))
+    weights = {"actor": agent.actor.state_dict(), "critic": agent.critic.state_dict()}
+    return training.finish(policies, weights, config=asdict(config))

@@ -21,9 +21,9 @@ from baselines.benchmark.evaluation import Outcome, TaskLike, Training
 from baselines.deep_rl.onpolicy import (
     Collector,
     TypeNets,
+    eval_policies,
     factor_rows,
     gae,
-    greedy_policy,
     masked_logits,
     mlp,
     seed_everything,
@@ -86,9 +86,9 @@ def train(
         actions = dist.sample()
         return actions, dist.log_prob(actions)
 
-    greedy = greedy_policy(actor)
+    policies = eval_policies(actor)
     training = Training(task, seed, budget, on_steps)
-    training.start(greedy)
+    training.start(policies)
     batch = config.num_envs * config.num_steps
     n_updates = -(-budget // batch)
     for update in range(n_updates):
@@ -142,6 +142,7 @@ def train(
                 loss.backward()
                 nn.utils.clip_grad_norm_(params, config.max_grad_norm)
                 optimizer.step()
-        training.maybe_evaluate(greedy)
+        training.maybe_evaluate(policies)
     env.close()
-    return training.finish(greedy, config=asdict(config))
+    weights = {"actor": actor.state_dict(), "critic": critic.state_dict()}
+    return training.finish(policies, weights, config=asdict(config))

@@ -1,7 +1,7 @@
 """What the four on-policy learners of the benchmark (``ippo``, ``ippo_per_type``, ``mappo``,
 ``happo``) share, because it is truly the same in each: the networks' building blocks, the
 masked categorical policy, the rollout on a :class:`~hadq_env.vector.RescueVectorEnv`, GAE,
-the critic's global state and the greedy policy for evaluation.
+the critic's global state and the evaluation policies (sampled and greedy).
 
 The update's inputs are :class:`FactoredRows`: the columns that are the same in every row of
 a rollout (the fixed map of a grid view, most empty cells) are folded into the first layer's
@@ -27,7 +27,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from baselines.benchmark.evaluation import Policy
+from baselines.benchmark.evaluation import Policies
 
 __all__ = [
     "Collector",
@@ -35,10 +35,10 @@ __all__ = [
     "FactoredRows",
     "Rollout",
     "TypeNets",
+    "eval_policies",
     "factor_rows",
     "gae",
     "global_state",
-    "greedy_policy",
     "layer_init",
     "masked_logits",
     "mlp",
@@ -295,14 +295,26 @@ def gae(
     return adv, adv + values * live.float()
 
 
-def greedy_policy(logits_fn: Callable[[torch.Tensor], torch.Tensor]) -> Policy:
-    """The evaluation policy: the most probable legal action of ``logits_fn(obs (E, N, D))``."""
+def eval_policies(logits_fn: Callable[[torch.Tensor], torch.Tensor]) -> Policies:
+    """The evaluation policies of ``logits_fn(obs (E, N, D)) -> logits (E, N, A)``: ``sampled``
+    (the policy as trained: a legal action drawn from its distribution with the evaluation's
+    generator) and ``greedy`` (its most probable legal action)."""
 
-    def act(obs: np.ndarray, infos: dict[str, np.ndarray]) -> np.ndarray:
+    def logits(obs: np.ndarray, infos: dict[str, np.ndarray]) -> torch.Tensor:
         feat = torch.from_numpy(obs.reshape(obs.shape[0], obs.shape[1], -1))
         mask = torch.from_numpy(infos["action_mask"].astype(bool))
         with torch.no_grad():
-            logits = masked_logits(logits_fn(feat), mask)
-        return logits.argmax(dim=-1).numpy()
+            return masked_logits(logits_fn(feat), mask)
 
-    return act
+    def sampled(obs: np.ndarray, infos: dict[str, np.ndarray], rng: np.random.Generator) -> np.ndarray:
+        cdf = torch.softmax(logits(obs, infos).double(), dim=-1).cumsum(dim=-1).numpy()
+        u = rng.random(cdf.shape[:-1])[..., None] * cdf[..., -1:]
+        picked = (cdf <= u).sum(axis=-1)  # inverse CDF: the first action whose CDF exceeds u
+        legal = infos["action_mask"].astype(bool)
+        top = cdf.shape[-1] - 1 - legal[..., ::-1].argmax(axis=-1)  # the last legal action
+        return np.minimum(picked, top)
+
+    def greedy(obs: np.ndarray, infos: dict[str, np.ndarray], rng: np.random.Generator) -> np.ndarray:
+        return logits(obs, infos).argmax(dim=-1).numpy()
+
+    return {"sampled": sampled, "greedy": greedy}

@@ -84,13 +84,20 @@ def train_batch(
     *,
     episodes: int,
     on_episodes: Callable[[int], None] | None = None,
+    max_env_steps: int | None = None,
 ) -> BatchResult:
     """Train ``len(seeds)`` independent runs at once; run ``r`` learns on ``scenarios[r]``
-    with ``numpy.random.default_rng(seeds[r])`` for ``episodes`` episodes. ``on_episodes(n)``
-    is called whenever ``n`` of the runs' first ``episodes`` episodes have just ended (for
+    with ``numpy.random.default_rng(seeds[r])`` for ``episodes`` episodes, or until every run
+    has taken ``max_env_steps`` steps if that comes first (the episode then running is cut and
+    not reported: a budget in env-steps, as the deep learners count it). ``on_episodes(n)`` is
+    called whenever ``n`` of the runs' first ``episodes`` episodes have just ended (for
     progress bars)."""
     if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
         raise ValueError(f"train_batch: episodes must be a positive integer, got {episodes!r}")
+    if max_env_steps is not None and (
+        isinstance(max_env_steps, bool) or not isinstance(max_env_steps, int) or max_env_steps < 1
+    ):
+        raise ValueError(f"train_batch: max_env_steps must be a positive integer, got {max_env_steps!r}")
     if len(scenarios) != len(seeds) or not seeds:
         raise ValueError(f"train_batch: got {len(scenarios)} scenarios for {len(seeds)} seeds")
     n_runs = len(seeds)
@@ -157,7 +164,10 @@ def train_batch(
         live = env.active.T  # after this step and the resets: a joiner acts from the next step
         state = next_state
         t += 1
+        if t == max_env_steps:
+            break
 
+    log.append((np.arange(0), np.zeros(0), 0, np.zeros(0, np.int64)))  # concatenate needs one entry
     runs = np.concatenate([e[0] for e in log])
     order = np.argsort(runs, kind="stable")  # each run's episodes in the order they ended
     first = np.searchsorted(runs[order], np.arange(n_runs))

@@ -37,7 +37,7 @@ def _scripted(m_actions: list[int]) -> Any:
     """H always right; M plays ``m_actions`` then repeats the last one."""
     t = [0]
 
-    def act(obs: np.ndarray, infos: dict[str, np.ndarray]) -> np.ndarray:
+    def act(obs: np.ndarray, infos: dict[str, np.ndarray], rng: np.random.Generator) -> np.ndarray:
         m = m_actions[min(t[0], len(m_actions) - 1)]
         t[0] += 1
         return np.tile(np.array([RIGHT, m]), (obs.shape[0], 1))
@@ -45,16 +45,21 @@ def _scripted(m_actions: list[int]) -> Any:
     return act
 
 
-def _parallel_return(text: str, m_actions: list[int]) -> tuple[float, int]:
+def _parallel_rewards(text: str, m_actions: list[int]) -> list[float]:
+    """The team's reward of each step on the ParallelEnv."""
     env = rescue_v0.parallel_env(Scenario.from_ascii(text, max_cycles=10, name="two_rows"))
     env.reset(seed=0)
-    total, t = 0.0, 0
+    team = []
     while env.agents:
-        m = m_actions[min(t, len(m_actions) - 1)]
+        m = m_actions[min(len(team), len(m_actions) - 1)]
         _, rewards, _, _, _ = env.step({a: RIGHT if a.startswith("H") else m for a in env.agents})
-        total += sum(rewards.values())
-        t += 1
-    return total, t
+        team.append(sum(rewards.values()))
+    return team
+
+
+def _parallel_return(text: str, m_actions: list[int]) -> tuple[float, int]:
+    team = _parallel_rewards(text, m_actions)
+    return sum(team), len(team)
 
 
 def test_registry_has_the_suite() -> None:
@@ -77,7 +82,7 @@ def test_level_sets_are_evaluated_on_held_out_layouts() -> None:
     assert task.train_scenario().start_layout == 0
     assert task.eval_scenario().start_layout == 10_000
     assert not task.tabular
-    records = evaluate(task, random_policy(0), seed=5, episodes=4)
+    records = evaluate(task, random_policy, seed=5, episodes=4)
     assert [r["episode"] for r in records] == [0, 1, 2, 3]
     assert all(10_000 <= r["layout"] < 10_200 for r in records)
     fixed = TASKS["corridor"]
@@ -91,6 +96,10 @@ def test_evaluate_scores_each_episode() -> None:
     total, length = _parallel_return(TWO_ROWS, [RIGHT, RIGHT, RIGHT, UP])
     assert length == 4
     assert [r["return"] for r in records] == [total] * 3
+    rewards = _parallel_rewards(TWO_ROWS, [RIGHT, RIGHT, RIGHT, UP])
+    discounted = sum(0.99**t * r for t, r in enumerate(rewards))
+    assert [r["discounted_return"] for r in records] == pytest.approx([discounted] * 3, abs=1e-9)
+    assert discounted != pytest.approx(total)
     assert {r["makespan"] for r in records} == {4}
     # M passes over m at step 2 and clears it (its own kind): both targets removed.
     assert {r["rescue_rate"] for r in records} == {1.0}
@@ -106,6 +115,7 @@ def test_evaluate_counts_missed_targets_and_cut_episodes() -> None:
         "episode": 0,
         "layout": -1,
         "return": total,
+        "discounted_return": pytest.approx(records[0]["discounted_return"]),
         "rescue_rate": 0.5,
         "success": False,
         "makespan": 10,
@@ -123,7 +133,7 @@ def test_evaluate_ends_an_episode_that_ends_before_a_pending_join() -> None:
         eval_every=100,
         eval_episodes=2,
     )
-    records = evaluate(task, lambda obs, infos: np.full(obs.shape[:2], RIGHT), seed=0)
+    records = evaluate(task, lambda obs, infos, rng: np.full(obs.shape[:2], RIGHT), seed=0)
     assert {r["makespan"] for r in records} == {3}
     assert {r["rescue_rate"] for r in records} == {1.0}
     assert {r["success"] for r in records} == {False}  # the second H never got out
@@ -132,14 +142,21 @@ def test_evaluate_ends_an_episode_that_ends_before_a_pending_join() -> None:
 def test_training_evaluates_on_its_schedule_and_times_training_only() -> None:
     task = _task()
     training = Training(task, seed=0, budget=250)
-    policy = random_policy(0)
-    training.start(policy)
+    policies = {"sampled": random_policy, "greedy": _scripted([RIGHT])}
+    training.start(policies)
     while not training.done:
         training.advance(64)
-        training.maybe_evaluate(policy)
-    outcome = training.finish(policy)
+        training.maybe_evaluate(policies)
+    outcome = training.finish(policies)
     assert sorted({e["env_steps"] for e in outcome.evals}) == [0, 128, 256]
-    assert len(outcome.evals) == 3 * task.eval_episodes
+    assert len(outcome.evals) == 2 * 3 * task.eval_episodes
+    # Both policies play the same seeded episodes at every evaluation, sampled first.
+    first = outcome.evals[: 2 * task.eval_episodes]
+    assert [e["policy"] for e in first] == ["sampled"] * 3 + ["greedy"] * 3
+    sampled = [e for e in outcome.evals if e["policy"] == "sampled"]
+    assert sampled[:3] == [{**e, "env_steps": 0} for e in sampled[3:6]]  # same rng, same episodes
+    with pytest.raises(ValueError, match="policies must be 'sampled'"):
+        training.start({"greedy": random_policy})
     assert outcome.train_env_steps == 256
     assert outcome.train_seconds >= 0.0
 
@@ -147,10 +164,11 @@ def test_training_evaluates_on_its_schedule_and_times_training_only() -> None:
 def test_tabular_q_trains_within_its_budget() -> None:
     outcome = train_tabular_q(TASKS["corridor"], 0, 1000)
     steps = sorted({e["env_steps"] for e in outcome.evals})
-    assert steps[0] == 0
-    assert len(steps) == 2
-    assert 0 < outcome.train_env_steps <= 1000
-    assert outcome.extra["config"]["episodes"] == 1000 // 50
+    assert steps == [0, 1000]
+    assert outcome.train_env_steps == 1000  # exactly the budget, as the deep learners count it
+    assert {e["policy"] for e in outcome.evals} == {"sampled", "greedy"}
+    # Episodes end early (both agents out), so more than budget // max_cycles of them fit.
+    assert outcome.extra["config"]["episodes_completed"] > 1000 // 50
 
 
 def test_command_line_names_are_checked(capsys: pytest.CaptureFixture[str]) -> None:

@@ -16,7 +16,7 @@ pytest.importorskip("rliable")
 from baselines.benchmark import ALGOS, TASKS
 from baselines.benchmark.__main__ import main
 from baselines.benchmark.report import iqm_interval
-from baselines.benchmark.runner import Job, load_run, run_job
+from baselines.benchmark.runner import Job, load_run, run_job, weights_path
 from baselines.deep_rl.onpolicy import global_state
 from hadq_env import rescue_v0
 from hadq_env.vector import RescueVectorEnv
@@ -24,7 +24,18 @@ from hadq_env.vector import RescueVectorEnv
 pytestmark = pytest.mark.integration
 
 STEPS = 2048  # one rollout of the deep learners (64 envs x 32 steps)
-EPISODE_KEYS = {"task", "algo", "seed", "env_steps", "episode", "layout", "return", "rescue_rate"}
+EPISODE_KEYS = {
+    "task",
+    "algo",
+    "seed",
+    "env_steps",
+    "episode",
+    "layout",
+    "policy",
+    "return",
+    "discounted_return",
+    "rescue_rate",
+}
 EPISODE_KEYS |= {"success", "makespan"}
 
 
@@ -48,13 +59,16 @@ def test_every_run_is_saved(bench: Path) -> None:
         assert record["config"]["num_envs"] == 64
         assert record["versions"]["torch"].startswith("2.")
         assert sorted({e["env_steps"] for e in record["evals"]}) == [0, STEPS]
+        assert {e["policy"] for e in record["evals"]} == {"sampled", "greedy"}
+        assert weights_path(bench, Job("corridor", algo, 0, STEPS)).stat().st_size > 1000
 
 
 def test_episodes_are_json_lines(bench: Path) -> None:
     lines = (bench / "episodes.jsonl").read_text().splitlines()
     rows = [json.loads(line) for line in lines]
     assert all(set(r) == EPISODE_KEYS for r in rows)
-    per_run = {"random": 1, "tabular_q": 2, "ippo": 2, "ippo_per_type": 2, "mappo": 2, "happo": 2}
+    # evaluations x policies: random once, sampled only; the learners twice, sampled and greedy
+    per_run = {"random": 1, "tabular_q": 4, "ippo": 4, "ippo_per_type": 4, "mappo": 4, "happo": 4}
     episodes = TASKS["corridor"].eval_episodes
     assert len(rows) == 2 * episodes * sum(per_run.values())
     for row in rows:
