@@ -4,6 +4,7 @@ and seeds, saving each as it finishes, then write the outputs of every run asked
 
     python -m baselines.benchmark                                  # the full default run
     python -m baselines.benchmark --tasks corridor --algos ippo,random --seeds 2 --steps 20000
+    python -m baselines.benchmark --tasks my_map.toml --algos ippo,random,leave,planner
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from typing import Any
 
 from baselines.benchmark.algos import ALGOS
 from baselines.benchmark.runner import BACKENDS, Job, execute, load_run, missing
-from baselines.benchmark.tasks import TASKS
+from baselines.benchmark.tasks import TASKS, Task, resolve_task
 
 __all__ = ["jobs_of", "main", "make_parser"]
 
@@ -37,6 +38,22 @@ def _names(kind: str, registry: Sequence[str]) -> type:
     return parse  # type: ignore[return-value]
 
 
+def _tasks(text: str) -> list[Task]:
+    sources = [n.strip() for n in text.split(",") if n.strip()]
+    if not sources:
+        raise argparse.ArgumentTypeError(f"no task given; choose from {', '.join(TASKS)} or a .toml path")
+    tasks = []
+    for source in dict.fromkeys(sources):
+        try:
+            tasks.append(resolve_task(source))
+        except ValueError as err:
+            raise argparse.ArgumentTypeError(str(err)) from None
+    names = [t.name for t in tasks]
+    if len(set(names)) < len(names):
+        raise argparse.ArgumentTypeError(f"two tasks share a name: {', '.join(names)}")
+    return tasks
+
+
 def _positive(text: str) -> int:
     try:
         value = int(text)
@@ -51,26 +68,36 @@ def make_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="python -m baselines.benchmark",
         description="Deep MARL reference results: train, evaluate and report (docs/benchmark.md).",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     parser.add_argument(
-        "--tasks", type=_names("task", list(TASKS)), default=list(TASKS), help="comma-separated task names"
+        "--tasks",
+        type=_tasks,
+        default=list(TASKS.values()),
+        help="comma-separated task names, or scenarios (a .toml path, a shipped map's name) "
+        "benchmarked as tasks of their own (default: every registered task)",
     )
     parser.add_argument(
         "--algos",
         type=_names("algorithm", list(ALGOS)),
         default=list(ALGOS),
-        help="comma-separated algorithms",
+        help="comma-separated algorithms (default: all)",
     )
-    parser.add_argument("--seeds", type=_positive, default=5, help="seeds per (task, algorithm): 0..N-1")
+    parser.add_argument(
+        "--seeds", type=_positive, default=5, help="seeds per (task, algorithm): 0..N-1 (default: 5)"
+    )
     parser.add_argument(
         "--steps",
         type=_positive,
         default=None,
-        help="training env-steps of every run (default: each task's budget)",
+        help="training env-steps of every run instead of each task's budget",
     )
-    parser.add_argument("--out", type=Path, default=Path("results/benchmark"), help="output folder")
-    parser.add_argument("--jobs", type=_positive, default=2, help="runs trained at once")
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=Path("results/benchmark"),
+        help="output folder (default: results/benchmark)",
+    )
+    parser.add_argument("--jobs", type=_positive, default=2, help="runs trained at once (default: 2)")
     parser.add_argument("--force", action="store_true", help="retrain runs already saved in --out")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.add_argument(
@@ -78,7 +105,7 @@ def make_parser() -> argparse.ArgumentParser:
         choices=BACKENDS,
         default="local",
         help="local: worker processes; ray: Ray tasks on the cluster that ray.init(address='auto') "
-        "finds, else on a local Ray instance",
+        "finds, else on a local Ray instance (default: local)",
     )
     return parser
 
@@ -87,13 +114,13 @@ def jobs_of(args: argparse.Namespace) -> list[Job]:
     """Every run the call asks for, in task then algorithm then seed order; ``tabular_q``
     only where a tabular state applies."""
     jobs: list[Job] = []
-    for t in args.tasks:
-        task = TASKS[t]
+    for task in args.tasks:
+        source = None if task.name in TASKS else str(task.scenario)
         for a in args.algos:
             if not ALGOS[a].applies(task):
                 continue
-            budget = 0 if a == "random" else (args.steps or task.budget)
-            jobs.extend(Job(t, a, seed, budget) for seed in range(args.seeds))
+            budget = (args.steps or task.budget) if ALGOS[a].trains else 0
+            jobs.extend(Job(task.name, a, seed, budget, source) for seed in range(args.seeds))
     return jobs
 
 

@@ -30,6 +30,8 @@ class Algo:
     needs_torch: bool = True
     tabular: bool = False
     """runs only on tasks where a tabular state applies (``Task.tabular``)"""
+    trains: bool = True
+    """False for a reference policy: no training, its runs have budget 0"""
 
     def applies(self, task: Task) -> bool:
         return task.tabular or not self.tabular
@@ -58,7 +60,14 @@ class Algo:
 ALGOS: dict[str, Algo] = {
     a.name: a
     for a in (
-        Algo("random", "baselines.benchmark.simple", "train_random", "uniformly random legal actions", False),
+        Algo(
+            "random",
+            "baselines.benchmark.simple",
+            "train_random",
+            "uniformly random legal actions",
+            False,
+            trains=False,
+        ),
         Algo(
             "tabular_q",
             "baselines.benchmark.simple",

@@ -1,20 +1,32 @@
 """The benchmark's outputs, written from the saved runs of a call:
 
 - ``episodes.jsonl``: every evaluation episode of every run, one JSON object a line (task,
-  algo, seed, env_steps, episode, layout, return, rescue_rate, success, makespan);
-- ``summary.json``: per (task, algorithm) and metric the interquartile mean over seeds of
-  each run's final evaluation, with a 95% stratified bootstrap interval (``rliable``);
-- ``curves/<task>.png``: learning curves, the IQM over seeds of the evaluation return;
-- ``report.md``: the tables, with each learner compared to ``random``'s interval.
+  algo, seed, env_steps, policy, episode, layout, return, discounted_return, rescue_rate,
+  success, makespan);
+- ``summary.json``: per (task, algorithm) and policy (``sampled``, ``greedy``) and metric the
+  interquartile mean over seeds of each run's final evaluation, with a 95% stratified
+  bootstrap interval (``rliable``); the normalised rescue score; the verdicts against
+  ``random``;
+- ``goal.json``: the reference run's goal, checked (:func:`check_goal`);
+- ``curves/<task>.png``: learning curves of the sampled policy, return and rescue rate, the
+  IQM over seeds, beside the reference policies' levels;
+- ``report.md``: the goal, an overview of normalised scores, and a table per task.
 
-A learner's row says ``above random`` only when its return interval lies wholly above
-random's, ``below random`` when wholly below, else ``not distinguishable from random``:
-an algorithm that learns nothing on a task reads as such.
+The **normalised rescue score** of a run is ``(x - random) / (planner - random)``, ``x`` its
+rescue rate, ``random`` and ``planner`` the IQMs of those reference policies on the task: 0 is
+random legal actions, 1 the scripted planner (above 1 is possible). It is not given (n/a)
+where planner and random differ by less than ``MIN_NORMALISING_GAP`` in rescue rate.
+
+A row says ``above random`` for a metric only when its interval lies wholly above random's,
+``below`` when wholly below, else ``~`` (not distinguishable): an algorithm that learns
+nothing on a task reads as such. The comparison is made on return, rescue rate and success
+rate.
 """
 
 from __future__ import annotations
 
 import json
+import warnings
 from collections import defaultdict
 from collections.abc import Sequence
 from pathlib import Path
@@ -22,20 +34,43 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["METRICS", "final_scores", "summarise", "write_outputs"]
+__all__ = [
+    "DEEP_ALGOS",
+    "GOAL",
+    "METRICS",
+    "REFERENCE_ALGOS",
+    "check_goal",
+    "final_scores",
+    "summarise",
+    "write_outputs",
+]
 
-METRICS = ("return", "rescue_rate", "success_rate", "makespan")
+METRICS = ("return", "discounted_return", "rescue_rate", "success_rate", "makespan")
+COMPARED = ("return", "rescue_rate", "success_rate")
+"""The metrics every row is compared with random on."""
+REFERENCE_ALGOS = ("random", "leave", "planner")
+"""Policies that do not learn: the levels every learner is read against."""
+DEEP_ALGOS = ("ippo", "ippo_per_type", "mappo", "happo")
+MIN_NORMALISING_GAP = 0.05
 BOOTSTRAP_REPS = 2000
+GOAL = {"normalised_rescue": 0.5, "tasks_normalised": 7, "tasks_success": 3, "tasks_separating": 2}
+"""The reference run's goal: the best deep learner at a normalised rescue score of at least
+0.5 on at least 7 tasks, a success rate above 0 on at least 3, and at least 2 tasks on which
+two deep learners' intervals (of return or rescue rate, sampled policy) do not overlap."""
 
 
 def _episode_metric(record: dict[str, Any], metric: str) -> float:
     return float(record["success"] if metric == "success_rate" else record[metric])
 
 
-def final_scores(run: dict[str, Any]) -> dict[str, float]:
-    """A run's score per metric: the mean over the episodes of its last evaluation."""
-    last = max(e["env_steps"] for e in run["evals"])
-    episodes = [e for e in run["evals"] if e["env_steps"] == last]
+def final_scores(run: dict[str, Any], policy: str = "sampled") -> dict[str, float] | None:
+    """A run's score per metric: the mean over the episodes of its last evaluation of
+    ``policy`` (None if the run has no evaluation of it)."""
+    evals = [e for e in run["evals"] if e.get("policy", "sampled") == policy]
+    if not evals:
+        return None
+    last = max(e["env_steps"] for e in evals)
+    episodes = [e for e in evals if e["env_steps"] == last]
     return {m: float(np.mean([_episode_metric(e, m) for e in episodes])) for m in METRICS}
 
 
@@ -47,29 +82,40 @@ def iqm_interval(values: Sequence[float]) -> tuple[float, float, float]:
     # rliable 1.2's StratifiedBootstrap resamples with numpy's global generator
     # (np.random.choice) whatever random_state says: seed that for the call, then restore it,
     # so that the same runs always give the same interval.
+    # arch warns that the random_state rliable passes it is deprecated: not the user's concern.
     saved = np.random.get_state()  # noqa: NPY002 (the global generator is what rliable uses)
     np.random.seed(0)  # noqa: NPY002
     try:
-        point, interval = library.get_interval_estimates(
-            {"x": scores},
-            lambda s: np.array([metrics.aggregate_iqm(s)]),
-            reps=BOOTSTRAP_REPS,
-            random_state=np.random.RandomState(0),
-        )
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", "random_state is deprecated", FutureWarning)
+            point, interval = library.get_interval_estimates(
+                {"x": scores},
+                lambda s: np.array([metrics.aggregate_iqm(s)]),
+                reps=BOOTSTRAP_REPS,
+                random_state=np.random.RandomState(0),
+            )
     finally:
         np.random.set_state(saved)  # noqa: NPY002
     return float(point["x"][0]), float(interval["x"][0, 0]), float(interval["x"][1, 0])
 
 
+def _cells(scores: Sequence[dict[str, float]]) -> dict[str, dict[str, float]]:
+    cells = {}
+    for m in METRICS:
+        point, low, high = iqm_interval([s[m] for s in scores])
+        cells[m] = {"iqm": point, "low": low, "high": high}
+    return cells
+
+
 def summarise(runs: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
-    """One row per (task, algorithm): the IQM and interval of each metric, the seeds, the
-    median training speed, and the verdict against ``random``."""
+    """One row per (task, algorithm): per policy the IQM and interval of each metric and the
+    normalised rescue score, the seeds, the median training speed, the verdicts against
+    ``random`` (module docstring)."""
     groups: dict[tuple[str, str], list[dict[str, Any]]] = defaultdict(list)
     for run in runs:
         groups[run["task"]["name"], run["algo"]].append(run)
     rows = []
     for (task, algo), members in groups.items():
-        scores = [final_scores(r) for r in members]
         row: dict[str, Any] = {
             "task": task,
             "algo": algo,
@@ -77,33 +123,101 @@ def summarise(runs: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
             "budget": members[0]["budget"],
             "train_env_steps": int(np.median([r["train_env_steps"] for r in members])),
         }
-        for m in METRICS:
-            point, low, high = iqm_interval([s[m] for s in scores])
-            row[m] = {"iqm": point, "low": low, "high": high}
+        for policy in ("sampled", "greedy"):
+            scores = [s for r in members if (s := final_scores(r, policy)) is not None]
+            row[policy] = _cells(scores) if len(scores) == len(members) else None
         speeds = [r["train_env_steps_per_s"] for r in members if r["train_env_steps_per_s"]]
         row["train_env_steps_per_s"] = float(np.median(speeds)) if speeds else None
+        row["_members"] = members
         rows.append(row)
     for row in rows:
-        ref = next((r for r in rows if r["task"] == row["task"] and r["algo"] == "random"), None)
-        row["vs_random"] = _verdict(row, ref)
+        ref = {r["algo"]: r for r in rows if r["task"] == row["task"] and r["algo"] in REFERENCE_ALGOS}
+        row["vs_random"] = _verdicts(row, ref.get("random"))
+        row["normalised_rescue"] = {p: _normalised(row, ref, p) for p in ("sampled", "greedy")}
+    for row in rows:
+        del row["_members"]
     return rows
 
 
-def _verdict(row: dict[str, Any], ref: dict[str, Any] | None) -> str:
+def _normalised(row: dict[str, Any], ref: dict[str, dict[str, Any]], policy: str) -> dict[str, float] | None:
+    if row[policy] is None or "random" not in ref or "planner" not in ref:
+        return None
+    low = ref["random"]["sampled"]["rescue_rate"]["iqm"]
+    high = ref["planner"]["sampled"]["rescue_rate"]["iqm"]
+    if high - low < MIN_NORMALISING_GAP:
+        return None
+    per_run = []
+    for run in row["_members"]:
+        scores = final_scores(run, policy)
+        assert scores is not None
+        per_run.append((scores["rescue_rate"] - low) / (high - low))
+    point, lo, hi = iqm_interval(per_run)
+    return {"iqm": point, "low": lo, "high": hi}
+
+
+def _verdicts(row: dict[str, Any], ref: dict[str, Any] | None) -> dict[str, str]:
     if row["algo"] == "random":
-        return "reference"
+        return {m: "reference" for m in COMPARED}
     if ref is None:
-        return "no random runs"
-    mine, theirs = row["return"], ref["return"]
-    if mine["low"] > theirs["high"]:
-        return "above random"
-    if mine["high"] < theirs["low"]:
-        return "below random"
-    return "not distinguishable from random"
+        return {m: "no random runs" for m in COMPARED}
+    out = {}
+    for m in COMPARED:
+        mine, theirs = row["sampled"][m], ref["sampled"][m]
+        if mine["low"] > theirs["high"]:
+            out[m] = "above"
+        elif mine["high"] < theirs["low"]:
+            out[m] = "below"
+        else:
+            out[m] = "~"
+    return out
 
 
-def _fmt(cell: dict[str, float], digits: int) -> str:
+def _disjoint(a: dict[str, float], b: dict[str, float]) -> bool:
+    return a["low"] > b["high"] or b["low"] > a["high"]
+
+
+def check_goal(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """The reference run's goal (``GOAL``) on ``rows`` of :func:`summarise`: per task the best
+    deep learner by normalised rescue score (sampled policy), its score and success rate, and
+    the pairs of deep learners whose return or rescue-rate intervals do not overlap."""
+    tasks: dict[str, Any] = {}
+    for task in dict.fromkeys(r["task"] for r in rows):
+        deep = [r for r in rows if r["task"] == task and r["algo"] in DEEP_ALGOS and r["sampled"]]
+        if not deep:
+            continue
+        scored = [r for r in deep if r["normalised_rescue"]["sampled"] is not None]
+        best = max(scored, key=lambda r: r["normalised_rescue"]["sampled"]["iqm"], default=None)
+        pairs = [
+            [a["algo"], b["algo"], m]
+            for i, a in enumerate(deep)
+            for b in deep[i + 1 :]
+            for m in ("return", "rescue_rate")
+            if _disjoint(a["sampled"][m], b["sampled"][m])
+        ]
+        tasks[task] = {
+            "best": best["algo"] if best else None,
+            "normalised_rescue": best["normalised_rescue"]["sampled"]["iqm"] if best else None,
+            "best_success_rate": max(r["sampled"]["success_rate"]["iqm"] for r in deep),
+            "separating_pairs": pairs,
+        }
+    counts = {
+        "tasks_normalised": sum(
+            1 for t in tasks.values() if (t["normalised_rescue"] or -np.inf) >= GOAL["normalised_rescue"]
+        ),
+        "tasks_success": sum(1 for t in tasks.values() if t["best_success_rate"] > 0),
+        "tasks_separating": sum(1 for t in tasks.values() if t["separating_pairs"]),
+    }
+    met = {k: counts[k] >= GOAL[k] for k in counts}
+    return {"goal": GOAL, "tasks": tasks, "counts": counts, "met": met, "all_met": all(met.values())}
+
+
+def _fmt(cell: dict[str, float] | None, digits: int) -> str:
+    if cell is None:
+        return "n/a"
     return f"{cell['iqm']:.{digits}f} [{cell['low']:.{digits}f}, {cell['high']:.{digits}f}]"
+
+
+REFERENCE_STYLE = {"random": ("grey", "--"), "leave": ("tab:brown", ":"), "planner": ("black", "-.")}
 
 
 def _curves(task: str, runs: Sequence[dict[str, Any]], path: Path) -> None:
@@ -113,44 +227,94 @@ def _curves(task: str, runs: Sequence[dict[str, Any]], path: Path) -> None:
     import matplotlib.pyplot as plt
     from rliable import metrics
 
-    fig, ax = plt.subplots(figsize=(6, 4))
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
     by_algo: dict[str, list[dict[str, Any]]] = defaultdict(list)
     for run in runs:
         by_algo[run["algo"]].append(run)
-    x_max = max((e["env_steps"] for r in runs for e in r["evals"]), default=1)
-    for algo, members in by_algo.items():
-        points = sorted({e["env_steps"] for r in members for e in r["evals"]})
-        iqm, low, high = [], [], []
-        for step in points:
-            per_seed = [
-                np.mean([e["return"] for e in r["evals"] if e["env_steps"] == step])
-                for r in members
-                if any(e["env_steps"] == step for e in r["evals"])
-            ]
-            iqm.append(metrics.aggregate_iqm(np.asarray(per_seed).reshape(-1, 1)))
-            low.append(np.percentile(per_seed, 25))
-            high.append(np.percentile(per_seed, 75))
-        if algo == "random":
-            ax.axhline(iqm[0], color="grey", linestyle="--", label="random")
-            continue
-        (line,) = ax.plot(points, iqm, marker="o", markersize=3, label=algo)
-        ax.fill_between(points, low, high, color=line.get_color(), alpha=0.2)
-    ax.set_xlim(0, x_max)
-    ax.set_xlabel("training env-steps")
-    ax.set_ylabel("evaluation return (IQM over seeds)")
-    ax.set_title(task)
-    ax.legend(fontsize=8)
+    x_max = max((e["env_steps"] for r in runs for e in r["evals"]), default=1) or 1
+    for ax, metric, label in zip(
+        axes, ("return", "rescue_rate"), ("evaluation return", "rescue rate"), strict=True
+    ):
+        for algo, members in by_algo.items():
+            evals = [[e for e in r["evals"] if e.get("policy", "sampled") == "sampled"] for r in members]
+            points = sorted({e["env_steps"] for ev in evals for e in ev})
+            iqm, low, high = [], [], []
+            for step in points:
+                per_seed = [np.mean([e[metric] for e in ev if e["env_steps"] == step]) for ev in evals]
+                iqm.append(metrics.aggregate_iqm(np.asarray(per_seed).reshape(-1, 1)))
+                low.append(np.percentile(per_seed, 25))
+                high.append(np.percentile(per_seed, 75))
+            if algo in REFERENCE_STYLE:
+                color, style = REFERENCE_STYLE[algo]
+                ax.axhline(iqm[0], color=color, linestyle=style, label=algo)
+                continue
+            (line,) = ax.plot(points, iqm, marker="o", markersize=3, label=algo)
+            ax.fill_between(points, low, high, color=line.get_color(), alpha=0.2)
+        ax.set_xlim(0, x_max)
+        ax.set_xlabel("training env-steps")
+        ax.set_ylabel(f"{label} (IQM over seeds, sampled policy)")
+    axes[0].set_title(task)
+    axes[1].legend(fontsize=8)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=100)
+    fig.savefig(path, dpi=90)
     plt.close(fig)
 
 
-def write_outputs(out: Path, runs: Sequence[dict[str, Any]], call: dict[str, Any]) -> dict[str, Path]:
+def _goal_lines(goal: dict[str, Any]) -> list[str]:
+    g, c, met = goal["goal"], goal["counts"], goal["met"]
+    mark = {True: "met", False: "missed"}
+    lines = [
+        "## Goal",
+        "",
+        f"- best deep learner at a normalised rescue score >= {g['normalised_rescue']} on "
+        f"{c['tasks_normalised']} tasks (goal {g['tasks_normalised']}): {mark[met['tasks_normalised']]}",
+        f"- a deep learner's success rate above 0 on {c['tasks_success']} tasks (goal "
+        f"{g['tasks_success']}): {mark[met['tasks_success']]}",
+        f"- tasks separating two deep learners (return or rescue-rate intervals disjoint): "
+        f"{c['tasks_separating']} (goal {g['tasks_separating']}): {mark[met['tasks_separating']]}",
+        "",
+        "| task | best deep learner | normalised rescue | best success rate | separating pairs |",
+        "| --- | --- | --- | --- | --- |",
+    ]
+    for task, t in goal["tasks"].items():
+        score = "n/a" if t["normalised_rescue"] is None else f"{t['normalised_rescue']:.2f}"
+        pairs = "; ".join(f"{a}/{b} ({m})" for a, b, m in t["separating_pairs"]) or "-"
+        lines.append(f"| {task} | {t['best'] or '-'} | {score} | {t['best_success_rate']:.2f} | {pairs} |")
+    return [*lines, ""]
+
+
+def _overview_lines(rows: Sequence[dict[str, Any]], tasks: Sequence[str]) -> list[str]:
+    algos = [a for a in dict.fromkeys(r["algo"] for r in rows) if a not in ("random", "planner")]
+    lines = [
+        "## Normalised rescue score (sampled policy; 0: random, 1: planner)",
+        "",
+        "| task | " + " | ".join(algos) + " |",
+        "| --- |" + " --- |" * len(algos),
+    ]
+    by = {(r["task"], r["algo"]): r for r in rows}
+    for task in tasks:
+        cells = []
+        for algo in algos:
+            row = by.get((task, algo))
+            cells.append("-" if row is None else _fmt(row["normalised_rescue"]["sampled"], 2))
+        lines.append(f"| {task} | " + " | ".join(cells) + " |")
+    return [*lines, ""]
+
+
+def write_outputs(
+    out: Path, runs: Sequence[dict[str, Any]], call: dict[str, Any], gifs: dict[str, Path] | None = None
+) -> dict[str, Path]:
     """Write every output of the module docstring for ``runs``; ``call`` describes the call
-    (command, wall time) for the report's header. Returns the paths written."""
+    (command, wall time) for the report's header; ``gifs`` maps a task to the GIF of its
+    watched run (linked from the report). Returns the paths written."""
     out.mkdir(parents=True, exist_ok=True)
-    paths = {"episodes": out / "episodes.jsonl", "summary": out / "summary.json", "report": out / "report.md"}
+    paths = {
+        "episodes": out / "episodes.jsonl",
+        "summary": out / "summary.json",
+        "goal": out / "goal.json",
+        "report": out / "report.md",
+    }
     runs = sorted(runs, key=lambda r: (r["task"]["name"], r["algo"], r["seed"]))
     with paths["episodes"].open("w") as f:
         for run in runs:
@@ -158,7 +322,9 @@ def write_outputs(out: Path, runs: Sequence[dict[str, Any]], call: dict[str, Any
                 head = {"task": run["task"]["name"], "algo": run["algo"], "seed": run["seed"]}
                 f.write(json.dumps({**head, **e}) + "\n")
     rows = summarise(runs)
+    goal = check_goal(rows)
     paths["summary"].write_text(json.dumps(rows, indent=1) + "\n")
+    paths["goal"].write_text(json.dumps(goal, indent=1) + "\n")
     tasks = list(dict.fromkeys(r["task"]["name"] for r in runs))
     for task in tasks:
         paths[f"curve:{task}"] = out / "curves" / f"{task}.png"
@@ -177,33 +343,42 @@ def write_outputs(out: Path, runs: Sequence[dict[str, Any]], call: dict[str, Any
         "Versions: " + ", ".join(f"{k} {v}" for k, v in first["versions"].items()) + "  ",
         "Machine: " + ", ".join(f"{k} {v}" for k, v in first["machine"].items()),
         "",
-        "Each cell: interquartile mean over seeds of each run's final greedy evaluation, with its 95% "
-        "stratified bootstrap interval (rliable). Success: every target removed and every agent out. "
-        "Makespan: episode length in steps. `vs random` compares the return intervals.",
+        "Each cell: interquartile mean over seeds of each run's final evaluation, with its 95% "
+        "stratified bootstrap interval (rliable). Sampled: the policy as trained (actions drawn "
+        "from it; tabular_q epsilon-greedy); greedy: its most probable action. Success: every "
+        "target removed and every agent out. Normalised rescue: (x - random) / (planner - random). "
+        "`vs random`: return / rescue / success intervals of the sampled policy against random's "
+        "(above, below, ~ not distinguishable).",
         "",
+        *_goal_lines(goal),
+        *_overview_lines(rows, tasks),
     ]
     for task in tasks:
+        lines += [f"## {task}", "", f"![learning curves](curves/{task}.png)", ""]
+        if gifs and task in gifs:
+            lines += [f"![the watched run]({gifs[task].relative_to(out).as_posix()})", ""]
         lines += [
-            f"## {task}",
-            "",
-            f"![learning curves](curves/{task}.png)",
-            "",
-            "| algo | seeds | env-steps | return | rescue rate | success rate | makespan | train env-steps/s "
-            "| vs random |",
-            "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+            "| algo | seeds | env-steps | return | rescue rate | success rate | normalised rescue "
+            "| greedy: return | rescue | success | makespan | train env-steps/s | vs random |",
+            "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
         ]
         for row in sorted((r for r in rows if r["task"] == task), key=lambda r: r["algo"]):
             speed = row["train_env_steps_per_s"]
+            s, g = row["sampled"], row["greedy"]
             cells = [
                 row["algo"],
                 str(len(row["seeds"])),
                 str(row["train_env_steps"]),
-                _fmt(row["return"], 1),
-                _fmt(row["rescue_rate"], 2),
-                _fmt(row["success_rate"], 2),
-                _fmt(row["makespan"], 1),
+                _fmt(s["return"], 1),
+                _fmt(s["rescue_rate"], 2),
+                _fmt(s["success_rate"], 2),
+                _fmt(row["normalised_rescue"]["sampled"], 2),
+                "-" if g is None else _fmt(g["return"], 1),
+                "-" if g is None else _fmt(g["rescue_rate"], 2),
+                "-" if g is None else _fmt(g["success_rate"], 2),
+                _fmt(s["makespan"], 1),
                 "-" if speed is None else f"{speed:.0f}",
-                row["vs_random"],
+                " / ".join(row["vs_random"][m] for m in COMPARED),
             ]
             lines.append("| " + " | ".join(cells) + " |")
         lines.append("")

@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import Any
 
 from baselines.benchmark.algos import ALGOS
-from baselines.benchmark.tasks import TASKS
+from baselines.benchmark.tasks import resolve_task
 
 __all__ = [
     "BACKENDS",
@@ -52,6 +52,8 @@ class Job:
     algo: str
     seed: int
     budget: int
+    source: str | None = None
+    """for a task made from a scenario (not in the registry): what ``--tasks`` named"""
 
     @property
     def key(self) -> str:
@@ -99,7 +101,7 @@ def run_job(job: Job, progress: Any = None) -> dict[str, Any]:
     that receives the number of training env-steps of every batch (the progress bar)."""
     from baselines.tabular.store import git_commit
 
-    task, algo = TASKS[job.task], ALGOS[job.algo]
+    task, algo = resolve_task(job.source or job.task), ALGOS[job.algo]
     on_steps: Callable[[int], None] | None = None
     if progress is not None:
         on_steps = progress.put

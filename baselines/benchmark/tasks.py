@@ -9,7 +9,9 @@ train on the set's own layouts and are evaluated only on held-out layouts from
 ``start_layout = 10_000`` on, so nothing is tuned on evaluation layouts.
 
 To add a task (a new map), add one :class:`Task` to ``TASKS``; the command line, the reports
-and the tests pick it up from there.
+and the tests pick it up from there. To benchmark a map of your own without editing code,
+pass its ``.toml`` path (or a shipped map's name) where a task name goes:
+:func:`resolve_task` makes a task of it with ``USER_BUDGET`` and ``USER_EVAL_EVERY``.
 """
 
 from __future__ import annotations
@@ -23,10 +25,14 @@ from hadq_env.scenario import Scenario
 from hadq_env.scenarios import MAPS_DIR, resolve
 from hadq_env.vector import RescueVectorEnv
 
-__all__ = ["EVAL_START_LAYOUT", "TASKS", "Task", "team8"]
+__all__ = ["EVAL_START_LAYOUT", "TASKS", "USER_BUDGET", "USER_EVAL_EVERY", "Task", "resolve_task", "team8"]
 
 EVAL_START_LAYOUT = 10_000
 """Held-out layouts of a level set start here (training uses the set's own layouts)."""
+USER_BUDGET = 100_000
+"""The training budget of a task made from a scenario (``--steps`` overrides it)."""
+USER_EVAL_EVERY = 20_000
+"""Its evaluation interval (32 episodes each, as every task)."""
 
 TEAM8_MAP = """\
 HHMM........
@@ -138,3 +144,27 @@ TASKS: dict[str, Task] = {
         Task("flood", _map("flood"), budget=50_000, eval_every=10_000),
     )
 }
+
+
+def resolve_task(source: str) -> Task:
+    """The task ``source`` names: a registry name always means the registry's task; anything
+    else is a scenario as every env front takes it (a preset, a shipped map's name with or
+    without ``.toml``, or a ``.toml`` path), made a task named by the scenario's ``name``
+    (else the file's stem) with ``USER_BUDGET`` and ``USER_EVAL_EVERY``. A scenario whose
+    name is a registry name is an error: the name would mean two tasks."""
+    if source in TASKS:
+        return TASKS[source]
+    try:
+        scenario = resolve(source, {})
+    except (ValueError, OSError) as err:
+        raise ValueError(
+            f"task {source!r} is neither a registered task ({', '.join(TASKS)}) nor a scenario: {err}"
+        ) from None
+    name = scenario.name if scenario.name != Scenario.name else Path(source).stem  # not the default
+    if name in TASKS:
+        raise ValueError(
+            f"task {source!r}: its scenario is named {name!r}, a registered task's name; give the "
+            f"scenario another name (its 'name' field) or use the registered task {name!r}"
+        )
+    per_episode = scenario.layout_mode == "per_episode"
+    return Task(name, source, budget=USER_BUDGET, eval_every=USER_EVAL_EVERY, tabular=not per_episode)

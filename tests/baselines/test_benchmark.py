@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from baselines.benchmark import ALGOS, TASKS, Task
+from baselines.benchmark.tasks import resolve_task
 from baselines.benchmark.__main__ import jobs_of, make_parser
 from baselines.benchmark.evaluation import Training, evaluate, random_policy
 from baselines.benchmark.runner import Job, execute, load_run, missing, run_path
@@ -173,12 +174,13 @@ def test_tabular_q_trains_within_its_budget() -> None:
 
 def test_command_line_names_are_checked(capsys: pytest.CaptureFixture[str]) -> None:
     args = make_parser().parse_args([])
-    assert args.tasks == list(TASKS)
+    assert args.tasks == list(TASKS.values())
     assert args.algos == list(ALGOS)
     assert (args.seeds, args.out, args.backend, args.jobs) == (5, Path("results/benchmark"), "local", 2)
     with pytest.raises(SystemExit):
         make_parser().parse_args(["--tasks", "corridor,flooded"])
-    assert "unknown task 'flooded'" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "task 'flooded' is neither a registered task (experiment2, corridor," in err
     with pytest.raises(SystemExit):
         make_parser().parse_args(["--algos", "ippo,qmix"])
     assert "unknown algorithm 'qmix'" in capsys.readouterr().err
@@ -216,3 +218,41 @@ def test_runs_are_saved_once_and_skipped_after(tmp_path: Path) -> None:
         assert key in record
     assert json.loads(run_path(tmp_path, jobs[0]).read_text())["train_env_steps_per_s"] is None
     assert not list(tmp_path.rglob("*.tmp"))
+
+
+def test_a_scenario_is_a_task_of_its_own(tmp_path: Path) -> None:
+    path = tmp_path / "my_map.toml"
+    path.write_text('name = "my_rescue"\nlayout = """\nH.h.@\nM.m..\n"""\nmax_cycles = 30\n')
+    task = resolve_task(str(path))
+    assert (task.name, task.budget, task.eval_every, task.eval_episodes) == ("my_rescue", 100_000, 20_000, 32)
+    assert task.tabular
+    assert task.train_scenario() == Scenario.from_toml(path)
+    args = make_parser().parse_args(["--tasks", f"corridor,{path}", "--algos", "random,ippo", "--seeds", "1"])
+    assert [(j.task, j.algo, j.budget, j.source) for j in jobs_of(args)] == [
+        ("corridor", "random", 0, None),
+        ("corridor", "ippo", TASKS["corridor"].budget, None),
+        ("my_rescue", "random", 0, str(path)),
+        ("my_rescue", "ippo", 100_000, str(path)),
+    ]
+    unnamed = tmp_path / "unnamed.toml"
+    unnamed.write_text('layout = """\nH.h.@\n"""\n')
+    assert resolve_task(str(unnamed)).name == "unnamed"  # no name: the file's stem
+
+
+def test_a_scenario_named_as_a_registered_task_is_an_error(tmp_path: Path) -> None:
+    assert resolve_task("corridor") is TASKS["corridor"]  # a registry name is the registry's task
+    path = tmp_path / "mine.toml"
+    path.write_text('name = "corridor"\nlayout = """\nH.h.@\n"""\n')
+    with pytest.raises(ValueError, match="its scenario is named 'corridor', a registered task's name"):
+        resolve_task(str(path))
+
+
+def test_a_scenario_task_trains_and_saves_under_its_name(tmp_path: Path) -> None:
+    path = tmp_path / "my_map.toml"
+    path.write_text('name = "my_rescue"\nlayout = """\nH.h.@\nM.m..\n"""\nmax_cycles = 30\n')
+    job = Job("my_rescue", "tabular_q", 0, 300, str(path))
+    execute([job], tmp_path / "out", n_workers=1)
+    record = load_run(tmp_path / "out", job)
+    assert record is not None
+    assert run_path(tmp_path / "out", job) == tmp_path / "out/runs/my_rescue/tabular_q/300/seed0.json"
+    assert (record["task"]["name"], record["train_env_steps"]) == ("my_rescue", 300)
