@@ -54,6 +54,14 @@ def _tasks(text: str) -> list[Task]:
     return tasks
 
 
+def _assignments(text: str) -> dict[str, str]:
+    pairs = [p.strip() for p in text.split(",") if p.strip()]
+    bad = [p for p in pairs if "=" not in p or not p.split("=", 1)[0].strip()]
+    if bad:
+        raise argparse.ArgumentTypeError(f"expected name=value pairs, got {', '.join(map(repr, bad))}")
+    return {k.strip(): v.strip() for k, v in (p.split("=", 1) for p in pairs)}
+
+
 def _positive(text: str) -> int:
     try:
         value = int(text)
@@ -92,6 +100,14 @@ def make_parser() -> argparse.ArgumentParser:
         help="training env-steps of every run instead of each task's budget",
     )
     parser.add_argument(
+        "--config",
+        type=_assignments,
+        default={},
+        help="hyper-parameters of the deep learners instead of their defaults, "
+        "e.g. learning_rate=2.5e-4,anneal_lr=true (use another --out: runs are stored by task, "
+        "algorithm, budget and seed)",
+    )
+    parser.add_argument(
         "--out",
         type=Path,
         default=Path("results/benchmark"),
@@ -101,6 +117,9 @@ def make_parser() -> argparse.ArgumentParser:
     parser.add_argument("--force", action="store_true", help="retrain runs already saved in --out")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.add_argument(
+        "--no-gifs", action="store_true", help="no GIF of each task's median run in the report"
+    )
+    parser.add_argument(
         "--backend",
         choices=BACKENDS,
         default="local",
@@ -108,6 +127,13 @@ def make_parser() -> argparse.ArgumentParser:
         "finds, else on a local Ray instance (default: local)",
     )
     return parser
+
+
+def _can_record() -> bool:
+    """GIFs need torch (the policies) and imageio (the files)."""
+    import importlib.util
+
+    return all(importlib.util.find_spec(m) is not None for m in ("torch", "imageio"))
 
 
 def jobs_of(args: argparse.Namespace) -> list[Job]:
@@ -119,8 +145,10 @@ def jobs_of(args: argparse.Namespace) -> list[Job]:
         for a in args.algos:
             if not ALGOS[a].applies(task):
                 continue
-            budget = (args.steps or task.budget) if ALGOS[a].trains else 0
-            jobs.extend(Job(task.name, a, seed, budget, source) for seed in range(args.seeds))
+            algo = ALGOS[a]
+            budget = (args.steps or task.budget) if algo.trains else 0
+            config = tuple(sorted(args.config.items())) if algo.needs_torch else ()
+            jobs.extend(Job(task.name, a, seed, budget, source, config) for seed in range(args.seeds))
     return jobs
 
 
@@ -132,8 +160,16 @@ def _saved(bar: Any, job: Job, record: dict[str, Any]) -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    args = make_parser().parse_args(argv)
+    parser = make_parser()
+    args = parser.parse_args(argv)
     start = time.perf_counter()
+    if args.config:  # checked before anything trains
+        for name in args.algos:
+            if ALGOS[name].needs_torch:
+                try:
+                    ALGOS[name].make_config(args.config)
+                except ValueError as err:
+                    parser.error(str(err))
     jobs = jobs_of(args)
     todo = missing(jobs, args.out, args.force)
     print(f"{len(jobs)} runs: {len(jobs) - len(todo)} saved in {args.out}, {len(todo)} to train")
@@ -162,6 +198,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             "trained": len(todo),
             "reused": len(jobs) - len(todo),
         },
+        gifs=not args.no_gifs and _can_record(),
     )
     print(f"report: {paths['report']}")
     return 0

@@ -6,8 +6,9 @@ needs them, so the registry (and the command line) work without torch."""
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import importlib
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -51,10 +52,53 @@ class Algo:
             return QConfig().to_dict()
         return {}
 
+    def make_config(self, overrides: Mapping[str, str]) -> Any:
+        """The learner's ``Config`` with ``overrides`` (field name -> text, converted to the
+        field's type: ``true``/``false`` for booleans, ``none`` for an optional field); None
+        without overrides (the learner's defaults). An unknown field or a value of the wrong
+        type is a ``ValueError`` naming it."""
+        if not overrides:
+            return None
+        module = importlib.import_module(self.module)
+        if not hasattr(module, "Config"):
+            raise ValueError(f"--config: {self.name} has no hyper-parameters to set")
+        defaults = module.Config()
+        fields = {f.name: getattr(defaults, f.name) for f in dataclasses.fields(defaults)}
+        values: dict[str, Any] = {}
+        for key, text in overrides.items():
+            if key not in fields:
+                close = difflib.get_close_matches(key, fields, n=1)
+                hint = f"did you mean {close[0]!r}? " if close else ""
+                raise ValueError(
+                    f"--config: {self.name} has no field {key!r}; {hint}its fields: {', '.join(fields)}"
+                )
+            values[key] = _parse_field(key, text, fields[key])
+        return dataclasses.replace(defaults, **values)
+
     def train(
-        self, task: Task, seed: int, budget: int, on_steps: Callable[[int], None] | None = None
+        self,
+        task: Task,
+        seed: int,
+        budget: int,
+        on_steps: Callable[[int], None] | None = None,
+        config: Mapping[str, str] | None = None,
     ) -> Outcome:
-        return self._train_fn()(task, seed, budget, None, on_steps)
+        return self._train_fn()(task, seed, budget, self.make_config(config or {}), on_steps)
+
+
+def _parse_field(key: str, text: str, default: Any) -> Any:
+    lowered = text.strip().lower()
+    if lowered == "none":
+        return None
+    if isinstance(default, bool):
+        if lowered not in ("true", "false"):
+            raise ValueError(f"--config: {key} is true or false, got {text!r}")
+        return lowered == "true"
+    kind = int if isinstance(default, int) else float
+    try:
+        return kind(text)
+    except ValueError:
+        raise ValueError(f"--config: {key} is a number ({kind.__name__}), got {text!r}") from None
 
 
 ALGOS: dict[str, Algo] = {

@@ -54,6 +54,8 @@ class Job:
     budget: int
     source: str | None = None
     """for a task made from a scenario (not in the registry): what ``--tasks`` named"""
+    config: tuple[tuple[str, str], ...] = ()
+    """the learner's hyper-parameters that differ from its defaults (``--config``)"""
 
     @property
     def key(self) -> str:
@@ -106,11 +108,12 @@ def run_job(job: Job, progress: Any = None) -> dict[str, Any]:
     if progress is not None:
         on_steps = progress.put
     t0 = time.perf_counter()
-    outcome = algo.train(task, job.seed, job.budget, on_steps)
+    outcome = algo.train(task, job.seed, job.budget, on_steps, dict(job.config))
     wall = time.perf_counter() - t0
     return {
         "record_version": RECORD_VERSION,
         "task": task.describe(),
+        "source": job.source,
         "algo": job.algo,
         "seed": job.seed,
         "budget": job.budget,

@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 
 from baselines.benchmark import ALGOS, TASKS, Task
-from baselines.benchmark.tasks import resolve_task
 from baselines.benchmark.__main__ import jobs_of, make_parser
 from baselines.benchmark.evaluation import Training, evaluate, random_policy
 from baselines.benchmark.runner import Job, execute, load_run, missing, run_path
 from baselines.benchmark.simple import train_tabular_q
+from baselines.benchmark.tasks import resolve_task
 from hadq_env import Scenario, rescue_v0
 
 UP, RIGHT = 0, 3
@@ -256,3 +256,38 @@ def test_a_scenario_task_trains_and_saves_under_its_name(tmp_path: Path) -> None
     assert record is not None
     assert run_path(tmp_path / "out", job) == tmp_path / "out/runs/my_rescue/tabular_q/300/seed0.json"
     assert (record["task"]["name"], record["train_env_steps"]) == ("my_rescue", 300)
+
+
+def test_config_overrides_are_parsed_into_the_jobs() -> None:
+    args = make_parser().parse_args(
+        [
+            "--tasks",
+            "corridor",
+            "--algos",
+            "random,ippo",
+            "--seeds",
+            "1",
+            "--config",
+            "ent_coef=0.05, hidden=32",
+        ]
+    )
+    assert [(j.algo, j.config) for j in jobs_of(args)] == [
+        ("random", ()),
+        ("ippo", (("ent_coef", "0.05"), ("hidden", "32"))),
+    ]
+
+
+def test_config_overrides_are_checked(capsys: pytest.CaptureFixture[str]) -> None:
+    pytest.importorskip("torch")
+    from baselines.benchmark.__main__ import main
+
+    for given, message in (
+        ("learning_rat=1", "ippo has no field 'learning_rat'; did you mean 'learning_rate'?"),
+        ("learning_rate=fast", "learning_rate is a number (float), got 'fast'"),
+        ("hidden=1.5", "hidden is a number (int), got '1.5'"),
+    ):
+        with pytest.raises(SystemExit):
+            main(["--tasks", "corridor", "--algos", "ippo", "--config", given, "--out", "/nonexistent"])
+        assert message in capsys.readouterr().err
+    config = ALGOS["ippo"].make_config({"learning_rate": "1e-3", "hidden": "32"})
+    assert (config.learning_rate, config.hidden, config.gamma) == (1e-3, 32, 0.99)
