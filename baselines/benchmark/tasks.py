@@ -25,7 +25,16 @@ from hadq_env.scenario import Scenario
 from hadq_env.scenarios import MAPS_DIR, resolve
 from hadq_env.vector import RescueVectorEnv
 
-__all__ = ["EVAL_START_LAYOUT", "TASKS", "USER_BUDGET", "USER_EVAL_EVERY", "Task", "resolve_task", "team8"]
+__all__ = [
+    "EVAL_START_LAYOUT",
+    "MISSION",
+    "TASKS",
+    "USER_BUDGET",
+    "USER_EVAL_EVERY",
+    "Task",
+    "resolve_task",
+    "team8",
+]
 
 EVAL_START_LAYOUT = 10_000
 """Held-out layouts of a level set start here (training uses the set's own layouts)."""
@@ -128,20 +137,44 @@ def _map(name: str) -> Path:
     return MAPS_DIR / f"{name}.toml"
 
 
+MISSION: dict[str, Any] = {"exit_requires_clear": True}
+"""The mission's rule on every task but the paper's experiment: the exit opens once no target
+is present (rescue everyone, then leave). With the exit always open, walking out early pays
+more than any detour to a victim at the maps' rewards (docs/benchmark.md, "Rewards")."""
+
 # Budgets: see docs/benchmark.md for how they were chosen (the full default run, every task
-# and algorithm with 5 seeds, fits in 90 minutes on 2 cores).
+# and algorithm with 5 seeds, fits in 2 hours on 2 cores).
 TASKS: dict[str, Task] = {
     t.name: t
     for t in (
         Task("experiment2", "experiment2", budget=200_000, eval_every=40_000),
-        Task("corridor", _map("corridor"), budget=100_000, eval_every=20_000),
-        Task("large_three_types", _map("large_three_types"), budget=200_000, eval_every=40_000),
-        Task("level_set", _map("level_set"), budget=100_000, eval_every=20_000, tabular=False),
-        Task("aftershock", _map("aftershock"), budget=50_000, eval_every=10_000),
-        Task("collapsed_building", _map("collapsed_building"), budget=100_000, eval_every=20_000),
-        Task("stretcher", _map("stretcher"), budget=100_000, eval_every=20_000),
-        Task("team8", team8, budget=50_000, eval_every=10_000, tabular=False),
-        Task("flood", _map("flood"), budget=50_000, eval_every=10_000),
+        Task("corridor", _map("corridor"), budget=100_000, eval_every=20_000, overrides=MISSION),
+        Task(
+            "large_three_types",
+            _map("large_three_types"),
+            budget=200_000,
+            eval_every=40_000,
+            overrides=MISSION,
+        ),
+        Task(
+            "level_set",
+            _map("level_set"),
+            budget=100_000,
+            eval_every=20_000,
+            tabular=False,
+            overrides=MISSION,
+        ),
+        Task("aftershock", _map("aftershock"), budget=50_000, eval_every=10_000, overrides=MISSION),
+        Task(
+            "collapsed_building",
+            _map("collapsed_building"),
+            budget=100_000,
+            eval_every=20_000,
+            overrides=MISSION,
+        ),
+        Task("stretcher", _map("stretcher"), budget=100_000, eval_every=20_000, overrides=MISSION),
+        Task("team8", team8, budget=50_000, eval_every=10_000, tabular=False, overrides=MISSION),
+        Task("flood", _map("flood"), budget=50_000, eval_every=10_000, overrides=MISSION),
     )
 }
 
