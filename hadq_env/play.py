@@ -14,8 +14,10 @@ Two ways to control the agents (``--control``):
 
 Below the map a panel shows, per agent, its keys, the last step's reward and event, its
 return and its observation (the integer in the tabular ``obs_mode`` values, the shape in
-the others). ``r`` resets the episode, ``q`` or Esc quits, and so does closing the window.
-The episode's returns are printed when it ends, is reset or the window closes.
+the others). An agent that has not joined yet (a ``join`` world event) is shown as
+``inactive: not joined yet``, one recalled (``leave``) as ``inactive: recalled``; their
+keys do nothing while they are off the grid. ``r`` resets the episode, ``q`` or Esc quits,
+and so does closing the window. The episode's returns are printed when it ends, is reset or the window closes.
 
 :class:`Play` holds the session and takes key codes, apart from the window, so that tests
 drive it (and the window, with ``SDL_VIDEODRIVER=dummy``) with synthetic key events.
@@ -161,7 +163,8 @@ class Play:
             if terminations[agent]:
                 self.finished[agent] = "exited"
             elif truncations[agent]:
-                self.finished[agent] = "truncated"
+                recalled = self.infos[agent]["event"] == Event.LEAVE
+                self.finished[agent] = "inactive: recalled" if recalled else "truncated"
         if self.selected not in self.env.agents and self.env.agents:
             self.selected = self.env.agents[0]
         if self.over:
@@ -195,6 +198,8 @@ class Play:
             text += f" return {self.returns[agent]:+g}"
             if agent in self.finished:
                 text += f"  {self.finished[agent]}"
+            elif agent not in self.observations:
+                text += "  inactive: not joined yet"
             else:
                 text += f"  obs {_describe(self.observations[agent])}"
                 if agent in self.pending:

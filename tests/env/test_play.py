@@ -7,7 +7,7 @@ import numpy as np
 import pygame
 import pytest
 
-from hadq_env import Event, Scenario, play, rescue_v0, scenarios
+from hadq_env import Event, Scenario, WorldEvent, play, rescue_v0, scenarios
 
 # 3 x 6: H and M on the left, an obstacle, the exit top-right, an own target h, a joint x.
 SMALL_MAP = """
@@ -235,3 +235,88 @@ def test_main_plays_flood_with_terrain_and_hidden_victims(capsys):
     total = rewards["G_0"]
     expected = f"flood: 1 step, returns G_0 {total:+g}, D_0 {total:+g}, G_1 {total:+g}, B_0 {total:+g}\n"
     assert capsys.readouterr().out == expected
+
+
+def join_env():
+    # H_1 enters at H_0's start at the end of step 1; M_0 is recalled at the end of step 2.
+    events = [WorldEvent("join", agent_type="H", at=1), WorldEvent("leave", agent="M_0", at=2)]
+    return small_env("H..@\nM...\n", events=events)
+
+
+def test_agents_not_joined_yet_or_recalled_are_shown_inactive(capsys):
+    game = play.Play(join_env())
+    assert game.lines()[1:4] == [
+        " H_0  arrows                          return +0  obs 0",
+        " M_0  WASD                            return +0  obs 4",
+        " H_1  IJKL                            return +0  inactive: not joined yet",
+    ]
+    game.press(pygame.K_l)  # H_1 is off the grid: its keys do nothing
+    assert game.pending == {}
+    game.press(pygame.K_RIGHT)
+    game.press(pygame.K_d)  # H_0 and M_0 have chosen: a step, then H_1 joins
+    assert game.lines()[1:4] == [
+        " H_0  arrows             -1 MOVE      return -1  obs 1",
+        " M_0  WASD               -1 MOVE      return -1  obs 5",
+        " H_1  IJKL               +0 JOIN      return +0  obs 0",
+    ]
+    game.press(pygame.K_RIGHT)
+    game.press(pygame.K_d)
+    assert game.steps == 1  # H_1 is on the grid now: all three choose
+    game.press(pygame.K_l)
+    assert game.lines()[1:4] == [
+        " H_0  arrows             -1 MOVE      return -2  obs 2",
+        " M_0  WASD               -1 LEAVE     return -2  inactive: recalled",
+        " H_1  IJKL               -1 MOVE      return -1  obs 1",
+    ]
+    game.press(pygame.K_RIGHT)  # M_0 is gone: H_0 and H_1 choose
+    game.press(pygame.K_l)
+    game.press(pygame.K_l)
+    assert game.over
+    assert game.lines()[1:4] == [
+        " H_0  arrows                          return +98  exited",
+        " M_0  WASD                            return -2  inactive: recalled",
+        " H_1  IJKL             +100 EXIT      return +98  exited",
+    ]
+    assert capsys.readouterr().out == "custom: 4 steps, returns H_0 +98, M_0 -2, H_1 +98\n"
+    game.press(pygame.K_r)
+    assert game.lines()[3] == " H_1  IJKL                            return +0  inactive: not joined yet"
+
+
+@pytest.mark.usefixtures("display")
+def test_run_plays_a_join_map_through_the_key_loop(capsys, tmp_path):
+    path = tmp_path / "join.toml"
+    path.write_text(join_env().scenario.to_toml(), encoding="utf-8")
+    keys = [pygame.K_RIGHT, pygame.K_d, pygame.K_RIGHT, pygame.K_d, pygame.K_l, pygame.K_RIGHT, pygame.K_l]
+    post_keys(*keys, pygame.K_l, pygame.K_q)
+    assert play.main([str(path), "--fps", "1000"], max_frames=100) == 0
+    assert capsys.readouterr().out == "custom: 4 steps, returns H_0 +98, M_0 -2, H_1 +98\n"
+
+
+@pytest.mark.usefixtures("display")
+def test_run_plays_aftershock_one_agent_at_a_time():
+    # aftershock.toml: H_1 joins at H's start at the end of step 25 (once H_0 has left it),
+    # M_0 is recalled at the end of step 80. H_0 steps right, then down and up; from step
+    # 25 on H_1 is selected (Tab twice) and bumps into the top edge and M_0's cell.
+    env = rescue_v0.parallel_env(
+        scenarios.MAPS_DIR / "aftershock.toml", obs_mode="position", render_mode="rgb_array", allow_stay=True
+    )
+    game = play.Play(env, control="one")
+    assert game.lines()[3] == " H_1                                  return +0  inactive: not joined yet"
+    post_keys(pygame.K_RIGHT, *[pygame.K_DOWN, pygame.K_UP] * 12)
+    play.run(game, fps=1000, max_frames=5)
+    assert game.steps == 25
+    assert game.lines()[1:4] == [
+        ">H_0  arrows/WASD        -2 MOVE      return -24  obs 1",
+        " M_0                     -1 STAY      return -25  obs 12",
+        " H_1                     +0 JOIN      return +0  obs 0",
+    ]
+    pygame.display.init()  # run closed the window: open it again
+    post_keys(pygame.K_TAB, pygame.K_TAB, *[pygame.K_DOWN, pygame.K_UP] * 28)
+    play.run(game, fps=1000, max_frames=5)
+    assert (game.steps, game.selected) == (81, "H_1")
+    assert game.lines()[1:4] == [
+        " H_0                     -1 STAY      return -80  obs 1",
+        " M_0                                  return -332  inactive: recalled",
+        ">H_1  arrows/WASD       -50 BUMP      return -1680  obs 0",
+    ]
+    assert env.agents == ["H_0", "H_1"]
