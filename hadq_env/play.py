@@ -1,4 +1,6 @@
-"""Play the rescue grid with the keyboard: ``python -m hadq_env.play [SCENARIO]``.
+"""Play the rescue grid with the keyboard: ``python -m hadq_env.play [SCENARIO]``, where
+SCENARIO is what ``rescue_v0.parallel_env`` takes: a preset name, a shipped map's name
+(``aftershock``) or a ``.toml`` file.
 
 Two ways to control the agents (``--control``):
 
@@ -275,7 +277,10 @@ def _parser() -> argparse.ArgumentParser:
         prog="python -m hadq_env.play", description="Play the rescue grid with the keyboard."
     )
     parser.add_argument(
-        "scenario", nargs="?", default="experiment2", help="a preset name or a .toml file (experiment2)"
+        "scenario",
+        nargs="?",
+        default="experiment2",
+        help="a preset name, a shipped map's name (aftershock, ...) or a .toml file (experiment2)",
     )
     parser.add_argument(
         "--obs",

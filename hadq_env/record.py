@@ -176,7 +176,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m hadq_env.record", description="Record an episode of random actions."
     )
-    parser.add_argument("scenario", help="a preset name or a .toml file")
+    parser.add_argument(
+        "scenario", help="a preset name, a shipped map's name (aftershock, ...) or a .toml file"
+    )
     parser.add_argument("out", help="the .gif or .mp4 file to write")
     parser.add_argument("--seed", type=int, default=0, help="seed of the reset and the actions (0)")
     parser.add_argument("--fps", type=float, default=None, help="frames per second (render_fps, 10)")

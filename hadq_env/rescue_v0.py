@@ -271,13 +271,15 @@ cell, made once): copy them (`info["position"].copy()`) before changing them in 
 
 ## Manual Control
 
-`python -m hadq_env.play [SCENARIO]` (a preset name or a `.toml` file) opens a pygame window.
+`python -m hadq_env.play [SCENARIO]` (a preset name, a shipped map's name or a `.toml` file) opens a pygame window.
 With up to four agents each has its own keys, in `possible_agents` order: the arrows, W A S
 D, I J K L, the numpad's 8 4 2 6 (stay, with `allow_stay`: Return, E, O, numpad 5); the
 agents move together once every agent on the grid has chosen. With `--control one` the
 arrows (or W A S D) move one agent (ringed in red on the map), Tab selects the next, and the
 others stay put (the session turns `allow_stay` on). The panel below the map shows each agent's last reward,
-event, return and observation (`--obs`, default `position`); `r` resets, `q` or Esc quits.
+event, return and observation (`--obs`, default `position`); an agent that has not joined
+yet (a `join` world event) reads `inactive: not joined yet`, a recalled one `inactive:
+recalled`, and their keys do nothing while they are off the grid. `r` resets, `q` or Esc quits.
 `python -m hadq_env.play --help` lists the options.
 
 ## Arguments
@@ -292,7 +294,7 @@ rescue_v0.raw_env(...)   # same arguments, AEC version without wrappers
 
 | Argument | Default | Meaning |
 |---|---|---|
-| `scenario` | `"experiment2"` | a preset name (`"experiment1"`, `"experiment2"`, `"experiment3"`), a `Scenario`, or a path to a `.toml` scenario file |
+| `scenario` | `"experiment2"` | a preset name (`"experiment1"`, `"experiment2"`, `"experiment3"`), a shipped map's name with or without `.toml` (`"aftershock"`, the files of `hadq_env/maps/`, listed by `scenarios.shipped_maps()`), a `Scenario`, or a path to a `.toml` scenario file (which string means what: [docs/scenarios.md](scenarios.md)) |
 | `obs_mode` | `"flat"` | `"flat"`, `"grid"`, `"position"` or `"position_targets"` (see Observation Space) |
 | `view_radius` | `None` | egocentric view of `2r+1` cells a side for `"flat"` and `"grid"`; `None` sees the whole grid |
 | `render_mode` | `None` | `None`, `"human"`, `"rgb_array"` or `"ansi"` |
@@ -539,8 +541,9 @@ def parallel_env(
     render_legend: bool = False,
     **overrides: Any,
 ) -> RescueParallelEnv:
-    """The rescue grid as a ParallelEnv. ``scenario`` is a preset name, a ``.toml`` path or
-    a :class:`Scenario`; other keywords override scenario fields (``max_cycles=100``)."""
+    """The rescue grid as a ParallelEnv. ``scenario`` is a preset name, a shipped map's name
+    (``"aftershock"``, see :func:`hadq_env.scenarios.shipped_maps`), a ``.toml`` path or a
+    :class:`Scenario`; other keywords override scenario fields (``max_cycles=100``)."""
     return RescueParallelEnv(
         scenario,
         obs_mode=obs_mode,

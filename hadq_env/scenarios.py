@@ -1,6 +1,6 @@
 """The paper's presets on the paper map, and :func:`resolve`, which turns what every env
-front accepts (a preset name, a ``.toml`` path or a Scenario, plus field overrides) into a
-:class:`~hadq_env.scenario.Scenario`.
+front accepts (a preset name, a shipped map's name, a ``.toml`` path or a Scenario, plus
+field overrides) into a :class:`~hadq_env.scenario.Scenario`.
 
 The paper's figure of the scene is not available, so the 10 x 10 map is ours: starts
 top-left, exit bottom-right, walls between them, one target of each kind.
@@ -8,6 +8,7 @@ top-left, exit bottom-right, walls between them, one target of each kind.
 
 from __future__ import annotations
 
+import difflib
 import math
 import numbers
 from collections.abc import Callable
@@ -16,10 +17,20 @@ from typing import Any
 
 from hadq_env.scenario import Scenario
 
-__all__ = ["MAPS_DIR", "PAPER_MAP", "PRESETS", "experiment1", "experiment2", "experiment3", "get", "resolve"]
+__all__ = [
+    "MAPS_DIR",
+    "PAPER_MAP",
+    "PRESETS",
+    "experiment1",
+    "experiment2",
+    "experiment3",
+    "get",
+    "resolve",
+    "shipped_maps",
+]
 
 MAPS_DIR = Path(__file__).parent / "maps"
-"""The example scenario files shipped with the package (load one by path)."""
+"""The example scenario files shipped with the package (load one by name or by path)."""
 
 PAPER_MAP = """\
 H.........
@@ -88,34 +99,98 @@ def get(name: str) -> Scenario:
     return PRESETS[name]()
 
 
-def _not_a_preset(name: str) -> str:
-    """Why ``name`` names no scenario: TOML text, a file whose name does not end in ``.toml``,
-    or an unknown preset; long text is cut to its first line's start."""
-    presets = ", ".join(PRESETS)
+def shipped_maps() -> tuple[str, ...]:
+    """The names of the scenario files shipped in :data:`MAPS_DIR` (without ``.toml``),
+    sorted: each is accepted by name wherever a scenario is (``parallel_env("aftershock")``)."""
+    return tuple(sorted(p.stem for p in MAPS_DIR.glob("*.toml")))
+
+
+def _shown(name: str) -> str:
     lines = name.strip().splitlines() or [name]
-    shown = repr(lines[0][:40]) + ("..." if len(lines) > 1 or len(lines[0]) > 40 else "")
+    return repr(lines[0][:40]) + ("..." if len(lines) > 1 or len(lines[0]) > 40 else "")
+
+
+def _choices() -> str:
+    return f"presets: {', '.join(PRESETS)}; shipped maps: {', '.join(shipped_maps())}"
+
+
+def _not_a_preset(name: str) -> str:
+    """Why ``name`` is no preset (what :func:`get` takes)."""
+    return f"unknown scenario preset {_shown(name)}{_close(name, PRESETS)}; presets: {', '.join(PRESETS)}"
+
+
+def _close(name: str, known: Any) -> str:
+    close = difflib.get_close_matches(name, list(known), n=1)
+    return f" (did you mean {close[0]!r}?)" if close else ""
+
+
+def _names_no_scenario(name: str) -> str:
+    """Why the string ``name`` names no scenario: TOML text, a file whose name does not end in
+    ``.toml``, a ``.toml`` file that does not exist, or an unknown name; long text is cut to
+    its first line's start."""
+    lines = name.strip().splitlines() or [name]
+    shown = _shown(name)
     if len(lines) > 1 or ("=" in name and "/" not in name and "\\" not in name):
         return (
-            f"scenario {shown} looks like TOML text, not a preset name ({presets}) or a path ending "
-            "in .toml: pass Scenario.from_toml(text)"
+            f"scenario {shown} looks like TOML text, not a preset name, a shipped map's name or a "
+            "path ending in .toml: pass Scenario.from_toml(text)"
         )
+    stem = name.removesuffix(".toml")
+    close = _close(stem, [*PRESETS, *shipped_maps()])
+    if name.endswith(".toml"):
+        return f"scenario file {shown} not found, and it is no shipped map{close}; {_choices()}"
     if Path(name).suffix or "/" in name or "\\" in name:
-        return f"scenario {shown} is not a preset name ({presets}), and scenario files must end in .toml"
-    return f"unknown scenario preset {shown}; presets: {presets}"
+        return (
+            f"scenario {shown} is not a preset or shipped map name ({_choices()}), and scenario "
+            "files must end in .toml"
+        )
+    return f"unknown scenario {shown}{close}; {_choices()}"
+
+
+def _load(source: str | Path) -> Scenario:
+    """The scenario a string or a path names. A :class:`~pathlib.Path` is always a path. A
+    string is, in this order: a path, if it ends in ``.toml`` and that file exists (so a
+    file of yours beats a shipped map of the same name); a preset name; a shipped map's name,
+    with or without ``.toml``; a path with a folder (``maps/x.toml``), whose read error is
+    reported; otherwise the error lists the presets and shipped maps."""
+    if isinstance(source, Path):
+        return _from_file(source)
+    if source.endswith(".toml") and "\n" not in source and Path(source).is_file():
+        return Scenario.from_toml(Path(source))
+    if source in PRESETS:
+        return get(source)
+    stem = source.removesuffix(".toml")
+    if stem in shipped_maps():
+        return Scenario.from_toml(MAPS_DIR / f"{stem}.toml")
+    if source.endswith(".toml") and ("/" in source or "\\" in source) and "\n" not in source:
+        return _from_file(Path(source))
+    raise ValueError(_names_no_scenario(source))
+
+
+def _from_file(path: Path) -> Scenario:
+    """``path`` read; a missing file named like a shipped map says the name loads it."""
+    if not path.exists() and path.stem in shipped_maps():
+        raise ValueError(
+            f"{path}: cannot read scenario file: no such file (the shipped map {path.stem!r} "
+            f"is loaded by its name: {path.stem!r})"
+        )
+    return Scenario.from_toml(path)
 
 
 def resolve(scenario: str | Path | Scenario, overrides: dict[str, Any]) -> Scenario:
-    """A preset name, a ``.toml`` path or a :class:`Scenario`, with field overrides applied
-    (what every env front accepts). An unknown override is a ``TypeError`` naming it."""
+    """A preset name, a shipped map's name (with or without ``.toml``), a ``.toml`` path or
+    a :class:`Scenario`, with field overrides applied (what every env front accepts; see
+    :func:`_load` for which a string is). An unknown override is a ``TypeError`` naming it."""
     if isinstance(scenario, Scenario):
         base = scenario
-    elif isinstance(scenario, Path) or (isinstance(scenario, str) and scenario.endswith(".toml")):
-        base = Scenario.from_toml(Path(scenario))
-    elif isinstance(scenario, str):
-        base = get(scenario)
+    elif isinstance(scenario, (str, Path)):
+        base = _load(scenario)
     else:
         kind = type(scenario).__name__
-        raise ValueError(f"scenario must be a preset name, a path to a .toml file or a Scenario, got {kind}")
+        raise ValueError(
+            "scenario must be a preset name, a shipped map's name, a path to a .toml file or a "
+            f"Scenario, got {kind}"
+        )
     if not overrides:
         return base
     try:

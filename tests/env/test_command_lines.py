@@ -56,7 +56,9 @@ def test_unknown_scenario(module: str) -> None:
     usage_error(
         run(module, *args),
         f"python -m {module}",
-        "unknown scenario preset 'nosuchmap'; presets: experiment1, experiment2, experiment3",
+        "unknown scenario 'nosuchmap'; presets: experiment1, experiment2, experiment3; shipped maps: "
+        "aftershock, collapsed_building, corridor, flood, large_three_types, level_set, ordered_exit, "
+        "stretcher",
     )
 
 
@@ -69,6 +71,25 @@ def test_bad_map_character_in_a_toml_file(module: str, bad_toml: Path) -> None:
     assert (
         f"python -m {module}: error: {bad_toml}: map row 0, column 3: unknown map character '?'"
         in proc.stderr
+    )
+
+
+@pytest.mark.parametrize("name", ["corridor", "corridor.toml"])
+def test_record_a_shipped_map_by_name(name: str, tmp_path: Path) -> None:
+    out = tmp_path / "corridor.gif"
+    proc = run("hadq_env.record", name, str(out), "--max-steps", "2")
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.startswith(f"wrote {out}: 2 steps at 10 fps, returns H_0 ")
+    assert out.stat().st_size > 0
+
+
+def test_record_a_misspelt_shipped_map(tmp_path: Path) -> None:
+    usage_error(
+        run("hadq_env.record", "aftershok.toml", str(tmp_path / "x.gif")),
+        "python -m hadq_env.record",
+        "scenario file 'aftershok.toml' not found, and it is no shipped map (did you mean 'aftershock'?); "
+        "presets: experiment1, experiment2, experiment3; shipped maps: aftershock, collapsed_building, "
+        "corridor, flood, large_three_types, level_set, ordered_exit, stretcher",
     )
 
 

@@ -3,6 +3,7 @@ message names the problem and where; nothing crashes with a bare KeyError/IndexE
 
 from __future__ import annotations
 
+import re
 import warnings
 from pathlib import Path
 from typing import Any
@@ -246,9 +247,44 @@ def test_unknown_keyword_names_it() -> None:
         rescue_v0.env(colour="red")
 
 
-def test_unknown_preset() -> None:
-    with pytest.raises(ValueError, match=r"unknown scenario preset 'experiment9'; presets: experiment1"):
-        rescue_v0.parallel_env("experiment9")
+MAPS = (
+    "aftershock, collapsed_building, corridor, flood, large_three_types, level_set, ordered_exit, stretcher"
+)
+CHOICES = f"presets: experiment1, experiment2, experiment3; shipped maps: {MAPS}"
+
+
+def exactly(message: str) -> str:
+    """A ``match`` pattern for exactly ``message``."""
+    return "^" + re.escape(message) + "$"
+
+
+def test_unknown_scenario_lists_the_presets_and_shipped_maps() -> None:
+    assert ", ".join(scenarios.shipped_maps()) == MAPS
+    with pytest.raises(ValueError, match=exactly(f"unknown scenario 'nosuchmap'; {CHOICES}")):
+        rescue_v0.parallel_env("nosuchmap")
+    close = "unknown scenario 'aftershok' (did you mean 'aftershock'?)"
+    with pytest.raises(ValueError, match=exactly(f"{close}; {CHOICES}")):
+        rescue_v0.parallel_env("aftershok")
+    close = "unknown scenario 'experimnt2' (did you mean 'experiment2'?)"
+    with pytest.raises(ValueError, match=exactly(f"{close}; {CHOICES}")):
+        rescue_v0.env("experimnt2")
+    close = "scenario file 'stretch.toml' not found, and it is no shipped map (did you mean 'stretcher'?)"
+    with pytest.raises(ValueError, match=exactly(f"{close}; {CHOICES}")):
+        rescue_v0.parallel_env("stretch.toml")
+    close = "unknown scenario preset 'experiment9' (did you mean 'experiment3'?)"
+    with pytest.raises(ValueError, match=exactly(f"{close}; presets: experiment1, experiment2, experiment3")):
+        scenarios.get("experiment9")
+
+
+def test_a_missing_file_named_like_a_shipped_map_says_its_name_loads_it() -> None:
+    message = (
+        "maps/aftershock.toml: cannot read scenario file: no such file (the shipped map 'aftershock' "
+        "is loaded by its name: 'aftershock')"
+    )
+    with pytest.raises(ValueError, match=exactly(message)):
+        rescue_v0.parallel_env("maps/aftershock.toml")
+    with pytest.raises(ValueError, match=exactly(message)):
+        rescue_v0.parallel_env(Path("maps/aftershock.toml"))  # a Path is always a path
 
 
 def test_unknown_keyword_suggests_the_close_field() -> None:
@@ -288,19 +324,16 @@ def test_unknown_toml_key_suggests_the_close_key(text: str, message: str) -> Non
     [
         (
             "maps/rescue.txt",
-            r"^scenario 'maps/rescue.txt' is not a preset name \(experiment1, experiment2, "
-            r"experiment3\), and scenario files must end in .toml$",
+            r"^scenario 'maps/rescue.txt' is not a preset or shipped map name \(presets: experiment1, "
+            rf"experiment2, experiment3; shipped maps: {MAPS}\), and scenario files must end in .toml$",
         ),
-        ("rescue.TXT", r"^scenario 'rescue.TXT' is not a preset name .*must end in .toml$"),
+        ("rescue.TXT", r"^scenario 'rescue.TXT' is not a preset or shipped map name .*must end in .toml$"),
         (
             'layout = "H.@"',
-            r"""^scenario 'layout = "H.@"' looks like TOML text, not a preset name \(experiment1, """
-            r"experiment2, experiment3\) or a path ending in .toml: pass Scenario.from_toml\(text\)$",
+            r"""^scenario 'layout = "H.@"' looks like TOML text, not a preset name, a shipped map's """
+            r"name or a path ending in .toml: pass Scenario.from_toml\(text\)$",
         ),
-        (
-            "x" * 50,
-            r"^unknown scenario preset 'x{40}'\.\.\.; presets: experiment1, experiment2, experiment3$",
-        ),
+        ("x" * 50, rf"^unknown scenario 'x{{40}}'\.\.\.; presets: experiment1, .*; shipped maps: {MAPS}$"),
     ],
 )
 def test_a_string_that_names_no_scenario_says_why(scenario: str, message: str) -> None:
@@ -320,7 +353,8 @@ def test_toml_text_given_as_scenario_is_cut_to_its_first_line() -> None:
 
 def test_scenario_of_a_wrong_type() -> None:
     with pytest.raises(
-        ValueError, match=r"scenario must be a preset name, a path to a .toml file or a Scenario"
+        ValueError,
+        match=r"scenario must be a preset name, a shipped map.s name, a path to a .toml file or a Scenario",
     ):
         rescue_v0.parallel_env(3)  # type: ignore[arg-type]
 

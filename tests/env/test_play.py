@@ -320,3 +320,12 @@ def test_run_plays_aftershock_one_agent_at_a_time():
         ">H_1  arrows/WASD       -50 BUMP      return -1680  obs 0",
     ]
     assert env.agents == ["H_0", "H_1"]
+
+
+@pytest.mark.usefixtures("display")
+@pytest.mark.parametrize("name", ["corridor", "corridor.toml"])
+def test_main_plays_a_shipped_map_by_name(capsys, name):
+    post_keys(*[pygame.K_RIGHT] * 5, pygame.K_q)
+    argv = [name, "--control", "one", "--max-cycles", "5", "--fps", "1000"]
+    assert play.main(argv, max_frames=100) == 0
+    assert capsys.readouterr().out == "corridor: 5 steps, returns H_0 +11, M_0 -5\n"

@@ -459,3 +459,51 @@ def test_from_ascii_derives_the_kinds_that_spawn_events_bring() -> None:
     assert scn.target_kinds == {"m": TargetKind(("M",)), "q": TargetKind(("H", "M"), needs=2)}
     assert scn.rewards.find == {"H": {"m": 5.0, "q": 10.0}, "M": {"m": 10.0, "q": 10.0}}
     assert Scenario.from_toml(scn.to_toml()) == scn
+
+
+# ---------------------------------------------------------------------- scenarios by name
+
+
+def shipped(name: str) -> Scenario:
+    return Scenario.from_toml(scenarios.MAPS_DIR / f"{name}.toml")
+
+
+@pytest.mark.parametrize("given", ["aftershock", "aftershock.toml"])
+def test_a_shipped_map_by_name_on_every_env_front(given: str) -> None:
+    from baselines.deep_rl import rllib_ppo, sb3_ppo, torchrl_ippo
+    from baselines.deep_rl.env import make_env
+    from hadq_env.vector import RescueVectorEnv
+
+    expected = shipped("aftershock")
+    assert scenarios.resolve(given, {}) == expected
+    assert rescue_v0.parallel_env(given).scenario == expected
+    assert rescue_v0.env(given).unwrapped.scenario == expected
+    assert RescueVectorEnv(given, num_envs=2).scenario == expected
+    assert RescueVectorEnv([given, given], num_envs=2).scenarios[0] == expected
+    for script in (sb3_ppo, rllib_ppo, torchrl_ippo):  # --scenario of the deep-RL scripts
+        assert make_env(script.parse_args(["--scenario", given])).scenario == expected
+    assert scenarios.resolve(given, {"max_cycles": 9}) == expected.replace(max_cycles=9)
+
+
+def test_every_shipped_map_loads_by_name() -> None:
+    names = scenarios.shipped_maps()
+    assert names == tuple(sorted(p.stem for p in scenarios.MAPS_DIR.glob("*.toml")))
+    assert "aftershock" in names
+    for name in names:
+        assert scenarios.resolve(name, {}) == shipped(name)
+
+
+def test_an_existing_toml_file_wins_over_a_shipped_map_and_a_preset_over_a_file(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.chdir(tmp_path)
+    mine = Scenario.from_ascii("H.@", name="mine")
+    for file in ("aftershock.toml", "experiment2.toml", "corridor"):
+        (tmp_path / file).write_text(mine.to_toml(), encoding="utf-8")
+    assert rescue_v0.parallel_env("aftershock.toml").scenario.name == "mine"  # the file here
+    assert rescue_v0.parallel_env("./aftershock.toml").scenario.name == "mine"
+    assert rescue_v0.parallel_env("aftershock").scenario == shipped("aftershock")  # no .toml: a name
+    assert rescue_v0.parallel_env("experiment2").scenario == scenarios.experiment2()
+    assert rescue_v0.parallel_env("experiment2.toml").scenario.name == "mine"
+    assert rescue_v0.parallel_env("corridor").scenario == shipped("corridor")  # not a .toml file
+    assert rescue_v0.parallel_env(Path("aftershock.toml")).scenario.name == "mine"
