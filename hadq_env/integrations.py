@@ -100,12 +100,18 @@ def sb3_vec_env(env: ParallelEnv, n_copies: int = 1) -> Any:
 
     Unlike SuperSuit's own ``base_class="stable_baselines3"`` result, the returned env has
     a working ``seed()`` (SB3 calls it for ``PPO(..., seed=...)``): the seed is passed to the
-    next ``reset``, as SB3's own vector envs do."""
+    next ``reset``, as SB3's own vector envs do.
+
+    SuperSuit's vector env needs every agent from reset on: a scenario whose agents join
+    during an episode (``join`` world events) is a ``ValueError`` with the dynamic roster;
+    ``roster="fixed"`` gives it a constant agent list. Agents that exit or are recalled are
+    what ``black_death_v3`` handles."""
+    if n_copies < 1:
+        raise ValueError(f"sb3_vec_env: n_copies must be at least 1, got {n_copies}")
+    _check_constant_agents("sb3_vec_env", env, "SuperSuit's vector env", ("join",))
     require("sb3", "sb3_vec_env", "supersuit", "stable_baselines3")
     import supersuit as ss
 
-    if n_copies < 1:
-        raise ValueError(f"sb3_vec_env: n_copies must be at least 1, got {n_copies}")
     vec = ss.pettingzoo_env_to_vec_env_v1(ss.black_death_v3(env))
     concat = ss.concat_vec_envs_v1(vec, n_copies, num_cpus=0, base_class="gymnasium")
     return _seedable_sb3_wrapper()(concat)
@@ -149,7 +155,12 @@ def benchmarl_task(**env_kwargs: Any) -> Any:
     Each environment is TorchRL's ``PettingZooWrapper`` (as in :func:`torchrl_env`: one
     group per agent type, ``done_on_any=False`` so an episode lasts until every agent is
     done) and the infos' ``action_mask`` as each group's mask. Discrete actions only;
-    centralised critics (MAPPO) see the agents' observations, not ``state()``."""
+    centralised critics (MAPPO) see the agents' observations, not ``state()``. BenchMARL
+    needs a constant agent list: with the dynamic roster a scenario whose agents join or are
+    recalled during an episode is a ``ValueError`` (pass ``roster="fixed"``)."""
+    if env_kwargs.get("roster", "dynamic") == "dynamic":
+        env = _make_env(dict(env_kwargs))
+        _check_constant_agents("benchmarl_task", env, "BenchMARL", ("join", "leave"), "benchmarl_task")
     require("benchmarl", "benchmarl_task", "benchmarl")
     return _benchmarl_task_class()("rescue", dict(env_kwargs))
 
@@ -193,6 +204,28 @@ def _benchmarl_task_class() -> type:
             return "hadq_rescue"
 
     return RescueTask
+
+
+def _check_constant_agents(
+    helper: str, env: Any, library: str, kinds: tuple[str, ...], where: str = "rescue_v0.parallel_env"
+) -> None:
+    """A ``ValueError`` when ``env`` is a rescue env with the dynamic roster whose scenario
+    has world events of ``kinds`` (agents arriving or leaving during an episode), which
+    ``library`` cannot take; other envs pass unchecked."""
+    base = getattr(env, "unwrapped", env)
+    scenario: Any = getattr(base, "scenario", None)
+    if getattr(base, "roster", None) != "dynamic" or not hasattr(scenario, "events"):
+        return
+    found = [f"events[{i}]: {ev.kind}" for i, ev in enumerate(scenario.events) if ev.kind in kinds]
+    if not found:
+        return
+    what = {("join",): "join", ("join", "leave"): "join or are recalled"}.get(kinds, "/".join(kinds))
+    raise ValueError(
+        f"{helper}: scenario {scenario.name!r} has agents that {what} during an episode "
+        f"({', '.join(found)}), and {library} needs a constant agent list; "
+        f'pass roster="fixed" to {where}: every agent stays in env.agents for the whole episode, '
+        "inactive while off the grid"
+    )
 
 
 def _make_env(kwargs: dict[str, Any]) -> RescueParallelEnv:

@@ -4,14 +4,16 @@ message names the problem and where; nothing crashes with a bare KeyError/IndexE
 from __future__ import annotations
 
 import re
+import sys
 import warnings
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
+from gymnasium.error import DependencyNotInstalled
 
-from hadq_env import Rewards, Scenario, TargetKind, WorldEvent, rescue_v0, scenarios
+from hadq_env import Rewards, Scenario, TargetKind, WorldEvent, integrations, rescue_v0, scenarios
 from hadq_env.scenario import IdleAgentTypeWarning, idle_agent_types
 
 # ---------------------------------------------------------------------- maps
@@ -726,3 +728,47 @@ def test_spawn_of_a_kind_without_a_rule_in_a_scenario_built_directly() -> None:
     base = Scenario.from_ascii(EVENT_MAP)
     with pytest.raises(ValueError, match=r"events\[0\]\.target: unknown target kind 'q' \(kinds: \)"):
         Scenario(base.layout, {}, base.rewards, events=({"kind": "spawn", "at": 1, "target": "q"},))
+
+
+# ---------------------------------------------------------------------- library helpers
+
+
+@pytest.fixture
+def no_libraries(monkeypatch: pytest.MonkeyPatch) -> None:
+    """SuperSuit, SB3 and BenchMARL unimportable: the checks come before any import."""
+    for name in ("supersuit", "stable_baselines3", "benchmarl"):
+        monkeypatch.setitem(sys.modules, name, None)
+
+
+@pytest.mark.usefixtures("no_libraries")
+def test_sb3_vec_env_refuses_agents_joining_with_the_dynamic_roster() -> None:
+    message = (
+        "sb3_vec_env: scenario 'aftershock' has agents that join during an episode (events[4]: join), "
+        'and SuperSuit\'s vector env needs a constant agent list; pass roster="fixed" to '
+        "rescue_v0.parallel_env: every agent stays in env.agents for the whole episode, inactive while "
+        "off the grid"
+    )
+    with pytest.raises(ValueError, match=exactly(message)):
+        integrations.sb3_vec_env(rescue_v0.parallel_env("aftershock"))
+    with pytest.raises(DependencyNotInstalled):  # the fixed roster passes the check
+        integrations.sb3_vec_env(rescue_v0.parallel_env("aftershock", roster="fixed"))
+    recall_only = Scenario.from_ascii("HM.@", events=[WorldEvent("leave", agent="M_0", at=2)])
+    with pytest.raises(DependencyNotInstalled):  # a recall is what black_death_v3 handles, as an exit
+        integrations.sb3_vec_env(rescue_v0.parallel_env(recall_only))
+
+
+@pytest.mark.usefixtures("no_libraries")
+def test_benchmarl_task_refuses_agents_joining_or_recalled_with_the_dynamic_roster() -> None:
+    message = (
+        "benchmarl_task: scenario 'aftershock' has agents that join or are recalled during an episode "
+        "(events[4]: join, events[5]: leave), and BenchMARL needs a constant agent list; pass "
+        'roster="fixed" to benchmarl_task: every agent stays in env.agents for the whole episode, '
+        "inactive while off the grid"
+    )
+    with pytest.raises(ValueError, match=exactly(message)):
+        integrations.benchmarl_task(scenario="aftershock")
+    recall_only = Scenario.from_ascii("HM.@", events=[WorldEvent("leave", agent="M_0", at=2)])
+    with pytest.raises(ValueError, match=r"^benchmarl_task: scenario 'custom' .*\(events\[0\]: leave\)"):
+        integrations.benchmarl_task(scenario=recall_only, roster="dynamic")
+    with pytest.raises(DependencyNotInstalled):
+        integrations.benchmarl_task(scenario="aftershock", roster="fixed")
