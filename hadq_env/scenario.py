@@ -368,9 +368,14 @@ class Scenario:
         rewards = fields.pop("rewards", None)
         if isinstance(rewards, Rewards):
             rewards = dataclasses.asdict(rewards)
+        given_kinds = fields.pop("target_kinds", {})
+        if isinstance(given_kinds, Mapping):
+            _check_spawned_kinds(
+                fields.get("events", ()), layout, given_kinds, fields.get("random_targets", {})
+            )
         kinds, rewards_obj = _derive(
             layout,
-            given_kinds=fields.pop("target_kinds", {}),
+            given_kinds=given_kinds,
             given_rewards=dict(rewards or {}),
             random_targets=fields.get("random_targets", {}),
             spawned=_spawned_kinds(fields.get("events", ())),
@@ -813,8 +818,32 @@ def _derive(
 def _spawned_kinds(events: Any) -> tuple[str, ...]:
     """The target kinds that ``spawn`` events bring, so that their rules and rewards are
     derived like those of the kinds on the map (bad events are reported later)."""
+    return tuple(kind for _, kind in _spawns(events))
+
+
+def _check_spawned_kinds(
+    events: Any, layout: tuple[str, ...], given_kinds: Mapping[str, Any], random_targets: Any
+) -> None:
+    """A spawned kind must be known before rules are derived for it: on the map, among the
+    random targets, declared in ``target_kinds`` or an agent type's own kind (``h`` for
+    ``H``). Otherwise a typo (``"q"`` for ``"h"``) would become a new joint kind."""
+    agent_list, kind_list = _scan(layout)
+    randoms = list(random_targets) if isinstance(random_targets, Mapping) else []
+    known = dict.fromkeys([*kind_list, *randoms, *map(str, given_kinds), *(t.lower() for t in agent_list)])
+    for k, kind in _spawns(events):
+        if kind not in known:
+            choices = ", ".join(repr(x) for x in sorted(known))
+            raise ValueError(
+                f"events[{k}].target: spawn of unknown target kind {kind!r}: not on the map, not "
+                f"declared in target_kinds and no agent type's own kind (did you mean one of {choices}? "
+                "A new kind must be declared in target_kinds)"
+            )
+
+
+def _spawns(events: Any) -> list[tuple[int, str]]:
+    """(index, kind) of every ``spawn`` event whose target is a lowercase letter."""
     kinds = []
-    for ev in events if isinstance(events, (list, tuple)) else ():
+    for k, ev in enumerate(events if isinstance(events, (list, tuple)) else ()):
         target = (
             ev.target if isinstance(ev, WorldEvent) else ev.get("target") if isinstance(ev, Mapping) else None
         )
@@ -825,8 +854,8 @@ def _spawned_kinds(events: Any) -> tuple[str, ...]:
             and len(target) == 1
             and target in string.ascii_lowercase
         ):
-            kinds.append(target)
-    return tuple(kinds)
+            kinds.append((k, target))
+    return kinds
 
 
 def _parse_map(scn: Scenario) -> tuple[Layout, np.ndarray]:

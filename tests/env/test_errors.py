@@ -724,6 +724,35 @@ def test_equal_scenarios_hash_equal() -> None:
     assert len({a, b, a.replace(max_cycles=5)}) == 2
 
 
+def test_spawn_of_a_kind_the_scenario_does_not_know() -> None:
+    # EVENT_MAP has H and M but no target: h and m are the types' own kinds, q is a typo.
+    message = (
+        "events[1].target: spawn of unknown target kind 'q': not on the map, not declared in "
+        "target_kinds and no agent type's own kind (did you mean one of 'h', 'm'? A new kind must be "
+        "declared in target_kinds)"
+    )
+    events = [WorldEvent("debris", at=1), WorldEvent("spawn", target="q", at=2)]
+    with pytest.raises(ValueError, match=exactly(message)):
+        Scenario.from_ascii(EVENT_MAP, events=events)
+    with pytest.raises(ValueError, match=exactly(message)):
+        Scenario.from_ascii(EVENT_MAP, events=[e.to_dict() for e in events])
+    toml = 'layout = ["H.#.", "M..@"]\n[[events]]\nkind = "debris"\nat = 1\n[[events]]\nkind = "spawn"\n'
+    with pytest.raises(ValueError, match=exactly(f"<toml text>: {message}")):
+        Scenario.from_toml(toml + 'target = "q"\nat = 2\n')
+    on_map = "Hx#.\nM..@"  # x on the map: a known kind, named in the list
+    with pytest.raises(ValueError, match=r"\(did you mean one of 'h', 'm', 'x'\? "):
+        Scenario.from_ascii(on_map, events=[WorldEvent("spawn", target="y", at=2)])
+    # Known kinds: the types' own kinds, a kind on the map, a declared one.
+    scn = Scenario.from_ascii(
+        on_map,
+        target_kinds={"q": TargetKind(("H",))},
+        events=[WorldEvent("spawn", target=k, at=2) for k in "hmxq"],
+    )
+    assert sorted(scn.target_kinds) == ["h", "m", "q", "x"]
+    assert scn.target_kinds["q"] == TargetKind(("H",))
+    assert Scenario.from_toml(toml + 'target = "q"\nat = 2\n[targets.q]\nclear_by = ["H"]\n').kinds == ("q",)
+
+
 def test_spawn_of_a_kind_without_a_rule_in_a_scenario_built_directly() -> None:
     base = Scenario.from_ascii(EVENT_MAP)
     with pytest.raises(ValueError, match=r"events\[0\]\.target: unknown target kind 'q' \(kinds: \)"):

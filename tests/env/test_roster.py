@@ -175,9 +175,9 @@ def test_both_rosters_play_the_same_world_step_for_step() -> None:
     rng = np.random.default_rng(0)
     for trial in range(12):
         text = random_map(rng)
-        kinds = sorted({ch for ch in text if ch.islower()} | {"h"})
+        known = sorted({ch.lower() for ch in text if ch.isalpha()})  # on the map or a type's own kind
         events = [
-            WorldEvent("spawn", rate=0.2, count=2, target=kinds[0]),
+            WorldEvent("spawn", rate=0.2, count=2, target="h" if "h" in known else known[0]),
             WorldEvent("debris", rate=0.15, count=2),
             WorldEvent("open", rate=0.1, count=1),
             WorldEvent(

@@ -453,12 +453,20 @@ def test_from_toml_path_with_equals_signs(tmp_path: Path) -> None:
 def test_from_ascii_derives_the_kinds_that_spawn_events_bring() -> None:
     from hadq_env import WorldEvent
 
+    # m is M's own kind; q is not on the map, so it is declared (its rewards are derived).
     scn = Scenario.from_ascii(
-        "H..\nM.@", events=[WorldEvent("spawn", at=1, target="m"), {"kind": "spawn", "at": 2, "target": "q"}]
+        "H..\nM.@",
+        events=[WorldEvent("spawn", at=1, target="m"), {"kind": "spawn", "at": 2, "target": "q"}],
+        target_kinds={"q": TargetKind(("H", "M"), needs=2)},
     )
     assert scn.target_kinds == {"m": TargetKind(("M",)), "q": TargetKind(("H", "M"), needs=2)}
     assert scn.rewards.find == {"H": {"m": 5.0, "q": 10.0}, "M": {"m": 10.0, "q": 10.0}}
     assert Scenario.from_toml(scn.to_toml()) == scn
+    # A kind among the random targets is known too.
+    scn = Scenario.from_ascii(
+        "H..\nM.@", random_targets={"x": 1}, events=[WorldEvent("spawn", at=1, target="x")]
+    )
+    assert scn.target_kinds == {"x": TargetKind(("H", "M"), needs=2)}
 
 
 # ---------------------------------------------------------------------- scenarios by name
