@@ -24,6 +24,7 @@ static one belongs in ``_background``). With ``legend=True`` a strip of
 from __future__ import annotations
 
 import os
+import string
 import weakref
 from collections.abc import Callable
 from typing import Any
@@ -47,7 +48,9 @@ __all__ = [
     "PIP_DIAMETER",
     "SELECTED_COLOUR",
     "SHARED_COLOUR",
-    "TERRAIN_COLOURS",
+    "TERRAIN_MEANINGS",
+    "TERRAIN_PALETTE",
+    "TERRAIN_WORDS",
     "UNDISCOVERED",
     "Scene",
     "Window",
@@ -60,6 +63,7 @@ __all__ = [
     "rgb_array",
     "shade",
     "terrain_colour",
+    "terrain_colours",
     "text_mask",
 ]
 
@@ -101,15 +105,46 @@ _PIP_FIRST = 6.0  # the first pip's centre, px from the cell's top and left edge
 _PIP_PITCH = 9  # four pips side by side along the top of the cell, their rings touching
 _SQUARE = (10, 36, 7, 33)  # agent square: rows 10..35, columns 7..32 (26 px), below the pips
 _OUTLINE = 2  # dark border so yellow stays visible on white
-# Terrain characters in sorted order (``world.terrain_chars``), drawn under everything else.
-TERRAIN_COLOURS: tuple[Colour, ...] = (
-    (150, 200, 255),  # light blue (water, say)
-    (230, 210, 150),  # sand
-    (170, 220, 150),  # pale green
+# Terrain, drawn under everything else, is coloured by what it means, so that water is blue
+# whatever else the map has: by the name the scenario gives it when that is one of
+# TERRAIN_WORDS, else by its character; any other character gets the TERRAIN_PALETTE colour
+# of its own place in _OTHER_TERRAIN (the next free one when a terrain of the same map
+# already has it).
+TERRAIN_MEANINGS: dict[str, tuple[str, Colour]] = {
+    "~": ("water", (150, 200, 255)),  # light blue
+    "%": ("collapsed floor", (215, 190, 160)),  # dusty tan
+    "^": ("rock", (180, 170, 165)),  # warm grey
+    '"': ("grass", (170, 220, 150)),  # pale green
+    ",": ("mud", (185, 155, 115)),  # mud brown
+    ":": ("sand", (235, 215, 155)),  # sand
+    "*": ("fire", (255, 170, 130)),  # salmon
+}
+"""The terrain characters that mean something: character -> (meaning, colour)."""
+TERRAIN_WORDS: dict[str, str] = {
+    **dict.fromkeys(("water", "river", "flood", "lake", "sea", "pond", "canal"), "~"),
+    **dict.fromkeys(("collapsed floor", "collapsed", "rubble", "ruins", "debris"), "%"),
+    **dict.fromkeys(("rock", "rocks", "mountain", "cliff", "stone"), "^"),
+    **dict.fromkeys(("grass", "field", "meadow", "lawn"), '"'),
+    **dict.fromkeys(("mud", "swamp", "marsh", "bog"), ","),
+    **dict.fromkeys(("sand", "beach", "desert", "dune"), ":"),
+    **dict.fromkeys(("fire", "lava", "flames", "burning"), "*"),
+}
+"""Terrain names (lowercase) that give a terrain the colour of a meaning, whatever its
+character: ``{"=" = "river"}`` is drawn as water."""
+TERRAIN_PALETTE: tuple[Colour, ...] = (
     (210, 180, 220),  # lilac
-    (200, 200, 200),  # light grey
     (255, 220, 180),  # peach
+    (190, 230, 225),  # pale teal
+    (245, 195, 215),  # pink
+    (220, 220, 150),  # pale olive
+    (185, 195, 245),  # periwinkle
+    (200, 245, 200),  # mint
+    (245, 235, 195),  # cream
+    (225, 170, 190),  # rose
+    (160, 215, 200),  # sea green
 )
+"""Colours of the other terrain characters, distinct from the meanings' and each other."""
+_OTHER_TERRAIN = "".join(ch for ch in string.punctuation if ch not in ".#@" and ch not in TERRAIN_MEANINGS)
 UNDISCOVERED = 0.3  # hidden targets not yet discovered: their sprite at this opacity over the cell
 UNDISCOVERED_CHAR = "?"  # and this character in ``ansi``
 _TRIANGLE_INSET = 5
@@ -492,9 +527,44 @@ _SELECTED_RING = _layer(
 )
 
 
-def terrain_colour(index: int) -> Colour:
-    """The colour of terrain character ``index`` (index into ``world.terrain_chars``)."""
-    return TERRAIN_COLOURS[index % len(TERRAIN_COLOURS)]
+def terrain_colour(char: str, name: str = "") -> Colour:
+    """The colour of terrain ``char`` named ``name``: the meaning of the name (one of
+    :data:`TERRAIN_WORDS`), else of the character (:data:`TERRAIN_MEANINGS`), else the
+    character's own :data:`TERRAIN_PALETTE` colour. The same for every map; see
+    :func:`terrain_colours` for the colours of one map's terrains."""
+    meaning = TERRAIN_WORDS.get(name.strip().lower(), char)
+    if meaning in TERRAIN_MEANINGS:
+        return TERRAIN_MEANINGS[meaning][1]
+    return TERRAIN_PALETTE[_palette_slot(char)]
+
+
+def _palette_slot(char: str) -> int:
+    place = _OTHER_TERRAIN.find(char)
+    return (place if place >= 0 else ord(char)) % len(TERRAIN_PALETTE)
+
+
+def terrain_colours(world: World) -> dict[str, Colour]:
+    """Each terrain character of ``world`` -> its colour (:func:`terrain_colour`), except
+    that a palette colour already taken by another of the map's terrains moves on to the
+    next free palette colour, so different terrains look different (up to ten of them)."""
+    names = world.scenario.terrain
+    colours: dict[str, Colour] = {}
+    for ch in world.terrain_chars:  # meanings first: they never move
+        colour = terrain_colour(ch, names.get(ch, ""))
+        if colour not in TERRAIN_PALETTE:
+            colours[ch] = colour
+    for ch in world.terrain_chars:
+        if ch in colours:
+            continue
+        slot = _palette_slot(ch)
+        for step in range(len(TERRAIN_PALETTE)):
+            colour = TERRAIN_PALETTE[(slot + step) % len(TERRAIN_PALETTE)]
+            if colour not in colours.values():
+                break
+        else:
+            colour = TERRAIN_PALETTE[slot]
+        colours[ch] = colour
+    return {ch: colours[ch] for ch in world.terrain_chars}
 
 
 def _background(world: World) -> np.ndarray:
@@ -505,10 +575,11 @@ def _background(world: World) -> np.ndarray:
     frame[:, ::CELL] = GRID_COLOUR
     frame[-1, :] = GRID_COLOUR
     frame[:, -1] = GRID_COLOUR
+    colours = [terrain_colours(world)[ch] for ch in world.terrain_chars]
     for cell, k in enumerate(world.terrain):  # under everything else
         if k:
             r, c = divmod(cell, world.cols)
-            frame[r * CELL + 1 : (r + 1) * CELL, c * CELL + 1 : (c + 1) * CELL] = terrain_colour(k - 1)
+            frame[r * CELL + 1 : (r + 1) * CELL, c * CELL + 1 : (c + 1) * CELL] = colours[k - 1]
     obstacle = np.asarray(world.obstacle, bool).reshape(world.rows, world.cols)
     blocks = np.repeat(np.repeat(obstacle, CELL, axis=0), CELL, axis=1)
     frame[blocks] = OBSTACLE_COLOUR
@@ -639,8 +710,9 @@ _LEGEND_SCALE = 2  # legend text: 10 x 14 px letters
 def legend_items(world: World) -> list[str]:
     """The legend's entries in order: each type (its letter), each kind and who clears it
     (``h: H`` one type, ``e: H/M`` any of them alone, ``x: H+M`` together, ``o: M>H`` in
-    that order, ``2 of H`` two agents of one type, `` in 3`` within 3 steps), the exit, the
-    walls if the map has any, debris if the scenario lets it fall."""
+    that order, ``2 of H`` two agents of one type, `` in 3`` within 3 steps), each terrain
+    by its name and the types that pass it (``water: B/D``, ``nobody`` when no type does),
+    the exit, the walls if the map has any, debris if the scenario lets it fall."""
     return [text for _, text in _legend_entries(world)]
 
 
@@ -651,8 +723,16 @@ def _legend_entries(world: World) -> list[tuple[Sprite, str]]:
         entries.append((_swatch_square(colour), letter))
     for k, letter in enumerate(world.kinds):
         entries.append((_kind_swatch(world, k), f"{letter}: {_who_clears(world, k)}"))
-    entries.append((_layer(_circle_mask(_SWATCH / 2, _SWATCH), EXIT_COLOUR), "exit"))
     block = np.ones((_SWATCH, _SWATCH), bool)
+    inner = _box_mask(1, _SWATCH - 1, 1, _SWATCH - 1, _SWATCH)
+    for ch, colour in terrain_colours(world).items():
+        passers = (
+            [t for i, t in enumerate(world.types) if ch in world.type_passes[i]] if world.type_passes else []
+        )
+        name = "".join(c if c in _FONT else "-" for c in world.scenario.terrain.get(ch, ch))
+        swatch = [*_layer(block, GRID_COLOUR), *_layer(inner, colour)]
+        entries.append((swatch, f"{name}: {'/'.join(passers) or 'nobody'}"))
+    entries.append((_layer(_circle_mask(_SWATCH / 2, _SWATCH), EXIT_COLOUR), "exit"))
     if any(world.obstacle):
         entries.append((_layer(block, OBSTACLE_COLOUR), "wall"))
     if any(ev.kind == "debris" for ev in world.scenario.events):

@@ -483,12 +483,18 @@ joined gets no flag, so the flags alone do not tell). See [performance.md](perfo
   `"human"` frames, which are then `(R*40 + 64, W*40, 3)`: each agent type with its colour,
   each kind with its shape and colour and who clears it (`h: H` one type, `e: H/M` any of
   them alone, `x: H+M` together, `o: M>H` in that order, `x: 2 of H/M/D` two of them,
-  `s: H+M in 3` within 3 steps), the exit, the walls and, when the scenario lets debris
-  fall, the debris. Entries fill up to three lines; those that do not fit a narrow map are
+  `s: H+M in 3` within 3 steps), each terrain by its name with the types that pass it
+  (`water: D/B`, `nobody` when no type does), the exit, the walls and, when the scenario
+  lets debris fall, the debris. Entries fill up to three lines; those that do not fit a narrow map are
   left out and the last line ends with `...`. Off by default, so frames keep the shape above.
-- Terrain is drawn under everything else, one colour per terrain character (light blue for
-  the first, then sand, pale green, ...), and a hidden target not yet discovered is drawn
-  faint (its sprite at 30% over the cell).
+- Terrain is drawn under everything else, coloured by what it means, the same on every
+  map: `~` water light blue, `%` collapsed floor dusty tan, `^` rock warm grey, `"` grass
+  pale green, `,` mud brown, `:` sand, `*` fire salmon (`render.TERRAIN_MEANINGS`). A
+  terrain whose name is a word of `render.TERRAIN_WORDS` (`river`, `rubble`, `lava`, ...)
+  takes that meaning's colour whatever its character; any other character has its own
+  colour of a palette of ten (`render.TERRAIN_PALETTE`), moved on to the next free one when
+  another terrain of the map already has it (`render.terrain_colours(world)`). A hidden
+  target not yet discovered is drawn faint (its sprite at 30% over the cell).
 - `"ansi"`: the text map of the current state in the legend of [docs/scenarios.md](scenarios.md):
   agents shown by their type letter, present targets by their kind letter (`?` for a hidden
   target not yet discovered), terrain by its character.

@@ -662,7 +662,7 @@ def test_renders_draw_terrain_and_mark_undiscovered_targets() -> None:
     rgb.reset(seed=0)
     frame = rgb.render()
     water = frame[0 * 40 + 20, 6 * 40 + 20]
-    assert tuple(water) == render.TERRAIN_COLOURS[0]
+    assert tuple(water) == render.TERRAIN_MEANINGS["~"][1] == (150, 200, 255)
     faint = frame[0 * 40 + 30, 10 * 40 + 20]  # inside b's triangle: faint over white
     world = rgb.unwrapped.world
     colour = np.array(render.kind_colour(world, world.kinds.index("b")), np.float32)

@@ -593,3 +593,134 @@ def test_play_one_at_a_time_rings_the_selected_agent() -> None:
         np.testing.assert_array_equal(shown[:120, :240], each.env.render())  # no ring
     finally:
         pygame.display.quit()
+
+
+# ---------------------------------------------------------------------- terrain
+
+# Every terrain character with a meaning, then two without: one cell of each on row 0.
+MEANINGFUL = '~%^",:*'
+TERRAIN_ROW = 'H~%^",:*=+@\nM.........x\n'
+
+
+def terrain_frame(text: str, terrain: dict[str, str], **fields) -> tuple[np.ndarray, World]:
+    env = rescue_v0.parallel_env(
+        Scenario.from_ascii(text, terrain=terrain, **fields), render_mode="rgb_array", render_legend=True
+    )
+    env.reset(seed=0)
+    return env.render(), env.world
+
+
+def terrain_pixel(frame: np.ndarray, text: str, ch: str) -> tuple[int, ...]:
+    r, c = next((r, row.index(ch)) for r, row in enumerate(text.splitlines()) if ch in row)
+    return px(frame, r * 40 + 20, c * 40 + 20)
+
+
+def test_terrain_is_coloured_by_its_meaning() -> None:
+    assert {ch: meaning for ch, (meaning, _) in render.TERRAIN_MEANINGS.items()} == {
+        "~": "water",
+        "%": "collapsed floor",
+        "^": "rock",
+        '"': "grass",
+        ",": "mud",
+        ":": "sand",
+        "*": "fire",
+    }
+    assert {ch: colour for ch, (_, colour) in render.TERRAIN_MEANINGS.items()} == {
+        "~": (150, 200, 255),  # light blue
+        "%": (215, 190, 160),
+        "^": (180, 170, 165),
+        '"': (170, 220, 150),
+        ",": (185, 155, 115),
+        ":": (235, 215, 155),
+        "*": (255, 170, 130),
+    }
+    names = {ch: f"t{i}" for i, ch in enumerate(MEANINGFUL + "=+")}  # names that mean nothing
+    frame, world = terrain_frame(TERRAIN_ROW, names)
+    for ch in MEANINGFUL:
+        assert terrain_pixel(frame, TERRAIN_ROW, ch) == render.TERRAIN_MEANINGS[ch][1], ch
+    # The others by their place in !$&'()+-/;<=>?[\]_`{|}: "+" 6, "=" 11 (palette colour 1).
+    assert terrain_pixel(frame, TERRAIN_ROW, "=") == render.TERRAIN_PALETTE[1] == (255, 220, 180)
+    assert terrain_pixel(frame, TERRAIN_ROW, "+") == render.TERRAIN_PALETTE[6] == (200, 245, 200)
+    assert render.terrain_colours(world) == {ch: terrain_pixel(frame, TERRAIN_ROW, ch) for ch in names}
+    # Colours are distinct, and none is a colour of the map's other things.
+    colours = list(render.TERRAIN_PALETTE) + [c for _, c in render.TERRAIN_MEANINGS.values()]
+    assert len(set(colours)) == len(colours) == 17
+    others = {
+        render.BACKGROUND,
+        render.GRID_COLOUR,
+        render.DEBRIS_COLOUR,
+        render.EXIT_COLOUR,
+        render.RUBBLE_COLOUR,
+    }
+    assert not others & set(colours)
+
+
+def test_a_terrain_colour_does_not_depend_on_the_other_terrains() -> None:
+    # The complaint: water "~" beside collapsed floor "%" was drawn sand (the second colour in
+    # sorted order), and "%" light blue.
+    text = "H~%@\nM...\n"
+    frame, _ = terrain_frame(
+        text, {"~": "water", "%": "collapsed floor"}, agent_types={"H": {"passes": ["~", "%"]}}
+    )
+    assert terrain_pixel(frame, text, "~") == (150, 200, 255)
+    assert terrain_pixel(frame, text, "%") == (215, 190, 160)
+    alone, _ = terrain_frame("H~.@\nM...\n", {"~": "water"})
+    assert terrain_pixel(alone, "H~.@\nM...\n", "~") == (150, 200, 255)
+    for ch in "=+!":  # a character without a meaning keeps its own palette colour
+        one = f"H{ch}.@\nM...\n"
+        two = f"H{ch}~@\nM...\n"
+        colour = render.terrain_colour(ch)
+        assert terrain_pixel(terrain_frame(one, {ch: "x"})[0], one, ch) == colour
+        assert terrain_pixel(terrain_frame(two, {ch: "x", "~": "y"})[0], two, ch) == colour
+
+
+def test_a_terrain_named_by_a_meaning_takes_its_colour() -> None:
+    text = "H=;@\nM...\n"
+    frame, _ = terrain_frame(text, {"=": "River", ";": "lava"})
+    assert terrain_pixel(frame, text, "=") == render.TERRAIN_MEANINGS["~"][1]
+    assert terrain_pixel(frame, text, ";") == render.TERRAIN_MEANINGS["*"][1]
+    assert render.terrain_colour("~", "lava") == render.TERRAIN_MEANINGS["*"][1]
+    assert render.terrain_colour("~", "ice") == render.TERRAIN_MEANINGS["~"][1]
+
+
+def test_two_terrains_without_meaning_on_one_palette_colour_are_told_apart() -> None:
+    # "!" and "|" both fall on palette colour 0 (places 0 and 20 in the others' order).
+    assert render.terrain_colour("!") == render.terrain_colour("|") == render.TERRAIN_PALETTE[0]
+    text = "H!|@\nM...\n"
+    frame, world = terrain_frame(text, {"!": "a", "|": "b"})
+    assert terrain_pixel(frame, text, "!") == render.TERRAIN_PALETTE[0]
+    assert terrain_pixel(frame, text, "|") == render.TERRAIN_PALETTE[1]
+    assert render.terrain_colours(world) == {"!": render.TERRAIN_PALETTE[0], "|": render.TERRAIN_PALETTE[1]}
+
+
+def test_legend_lists_every_terrain_with_the_types_that_pass_it() -> None:
+    text = "H~%^.....@\nMD........\n"
+    frame, world = terrain_frame(
+        text,
+        {"~": "water", "%": "collapsed_floor", "^": "rock"},
+        agent_types={"M": {"passes": ["~"]}, "D": {"passes": ["#", "~", "%"]}},
+    )
+    assert render.legend_items(world) == [
+        "H",
+        "M",
+        "D",
+        "collapsed-floor: D",  # the font has no "_"
+        "rock: nobody",
+        "water: M/D",
+        "exit",
+    ]
+    strip = frame[2 * 40 :]
+    colours = {tuple(int(v) for v in p) for p in strip.reshape(-1, 3)}
+    assert {(150, 200, 255), (215, 190, 160), (180, 170, 165)} <= colours  # the swatches
+    flood = rescue_v0.parallel_env("flood").world
+    assert render.legend_items(flood) == [
+        "G",
+        "D",
+        "B",
+        "b: B",
+        "g: G",
+        "x: G+B",
+        "water: D/B",
+        "exit",
+        "wall",
+    ]
