@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Any, Generic, Protocol, TypeVar
 
 from baselines.cli import add_dataclass_arguments, parse_seeds
+from baselines.progress import progress
 from baselines.tabular import backends
 from baselines.tabular.backends import BACKENDS, DEFAULT_BACKEND, Backend, BackendOptions, get_backend
 from baselines.tabular.runs import QConfig, Results, RunResult, RunSpec
@@ -211,7 +212,7 @@ def run_command(
     todo = [s for s in specs if args.force or runs.load(args.out, s) is None]
     reused = len(specs) - len(todo)
     print(f"{prog}: {len(specs)} runs, {reused} already in {args.out}, {len(todo)} to train")
-    trained = train(todo, runs, args)
+    trained = train(todo, runs, args, label=prog)
     call = record_call(
         args.out,
         prog=prog,
@@ -231,19 +232,19 @@ def run_command(
     return 0
 
 
-def train(todo: Sequence[S], runs: Runs[S, R], args: argparse.Namespace) -> int:
+def train(todo: Sequence[S], runs: Runs[S, R], args: argparse.Namespace, *, label: str = "train") -> int:
     """Train ``todo``, saving each run in ``--out`` the moment the backend yields it. The
     progress bar counts training episodes as the learners finish them (a batch of runs moves
     it during training, not only at its end), so its rate and ETA are those of the work
-    itself. Returns the number of runs trained."""
+    itself; when stderr is not a terminal it is a plain line per tenth of the episodes,
+    starting with ``label`` (:func:`baselines.progress.progress`). Returns the number of
+    runs trained."""
     if not todo:
         return 0
-    from tqdm import tqdm
-
     extra = {k: v for k, v in vars(args).items() if k not in CORE_OPTIONS}
     count = 0
     total = sum(s.episodes for s in todo)
-    with tqdm(total=total, unit="episode", disable=args.no_progress, dynamic_ncols=True) as bar:
+    with progress(total, unit="episode", label=label, disable=args.no_progress) as bar:
         options = BackendOptions(jobs=args.jobs, extra=extra, progress=bar.update)
         for spec, result in runs.run(todo, options):
             runs.save(args.out, spec, result)

@@ -402,6 +402,63 @@ def test_a_bad_count_prints_no_traceback(tmp_path: Path) -> None:
     assert "Traceback" not in proc.stderr
 
 
+def test_progress_to_a_pipe_is_a_plain_line_per_tenth(tmp_path: Path) -> None:
+    """Not a terminal (a log file, CI): no bar redrawn with carriage returns, but one line
+    per tenth of the episodes and a last one naming the last run."""
+    args = ["--seeds", "1", "--episodes", "10", "--targets", "2", "--jobs", "1", "--backend", "scalar"]
+    proc = subprocess.run(
+        [sys.executable, "-m", "baselines.reproduce", *args, "--out", str(tmp_path)],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert "\r" not in proc.stderr
+    prog = "python -m baselines.reproduce"
+    lines = proc.stderr.splitlines()
+    assert len(lines) == 11, proc.stderr
+    for tenth, line in enumerate(lines[:10], start=1):
+        eta = r", ETA \d+\.\d s" if tenth < 10 else ""
+        runs = r"( \(\d/3 runs, last experiment\d/[\w-]+/seed-0\))?"
+        pattern = rf"{prog}: {tenth * 10}% {tenth * 3}/30 episodes, \d+\.\d s{eta}{runs}"
+        assert re.fullmatch(pattern, line), line
+    assert re.fullmatch(
+        rf"{prog}: done, 30/30 episodes in \d+\.\d s \(3/3 runs, last experiment3/targets-2/seed-0\)",
+        lines[10],
+    )
+    assert proc.stdout.splitlines()[0] == f"{prog}: 3 runs, 0 already in {tmp_path}, 3 to train"
+
+
+def test_progress_on_a_terminal_is_tqdm_and_no_progress_shows_nothing() -> None:
+    import io
+
+    from tqdm import tqdm
+
+    from baselines.progress import PlainProgress, progress
+
+    class Terminal(io.StringIO):
+        def isatty(self) -> bool:
+            return True
+
+    assert isinstance(progress(10, unit="episode", label="x", stream=Terminal()), tqdm)
+    assert isinstance(progress(10, unit="episode", label="x", stream=io.StringIO()), PlainProgress)
+    quiet = io.StringIO()
+    with progress(10, unit="episode", label="x", disable=True, stream=quiet) as bar:
+        bar.update(10)
+    assert quiet.getvalue() == ""
+    plain = io.StringIO()
+    with progress(4, unit="step", label="x", stream=plain) as bar:
+        bar.update(3)  # 75%: the line of the seventh tenth, one line for the tenths crossed
+        bar.set_postfix_str("last a")
+        bar.update(1)
+    assert [re.sub(r"\d+\.\d s", "T", line) for line in plain.getvalue().splitlines()] == [
+        "x: 75% 3/4 steps, T, ETA T",
+        "x: 100% 4/4 steps, T (last a)",
+        "x: done, 4/4 steps in T (last a)",
+    ]
+
+
 # ---------------------------------------------------------------- CLIs end to end
 
 TINY = ["--episodes", "20", "--seeds", "2", "--jobs", "1", "--no-progress"]
