@@ -5,6 +5,25 @@ A post-disaster rescue grid in which heterogeneous agents search for targets and
 through an exit: the environment of *Heterogeneous Agent Cooperative Planning Based on
 Q-Learning* (Gan, Liu, Wang, Ye; IJCTE 13(1), 2021), called HADQ there.
 
+How to use it: make the env with a scenario (a preset, a shipped map such as
+`"aftershock"`, a `.toml` file or a `Scenario`), reset it with a seed, and step it with one
+action per agent on the grid until `env.agents` is empty. Random legal moves on the paper's
+map (each agent's `info["action_mask"]` marks the moves that do not bump):
+
+```python
+from hadq_env import rescue_v0
+
+env = rescue_v0.parallel_env("experiment2", render_mode="ansi")
+observations, infos = env.reset(seed=0)
+while env.agents:
+    actions = {a: env.action_space(a).sample(infos[a]["action_mask"]) for a in env.agents}
+    observations, rewards, terminations, truncations, infos = env.step(actions)
+print(env.render())  # the text map at the end: who is where, what is left
+```
+
+`python -m hadq_env.play aftershock` plays a map with the keyboard (Manual Control below);
+the tables below say what the observations, actions, rewards and arguments are.
+
 This card is the docstring of the module `hadq_env.rescue_v0`, so `help(rescue_v0)` shows it;
 `docs/rescue.md` is the same text, and the tests check both against the code.
 

@@ -337,7 +337,11 @@ def python_blocks(path: Path) -> list[str]:
     ]
 
 
-@pytest.mark.parametrize("path", [README, RESCUE, SCENARIOS_DOC], ids=lambda p: p.name)
+DOCS_INDEX = ROOT / "docs" / "README.md"
+RULES = ROOT / "docs" / "rules.md"
+
+
+@pytest.mark.parametrize("path", [README, DOCS_INDEX, RESCUE, SCENARIOS_DOC, RULES], ids=lambda p: p.name)
 def test_python_snippets_run(path, capsys, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)  # snippets that write files (a recorded GIF) write them here
     blocks = python_blocks(path)
@@ -345,6 +349,42 @@ def test_python_snippets_run(path, capsys, tmp_path, monkeypatch):
     for i, code in enumerate(blocks):
         exec(compile(code, f"{path.name} snippet {i}", "exec"), {"__name__": "__doc_snippet__"})
     capsys.readouterr()
+
+
+HOW_TO_PAGES = sorted(p for p in (ROOT / "docs").glob("*.md") if p.name not in ("benchmark.md", "README.md"))
+
+
+@pytest.mark.parametrize("path", HOW_TO_PAGES, ids=lambda p: p.name)
+def test_every_page_opens_with_what_a_user_does(path):
+    """Before its first section a page says how to do its thing, with a command or a snippet."""
+    text = path.read_text(encoding="utf-8").split("\n## ", 1)[0]
+    assert "How to" in text, f"{path.name}: no 'How to' before the first section"
+    assert re.search(r"```(python|sh)\n", text), (
+        f"{path.name}: no command or snippet before the first section"
+    )
+
+
+@pytest.mark.parametrize("name", ["integrations.md", "performance.md"])
+def test_how_to_snippets_run(name, capsys, tmp_path, monkeypatch):
+    """The opening snippets of pages whose other snippets need optional libraries or long runs."""
+    monkeypatch.chdir(tmp_path)
+    text = (ROOT / "docs" / name).read_text(encoding="utf-8")
+    blocks = re.findall(r"<!-- test: how-to -->\n```python\n(.*?)```", text, re.S)
+    assert len(blocks) == 1, name
+    exec(compile(blocks[0], f"{name} how-to", "exec"), {"__name__": "__doc_snippet__"})
+    capsys.readouterr()
+
+
+def test_docs_index_routes_to_every_page_and_the_readme_links_it():
+    index = DOCS_INDEX.read_text(encoding="utf-8")
+    linked = set(re.findall(r"\]\(([\w.]+\.md)(?:#[\w-]+)?\)", index))
+    pages = {p.name for p in (ROOT / "docs").glob("*.md")} - {"README.md"}
+    assert linked == pages
+    assert "(docs/README.md)" in README.read_text(encoding="utf-8")
+    for page, anchor in re.findall(r"\]\(([\w.]+\.md)#([\w-]+)\)", index):
+        headings = re.findall(r"^#+ (.+)$", (ROOT / "docs" / page).read_text(encoding="utf-8"), re.M)
+        slugs = {re.sub(r"[^\w\- ]", "", h).strip().lower().replace(" ", "-") for h in headings}
+        assert anchor in slugs, f"docs/README.md: no section #{anchor} in {page}"
 
 
 def test_readme_quickstart_prints_what_its_comments_say(capsys):
