@@ -16,9 +16,10 @@ then :data:`LAYERS`: obstacles changed during the episode, targets, agents, the 
 selected agent, the progress pips of counted visits. A layer is a function of a
 :class:`Scene` (world, state, art, the map part of the frame) that paints cells with
 ``Scene.stamp``; add one by writing it and putting it in :data:`LAYERS` at its height (a
-static one belongs in ``_background``). With ``legend=True`` a strip of
-:data:`LEGEND_HEIGHT` px below the map names every type and kind and who clears it (see
-:func:`legend_items`).
+static one belongs in ``_background``). Terrain is coloured by what it means
+(:data:`TERRAIN_MEANINGS`, :func:`terrain_colours`). With ``legend=True`` a strip of
+:data:`LEGEND_HEIGHT` px below the map names every type and kind and who clears it, and
+every terrain and who passes it (see :func:`legend_items`).
 """
 
 from __future__ import annotations
