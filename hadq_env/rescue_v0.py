@@ -5,6 +5,25 @@ A post-disaster rescue grid in which heterogeneous agents search for targets and
 through an exit: the environment of *Heterogeneous Agent Cooperative Planning Based on
 Q-Learning* (Gan, Liu, Wang, Ye; IJCTE 13(1), 2021), called HADQ there.
 
+How to use it: make the env with a scenario (a preset, a shipped map such as
+`"aftershock"`, a `.toml` file or a `Scenario`), reset it with a seed, and step it with one
+action per agent on the grid until `env.agents` is empty. Random legal moves on the paper's
+map (each agent's `info["action_mask"]` marks the moves that do not bump):
+
+```python
+from hadq_env import rescue_v0
+
+env = rescue_v0.parallel_env("experiment2", render_mode="ansi")
+observations, infos = env.reset(seed=0)
+while env.agents:
+    actions = {a: env.action_space(a).sample(infos[a]["action_mask"]) for a in env.agents}
+    observations, rewards, terminations, truncations, infos = env.step(actions)
+print(env.render())  # the text map at the end: who is where, what is left
+```
+
+`python -m hadq_env.play aftershock` plays a map with the keyboard (Manual Control below);
+the tables below say what the observations, actions, rewards and arguments are.
+
 This card is the docstring of the module `hadq_env.rescue_v0`, so `help(rescue_v0)` shows it;
 `docs/rescue.md` is the same text, and the tests check both against the code.
 
@@ -271,13 +290,15 @@ cell, made once): copy them (`info["position"].copy()`) before changing them in 
 
 ## Manual Control
 
-`python -m hadq_env.play [SCENARIO]` (a preset name or a `.toml` file) opens a pygame window.
+`python -m hadq_env.play [SCENARIO]` (a preset name, a shipped map's name or a `.toml` file) opens a pygame window.
 With up to four agents each has its own keys, in `possible_agents` order: the arrows, W A S
 D, I J K L, the numpad's 8 4 2 6 (stay, with `allow_stay`: Return, E, O, numpad 5); the
 agents move together once every agent on the grid has chosen. With `--control one` the
 arrows (or W A S D) move one agent (ringed in red on the map), Tab selects the next, and the
 others stay put (the session turns `allow_stay` on). The panel below the map shows each agent's last reward,
-event, return and observation (`--obs`, default `position`); `r` resets, `q` or Esc quits.
+event, return and observation (`--obs`, default `position`); an agent that has not joined
+yet (a `join` world event) reads `inactive: not joined yet`, a recalled one `inactive:
+recalled`, and their keys do nothing while they are off the grid. `r` resets, `q` or Esc quits.
 `python -m hadq_env.play --help` lists the options.
 
 ## Arguments
@@ -292,7 +313,7 @@ rescue_v0.raw_env(...)   # same arguments, AEC version without wrappers
 
 | Argument | Default | Meaning |
 |---|---|---|
-| `scenario` | `"experiment2"` | a preset name (`"experiment1"`, `"experiment2"`, `"experiment3"`), a `Scenario`, or a path to a `.toml` scenario file |
+| `scenario` | `"experiment2"` | a preset name (`"experiment1"`, `"experiment2"`, `"experiment3"`), a shipped map's name with or without `.toml` (`"aftershock"`, the files of `hadq_env/maps/`, listed by `scenarios.shipped_maps()`), a `Scenario`, or a path to a `.toml` scenario file (which string means what: [docs/scenarios.md](scenarios.md)) |
 | `obs_mode` | `"flat"` | `"flat"`, `"grid"`, `"position"` or `"position_targets"` (see Observation Space) |
 | `view_radius` | `None` | egocentric view of `2r+1` cells a side for `"flat"` and `"grid"`; `None` sees the whole grid |
 | `render_mode` | `None` | `None`, `"human"`, `"rgb_array"` or `"ansi"` |
@@ -481,12 +502,18 @@ joined gets no flag, so the flags alone do not tell). See [performance.md](perfo
   `"human"` frames, which are then `(R*40 + 64, W*40, 3)`: each agent type with its colour,
   each kind with its shape and colour and who clears it (`h: H` one type, `e: H/M` any of
   them alone, `x: H+M` together, `o: M>H` in that order, `x: 2 of H/M/D` two of them,
-  `s: H+M in 3` within 3 steps), the exit, the walls and, when the scenario lets debris
-  fall, the debris. Entries fill up to three lines; those that do not fit a narrow map are
+  `s: H+M in 3` within 3 steps), each terrain by its name with the types that pass it
+  (`water: D/B`, `nobody` when no type does), the exit, the walls and, when the scenario
+  lets debris fall, the debris. Entries fill up to three lines; those that do not fit a narrow map are
   left out and the last line ends with `...`. Off by default, so frames keep the shape above.
-- Terrain is drawn under everything else, one colour per terrain character (light blue for
-  the first, then sand, pale green, ...), and a hidden target not yet discovered is drawn
-  faint (its sprite at 30% over the cell).
+- Terrain is drawn under everything else, coloured by what it means, the same on every
+  map: `~` water light blue, `%` collapsed floor dusty tan, `^` rock warm grey, `"` grass
+  pale green, `,` mud brown, `:` sand, `*` fire salmon (`render.TERRAIN_MEANINGS`). A
+  terrain whose name is a word of `render.TERRAIN_WORDS` (`river`, `rubble`, `lava`, ...)
+  takes that meaning's colour whatever its character; any other character has its own
+  colour of a palette of ten (`render.TERRAIN_PALETTE`), moved on to the next free one when
+  another terrain of the map already has it (`render.terrain_colours(world)`). A hidden
+  target not yet discovered is drawn faint (its sprite at 30% over the cell).
 - `"ansi"`: the text map of the current state in the legend of [docs/scenarios.md](scenarios.md):
   agents shown by their type letter, present targets by their kind letter (`?` for a hidden
   target not yet discovered), terrain by its character.
@@ -539,8 +566,9 @@ def parallel_env(
     render_legend: bool = False,
     **overrides: Any,
 ) -> RescueParallelEnv:
-    """The rescue grid as a ParallelEnv. ``scenario`` is a preset name, a ``.toml`` path or
-    a :class:`Scenario`; other keywords override scenario fields (``max_cycles=100``)."""
+    """The rescue grid as a ParallelEnv. ``scenario`` is a preset name, a shipped map's name
+    (``"aftershock"``, see :func:`hadq_env.scenarios.shipped_maps`), a ``.toml`` path or a
+    :class:`Scenario`; other keywords override scenario fields (``max_cycles=100``)."""
     return RescueParallelEnv(
         scenario,
         obs_mode=obs_mode,

@@ -3,14 +3,17 @@ message names the problem and where; nothing crashes with a bare KeyError/IndexE
 
 from __future__ import annotations
 
+import re
+import sys
 import warnings
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
+from gymnasium.error import DependencyNotInstalled
 
-from hadq_env import Rewards, Scenario, TargetKind, WorldEvent, rescue_v0, scenarios
+from hadq_env import Rewards, Scenario, TargetKind, WorldEvent, integrations, rescue_v0, scenarios
 from hadq_env.scenario import IdleAgentTypeWarning, idle_agent_types
 
 # ---------------------------------------------------------------------- maps
@@ -246,9 +249,44 @@ def test_unknown_keyword_names_it() -> None:
         rescue_v0.env(colour="red")
 
 
-def test_unknown_preset() -> None:
-    with pytest.raises(ValueError, match=r"unknown scenario preset 'experiment9'; presets: experiment1"):
-        rescue_v0.parallel_env("experiment9")
+MAPS = (
+    "aftershock, collapsed_building, corridor, flood, large_three_types, level_set, ordered_exit, stretcher"
+)
+CHOICES = f"presets: experiment1, experiment2, experiment3; shipped maps: {MAPS}"
+
+
+def exactly(message: str) -> str:
+    """A ``match`` pattern for exactly ``message``."""
+    return "^" + re.escape(message) + "$"
+
+
+def test_unknown_scenario_lists_the_presets_and_shipped_maps() -> None:
+    assert ", ".join(scenarios.shipped_maps()) == MAPS
+    with pytest.raises(ValueError, match=exactly(f"unknown scenario 'nosuchmap'; {CHOICES}")):
+        rescue_v0.parallel_env("nosuchmap")
+    close = "unknown scenario 'aftershok' (did you mean 'aftershock'?)"
+    with pytest.raises(ValueError, match=exactly(f"{close}; {CHOICES}")):
+        rescue_v0.parallel_env("aftershok")
+    close = "unknown scenario 'experimnt2' (did you mean 'experiment2'?)"
+    with pytest.raises(ValueError, match=exactly(f"{close}; {CHOICES}")):
+        rescue_v0.env("experimnt2")
+    close = "scenario file 'stretch.toml' not found, and it is no shipped map (did you mean 'stretcher'?)"
+    with pytest.raises(ValueError, match=exactly(f"{close}; {CHOICES}")):
+        rescue_v0.parallel_env("stretch.toml")
+    close = "unknown scenario preset 'experiment9' (did you mean 'experiment3'?)"
+    with pytest.raises(ValueError, match=exactly(f"{close}; presets: experiment1, experiment2, experiment3")):
+        scenarios.get("experiment9")
+
+
+def test_a_missing_file_named_like_a_shipped_map_says_its_name_loads_it() -> None:
+    message = (
+        "maps/aftershock.toml: cannot read scenario file: no such file (the shipped map 'aftershock' "
+        "is loaded by its name: 'aftershock')"
+    )
+    with pytest.raises(ValueError, match=exactly(message)):
+        rescue_v0.parallel_env("maps/aftershock.toml")
+    with pytest.raises(ValueError, match=exactly(message)):
+        rescue_v0.parallel_env(Path("maps/aftershock.toml"))  # a Path is always a path
 
 
 def test_unknown_keyword_suggests_the_close_field() -> None:
@@ -288,19 +326,16 @@ def test_unknown_toml_key_suggests_the_close_key(text: str, message: str) -> Non
     [
         (
             "maps/rescue.txt",
-            r"^scenario 'maps/rescue.txt' is not a preset name \(experiment1, experiment2, "
-            r"experiment3\), and scenario files must end in .toml$",
+            r"^scenario 'maps/rescue.txt' is not a preset or shipped map name \(presets: experiment1, "
+            rf"experiment2, experiment3; shipped maps: {MAPS}\), and scenario files must end in .toml$",
         ),
-        ("rescue.TXT", r"^scenario 'rescue.TXT' is not a preset name .*must end in .toml$"),
+        ("rescue.TXT", r"^scenario 'rescue.TXT' is not a preset or shipped map name .*must end in .toml$"),
         (
             'layout = "H.@"',
-            r"""^scenario 'layout = "H.@"' looks like TOML text, not a preset name \(experiment1, """
-            r"experiment2, experiment3\) or a path ending in .toml: pass Scenario.from_toml\(text\)$",
+            r"""^scenario 'layout = "H.@"' looks like TOML text, not a preset name, a shipped map's """
+            r"name or a path ending in .toml: pass Scenario.from_toml\(text\)$",
         ),
-        (
-            "x" * 50,
-            r"^unknown scenario preset 'x{40}'\.\.\.; presets: experiment1, experiment2, experiment3$",
-        ),
+        ("x" * 50, rf"^unknown scenario 'x{{40}}'\.\.\.; presets: experiment1, .*; shipped maps: {MAPS}$"),
     ],
 )
 def test_a_string_that_names_no_scenario_says_why(scenario: str, message: str) -> None:
@@ -320,7 +355,8 @@ def test_toml_text_given_as_scenario_is_cut_to_its_first_line() -> None:
 
 def test_scenario_of_a_wrong_type() -> None:
     with pytest.raises(
-        ValueError, match=r"scenario must be a preset name, a path to a .toml file or a Scenario"
+        ValueError,
+        match=r"scenario must be a preset name, a shipped map.s name, a path to a .toml file or a Scenario",
     ):
         rescue_v0.parallel_env(3)  # type: ignore[arg-type]
 
@@ -688,7 +724,80 @@ def test_equal_scenarios_hash_equal() -> None:
     assert len({a, b, a.replace(max_cycles=5)}) == 2
 
 
+def test_spawn_of_a_kind_the_scenario_does_not_know() -> None:
+    # EVENT_MAP has H and M but no target: h and m are the types' own kinds, q is a typo.
+    message = (
+        "events[1].target: spawn of unknown target kind 'q': not on the map, not declared in "
+        "target_kinds and no agent type's own kind (did you mean one of 'h', 'm'? A new kind must be "
+        "declared in target_kinds)"
+    )
+    events = [WorldEvent("debris", at=1), WorldEvent("spawn", target="q", at=2)]
+    with pytest.raises(ValueError, match=exactly(message)):
+        Scenario.from_ascii(EVENT_MAP, events=events)
+    with pytest.raises(ValueError, match=exactly(message)):
+        Scenario.from_ascii(EVENT_MAP, events=[e.to_dict() for e in events])
+    toml = 'layout = ["H.#.", "M..@"]\n[[events]]\nkind = "debris"\nat = 1\n[[events]]\nkind = "spawn"\n'
+    with pytest.raises(ValueError, match=exactly(f"<toml text>: {message}")):
+        Scenario.from_toml(toml + 'target = "q"\nat = 2\n')
+    on_map = "Hx#.\nM..@"  # x on the map: a known kind, named in the list
+    with pytest.raises(ValueError, match=r"\(did you mean one of 'h', 'm', 'x'\? "):
+        Scenario.from_ascii(on_map, events=[WorldEvent("spawn", target="y", at=2)])
+    # Known kinds: the types' own kinds, a kind on the map, a declared one.
+    scn = Scenario.from_ascii(
+        on_map,
+        target_kinds={"q": TargetKind(("H",))},
+        events=[WorldEvent("spawn", target=k, at=2) for k in "hmxq"],
+    )
+    assert sorted(scn.target_kinds) == ["h", "m", "q", "x"]
+    assert scn.target_kinds["q"] == TargetKind(("H",))
+    assert Scenario.from_toml(toml + 'target = "q"\nat = 2\n[targets.q]\nclear_by = ["H"]\n').kinds == ("q",)
+
+
 def test_spawn_of_a_kind_without_a_rule_in_a_scenario_built_directly() -> None:
     base = Scenario.from_ascii(EVENT_MAP)
     with pytest.raises(ValueError, match=r"events\[0\]\.target: unknown target kind 'q' \(kinds: \)"):
         Scenario(base.layout, {}, base.rewards, events=({"kind": "spawn", "at": 1, "target": "q"},))
+
+
+# ---------------------------------------------------------------------- library helpers
+
+
+@pytest.fixture
+def no_libraries(monkeypatch: pytest.MonkeyPatch) -> None:
+    """SuperSuit, SB3 and BenchMARL unimportable: the checks come before any import."""
+    for name in ("supersuit", "stable_baselines3", "benchmarl"):
+        monkeypatch.setitem(sys.modules, name, None)
+
+
+@pytest.mark.usefixtures("no_libraries")
+def test_sb3_vec_env_refuses_agents_joining_with_the_dynamic_roster() -> None:
+    message = (
+        "sb3_vec_env: scenario 'aftershock' has agents that join during an episode (events[4]: join), "
+        'and SuperSuit\'s vector env needs a constant agent list; pass roster="fixed" to '
+        "rescue_v0.parallel_env: every agent stays in env.agents for the whole episode, inactive while "
+        "off the grid"
+    )
+    with pytest.raises(ValueError, match=exactly(message)):
+        integrations.sb3_vec_env(rescue_v0.parallel_env("aftershock"))
+    with pytest.raises(DependencyNotInstalled):  # the fixed roster passes the check
+        integrations.sb3_vec_env(rescue_v0.parallel_env("aftershock", roster="fixed"))
+    recall_only = Scenario.from_ascii("HM.@", events=[WorldEvent("leave", agent="M_0", at=2)])
+    with pytest.raises(DependencyNotInstalled):  # a recall is what black_death_v3 handles, as an exit
+        integrations.sb3_vec_env(rescue_v0.parallel_env(recall_only))
+
+
+@pytest.mark.usefixtures("no_libraries")
+def test_benchmarl_task_refuses_agents_joining_or_recalled_with_the_dynamic_roster() -> None:
+    message = (
+        "benchmarl_task: scenario 'aftershock' has agents that join or are recalled during an episode "
+        "(events[4]: join, events[5]: leave), and BenchMARL needs a constant agent list; pass "
+        'roster="fixed" to benchmarl_task: every agent stays in env.agents for the whole episode, '
+        "inactive while off the grid"
+    )
+    with pytest.raises(ValueError, match=exactly(message)):
+        integrations.benchmarl_task(scenario="aftershock")
+    recall_only = Scenario.from_ascii("HM.@", events=[WorldEvent("leave", agent="M_0", at=2)])
+    with pytest.raises(ValueError, match=r"^benchmarl_task: scenario 'custom' .*\(events\[0\]: leave\)"):
+        integrations.benchmarl_task(scenario=recall_only, roster="dynamic")
+    with pytest.raises(DependencyNotInstalled):
+        integrations.benchmarl_task(scenario="aftershock", roster="fixed")
