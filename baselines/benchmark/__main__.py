@@ -173,10 +173,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     jobs = jobs_of(args)
     todo = missing(jobs, args.out, args.force)
     print(f"{len(jobs)} runs: {len(jobs) - len(todo)} saved in {args.out}, {len(todo)} to train")
-    from tqdm import tqdm
+    from baselines.progress import progress
 
     total = sum(j.budget for j in todo)
-    with tqdm(total=total, unit="step", unit_scale=True, disable=args.no_progress, dynamic_ncols=True) as bar:
+    label = "python -m baselines.benchmark"
+    with progress(total, unit="env-step", label=label, disable=args.no_progress) as bar:
         execute(
             todo,
             args.out,

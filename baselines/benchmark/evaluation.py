@@ -78,16 +78,21 @@ class TaskLike(Protocol):
 
 
 def present_targets(env: Any, obs: np.ndarray) -> np.ndarray:
-    """Targets present in each environment, ``(num_envs,)``: from ``env.state()`` when the env
-    has it, else from the target channels of the ``grid`` observations (all agents' views
-    or-ed, since an agent off the grid may see nothing)."""
+    """Targets present in each environment, ``(num_envs,)``: from the target channels of
+    ``env.state()`` when the env has it, else of the ``grid`` observations (all agents' views
+    or-ed, since an agent off the grid may see nothing). Channels are found by name
+    (``hadq_env.observations``), so terrain channels before them are skipped."""
+    from hadq_env.observations import grid_channels, state_channels
+
     w = env.world
-    n_types, n_kinds = len(w.types), len(w.kinds)
     if hasattr(env, "state"):
-        grid = np.asarray(env.state())[:, 2 + n_types : 2 + n_types + n_kinds]
-        return grid.reshape(len(grid), -1).sum(axis=1).round().astype(np.int64)
-    grid = obs[:, :, 3 + n_types : 3 + n_types + n_kinds].max(axis=1)
-    return grid.reshape(len(grid), -1).sum(axis=1).round().astype(np.int64)
+        names = state_channels(w)
+        grid = np.asarray(env.state())
+    else:
+        names = grid_channels(w)
+        grid = obs.max(axis=1)
+    channels = [c for c, name in enumerate(names) if name.startswith("targets:")]
+    return grid[:, channels].reshape(len(grid), -1).sum(axis=1).round().astype(np.int64)
 
 
 def _distinct_clears(infos: dict[str, np.ndarray], cols: int) -> np.ndarray:

@@ -291,3 +291,16 @@ def test_config_overrides_are_checked(capsys: pytest.CaptureFixture[str]) -> Non
         assert message in capsys.readouterr().err
     config = ALGOS["ippo"].make_config({"learning_rate": "1e-3", "hidden": "32"})
     assert (config.learning_rate, config.hidden, config.gamma) == (1e-3, 32, 0.99)
+
+
+def test_evaluate_counts_targets_on_a_map_with_terrain() -> None:
+    # The terrain channel comes before the target channels of state(): H clears h, then exits.
+    task = Task(
+        "terrain",
+        lambda: Scenario.from_ascii("Hh.@\n~~~~\n", terrain={"~": "water"}, max_cycles=10, name="terrain"),
+        budget=250,
+        eval_every=100,
+        eval_episodes=2,
+    )
+    records = evaluate(task, lambda obs, infos, rng: np.full(obs.shape[:2], RIGHT), seed=0)
+    assert [(r["rescue_rate"], r["success"], r["makespan"]) for r in records] == [(1.0, True, 3)] * 2
