@@ -60,6 +60,20 @@ ALGOS: dict[str, Algo] = {
     for a in (
         Algo("random", "baselines.benchmark.simple", "train_random", "uniformly random legal actions", False),
         Algo(
+            "leave",
+            "baselines.benchmark.reference",
+            "train_leave",
+            "reference: every agent walks a shortest path to the exit (full state, no training)",
+            False,
+        ),
+        Algo(
+            "planner",
+            "baselines.benchmark.reference",
+            "train_planner",
+            "reference: a heuristic planner on the full state, hidden targets included (no training)",
+            False,
+        ),
+        Algo(
             "tabular_q",
             "baselines.benchmark.simple",
             "train_tabular_q",

@@ -66,7 +66,8 @@ def test_registry_has_the_suite() -> None:
     required = {"experiment2", "corridor", "large_three_types", "level_set", "aftershock"}
     required |= {"collapsed_building", "stretcher", "team8"}
     assert required <= set(TASKS)
-    assert list(ALGOS) == ["random", "tabular_q", "ippo", "ippo_per_type", "mappo", "happo"]
+    deep = ["ippo", "ippo_per_type", "mappo", "happo"]
+    assert list(ALGOS) == ["random", "leave", "planner", "tabular_q", *deep]
     team = TASKS["team8"].train_scenario()
     assert len(team.agent_ids) == 8
     assert team.layout_mode == "per_episode"

@@ -67,8 +67,10 @@ def test_episodes_are_json_lines(bench: Path) -> None:
     lines = (bench / "episodes.jsonl").read_text().splitlines()
     rows = [json.loads(line) for line in lines]
     assert all(set(r) == EPISODE_KEYS for r in rows)
-    # evaluations x policies: random once, sampled only; the learners twice, sampled and greedy
-    per_run = {"random": 1, "tabular_q": 4, "ippo": 4, "ippo_per_type": 4, "mappo": 4, "happo": 4}
+    # evaluations x policies: random and the reference policies once, sampled only; the
+    # learners twice, sampled and greedy
+    per_run = {"random": 1, "leave": 1, "planner": 1, "tabular_q": 4}
+    per_run |= {"ippo": 4, "ippo_per_type": 4, "mappo": 4, "happo": 4}
     episodes = TASKS["corridor"].eval_episodes
     assert len(rows) == 2 * episodes * sum(per_run.values())
     for row in rows:
@@ -94,7 +96,7 @@ def test_a_second_call_trains_nothing(bench: Path, capsys: pytest.CaptureFixture
     stamps = {p: p.stat().st_mtime_ns for p in (bench / "runs").rglob("*.json")}
     argv = ["--tasks", "corridor", "--algos", ",".join(ALGOS), "--seeds", "2", "--steps", str(STEPS)]
     assert main([*argv, "--out", str(bench), "--no-progress"]) == 0
-    assert "12 runs: 12 saved" in capsys.readouterr().out
+    assert "16 runs: 16 saved" in capsys.readouterr().out
     assert {p: p.stat().st_mtime_ns for p in (bench / "runs").rglob("*.json")} == stamps
 
 
