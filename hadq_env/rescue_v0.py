@@ -106,6 +106,10 @@ draws them with `render_legend=True` (`python docs/make_pictures.py` redraws the
 
   ![corridor.toml at reset](figures/map_corridor.png)
 
+- `detour.toml`, 6 x 7, of the ladder: a victim `h` in a dead end off the way to the exit:
+
+  ![detour.toml at reset](figures/map_detour.png)
+
 - `flood.toml`, 8 x 12, agents that differ in what they can do: flooded streets (light blue)
   that only the boat `B` passes, a drone `D` that flies over walls and water, senses victims 4
   cells away and clears nothing, ground rescuers `G` that sense 1 cell around them, hidden
@@ -113,6 +117,10 @@ draws them with `render_legend=True` (`python docs/make_pictures.py` redraws the
   rescuer (`needs = {B = 1, G = 1}`), with one team reward:
 
   ![flood.toml at reset](figures/map_flood.png)
+
+- `joint.toml`, 5 x 7, of the ladder: a victim `x` that needs one `H` and one `M`:
+
+  ![joint.toml at reset](figures/map_joint.png)
 
 - `large_three_types.toml`, 12 x 16 with three agent types `H`, `M`, `D` (yellow, green,
   cyan), their own kinds `h`, `m`, `d` and a joint `x`:
@@ -127,6 +135,16 @@ draws them with `render_legend=True` (`python docs/make_pictures.py` redraws the
 - `ordered_exit.toml`, 5 x 8, whose exit opens only once every target is removed:
 
   ![ordered_exit.toml at reset](figures/map_ordered_exit.png)
+
+- `rubble.toml`, 6 x 7, of the ladder: rubble `r` that only `M` clears is the door to a
+  victim `h` only `H` carries out:
+
+  ![rubble.toml at reset](figures/map_rubble.png)
+
+- `scout.toml`, 6 x 8, of the ladder: hidden victims that the scout `S` (sense radius 3,
+  clears nothing) finds for `H` (sense radius 1):
+
+  ![scout.toml at reset](figures/map_scout.png)
 
 - `stretcher.toml`, 5 x 9: a stretcher `s` needs an `H` and an `M` within 3 steps of each
   other, beside each type's own victims:

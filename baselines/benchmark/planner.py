@@ -306,16 +306,19 @@ class _Claims:
 
 
 def _spawn_pending(world: World, state: State, ty: int) -> bool:
-    """Whether a victim that agents of ``ty`` can help is still to appear (the state's event
-    stream says when a ``rate`` event fires)."""
-    last = world.scenario.max_cycles - 1
+    """Whether a victim that agents of ``ty`` can help is still to appear early enough to be
+    reached (the state's event stream says when a ``rate`` event fires)."""
+    # One that appears later than this leaves no time to reach it and the exit: not worth waiting.
+    last = world.scenario.max_cycles - 1 - (world.rows + world.cols)
     for k, ev in enumerate(world.world_events):
         if ev.kind != "spawn" or state.fired[k] >= ev.count or not world.counts_for[ty][ev.target_kind]:
             continue
+        if ev.cell != NO_CELL and state.obstacle[ev.cell]:
+            continue  # its cell is debris now: it waits until an opening that may never come
         if state.waiting[k]:
             return True
         if ev.at is not None:
-            if ev.at > state.t:
+            if state.t < ev.at <= last:
                 return True
         elif ev.rate is not None:
             end = min(last, ev.until if ev.until is not None else last)

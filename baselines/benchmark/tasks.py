@@ -136,5 +136,10 @@ TASKS: dict[str, Task] = {
         Task("stretcher", _map("stretcher"), budget=100_000, eval_every=20_000),
         Task("team8", team8, budget=50_000, eval_every=10_000, tabular=False),
         Task("flood", _map("flood"), budget=50_000, eval_every=10_000),
+        # The ladder: small maps that each isolate one skill (docs/reference_policies.md).
+        Task("detour", _map("detour"), budget=100_000, eval_every=20_000),
+        Task("joint", _map("joint"), budget=100_000, eval_every=20_000),
+        Task("rubble", _map("rubble"), budget=100_000, eval_every=20_000),
+        Task("scout", _map("scout"), budget=100_000, eval_every=20_000),
     )
 }
