@@ -20,8 +20,9 @@ targets included) every step, on one ParallelEnv (:func:`leave_actions`,
   it, and otherwise leaves through the exit, as it also does when just enough steps are left
   to reach the exit.
 
-Moves are then made collision-free by a fixed priority: the agents heading for a target or
-the exit first, then the waiting ones, each group in ``possible_agents`` order. Every agent
+Moves are then made collision-free by a fixed priority: the agents heading for the exit
+first, then those heading for a target, then the waiting ones, each group in
+``possible_agents`` order. Every agent
 ranks its legal actions (best first); while the rules would block some move (several into
 one cell, a swap, a move into a cell whose occupant stays), the lowest-ranked agent among
 those blocked and the ones standing in their way takes its next action. Distances are
@@ -397,6 +398,7 @@ def plan(world: World, state: State) -> list[int]:
     # What each agent does: its claim, else wait while it may still be needed, else leave.
     avoid = {cell_of[j] for j in timed} | ({world.exit_cell} if exit_open else set())
     ranked: dict[int, list[int]] = {}
+    leaving: list[int] = []
     busy: list[int] = []
     waiting: list[int] = []
     loose = None
@@ -406,6 +408,9 @@ def plan(world: World, state: State) -> list[int]:
         to_exit = maps.dist(ty, world.exit_cell)
         if exit_open and steps_left <= to_exit[state.pos[i]] + EXIT_SLACK:
             goal.pop(i, None)  # time is up: leave
+            ranked[i] = _rank_go(world, state, i, to_exit, set())
+            leaving.append(i)
+            continue
         if i in goal:
             j, what = goal[i]
             to_goal = maps.dist(ty, cell_of[j])
@@ -426,11 +431,13 @@ def plan(world: World, state: State) -> list[int]:
             waiting.append(i)
         elif exit_open:
             ranked[i] = _rank_go(world, state, i, to_exit, set())
-            busy.append(i)
+            leaving.append(i)
         else:  # the exit opens once every target is removed: wait beside it
             ranked[i] = _rank_hold(world, state, i, to_exit, world.exit_cell, set())
             waiting.append(i)
-    return _fill(world, state, _resolve(world, state, ranked, busy + waiting))
+    # Leavers first: they are gone once through, and one that has just visited a target in a
+    # dead end must come out before its partner can go in.
+    return _fill(world, state, _resolve(world, state, ranked, leaving + busy + waiting))
 
 
 # ---------------------------------------------------------------------- on a ParallelEnv
