@@ -11,6 +11,10 @@ checkout with the ``[record]`` extra:
 - ``docs/figures/experiment2_greedy.gif``: one greedy episode of the paper's independent
   tabular Q-learners (``baselines.qlearning``, paper hyper-parameters) after 3000 training
   episodes with seed 0, at 4 frames per second, holding the last frame for a second.
+- ``docs/figures/planner_experiment2.gif`` and ``planner_joint.gif``: one episode of the
+  reference planner (``baselines.benchmark.planner``, no training) on ``"experiment2"`` and
+  on ``joint.toml`` from ``reset(seed=0)``, at 4 frames per second, holding the last frame
+  for a second (``python docs/make_pictures.py planner`` draws only these two).
 - ``docs/figures/map_<name>.png``: every example file ``hadq_env/maps/<name>.toml`` at reset,
   with the legend strip (``render_legend=True``), for the env card (``docs/rescue.md``).
 - ``docs/figures/aftershock.png``: ``aftershock.toml`` (``roster="fixed"``) after 45 random
@@ -39,6 +43,7 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:  # baselines/ runs from a checkout (it is not installed)
     sys.path.insert(0, str(ROOT))
 
+from baselines.benchmark.planner import planner_actions  # noqa: E402
 from baselines.tabular.qlearning import QConfig, greedy_rollout, train  # noqa: E402
 from hadq_env import rescue_v0, scenarios  # noqa: E402
 from hadq_env.record import episode_frames, write_video  # noqa: E402
@@ -55,6 +60,11 @@ AFTERSHOCK_STEPS = 45
 LEVEL_SET = FIGURES / "level_set.png"
 LEVEL_SET_LAYOUTS = (0, 1, 2)
 LEVEL_SET_GAP = 16  # px of white between two layouts
+PLANNER_EPISODES: dict[Path, str | Path] = {
+    FIGURES / "planner_experiment2.gif": "experiment2",
+    FIGURES / "planner_joint.gif": scenarios.MAPS_DIR / "joint.toml",
+}
+"""Each planner GIF -> the scenario it plays."""
 REPORT_OUTPUTS = "fig*.png"  # under FIGURES: copied from the baselines' reports, not drawn here
 
 
@@ -136,8 +146,26 @@ def greedy_frames() -> list[np.ndarray]:
     return frames
 
 
-def main() -> int:
+def planner_frames(scenario: str | Path) -> list[np.ndarray]:
+    """One episode of the reference planner on ``scenario`` from ``reset(seed=SEED)``."""
+    env = rescue_v0.parallel_env(scenario, render_mode="rgb_array")
+    frames, _ = episode_frames(env, lambda observations, infos: planner_actions(env), seed=SEED)
+    return frames
+
+
+def write_planner_episodes() -> None:
+    for path, scenario in PLANNER_EPISODES.items():
+        frames = planner_frames(scenario)
+        write_video(frames + [frames[-1]] * HOLD, path, fps=FPS)
+        print(f"{path.relative_to(ROOT)}: {path.stat().st_size} bytes, {len(frames) - 1} steps")
+
+
+def main(argv: list[str] | None = None) -> int:
     FIGURES.mkdir(parents=True, exist_ok=True)
+    if (argv if argv is not None else sys.argv[1:]) == ["planner"]:
+        write_planner_episodes()
+        return 0
+    write_planner_episodes()
     frames = greedy_frames()
     write_video(frames + [frames[-1]] * HOLD, EPISODE, fps=FPS)
     for picture, draw in still_pictures().items():

@@ -400,6 +400,21 @@ def test_readme_pictures_are_what_the_command_draws():
     assert durations == [step] * 18 + [step * (1 + pictures.HOLD)]
 
 
+def test_planner_episodes_are_what_the_command_draws():
+    """The reference planner's GIFs (docs/reference_policies.md): when this fails after a
+    change to the renderer or the planner, run ``python docs/make_pictures.py planner``."""
+    import imageio.v3 as iio
+
+    pictures = load_pictures_script()
+    text = (ROOT / "docs" / "reference_policies.md").read_text(encoding="utf-8")
+    for path, scenario in pictures.PLANNER_EPISODES.items():
+        assert f"](figures/{path.name})" in text
+        assert 0 < path.stat().st_size < 300_000, f"{path.name}: {path.stat().st_size} bytes"
+        frames = pictures.planner_frames(scenario)
+        distinct = [f for i, f in enumerate(frames) if i == 0 or not np.array_equal(f, frames[i - 1])]
+        np.testing.assert_array_equal(iio.imread(path, index=None), np.stack(distinct), err_msg=path.name)
+
+
 def test_env_card_pictures_every_example_map():
     import imageio.v3 as iio
 
@@ -423,8 +438,9 @@ def test_every_picture_in_docs_figures_is_what_make_pictures_draws_or_a_report_o
     figures = ROOT / "docs" / "figures"
     stills = pictures.still_pictures()
     reports = set(figures.glob(pictures.REPORT_OUTPUTS))
-    assert not reports & {*stills, pictures.EPISODE}
-    assert set(figures.iterdir()) == {*stills, pictures.EPISODE, *reports}  # nothing else lives there
+    episodes = {pictures.EPISODE, *pictures.PLANNER_EPISODES}
+    assert not reports & {*stills, *episodes}
+    assert set(figures.iterdir()) == {*stills, *episodes, *reports}  # nothing else lives there
     sources = "\n".join(p.read_text(encoding="utf-8") for p in (ROOT / "baselines").rglob("*.py"))
     for report in reports:
         assert f'"{report.name}"' in sources, f"{report.name}: no baselines report writes it"
