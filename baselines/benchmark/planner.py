@@ -25,12 +25,14 @@ first, then those heading for a target, then the waiting ones, each group in
 ``possible_agents`` order. Every agent
 ranks its legal actions (best first); while the rules would block some move (several into
 one cell, a swap, a move into a cell whose occupant stays), the lowest-ranked agent among
-those blocked and the ones standing in their way takes its next action. Distances are
+those blocked and the ones standing in their way takes its next action (and in the rare
+knot this leaves, the agents near it try their actions together). Distances are
 breadth-first maps per agent type and goal cell, cached per world, debris and rubble.
 """
 
 from __future__ import annotations
 
+import itertools
 from collections import deque
 from collections.abc import Sequence
 from typing import Any
@@ -46,6 +48,9 @@ so that an agent takes one only when it has nothing else to do."""
 EXIT_SLACK = 2
 """An agent heads for the exit, whatever it was doing, once only its distance to the exit
 plus this many steps are left."""
+
+MAX_UNTANGLE, MAX_TRIES = 7, 20_000
+"""How many agents, and how many of their joint choices, :func:`_untangle` tries at most."""
 
 _GO, _HOLD, _IDLE = 0, 1, 2  # what an agent does this step
 
@@ -198,7 +203,8 @@ def _resolve(world: World, state: State, ranked: dict[int, list[int]], order: li
     }
     exit_open = _exit_open(world, state)
     n = len(state.pos)
-    for _ in range(sum(len(v) for v in ranked.values()) + 1):
+
+    def blocked_by(choice: dict[int, int]) -> tuple[list[int], list[int]]:
         dest = [NO_CELL] * n
         movers = []
         for i, k in choice.items():
@@ -206,7 +212,11 @@ def _resolve(world: World, state: State, ranked: dict[int, list[int]], order: li
             if d != state.pos[i]:
                 dest[i] = d
                 movers.append(i)
-        blocked = blocked_movers(state.pos, state.active, dest, sorted(movers), exit_open, world.exit_cell)
+        return blocked_movers(state.pos, state.active, dest, sorted(movers), exit_open, world.exit_cell), dest
+
+    blocked: list[int] = []
+    for _ in range(sum(len(v) for v in ranked.values()) + 1):
+        blocked, dest = blocked_by(choice)
         if not blocked:
             break
         standing = {state.pos[j]: j for j in ranked if dest[j] == NO_CELL}
@@ -223,7 +233,40 @@ def _resolve(world: World, state: State, ranked: dict[int, list[int]], order: li
             break
         victim = max(movable, key=lambda i: rank_of[i])
         choice[victim] += 1
+    if blocked:
+        choice = _untangle(world, state, ranked, order, choice, blocked, anchored, blocked_by)
     return {i: ranked[i][k] for i, k in choice.items()}
+
+
+def _untangle(
+    world: World,
+    state: State,
+    ranked: dict[int, list[int]],
+    order: list[int],
+    choice: dict[int, int],
+    blocked: list[int],
+    anchored: set[int],
+    blocked_by: Any,
+) -> dict[int, int]:
+    """The rare knot the one-at-a-time repair leaves (a yielding agent's every way out taken
+    by agents above it): try the actions of the agents near the blocked ones together, the
+    higher ones' best actions first, and keep the first choice that blocks nobody."""
+    cols = world.cols
+    near = set()
+    for i in blocked:
+        r, c = divmod(state.pos[i], cols)
+        for j in ranked:
+            rj, cj = divmod(state.pos[j], cols)
+            if abs(r - rj) + abs(c - cj) <= 2 and j not in anchored:
+                near.add(j)
+    group = [i for i in order if i in near][:MAX_UNTANGLE]
+    for n_tried, combo in enumerate(itertools.product(*(range(len(ranked[i])) for i in group))):
+        if n_tried >= MAX_TRIES:
+            break
+        trial = {**choice, **dict(zip(group, combo, strict=True))}
+        if not blocked_by(trial)[0]:
+            return trial
+    return choice
 
 
 def _fill(world: World, state: State, chosen: dict[int, int]) -> list[int]:
@@ -346,12 +389,20 @@ def plan(world: World, state: State) -> list[int]:
         return maps.dist(world.agent_type[i], cell_of[j])[state.pos[i]]
 
     timed = [j for j in targets if world.within[world.target_kind[j]]]
-    # 1. Timed targets whose window is open: the nearest agents that can still count hurry in.
+
+    def helpers(j: int) -> list[int]:
+        """The free agents that can help ``j`` now, nearest first, then those whose turn in
+        its order comes later, nearest first."""
+        free = [i for i in live if i not in goal and help_of[i, j] is not None and dist(i, j) < INF]
+        return sorted(free, key=lambda i: (help_of[i, j] != "now", dist(i, j), i))
+
+    # 1. Timed targets whose window is open: the nearest agents that can still count hurry in
+    # (those whose turn in the order comes later wait beside it).
     for j in [j for j in timed if j in state.deadline]:
-        for _, i in sorted((dist(i, j), i) for i in live if help_of[i, j] == "now"):
-            if i not in goal and dist(i, j) < INF and claims.fits(j, world.agent_type[i]):
+        for i in helpers(j):
+            if claims.fits(j, world.agent_type[i]):
                 claims.take(j, world.agent_type[i])
-                goal[i] = (j, _GO)
+                goal[i] = (j, _GO if help_of[i, j] == "now" else _HOLD)
     # 2. Timed targets without progress: a whole team at once, the cheapest team first.
     open_timed = [j for j in timed if j not in state.deadline]
     team_of: dict[int, list[int]] = {}
@@ -360,8 +411,8 @@ def plan(world: World, state: State) -> list[int]:
         for j in open_timed:
             trial = _Claims(world, state, [j])
             team = []
-            for _, i in sorted((dist(i, j), i) for i in live if i not in goal and help_of[i, j] == "now"):
-                if dist(i, j) < INF and trial.fits(j, world.agent_type[i]):
+            for i in helpers(j):
+                if trial.fits(j, world.agent_type[i]):
                     trial.take(j, world.agent_type[i])
                     team.append(i)
             if trial.left[j] == 0:
@@ -376,8 +427,10 @@ def plan(world: World, state: State) -> list[int]:
         far = max(dist(i, j) for i in team)
         for i in team:
             claims.take(j, world.agent_type[i])
-            # Arrive inside the window: the near ones wait until the farthest is close.
-            goal[i] = (j, _GO if far - dist(i, j) <= world.within[world.target_kind[j]] - 1 else _HOLD)
+            # Arrive inside the window: the near ones wait until the farthest is close (and
+            # those whose turn comes later wait beside it).
+            close = far - dist(i, j) <= world.within[world.target_kind[j]] - 1
+            goal[i] = (j, _GO if close and help_of[i, j] == "now" else _HOLD)
     # 3. Every other target: nearest (agent, target) pairs first.
     pairs = []
     for i in live:

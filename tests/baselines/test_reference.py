@@ -21,6 +21,8 @@ from baselines.benchmark.reference import (
 from baselines.benchmark.tasks import TASKS
 from hadq_env import rescue_v0
 from hadq_env.core import Event
+from hadq_env.scenario import Scenario
+from hadq_env.scenarios import MAPS_DIR
 
 LADDER = ("detour", "joint", "rubble", "scout")
 SEED = EVAL_SEED_OFFSET  # the evaluation seed of a run with seed 0
@@ -88,6 +90,18 @@ def test_leave_walks_everyone_out_by_shortest_paths(name: str) -> None:
         _, _, terminated, _, infos = env.step(leave_actions(env))
         events.update({a: infos[a]["event"] for a, done in terminated.items() if done})
     assert events == {a: Event.EXIT for a in env.possible_agents}
+
+
+@pytest.mark.parametrize("name", list(TASKS))
+def test_neither_policy_collides_or_bumps(name: str) -> None:
+    for seed in range(SEED, SEED + 3):
+        for plan in (leave_actions, planner_actions):
+            env = rescue_v0.parallel_env(TASKS[name].eval_scenario())
+            env.reset(seed=seed)
+            while env.agents:
+                _, _, _, _, infos = env.step(plan(env))
+                for info in infos.values():
+                    assert info["event"] not in (Event.COLLISION, Event.BUMP), (seed, plan.__name__)
 
 
 @pytest.mark.parametrize("name", list(TASKS))
@@ -174,3 +188,49 @@ def test_the_ladder_needs_more_than_walking_out(name: str) -> None:
     assert rescue["planner"] == 1.0
     score = (rescue["leave"] - rescue["random"]) / (rescue["planner"] - rescue["random"])
     assert score < 0.5
+
+
+ORDERED = """
+name = "ordered"
+layout = '''
+H.....
+M..#..
+M..o.@
+'''
+max_cycles = 60
+allow_stay = {stay}
+exit_requires_clear = true
+
+[targets.o]
+order = ["M", "H", "M"]
+clear_by = ["H", "M"]
+{within}
+"""
+
+
+@pytest.mark.parametrize("stay", ["true", "false"])
+@pytest.mark.parametrize("within", ["", "within = 4"])
+def test_the_planner_keeps_order_windows_and_a_closed_exit(stay: str, within: str) -> None:
+    """An ordered kind (M, then H, then another M), timed or not, behind an exit that opens
+    only once it is removed, with and without a stay action."""
+    scn = Scenario.from_toml(ORDERED.format(stay=stay, within=within))
+    env = rescue_v0.parallel_env(scn)
+    env.reset(seed=0)
+    events = []
+    while env.agents:
+        _, _, _, _, infos = env.step(planner_actions(env))
+        events.extend(info["event"] for info in infos.values())
+    assert env.core_state.present == 0
+    assert all(env.core_state.exited)
+    assert Event.COLLISION not in events
+    assert Event.BUMP not in events
+
+
+def test_the_planner_plays_every_shipped_map() -> None:
+    for path in sorted(MAPS_DIR.glob("*.toml")):
+        env = rescue_v0.parallel_env(path)
+        env.reset(seed=0)
+        while env.agents:
+            env.step(planner_actions(env))
+        assert env.core_state.present == 0, path.name
+        assert all(env.core_state.exited[: env.world.n_map_agents]), path.name
