@@ -52,7 +52,7 @@ plus this many steps are left."""
 MAX_UNTANGLE, MAX_TRIES = 7, 20_000
 """How many agents, and how many of their joint choices, :func:`_untangle` tries at most."""
 
-_GO, _HOLD, _IDLE = 0, 1, 2  # what an agent does this step
+_GO, _HOLD = 0, 1  # what an agent does about its claim: head in, or wait beside it
 
 
 class _Maps:
@@ -371,6 +371,91 @@ def _spawn_pending(world: World, state: State, ty: int) -> bool:
     return False
 
 
+class _Claiming:
+    """Who heads for which target this step (the module docstring's claims), in three
+    passes: timed targets whose window is open, timed targets without progress (a whole
+    team at once), then every other target, nearest (agent, target) pairs first."""
+
+    def __init__(self, world: World, state: State, maps: _Maps, live: list[int], targets: list[int]) -> None:
+        self.world, self.state, self.maps, self.live = world, state, maps, live
+        self.cell_of = {j: state.target_cell[j] for j in targets}
+        self.help_of = {(i, j): _can_help(world, state, i, j) for i in live for j in targets}
+        self.timed = [j for j in targets if world.within[world.target_kind[j]]]
+        self.claims = _Claims(world, state, targets)
+        self.goal: dict[int, tuple[int, int]] = {}  # agent -> (target, _GO or _HOLD)
+        self._open_windows()
+        self._teams()
+        self._nearest(targets)
+
+    def dist(self, i: int, j: int) -> int:
+        return self.maps.dist(self.world.agent_type[i], self.cell_of[j])[self.state.pos[i]]
+
+    def _take(self, i: int, j: int, what: int) -> None:
+        self.claims.take(j, self.world.agent_type[i])
+        self.goal[i] = (j, what)
+
+    def _helpers(self, j: int) -> list[int]:
+        """The unclaimed agents that can help ``j`` now, nearest first, then those whose
+        turn in its order comes later, nearest first."""
+        help_of = self.help_of
+        free = [i for i in self.live if i not in self.goal and help_of[i, j] and self.dist(i, j) < INF]
+        return sorted(free, key=lambda i: (help_of[i, j] != "now", self.dist(i, j), i))
+
+    def _open_windows(self) -> None:
+        """Timed targets whose window is open: the nearest agents that can still count hurry
+        in (those whose turn in the order comes later wait beside it)."""
+        for j in [j for j in self.timed if j in self.state.deadline]:
+            for i in self._helpers(j):
+                if self.claims.fits(j, self.world.agent_type[i]):
+                    self._take(i, j, _GO if self.help_of[i, j] == "now" else _HOLD)
+
+    def _teams(self) -> None:
+        """Timed targets without progress: a whole team at once, the cheapest team (its
+        farthest member nearest) first. Its members arrive inside the window: the near ones
+        wait beside the target until the farthest is close (and those whose turn in the
+        order comes later wait beside it)."""
+        world = self.world
+        waiting = [j for j in self.timed if j not in self.state.deadline]
+        while waiting:
+            best: tuple[int, int, list[int]] | None = None
+            for j in waiting:
+                trial = _Claims(world, self.state, [j])
+                team = []
+                for i in self._helpers(j):
+                    if trial.fits(j, world.agent_type[i]):
+                        trial.take(j, world.agent_type[i])
+                        team.append(i)
+                if trial.left[j] == 0:
+                    cost = max(self.dist(i, j) for i in team)
+                    if best is None or cost < best[0]:
+                        best = (cost, j, team)
+            if best is None:
+                return
+            far, j, team = best
+            waiting.remove(j)
+            for i in team:
+                close = far - self.dist(i, j) <= world.within[world.target_kind[j]] - 1
+                self._take(i, j, _GO if close and self.help_of[i, j] == "now" else _HOLD)
+
+    def _nearest(self, targets: list[int]) -> None:
+        """Every other target: nearest (agent, target) pairs first; a claim whose turn in
+        the order comes later only for an agent with nothing else to do."""
+        pairs = []
+        for i in self.live:
+            if i in self.goal:
+                continue
+            for j in targets:
+                how = self.help_of[i, j]
+                if how is None or j in self.timed:
+                    continue
+                d = self.dist(i, j)
+                if d < INF:
+                    pairs.append((d + (LATER_PENALTY if how == "later" else 0), i, j))
+        for _, i, j in sorted(pairs):
+            if i not in self.goal and self.claims.fits(j, self.world.agent_type[i]):
+                self._take(i, j, _GO if self.help_of[i, j] == "now" else _HOLD)
+
+
 def plan(world: World, state: State) -> list[int]:
     """The planner's actions for every agent (module docstring); agents off the grid get
     their one legal action."""
@@ -380,76 +465,11 @@ def plan(world: World, state: State) -> list[int]:
     exit_open = _exit_open(world, state)
     maps = _maps(world, state, exit_open)
     targets = [j for j in range(world.n_targets) if (state.present >> j) & 1]
-    cell_of = {j: state.target_cell[j] for j in targets}
-    claims = _Claims(world, state, targets)
-    goal: dict[int, tuple[int, int]] = {}  # agent -> (target, what it does)
-    help_of = {(i, j): _can_help(world, state, i, j) for i in live for j in targets}
-
-    def dist(i: int, j: int) -> int:
-        return maps.dist(world.agent_type[i], cell_of[j])[state.pos[i]]
-
-    timed = [j for j in targets if world.within[world.target_kind[j]]]
-
-    def helpers(j: int) -> list[int]:
-        """The free agents that can help ``j`` now, nearest first, then those whose turn in
-        its order comes later, nearest first."""
-        free = [i for i in live if i not in goal and help_of[i, j] is not None and dist(i, j) < INF]
-        return sorted(free, key=lambda i: (help_of[i, j] != "now", dist(i, j), i))
-
-    # 1. Timed targets whose window is open: the nearest agents that can still count hurry in
-    # (those whose turn in the order comes later wait beside it).
-    for j in [j for j in timed if j in state.deadline]:
-        for i in helpers(j):
-            if claims.fits(j, world.agent_type[i]):
-                claims.take(j, world.agent_type[i])
-                goal[i] = (j, _GO if help_of[i, j] == "now" else _HOLD)
-    # 2. Timed targets without progress: a whole team at once, the cheapest team first.
-    open_timed = [j for j in timed if j not in state.deadline]
-    team_of: dict[int, list[int]] = {}
-    while open_timed:
-        best: tuple[int, int, list[int]] | None = None
-        for j in open_timed:
-            trial = _Claims(world, state, [j])
-            team = []
-            for i in helpers(j):
-                if trial.fits(j, world.agent_type[i]):
-                    trial.take(j, world.agent_type[i])
-                    team.append(i)
-            if trial.left[j] == 0:
-                cost = max(dist(i, j) for i in team)
-                if best is None or cost < best[0]:
-                    best = (cost, j, team)
-        if best is None:
-            break
-        _, j, team = best
-        open_timed.remove(j)
-        team_of[j] = team
-        far = max(dist(i, j) for i in team)
-        for i in team:
-            claims.take(j, world.agent_type[i])
-            # Arrive inside the window: the near ones wait until the farthest is close (and
-            # those whose turn comes later wait beside it).
-            close = far - dist(i, j) <= world.within[world.target_kind[j]] - 1
-            goal[i] = (j, _GO if close and help_of[i, j] == "now" else _HOLD)
-    # 3. Every other target: nearest (agent, target) pairs first.
-    pairs = []
-    for i in live:
-        if i in goal:
-            continue
-        for j in targets:
-            how = help_of[i, j]
-            if how is None or j in timed:
-                continue
-            d = dist(i, j)
-            if d < INF:
-                pairs.append((d + (LATER_PENALTY if how == "later" else 0), i, j))
-    for _, i, j in sorted(pairs):
-        if i not in goal and claims.fits(j, world.agent_type[i]):
-            claims.take(j, world.agent_type[i])
-            goal[i] = (j, _GO if help_of[i, j] == "now" else _HOLD)
+    claiming = _Claiming(world, state, maps, live, targets)
+    goal, cell_of = claiming.goal, claiming.cell_of
 
     # What each agent does: its claim, else wait while it may still be needed, else leave.
-    avoid = {cell_of[j] for j in timed} | ({world.exit_cell} if exit_open else set())
+    avoid = {cell_of[j] for j in claiming.timed} | ({world.exit_cell} if exit_open else set())
     ranked: dict[int, list[int]] = {}
     leaving: list[int] = []
     busy: list[int] = []
@@ -460,11 +480,9 @@ def plan(world: World, state: State) -> list[int]:
         ty = world.agent_type[i]
         to_exit = maps.dist(ty, world.exit_cell)
         if exit_open and steps_left <= to_exit[state.pos[i]] + EXIT_SLACK:
-            goal.pop(i, None)  # time is up: leave
-            ranked[i] = _rank_go(world, state, i, to_exit, set())
+            ranked[i] = _rank_go(world, state, i, to_exit, set())  # time is up: leave
             leaving.append(i)
-            continue
-        if i in goal:
+        elif i in goal:
             j, what = goal[i]
             to_goal = maps.dist(ty, cell_of[j])
             if what == _GO:
@@ -473,21 +491,22 @@ def plan(world: World, state: State) -> list[int]:
             else:
                 ranked[i] = _rank_hold(world, state, i, to_goal, cell_of[j], avoid)
                 waiting.append(i)
-            continue
-        if loose is None:
-            loose = _maps(world, state, exit_open, rubble_passable=True)
-        needed = any(
-            help_of[i, j] is not None and loose.dist(ty, cell_of[j])[state.pos[i]] < INF for j in targets
-        ) or _spawn_pending(world, state, ty)
-        if needed and steps_left > to_exit[state.pos[i]] + EXIT_SLACK:
-            ranked[i] = _rank_idle(world, state, i, avoid | set(cell_of.values()))
-            waiting.append(i)
-        elif exit_open:
-            ranked[i] = _rank_go(world, state, i, to_exit, set())
-            leaving.append(i)
-        else:  # the exit opens once every target is removed: wait beside it
-            ranked[i] = _rank_hold(world, state, i, to_exit, world.exit_cell, set())
-            waiting.append(i)
+        else:
+            if loose is None:
+                loose = _maps(world, state, exit_open, rubble_passable=True)
+            reach = loose.dist
+            needed = _spawn_pending(world, state, ty) or any(
+                claiming.help_of[i, j] and reach(ty, cell_of[j])[state.pos[i]] < INF for j in targets
+            )
+            if needed:
+                ranked[i] = _rank_idle(world, state, i, avoid | set(cell_of.values()))
+                waiting.append(i)
+            elif exit_open:
+                ranked[i] = _rank_go(world, state, i, to_exit, set())
+                leaving.append(i)
+            else:  # the exit opens once every target is removed: wait beside it
+                ranked[i] = _rank_hold(world, state, i, to_exit, world.exit_cell, set())
+                waiting.append(i)
     # Leavers first: they are gone once through, and one that has just visited a target in a
     # dead end must come out before its partner can go in.
     return _fill(world, state, _resolve(world, state, ranked, leaving + busy + waiting))
