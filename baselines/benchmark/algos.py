@@ -113,6 +113,22 @@ ALGOS: dict[str, Algo] = {
             trains=False,
         ),
         Algo(
+            "leave",
+            "baselines.benchmark.reference",
+            "train_leave",
+            "reference: every agent walks a shortest path to the exit (full state, no training)",
+            False,
+            trains=False,
+        ),
+        Algo(
+            "planner",
+            "baselines.benchmark.reference",
+            "train_planner",
+            "reference: a heuristic planner on the full state, hidden targets included (no training)",
+            False,
+            trains=False,
+        ),
+        Algo(
             "tabular_q",
             "baselines.benchmark.simple",
             "train_tabular_q",

@@ -148,33 +148,24 @@ TASKS: dict[str, Task] = {
     t.name: t
     for t in (
         Task("experiment2", "experiment2", budget=200_000, eval_every=40_000),
-        Task("corridor", _map("corridor"), budget=100_000, eval_every=20_000, overrides=MISSION),
-        Task(
-            "large_three_types",
-            _map("large_three_types"),
-            budget=200_000,
-            eval_every=40_000,
-            overrides=MISSION,
+        *(
+            Task(name, source, budget=budget, eval_every=budget // 5, tabular=tabular, overrides=MISSION)
+            for name, source, budget, tabular in (
+                ("corridor", _map("corridor"), 100_000, True),
+                ("large_three_types", _map("large_three_types"), 200_000, True),
+                ("level_set", _map("level_set"), 100_000, False),
+                ("aftershock", _map("aftershock"), 50_000, True),
+                ("collapsed_building", _map("collapsed_building"), 100_000, True),
+                ("stretcher", _map("stretcher"), 100_000, True),
+                ("team8", team8, 50_000, False),
+                ("flood", _map("flood"), 50_000, True),
+                # The ladder: small maps that each isolate one skill (docs/reference_policies.md).
+                ("detour", _map("detour"), 100_000, True),
+                ("joint", _map("joint"), 100_000, True),
+                ("rubble", _map("rubble"), 100_000, True),
+                ("scout", _map("scout"), 100_000, True),
+            )
         ),
-        Task(
-            "level_set",
-            _map("level_set"),
-            budget=100_000,
-            eval_every=20_000,
-            tabular=False,
-            overrides=MISSION,
-        ),
-        Task("aftershock", _map("aftershock"), budget=50_000, eval_every=10_000, overrides=MISSION),
-        Task(
-            "collapsed_building",
-            _map("collapsed_building"),
-            budget=100_000,
-            eval_every=20_000,
-            overrides=MISSION,
-        ),
-        Task("stretcher", _map("stretcher"), budget=100_000, eval_every=20_000, overrides=MISSION),
-        Task("team8", team8, budget=50_000, eval_every=10_000, tabular=False, overrides=MISSION),
-        Task("flood", _map("flood"), budget=50_000, eval_every=10_000, overrides=MISSION),
     )
 }
 

@@ -49,7 +49,7 @@ def bench(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 def test_every_run_is_saved(bench: Path) -> None:
     files = sorted(p.relative_to(bench / "runs").as_posix() for p in (bench / "runs").rglob("*.json"))
-    expected = [f"corridor/{a}/{0 if a == 'random' else STEPS}/seed{s}.json" for a in ALGOS for s in (0, 1)]
+    expected = [f"corridor/{a}/{STEPS if ALGOS[a].trains else 0}/seed{s}.json" for a in ALGOS for s in (0, 1)]
     assert files == sorted(expected)
     for algo in ("ippo", "ippo_per_type", "mappo", "happo"):
         record = load_run(bench, Job("corridor", algo, 0, STEPS))
@@ -67,8 +67,10 @@ def test_episodes_are_json_lines(bench: Path) -> None:
     lines = (bench / "episodes.jsonl").read_text().splitlines()
     rows = [json.loads(line) for line in lines]
     assert all(set(r) == EPISODE_KEYS for r in rows)
-    # evaluations x policies: random once, sampled only; the learners twice, sampled and greedy
-    per_run = {"random": 1, "tabular_q": 4, "ippo": 4, "ippo_per_type": 4, "mappo": 4, "happo": 4}
+    # evaluations x policies: random and the reference policies once, sampled only; the
+    # learners twice, sampled and greedy
+    per_run = {"random": 1, "leave": 1, "planner": 1, "tabular_q": 4}
+    per_run |= {"ippo": 4, "ippo_per_type": 4, "mappo": 4, "happo": 4}
     episodes = TASKS["corridor"].eval_episodes
     assert len(rows) == 2 * episodes * sum(per_run.values())
     for row in rows:
@@ -81,9 +83,25 @@ def test_summary_report_and_curves(bench: Path) -> None:
     assert sorted(r["algo"] for r in summary) == sorted(ALGOS)
     for row in summary:
         assert row["seeds"] == [0, 1]
-        for metric in ("return", "rescue_rate", "success_rate", "makespan"):
-            assert row[metric]["low"] <= row[metric]["iqm"] <= row[metric]["high"]
-    assert {r["vs_random"] for r in summary if r["algo"] == "random"} == {"reference"}
+        for metric in ("return", "discounted_return", "rescue_rate", "success_rate", "makespan"):
+            cell = row["sampled"][metric]
+            assert cell["low"] <= cell["iqm"] <= cell["high"]
+        assert (row["greedy"] is None) == (not ALGOS[row["algo"]].trains and row["algo"] != "tabular_q")
+    by_algo = {r["algo"]: r for r in summary}
+    assert by_algo["random"]["vs_random"] == dict.fromkeys(
+        ("return", "rescue_rate", "success_rate"), "reference"
+    )
+    planner = by_algo["planner"]
+    assert planner["normalised_rescue"]["sampled"]["iqm"] == pytest.approx(1.0)
+    assert by_algo["random"]["normalised_rescue"]["sampled"]["iqm"] == pytest.approx(0.0)
+    goal = json.loads((bench / "goal.json").read_text())
+    assert set(goal["tasks"]) == {"corridor"}
+    assert goal["goal"] == {
+        "normalised_rescue": 0.5,
+        "tasks_normalised": 7,
+        "tasks_success": 3,
+        "tasks_separating": 2,
+    }
     report = (bench / "report.md").read_text()
     for algo in ALGOS:
         assert f"\n| {algo} | 2 |" in report
@@ -94,7 +112,7 @@ def test_a_second_call_trains_nothing(bench: Path, capsys: pytest.CaptureFixture
     stamps = {p: p.stat().st_mtime_ns for p in (bench / "runs").rglob("*.json")}
     argv = ["--tasks", "corridor", "--algos", ",".join(ALGOS), "--seeds", "2", "--steps", str(STEPS)]
     assert main([*argv, "--out", str(bench), "--no-progress"]) == 0
-    assert "12 runs: 12 saved" in capsys.readouterr().out
+    assert "16 runs: 16 saved" in capsys.readouterr().out
     assert {p: p.stat().st_mtime_ns for p in (bench / "runs").rglob("*.json")} == stamps
 
 
