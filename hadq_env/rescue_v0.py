@@ -449,7 +449,9 @@ and needs per type), with the rules of this card:
 arrays `(num_envs, n_agents, ...)` in `possible_agents` order, `roster` with the meaning it
 has here, the row of an agent not yet joined or gone that of an inactive fixed-roster agent,
 Gymnasium's `NEXT_STEP` autoreset, and environment `e` playing the episodes of this env
-reset with `seed + e`, then without a seed. `venv.state()` stacks every environment's
+reset with `seed + e`, then without a seed. As here and in Gymnasium's vector envs,
+`reset()` comes first: a `step` before it is a `ValueError` (the constructor's `seed` draws
+the first episodes, which that `reset()` starts). `venv.state()` stacks every environment's
 `state()`, `venv.action_masks()` gives the current masks, and `venv.episode_ended` says which
 environments' episodes ended in the last step (with `roster="dynamic"` an agent that never
 joined gets no flag, so the flags alone do not tell). See [performance.md](performance.md#rescuevectorenv).

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import Any, ClassVar, NoReturn
 
 import numpy as np
 from gymnasium import spaces
@@ -127,6 +127,7 @@ class RescueVectorEnv:
         self._batch = Batch(tb, roster == "fixed", seed)
         self._batch.reset_envs(np.ones(n_envs, bool), None)
         self._pristine = True  # the episodes drawn at construction are the first reset's
+        self._started = False  # ``step`` before the first ``reset`` is an error, as in Gymnasium
         self._ended = np.zeros(n_envs, bool)
 
     # ------------------------------------------------------------------ API
@@ -158,14 +159,18 @@ class RescueVectorEnv:
         if seeds is not None or not self._pristine:
             self._batch.reset_envs(np.ones(self.num_envs, bool), seeds)
         self._pristine = False
+        self._started = True
         self._ended = np.zeros(self.num_envs, bool)
         return self._observe(), self._infos()
 
     def step(self, actions: Any) -> tuple[Any, np.ndarray, np.ndarray, np.ndarray, dict]:
         """Advance every environment one step; ``actions`` is an integer array
         ``(num_envs, n_agents)``. Agents not in the episode ignore their actions, and an
-        environment whose episode ended in the previous step is reset instead (NEXT_STEP)."""
-        self._pristine = False
+        environment whose episode ended in the previous step is reset instead (NEXT_STEP).
+        Before the first :meth:`reset` a ValueError: construction draws the first episodes
+        but does not start them."""
+        if not self._started:
+            self._not_started("step")
         rewards, terminated, truncated = self._batch.step(self._check_actions(actions).T)
         self._ended = self._batch.needs_reset.copy()
         return (
@@ -192,7 +197,8 @@ class RescueVectorEnv:
         reset observation, ``final_observations`` the one its episode ended in, and the next
         call steps it normally. Otherwise ``final_observations`` is ``observations`` and an
         ended environment resets in the next call, as in :meth:`step`."""
-        self._pristine = False
+        if not self._started:
+            self._not_started("step_agent_major")
         a = np.asarray(actions)
         b = self._batch
         rewards, terminated, truncated = b.step(self._check_actions(a.T, "(n_agents, num_envs)").T)
@@ -228,6 +234,9 @@ class RescueVectorEnv:
         return _env_major(self._batch.active)
 
     # ------------------------------------------------------------------ checks
+
+    def _not_started(self, method: str) -> NoReturn:
+        raise ValueError(f"RescueVectorEnv.{method}: {method}() before reset() (reset() was not called)")
 
     def _check_shape(self, actions: Any, layout: str = "(num_envs, n_agents)") -> np.ndarray:
         """``actions`` as an int64 ``(num_envs, n_agents)`` array, or a ValueError (``layout``:

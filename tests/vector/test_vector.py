@@ -256,8 +256,32 @@ def test_bad_input_is_a_clear_error() -> None:
         RescueVectorEnv([flood, flood.replace(agent_types={**flood.agent_types, "D": {"passes": ["#"]}})], 2)
     with pytest.raises(ValueError, match="roster must be one of dynamic, fixed; got 'static'"):
         RescueVectorEnv("experiment2", 1, roster="static")
+    with_events = RescueVectorEnv("experiment2", 1, events=(spawn,))
+    with_events.reset()
     with pytest.raises(ValueError, match=r"agent 'H_0' in env 0 is out of range: 9"):
-        RescueVectorEnv("experiment2", 1, events=(spawn,)).step(np.array([[9, 0]]))
+        with_events.step(np.array([[9, 0]]))
+
+
+def test_step_before_reset_is_an_error_as_in_the_parallel_env() -> None:
+    """Construction draws the first episodes (from ``seed``) but does not start them: as
+    the ParallelEnv and Gymnasium's vector envs, the first call is ``reset()``."""
+    par = rescue_v0.parallel_env("experiment2")
+    with pytest.raises(ValueError, match=r"step\(\) before reset\(\)"):
+        par.step({"H_0": 0, "M_0": 0})
+    vec = RescueVectorEnv("experiment2", 2, seed=0)
+    with pytest.raises(
+        ValueError, match=r"^RescueVectorEnv\.step: step\(\) before reset\(\) \(reset\(\) was not called\)$"
+    ):
+        vec.step(np.zeros((2, 2), np.int64))
+    with pytest.raises(
+        ValueError, match=r"^RescueVectorEnv\.step_agent_major: step_agent_major\(\) before reset\(\)"
+    ):
+        vec.step_agent_major(np.zeros((2, 2), np.int64))
+    obs, _ = vec.reset()
+    twin = RescueVectorEnv("experiment2", 2, seed=0)
+    assert np.array_equal(obs, twin.reset()[0])  # the refused steps changed nothing
+    out = vec.step(np.zeros((2, 2), np.int64))
+    assert np.array_equal(out[0], twin.step(np.zeros((2, 2), np.int64))[0])
 
 
 def test_leaving_through_the_open_exit_is_no_swap_with_the_agent_on_it() -> None:
