@@ -218,7 +218,7 @@ def run_case(case: str, seconds: float, seed: int = 0) -> float:
         from hadq_env.vector import RescueVectorEnv
 
         e = int(case.removeprefix("vector_"))
-        return _time_batch(RescueVectorEnv("experiment2", e), e, 2, 4, seconds, seed)
+        return _time_batch(RescueVectorEnv("experiment2", e, obs_mode="position"), e, 2, 4, seconds, seed)
     if case == "lbforaging":
         return _time_lbforaging(seconds, seed)
     if case == "plain_python":
@@ -247,7 +247,7 @@ def run_case(case: str, seconds: float, seed: int = 0) -> float:
                 rescue_v0.parallel_env(path, obs_mode="position", roster="fixed"), seconds, seed
             )
         e = int(case.rsplit("_", 1)[1])
-        venv = RescueVectorEnv(path, e, seed=seed)
+        venv = RescueVectorEnv(path, e, obs_mode="position", seed=seed)
         return _time_batch(venv, e, venv.n_agents, venv.n_actions, seconds, seed)
     if case == "flood_parallel":
         from hadq_env import rescue_v0
@@ -360,7 +360,7 @@ def _run_agents_case(case: str, seconds: float, seed: int) -> float:
     from hadq_env.vector import RescueVectorEnv
 
     n, e = (int(x) for x in size.split("x"))
-    return _time_batch(RescueVectorEnv(agents_scenario(n), e), e, n, 4, seconds, seed)
+    return _time_batch(RescueVectorEnv(agents_scenario(n), e, obs_mode="position"), e, n, 4, seconds, seed)
 
 
 def _run_scaling_case(case: str, seconds: float, seed: int) -> float:
@@ -370,7 +370,7 @@ def _run_scaling_case(case: str, seconds: float, seed: int) -> float:
     _, side, n_agents, num_envs = case.split("_")
     s, n, e = int(side), int(n_agents), int(num_envs)
     scn = Scenario.from_ascii(scaling_map(s, s, n), name=f"open-{s}x{s}-{n}")
-    return _time_batch(RescueVectorEnv(scn, e), e, n, 4, seconds, seed)
+    return _time_batch(RescueVectorEnv(scn, e, obs_mode="position"), e, n, 4, seconds, seed)
 
 
 GRID_SIDES = (10, 25, 50, 100)

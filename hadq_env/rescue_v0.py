@@ -441,7 +441,7 @@ assert infos["G_0"]["action_mask"].tolist() == [0, 1, 0, 1]
 
 ## Many environments at once
 
-`hadq_env.vector.RescueVectorEnv(scenario, num_envs, *, obs_mode="position",
+`hadq_env.vector.RescueVectorEnv(scenario, num_envs, *, obs_mode="flat",
 roster="dynamic", seed=None, **overrides)` steps `num_envs` copies of a scenario in lockstep
 with numpy, one batched engine for the whole world (per-episode layouts and level sets, world
 events, joins and recalls, ordered, timed and blocking kinds, terrain, passes, hidden targets

@@ -38,7 +38,8 @@ class RescueVectorEnv:
     differ in their targets (padded to the largest count with targets that are never
     present), obstacles, world events, layouts and in their kinds' ``clear_by``, ``needs``,
     order, timing and find rewards (terrain, agent types' capabilities, ``hidden_targets``
-    and ``rewards.discover`` are shared). ``roster`` has the ParallelEnv's meaning: ``"dynamic"``
+    and ``rewards.discover`` are shared). ``obs_mode`` is one of the ParallelEnv's, with its
+    default, ``"flat"``. ``roster`` has the ParallelEnv's meaning: ``"dynamic"``
     flags an agent done in the step it leaves, ``"fixed"`` holds every flag back until the
     episode ends for all. ``seed`` seeds the spaces and the environments' episode
     generators (env ``e``: ``seed + e``)."""
@@ -50,7 +51,7 @@ class RescueVectorEnv:
         scenario: str | Path | Scenario | Sequence[str | Path | Scenario],
         num_envs: int,
         *,
-        obs_mode: str = "position",
+        obs_mode: str = "flat",
         roster: str = "dynamic",
         seed: int | None = None,
         **overrides: Any,

@@ -96,7 +96,8 @@ def test_a_drone_without_the_terrain_bumps_into_it() -> None:
     assert infos["D_0"]["action_mask"].tolist() == [0, 1, 0, 0]
     assert infos["B_0"]["action_mask"].tolist() == [0, 1, 1, 0]
     assert infos["G_0"]["action_mask"].tolist() == [1, 0, 0, 1]
-    _, vec_infos = RescueVectorEnv(scn, 2, seed=0).reset()  # the batched engine: the same masks
+    # The batched engine: the same masks.
+    _, vec_infos = RescueVectorEnv(scn, 2, obs_mode="position", seed=0).reset()
     assert vec_infos["action_mask"][1].tolist() == [[0, 1, 0, 0], [0, 1, 1, 0], [1, 0, 0, 1]]
 
 

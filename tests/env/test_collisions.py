@@ -244,7 +244,7 @@ def run_vector(case: Case) -> Outcome:
     every agent's first action reversed, so that one env's collisions never leak."""
     reverse = {UP: DOWN, DOWN: UP, LEFT: RIGHT, RIGHT: LEFT, STAY: STAY}
     plans = [case.plan, tuple({a: reverse[x] for a, x in step.items()} for step in case.plan), case.plan]
-    vec = RescueVectorEnv(_scenario(case), len(plans))
+    vec = RescueVectorEnv(_scenario(case), len(plans), obs_mode="position")
     vec.reset()
     agents = vec.possible_agents
     out: tuple[Any, ...] = ()

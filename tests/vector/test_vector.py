@@ -54,6 +54,18 @@ def test_shapes_and_dtypes() -> None:
     assert RescueVectorEnv("experiment2", 1).possible_agents == ["H_0", "M_0"]
 
 
+def test_default_obs_mode_is_the_parallel_envs() -> None:
+    vec = RescueVectorEnv("experiment2", 2, seed=0)
+    par = rescue_v0.parallel_env("experiment2")
+    assert vec.obs_mode == par.obs_mode == "flat"
+    assert vec.single_observation_space == par.observation_space("H_0")
+    obs, _ = vec.reset()
+    p_obs, _ = par.reset(seed=0)
+    assert obs.shape == (2, 2, 900)
+    for i, agent in enumerate(par.possible_agents):
+        assert np.array_equal(obs[0, i], p_obs[agent])
+
+
 def test_autoreset_next_step_after_termination() -> None:
     vec = RescueVectorEnv(_corridor(shaping=0.0), 2, obs_mode="position")
     obs, _ = vec.reset()
@@ -87,7 +99,7 @@ def test_autoreset_next_step_after_termination() -> None:
 
 def test_autoreset_after_truncation_and_done_agents_ignore_actions() -> None:
     scn = Scenario.from_ascii("H.M.@", max_cycles=3, shaping=0.0)
-    vec = RescueVectorEnv(scn, 1)
+    vec = RescueVectorEnv(scn, 1, obs_mode="position")
     vec.reset()
     right = 3
     _, rew, term, _, _ = vec.step(np.array([[right, right]]))  # M moves to 3
@@ -193,9 +205,9 @@ def test_step_agent_major_resetting_ended_episodes_at_once_skips_the_reset_step(
 
 
 def test_seeding_and_determinism() -> None:
-    a = RescueVectorEnv("experiment2", 5, seed=3)
-    b = RescueVectorEnv("experiment2", 5, seed=3)
-    c = RescueVectorEnv("experiment2", 5, seed=4)
+    a = RescueVectorEnv("experiment2", 5, obs_mode="position", seed=3)
+    b = RescueVectorEnv("experiment2", 5, obs_mode="position", seed=3)
+    c = RescueVectorEnv("experiment2", 5, obs_mode="position", seed=4)
     sa, sb, sc = a.action_space.sample(), b.action_space.sample(), c.action_space.sample()
     assert sa.shape == (5, 2)
     assert np.array_equal(sa, sb)
@@ -225,7 +237,7 @@ def test_batch_of_target_counts_pads_targets() -> None:
 
 
 def test_bad_input_is_a_clear_error() -> None:
-    vec = RescueVectorEnv("experiment2", 2)
+    vec = RescueVectorEnv("experiment2", 2, obs_mode="position")
     vec.reset()
     with pytest.raises(ValueError, match="shape"):
         vec.step(np.zeros((2, 3), np.int64))
@@ -256,7 +268,7 @@ def test_bad_input_is_a_clear_error() -> None:
         RescueVectorEnv([flood, flood.replace(agent_types={**flood.agent_types, "D": {"passes": ["#"]}})], 2)
     with pytest.raises(ValueError, match="roster must be one of dynamic, fixed; got 'static'"):
         RescueVectorEnv("experiment2", 1, roster="static")
-    with_events = RescueVectorEnv("experiment2", 1, events=(spawn,))
+    with_events = RescueVectorEnv("experiment2", 1, obs_mode="position", events=(spawn,))
     with_events.reset()
     with pytest.raises(ValueError, match=r"agent 'H_0' in env 0 is out of range: 9"):
         with_events.step(np.array([[9, 0]]))
@@ -287,7 +299,8 @@ def test_step_before_reset_is_an_error_as_in_the_parallel_env() -> None:
 def test_leaving_through_the_open_exit_is_no_swap_with_the_agent_on_it() -> None:
     # M waits on the closed exit; H clears the last target, then they trade places:
     # H leaves the grid through the now open exit, so M is not blocked.
-    vec = RescueVectorEnv(Scenario.from_ascii("M@H\n.h.", exit_requires_clear=True, shaping=0.0), 1)
+    scn = Scenario.from_ascii("M@H\n.h.", exit_requires_clear=True, shaping=0.0)
+    vec = RescueVectorEnv(scn, 1, obs_mode="position")
     vec.reset()
     up, down, left, right = 0, 1, 2, 3
     _, _, _, _, info = vec.step(np.array([[right, down]]))

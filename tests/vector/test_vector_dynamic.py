@@ -39,8 +39,9 @@ def test_events_joins_and_recalls_in_the_batch_arrays() -> None:
             {"kind": "leave", "at": 3, "agent": "M_0"},
         ),
     )
-    vec = RescueVectorEnv(scn, 2, roster="fixed", seed=0)
-    dynamic = RescueVectorEnv(scn, 2, seed=0)  # the same episode, flags in the step an agent leaves
+    vec = RescueVectorEnv(scn, 2, obs_mode="position", roster="fixed", seed=0)
+    # The same episode, flags in the step an agent leaves.
+    dynamic = RescueVectorEnv(scn, 2, obs_mode="position", seed=0)
     dynamic.reset()
     assert vec.possible_agents == ["H_0", "M_0", "H_1"]
     obs, infos = vec.reset()
@@ -101,7 +102,7 @@ def _check_eligibility(scns: list[Scenario], seed: int, action_seed: int, spawns
     never = {"kind": "debris", "rate": 0.0, "count": 1}  # eligibility is asked, nothing falls
     scns = [s.replace(events=(*s.events, never)) for s in scns]
     n_envs = len(scns)
-    vec = RescueVectorEnv(scns, n_envs, seed=seed)
+    vec = RescueVectorEnv(scns, n_envs, obs_mode="position", seed=seed)
     envs = [rescue_v0.parallel_env(s, obs_mode="position") for s in scns]
     try:
         for e, par in enumerate(envs):
@@ -208,7 +209,7 @@ def test_episode_ended_marks_an_end_before_a_pending_join() -> None:
     join = {"kind": "join", "at": 5, "agent_type": "H", "cell": [0, 0]}
     scn = Scenario.from_ascii("H.\n.@", events=(join,), shaping=0.0)
     up, down, right = 0, 1, 3
-    vec = RescueVectorEnv(scn, 2)
+    vec = RescueVectorEnv(scn, 2, obs_mode="position")
     vec.reset(seed=0)
     assert vec.episode_ended.tolist() == [False, False]
     vec.step(np.array([[right, 0], [down, 0]]))
@@ -221,7 +222,7 @@ def test_episode_ended_marks_an_end_before_a_pending_join() -> None:
     assert vec.episode_ended.tolist() == [False, False]
     assert info["position"][0, 0].tolist() == [0, 0]  # env 0 reset: H back at its start
 
-    fixed = RescueVectorEnv(scn, 1, roster="fixed")
+    fixed = RescueVectorEnv(scn, 1, obs_mode="position", roster="fixed")
     fixed.reset(seed=0)
     fixed.step(np.array([[right, 0]]))
     _, _, term, _, _ = fixed.step(np.array([[down, 0]]))
@@ -234,7 +235,7 @@ def test_reset_takes_one_seed_per_env_as_gymnasiums_vector_envs_do() -> None:
     env 1 that of ``seed=b`` (a level set with world events); an integer ``s`` is
     the list ``[s, s + 1]``; a list of the wrong length or with a non-integer is refused."""
     scn = Scenario.from_toml(MAPS_DIR / "aftershock.toml").replace(layout_mode="per_episode", num_layouts=50)
-    vec = RescueVectorEnv(scn, 2)
+    vec = RescueVectorEnv(scn, 2, obs_mode="position")
     _, info = vec.reset(seed=[7, 3])
     for e, seed in enumerate([7, 3]):
         env = rescue_v0.parallel_env(scn, obs_mode="position")
