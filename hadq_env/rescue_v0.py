@@ -189,7 +189,9 @@ naming the agent and the value. Actions for agents of `possible_agents` that are
 included), as PettingZoo's own conversions do, because many libraries send an action for
 every possible agent in every step. In the AEC env (`rescue_v0.env()`, `raw_env()`) each
 agent's action is checked in the `step()` that passes it, although the parallel step runs
-at the last agent's turn. A `step()` before the first `reset()` is a
+at the last agent's turn, and the turn of a done (terminated or truncated) agent takes
+`None`, as PettingZoo's AEC API requires: any other action is a `ValueError` saying so,
+which leaves the env as it was. A `step()` before the first `reset()` is a
 `ValueError`; a `step()` after the episode ended (no agent left) changes nothing and returns
 empty dicts.
 
@@ -609,12 +611,22 @@ def env(
 class _RescueAEC(parallel_to_aec_wrapper):
     """PettingZoo's AEC conversion, which collects a cycle's actions and sends them in one
     parallel step at the last agent's turn; here each turn's action is checked at once, so
-    a bad action raises in the ``step()`` that passes it, not at a later agent's turn."""
+    a bad action raises in the ``step()`` that passes it, not at a later agent's turn. A
+    done agent's turn takes ``None`` (PettingZoo's rule): anything else is a ValueError
+    that says so, raised before the turn changes anything (the conversion's own check is a
+    bare assertion after it has dropped the agent's pending action)."""
 
     env: RescueParallelEnv
 
     def step(self, action: Any) -> None:
         agent = self.agent_selection
-        if not (self.terminations[agent] or self.truncations[agent]):
+        if self.terminations[agent] or self.truncations[agent]:
+            if action is not None:
+                done = "terminated" if self.terminations[agent] else "truncated"
+                raise ValueError(
+                    f"action for agent {agent!r}, which is done ({done}): pass None for a done "
+                    f"agent's turn (got {action!r})"
+                )
+        else:
             self.env._check_action(agent, action)
         super().step(action)

@@ -511,6 +511,36 @@ def test_aec_ignores_the_actions_of_inactive_and_done_agents_as_the_parallel_env
         aec.step(9)
 
 
+@pytest.mark.parametrize("roster", ["dynamic", "fixed"])
+def test_aec_action_for_a_done_agent_says_to_pass_none(roster: str) -> None:
+    """PettingZoo's conversion asserts a done agent's action is None (a bare AssertionError,
+    after dropping its pending action); here a ValueError says what to pass, and the env is
+    unchanged, so the turn then takes None. Dynamic roster: H_0's exit in step 2; fixed:
+    the end of the episode at max_cycles, H_0 terminated, then M_0 truncated."""
+    aec = rescue_v0.env(Scenario.from_ascii("H.@\nM..", max_cycles=3), obs_mode="position", roster=roster)
+    aec.reset(seed=0)
+    for action in (3, 1, 3, 3):  # H_0 exits in step 2
+        aec.step(action)
+    dones = [("H_0", "terminated")]
+    if roster == "fixed":  # the flags come at the end of the episode
+        assert not aec.terminations["H_0"]
+        aec.step(0)  # H_0, inactive: ignored
+        aec.step(3)  # step 3, the last
+        dones.append(("M_0", "truncated"))
+    for done, flag in dones:
+        assert aec.agent_selection == done
+        for action in (0, 3, np.int64(1), "up"):
+            message = (
+                rf"^action for agent '{done}', which is done \({flag}\): pass None for a done agent's turn"
+            )
+            with pytest.raises(ValueError, match=message):
+                aec.step(action)
+            assert aec.agent_selection == done
+        aec.step(None)
+        assert done not in aec.agents
+    assert aec.agents == ([] if roster == "fixed" else ["M_0"])
+
+
 # ---------------------------------------------------------------------- TOML files
 
 

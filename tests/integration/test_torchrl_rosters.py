@@ -96,10 +96,10 @@ def test_aec_wrapper_plays_whole_episodes_with_the_fixed_roster(corridor):
 
 def test_aec_wrapper_with_the_dynamic_roster_sends_an_action_for_a_departed_agent(corridor):
     """TorchRL's bug, pinned: after H_0's exit its turn comes with its group's action, and
-    PettingZoo's AEC conversion asserts that a done agent's action is ``None``."""
+    the AEC env refuses it: a done agent's action is ``None``."""
     from torchrl.envs.libs.pettingzoo import PettingZooWrapper
 
     env = PettingZooWrapper(rescue_v0.env(corridor), use_mask=True, done_on_any=False)
     turns = [a for a in PLAN for _ in range(2)]
-    with pytest.raises(AssertionError):
+    with pytest.raises(ValueError, match=r"action for agent 'H_0', which is done \(terminated\): pass None"):
         env.rollout(20, policy=scripted(env, turns))
