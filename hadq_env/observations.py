@@ -11,11 +11,33 @@ from gymnasium import spaces
 
 from hadq_env.core import State, World
 
-__all__ = ["OBS_MODES", "ObsMode", "ObservationEncoder", "global_state", "state_space", "static_grid"]
+__all__ = [
+    "OBS_MODES",
+    "ObsMode",
+    "ObservationEncoder",
+    "check_view_radius",
+    "global_state",
+    "state_space",
+    "static_grid",
+]
 
 ObsMode = Literal["flat", "grid", "position", "position_targets"]
 OBS_MODES: tuple[str, ...] = ("flat", "grid", "position", "position_targets")
 MAX_MASKED_TARGETS = 16
+
+
+def check_view_radius(mode: str, view_radius: Any) -> int | None:
+    """``view_radius`` as an ``int`` (or ``None``: the whole grid), or a ValueError: it
+    applies to ``flat`` and ``grid`` only and is a non-negative integer."""
+    if view_radius is None:
+        return None
+    if mode not in ("flat", "grid"):
+        raise ValueError(f"view_radius applies to obs_mode 'flat' or 'grid', not {mode!r}")
+    if isinstance(view_radius, numbers.Integral) and not isinstance(view_radius, bool):
+        view_radius = int(view_radius)
+    if isinstance(view_radius, bool) or not isinstance(view_radius, int) or view_radius < 0:
+        raise ValueError(f"view_radius must be a non-negative integer, got {view_radius!r}")
+    return view_radius
 
 
 def grid_channels(world: World) -> list[str]:
@@ -49,13 +71,7 @@ class ObservationEncoder:
     def __init__(self, world: World, mode: str, view_radius: int | None = None) -> None:
         if mode not in OBS_MODES:
             raise ValueError(f"obs_mode must be one of {', '.join(OBS_MODES)}; got {mode!r}")
-        if view_radius is not None:
-            if mode not in ("flat", "grid"):
-                raise ValueError(f"view_radius applies to obs_mode 'flat' or 'grid', not {mode!r}")
-            if isinstance(view_radius, numbers.Integral) and not isinstance(view_radius, bool):
-                view_radius = int(view_radius)
-            if isinstance(view_radius, bool) or not isinstance(view_radius, int) or view_radius < 0:
-                raise ValueError(f"view_radius must be a non-negative integer, got {view_radius!r}")
+        view_radius = check_view_radius(mode, view_radius)
         if mode == "position_targets" and world.n_targets > MAX_MASKED_TARGETS:
             spawns = world.n_targets - world.n_fixed_targets
             extra = f" ({world.n_fixed_targets} on the map, {spawns} possible spawns)" if spawns else ""

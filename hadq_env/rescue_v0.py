@@ -443,12 +443,14 @@ assert infos["G_0"]["action_mask"].tolist() == [0, 1, 0, 1]
 
 ## Many environments at once
 
-`hadq_env.vector.RescueVectorEnv(scenario, num_envs, *, obs_mode="flat",
+`hadq_env.vector.RescueVectorEnv(scenario, num_envs, *, obs_mode="flat", view_radius=None,
 roster="dynamic", seed=None, **overrides)` steps `num_envs` copies of a scenario in lockstep
 with numpy, one batched engine for the whole world (per-episode layouts and level sets, world
 events, joins and recalls, ordered, timed and blocking kinds, terrain, passes, hidden targets
 and needs per type), with the rules of this card:
-arrays `(num_envs, n_agents, ...)` in `possible_agents` order, `roster` with the meaning it
+arrays `(num_envs, n_agents, ...)` in `possible_agents` order, each agent's observation the
+one this env gives it in the same `obs_mode` and `view_radius` (the same space, the same
+errors), `roster` with the meaning it
 has here, the row of an agent not yet joined or gone that of an inactive fixed-roster agent,
 Gymnasium's `NEXT_STEP` autoreset, and environment `e` playing the episodes of this env
 reset with `seed + e`, then without a seed. As here and in Gymnasium's vector envs,

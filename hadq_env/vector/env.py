@@ -9,7 +9,7 @@ from typing import Any, ClassVar, NoReturn
 import numpy as np
 from gymnasium import spaces
 
-from hadq_env.observations import MAX_MASKED_TARGETS
+from hadq_env.observations import MAX_MASKED_TARGETS, check_view_radius
 from hadq_env.scenario import Scenario
 from hadq_env.scenarios import resolve as resolve_scenario
 from hadq_env.vector import observe
@@ -38,8 +38,9 @@ class RescueVectorEnv:
     differ in their targets (padded to the largest count with targets that are never
     present), obstacles, world events, layouts and in their kinds' ``clear_by``, ``needs``,
     order, timing and find rewards (terrain, agent types' capabilities, ``hidden_targets``
-    and ``rewards.discover`` are shared). ``obs_mode`` is one of the ParallelEnv's, with its
-    default, ``"flat"``. ``roster`` has the ParallelEnv's meaning: ``"dynamic"``
+    and ``rewards.discover`` are shared). ``obs_mode`` and ``view_radius`` (the egocentric
+    window of ``flat`` and ``grid``) are the ParallelEnv's, with its defaults (``"flat"``,
+    the whole grid). ``roster`` has the ParallelEnv's meaning: ``"dynamic"``
     flags an agent done in the step it leaves, ``"fixed"`` holds every flag back until the
     episode ends for all. ``seed`` seeds the spaces and the environments' episode
     generators (env ``e``: ``seed + e``)."""
@@ -52,6 +53,7 @@ class RescueVectorEnv:
         num_envs: int,
         *,
         obs_mode: str = "flat",
+        view_radius: int | None = None,
         roster: str = "dynamic",
         seed: int | None = None,
         **overrides: Any,
@@ -62,10 +64,15 @@ class RescueVectorEnv:
             raise ValueError(
                 f"RescueVectorEnv: obs_mode must be one of {', '.join(VECTOR_OBS_MODES)}; got {obs_mode!r}"
             )
+        try:
+            radius = check_view_radius(obs_mode, view_radius)
+        except ValueError as err:
+            raise ValueError(f"RescueVectorEnv: {err}") from None
         if roster not in ROSTERS:
             raise ValueError(f"RescueVectorEnv: roster must be one of {', '.join(ROSTERS)}; got {roster!r}")
         self.num_envs = n_envs = int(num_envs)
         self.obs_mode = obs_mode
+        self.view_radius = radius
         self.roster = roster
         scns, env_scn = _resolve_batch(scenario, n_envs, overrides)
         self._tables = tb = compile_tables(scns, env_scn)
@@ -98,8 +105,11 @@ class RescueVectorEnv:
             self.observation_space = spaces.MultiDiscrete(np.full((n_envs, n), size, np.int64))
         else:
             shape: tuple[int, ...] = (self._n_channels, tb.rows, tb.cols)
+            if radius is not None:
+                shape = (self._n_channels, 2 * radius + 1, 2 * radius + 1)
+            self._grid_shape = shape
             if obs_mode == "flat":
-                shape = (self._n_channels * tb.n_cells,)
+                shape = (int(np.prod(shape)),)
             self.single_observation_space = spaces.Box(0.0, 1.0, shape, np.float32)
             self.observation_space = spaces.Box(0.0, 1.0, (n_envs, n, *shape), np.float32)
         self.single_observation_space.seed(seed)
@@ -126,6 +136,7 @@ class RescueVectorEnv:
         self._agent_cells = (tb.agent_type * tb.n_cells)[None, :]  # (1, N)
 
         self._batch = Batch(tb, roster == "fixed", seed)
+        self._egocentric = observe.Egocentric(self._batch, radius) if radius is not None else None
         self._batch.reset_envs(np.ones(n_envs, bool), None)
         self._pristine = True  # the episodes drawn at construction are the first reset's
         self._started = False  # ``step`` before the first ``reset`` is an error, as in Gymnasium
@@ -286,11 +297,13 @@ class RescueVectorEnv:
             return _env_major(b.pos)
         if self.obs_mode == "position_targets":
             return _env_major(observe.position_targets(b))
+        if self._egocentric is not None:
+            grid = self._egocentric(b, self._show())
+            return grid.reshape(self.num_envs, self.n_agents, -1) if self.obs_mode == "flat" else grid
         flat = observe.grids(b, self._show())
         if self.obs_mode == "flat":
             return flat
-        tb = self._tables
-        return flat.reshape(self.num_envs, self.n_agents, self._n_channels, tb.rows, tb.cols)
+        return flat.reshape(self.num_envs, self.n_agents, *self._grid_shape)
 
     def _observe_agent_major(self) -> np.ndarray:
         b = self._batch

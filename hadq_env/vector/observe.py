@@ -15,7 +15,7 @@ from hadq_env.core import Event
 if TYPE_CHECKING:
     from hadq_env.vector.engine import Batch
 
-__all__ = ["action_masks", "grids", "position_targets", "shown", "state"]
+__all__ = ["Egocentric", "action_masks", "grids", "position_targets", "shown", "state"]
 
 
 def shown(b: Batch) -> np.ndarray:
@@ -68,6 +68,79 @@ def grids(b: Batch, show: np.ndarray | None) -> np.ndarray:
     if show is not None:
         obs[~show.T] = 0.0
     return obs.reshape(e, n, c * cells)
+
+
+class Egocentric:
+    """The egocentric ``grid`` view of every agent (``view_radius`` r): the window of
+    ``2r+1`` x ``2r+1`` cells centred on the agent, cells off the grid walls, as
+    :class:`hadq_env.observations.ObservationEncoder` builds it for one agent. The only dense
+    channels, the walls (one padded plane per env) and the terrain (one for the batch), are
+    cut out by one fancy indexing each; the exit, the targets, the agents (itself in
+    ``self``, the others by type) and its visits are sparse writes at their offsets from the
+    agent, kept where they fall inside its window."""
+
+    def __init__(self, b: Batch, radius: int) -> None:
+        tb = b.tables
+        self.radius = r = radius
+        self.side = 2 * r + 1
+        z = tb.n_terrain
+        self.n_channels = 4 + z + tb.n_types + tb.n_kinds
+        rows, cols = tb.rows, tb.cols
+        self._walls = np.ones((b.num_envs, rows + 2 * r, cols + 2 * r), np.float32)  # off the grid: 1
+        # Terrain never changes: every agent's window of it, per cell (rows, cols, z, side, side).
+        terrain = np.zeros((z, rows + 2 * r, cols + 2 * r), np.float32)
+        plain = np.asarray(tb.terrain).reshape(rows, cols)
+        for ch in range(z):
+            terrain[ch, r : r + rows, r : r + cols] = plain == ch + 1
+        windows = np.lib.stride_tricks.sliding_window_view(terrain, (self.side, self.side), axis=(1, 2))
+        self._terrain = np.ascontiguousarray(np.moveaxis(windows, 0, 2)) if z else None
+        self._exit = divmod(int(tb.exit_cell), cols)
+        # Agent j as seen by agent i != j: the (i, j) pairs and j's channel.
+        self._pi, self._pj = np.nonzero(~np.eye(tb.n_agents, dtype=bool))
+        self._pair_channel = 3 + z + tb.agent_type[self._pj]
+
+    def __call__(self, b: Batch, show: np.ndarray | None) -> np.ndarray:
+        """``(E, N, C, 2r+1, 2r+1)`` float32; ``show``: the rows to draw (``None``: all)."""
+        tb = b.tables
+        e, n, r, side, cols = b.num_envs, tb.n_agents, self.radius, self.side, tb.cols
+        z = tb.n_terrain
+        eidx = np.arange(e)[:, None]
+        pr, pc = np.divmod(b.pos.T, cols)  # (E, N)
+        obs = np.zeros((e, n, self.n_channels, side, side), np.float32)
+        walls = self._walls
+        walls[:, r : r + tb.rows, r : r + cols] = _walls(b).reshape(e, tb.rows, cols)
+        wall_windows = np.lib.stride_tricks.sliding_window_view(walls, (side, side), axis=(1, 2))
+        obs[:, :, 0] = wall_windows[eidx, pr, pc]
+        if self._terrain is not None:
+            obs[:, :, 1 : 1 + z] = self._terrain[pr, pc]
+        # The exit, then the agent itself at the centre.
+        er, ec = self._exit[0] - pr + r, self._exit[1] - pc + r
+        inside = (er >= 0) & (er < side) & (ec >= 0) & (ec < side)
+        ie, ii = np.nonzero(inside)
+        obs[ie, ii, 1 + z, er[ie, ii], ec[ie, ii]] = 1.0
+        obs[:, :, 2 + z, r, r] = 1.0
+        if n > 1:  # the others on the grid, by type
+            pi, pj = self._pi, self._pj
+            dr = pr[:, pj] - pr[:, pi] + r  # (E, pairs): j's row in i's window
+            dc = pc[:, pj] - pc[:, pi] + r
+            see = b.on_grid.T[:, pj] & (dr >= 0) & (dr < side) & (dc >= 0) & (dc < side)
+            se, sk = np.nonzero(see)
+            obs[se, pi[sk], self._pair_channel[sk], dr[se, sk], dc[se, sk]] = 1.0
+        pe, pt = np.nonzero(_shown_targets(b))
+        if len(pe):  # the targets shown, and the ones each agent visited
+            tr, tc = np.divmod(b.target_cell[pe, pt], cols)
+            dr = tr[:, None] - pr[pe] + r  # (targets, N)
+            dc = tc[:, None] - pc[pe] + r
+            inside = (dr >= 0) & (dr < side) & (dc >= 0) & (dc < side)
+            k, i = np.nonzero(inside)
+            kind = 3 + z + tb.n_types + b.target_kind[pe, pt] % tb.n_kinds
+            obs[pe[k], i, kind[k], dr[k, i], dc[k, i]] = 1.0
+            seen = inside & (b.visitors[pe, pt, :] | b.helpers[pe, pt, :])
+            k, i = np.nonzero(seen)
+            obs[pe[k], i, self.n_channels - 1, dr[k, i], dc[k, i]] = 1.0
+        if show is not None:
+            obs[~show.T] = 0.0
+        return obs
 
 
 def _walls(b: Batch) -> np.ndarray:

@@ -1,6 +1,7 @@
 """Hypothesis strategies of random scenarios for the vector env's tests: static batches
 (``scenario_batches``), the dynamic world on top of them (``dynamic_scenarios``) and agent
-types with capabilities (``capability_scenarios``)."""
+types with capabilities (``capability_scenarios``); and the egocentric view's radius
+(``view_radii``)."""
 
 from __future__ import annotations
 
@@ -13,6 +14,13 @@ from hadq_env import Scenario, TargetKind
 
 TYPES = "HMQ"
 KINDS = "hmqxy"
+
+
+def view_radii() -> st.SearchStrategy[int | None]:
+    """``view_radius`` of the ``flat`` and ``grid`` modes: ``None`` (the whole grid) or a
+    window from the agent's own cell (0) to one wider than every map drawn here (7: the
+    window runs off the grid on every side)."""
+    return st.one_of(st.none(), st.integers(0, 7))
 
 
 @st.composite

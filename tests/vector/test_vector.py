@@ -66,6 +66,70 @@ def test_default_obs_mode_is_the_parallel_envs() -> None:
         assert np.array_equal(obs[0, i], p_obs[agent])
 
 
+def test_egocentric_view_by_hand() -> None:
+    """``view_radius=1``: the 3 x 3 window around each agent, cells off the grid walls; the
+    ParallelEnv's arrays and space."""
+    scn = Scenario.from_ascii("H..@\nM#h.", target_kinds={"h": {"clear_by": ["H", "M"]}}, shaping=0.0)
+    vec = RescueVectorEnv(scn, 2, obs_mode="grid", view_radius=1)
+    par = rescue_v0.parallel_env(scn, obs_mode="grid", view_radius=1)
+    assert vec.single_observation_space == par.observation_space("H_0")
+    assert vec.observation_space.shape == (2, 2, 7, 3, 3)
+    # Channels: obstacles, exit, self, agents:H, agents:M, targets:h, visited.
+    obs, _ = vec.reset()
+    p_obs, _ = par.reset(seed=0)
+    h = np.zeros((7, 3, 3), np.float32)  # H_0 at (0, 0): M_0 below it, the wall right of M
+    h[0] = [[1, 1, 1], [1, 0, 0], [1, 0, 1]]
+    h[2, 1, 1] = h[4, 2, 1] = 1.0
+    m = np.zeros((7, 3, 3), np.float32)  # M_0 at (1, 0): H_0 above it
+    m[0] = [[1, 0, 0], [1, 0, 1], [1, 1, 1]]
+    m[2, 1, 1] = m[3, 0, 1] = 1.0
+    for e in range(2):
+        assert np.array_equal(obs[e, 0], h)
+        assert np.array_equal(obs[e, 1], m)
+    assert np.array_equal(p_obs["H_0"], h)
+    assert np.array_equal(p_obs["M_0"], m)
+    right, down = 3, 1
+    for _ in range(2):  # H_0 walks to (0, 2); M_0 bumps into the border
+        obs = vec.step(np.array([[right, down]] * 2))[0]
+        p_obs = par.step({"H_0": right, "M_0": down})[0]
+    h = np.zeros((7, 3, 3), np.float32)
+    h[0] = [[1, 1, 1], [0, 0, 0], [1, 0, 0]]
+    h[1, 1, 2] = h[2, 1, 1] = h[5, 2, 1] = 1.0  # the exit right of it, h below it; M_0 out of sight
+    assert np.array_equal(obs[0, 0], h)
+    assert np.array_equal(p_obs["H_0"], h)
+    flat = RescueVectorEnv(scn, 1, obs_mode="flat", view_radius=1)
+    assert flat.single_observation_space.shape == (7 * 9,)
+    assert np.array_equal(flat.reset()[0][0, 1], m.ravel())
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {"obs_mode": "position", "view_radius": 1},
+        {"obs_mode": "position_targets", "view_radius": 0},
+        {"obs_mode": "grid", "view_radius": -1},
+        {"obs_mode": "flat", "view_radius": True},
+        {"obs_mode": "grid", "view_radius": 1.5},
+        {"obs_mode": "flat", "view_radius": "2"},
+    ],
+)
+def test_view_radius_errors_are_the_parallel_envs(kwargs: dict) -> None:
+    import re
+
+    with pytest.raises(ValueError, match="view_radius") as par_error:
+        rescue_v0.parallel_env("experiment2", **kwargs)
+    with pytest.raises(ValueError, match=f"^RescueVectorEnv: {re.escape(str(par_error.value))}$"):
+        RescueVectorEnv("experiment2", 1, **kwargs)
+
+
+def test_view_radius_takes_numpy_integers() -> None:
+    vec = RescueVectorEnv("experiment2", 1, obs_mode="grid", view_radius=np.int64(2))
+    assert type(vec.view_radius) is int
+    assert vec.view_radius == 2
+    assert vec.single_observation_space.shape == (9, 5, 5)
+    assert RescueVectorEnv("experiment2", 1).view_radius is None
+
+
 def test_autoreset_next_step_after_termination() -> None:
     vec = RescueVectorEnv(_corridor(shaping=0.0), 2, obs_mode="position")
     obs, _ = vec.reset()

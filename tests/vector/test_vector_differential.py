@@ -6,8 +6,10 @@ events, ordered, timed and blocking kinds and level sets on top; agent types wit
 passes, sensing radii, hidden targets and needs per type) are stepped by a
 RescueVectorEnv and by one ``rescue_v0.parallel_env`` per batched environment, in lockstep,
 each fed different random actions (arbitrary integers for agents not in the episode), in
-both rosters and every observation mode. Sub-env ``e`` of a batch built with ``seed`` plays
-the episodes of a ParallelEnv reset with ``seed + e`` and then without a seed. Every
+both rosters and every observation mode, ``flat`` and ``grid`` also egocentric (a random
+``view_radius``, windows from one cell to wider than the map). Sub-env ``e`` of a batch
+built with ``seed`` plays the episodes of a ParallelEnv reset with ``seed + e`` and then
+without a seed. Every
 observation, reward, flag and info agrees, across autoresets; the row of an agent that the
 ParallelEnv does not report (dynamic roster) is the inactive row.
 """
@@ -20,7 +22,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
-from strategies import capability_scenarios, dynamic_scenarios, scenario_batches
+from strategies import capability_scenarios, dynamic_scenarios, scenario_batches, view_radii
 
 from hadq_env import Event, Scenario, TargetKind, rescue_v0
 from hadq_env.scenarios import MAPS_DIR
@@ -31,17 +33,31 @@ INFO_KEYS = ("position", "event", "action_mask", "active", "layout", "discovered
 
 
 def run_differential(
-    scns: list[Scenario], obs_mode: str, roster: str, seed: int, action_seed: int, steps: int = 30
+    scns: list[Scenario],
+    obs_mode: str,
+    roster: str,
+    seed: int,
+    action_seed: int,
+    steps: int = 30,
+    view_radius: int | None = None,
 ) -> int:
-    """Step both fronts ``steps`` times; returns how many episodes ended (autoresets)."""
+    """Step both fronts ``steps`` times; returns how many episodes ended (autoresets).
+    ``view_radius`` applies to ``flat`` and ``grid`` (ignored in the ``position`` modes)."""
     n_envs = len(scns)
+    view_radius = view_radius if obs_mode in ("flat", "grid") else None
     try:
-        vec = RescueVectorEnv(scns, n_envs, obs_mode=obs_mode, roster=roster, seed=seed)
+        vec = RescueVectorEnv(
+            scns, n_envs, obs_mode=obs_mode, view_radius=view_radius, roster=roster, seed=seed
+        )
     except ValueError as err:
         # More than 16 target slots, or no valid draw of the first episode's layout.
         assume("position_targets" not in str(err) and "(layout " not in str(err))
         raise
-    envs = [rescue_v0.parallel_env(s, obs_mode=obs_mode, roster=roster) for s in scns]
+    envs = [
+        rescue_v0.parallel_env(s, obs_mode=obs_mode, view_radius=view_radius, roster=roster) for s in scns
+    ]
+    if obs_mode in ("flat", "grid"):  # position_targets: a batch pads the targets to its largest count
+        assert vec.single_observation_space == envs[0].observation_space(envs[0].possible_agents[0])
     try:
         par_out = [(*par.reset(seed=seed + e), None) for e, par in enumerate(envs)]
     except ValueError:
@@ -118,11 +134,21 @@ def _compare(e: int, par: Any, obs_mode: str, vec_out: tuple[Any, ...], par_out:
 @pytest.mark.parametrize("roster", ["dynamic", "fixed"])
 @pytest.mark.parametrize("obs_mode", OBS_MODES)
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
-@given(batch=scenario_batches(), seed=st.integers(0, 2**31), action_seed=st.integers(0, 2**32 - 1))
+@given(
+    batch=scenario_batches(),
+    seed=st.integers(0, 2**31),
+    action_seed=st.integers(0, 2**32 - 1),
+    view_radius=view_radii(),
+)
 def test_static_world(
-    obs_mode: str, roster: str, batch: tuple[list[Scenario], bool], seed: int, action_seed: int
+    obs_mode: str,
+    roster: str,
+    batch: tuple[list[Scenario], bool],
+    seed: int,
+    action_seed: int,
+    view_radius: int | None,
 ) -> None:
-    run_differential(batch[0], obs_mode, roster, seed, action_seed)
+    run_differential(batch[0], obs_mode, roster, seed, action_seed, view_radius=view_radius)
 
 
 @pytest.mark.parametrize("roster", ["dynamic", "fixed"])
@@ -132,13 +158,19 @@ def test_static_world(
     batch=scenario_batches(agents=(6, 20), rows=(2, 5), cols=(3, 7), wall_one_in=12),
     seed=st.integers(0, 2**31),
     action_seed=st.integers(0, 2**32 - 1),
+    view_radius=view_radii(),
 )
 def test_crowded_world(
-    obs_mode: str, roster: str, batch: tuple[list[Scenario], bool], seed: int, action_seed: int
+    obs_mode: str,
+    roster: str,
+    batch: tuple[list[Scenario], bool],
+    seed: int,
+    action_seed: int,
+    view_radius: int | None,
 ) -> None:
     """6-20 agents on maps of 6-35 cells: same-cell conflicts, swaps, chains, rotations and
     moves onto the exit happen in most steps."""
-    run_differential(batch[0], obs_mode, roster, seed, action_seed)
+    run_differential(batch[0], obs_mode, roster, seed, action_seed, view_radius=view_radius)
 
 
 @pytest.mark.parametrize("roster", ["dynamic", "fixed"])
@@ -149,12 +181,19 @@ def test_crowded_world(
     n_envs=st.integers(1, 3),
     seed=st.integers(0, 2**31),
     action_seed=st.integers(0, 2**32 - 1),
+    view_radius=view_radii(),
 )
 def test_dynamic_world(
-    obs_mode: str, roster: str, scn: Scenario, n_envs: int, seed: int, action_seed: int
+    obs_mode: str,
+    roster: str,
+    scn: Scenario,
+    n_envs: int,
+    seed: int,
+    action_seed: int,
+    view_radius: int | None,
 ) -> None:
     """World events (random lists), ordered, timed and blocking kinds, level sets."""
-    run_differential([scn] * n_envs, obs_mode, roster, seed, action_seed)
+    run_differential([scn] * n_envs, obs_mode, roster, seed, action_seed, view_radius=view_radius)
 
 
 @pytest.mark.parametrize("roster", ["dynamic", "fixed"])
@@ -165,13 +204,20 @@ def test_dynamic_world(
     n_envs=st.integers(1, 3),
     seed=st.integers(0, 2**31),
     action_seed=st.integers(0, 2**32 - 1),
+    view_radius=view_radii(),
 )
 def test_capability_scenarios(
-    obs_mode: str, roster: str, scn: Scenario, n_envs: int, seed: int, action_seed: int
+    obs_mode: str,
+    roster: str,
+    scn: Scenario,
+    n_envs: int,
+    seed: int,
+    action_seed: int,
+    view_radius: int | None,
 ) -> None:
     """Terrain and passes per type, a drone over walls, hidden targets and discovery, needs
     per type, with events, rubble and team rewards on top."""
-    run_differential([scn] * n_envs, obs_mode, roster, seed, action_seed, steps=40)
+    run_differential([scn] * n_envs, obs_mode, roster, seed, action_seed, steps=40, view_radius=view_radius)
 
 
 @pytest.mark.parametrize("obs_mode", ["position_targets", "flat"])
@@ -181,22 +227,28 @@ def test_capability_scenarios(
     needs=st.sampled_from([{"B": 1, "G": 1}, {"G": 1}, 1]),
     seed=st.integers(0, 2**31),
     action_seed=st.integers(0, 2**32 - 1),
+    view_radius=view_radii(),
 )
 def test_capability_batches_mixing_needs(
-    obs_mode: str, scn: Scenario, needs: Any, seed: int, action_seed: int
+    obs_mode: str, scn: Scenario, needs: Any, seed: int, action_seed: int, view_radius: int | None
 ) -> None:
     """A batch whose envs differ in a kind's ``needs`` (a mapping in one, a number or
     another mapping in the other)."""
     kind = TargetKind(("B", "G"), needs) if isinstance(needs, int) else TargetKind(needs=needs)
     other = scn.replace(target_kinds={**scn.target_kinds, "x": kind})
-    run_differential([scn, other, scn], obs_mode, "dynamic", seed, action_seed, steps=40)
+    run_differential(
+        [scn, other, scn], obs_mode, "dynamic", seed, action_seed, steps=40, view_radius=view_radius
+    )
 
 
 @pytest.mark.parametrize(
     "name", ["aftershock.toml", "level_set.toml", "collapsed_building.toml", "stretcher.toml", "flood.toml"]
 )
 @pytest.mark.parametrize("roster", ["dynamic", "fixed"])
-@pytest.mark.parametrize("obs_mode", ["position", "grid"])
-def test_example_scenarios(name: str, roster: str, obs_mode: str) -> None:
+@pytest.mark.parametrize(("obs_mode", "view_radius"), [("position", None), ("grid", None), ("grid", 2)])
+def test_example_scenarios(name: str, roster: str, obs_mode: str, view_radius: int | None) -> None:
     scn = Scenario.from_toml(MAPS_DIR / name).replace(max_cycles=25)  # several autoresets
-    assert run_differential([scn] * 3, obs_mode, roster, seed=11, action_seed=5, steps=80) >= 3
+    ended = run_differential(
+        [scn] * 3, obs_mode, roster, seed=11, action_seed=5, steps=80, view_radius=view_radius
+    )
+    assert ended >= 3
