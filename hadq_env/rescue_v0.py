@@ -444,7 +444,7 @@ assert infos["G_0"]["action_mask"].tolist() == [0, 1, 0, 1]
 ## Many environments at once
 
 `hadq_env.vector.RescueVectorEnv(scenario, num_envs, *, obs_mode="flat", view_radius=None,
-roster="dynamic", seed=None, **overrides)` steps `num_envs` copies of a scenario in lockstep
+render_mode=None, roster="dynamic", seed=None, render_legend=False, **overrides)` steps `num_envs` copies of a scenario in lockstep
 with numpy, one batched engine for the whole world (per-episode layouts and level sets, world
 events, joins and recalls, ordered, timed and blocking kinds, terrain, passes, hidden targets
 and needs per type), with the rules of this card:
@@ -458,7 +458,11 @@ reset with `seed + e`, then without a seed. As here and in Gymnasium's vector en
 the first episodes, which that `reset()` starts). `venv.state()` stacks every environment's
 `state()`, `venv.action_masks()` gives the current masks, and `venv.episode_ended` says which
 environments' episodes ended in the last step (with `roster="dynamic"` an agent that never
-joined gets no flag, so the flags alone do not tell). See [performance.md](performance.md#rescuevectorenv).
+joined gets no flag, so the flags alone do not tell). With `render_mode="rgb_array"` or
+`"ansi"`, `venv.render()` returns a tuple of every environment's frame, as Gymnasium's
+`SyncVectorEnv` does, each the frame this env draws for that environment's state (see
+Rendering; `metadata["render_modes"]` is `["rgb_array", "ansi"]`: a vector env opens no
+window). See [performance.md](performance.md#rescuevectorenv).
 
 ## Rendering
 

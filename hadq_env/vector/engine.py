@@ -120,6 +120,7 @@ class Batch:
         self._any_draws |= tb.n_map_agents < n
         self._single = len(tb.scenarios) == 1
         self._env_layout = fixed[env_scn]  # per env: its layout's index in the bank
+        self.env_world = [tb.worlds[s] for s in env_scn.tolist()]  # per env: the layout it plays
         self.cell_mask = np.zeros(e * tb.n_cells, np.int64)  # per env-cell: the action mask, 8 int8 packed
         self._bank.copy_to(self, np.arange(e), self._env_layout)
         self._on_map = (np.arange(n) < tb.n_map_agents)[:, None]
@@ -171,6 +172,7 @@ class Batch:
             scn = tb.scenarios[s]
             index, entropy = core.draw_episode(scn, rng)
             world = tb.worlds[s] if index < 0 else core.world_at(scn, index)
+            self.env_world[e] = world
             ids[j] = self._bank.index(s, world)
             if world.world_events:
                 assert self.uniforms is not None

@@ -9,6 +9,8 @@ from typing import Any, ClassVar, NoReturn
 import numpy as np
 from gymnasium import spaces
 
+from hadq_env import core
+from hadq_env.core import World
 from hadq_env.observations import MAX_MASKED_TARGETS, check_view_radius
 from hadq_env.scenario import Scenario
 from hadq_env.scenarios import resolve as resolve_scenario
@@ -16,9 +18,10 @@ from hadq_env.vector import observe
 from hadq_env.vector.engine import Batch
 from hadq_env.vector.tables import compile_tables
 
-__all__ = ["ROSTERS", "VECTOR_OBS_MODES", "RescueVectorEnv"]
+__all__ = ["ROSTERS", "VECTOR_OBS_MODES", "VECTOR_RENDER_MODES", "RescueVectorEnv"]
 
 VECTOR_OBS_MODES = ("position", "position_targets", "flat", "grid")
+VECTOR_RENDER_MODES = ("rgb_array", "ansi")  # the ParallelEnv's, but for a window of its own
 ROSTERS = ("dynamic", "fixed")
 
 try:  # gymnasium >= 1.1 names the autoreset modes
@@ -45,7 +48,12 @@ class RescueVectorEnv:
     episode ends for all. ``seed`` seeds the spaces and the environments' episode
     generators (env ``e``: ``seed + e``)."""
 
-    metadata: ClassVar[dict[str, Any]] = {"name": "rescue_v0_vector", "autoreset_mode": _NEXT_STEP}
+    metadata: ClassVar[dict[str, Any]] = {
+        "name": "rescue_v0_vector",
+        "autoreset_mode": _NEXT_STEP,
+        "render_modes": list(VECTOR_RENDER_MODES),
+        "render_fps": 10,
+    }
 
     def __init__(
         self,
@@ -54,8 +62,10 @@ class RescueVectorEnv:
         *,
         obs_mode: str = "flat",
         view_radius: int | None = None,
+        render_mode: str | None = None,
         roster: str = "dynamic",
         seed: int | None = None,
+        render_legend: bool = False,
         **overrides: Any,
     ) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
@@ -70,9 +80,21 @@ class RescueVectorEnv:
             raise ValueError(f"RescueVectorEnv: {err}") from None
         if roster not in ROSTERS:
             raise ValueError(f"RescueVectorEnv: roster must be one of {', '.join(ROSTERS)}; got {roster!r}")
+        if render_mode is not None and render_mode not in VECTOR_RENDER_MODES:
+            why = ""
+            if render_mode == "human":
+                why = " (a vector env opens no window; 'rgb_array' gives its frames)"
+            raise ValueError(
+                f"RescueVectorEnv: render_mode must be None or one of {', '.join(VECTOR_RENDER_MODES)}; "
+                f"got {render_mode!r}{why}"
+            )
+        if not isinstance(render_legend, (bool, np.bool_)):
+            raise ValueError(f"RescueVectorEnv: render_legend must be True or False, got {render_legend!r}")
         self.num_envs = n_envs = int(num_envs)
         self.obs_mode = obs_mode
         self.view_radius = radius
+        self.render_mode = render_mode
+        self.render_legend = bool(render_legend)
         self.roster = roster
         scns, env_scn = _resolve_batch(scenario, n_envs, overrides)
         self._tables = tb = compile_tables(scns, env_scn)
@@ -228,8 +250,56 @@ class RescueVectorEnv:
         ``parallel_env(...).state()`` returns it; its space is ``state_space`` (one env's)."""
         return observe.state(self._batch)
 
+    def render(self) -> tuple[Any, ...] | None:
+        """Every environment's frame, as Gymnasium's ``SyncVectorEnv`` returns its sub-envs'
+        frames: a tuple with one per env, each what ``parallel_env(...).render()`` draws for
+        that env's state (``"rgb_array"``: a ``uint8`` array, with ``render_legend`` the
+        legend strip below; ``"ansi"``: the text map). Without a ``render_mode`` a warning and
+        ``None``, as the ParallelEnv."""
+        from hadq_env import render
+
+        if self.render_mode is None:
+            import gymnasium
+
+            gymnasium.logger.warn("You are calling render() without specifying a render_mode.")
+            return None
+        frames: list[Any] = []
+        for e in range(self.num_envs):
+            world, state = self._core_state(e)
+            if self.render_mode == "ansi":
+                frames.append(render.ansi(world, state))
+            else:
+                frames.append(render.rgb_array(world, state, legend=self.render_legend))
+        return tuple(frames)
+
+    def _core_state(self, e: int) -> tuple[World, core.State]:
+        """Env ``e``'s layout and the part of its state, as a :class:`hadq_env.core.State`,
+        that the renderer reads (positions, who is on the grid, targets present, discovered
+        and their counted visits, obstacles)."""
+        b = self._batch
+        world = b.env_world[e]
+        nt = world.n_targets  # the env's own slots; the batch's padding is never present
+
+        def bits(flags: np.ndarray) -> int:
+            return sum(1 << int(j) for j in np.flatnonzero(flags))
+
+        state = core.State(
+            t=int(b.t[e]),
+            pos=b.pos[:, e].tolist(),
+            active=b.active[:, e].tolist(),
+            on_grid=b.on_grid[:, e].tolist(),
+            present=bits(b.present[e, :nt]),
+            visitors=[bits(v) for v in b.visitors[e, :nt]],
+            helpers=[bits(h) for h in b.helpers[e, :nt]],
+            events=[core.Event(int(x)) for x in b.events[:, e]],
+            target_cell=b.target_cell[e, :nt].tolist(),
+            obstacle=b.obstacle.reshape(self.num_envs, -1)[e].tolist(),
+            discovered=bits(b.discovered[e, :nt]) if self._tables.hidden else -1,
+        )
+        return world, state
+
     def close(self) -> None:
-        """Nothing to release; present for the vector-env protocol."""
+        """Nothing to release (no window); present for the vector-env protocol."""
 
     @property
     def episode_ended(self) -> np.ndarray:

@@ -387,3 +387,50 @@ def test_performance_doc_snippets_run() -> None:
     assert blocks, "docs/performance.md has no python snippet"
     for i, code in enumerate(blocks):
         exec(compile(code, f"performance.md snippet {i}", "exec"), {"__name__": "__doc_snippet__"})
+
+
+def test_render_as_gymnasiums_vector_envs() -> None:
+    """``render_mode`` and ``metadata["render_modes"]`` as in Gymnasium's vector envs;
+    ``render()`` is a tuple with one frame per env, as ``SyncVectorEnv``'s."""
+    assert RescueVectorEnv.metadata["render_modes"] == ["rgb_array", "ansi"]
+    assert RescueVectorEnv.metadata["render_fps"] == rescue_v0.parallel_env().metadata["render_fps"]
+    vec = RescueVectorEnv("experiment2", 3, obs_mode="position", render_mode="rgb_array", seed=0)
+    assert vec.render_mode == "rgb_array"
+    vec.reset()
+    frames = vec.render()
+    assert isinstance(frames, tuple)
+    assert [f.shape for f in frames] == [(400, 400, 3)] * 3
+    assert all(f.dtype == np.uint8 for f in frames)
+    par = rescue_v0.parallel_env("experiment2", render_mode="rgb_array")
+    par.reset(seed=0)
+    assert np.array_equal(frames[1], par.render())
+    legend = RescueVectorEnv("experiment2", 1, render_mode="rgb_array", render_legend=True)
+    legend.reset()
+    assert legend.render()[0].shape == (400 + 64, 400, 3)
+    text = RescueVectorEnv("experiment2", 2, render_mode="ansi")
+    text.reset()
+    par = rescue_v0.parallel_env("experiment2", render_mode="ansi")
+    par.reset()
+    assert text.render() == (par.render(), par.render())
+
+
+def test_render_without_a_mode_warns_and_returns_none() -> None:
+    vec = RescueVectorEnv("experiment2", 2)
+    assert vec.render_mode is None
+    vec.reset()
+    with pytest.warns(UserWarning, match="without specifying a render_mode"):
+        assert vec.render() is None
+
+
+def test_bad_render_arguments_are_clear_errors() -> None:
+    with pytest.raises(
+        ValueError,
+        match=r"^RescueVectorEnv: render_mode must be None or one of rgb_array, ansi; got 'human' \(a vector",
+    ):
+        RescueVectorEnv("experiment2", 1, render_mode="human")
+    with pytest.raises(
+        ValueError, match=r"^RescueVectorEnv: render_mode must be None or one of rgb_array, ansi; got 'rgb'$"
+    ):
+        RescueVectorEnv("experiment2", 1, render_mode="rgb")
+    with pytest.raises(ValueError, match=r"^RescueVectorEnv: render_legend must be True or False, got 1$"):
+        RescueVectorEnv("experiment2", 1, render_legend=1)

@@ -40,21 +40,27 @@ def run_differential(
     action_seed: int,
     steps: int = 30,
     view_radius: int | None = None,
+    render_mode: str | None = None,
+    render_legend: bool = False,
 ) -> int:
     """Step both fronts ``steps`` times; returns how many episodes ended (autoresets).
-    ``view_radius`` applies to ``flat`` and ``grid`` (ignored in the ``position`` modes)."""
+    ``view_radius`` applies to ``flat`` and ``grid`` (ignored in the ``position`` modes).
+    With a ``render_mode``, every environment's frame is compared too, after the reset and
+    every step."""
     n_envs = len(scns)
     view_radius = view_radius if obs_mode in ("flat", "grid") else None
+    drawing: dict[str, Any] = {"render_mode": render_mode, "render_legend": render_legend}
     try:
         vec = RescueVectorEnv(
-            scns, n_envs, obs_mode=obs_mode, view_radius=view_radius, roster=roster, seed=seed
+            scns, n_envs, obs_mode=obs_mode, view_radius=view_radius, roster=roster, seed=seed, **drawing
         )
     except ValueError as err:
         # More than 16 target slots, or no valid draw of the first episode's layout.
         assume("position_targets" not in str(err) and "(layout " not in str(err))
         raise
     envs = [
-        rescue_v0.parallel_env(s, obs_mode=obs_mode, view_radius=view_radius, roster=roster) for s in scns
+        rescue_v0.parallel_env(s, obs_mode=obs_mode, view_radius=view_radius, roster=roster, **drawing)
+        for s in scns
     ]
     if obs_mode in ("flat", "grid"):  # position_targets: a batch pads the targets to its largest count
         assert vec.single_observation_space == envs[0].observation_space(envs[0].possible_agents[0])
@@ -65,6 +71,8 @@ def run_differential(
     obs, infos = vec.reset()
     for e, (p_obs, p_infos, _) in enumerate(par_out):
         _compare(e, envs[e], obs_mode, (obs, None, None, None, infos), (p_obs, None, None, None, p_infos))
+    if render_mode is not None:
+        _compare_frames(vec, envs)
     rng = np.random.default_rng(action_seed)
     ended = 0
     for _ in range(steps):
@@ -90,7 +98,23 @@ def run_differential(
             else:
                 acts = {a: int(actions[e, i]) for i, a in enumerate(par.possible_agents) if a in par.agents}
                 _compare(e, par, obs_mode, out, par.step(acts))
+        if render_mode is not None:
+            _compare_frames(vec, envs)
     return ended
+
+
+def _compare_frames(vec: RescueVectorEnv, envs: list[Any]) -> None:
+    """``vec.render()`` is a tuple of every env's frame, each the ParallelEnv's."""
+    frames = vec.render()
+    assert isinstance(frames, tuple)
+    assert len(frames) == len(envs)
+    for e, par in enumerate(envs):
+        frame = par.render()
+        if isinstance(frame, str):
+            assert frames[e] == frame, f"env {e}:\n{frames[e]}\n!=\n{frame}"
+        else:
+            assert frames[e].dtype == frame.dtype == np.uint8
+            assert np.array_equal(frames[e], frame), f"env {e}"
 
 
 def _compare(e: int, par: Any, obs_mode: str, vec_out: tuple[Any, ...], par_out: tuple[Any, ...]) -> None:
@@ -252,3 +276,42 @@ def test_example_scenarios(name: str, roster: str, obs_mode: str, view_radius: i
         [scn] * 3, obs_mode, roster, seed=11, action_seed=5, steps=80, view_radius=view_radius
     )
     assert ended >= 3
+
+
+@pytest.mark.parametrize(
+    "name", ["aftershock.toml", "level_set.toml", "collapsed_building.toml", "stretcher.toml", "flood.toml"]
+)
+@pytest.mark.parametrize("roster", ["dynamic", "fixed"])
+@pytest.mark.parametrize(
+    ("render_mode", "render_legend"), [("rgb_array", False), ("ansi", False), ("rgb_array", True)]
+)
+def test_example_scenarios_render(name: str, roster: str, render_mode: str, render_legend: bool) -> None:
+    """Every environment's frame is the ParallelEnv's, step for step across autoresets:
+    debris and openings, spawns, joins and recalls, rubble, terrain and hidden targets."""
+    scn = Scenario.from_toml(MAPS_DIR / name).replace(max_cycles=15)
+    ended = run_differential(
+        [scn] * 2,
+        "position",
+        roster,
+        seed=3,
+        action_seed=9,
+        steps=40,
+        render_mode=render_mode,
+        render_legend=render_legend,
+    )
+    assert ended >= 2
+
+
+@pytest.mark.parametrize("render_mode", ["rgb_array", "ansi"])
+@settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
+@given(
+    scn=st.one_of(dynamic_scenarios(), capability_scenarios()),
+    roster=st.sampled_from(["dynamic", "fixed"]),
+    seed=st.integers(0, 2**31),
+    action_seed=st.integers(0, 2**32 - 1),
+)
+def test_random_worlds_render(
+    render_mode: str, scn: Scenario, roster: str, seed: int, action_seed: int
+) -> None:
+    """Random dynamic and capability worlds, a batch of two: the frames of both fronts agree."""
+    run_differential([scn] * 2, "position", roster, seed, action_seed, steps=20, render_mode=render_mode)
