@@ -14,8 +14,10 @@ The package, by subject:
 - :mod:`~hadq_env.vector.engine`: the state of every environment and the step, phase by
   phase under the core's names; :mod:`~hadq_env.vector.world_events` (phase 7) and
   :mod:`~hadq_env.vector.debris` (where random debris may fall);
-- :mod:`~hadq_env.vector.observe`: observations, infos and ``state()``;
-- :mod:`~hadq_env.vector.env`: the facade, :class:`RescueVectorEnv`.
+- :mod:`~hadq_env.vector.observe`: observations (the egocentric ``view_radius`` windows
+  included), infos and ``state()``;
+- :mod:`~hadq_env.vector.env`: the facade, :class:`RescueVectorEnv` (its ``render()`` draws
+  each environment with :mod:`hadq_env.render`).
 
 ``roster`` has the ParallelEnv's meaning, for every batch: with ``"dynamic"`` (default)
 ``terminated``/``truncated`` are true only in the step in which the agent leaves (exit,
