@@ -226,7 +226,9 @@ naming the agent and the value. Actions for agents of `possible_agents` that are
 included), as PettingZoo's own conversions do, because many libraries send an action for
 every possible agent in every step. In the AEC env (`rescue_v0.env()`, `raw_env()`) each
 agent's action is checked in the `step()` that passes it, although the parallel step runs
-at the last agent's turn. A `step()` before the first `reset()` is a
+at the last agent's turn, and the turn of a done (terminated or truncated) agent takes
+`None`, as PettingZoo's AEC API requires: any other action is a `ValueError` saying so,
+which leaves the env as it was. A `step()` before the first `reset()` is a
 `ValueError`; a `step()` after the episode ended (no agent left) changes nothing and returns
 empty dicts.
 
@@ -480,18 +482,26 @@ assert infos["G_0"]["action_mask"].tolist() == [0, 1, 0, 1]
 
 ## Many environments at once
 
-`hadq_env.vector.RescueVectorEnv(scenario, num_envs, *, obs_mode="position",
-roster="dynamic", seed=None, **overrides)` steps `num_envs` copies of a scenario in lockstep
+`hadq_env.vector.RescueVectorEnv(scenario, num_envs, *, obs_mode="flat", view_radius=None,
+render_mode=None, roster="dynamic", seed=None, render_legend=False, **overrides)` steps `num_envs` copies of a scenario in lockstep
 with numpy, one batched engine for the whole world (per-episode layouts and level sets, world
 events, joins and recalls, ordered, timed and blocking kinds, terrain, passes, hidden targets
 and needs per type), with the rules of this card:
-arrays `(num_envs, n_agents, ...)` in `possible_agents` order, `roster` with the meaning it
+arrays `(num_envs, n_agents, ...)` in `possible_agents` order, each agent's observation the
+one this env gives it in the same `obs_mode` and `view_radius` (the same space, the same
+errors), `roster` with the meaning it
 has here, the row of an agent not yet joined or gone that of an inactive fixed-roster agent,
 Gymnasium's `NEXT_STEP` autoreset, and environment `e` playing the episodes of this env
-reset with `seed + e`, then without a seed. `venv.state()` stacks every environment's
+reset with `seed + e`, then without a seed. As here and in Gymnasium's vector envs,
+`reset()` comes first: a `step` before it is a `ValueError` (the constructor's `seed` draws
+the first episodes, which that `reset()` starts). `venv.state()` stacks every environment's
 `state()`, `venv.action_masks()` gives the current masks, and `venv.episode_ended` says which
 environments' episodes ended in the last step (with `roster="dynamic"` an agent that never
-joined gets no flag, so the flags alone do not tell). See [performance.md](performance.md#rescuevectorenv).
+joined gets no flag, so the flags alone do not tell). With `render_mode="rgb_array"` or
+`"ansi"`, `venv.render()` returns a tuple of every environment's frame, as Gymnasium's
+`SyncVectorEnv` does, each the frame this env draws for that environment's state (see
+Rendering; `metadata["render_modes"]` is `["rgb_array", "ansi"]`: a vector env opens no
+window). See [performance.md](performance.md#rescuevectorenv).
 
 ## Rendering
 
@@ -653,12 +663,22 @@ def env(
 class _RescueAEC(parallel_to_aec_wrapper):
     """PettingZoo's AEC conversion, which collects a cycle's actions and sends them in one
     parallel step at the last agent's turn; here each turn's action is checked at once, so
-    a bad action raises in the ``step()`` that passes it, not at a later agent's turn."""
+    a bad action raises in the ``step()`` that passes it, not at a later agent's turn. A
+    done agent's turn takes ``None`` (PettingZoo's rule): anything else is a ValueError
+    that says so, raised before the turn changes anything (the conversion's own check is a
+    bare assertion after it has dropped the agent's pending action)."""
 
     env: RescueParallelEnv
 
     def step(self, action: Any) -> None:
         agent = self.agent_selection
-        if not (self.terminations[agent] or self.truncations[agent]):
+        if self.terminations[agent] or self.truncations[agent]:
+            if action is not None:
+                done = "terminated" if self.terminations[agent] else "truncated"
+                raise ValueError(
+                    f"action for agent {agent!r}, which is done ({done}): pass None for a done "
+                    f"agent's turn (got {action!r})"
+                )
+        else:
             self.env._check_action(agent, action)
         super().step(action)

@@ -4,21 +4,24 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import Any, ClassVar, NoReturn
 
 import numpy as np
 from gymnasium import spaces
 
-from hadq_env.observations import MAX_MASKED_TARGETS
+from hadq_env import core
+from hadq_env.core import World
+from hadq_env.observations import MAX_MASKED_TARGETS, check_view_radius
 from hadq_env.scenario import Scenario
 from hadq_env.scenarios import resolve as resolve_scenario
 from hadq_env.vector import observe
 from hadq_env.vector.engine import Batch
 from hadq_env.vector.tables import compile_tables
 
-__all__ = ["ROSTERS", "VECTOR_OBS_MODES", "RescueVectorEnv"]
+__all__ = ["ROSTERS", "VECTOR_OBS_MODES", "VECTOR_RENDER_MODES", "RescueVectorEnv"]
 
 VECTOR_OBS_MODES = ("position", "position_targets", "flat", "grid")
+VECTOR_RENDER_MODES = ("rgb_array", "ansi")  # the ParallelEnv's, but for a window of its own
 ROSTERS = ("dynamic", "fixed")
 
 try:  # gymnasium >= 1.1 names the autoreset modes
@@ -38,21 +41,31 @@ class RescueVectorEnv:
     differ in their targets (padded to the largest count with targets that are never
     present), obstacles, world events, layouts and in their kinds' ``clear_by``, ``needs``,
     order, timing and find rewards (terrain, agent types' capabilities, ``hidden_targets``
-    and ``rewards.discover`` are shared). ``roster`` has the ParallelEnv's meaning: ``"dynamic"``
+    and ``rewards.discover`` are shared). ``obs_mode`` and ``view_radius`` (the egocentric
+    window of ``flat`` and ``grid``) are the ParallelEnv's, with its defaults (``"flat"``,
+    the whole grid). ``roster`` has the ParallelEnv's meaning: ``"dynamic"``
     flags an agent done in the step it leaves, ``"fixed"`` holds every flag back until the
     episode ends for all. ``seed`` seeds the spaces and the environments' episode
     generators (env ``e``: ``seed + e``)."""
 
-    metadata: ClassVar[dict[str, Any]] = {"name": "rescue_v0_vector", "autoreset_mode": _NEXT_STEP}
+    metadata: ClassVar[dict[str, Any]] = {
+        "name": "rescue_v0_vector",
+        "autoreset_mode": _NEXT_STEP,
+        "render_modes": list(VECTOR_RENDER_MODES),
+        "render_fps": 10,
+    }
 
     def __init__(
         self,
         scenario: str | Path | Scenario | Sequence[str | Path | Scenario],
         num_envs: int,
         *,
-        obs_mode: str = "position",
+        obs_mode: str = "flat",
+        view_radius: int | None = None,
+        render_mode: str | None = None,
         roster: str = "dynamic",
         seed: int | None = None,
+        render_legend: bool = False,
         **overrides: Any,
     ) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
@@ -61,10 +74,27 @@ class RescueVectorEnv:
             raise ValueError(
                 f"RescueVectorEnv: obs_mode must be one of {', '.join(VECTOR_OBS_MODES)}; got {obs_mode!r}"
             )
+        try:
+            radius = check_view_radius(obs_mode, view_radius)
+        except ValueError as err:
+            raise ValueError(f"RescueVectorEnv: {err}") from None
         if roster not in ROSTERS:
             raise ValueError(f"RescueVectorEnv: roster must be one of {', '.join(ROSTERS)}; got {roster!r}")
+        if render_mode is not None and render_mode not in VECTOR_RENDER_MODES:
+            why = ""
+            if render_mode == "human":
+                why = " (a vector env opens no window; 'rgb_array' gives its frames)"
+            raise ValueError(
+                f"RescueVectorEnv: render_mode must be None or one of {', '.join(VECTOR_RENDER_MODES)}; "
+                f"got {render_mode!r}{why}"
+            )
+        if not isinstance(render_legend, (bool, np.bool_)):
+            raise ValueError(f"RescueVectorEnv: render_legend must be True or False, got {render_legend!r}")
         self.num_envs = n_envs = int(num_envs)
         self.obs_mode = obs_mode
+        self.view_radius = radius
+        self.render_mode = render_mode
+        self.render_legend = bool(render_legend)
         self.roster = roster
         scns, env_scn = _resolve_batch(scenario, n_envs, overrides)
         self._tables = tb = compile_tables(scns, env_scn)
@@ -97,8 +127,11 @@ class RescueVectorEnv:
             self.observation_space = spaces.MultiDiscrete(np.full((n_envs, n), size, np.int64))
         else:
             shape: tuple[int, ...] = (self._n_channels, tb.rows, tb.cols)
+            if radius is not None:
+                shape = (self._n_channels, 2 * radius + 1, 2 * radius + 1)
+            self._grid_shape = shape
             if obs_mode == "flat":
-                shape = (self._n_channels * tb.n_cells,)
+                shape = (int(np.prod(shape)),)
             self.single_observation_space = spaces.Box(0.0, 1.0, shape, np.float32)
             self.observation_space = spaces.Box(0.0, 1.0, (n_envs, n, *shape), np.float32)
         self.single_observation_space.seed(seed)
@@ -125,8 +158,10 @@ class RescueVectorEnv:
         self._agent_cells = (tb.agent_type * tb.n_cells)[None, :]  # (1, N)
 
         self._batch = Batch(tb, roster == "fixed", seed)
+        self._egocentric = observe.Egocentric(self._batch, radius) if radius is not None else None
         self._batch.reset_envs(np.ones(n_envs, bool), None)
         self._pristine = True  # the episodes drawn at construction are the first reset's
+        self._started = False  # ``step`` before the first ``reset`` is an error, as in Gymnasium
         self._ended = np.zeros(n_envs, bool)
 
     # ------------------------------------------------------------------ API
@@ -158,14 +193,18 @@ class RescueVectorEnv:
         if seeds is not None or not self._pristine:
             self._batch.reset_envs(np.ones(self.num_envs, bool), seeds)
         self._pristine = False
+        self._started = True
         self._ended = np.zeros(self.num_envs, bool)
         return self._observe(), self._infos()
 
     def step(self, actions: Any) -> tuple[Any, np.ndarray, np.ndarray, np.ndarray, dict]:
         """Advance every environment one step; ``actions`` is an integer array
         ``(num_envs, n_agents)``. Agents not in the episode ignore their actions, and an
-        environment whose episode ended in the previous step is reset instead (NEXT_STEP)."""
-        self._pristine = False
+        environment whose episode ended in the previous step is reset instead (NEXT_STEP).
+        Before the first :meth:`reset` a ValueError: construction draws the first episodes
+        but does not start them."""
+        if not self._started:
+            self._not_started("step")
         rewards, terminated, truncated = self._batch.step(self._check_actions(actions).T)
         self._ended = self._batch.needs_reset.copy()
         return (
@@ -192,7 +231,8 @@ class RescueVectorEnv:
         reset observation, ``final_observations`` the one its episode ended in, and the next
         call steps it normally. Otherwise ``final_observations`` is ``observations`` and an
         ended environment resets in the next call, as in :meth:`step`."""
-        self._pristine = False
+        if not self._started:
+            self._not_started("step_agent_major")
         a = np.asarray(actions)
         b = self._batch
         rewards, terminated, truncated = b.step(self._check_actions(a.T, "(n_agents, num_envs)").T)
@@ -210,8 +250,56 @@ class RescueVectorEnv:
         ``parallel_env(...).state()`` returns it; its space is ``state_space`` (one env's)."""
         return observe.state(self._batch)
 
+    def render(self) -> tuple[Any, ...] | None:
+        """Every environment's frame, as Gymnasium's ``SyncVectorEnv`` returns its sub-envs'
+        frames: a tuple with one per env, each what ``parallel_env(...).render()`` draws for
+        that env's state (``"rgb_array"``: a ``uint8`` array, with ``render_legend`` the
+        legend strip below; ``"ansi"``: the text map). Without a ``render_mode`` a warning and
+        ``None``, as the ParallelEnv."""
+        from hadq_env import render
+
+        if self.render_mode is None:
+            import gymnasium
+
+            gymnasium.logger.warn("You are calling render() without specifying a render_mode.")
+            return None
+        frames: list[Any] = []
+        for e in range(self.num_envs):
+            world, state = self._core_state(e)
+            if self.render_mode == "ansi":
+                frames.append(render.ansi(world, state))
+            else:
+                frames.append(render.rgb_array(world, state, legend=self.render_legend))
+        return tuple(frames)
+
+    def _core_state(self, e: int) -> tuple[World, core.State]:
+        """Env ``e``'s layout and the part of its state, as a :class:`hadq_env.core.State`,
+        that the renderer reads (positions, who is on the grid, targets present, discovered
+        and their counted visits, obstacles)."""
+        b = self._batch
+        world = b.env_world[e]
+        nt = world.n_targets  # the env's own slots; the batch's padding is never present
+
+        def bits(flags: np.ndarray) -> int:
+            return sum(1 << int(j) for j in np.flatnonzero(flags))
+
+        state = core.State(
+            t=int(b.t[e]),
+            pos=b.pos[:, e].tolist(),
+            active=b.active[:, e].tolist(),
+            on_grid=b.on_grid[:, e].tolist(),
+            present=bits(b.present[e, :nt]),
+            visitors=[bits(v) for v in b.visitors[e, :nt]],
+            helpers=[bits(h) for h in b.helpers[e, :nt]],
+            events=[core.Event(int(x)) for x in b.events[:, e]],
+            target_cell=b.target_cell[e, :nt].tolist(),
+            obstacle=b.obstacle.reshape(self.num_envs, -1)[e].tolist(),
+            discovered=bits(b.discovered[e, :nt]) if self._tables.hidden else -1,
+        )
+        return world, state
+
     def close(self) -> None:
-        """Nothing to release; present for the vector-env protocol."""
+        """Nothing to release (no window); present for the vector-env protocol."""
 
     @property
     def episode_ended(self) -> np.ndarray:
@@ -228,6 +316,9 @@ class RescueVectorEnv:
         return _env_major(self._batch.active)
 
     # ------------------------------------------------------------------ checks
+
+    def _not_started(self, method: str) -> NoReturn:
+        raise ValueError(f"RescueVectorEnv.{method}: {method}() before reset() (reset() was not called)")
 
     def _check_shape(self, actions: Any, layout: str = "(num_envs, n_agents)") -> np.ndarray:
         """``actions`` as an int64 ``(num_envs, n_agents)`` array, or a ValueError (``layout``:
@@ -276,11 +367,13 @@ class RescueVectorEnv:
             return _env_major(b.pos)
         if self.obs_mode == "position_targets":
             return _env_major(observe.position_targets(b))
+        if self._egocentric is not None:
+            grid = self._egocentric(b, self._show())
+            return grid.reshape(self.num_envs, self.n_agents, -1) if self.obs_mode == "flat" else grid
         flat = observe.grids(b, self._show())
         if self.obs_mode == "flat":
             return flat
-        tb = self._tables
-        return flat.reshape(self.num_envs, self.n_agents, self._n_channels, tb.rows, tb.cols)
+        return flat.reshape(self.num_envs, self.n_agents, *self._grid_shape)
 
     def _observe_agent_major(self) -> np.ndarray:
         b = self._batch

@@ -54,6 +54,82 @@ def test_shapes_and_dtypes() -> None:
     assert RescueVectorEnv("experiment2", 1).possible_agents == ["H_0", "M_0"]
 
 
+def test_default_obs_mode_is_the_parallel_envs() -> None:
+    vec = RescueVectorEnv("experiment2", 2, seed=0)
+    par = rescue_v0.parallel_env("experiment2")
+    assert vec.obs_mode == par.obs_mode == "flat"
+    assert vec.single_observation_space == par.observation_space("H_0")
+    obs, _ = vec.reset()
+    p_obs, _ = par.reset(seed=0)
+    assert obs.shape == (2, 2, 900)
+    for i, agent in enumerate(par.possible_agents):
+        assert np.array_equal(obs[0, i], p_obs[agent])
+
+
+def test_egocentric_view_by_hand() -> None:
+    """``view_radius=1``: the 3 x 3 window around each agent, cells off the grid walls; the
+    ParallelEnv's arrays and space."""
+    scn = Scenario.from_ascii("H..@\nM#h.", target_kinds={"h": {"clear_by": ["H", "M"]}}, shaping=0.0)
+    vec = RescueVectorEnv(scn, 2, obs_mode="grid", view_radius=1)
+    par = rescue_v0.parallel_env(scn, obs_mode="grid", view_radius=1)
+    assert vec.single_observation_space == par.observation_space("H_0")
+    assert vec.observation_space.shape == (2, 2, 7, 3, 3)
+    # Channels: obstacles, exit, self, agents:H, agents:M, targets:h, visited.
+    obs, _ = vec.reset()
+    p_obs, _ = par.reset(seed=0)
+    h = np.zeros((7, 3, 3), np.float32)  # H_0 at (0, 0): M_0 below it, the wall right of M
+    h[0] = [[1, 1, 1], [1, 0, 0], [1, 0, 1]]
+    h[2, 1, 1] = h[4, 2, 1] = 1.0
+    m = np.zeros((7, 3, 3), np.float32)  # M_0 at (1, 0): H_0 above it
+    m[0] = [[1, 0, 0], [1, 0, 1], [1, 1, 1]]
+    m[2, 1, 1] = m[3, 0, 1] = 1.0
+    for e in range(2):
+        assert np.array_equal(obs[e, 0], h)
+        assert np.array_equal(obs[e, 1], m)
+    assert np.array_equal(p_obs["H_0"], h)
+    assert np.array_equal(p_obs["M_0"], m)
+    right, down = 3, 1
+    for _ in range(2):  # H_0 walks to (0, 2); M_0 bumps into the border
+        obs = vec.step(np.array([[right, down]] * 2))[0]
+        p_obs = par.step({"H_0": right, "M_0": down})[0]
+    h = np.zeros((7, 3, 3), np.float32)
+    h[0] = [[1, 1, 1], [0, 0, 0], [1, 0, 0]]
+    h[1, 1, 2] = h[2, 1, 1] = h[5, 2, 1] = 1.0  # the exit right of it, h below it; M_0 out of sight
+    assert np.array_equal(obs[0, 0], h)
+    assert np.array_equal(p_obs["H_0"], h)
+    flat = RescueVectorEnv(scn, 1, obs_mode="flat", view_radius=1)
+    assert flat.single_observation_space.shape == (7 * 9,)
+    assert np.array_equal(flat.reset()[0][0, 1], m.ravel())
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {"obs_mode": "position", "view_radius": 1},
+        {"obs_mode": "position_targets", "view_radius": 0},
+        {"obs_mode": "grid", "view_radius": -1},
+        {"obs_mode": "flat", "view_radius": True},
+        {"obs_mode": "grid", "view_radius": 1.5},
+        {"obs_mode": "flat", "view_radius": "2"},
+    ],
+)
+def test_view_radius_errors_are_the_parallel_envs(kwargs: dict) -> None:
+    import re
+
+    with pytest.raises(ValueError, match="view_radius") as par_error:
+        rescue_v0.parallel_env("experiment2", **kwargs)
+    with pytest.raises(ValueError, match=f"^RescueVectorEnv: {re.escape(str(par_error.value))}$"):
+        RescueVectorEnv("experiment2", 1, **kwargs)
+
+
+def test_view_radius_takes_numpy_integers() -> None:
+    vec = RescueVectorEnv("experiment2", 1, obs_mode="grid", view_radius=np.int64(2))
+    assert type(vec.view_radius) is int
+    assert vec.view_radius == 2
+    assert vec.single_observation_space.shape == (9, 5, 5)
+    assert RescueVectorEnv("experiment2", 1).view_radius is None
+
+
 def test_autoreset_next_step_after_termination() -> None:
     vec = RescueVectorEnv(_corridor(shaping=0.0), 2, obs_mode="position")
     obs, _ = vec.reset()
@@ -87,7 +163,7 @@ def test_autoreset_next_step_after_termination() -> None:
 
 def test_autoreset_after_truncation_and_done_agents_ignore_actions() -> None:
     scn = Scenario.from_ascii("H.M.@", max_cycles=3, shaping=0.0)
-    vec = RescueVectorEnv(scn, 1)
+    vec = RescueVectorEnv(scn, 1, obs_mode="position")
     vec.reset()
     right = 3
     _, rew, term, _, _ = vec.step(np.array([[right, right]]))  # M moves to 3
@@ -193,9 +269,9 @@ def test_step_agent_major_resetting_ended_episodes_at_once_skips_the_reset_step(
 
 
 def test_seeding_and_determinism() -> None:
-    a = RescueVectorEnv("experiment2", 5, seed=3)
-    b = RescueVectorEnv("experiment2", 5, seed=3)
-    c = RescueVectorEnv("experiment2", 5, seed=4)
+    a = RescueVectorEnv("experiment2", 5, obs_mode="position", seed=3)
+    b = RescueVectorEnv("experiment2", 5, obs_mode="position", seed=3)
+    c = RescueVectorEnv("experiment2", 5, obs_mode="position", seed=4)
     sa, sb, sc = a.action_space.sample(), b.action_space.sample(), c.action_space.sample()
     assert sa.shape == (5, 2)
     assert np.array_equal(sa, sb)
@@ -225,7 +301,7 @@ def test_batch_of_target_counts_pads_targets() -> None:
 
 
 def test_bad_input_is_a_clear_error() -> None:
-    vec = RescueVectorEnv("experiment2", 2)
+    vec = RescueVectorEnv("experiment2", 2, obs_mode="position")
     vec.reset()
     with pytest.raises(ValueError, match="shape"):
         vec.step(np.zeros((2, 3), np.int64))
@@ -256,14 +332,39 @@ def test_bad_input_is_a_clear_error() -> None:
         RescueVectorEnv([flood, flood.replace(agent_types={**flood.agent_types, "D": {"passes": ["#"]}})], 2)
     with pytest.raises(ValueError, match="roster must be one of dynamic, fixed; got 'static'"):
         RescueVectorEnv("experiment2", 1, roster="static")
+    with_events = RescueVectorEnv("experiment2", 1, obs_mode="position", events=(spawn,))
+    with_events.reset()
     with pytest.raises(ValueError, match=r"agent 'H_0' in env 0 is out of range: 9"):
-        RescueVectorEnv("experiment2", 1, events=(spawn,)).step(np.array([[9, 0]]))
+        with_events.step(np.array([[9, 0]]))
+
+
+def test_step_before_reset_is_an_error_as_in_the_parallel_env() -> None:
+    """Construction draws the first episodes (from ``seed``) but does not start them: as
+    the ParallelEnv and Gymnasium's vector envs, the first call is ``reset()``."""
+    par = rescue_v0.parallel_env("experiment2")
+    with pytest.raises(ValueError, match=r"step\(\) before reset\(\)"):
+        par.step({"H_0": 0, "M_0": 0})
+    vec = RescueVectorEnv("experiment2", 2, seed=0)
+    with pytest.raises(
+        ValueError, match=r"^RescueVectorEnv\.step: step\(\) before reset\(\) \(reset\(\) was not called\)$"
+    ):
+        vec.step(np.zeros((2, 2), np.int64))
+    with pytest.raises(
+        ValueError, match=r"^RescueVectorEnv\.step_agent_major: step_agent_major\(\) before reset\(\)"
+    ):
+        vec.step_agent_major(np.zeros((2, 2), np.int64))
+    obs, _ = vec.reset()
+    twin = RescueVectorEnv("experiment2", 2, seed=0)
+    assert np.array_equal(obs, twin.reset()[0])  # the refused steps changed nothing
+    out = vec.step(np.zeros((2, 2), np.int64))
+    assert np.array_equal(out[0], twin.step(np.zeros((2, 2), np.int64))[0])
 
 
 def test_leaving_through_the_open_exit_is_no_swap_with_the_agent_on_it() -> None:
     # M waits on the closed exit; H clears the last target, then they trade places:
     # H leaves the grid through the now open exit, so M is not blocked.
-    vec = RescueVectorEnv(Scenario.from_ascii("M@H\n.h.", exit_requires_clear=True, shaping=0.0), 1)
+    scn = Scenario.from_ascii("M@H\n.h.", exit_requires_clear=True, shaping=0.0)
+    vec = RescueVectorEnv(scn, 1, obs_mode="position")
     vec.reset()
     up, down, left, right = 0, 1, 2, 3
     _, _, _, _, info = vec.step(np.array([[right, down]]))
@@ -286,3 +387,50 @@ def test_performance_doc_snippets_run() -> None:
     assert blocks, "docs/performance.md has no python snippet"
     for i, code in enumerate(blocks):
         exec(compile(code, f"performance.md snippet {i}", "exec"), {"__name__": "__doc_snippet__"})
+
+
+def test_render_as_gymnasiums_vector_envs() -> None:
+    """``render_mode`` and ``metadata["render_modes"]`` as in Gymnasium's vector envs;
+    ``render()`` is a tuple with one frame per env, as ``SyncVectorEnv``'s."""
+    assert RescueVectorEnv.metadata["render_modes"] == ["rgb_array", "ansi"]
+    assert RescueVectorEnv.metadata["render_fps"] == rescue_v0.parallel_env().metadata["render_fps"]
+    vec = RescueVectorEnv("experiment2", 3, obs_mode="position", render_mode="rgb_array", seed=0)
+    assert vec.render_mode == "rgb_array"
+    vec.reset()
+    frames = vec.render()
+    assert isinstance(frames, tuple)
+    assert [f.shape for f in frames] == [(400, 400, 3)] * 3
+    assert all(f.dtype == np.uint8 for f in frames)
+    par = rescue_v0.parallel_env("experiment2", render_mode="rgb_array")
+    par.reset(seed=0)
+    assert np.array_equal(frames[1], par.render())
+    legend = RescueVectorEnv("experiment2", 1, render_mode="rgb_array", render_legend=True)
+    legend.reset()
+    assert legend.render()[0].shape == (400 + 64, 400, 3)
+    text = RescueVectorEnv("experiment2", 2, render_mode="ansi")
+    text.reset()
+    par = rescue_v0.parallel_env("experiment2", render_mode="ansi")
+    par.reset()
+    assert text.render() == (par.render(), par.render())
+
+
+def test_render_without_a_mode_warns_and_returns_none() -> None:
+    vec = RescueVectorEnv("experiment2", 2)
+    assert vec.render_mode is None
+    vec.reset()
+    with pytest.warns(UserWarning, match="without specifying a render_mode"):
+        assert vec.render() is None
+
+
+def test_bad_render_arguments_are_clear_errors() -> None:
+    with pytest.raises(
+        ValueError,
+        match=r"^RescueVectorEnv: render_mode must be None or one of rgb_array, ansi; got 'human' \(a vector",
+    ):
+        RescueVectorEnv("experiment2", 1, render_mode="human")
+    with pytest.raises(
+        ValueError, match=r"^RescueVectorEnv: render_mode must be None or one of rgb_array, ansi; got 'rgb'$"
+    ):
+        RescueVectorEnv("experiment2", 1, render_mode="rgb")
+    with pytest.raises(ValueError, match=r"^RescueVectorEnv: render_legend must be True or False, got 1$"):
+        RescueVectorEnv("experiment2", 1, render_legend=1)
