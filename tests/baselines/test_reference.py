@@ -3,6 +3,7 @@ reference.py) and the ladder tasks they rank (no torch)."""
 
 from __future__ import annotations
 
+import dataclasses
 from collections import deque
 
 import numpy as np
@@ -77,7 +78,7 @@ def _shortest_exit_paths(task_name: str) -> list[int]:
 
 @pytest.mark.parametrize("name", ["experiment2", "corridor", *LADDER])
 def test_leave_walks_everyone_out_by_shortest_paths(name: str) -> None:
-    task = TASKS[name]
+    task = dataclasses.replace(TASKS[name], overrides={})  # the map's own rules: the exit open
     longest = max(_shortest_exit_paths(name))
     # Stepping onto the open exit is the step that leaves: no extra step.
     for record in evaluate(task, leave_policy(task, SEED), seed=SEED, episodes=8):
@@ -89,6 +90,15 @@ def test_leave_walks_everyone_out_by_shortest_paths(name: str) -> None:
         _, _, terminated, _, infos = env.step(leave_actions(env))
         events.update({a: infos[a]["event"] for a, done in terminated.items() if done})
     assert events == {a: Event.EXIT for a in env.possible_agents}
+
+
+@pytest.mark.parametrize("name", LADDER)
+def test_leave_waits_at_the_missions_closed_exit(name: str) -> None:
+    task = TASKS[name]
+    assert task.train_scenario().exit_requires_clear
+    records = evaluate(task, leave_policy(task, SEED), seed=SEED, episodes=4)
+    cycles = task.eval_scenario().max_cycles
+    assert [(r["rescue_rate"], r["success"], r["makespan"]) for r in records] == [(0.0, False, cycles)] * 4
 
 
 @pytest.mark.parametrize("name", list(TASKS))
