@@ -11,60 +11,66 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
+from typing import Any
 
 import numpy as np
 import torch
-from torch import nn, optim
+from torch import nn
 
 from baselines.benchmark.evaluation import Outcome, TaskLike, Training
 from baselines.deep_rl.onpolicy import (
     Collector,
+    FactoredRows,
     eval_policies,
     factor_rows,
     gae,
     masked_logits,
     mlp,
+    sampler,
     seed_everything,
 )
+from baselines.deep_rl.ppo import Optimiser, PPOConfig, clipped_loss, minibatches, normalise, schedule
 
-__all__ = ["Config", "train"]
+__all__ = ["Config", "build", "train"]
 
 
 @dataclass
-class Config:
-    num_envs: int = 64
-    """environments stepped in lockstep"""
-    num_steps: int = 32
-    """lockstep steps per rollout (a rollout: num_envs * num_steps env-steps)"""
-    hidden: int = 64
-    """width of the two hidden layers of the actor and of the critic"""
-    learning_rate: float = 2.5e-4
-    """Adam step size, annealed linearly to 0"""
-    gamma: float = 0.99
-    """discount factor"""
-    gae_lambda: float = 0.95
-    """GAE lambda"""
-    update_epochs: int = 4
-    """passes over each rollout"""
-    num_minibatches: int = 4
-    """minibatches per pass"""
-    clip_coef: float = 0.2
-    """PPO's ratio clip"""
-    ent_coef: float = 0.01
-    """entropy bonus"""
+class Config(PPOConfig):
+    """:class:`~baselines.deep_rl.ppo.PPOConfig`, and actor and critic share one loss."""
+
     vf_coef: float = 0.5
     """value loss weight"""
-    max_grad_norm: float = 0.5
-    """gradient clip"""
-    reward_scale: float = 0.1
-    """rewards are multiplied by this before learning (returns of tens of points)"""
 
 
-class Agent(nn.Module):
-    def __init__(self, n_obs: int, n_types: int, n_actions: int, hidden: int) -> None:
-        super().__init__()
-        self.actor = mlp(n_obs + n_types, hidden, n_actions, out_std=0.01)
-        self.critic = mlp(n_obs + n_types, hidden, 1, out_std=1.0)
+class TypeInput(nn.Sequential):
+    """An :func:`~baselines.deep_rl.onpolicy.mlp` on the agent's observation with its type's
+    one-hot appended: ``forward`` maps ``(..., N, D)`` to ``(..., N, out)``. The update calls
+    :meth:`inputs` once on a rollout and :meth:`layers` on its (factored) rows."""
+
+    def __init__(self, onehot: torch.Tensor, net: nn.Sequential) -> None:
+        super().__init__(*net)
+        self.onehot: torch.Tensor
+        self.register_buffer("onehot", onehot, persistent=False)  # (N, n_types); not a weight
+
+    def inputs(self, obs: torch.Tensor) -> torch.Tensor:  # (..., N, D) -> (..., N, D + n_types)
+        return torch.cat([obs, self.onehot.expand(*obs.shape[:-1], self.onehot.shape[-1])], dim=-1)
+
+    def layers(self, x: torch.Tensor | FactoredRows) -> torch.Tensor:
+        return super().forward(x)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.layers(self.inputs(obs))
+
+
+def build(env: Any, config: Config) -> dict[str, nn.Module]:
+    """One actor and one critic for every agent (:class:`TypeInput`)."""
+    n_obs = int(np.prod(env.single_observation_space.shape))
+    n_types = len(env.world.types)
+    onehot = torch.eye(n_types)[torch.as_tensor(env.world.agent_type)]
+    return {
+        "actor": TypeInput(onehot, mlp(n_obs + n_types, config.hidden, env.n_actions, out_std=0.01)),
+        "critic": TypeInput(onehot, mlp(n_obs + n_types, config.hidden, 1, out_std=1.0)),
+    }
 
 
 def train(
@@ -78,70 +84,48 @@ def train(
     seed_everything(seed)
     env = task.make_env(config.num_envs, seed=seed)
     collector = Collector(env, seed, reward_scale=config.reward_scale)
-    n_actions = env.n_actions
-    n_obs = int(np.prod(env.single_observation_space.shape))
-    n_types = len(env.world.types)
-    onehot = torch.eye(n_types)[torch.as_tensor(env.world.agent_type)]  # (N, n_types)
-    agent = Agent(n_obs, n_types, n_actions, config.hidden)
-    optimizer = optim.Adam(agent.parameters(), lr=config.learning_rate, eps=1e-5, fused=True)
+    nets = build(env, config)
+    actor, critic = nets["actor"], nets["critic"]
+    assert isinstance(actor, TypeInput)
+    assert isinstance(critic, TypeInput)
+    optimiser = Optimiser([*actor.parameters(), *critic.parameters()], config)
 
-    def inputs(obs: torch.Tensor) -> torch.Tensor:  # (..., N, D) -> (..., N, D + n_types)
-        return torch.cat([obs, onehot.expand(*obs.shape[:-1], n_types)], dim=-1)
-
-    def act(obs: torch.Tensor, mask: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        dist = torch.distributions.Categorical(logits=masked_logits(agent.actor(inputs(obs)), mask))
-        actions = dist.sample()
-        return actions, dist.log_prob(actions)
-
-    policies = eval_policies(lambda obs: agent.actor(inputs(obs)))
+    policies = eval_policies(actor)
     training = Training(task, seed, budget, on_steps)
     training.start(policies)
     batch = config.num_envs * config.num_steps
     n_updates = -(-budget // batch)
     for update in range(n_updates):
-        optimizer.param_groups[0]["lr"] = config.learning_rate * (1.0 - update / n_updates)
-        ro = collector.collect(config.num_steps, act)
+        lr, ent_coef = schedule(config, update, n_updates)
+        optimiser.set_lr(lr)
+        ro = collector.collect(config.num_steps, sampler(actor))
         training.advance(batch)
 
         with torch.no_grad():
-            values = agent.critic(inputs(ro.obs)).squeeze(-1)
-            next_value = agent.critic(inputs(ro.next_obs)).squeeze(-1) * ro.next_live
+            values = critic(ro.obs).squeeze(-1)
+            next_value = critic(ro.next_obs).squeeze(-1) * ro.next_live
         advantages, returns = gae(
             ro.rewards, values, ro.live, ro.done, next_value, config.gamma, config.gae_lambda
         )
 
         # Flatten to rows, keep the live ones.
         live = ro.live.reshape(-1)
-        b_obs = factor_rows(inputs(ro.obs).reshape(-1, n_obs + n_types)[live])
-        b_mask = ro.mask.reshape(-1, n_actions)[live]
+        inputs = actor.inputs(ro.obs)
+        b_obs = factor_rows(inputs.reshape(-1, inputs.shape[-1])[live])
+        b_mask = ro.mask.reshape(-1, env.n_actions)[live]
         b_actions = ro.actions.reshape(-1)[live]
         b_logp = ro.logp.reshape(-1)[live]
         b_adv = advantages.reshape(-1)[live]
         b_ret = returns.reshape(-1)[live]
-        n_rows = len(b_obs)
-        mb_size = max(1, n_rows // config.num_minibatches)
-        for _epoch in range(config.update_epochs):
-            order = torch.randperm(n_rows)
-            for start in range(0, n_rows, mb_size):
-                mb = order[start : start + mb_size]
-                obs = b_obs[mb]
-                dist = torch.distributions.Categorical(logits=masked_logits(agent.actor(obs), b_mask[mb]))
-                logratio = dist.log_prob(b_actions[mb]) - b_logp[mb]
-                ratio = logratio.exp()
-                adv = b_adv[mb]
-                adv = (adv - adv.mean()) / (adv.std(unbiased=False) + 1e-8)
-                pg_loss = torch.max(
-                    -adv * ratio, -adv * ratio.clamp(1 - config.clip_coef, 1 + config.clip_coef)
-                )
-                v_loss = 0.5 * (agent.critic(obs).squeeze(-1) - b_ret[mb]).pow(2)
-                loss = (
-                    pg_loss.mean() - config.ent_coef * dist.entropy().mean() + config.vf_coef * v_loss.mean()
-                )
-                optimizer.zero_grad()
-                loss.backward()
-                nn.utils.clip_grad_norm_(agent.parameters(), config.max_grad_norm)
-                optimizer.step()
+
+        for mb in minibatches(len(b_obs), config):
+            obs = b_obs[mb]
+            dist = torch.distributions.Categorical(logits=masked_logits(actor.layers(obs), b_mask[mb]))
+            ratio = (dist.log_prob(b_actions[mb]) - b_logp[mb]).exp()
+            pg_loss = clipped_loss(ratio, normalise(b_adv[mb]), config.clip_coef)
+            v_loss = 0.5 * (critic.layers(obs).squeeze(-1) - b_ret[mb]).pow(2)
+            optimiser.step(pg_loss.mean() - ent_coef * dist.entropy().mean() + config.vf_coef * v_loss.mean())
         training.maybe_evaluate(policies)
     env.close()
-    weights = {"actor": agent.actor.state_dict(), "critic": agent.critic.state_dict()}
+    weights = {name: net.state_dict() for name, net in nets.items()}
     return training.finish(policies, weights, config=asdict(config))

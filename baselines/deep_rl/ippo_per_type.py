@@ -12,10 +12,11 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
+from typing import Any
 
 import numpy as np
 import torch
-from torch import nn, optim
+from torch import nn
 
 from baselines.benchmark.evaluation import Outcome, TaskLike, Training
 from baselines.deep_rl.onpolicy import (
@@ -26,40 +27,31 @@ from baselines.deep_rl.onpolicy import (
     gae,
     masked_logits,
     mlp,
+    sampler,
     seed_everything,
 )
+from baselines.deep_rl.ppo import Optimiser, PPOConfig, clipped_loss, minibatches, normalise, schedule
 
-__all__ = ["Config", "train"]
+__all__ = ["Config", "build", "train"]
 
 
 @dataclass
-class Config:
-    num_envs: int = 64
-    """environments stepped in lockstep"""
-    num_steps: int = 32
-    """lockstep steps per rollout (a rollout: num_envs * num_steps env-steps)"""
-    hidden: int = 64
-    """width of the two hidden layers of every actor and critic"""
-    learning_rate: float = 2.5e-4
-    """Adam step size, annealed linearly to 0"""
-    gamma: float = 0.99
-    """discount factor"""
-    gae_lambda: float = 0.95
-    """GAE lambda"""
-    update_epochs: int = 4
-    """passes over each rollout"""
-    num_minibatches: int = 4
-    """minibatches per pass"""
-    clip_coef: float = 0.2
-    """PPO's ratio clip"""
-    ent_coef: float = 0.01
-    """entropy bonus"""
+class Config(PPOConfig):
+    """:class:`~baselines.deep_rl.ppo.PPOConfig`, and actors and critics share one loss."""
+
     vf_coef: float = 0.5
     """value loss weight"""
-    max_grad_norm: float = 0.5
-    """gradient clip"""
-    reward_scale: float = 0.1
-    """rewards are multiplied by this before learning (returns of tens of points)"""
+
+
+def build(env: Any, config: Config) -> dict[str, nn.Module]:
+    """An actor and a critic per agent type (:class:`~baselines.deep_rl.onpolicy.TypeNets`)."""
+    n_obs = int(np.prod(env.single_observation_space.shape))
+    return {
+        "actor": TypeNets(
+            env.world.agent_type, lambda: mlp(n_obs, config.hidden, env.n_actions, out_std=0.01)
+        ),
+        "critic": TypeNets(env.world.agent_type, lambda: mlp(n_obs, config.hidden, 1, out_std=1.0)),
+    }
 
 
 def train(
@@ -73,18 +65,12 @@ def train(
     seed_everything(seed)
     env = task.make_env(config.num_envs, seed=seed)
     collector = Collector(env, seed, reward_scale=config.reward_scale)
-    n_actions = env.n_actions
-    n_obs = int(np.prod(env.single_observation_space.shape))
     agent_type = torch.as_tensor(env.world.agent_type)
-    actor = TypeNets(env.world.agent_type, lambda: mlp(n_obs, config.hidden, n_actions, out_std=0.01))
-    critic = TypeNets(env.world.agent_type, lambda: mlp(n_obs, config.hidden, 1, out_std=1.0))
-    params = [*actor.parameters(), *critic.parameters()]
-    optimizer = optim.Adam(params, lr=config.learning_rate, eps=1e-5, fused=True)
-
-    def act(obs: torch.Tensor, mask: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        dist = torch.distributions.Categorical(logits=masked_logits(actor(obs), mask))
-        actions = dist.sample()
-        return actions, dist.log_prob(actions)
+    nets = build(env, config)
+    actor, critic = nets["actor"], nets["critic"]
+    assert isinstance(actor, TypeNets)
+    assert isinstance(critic, TypeNets)
+    optimiser = Optimiser([*actor.parameters(), *critic.parameters()], config)
 
     policies = eval_policies(actor)
     training = Training(task, seed, budget, on_steps)
@@ -92,8 +78,9 @@ def train(
     batch = config.num_envs * config.num_steps
     n_updates = -(-budget // batch)
     for update in range(n_updates):
-        optimizer.param_groups[0]["lr"] = config.learning_rate * (1.0 - update / n_updates)
-        ro = collector.collect(config.num_steps, act)
+        lr, ent_coef = schedule(config, update, n_updates)
+        optimiser.set_lr(lr)
+        ro = collector.collect(config.num_steps, sampler(actor))
         training.advance(batch)
 
         with torch.no_grad():
@@ -106,43 +93,32 @@ def train(
         # Flatten to rows with their agent's type, keep the live ones.
         live = ro.live.reshape(-1)
         b_type = agent_type.expand(*ro.live.shape).reshape(-1)[live]
-        b_obs = factor_rows(ro.obs.reshape(-1, n_obs)[live])
-        b_mask = ro.mask.reshape(-1, n_actions)[live]
+        b_obs = factor_rows(ro.obs.reshape(-1, ro.obs.shape[-1])[live])
+        b_mask = ro.mask.reshape(-1, env.n_actions)[live]
         b_actions = ro.actions.reshape(-1)[live]
         b_logp = ro.logp.reshape(-1)[live]
         b_adv = advantages.reshape(-1)[live]
         b_ret = returns.reshape(-1)[live]
-        n_rows = len(b_obs)
-        mb_size = max(1, n_rows // config.num_minibatches)
-        for _epoch in range(config.update_epochs):
-            order = torch.randperm(n_rows)
-            for start in range(0, n_rows, mb_size):
-                mb = order[start : start + mb_size]
-                adv = b_adv[mb]
-                adv = (adv - adv.mean()) / (adv.std(unbiased=False) + 1e-8)
-                loss = torch.zeros(())
-                for t, (a_net, c_net) in enumerate(zip(actor.nets, critic.nets, strict=True)):
-                    sel = b_type[mb] == t
-                    if not sel.any():
-                        continue
-                    rows = mb[sel]
-                    obs = b_obs[rows]
-                    dist = torch.distributions.Categorical(logits=masked_logits(a_net(obs), b_mask[rows]))
-                    ratio = (dist.log_prob(b_actions[rows]) - b_logp[rows]).exp()
-                    a = adv[sel]
-                    clipped = ratio.clamp(1 - config.clip_coef, 1 + config.clip_coef)
-                    pg_loss = torch.max(-a * ratio, -a * clipped)
-                    v_loss = 0.5 * (c_net(obs).squeeze(-1) - b_ret[rows]).pow(2)
-                    # Sums over this type's rows; divided by all rows below: the mean over rows.
-                    loss = loss + (
-                        pg_loss.sum() - config.ent_coef * dist.entropy().sum() + config.vf_coef * v_loss.sum()
-                    )
-                loss = loss / len(mb)
-                optimizer.zero_grad()
-                loss.backward()
-                nn.utils.clip_grad_norm_(params, config.max_grad_norm)
-                optimizer.step()
+
+        for mb in minibatches(len(b_obs), config):
+            adv = normalise(b_adv[mb])
+            loss = torch.zeros(())
+            for t, (a_net, c_net) in enumerate(zip(actor.nets, critic.nets, strict=True)):
+                sel = b_type[mb] == t
+                if not sel.any():
+                    continue
+                rows = mb[sel]
+                obs = b_obs[rows]
+                dist = torch.distributions.Categorical(logits=masked_logits(a_net(obs), b_mask[rows]))
+                ratio = (dist.log_prob(b_actions[rows]) - b_logp[rows]).exp()
+                pg_loss = clipped_loss(ratio, adv[sel], config.clip_coef)
+                v_loss = 0.5 * (c_net(obs).squeeze(-1) - b_ret[rows]).pow(2)
+                # Sums over this type's rows; divided by all rows below: the mean over rows.
+                loss = loss + (
+                    pg_loss.sum() - ent_coef * dist.entropy().sum() + config.vf_coef * v_loss.sum()
+                )
+            optimiser.step(loss / len(mb))
         training.maybe_evaluate(policies)
     env.close()
-    weights = {"actor": actor.state_dict(), "critic": critic.state_dict()}
+    weights = {name: net.state_dict() for name, net in nets.items()}
     return training.finish(policies, weights, config=asdict(config))

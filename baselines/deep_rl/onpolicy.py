@@ -1,7 +1,12 @@
 """What the four on-policy learners of the benchmark (``ippo``, ``ippo_per_type``, ``mappo``,
 ``happo``) share, because it is truly the same in each: the networks' building blocks, the
 masked categorical policy, the rollout on a :class:`~hadq_env.vector.RescueVectorEnv`, GAE,
-the critic's global state and the evaluation policies (sampled and greedy).
+the critic's global state and the evaluation policies (sampled and greedy), also of saved
+weights (:func:`load_policies`). Their PPO update is in :mod:`baselines.deep_rl.ppo`.
+
+Each learner's module has a ``build(env, config) -> dict[str, nn.Module]`` of its networks
+(``"actor"``, ``"critic"``) whose ``"actor"`` maps observations ``(..., N, D)`` to logits
+``(..., N, A)``; a run's weights are those modules' state dicts under the same names.
 
 The update's inputs are :class:`FactoredRows`: the columns that are the same in every row of
 a rollout (the fixed map of a grid view, most empty cells) are folded into the first layer's
@@ -20,6 +25,8 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
+from types import ModuleType
 from typing import Any
 
 import numpy as np
@@ -27,7 +34,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from baselines.benchmark.evaluation import Policies
+from baselines.benchmark.evaluation import Policies, TaskLike
 
 __all__ = [
     "Collector",
@@ -40,9 +47,12 @@ __all__ = [
     "gae",
     "global_state",
     "layer_init",
+    "load_policies",
     "masked_logits",
     "mlp",
+    "sampler",
     "seed_everything",
+    "state_size",
 ]
 
 
@@ -178,6 +188,16 @@ def global_state(venv: Any, obs: np.ndarray, active: np.ndarray) -> np.ndarray:
     return out.reshape(e, -1).astype(np.float32, copy=False)
 
 
+def state_size(env: Any) -> int:
+    """The length of :func:`global_state`'s rows for ``env``: its ``state_space``'s size, or
+    the fallback's channels (obstacles, exit, types, target kinds) over the ``grid`` view's
+    cells."""
+    if hasattr(env, "state_space"):
+        return int(np.prod(env.state_space.shape))
+    w = env.world
+    return (2 + len(w.types) + len(w.kinds)) * int(np.prod(env.single_observation_space.shape[1:]))
+
+
 @dataclass
 class Rollout:
     """``T`` lockstep steps of ``E`` environments with ``N`` agents; ``obs`` and ``state``
@@ -199,6 +219,18 @@ class Rollout:
 
 PolicyFn = Callable[[torch.Tensor, torch.Tensor], tuple[torch.Tensor, torch.Tensor]]
 """``(obs (E, N, D), mask (E, N, A)) -> (actions (E, N), log-probabilities (E, N))``."""
+
+
+def sampler(actor: Callable[[torch.Tensor], torch.Tensor]) -> PolicyFn:
+    """The training policy of ``actor`` (observations to logits): a legal action drawn from
+    its distribution (torch's generator), with its log-probability."""
+
+    def act(obs: torch.Tensor, mask: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        dist = torch.distributions.Categorical(logits=masked_logits(actor(obs), mask))
+        actions = dist.sample()
+        return actions, dist.log_prob(actions)
+
+    return act
 
 
 class Collector:
@@ -318,3 +350,17 @@ def eval_policies(logits_fn: Callable[[torch.Tensor], torch.Tensor]) -> Policies
         return logits(obs, infos).argmax(dim=-1).numpy()
 
     return {"sampled": sampled, "greedy": greedy}
+
+
+def load_policies(algo: ModuleType, task: TaskLike, weights_path: str | Path, config: Any = None) -> Policies:
+    """The evaluation policies of a saved run of the learner ``algo`` (its module) on ``task``:
+    its actor rebuilt by ``algo.build`` (with ``config``, by default ``algo.Config()``; it must
+    be the run's) and loaded from the run's weights (``seed<k>.pt``)."""
+    config = config if config is not None else algo.Config()
+    env = task.make_env(1, seed=0)
+    try:
+        actor = algo.build(env, config)["actor"]
+    finally:
+        env.close()
+    actor.load_state_dict(torch.load(weights_path)["actor"])
+    return eval_policies(actor)

@@ -1,7 +1,13 @@
-"""The deep learners' shared first layer (``baselines.deep_rl.onpolicy``): on factored rows it
-computes the dense layer's value and gradients (run by ``.ci/stages/40-benchmark``)."""
+"""What the deep learners share (``baselines.deep_rl.onpolicy``, ``baselines.deep_rl.ppo``, run by
+``.ci/stages/40-benchmark``): on factored rows the first layer computes the dense layer's value
+and gradients; the step size and entropy schedules; saved weights load back into the policies
+as trained."""
 
 from __future__ import annotations
+
+import importlib
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -10,7 +16,10 @@ pytest.importorskip("torch")
 
 import torch
 
-from baselines.deep_rl.onpolicy import FactoredRows, TypeNets, factor_rows, mlp
+from baselines.benchmark.evaluation import EVAL_SEED_OFFSET, Outcome, evaluate
+from baselines.benchmark.tasks import TASKS
+from baselines.deep_rl.onpolicy import FactoredRows, TypeNets, factor_rows, load_policies, mlp
+from baselines.deep_rl.ppo import PPOConfig, schedule
 from hadq_env import Scenario
 from hadq_env.vector import RescueVectorEnv
 
@@ -105,3 +114,63 @@ def test_type_nets_take_factored_rows_per_agent() -> None:
     torch.testing.assert_close(out, dense_out, rtol=0, atol=1e-6)
     for g, d in zip(grads, dense_grads, strict=True):
         torch.testing.assert_close(g, d, rtol=0, atol=1e-5)
+
+
+def test_the_schedule_anneals_the_step_size_and_the_entropy_bonus_linearly() -> None:
+    n = 4
+    constant = PPOConfig(learning_rate=1.0, anneal_lr=False, ent_coef=0.5)
+    assert [schedule(constant, u, n) for u in range(n)] == [(1.0, 0.5)] * n
+    annealed = PPOConfig(learning_rate=1.0, ent_coef=1.0, ent_coef_final=0.0)
+    assert [schedule(annealed, u, n) for u in range(n)] == [
+        (1.0, 1.0),
+        (0.75, 0.75),
+        (0.5, 0.5),
+        (0.25, 0.25),
+    ]
+    rising = PPOConfig(learning_rate=1.0, anneal_lr=False, ent_coef=0.0, ent_coef_final=1.0)
+    assert [schedule(rising, u, n)[1] for u in range(n)] == [0.0, 0.25, 0.5, 0.75]
+    default = PPOConfig()
+    assert schedule(default, 0, 1000) == (default.learning_rate, default.ent_coef)
+    last_lr, last_ent = schedule(default, 999, 1000)
+    assert last_lr == pytest.approx(default.learning_rate / 1000)  # ~0 at the last update
+    assert last_ent == default.ent_coef
+
+
+ALGOS = ("ippo", "ippo_per_type")
+TINY = {"num_envs": 4, "num_steps": 16}
+
+
+def _train(algo: str, budget: int = 128, **config: object) -> Outcome:
+    module = importlib.import_module(f"baselines.deep_rl.{algo}")
+    return module.train(TASKS["corridor"], 0, budget, module.Config(**TINY, **config))
+
+
+def _same_weights(a: dict[str, Any], b: dict[str, Any]) -> bool:
+    return a.keys() == b.keys() and all(
+        a[n].keys() == b[n].keys() and all(torch.equal(a[n][k], b[n][k]) for k in a[n]) for n in a
+    )
+
+
+@pytest.mark.parametrize("algo", ["ippo"])
+def test_the_schedule_fields_change_the_training(algo: str) -> None:
+    default = _train(algo).weights  # two updates
+    assert default is not None
+    assert _same_weights(_train(algo, ent_coef_final=0.01).weights or {}, default)  # = ent_coef
+    assert not _same_weights(_train(algo, ent_coef_final=0.5).weights or {}, default)
+    assert not _same_weights(_train(algo, anneal_lr=False).weights or {}, default)
+
+
+@pytest.mark.parametrize("algo", ALGOS)
+def test_saved_weights_load_into_the_policies_as_trained(algo: str, tmp_path: Path) -> None:
+    outcome = _train(algo, budget=64)
+    torch.save(outcome.weights, tmp_path / "seed0.pt")
+    module = importlib.import_module(f"baselines.deep_rl.{algo}")
+    policies = load_policies(module, TASKS["corridor"], tmp_path / "seed0.pt", module.Config(**TINY))
+    for kind in ("sampled", "greedy"):
+        final = [
+            {k: v for k, v in e.items() if k not in ("env_steps", "policy")}
+            for e in outcome.evals
+            if e["env_steps"] == outcome.train_env_steps and e["policy"] == kind
+        ]
+        assert final
+        assert evaluate(TASKS["corridor"], policies[kind], seed=EVAL_SEED_OFFSET) == final
