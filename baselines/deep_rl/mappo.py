@@ -12,10 +12,11 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
+from typing import Any
 
 import numpy as np
 import torch
-from torch import nn, optim
+from torch import nn
 
 from baselines.benchmark.evaluation import Outcome, TaskLike, Training
 from baselines.deep_rl.onpolicy import (
@@ -26,40 +27,33 @@ from baselines.deep_rl.onpolicy import (
     gae,
     masked_logits,
     mlp,
+    sampler,
     seed_everything,
+    state_size,
 )
+from baselines.deep_rl.ppo import Optimiser, PPOConfig, clipped_loss, minibatches, normalise, schedule
 
-__all__ = ["Config", "train"]
+__all__ = ["Config", "build", "train"]
 
 
 @dataclass
-class Config:
-    num_envs: int = 64
-    """environments stepped in lockstep"""
-    num_steps: int = 32
-    """lockstep steps per rollout (a rollout: num_envs * num_steps env-steps)"""
-    hidden: int = 64
-    """width of the two hidden layers of every actor and of the critic"""
-    learning_rate: float = 2.5e-4
-    """Adam step size, annealed linearly to 0"""
-    gamma: float = 0.99
-    """discount factor"""
-    gae_lambda: float = 0.95
-    """GAE lambda"""
-    update_epochs: int = 4
-    """passes over each rollout"""
-    num_minibatches: int = 4
-    """minibatches per pass"""
-    clip_coef: float = 0.2
-    """PPO's ratio clip"""
-    ent_coef: float = 0.01
-    """entropy bonus"""
+class Config(PPOConfig):
+    """:class:`~baselines.deep_rl.ppo.PPOConfig`, and the actors and the critic share one loss."""
+
     vf_coef: float = 0.5
     """value loss weight"""
-    max_grad_norm: float = 0.5
-    """gradient clip"""
-    reward_scale: float = 0.1
-    """rewards are multiplied by this before learning (returns of tens of points)"""
+
+
+def build(env: Any, config: PPOConfig) -> dict[str, nn.Module]:
+    """An actor per agent type (:class:`~baselines.deep_rl.onpolicy.TypeNets`) and one critic
+    on the global state (:func:`~baselines.deep_rl.onpolicy.global_state`)."""
+    n_obs = int(np.prod(env.single_observation_space.shape))
+    return {
+        "actor": TypeNets(
+            env.world.agent_type, lambda: mlp(n_obs, config.hidden, env.n_actions, out_std=0.01)
+        ),
+        "critic": mlp(state_size(env), config.hidden, 1, out_std=1.0),
+    }
 
 
 def train(
@@ -74,16 +68,9 @@ def train(
     env = task.make_env(config.num_envs, seed=seed)
     collector = Collector(env, seed, with_state=True, reward_scale=config.reward_scale)
     n_agents, n_actions = env.n_agents, env.n_actions
-    n_obs = int(np.prod(env.single_observation_space.shape))
-    actor = TypeNets(env.world.agent_type, lambda: mlp(n_obs, config.hidden, n_actions, out_std=0.01))
-    critic: nn.Module | None = None
-    params: list[nn.Parameter] = []
-    optimizer: optim.Adam | None = None
-
-    def act(obs: torch.Tensor, mask: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        dist = torch.distributions.Categorical(logits=masked_logits(actor(obs), mask))
-        actions = dist.sample()
-        return actions, dist.log_prob(actions)
+    nets = build(env, config)
+    actor, critic = nets["actor"], nets["critic"]
+    optimiser = Optimiser([*actor.parameters(), *critic.parameters()], config)
 
     policies = eval_policies(actor)
     training = Training(task, seed, budget, on_steps)
@@ -91,16 +78,12 @@ def train(
     batch = config.num_envs * config.num_steps
     n_updates = -(-budget // batch)
     for update in range(n_updates):
-        ro = collector.collect(config.num_steps, act)
+        lr, ent_coef = schedule(config, update, n_updates)
+        optimiser.set_lr(lr)
+        ro = collector.collect(config.num_steps, sampler(actor))
         training.advance(batch)
         assert ro.state is not None
         assert ro.next_state is not None
-        if critic is None:  # the state's size is known once the collector has produced one
-            critic = mlp(ro.state.shape[-1], config.hidden, 1, out_std=1.0)
-            params = [*actor.parameters(), *critic.parameters()]
-            optimizer = optim.Adam(params, lr=config.learning_rate, eps=1e-5, fused=True)
-        assert optimizer is not None
-        optimizer.param_groups[0]["lr"] = config.learning_rate * (1.0 - update / n_updates)
 
         # The team's trajectory: summed rewards, live while any agent is, cut when the env's
         # episode ends.
@@ -120,7 +103,7 @@ def train(
 
         # Minibatches of (step, env) pairs in which some agent acts.
         pairs = team_live.reshape(-1)
-        b_obs = factor_rows(ro.obs.reshape(-1, n_agents, n_obs)[pairs])
+        b_obs = factor_rows(ro.obs.reshape(-1, n_agents, ro.obs.shape[-1])[pairs])
         b_mask = ro.mask.reshape(-1, n_agents, n_actions)[pairs]
         b_actions = ro.actions.reshape(-1, n_agents)[pairs]
         b_logp = ro.logp.reshape(-1, n_agents)[pairs]
@@ -128,27 +111,17 @@ def train(
         b_state = factor_rows(ro.state.reshape(-1, ro.state.shape[-1])[pairs])
         b_adv = advantages.reshape(-1)[pairs]
         b_ret = returns.reshape(-1)[pairs]
-        n_pairs = len(b_obs)
-        mb_size = max(1, n_pairs // config.num_minibatches)
-        for _epoch in range(config.update_epochs):
-            order = torch.randperm(n_pairs)
-            for start in range(0, n_pairs, mb_size):
-                mb = order[start : start + mb_size]
-                adv = b_adv[mb]
-                adv = ((adv - adv.mean()) / (adv.std(unbiased=False) + 1e-8))[:, None]
-                live = b_live[mb]
-                dist = torch.distributions.Categorical(logits=masked_logits(actor(b_obs[mb]), b_mask[mb]))
-                ratio = (dist.log_prob(b_actions[mb]) - b_logp[mb]).exp()
-                clipped = ratio.clamp(1 - config.clip_coef, 1 + config.clip_coef)
-                pg_loss = (torch.max(-adv * ratio, -adv * clipped) * live).sum() / live.sum()
-                entropy = (dist.entropy() * live).sum() / live.sum()
-                v_loss = 0.5 * (critic(b_state[mb]).squeeze(-1) - b_ret[mb]).pow(2).mean()
-                loss = pg_loss - config.ent_coef * entropy + config.vf_coef * v_loss
-                optimizer.zero_grad()
-                loss.backward()
-                nn.utils.clip_grad_norm_(params, config.max_grad_norm)
-                optimizer.step()
+
+        for mb in minibatches(len(b_obs), config):
+            adv = normalise(b_adv[mb])[:, None]  # the step's advantage, for each of its agents
+            live = b_live[mb]
+            dist = torch.distributions.Categorical(logits=masked_logits(actor(b_obs[mb]), b_mask[mb]))
+            ratio = (dist.log_prob(b_actions[mb]) - b_logp[mb]).exp()
+            pg_loss = (clipped_loss(ratio, adv, config.clip_coef) * live).sum() / live.sum()
+            entropy = (dist.entropy() * live).sum() / live.sum()
+            v_loss = 0.5 * (critic(b_state[mb]).squeeze(-1) - b_ret[mb]).pow(2).mean()
+            optimiser.step(pg_loss - ent_coef * entropy + config.vf_coef * v_loss)
         training.maybe_evaluate(policies)
     env.close()
-    weights = {"actor": actor.state_dict(), "critic": critic.state_dict() if critic else {}}
+    weights = {name: net.state_dict() for name, net in nets.items()}
     return training.finish(policies, weights, config=asdict(config))

@@ -136,7 +136,7 @@ def test_the_schedule_anneals_the_step_size_and_the_entropy_bonus_linearly() -> 
     assert last_ent == default.ent_coef
 
 
-ALGOS = ("ippo", "ippo_per_type")
+ALGOS = ("ippo", "ippo_per_type", "mappo", "happo")
 TINY = {"num_envs": 4, "num_steps": 16}
 
 
@@ -151,7 +151,7 @@ def _same_weights(a: dict[str, Any], b: dict[str, Any]) -> bool:
     )
 
 
-@pytest.mark.parametrize("algo", ["ippo"])
+@pytest.mark.parametrize("algo", ["ippo", "happo"])
 def test_the_schedule_fields_change_the_training(algo: str) -> None:
     default = _train(algo).weights  # two updates
     assert default is not None
