@@ -68,9 +68,12 @@ Policies = Mapping[str, Policy]
 
 
 class TaskLike(Protocol):
-    name: str
-    eval_every: int
-    eval_episodes: int
+    @property
+    def name(self) -> str: ...
+    @property
+    def eval_every(self) -> int: ...
+    @property
+    def eval_episodes(self) -> int: ...
 
     def make_env(
         self, num_envs: int, *, seed: int, evaluation: bool = False, obs_mode: str = "grid"

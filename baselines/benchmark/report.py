@@ -303,11 +303,12 @@ def _overview_lines(rows: Sequence[dict[str, Any]], tasks: Sequence[str]) -> lis
 
 
 def write_outputs(
-    out: Path, runs: Sequence[dict[str, Any]], call: dict[str, Any], gifs: dict[str, Path] | None = None
+    out: Path, runs: Sequence[dict[str, Any]], call: dict[str, Any], *, gifs: bool = False
 ) -> dict[str, Path]:
     """Write every output of the module docstring for ``runs``; ``call`` describes the call
-    (command, wall time) for the report's header; ``gifs`` maps a task to the GIF of its
-    watched run (linked from the report). Returns the paths written."""
+    (command, wall time) for the report's header. With ``gifs`` (needs torch and imageio),
+    also ``gifs/<task>.gif`` of each task's watched run (:mod:`.watch`), shown in the report.
+    Returns the paths written."""
     out.mkdir(parents=True, exist_ok=True)
     paths = {
         "episodes": out / "episodes.jsonl",
@@ -326,6 +327,12 @@ def write_outputs(
     paths["summary"].write_text(json.dumps(rows, indent=1) + "\n")
     paths["goal"].write_text(json.dumps(goal, indent=1) + "\n")
     tasks = list(dict.fromkeys(r["task"]["name"] for r in runs))
+    watched: dict[str, Path] = {}
+    if gifs:
+        from baselines.benchmark.watch import write_gifs
+
+        watched = write_gifs(out, rows, runs)
+        paths.update({f"gif:{task}": path for task, path in watched.items()})
     for task in tasks:
         paths[f"curve:{task}"] = out / "curves" / f"{task}.png"
         _curves(task, [r for r in runs if r["task"]["name"] == task], paths[f"curve:{task}"])
@@ -355,8 +362,11 @@ def write_outputs(
     ]
     for task in tasks:
         lines += [f"## {task}", "", f"![learning curves](curves/{task}.png)", ""]
-        if gifs and task in gifs:
-            lines += [f"![the watched run]({gifs[task].relative_to(out).as_posix()})", ""]
+        if task in watched:
+            lines += [
+                f"![the median run of the best deep learner]({watched[task].relative_to(out).as_posix()})",
+                "",
+            ]
         lines += [
             "| algo | seeds | env-steps | return | rescue rate | success rate | normalised rescue "
             "| greedy: return | rescue | success | makespan | train env-steps/s | vs random |",

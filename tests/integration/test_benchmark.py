@@ -106,6 +106,47 @@ def test_summary_report_and_curves(bench: Path) -> None:
     for algo in ALGOS:
         assert f"\n| {algo} | 2 |" in report
     assert (bench / "curves" / "corridor.png").stat().st_size > 1000
+    # The watched run: the median seed of the deep learner with the best normalised rescue.
+    assert (bench / "gifs" / "corridor.gif").stat().st_size > 1000
+    assert "![the median run of the best deep learner](gifs/corridor.gif)" in report
+
+
+def test_the_watched_run_is_the_median_seed_of_the_best_deep_learner() -> None:
+    from baselines.benchmark.watch import watched_run
+
+    def run(algo: str, seed: int, ret: float) -> dict:
+        return {
+            "task": {"name": "t"},
+            "algo": algo,
+            "seed": seed,
+            "evals": [
+                {
+                    "env_steps": 10,
+                    "policy": "sampled",
+                    "return": ret,
+                    "discounted_return": 0.0,
+                    "rescue_rate": 0.5,
+                    "success": False,
+                    "makespan": 5,
+                }
+            ],
+        }
+
+    def row(algo: str, norm: float | None, ret: float) -> dict:
+        cell = {"iqm": ret, "low": ret, "high": ret}
+        return {
+            "task": "t",
+            "algo": algo,
+            "sampled": {"return": cell},
+            "normalised_rescue": {"sampled": None if norm is None else {"iqm": norm}},
+        }
+
+    runs = [run("ippo", s, r) for s, r in enumerate((5.0, 1.0, 3.0, 9.0))] + [run("mappo", 0, 100.0)]
+    rows = [row("ippo", 0.8, 4.0), row("mappo", 0.2, 100.0), row("random", 0.0, -9.0)]
+    assert watched_run(rows, runs, "t")["seed"] == 2  # returns 1, 3, 5, 9: the lower middle one
+    rows = [row("ippo", None, 4.0), row("mappo", None, 100.0)]  # no normalised score: by return
+    assert watched_run(rows, runs, "t")["algo"] == "mappo"
+    assert watched_run(rows, runs, "other") is None
 
 
 def test_a_second_call_trains_nothing(bench: Path, capsys: pytest.CaptureFixture[str]) -> None:
