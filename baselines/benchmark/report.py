@@ -25,6 +25,7 @@ rate.
 
 from __future__ import annotations
 
+import functools
 import json
 import warnings
 from collections import defaultdict
@@ -76,6 +77,13 @@ def final_scores(run: dict[str, Any], policy: str = "sampled") -> dict[str, floa
 
 def iqm_interval(values: Sequence[float]) -> tuple[float, float, float]:
     """The IQM of ``values`` (one per seed) and its 95% stratified bootstrap interval."""
+    return _iqm_interval(tuple(float(v) for v in values))
+
+
+@functools.cache
+def _iqm_interval(values: tuple[float, ...]) -> tuple[float, float, float]:
+    # Cached: the bootstrap is seeded, so equal values give equal intervals, and a report
+    # asks for many equal ones (a success rate of 0 on every seed, a full rescue...).
     from rliable import library, metrics
 
     scores = np.asarray(values, np.float64).reshape(-1, 1)  # (runs, tasks)
@@ -99,9 +107,9 @@ def iqm_interval(values: Sequence[float]) -> tuple[float, float, float]:
     return float(point["x"][0]), float(interval["x"][0, 0]), float(interval["x"][1, 0])
 
 
-def _cells(scores: Sequence[dict[str, float]]) -> dict[str, dict[str, float]]:
+def _cells(scores: Sequence[dict[str, float]], metrics: Sequence[str]) -> dict[str, dict[str, float]]:
     cells = {}
-    for m in METRICS:
+    for m in metrics:
         point, low, high = iqm_interval([s[m] for s in scores])
         cells[m] = {"iqm": point, "low": low, "high": high}
     return cells
@@ -125,7 +133,8 @@ def summarise(runs: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
         }
         for policy in ("sampled", "greedy"):
             scores = [s for r in members if (s := final_scores(r, policy)) is not None]
-            row[policy] = _cells(scores) if len(scores) == len(members) else None
+            metrics = METRICS if policy == "sampled" else COMPARED  # greedy: beside the headline
+            row[policy] = _cells(scores, metrics) if len(scores) == len(members) else None
         speeds = [r["train_env_steps_per_s"] for r in members if r["train_env_steps_per_s"]]
         row["train_env_steps_per_s"] = float(np.median(speeds)) if speeds else None
         row["_members"] = members
