@@ -35,7 +35,7 @@ WORKERS = 2
 
 def measure(task_name: str, algo_name: str, steps: int) -> dict[str, Any]:
     task, algo = TASKS[task_name], ALGOS[algo_name]
-    budget = 0 if algo_name == "random" else steps
+    budget = steps if algo.trains else 0
     cpu0, wall0 = time.process_time(), time.perf_counter()
     outcome = algo.train(task, 0, budget)
     cpu, wall = time.process_time() - cpu0, time.perf_counter() - wall0
@@ -43,8 +43,8 @@ def measure(task_name: str, algo_name: str, steps: int) -> dict[str, Any]:
     share = outcome.train_seconds / wall if wall > 0 else 0.0
     train_cpu = cpu * share
     eval_cpu = (cpu - train_cpu) / n_evals
-    default_budget = 0 if algo_name == "random" else task.budget
-    default_evals = 1 if algo_name == "random" else len(range(0, default_budget, task.eval_every)) + 1
+    default_budget = task.budget if algo.trains else 0
+    default_evals = len(range(0, default_budget, task.eval_every)) + 1 if algo.trains else 1
     per_step = train_cpu / outcome.train_env_steps if outcome.train_env_steps else 0.0
     return {
         "task": task_name,

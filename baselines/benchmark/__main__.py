@@ -62,6 +62,15 @@ def _assignments(text: str) -> dict[str, str]:
     return {k.strip(): v.strip() for k, v in (p.split("=", 1) for p in pairs)}
 
 
+def _view(text: str) -> str:
+    if text.strip() == "full":
+        return "full"
+    try:
+        return str(_positive(text))
+    except argparse.ArgumentTypeError:
+        raise argparse.ArgumentTypeError(f"expected 'full' or a positive view radius, got {text!r}") from None
+
+
 def _positive(text: str) -> int:
     try:
         value = int(text)
@@ -108,6 +117,13 @@ def make_parser() -> argparse.ArgumentParser:
         "algorithm, budget and seed)",
     )
     parser.add_argument(
+        "--view",
+        type=_view,
+        default=None,
+        help="the deep learners' observation on every task instead of each task's: 'full' (the "
+        "whole grid) or an egocentric view radius, e.g. 4 (use another --out)",
+    )
+    parser.add_argument(
         "--out",
         type=Path,
         default=Path("results/benchmark"),
@@ -148,7 +164,8 @@ def jobs_of(args: argparse.Namespace) -> list[Job]:
             algo = ALGOS[a]
             budget = (args.steps or task.budget) if algo.trains else 0
             config = tuple(sorted(args.config.items())) if algo.needs_torch else ()
-            jobs.extend(Job(task.name, a, seed, budget, source, config) for seed in range(args.seeds))
+            view = (args.view or "") if algo.needs_torch else ""
+            jobs.extend(Job(task.name, a, seed, budget, source, config, view) for seed in range(args.seeds))
     return jobs
 
 

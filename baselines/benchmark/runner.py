@@ -12,6 +12,7 @@ so the ``local`` and ``ray`` backends give the same numbers.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import platform
@@ -56,6 +57,9 @@ class Job:
     """for a task made from a scenario (not in the registry): what ``--tasks`` named"""
     config: tuple[tuple[str, str], ...] = ()
     """the learner's hyper-parameters that differ from its defaults (``--config``)"""
+    view: str = ""
+    """the deep learners' observation instead of the task's (``--view``): ``"full"`` (the
+    whole grid) or an egocentric radius (``"4"``); ``""``: the task's"""
 
     @property
     def key(self) -> str:
@@ -104,6 +108,8 @@ def run_job(job: Job, progress: Any = None) -> dict[str, Any]:
     from baselines.tabular.store import git_commit
 
     task, algo = resolve_task(job.source or job.task), ALGOS[job.algo]
+    if job.view:
+        task = dataclasses.replace(task, view_radius=None if job.view == "full" else int(job.view))
     on_steps: Callable[[int], None] | None = None
     if progress is not None:
         on_steps = progress.put

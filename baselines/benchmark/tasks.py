@@ -93,6 +93,9 @@ class Task:
     tabular: bool = True
     """whether the paper's tabular Q-learners (state: the agent's cell) apply: not where the
     layout changes from episode to episode"""
+    view_radius: int | None = None
+    """the deep learners' observation: the whole grid (None) or the egocentric window of
+    this radius around each agent (``RescueVectorEnv(..., view_radius=r)``)"""
 
     def train_scenario(self) -> Scenario:
         source = self.scenario() if callable(self.scenario) else self.scenario
@@ -114,7 +117,8 @@ class Task:
         """A :class:`~hadq_env.vector.RescueVectorEnv` of this task (``evaluation``: on the
         evaluation scenario), reset with ``seed`` by its first caller."""
         scn = self.eval_scenario() if evaluation else self.train_scenario()
-        return RescueVectorEnv(scn, num_envs, obs_mode=obs_mode, seed=seed)
+        radius = self.view_radius if obs_mode in ("grid", "flat") else None
+        return RescueVectorEnv(scn, num_envs, obs_mode=obs_mode, seed=seed, view_radius=radius)
 
     def describe(self) -> dict[str, Any]:
         """What a saved run records about its task."""
@@ -128,6 +132,7 @@ class Task:
             "eval_every": self.eval_every,
             "eval_episodes": self.eval_episodes,
             "eval_start_layout": EVAL_START_LAYOUT if self.level_set else None,
+            "view_radius": self.view_radius,
             "max_cycles": scn.max_cycles,
             "agents": list(scn.agent_ids),
         }

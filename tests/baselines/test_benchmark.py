@@ -3,6 +3,7 @@ learners train in tests/integration/test_benchmark.py, in their own CI stage).""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 from typing import Any
@@ -305,3 +306,18 @@ def test_evaluate_counts_targets_on_a_map_with_terrain() -> None:
     )
     records = evaluate(task, lambda obs, infos, rng: np.full(obs.shape[:2], RIGHT), seed=0)
     assert [(r["rescue_rate"], r["success"], r["makespan"]) for r in records] == [(1.0, True, 3)] * 2
+
+
+def test_the_view_option_sets_the_deep_learners_observation(capsys: pytest.CaptureFixture[str]) -> None:
+    args = make_parser().parse_args(
+        ["--tasks", "level_set", "--algos", "random,ippo", "--seeds", "1", "--view", "4"]
+    )
+    assert [(j.algo, j.view) for j in jobs_of(args)] == [("random", ""), ("ippo", "4")]
+    assert make_parser().parse_args(["--view", "full"]).view == "full"
+    with pytest.raises(SystemExit):
+        make_parser().parse_args(["--view", "0"])
+    assert "expected 'full' or a positive view radius, got '0'" in capsys.readouterr().err
+    task = dataclasses.replace(TASKS["corridor"], view_radius=2)
+    env = task.make_env(2, seed=0)
+    assert env.single_observation_space.shape[1:] == (5, 5)  # the window of radius 2
+    assert task.make_env(2, seed=0, obs_mode="position").single_observation_space.n > 0
