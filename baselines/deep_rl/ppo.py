@@ -32,10 +32,11 @@ class PPOConfig:
     """lockstep steps per rollout (a rollout: num_envs * num_steps env-steps)"""
     hidden: int = 64
     """width of the two hidden layers of every actor and critic"""
-    learning_rate: float = 2.5e-4
-    """Adam step size (of every optimiser)"""
-    anneal_lr: bool = True
-    """Adam step size annealed linearly to 0 over the run"""
+    learning_rate: float = 1e-3
+    """Adam step size (of every optimiser); cleanrl's 2.5e-4 annealed to 0 froze learning
+    within the benchmark's budgets (the ablation of docs/benchmark.md)"""
+    anneal_lr: bool = False
+    """Adam step size annealed linearly to 0 over the run (cleanrl's default: True)"""
     gamma: float = 0.99
     """discount factor"""
     gae_lambda: float = 0.95

@@ -120,7 +120,7 @@ def test_the_schedule_anneals_the_step_size_and_the_entropy_bonus_linearly() -> 
     n = 4
     constant = PPOConfig(learning_rate=1.0, anneal_lr=False, ent_coef=0.5)
     assert [schedule(constant, u, n) for u in range(n)] == [(1.0, 0.5)] * n
-    annealed = PPOConfig(learning_rate=1.0, ent_coef=1.0, ent_coef_final=0.0)
+    annealed = PPOConfig(learning_rate=1.0, anneal_lr=True, ent_coef=1.0, ent_coef_final=0.0)
     assert [schedule(annealed, u, n) for u in range(n)] == [
         (1.0, 1.0),
         (0.75, 0.75),
@@ -129,11 +129,10 @@ def test_the_schedule_anneals_the_step_size_and_the_entropy_bonus_linearly() -> 
     ]
     rising = PPOConfig(learning_rate=1.0, anneal_lr=False, ent_coef=0.0, ent_coef_final=1.0)
     assert [schedule(rising, u, n)[1] for u in range(n)] == [0.0, 0.25, 0.5, 0.75]
-    default = PPOConfig()
-    assert schedule(default, 0, 1000) == (default.learning_rate, default.ent_coef)
-    last_lr, last_ent = schedule(default, 999, 1000)
-    assert last_lr == pytest.approx(default.learning_rate / 1000)  # ~0 at the last update
-    assert last_ent == default.ent_coef
+    default = PPOConfig()  # the benchmark's defaults: a constant step size of 1e-3, entropy 0.01
+    assert [schedule(default, u, 1000) for u in (0, 999)] == [(1e-3, 0.01)] * 2
+    old = PPOConfig(learning_rate=2.5e-4, anneal_lr=True)  # cleanrl's, annealed to ~0
+    assert schedule(old, 999, 1000)[0] == pytest.approx(2.5e-4 / 1000)
 
 
 ALGOS = ("ippo", "ippo_per_type", "mappo", "happo")
@@ -157,7 +156,7 @@ def test_the_schedule_fields_change_the_training(algo: str) -> None:
     assert default is not None
     assert _same_weights(_train(algo, ent_coef_final=0.01).weights or {}, default)  # = ent_coef
     assert not _same_weights(_train(algo, ent_coef_final=0.5).weights or {}, default)
-    assert not _same_weights(_train(algo, anneal_lr=False).weights or {}, default)
+    assert not _same_weights(_train(algo, anneal_lr=True).weights or {}, default)
 
 
 @pytest.mark.parametrize("algo", ALGOS)
