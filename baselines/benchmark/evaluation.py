@@ -11,7 +11,9 @@ returns one record per episode (``layout``: the layout it played, -1 for a fixed
 - ``success``: every target removed and every agent out through the exit;
 - ``discounted_return``: the same sum with step ``t`` (from 0) weighted by ``DISCOUNT ** t``,
   the learners' discount;
-- ``makespan``: the episode's length in steps (``max_cycles`` when it was cut).
+- ``makespan``: the episode's length in steps (``max_cycles`` when it was cut);
+- ``collisions``: the agents' ``COLLISION`` events summed over the episode (how often moves
+  were blocked by other agents: what deadlocks a memoryless greedy policy).
 
 A policy draws any randomness from the generator that :func:`evaluate` hands it, made from
 the evaluation's seed: the same policy plays the same episodes every time it is evaluated.
@@ -126,6 +128,7 @@ def evaluate(
     cleared = np.zeros(n, np.int64)
     returns = np.zeros(n, np.float64)
     discounted = np.zeros(n, np.float64)
+    collisions = np.zeros(n, np.int64)
     length = np.zeros(n, np.int64)
     exited = np.zeros((n, env.n_agents), bool)
     finished = np.zeros(n, bool)
@@ -136,6 +139,7 @@ def evaluate(
         running = ~finished
         team = np.where(running, rewards.sum(axis=1, dtype=np.float64), 0.0)
         returns += team
+        collisions += np.where(running, np.count_nonzero(infos["event"] == int(Event.COLLISION), axis=1), 0)
         discounted += team * DISCOUNT ** length.astype(np.float64)
         length += running
         removed = np.where(running, _distinct_clears(infos, cols), 0)
@@ -158,6 +162,7 @@ def evaluate(
             "rescue_rate": float(rate[e]),
             "success": bool(success[e]),
             "makespan": int(length[e]),
+            "collisions": int(collisions[e]),
         }
         for e in range(n)
     ]

@@ -46,7 +46,7 @@ __all__ = [
     "write_outputs",
 ]
 
-METRICS = ("return", "discounted_return", "rescue_rate", "success_rate", "makespan")
+METRICS = ("return", "discounted_return", "rescue_rate", "success_rate", "makespan", "collisions")
 COMPARED = ("return", "rescue_rate", "success_rate")
 """The metrics every row is compared with random on."""
 REFERENCE_ALGOS = ("random", "leave", "planner")
@@ -133,7 +133,7 @@ def summarise(runs: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
         }
         for policy in ("sampled", "greedy"):
             scores = [s for r in members if (s := final_scores(r, policy)) is not None]
-            metrics = METRICS if policy == "sampled" else COMPARED  # greedy: beside the headline
+            metrics = METRICS if policy == "sampled" else (*COMPARED, "collisions")  # beside the headline
             row[policy] = _cells(scores, metrics) if len(scores) == len(members) else None
         speeds = [r["train_env_steps_per_s"] for r in members if r["train_env_steps_per_s"]]
         row["train_env_steps_per_s"] = float(np.median(speeds)) if speeds else None
@@ -378,8 +378,9 @@ def write_outputs(
             ]
         lines += [
             "| algo | seeds | env-steps | return | rescue rate | success rate | normalised rescue "
-            "| greedy: return | rescue | success | makespan | train env-steps/s | vs random |",
-            "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+            "| greedy: return | rescue | success | makespan | collisions (sampled / greedy) "
+            "| train env-steps/s | vs random |",
+            "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
         ]
         for row in sorted((r for r in rows if r["task"] == task), key=lambda r: r["algo"]):
             speed = row["train_env_steps_per_s"]
@@ -396,6 +397,7 @@ def write_outputs(
                 "-" if g is None else _fmt(g["rescue_rate"], 2),
                 "-" if g is None else _fmt(g["success_rate"], 2),
                 _fmt(s["makespan"], 1),
+                f"{s['collisions']['iqm']:.1f} / " + ("-" if g is None else f"{g['collisions']['iqm']:.1f}"),
                 "-" if speed is None else f"{speed:.0f}",
                 " / ".join(row["vs_random"][m] for m in COMPARED),
             ]

@@ -122,6 +122,7 @@ def test_evaluate_counts_missed_targets_and_cut_episodes() -> None:
         "rescue_rate": 0.5,
         "success": False,
         "makespan": 10,
+        "collisions": 0,
     }
 
 
@@ -321,3 +322,11 @@ def test_the_view_option_sets_the_deep_learners_observation(capsys: pytest.Captu
     env = task.make_env(2, seed=0)
     assert env.single_observation_space.shape[1:] == (5, 5)  # the window of radius 2
     assert task.make_env(2, seed=0, obs_mode="position").single_observation_space.n > 0
+
+
+def test_evaluate_counts_the_collisions() -> None:
+    # H moves right and M left into the same cell, every step: both blocked, two COLLISIONs
+    # a step for the episode's 10 steps.
+    task = _task("H.M@\n....\n")
+    records = evaluate(task, _scripted([2]), seed=0)
+    assert [(r["collisions"], r["makespan"]) for r in records] == [(20, 10)] * 3

@@ -36,7 +36,7 @@ EPISODE_KEYS = {
     "discounted_return",
     "rescue_rate",
 }
-EPISODE_KEYS |= {"success", "makespan"}
+EPISODE_KEYS |= {"success", "makespan", "collisions"}
 
 
 @pytest.fixture(scope="module")
