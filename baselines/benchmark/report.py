@@ -72,7 +72,10 @@ def final_scores(run: dict[str, Any], policy: str = "sampled") -> dict[str, floa
         return None
     last = max(e["env_steps"] for e in evals)
     episodes = [e for e in evals if e["env_steps"] == last]
-    return {m: float(np.mean([_episode_metric(e, m) for e in episodes])) for m in METRICS}
+    known = [
+        m for m in METRICS if all(m in e or m == "success_rate" for e in episodes)
+    ]  # older runs lack some
+    return {m: float(np.mean([_episode_metric(e, m) for e in episodes])) for m in known}
 
 
 def iqm_interval(values: Sequence[float]) -> tuple[float, float, float]:
@@ -110,6 +113,8 @@ def _iqm_interval(values: tuple[float, ...]) -> tuple[float, float, float]:
 def _cells(scores: Sequence[dict[str, float]], metrics: Sequence[str]) -> dict[str, dict[str, float]]:
     cells = {}
     for m in metrics:
+        if not all(m in s for s in scores):
+            continue
         point, low, high = iqm_interval([s[m] for s in scores])
         cells[m] = {"iqm": point, "low": low, "high": high}
     return cells
@@ -397,7 +402,10 @@ def write_outputs(
                 "-" if g is None else _fmt(g["rescue_rate"], 2),
                 "-" if g is None else _fmt(g["success_rate"], 2),
                 _fmt(s["makespan"], 1),
-                f"{s['collisions']['iqm']:.1f} / " + ("-" if g is None else f"{g['collisions']['iqm']:.1f}"),
+                " / ".join(
+                    "-" if cells is None or "collisions" not in cells else f"{cells['collisions']['iqm']:.1f}"
+                    for cells in (s, g)
+                ),
                 "-" if speed is None else f"{speed:.0f}",
                 " / ".join(row["vs_random"][m] for m in COMPARED),
             ]

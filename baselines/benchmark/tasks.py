@@ -147,28 +147,37 @@ MISSION: dict[str, Any] = {"exit_requires_clear": True}
 is present (rescue everyone, then leave). With the exit always open, walking out early pays
 more than any detour to a victim at the maps' rewards (docs/benchmark.md, "Rewards")."""
 
-# Budgets: see docs/benchmark.md for how they were chosen (the full default run, every task
-# and algorithm with 5 seeds, fits in 2 hours on 2 cores).
+# Budgets: where the learning curves of the default learners flatten, within the time the
+# full default run may take (docs/benchmark.md, "Budgets"). Per-episode layouts observe an
+# egocentric window of radius 4 (the observation ablation of docs/benchmark.md).
 TASKS: dict[str, Task] = {
     t.name: t
     for t in (
-        Task("experiment2", "experiment2", budget=200_000, eval_every=40_000),
+        Task("experiment2", "experiment2", budget=150_000, eval_every=30_000),
         *(
-            Task(name, source, budget=budget, eval_every=budget // 5, tabular=tabular, overrides=MISSION)
-            for name, source, budget, tabular in (
-                ("corridor", _map("corridor"), 100_000, True),
-                ("large_three_types", _map("large_three_types"), 200_000, True),
-                ("level_set", _map("level_set"), 100_000, False),
-                ("aftershock", _map("aftershock"), 50_000, True),
-                ("collapsed_building", _map("collapsed_building"), 100_000, True),
-                ("stretcher", _map("stretcher"), 100_000, True),
-                ("team8", team8, 50_000, False),
-                ("flood", _map("flood"), 50_000, True),
+            Task(
+                name,
+                source,
+                budget=budget,
+                eval_every=budget // 5,
+                tabular=view is None,
+                overrides=MISSION,
+                view_radius=view,
+            )
+            for name, source, budget, view in (
+                ("corridor", _map("corridor"), 50_000, None),
+                ("large_three_types", _map("large_three_types"), 150_000, None),
+                ("level_set", _map("level_set"), 150_000, 4),
+                ("aftershock", _map("aftershock"), 100_000, None),
+                ("collapsed_building", _map("collapsed_building"), 120_000, None),
+                ("stretcher", _map("stretcher"), 80_000, None),
+                ("team8", team8, 50_000, 4),
+                ("flood", _map("flood"), 80_000, None),
                 # The ladder: small maps that each isolate one skill (docs/reference_policies.md).
-                ("detour", _map("detour"), 100_000, True),
-                ("joint", _map("joint"), 100_000, True),
-                ("rubble", _map("rubble"), 100_000, True),
-                ("scout", _map("scout"), 100_000, True),
+                ("detour", _map("detour"), 50_000, None),
+                ("joint", _map("joint"), 80_000, None),
+                ("rubble", _map("rubble"), 120_000, None),
+                ("scout", _map("scout"), 100_000, None),
             )
         ),
     )

@@ -57,8 +57,8 @@ def test_unknown_scenario(module: str) -> None:
         run(module, *args),
         f"python -m {module}",
         "unknown scenario 'nosuchmap'; presets: experiment1, experiment2, experiment3; shipped maps: "
-        "aftershock, collapsed_building, corridor, flood, large_three_types, level_set, ordered_exit, "
-        "stretcher",
+        "aftershock, collapsed_building, corridor, detour, flood, joint, large_three_types, level_set, "
+        "ordered_exit, rubble, scout, stretcher",
     )
 
 
@@ -89,7 +89,8 @@ def test_record_a_misspelt_shipped_map(tmp_path: Path) -> None:
         "python -m hadq_env.record",
         "scenario file 'aftershok.toml' not found, and it is no shipped map (did you mean 'aftershock'?); "
         "presets: experiment1, experiment2, experiment3; shipped maps: aftershock, collapsed_building, "
-        "corridor, flood, large_three_types, level_set, ordered_exit, stretcher",
+        "corridor, detour, flood, joint, large_three_types, level_set, ordered_exit, rubble, scout, "
+        "stretcher",
     )
 
 

@@ -250,7 +250,8 @@ def test_unknown_keyword_names_it() -> None:
 
 
 MAPS = (
-    "aftershock, collapsed_building, corridor, flood, large_three_types, level_set, ordered_exit, stretcher"
+    "aftershock, collapsed_building, corridor, detour, flood, joint, large_three_types, level_set, "
+    "ordered_exit, rubble, scout, stretcher"
 )
 CHOICES = f"presets: experiment1, experiment2, experiment3; shipped maps: {MAPS}"
 

@@ -1,6 +1,7 @@
 """The benchmark end to end (``.ci/stages/40-benchmark``, its own venv with the
-``[benchmark]`` extra): every algorithm trains on the corridor for a tiny budget, and the
-outputs are checked exactly; a second call trains nothing."""
+``[benchmark]`` extra): every algorithm, the reference policies included, runs on a ladder
+task (the learners for a tiny budget), and the outputs are checked exactly; a second call
+trains nothing."""
 
 from __future__ import annotations
 
@@ -37,22 +38,24 @@ EPISODE_KEYS = {
     "rescue_rate",
 }
 EPISODE_KEYS |= {"success", "makespan", "collisions"}
+TASK = "joint"
+"""a ladder task: every algorithm, the reference policies included, runs on it"""
 
 
 @pytest.fixture(scope="module")
 def bench(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("bench")
-    argv = ["--tasks", "corridor", "--algos", ",".join(ALGOS), "--seeds", "2", "--steps", str(STEPS)]
+    argv = ["--tasks", TASK, "--algos", ",".join(ALGOS), "--seeds", "2", "--steps", str(STEPS)]
     assert main([*argv, "--out", str(out), "--jobs", "2", "--no-progress"]) == 0
     return out
 
 
 def test_every_run_is_saved(bench: Path) -> None:
     files = sorted(p.relative_to(bench / "runs").as_posix() for p in (bench / "runs").rglob("*.json"))
-    expected = [f"corridor/{a}/{STEPS if ALGOS[a].trains else 0}/seed{s}.json" for a in ALGOS for s in (0, 1)]
+    expected = [f"{TASK}/{a}/{STEPS if ALGOS[a].trains else 0}/seed{s}.json" for a in ALGOS for s in (0, 1)]
     assert files == sorted(expected)
     for algo in ("ippo", "ippo_per_type", "mappo", "happo"):
-        record = load_run(bench, Job("corridor", algo, 0, STEPS))
+        record = load_run(bench, Job(TASK, algo, 0, STEPS))
         assert record is not None
         assert record["train_env_steps"] == STEPS
         assert record["train_env_steps_per_s"] > 0
@@ -60,7 +63,7 @@ def test_every_run_is_saved(bench: Path) -> None:
         assert record["versions"]["torch"].startswith("2.")
         assert sorted({e["env_steps"] for e in record["evals"]}) == [0, STEPS]
         assert {e["policy"] for e in record["evals"]} == {"sampled", "greedy"}
-        assert weights_path(bench, Job("corridor", algo, 0, STEPS)).stat().st_size > 1000
+        assert weights_path(bench, Job(TASK, algo, 0, STEPS)).stat().st_size > 1000
 
 
 def test_episodes_are_json_lines(bench: Path) -> None:
@@ -71,11 +74,11 @@ def test_episodes_are_json_lines(bench: Path) -> None:
     # learners twice, sampled and greedy
     per_run = {"random": 1, "leave": 1, "planner": 1, "tabular_q": 4}
     per_run |= {"ippo": 4, "ippo_per_type": 4, "mappo": 4, "happo": 4}
-    episodes = TASKS["corridor"].eval_episodes
+    episodes = TASKS[TASK].eval_episodes
     assert len(rows) == 2 * episodes * sum(per_run.values())
     for row in rows:
         assert 0.0 <= row["rescue_rate"] <= 1.0
-        assert 1 <= row["makespan"] <= 50
+        assert 1 <= row["makespan"] <= TASKS[TASK].train_scenario().max_cycles
 
 
 def test_summary_report_and_curves(bench: Path) -> None:
@@ -95,7 +98,7 @@ def test_summary_report_and_curves(bench: Path) -> None:
     assert planner["normalised_rescue"]["sampled"]["iqm"] == pytest.approx(1.0)
     assert by_algo["random"]["normalised_rescue"]["sampled"]["iqm"] == pytest.approx(0.0)
     goal = json.loads((bench / "goal.json").read_text())
-    assert set(goal["tasks"]) == {"corridor"}
+    assert set(goal["tasks"]) == {TASK}
     assert goal["goal"] == {
         "normalised_rescue": 0.5,
         "tasks_normalised": 7,
@@ -105,10 +108,10 @@ def test_summary_report_and_curves(bench: Path) -> None:
     report = (bench / "report.md").read_text()
     for algo in ALGOS:
         assert f"\n| {algo} | 2 |" in report
-    assert (bench / "curves" / "corridor.png").stat().st_size > 1000
+    assert (bench / "curves" / f"{TASK}.png").stat().st_size > 1000
     # The watched run: the median seed of the deep learner with the best normalised rescue.
-    assert (bench / "gifs" / "corridor.gif").stat().st_size > 1000
-    assert "![the median run of the best deep learner](gifs/corridor.gif)" in report
+    assert (bench / "gifs" / f"{TASK}.gif").stat().st_size > 1000
+    assert f"![the median run of the best deep learner](gifs/{TASK}.gif)" in report
 
 
 def test_the_watched_run_is_the_median_seed_of_the_best_deep_learner() -> None:
@@ -151,7 +154,7 @@ def test_the_watched_run_is_the_median_seed_of_the_best_deep_learner() -> None:
 
 def test_a_second_call_trains_nothing(bench: Path, capsys: pytest.CaptureFixture[str]) -> None:
     stamps = {p: p.stat().st_mtime_ns for p in (bench / "runs").rglob("*.json")}
-    argv = ["--tasks", "corridor", "--algos", ",".join(ALGOS), "--seeds", "2", "--steps", str(STEPS)]
+    argv = ["--tasks", TASK, "--algos", ",".join(ALGOS), "--seeds", "2", "--steps", str(STEPS)]
     assert main([*argv, "--out", str(bench), "--no-progress"]) == 0
     assert "16 runs: 16 saved" in capsys.readouterr().out
     assert {p: p.stat().st_mtime_ns for p in (bench / "runs").rglob("*.json")} == stamps
@@ -160,7 +163,7 @@ def test_a_second_call_trains_nothing(bench: Path, capsys: pytest.CaptureFixture
 def test_a_run_depends_only_on_its_seed(bench: Path) -> None:
     # Trained here in this process; saved above by a worker process.
     for algo in ("ippo", "happo"):
-        job = Job("corridor", algo, 1, STEPS)
+        job = Job(TASK, algo, 1, STEPS)
         saved = load_run(bench, job)
         assert saved is not None
         assert run_job(job)["evals"] == saved["evals"]
@@ -168,9 +171,9 @@ def test_a_run_depends_only_on_its_seed(bench: Path) -> None:
 
 def test_ray_backend_gives_the_local_results(bench: Path, tmp_path: Path) -> None:
     pytest.importorskip("ray")
-    argv = ["--tasks", "corridor", "--algos", "random,ippo", "--seeds", "1", "--steps", str(STEPS)]
+    argv = ["--tasks", TASK, "--algos", "random,ippo", "--seeds", "1", "--steps", str(STEPS)]
     assert main([*argv, "--out", str(tmp_path), "--jobs", "2", "--backend", "ray", "--no-progress"]) == 0
-    for job in (Job("corridor", "random", 0, 0), Job("corridor", "ippo", 0, STEPS)):
+    for job in (Job(TASK, "random", 0, 0), Job("corridor", "ippo", 0, STEPS)):
         ray_run, local = load_run(tmp_path, job), load_run(bench, job)
         assert ray_run is not None
         assert local is not None
