@@ -4,7 +4,7 @@
 from __future__ import annotations
 
 import numbers
-from typing import Any, Literal
+from typing import Any, Literal, get_args
 
 import numpy as np
 from gymnasium import spaces
@@ -22,7 +22,7 @@ __all__ = [
 ]
 
 ObsMode = Literal["flat", "grid", "position", "position_targets"]
-OBS_MODES: tuple[str, ...] = ("flat", "grid", "position", "position_targets")
+OBS_MODES: tuple[str, ...] = get_args(ObsMode)
 MAX_MASKED_TARGETS = 16
 
 

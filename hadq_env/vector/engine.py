@@ -27,6 +27,7 @@ from gymnasium.utils import seeding
 from hadq_env import core
 from hadq_env.core import Event
 from hadq_env.vector import world_events
+from hadq_env.vector._util import any_true
 from hadq_env.vector.tables import LayoutBank, Tables
 
 __all__ = ["Batch"]
@@ -309,14 +310,14 @@ class Batch:
         new_here = new_pos + self.env_cell
         hit = self.cell_present[new_here] & moving
         paid = extra = None
-        if _any(hit) or workers is not None:
+        if any_true(hit) or workers is not None:
             paid, extra = self.visit_targets(hit, workers, new_here, act, events)
 
         # Phase 5. The exit.
         on_exit = (new_pos == self._exit) & moving
         if tb.exit_requires_clear:
             on_exit &= ~np.logical_or.reduce(self.present, axis=1)
-        exits = _any(on_exit)
+        exits = any_true(on_exit)
         if exits:
             np.putmask(events, on_exit, _EXIT)
 
@@ -347,7 +348,7 @@ class Batch:
         took_part = act.copy() if tb.hidden and tb.team else act  # joins below change ``active`` in place
         if tb.n_world_events:
             going_on = ~(self.episode_over() | resetting)
-            if _any(going_on):
+            if any_true(going_on):
                 recalled = world_events.apply(self, going_on, rewards, Event.JOIN)
         if tb.hidden:  # discovery after the world events, its reward before the team sum
             self.discover(~resetting, rewards)
@@ -356,7 +357,7 @@ class Batch:
 
         # Phase 8. The end of the step.
         terminated, truncated = self.end_of_step(on_exit, recalled, resetting)
-        if _any(resetting):
+        if any_true(resetting):
             self.reset_envs(resetting, None)
         return rewards, terminated, truncated
 
@@ -391,9 +392,9 @@ class Batch:
             stay = (dest == self.pos) & act
             mover ^= stay  # as are stays, and a stay is no bump
         workers = None
-        if tb.has_rubble and _any(self.cell_rubble):
+        if tb.has_rubble and any_true(self.cell_rubble):
             into = mover & self.cell_rubble[np.maximum(dest, 0) + self.env_cell]
-            if _any(into):
+            if any_true(into):
                 slot = self.cell_slot[np.maximum(dest, 0) + self.env_cell]
                 e = np.arange(self.num_envs)[None, :]
                 n_slots1 = tb.n_slots + 1
@@ -403,7 +404,7 @@ class Batch:
                 mover = mover & ~into
                 dest = np.where(into, -1, dest)
                 self._work_slot = slot
-                if not _any(workers):
+                if not any_true(workers):
                     workers = None
         return dest, bump, mover, stay, workers
 
@@ -444,8 +445,8 @@ class Batch:
         here = np.where(act, pos + self.env_cell, self._nobody)
         wanter = table[here]
         wanted = wanter >= first
-        has_dup = _any(dup)
-        if not (has_dup or _any(wanted)):
+        has_dup = any_true(dup)
+        if not (has_dup or any_true(wanted)):
             return mover, None
         # Agents are numbered ``i * num_envs + env`` from here on.
         want, here = want.reshape(-1), here.reshape(-1)
@@ -473,7 +474,7 @@ class Batch:
             blocked[frontier] = True
             frontier = wanted_by[frontier]
             frontier = frontier[frontier >= 0]
-        if not _any(blocked):
+        if not any_true(blocked):
             return moving.reshape(mover.shape), None
         # An agent standing still (not bumping) that another wanted to move into is run
         # into: every agent that wanted its cell is blocked by now.
@@ -550,7 +551,7 @@ class Batch:
         helpers = self.helpers.reshape(-1)
         if tb.partial_once:
             partial &= ~helpers[seen]
-        if not (_any(new_visit) or _any(partial)):
+        if not (any_true(new_visit) or any_true(partial)):
             return None, None  # only repeated visits: nothing changes, nothing is paid
         if tb.has_within:
             kind = self.target_kind.reshape(-1)[et]
@@ -560,7 +561,7 @@ class Batch:
         vcount[et[new_visit]] += 1  # distinct targets: each at most once
         needs = self.needs_at[et]
         cleared = new_visit & (vcount[et] >= needs)
-        if _any(cleared):
+        if any_true(cleared):
             self._remove(et[cleared], he[cleared])
         visit = new_visit & ~cleared
         helpers[seen[partial]] = True
@@ -574,7 +575,7 @@ class Batch:
             paid |= visit
         extra = None
         joint = cleared & (needs > 1)
-        if tb.joint_clear and _any(joint):
+        if tb.joint_clear and any_true(joint):
             je, jt, ji = he[joint], et[joint], hi[joint]
             others = self.visitors.reshape(-1, n)[jt] & act[:, je].T
             others[np.arange(len(je)), ji] = False
@@ -594,7 +595,7 @@ class Batch:
         found = np.zeros_like(self.found)
         hidden = self.present & ~self.discovered
         hidden &= envs[:, None]
-        if _any(hidden):
+        if any_true(hidden):
             he, ht = hidden.nonzero()  # (env, slot) pairs, by env
             cell = self.target_cell[he, ht]
             pos = self.pos[:, he]  # (N, P)
@@ -630,7 +631,7 @@ class Batch:
         """A timed target not removed by the last step of its window loses its progress
         (its counted visitors are forgotten; partial help stays paid)."""
         late = (self.deadline > 0) & (self.t[:, None] >= self.deadline)
-        if _any(late):
+        if any_true(late):
             self.visitors[late] = False
             self.vcount[late] = 0
             self.deadline[late] = 0
@@ -652,7 +653,7 @@ class Batch:
         episode is truncated. Fixed roster: nobody is done before the end; then every agent
         that exited is terminated and every other one truncated, in the same step."""
         over = self.episode_over() & ~resetting
-        ended = _any(over)
+        ended = any_true(over)
         if self.fixed_roster:
             if ended:
                 terminated = self.exited & over
@@ -669,9 +670,3 @@ class Batch:
             self.active = self.active & ~over
         self.needs_reset = over
         return terminated, truncated
-
-
-def _any(a: np.ndarray) -> bool:
-    """``a.any()`` for a bool array; a speed trick: ``count_nonzero`` skips the reduction
-    machinery and costs about a third on the small arrays of a step."""
-    return bool(np.count_nonzero(a))

@@ -11,18 +11,19 @@ from gymnasium import spaces
 
 from hadq_env import core
 from hadq_env.core import World
-from hadq_env.observations import MAX_MASKED_TARGETS, check_view_radius
+from hadq_env.env import ROSTERS
+from hadq_env.observations import MAX_MASKED_TARGETS, OBS_MODES, check_view_radius
 from hadq_env.scenario import Scenario
 from hadq_env.scenarios import resolve as resolve_scenario
 from hadq_env.vector import observe
+from hadq_env.vector._util import any_true
 from hadq_env.vector.engine import Batch
 from hadq_env.vector.tables import compile_tables
 
 __all__ = ["ROSTERS", "VECTOR_OBS_MODES", "VECTOR_RENDER_MODES", "RescueVectorEnv"]
 
-VECTOR_OBS_MODES = ("position", "position_targets", "flat", "grid")
+VECTOR_OBS_MODES = OBS_MODES  # every mode of the ParallelEnv
 VECTOR_RENDER_MODES = ("rgb_array", "ansi")  # the ParallelEnv's, but for a window of its own
-ROSTERS = ("dynamic", "fixed")
 
 try:  # gymnasium >= 1.1 names the autoreset modes
     from gymnasium.vector import AutoresetMode
@@ -178,13 +179,13 @@ class RescueVectorEnv:
         seeds: list[int | None] | None = None
         if isinstance(seed, Sequence):
             seeds = list(seed)
-            if len(seeds) != self.num_envs or not all(s is None or _is_int(s) for s in seeds):
+            if len(seeds) != self.num_envs or not all(s is None or _is_integer(s) for s in seeds):
                 raise ValueError(
                     f"RescueVectorEnv.reset: seed must be an integer, None or a list of {self.num_envs} "
                     f"integers (or None), one per env; got {seed!r}"
                 )
         elif seed is not None:
-            if not _is_int(seed):
+            if not _is_integer(seed):
                 raise ValueError(f"RescueVectorEnv.reset: seed must be an integer, got {seed!r}")
             self.action_space.seed(seed)
             self.observation_space.seed(seed)
@@ -238,7 +239,7 @@ class RescueVectorEnv:
         rewards, terminated, truncated = b.step(self._check_actions(a.T, "(n_agents, num_envs)").T)
         self._ended = b.needs_reset.copy()
         final = obs = self._observe_agent_major()
-        if reset_ended and _any(b.needs_reset):
+        if reset_ended and any_true(b.needs_reset):
             b.reset_envs(b.needs_reset, None)
             obs = self._observe_agent_major()
         return obs, rewards, terminated, truncated, final
@@ -339,7 +340,7 @@ class RescueVectorEnv:
 
     def _check_actions(self, actions: Any, layout: str = "(num_envs, n_agents)") -> np.ndarray:
         a = self._check_shape(actions, layout)
-        if _any(a.view(np.uint64) >= np.uint64(self.n_actions)):  # negatives wrap to huge values
+        if any_true(a.view(np.uint64) >= np.uint64(self.n_actions)):  # negatives wrap to huge values
             b = self._batch
             live = (b.active & ~b.needs_reset).T
             bad = live & ((a < 0) | (a >= self.n_actions))
@@ -357,7 +358,7 @@ class RescueVectorEnv:
     def _show(self) -> np.ndarray | None:
         """The rows that show an observation of their own, or ``None`` if all of them do."""
         b = self._batch
-        if not _any(~b.on_grid):
+        if not any_true(~b.on_grid):
             return None
         return observe.shown(b)
 
@@ -395,7 +396,7 @@ class RescueVectorEnv:
         pos = _env_major(b.pos)
         e, n = pos.shape
         tb = self._tables
-        if (tb.has_rubble and _any(b.cell_rubble)) or (tb.moves_by_type and tb.per_env_obstacles):
+        if (tb.has_rubble and any_true(b.cell_rubble)) or (tb.moves_by_type and tb.per_env_obstacles):
             return observe.action_masks(b, show if show is not None else np.ones_like(b.on_grid))
         if tb.moves_by_type:  # the masks of each agent's type
             at = pos + self._agent_cells
@@ -428,13 +429,9 @@ class RescueVectorEnv:
         }
 
 
-def _is_int(x: Any) -> bool:
+def _is_integer(x: Any) -> bool:
+    """A Python or numpy integer, not a ``bool`` (a seed)."""
     return isinstance(x, (int, np.integer)) and not isinstance(x, bool)
-
-
-def _any(a: np.ndarray) -> bool:
-    """``a.any()`` for a bool array; a speed trick: ``count_nonzero`` skips the reduction machinery."""
-    return bool(np.count_nonzero(a))
 
 
 def _env_major(a: np.ndarray, dtype: Any = None) -> np.ndarray:
