@@ -16,15 +16,11 @@ a wanted cell, or the exit, that its piece held before.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import numpy as np
 from scipy import ndimage
 
 from hadq_env import core
-
-if TYPE_CHECKING:
-    from hadq_env.vector.engine import Batch
+from hadq_env.vector.batch_state import BatchState
 
 __all__ = ["debris_eligible", "pieces"]
 
@@ -60,7 +56,7 @@ def _locally_safe_table() -> np.ndarray:
 _LOCALLY_SAFE = _locally_safe_table()
 
 
-def debris_eligible(b: Batch, envs: np.ndarray, candidates: np.ndarray) -> np.ndarray:
+def debris_eligible(b: BatchState, envs: np.ndarray, candidates: np.ndarray) -> np.ndarray:
     """``candidates`` (``(len(envs), cells)``, the spawn-eligible cells of ``envs``) less the
     cells whose loss would cut an agent off from something it reaches now. With terrain or
     agent types (:func:`hadq_env.core.debris_eligible_by_type`), each type's agents walk the
@@ -84,7 +80,7 @@ def debris_eligible(b: Batch, envs: np.ndarray, candidates: np.ndarray) -> np.nd
 
 
 def _eligible(
-    b: Batch, envs: np.ndarray, candidates: np.ndarray, walk: np.ndarray, src: np.ndarray, ty: int | None
+    b: BatchState, envs: np.ndarray, candidates: np.ndarray, walk: np.ndarray, src: np.ndarray, ty: int | None
 ) -> np.ndarray:
     """:func:`debris_eligible` for the sources ``src`` (``(N, D)`` cells, -1: none) that walk
     the cells ``walk`` (``(D, cells)``, a copy this may change); ``ty``: their type (``None``:
@@ -172,7 +168,7 @@ _IN_ONE_GRID = np.zeros((3, 3, 3), bool)
 _IN_ONE_GRID[1] = [[False, True, False], [True, True, True], [False, True, False]]
 
 
-def _core_eligible(b: Batch, e: int, candidates: np.ndarray, ty: int | None) -> np.ndarray:
+def _core_eligible(b: BatchState, e: int, candidates: np.ndarray, ty: int | None) -> np.ndarray:
     """The core's rule for env ``e`` (for the rare env with an agent on the exit), for the
     agents of type ``ty`` through the cells it passes (``None``: every agent, untyped)."""
     tb = b.tables

@@ -4,23 +4,19 @@ every environment where they are due, in the order of ``scenario.events`` (the c
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import numpy as np
 
 from hadq_env.core import Event
+from hadq_env.vector.batch_state import BatchState
 from hadq_env.vector.debris import debris_eligible, pieces
 from hadq_env.vector.tables import EVENT_CODES, NEVER
-
-if TYPE_CHECKING:
-    from hadq_env.vector.engine import Batch
 
 __all__ = ["apply", "join_pending"]
 
 _SPAWN, _DEBRIS, _OPEN, _JOIN, _LEAVE = (EVENT_CODES[k] for k in ("spawn", "debris", "open", "join", "leave"))
 
 
-def apply(b: Batch, envs: np.ndarray, rewards: np.ndarray, join_event: Event) -> np.ndarray | None:
+def apply(b: BatchState, envs: np.ndarray, rewards: np.ndarray, join_event: Event) -> np.ndarray | None:
     """Apply the events due at the end of step ``b.t`` in the envs of mask ``envs``
     (``t = 0``: at reset); joiners get ``join_event`` and reward 0 in ``rewards``. Returns
     the agents recalled in this step (agent-major mask), or ``None``."""
@@ -56,7 +52,7 @@ def apply(b: Batch, envs: np.ndarray, rewards: np.ndarray, join_event: Event) ->
 
 
 def _leave(
-    b: Batch, k: int, envs: np.ndarray, joined: np.ndarray, recalled: np.ndarray | None
+    b: BatchState, k: int, envs: np.ndarray, joined: np.ndarray, recalled: np.ndarray | None
 ) -> np.ndarray | None:
     """Recall, in each of ``envs``, the named agent if it is on the grid, or the
     highest-numbered agent of the type on the grid that did not join in this step."""
@@ -82,7 +78,7 @@ def _leave(
 
 
 def _place(
-    b: Batch,
+    b: BatchState,
     k: int,
     code: int,
     envs: np.ndarray,
@@ -158,7 +154,7 @@ def _place(
         joined[slot, env] = True
 
 
-def spawn_eligible(b: Batch, envs: np.ndarray) -> np.ndarray:
+def spawn_eligible(b: BatchState, envs: np.ndarray) -> np.ndarray:
     """``(len(envs), cells)``: where a target may appear (or random debris fall): free, no
     agent on the grid, no present target, not the exit, not a start or an entry cell."""
     tb = b.tables
@@ -174,7 +170,7 @@ def spawn_eligible(b: Batch, envs: np.ndarray) -> np.ndarray:
     return free
 
 
-def passable(b: Batch, envs: np.ndarray, ty: int) -> np.ndarray:
+def passable(b: BatchState, envs: np.ndarray, ty: int) -> np.ndarray:
     """``(len(envs), cells)``: the cells agents of type ``ty`` may enter now (the current
     obstacles unless the type passes "#", not terrain it does not pass; present rubble
     counts as passable), as :func:`hadq_env.core.passable_cells`."""
@@ -184,7 +180,7 @@ def passable(b: Batch, envs: np.ndarray, ty: int) -> np.ndarray:
     return np.broadcast_to(~blocked, obstacle.shape)
 
 
-def spawn_reachable(b: Batch, envs: np.ndarray, kind: np.ndarray, candidates: np.ndarray) -> np.ndarray:
+def spawn_reachable(b: BatchState, envs: np.ndarray, kind: np.ndarray, candidates: np.ndarray) -> np.ndarray:
     """Of ``candidates`` (``(len(envs), cells)``), the cells that enough agents on the grid of
     the clearing types of ``kind`` (per env, batch numbering) reach through the cells their
     types pass: per type for a ``needs`` mapping or an order, else in all
@@ -230,7 +226,7 @@ def _neighbours(rows: int, cols: int, cell: int) -> list[int]:
     return [nr * cols + nc for nr, nc in near if 0 <= nr < rows and 0 <= nc < cols]
 
 
-def join_pending(b: Batch) -> np.ndarray:
+def join_pending(b: BatchState) -> np.ndarray:
     """(E,): a ``join`` that can still apply at the end of this or a later step."""
     ev = b.ev
     t = b.t[:, None]
