@@ -14,12 +14,12 @@ import gymnasium
 import numpy as np
 import pettingzoo
 import pytest
-from conftest import DOWN, RIGHT, UP, Runner
 from pettingzoo.utils import wrappers
 from pettingzoo.utils.conversions import parallel_to_aec_wrapper
 
 from hadq_env import Event, Scenario, TargetKind, WorldEvent, rescue_v0, scenarios
 from hadq_env.env import RescueParallelEnv
+from tests.helpers import DOWN, RIGHT, UP, Runner
 
 with warnings.catch_warnings():  # pettingzoo.test imports a classic env through a deprecated path
     warnings.simplefilter("ignore", DeprecationWarning)

@@ -9,11 +9,11 @@ from typing import Any
 
 import numpy as np
 import pytest
-from conftest import DOWN, LEFT, RIGHT, STAY, UP, Runner
 
 from hadq_env import AgentType, Event, Scenario, TargetKind, rescue_v0
 from hadq_env.scenarios import MAPS_DIR
 from hadq_env.vector import RescueVectorEnv
+from tests.helpers import DOWN, LEFT, RIGHT, STAY, UP, Runner
 
 WATER = {"~": "water"}
 BOAT = {"B": AgentType(passes=("~",))}

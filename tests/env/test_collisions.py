@@ -16,10 +16,10 @@ from typing import Any
 
 import numpy as np
 import pytest
-from conftest import DOWN, LEFT, RIGHT, STAY, UP
 
 from hadq_env import Event, Scenario, rescue_v0
 from hadq_env.vector import RescueVectorEnv
+from tests.helpers import DOWN, LEFT, RIGHT, STAY, UP
 
 Outcome = dict[str, tuple[tuple[int, int], float, Event]]
 

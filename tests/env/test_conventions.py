@@ -5,10 +5,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import DOWN, RIGHT, UP
 from gymnasium import spaces
 
 from hadq_env import Event, Scenario, rescue_v0
+from tests.helpers import DOWN, RIGHT, UP
 
 MAP = """
 H.#.

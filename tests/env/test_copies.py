@@ -10,9 +10,9 @@ from typing import Any
 
 import numpy as np
 import pytest
-from conftest import DOWN, LEFT, RIGHT, UP
 
 from hadq_env import Scenario, rescue_v0, scenarios
+from tests.helpers import DOWN, LEFT, RIGHT, UP
 
 AFTERSHOCK = scenarios.MAPS_DIR / "aftershock.toml"
 

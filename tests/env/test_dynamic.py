@@ -9,12 +9,12 @@ from typing import Any
 
 import numpy as np
 import pytest
-from conftest import DOWN, LEFT, RIGHT, UP
 from gymnasium.utils import seeding
 
 from hadq_env import Event, Scenario, WorldEvent, rescue_v0
 from hadq_env import core as core_rules
 from hadq_env.env import RescueParallelEnv
+from tests.helpers import DOWN, LEFT, RIGHT, UP, random_map
 
 KINDS = {"h": {"clear_by": ("H",)}, "m": {"clear_by": ("M",)}}
 FIND = {"find": {"H": {"h": 10, "m": 5}, "M": {"h": 5, "m": 10}}}
@@ -341,7 +341,6 @@ def test_a_new_episode_forgets_the_last_ones_debris_and_spawns(obs_mode: str) ->
 def test_random_debris_eligibility_matches_an_independent_reachability_check() -> None:
     """On random maps, a cell is eligible for random debris exactly when blocking it leaves
     every agent on the grid able to reach every present target and the exit it reached."""
-    from conftest import random_map
 
     def reach(text_rows: int, cols: int, blocked: set[int], src: int, exit_cell: int) -> set[int]:
         seen, todo = {src}, [src]

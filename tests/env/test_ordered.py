@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import DOWN, LEFT, RIGHT, STAY, UP, Runner
 
 from hadq_env import Event, Scenario, TargetKind, WorldEvent
+from tests.helpers import DOWN, LEFT, RIGHT, STAY, UP, Runner
 
 M_THEN_H = TargetKind(("M", "H"), order=("M", "H"))
 

@@ -13,11 +13,11 @@ import math
 from typing import Any
 
 import numpy as np
-from conftest import random_map
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from hadq_env import Event, Scenario, rescue_v0
+from tests.helpers import random_map
 
 MOVES = ((-1, 0), (1, 0), (0, -1), (0, 1), (0, 0))
 STAY = 4

@@ -8,10 +8,10 @@ from typing import Any
 
 import numpy as np
 import pytest
-from conftest import DOWN, LEFT, RIGHT, STAY, UP
 
 from hadq_env import Event, Scenario, WorldEvent, rescue_v0
 from hadq_env.env import RescueParallelEnv
+from tests.helpers import DOWN, LEFT, RIGHT, STAY, UP, random_map
 
 
 def make(text: str, *events: WorldEvent, roster: str = "fixed", **kwargs: Any) -> RescueParallelEnv:
@@ -170,8 +170,6 @@ def test_aec_env_with_the_fixed_roster_and_joiners() -> None:
 def test_both_rosters_play_the_same_world_step_for_step() -> None:
     """Same seed, same actions: the world (state(), positions, rewards and events of the
     agents on the grid) is the same in both rosters; only the reporting differs."""
-    from conftest import random_map
-
     rng = np.random.default_rng(0)
     for trial in range(12):
         text = random_map(rng)

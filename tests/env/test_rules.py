@@ -6,9 +6,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import DOWN, LEFT, RIGHT, STAY, UP, Runner
 
 from hadq_env import Event, Rewards, TargetKind
+from tests.helpers import DOWN, LEFT, RIGHT, STAY, UP, Runner
 
 WALLS = """
 H#..@

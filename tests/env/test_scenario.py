@@ -9,11 +9,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import RIGHT, random_map
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from hadq_env import Rewards, Scenario, TargetKind, rescue_v0, scenarios
+from tests.helpers import RIGHT, random_map
 
 PAPER_MAP_TEXT = """\
 H.........

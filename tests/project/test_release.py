@@ -59,4 +59,5 @@ def test_sdist_carries_the_tests_and_what_they_read():
     manifest = (ROOT / "MANIFEST.in").read_text(encoding="utf-8").splitlines()
     for line in ("graft tests", "graft baselines", "graft docs", "include CHANGELOG.md LICENSE README.md"):
         assert line in manifest
-    assert (ROOT / "tests" / "conftest.py").is_file()
+    for name in ("conftest.py", "helpers.py", "__init__.py"):  # the tests import their helpers as a package
+        assert (ROOT / "tests" / name).is_file()

@@ -22,11 +22,11 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
-from strategies import capability_scenarios, dynamic_scenarios, scenario_batches, view_radii
 
 from hadq_env import Event, Scenario, TargetKind, rescue_v0
 from hadq_env.scenarios import MAPS_DIR
 from hadq_env.vector import RescueVectorEnv
+from tests.vector.strategies import capability_scenarios, dynamic_scenarios, scenario_batches, view_radii
 
 OBS_MODES = ("position", "position_targets", "flat", "grid")
 INFO_KEYS = ("position", "event", "action_mask", "active", "layout", "discovered")

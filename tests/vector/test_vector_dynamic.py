@@ -13,11 +13,11 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
-from strategies import capability_scenarios, scenario_batches
 
 from hadq_env import Event, Scenario, rescue_v0
 from hadq_env.scenarios import MAPS_DIR
 from hadq_env.vector import RescueVectorEnv
+from tests.vector.strategies import capability_scenarios, scenario_batches
 
 AFTERSHOCK = """
 H.#..

@@ -1,0 +1,1 @@
+"""The learners, the studies and the benchmark's registry."""

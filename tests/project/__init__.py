@@ -1,0 +1,1 @@
+"""The docs against the code, the release, the benchmark scripts."""
