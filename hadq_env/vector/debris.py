@@ -111,10 +111,7 @@ def _eligible(
     unsafe = candidates & ~_LOCALLY_SAFE[pattern.reshape(len(envs), n_cells)]
     if not through_exit:
         near = np.zeros(n_cells, bool)
-        er, ec = divmod(exit_cell, cols)
-        for nr, nc in ((er - 1, ec), (er + 1, ec), (er, ec - 1), (er, ec + 1)):
-            if 0 <= nr < rows and 0 <= nc < cols:
-                near[nr * cols + nc] = True
+        near[list(core._neighbours(rows, cols)[exit_cell])] = True
         unsafe |= candidates & near
     pair_env, pair_cell = np.nonzero(unsafe)
     if not len(pair_env):

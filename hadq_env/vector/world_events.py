@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from hadq_env import core
 from hadq_env.core import Event
 from hadq_env.vector.batch_state import BatchState
 from hadq_env.vector.debris import debris_eligible, pieces
@@ -210,7 +211,7 @@ def spawn_reachable(b: BatchState, envs: np.ndarray, kind: np.ndarray, candidate
             on_exit = cell == exit_cell
             if not tb.exit_requires_clear and on_exit.any():  # it walks out of the exit
                 near = np.zeros((len(envs), n_cells), bool)
-                for c in _neighbours(tb.rows, tb.cols, exit_cell):
+                for c in core._neighbours(tb.rows, tb.cols)[exit_cell]:
                     near |= (label == label[:, c][:, None]) & walk[:, c][:, None]
                 mine = np.where(on_exit[:, None], near, mine)
             reach += mine & src[a][:, None]
@@ -218,12 +219,6 @@ def spawn_reachable(b: BatchState, envs: np.ndarray, kind: np.ndarray, candidate
         ok &= ~(by_type & (need > 0))[:, None] | (reach >= need[:, None])
     enough = np.where(by_type[:, None], ok, total >= tb.needs[kind][:, None])
     return candidates & enough
-
-
-def _neighbours(rows: int, cols: int, cell: int) -> list[int]:
-    r, c = divmod(cell, cols)
-    near = ((r - 1, c), (r + 1, c), (r, c - 1), (r, c + 1))
-    return [nr * cols + nc for nr, nc in near if 0 <= nr < rows and 0 <= nc < cols]
 
 
 def join_pending(b: BatchState) -> np.ndarray:
