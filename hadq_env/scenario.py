@@ -590,7 +590,7 @@ class Scenario:
         for kind, count in self.random_targets.items():
             if kind not in self.target_kinds:
                 raise ValueError(f"random_targets: kind {kind!r} has no rule in target_kinds")
-            if not isinstance(count, int) or isinstance(count, bool) or count < 0:
+            if not _is_int(count) or count < 0:
                 raise ValueError(
                     f"random_targets.{kind}: count must be a non-negative integer, got {count!r}"
                 )
@@ -695,7 +695,7 @@ def _validate_order(kind: str, spec: TargetKind) -> None:
             "they must be equal (leave needs out to derive it)"
         )
     within = spec.within
-    if within is not None and (not isinstance(within, int) or isinstance(within, bool) or within < 1):
+    if within is not None and (not _is_int(within) or within < 1):
         raise ValueError(f"target kind {kind!r}: within must be an integer >= 1 or None, got {within!r}")
     if not isinstance(spec.blocking, bool):
         raise ValueError(f"target kind {kind!r}: blocking must be true or false, got {spec.blocking!r}")
@@ -1381,17 +1381,17 @@ def _scenario_from_mapping(data: Mapping[str, Any], where: str) -> Scenario:
         needs = spec.get("needs", len(order) or 1)
         if per_type:
             for t, count in needs.items():
-                if not isinstance(count, int) or isinstance(count, bool) or count < 1:
+                if not _is_int(count) or count < 1:
                     raise ValueError(
                         f"{where}: key 'targets.{kind}.needs.{t}' must be a positive integer, got {count!r}"
                     )
-        elif not isinstance(needs, int) or isinstance(needs, bool) or needs < 1:
+        elif not _is_int(needs) or needs < 1:
             raise ValueError(
                 f"{where}: key 'targets.{kind}.needs' must be a positive integer or a table of "
                 f"type = count, got {needs!r}"
             )
         within = spec.get("within")
-        if within is not None and (not isinstance(within, int) or isinstance(within, bool) or within < 1):
+        if within is not None and (not _is_int(within) or within < 1):
             raise ValueError(f"{where}: key 'targets.{kind}.within' must be an integer >= 1, got {within!r}")
         blocking = spec.get("blocking", False)
         if not isinstance(blocking, bool):
