@@ -19,7 +19,7 @@ from baselines.benchmark.reference import (
     train_leave,
     train_planner,
 )
-from baselines.benchmark.tasks import TASKS
+from baselines.benchmark.tasks import MISSION, TASKS
 from hadq_env import rescue_v0
 from hadq_env.core import Event
 from hadq_env.scenario import Scenario
@@ -46,7 +46,8 @@ def test_the_reference_policies_are_registered_without_torch() -> None:
     assert set(LADDER) <= set(TASKS)
     for name in LADDER:
         task = TASKS[name]
-        assert (task.budget, task.eval_every, task.tabular) == (100_000, 20_000, True)
+        assert (task.eval_every * 5, task.tabular, task.overrides) == (task.budget, True, MISSION)
+        assert task.budget <= 120_000  # small maps: a small budget
         scn = task.train_scenario()
         assert len(scn.agent_ids) in (2, 3)
         assert 60 <= scn.max_cycles <= 100
