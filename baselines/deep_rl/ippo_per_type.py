@@ -22,9 +22,9 @@ from baselines.benchmark.evaluation import Outcome, TaskLike, Training
 from baselines.deep_rl.onpolicy import (
     Collector,
     TypeNets,
+    agent_advantages,
     eval_policies,
     factor_rows,
-    gae,
     masked_logits,
     mlp,
     sampler,
@@ -83,12 +83,7 @@ def train(
         ro = collector.collect(config.num_steps, sampler(actor))
         training.advance(batch)
 
-        with torch.no_grad():
-            values = critic(ro.obs).squeeze(-1)
-            next_value = critic(ro.next_obs).squeeze(-1) * ro.next_live
-        advantages, returns = gae(
-            ro.rewards, values, ro.live, ro.done, next_value, config.gamma, config.gae_lambda
-        )
+        advantages, returns = agent_advantages(ro, critic, config.gamma, config.gae_lambda)
 
         # Flatten to rows with their agent's type, keep the live ones.
         live = ro.live.reshape(-1)

@@ -24,12 +24,12 @@ from baselines.deep_rl.onpolicy import (
     TypeNets,
     eval_policies,
     factor_rows,
-    gae,
     masked_logits,
     mlp,
     sampler,
     seed_everything,
     state_size,
+    team_advantages,
 )
 from baselines.deep_rl.ppo import Optimiser, PPOConfig, clipped_loss, minibatches, normalise, schedule
 
@@ -82,24 +82,8 @@ def train(
         optimiser.set_lr(lr)
         ro = collector.collect(config.num_steps, sampler(actor))
         training.advance(batch)
+        team_live, advantages, returns = team_advantages(ro, critic, config.gamma, config.gae_lambda)
         assert ro.state is not None
-        assert ro.next_state is not None
-
-        # The team's trajectory: summed rewards, live while any agent is, cut when the env's
-        # episode ends.
-        team_live = ro.live.any(dim=-1)
-        with torch.no_grad():
-            values = critic(ro.state).squeeze(-1)
-            next_value = critic(ro.next_state).squeeze(-1) * ro.next_live.any(dim=-1)
-        advantages, returns = gae(
-            ro.rewards.sum(dim=-1),
-            values,
-            team_live,
-            ro.env_done,
-            next_value,
-            config.gamma,
-            config.gae_lambda,
-        )
 
         # Minibatches of (step, env) pairs in which some agent acts.
         pairs = team_live.reshape(-1)

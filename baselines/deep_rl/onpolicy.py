@@ -42,6 +42,7 @@ __all__ = [
     "FactoredRows",
     "Rollout",
     "TypeNets",
+    "agent_advantages",
     "eval_policies",
     "factor_rows",
     "gae",
@@ -53,6 +54,7 @@ __all__ = [
     "sampler",
     "seed_everything",
     "state_size",
+    "team_advantages",
 ]
 
 
@@ -325,6 +327,33 @@ def gae(
         last = torch.where(live[t], g, last)
         nxt = torch.where(live[t], values[t], nxt)
     return adv, adv + values * live.float()
+
+
+def agent_advantages(
+    ro: Rollout, critic: Callable[[torch.Tensor], torch.Tensor], gamma: float, lam: float
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Each agent's own trajectory (the IPPO learners): GAE of its reward against the critic's
+    ``V(o_i)``, ``(advantages, returns)`` of shape ``(T, E, N)``."""
+    with torch.no_grad():
+        values = critic(ro.obs).squeeze(-1)
+        next_value = critic(ro.next_obs).squeeze(-1) * ro.next_live
+    return gae(ro.rewards, values, ro.live, ro.done, next_value, gamma, lam)
+
+
+def team_advantages(
+    ro: Rollout, critic: Callable[[torch.Tensor], torch.Tensor], gamma: float, lam: float
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """The team's trajectory (MAPPO, HAPPO): the rewards summed over agents against the
+    centralised critic's ``V(s)``, live while any agent is, cut when the env's episode ends.
+    ``(team_live, advantages, returns)``, each ``(T, E)``."""
+    assert ro.state is not None
+    assert ro.next_state is not None
+    team_live = ro.live.any(dim=-1)
+    with torch.no_grad():
+        values = critic(ro.state).squeeze(-1)
+        next_value = critic(ro.next_state).squeeze(-1) * ro.next_live.any(dim=-1)
+    advantages, returns = gae(ro.rewards.sum(dim=-1), values, team_live, ro.env_done, next_value, gamma, lam)
+    return team_live, advantages, returns
 
 
 def eval_policies(logits_fn: Callable[[torch.Tensor], torch.Tensor]) -> Policies:
