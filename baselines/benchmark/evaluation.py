@@ -29,6 +29,7 @@ policies) is evaluated as ``"sampled"`` only.
 
 from __future__ import annotations
 
+import functools
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -87,17 +88,20 @@ def present_targets(env: Any, obs: np.ndarray) -> np.ndarray:
     ``env.state()`` when the env has it, else of the ``grid`` observations (all agents' views
     or-ed, since an agent off the grid may see nothing). Channels are found by name
     (``hadq_env.observations``), so terrain channels before them are skipped."""
+    from_state = hasattr(env, "state")
+    grid = np.asarray(env.state()) if from_state else obs.max(axis=1)
+    channels = _target_channels(env.world, from_state)
+    return grid[:, channels].reshape(len(grid), -1).sum(axis=1).round().astype(np.int64)
+
+
+@functools.cache
+def _target_channels(world: Any, from_state: bool) -> list[int]:
+    """The indices of the target channels of ``state()`` or of the ``grid`` view (once per
+    world: the evaluation asks every step)."""
     from hadq_env.observations import grid_channels, state_channels
 
-    w = env.world
-    if hasattr(env, "state"):
-        names = state_channels(w)
-        grid = np.asarray(env.state())
-    else:
-        names = grid_channels(w)
-        grid = obs.max(axis=1)
-    channels = [c for c, name in enumerate(names) if name.startswith("targets:")]
-    return grid[:, channels].reshape(len(grid), -1).sum(axis=1).round().astype(np.int64)
+    names = state_channels(world) if from_state else grid_channels(world)
+    return [c for c, name in enumerate(names) if name.startswith("targets:")]
 
 
 def _distinct_clears(infos: dict[str, np.ndarray], cols: int) -> np.ndarray:

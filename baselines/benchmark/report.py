@@ -142,18 +142,19 @@ def summarise(runs: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
             row[policy] = _cells(scores, metrics) if len(scores) == len(members) else None
         speeds = [r["train_env_steps_per_s"] for r in members if r["train_env_steps_per_s"]]
         row["train_env_steps_per_s"] = float(np.median(speeds)) if speeds else None
-        row["_members"] = members
         rows.append(row)
     for row in rows:
         ref = {r["algo"]: r for r in rows if r["task"] == row["task"] and r["algo"] in REFERENCE_ALGOS}
+        members = groups[row["task"], row["algo"]]
         row["vs_random"] = _verdicts(row, ref.get("random"))
-        row["normalised_rescue"] = {p: _normalised(row, ref, p) for p in ("sampled", "greedy")}
-    for row in rows:
-        del row["_members"]
+        row["normalised_rescue"] = {p: _normalised(row, members, ref, p) for p in ("sampled", "greedy")}
     return rows
 
 
-def _normalised(row: dict[str, Any], ref: dict[str, dict[str, Any]], policy: str) -> dict[str, float] | None:
+def _normalised(
+    row: dict[str, Any], members: Sequence[dict[str, Any]], ref: dict[str, dict[str, Any]], policy: str
+) -> dict[str, float] | None:
+    """The normalised rescue score of ``row``'s runs ``members`` (module docstring)."""
     if row[policy] is None or "random" not in ref or "planner" not in ref:
         return None
     low = ref["random"]["sampled"]["rescue_rate"]["iqm"]
@@ -161,7 +162,7 @@ def _normalised(row: dict[str, Any], ref: dict[str, dict[str, Any]], policy: str
     if high - low < MIN_NORMALISING_GAP:
         return None
     per_run = []
-    for run in row["_members"]:
+    for run in members:
         scores = final_scores(run, policy)
         assert scores is not None
         per_run.append((scores["rescue_rate"] - low) / (high - low))
