@@ -173,7 +173,7 @@ def test_ray_backend_gives_the_local_results(bench: Path, tmp_path: Path) -> Non
     pytest.importorskip("ray")
     argv = ["--tasks", TASK, "--algos", "random,ippo", "--seeds", "1", "--steps", str(STEPS)]
     assert main([*argv, "--out", str(tmp_path), "--jobs", "2", "--backend", "ray", "--no-progress"]) == 0
-    for job in (Job(TASK, "random", 0, 0), Job("corridor", "ippo", 0, STEPS)):
+    for job in (Job(TASK, "random", 0, 0), Job(TASK, "ippo", 0, STEPS)):
         ray_run, local = load_run(tmp_path, job), load_run(bench, job)
         assert ray_run is not None
         assert local is not None
