@@ -35,6 +35,7 @@ __all__ = [
     "debris_eligible",
     "draw_episode",
     "join_eligible",
+    "moves_mask",
     "open_eligible",
     "reset",
     "spawn_eligible",
@@ -1363,6 +1364,17 @@ def _set_obstacle(world: World, state: State, cell: int, value: bool) -> None:
     state.version += 1
     state.walls += 1
     state.wall_cells.append(cell)
+
+
+def moves_mask(next_cells: Any, blocked: Any = None) -> np.ndarray:
+    """The one definition of an action mask: int8, 1 for each action whose move-table entry
+    leads to a cell (``NO_CELL`` is a bump; ``stay`` leads to the agent's own cell), 0 where
+    ``blocked`` (a move into present rubble the agent cannot clear). ``next_cells`` is one
+    row of a move table or a whole batch of rows (any shape), ``blocked`` the same shape."""
+    allowed = np.asarray(next_cells) != NO_CELL
+    if blocked is not None:
+        allowed &= ~np.asarray(blocked, bool)
+    return allowed.astype(np.int8)
 
 
 def action_mask(world: World, state: State, i: int) -> tuple[int, ...]:
