@@ -8,9 +8,8 @@ import numpy as np
 import pytest
 from gymnasium.utils import seeding
 
-from hadq_env import Scenario, rescue_v0
+from hadq_env import Scenario, graph, rescue_v0
 from hadq_env.env import RescueParallelEnv
-from hadq_env.scenario import _reachable
 
 MAP = """
 H.......
@@ -44,7 +43,7 @@ def expected_layout(scn: Scenario, index: int) -> tuple[list[int], list[tuple[in
         grid = base.copy()
         for k in rng.choice(len(candidates), size=int(scn.random_obstacles * len(candidates)), replace=False):
             grid[candidates[int(k)]] = True
-        reach = _reachable(grid, starts, exit_cell)
+        reach = graph.reachable(grid, starts, exit_cell)
         if reach[exit_cell]:
             break
     free = [cell for cell in candidates if not grid[cell] and reach[cell]]
@@ -123,7 +122,7 @@ def test_random_obstacles_keep_every_target_and_the_exit_reachable() -> None:
     scn = level_set(random_obstacles=0.5)
     for i in range(30):
         layout = scn.layout_at(i)
-        reach = _reachable(layout.obstacles, list(layout.agent_starts), layout.exit)
+        reach = graph.reachable(layout.obstacles, list(layout.agent_starts), layout.exit)
         assert reach[layout.exit]
         assert all(reach[cell] for cell in layout.targets)
         assert not any(layout.obstacles[cell] for cell in (*layout.agent_starts, layout.exit))
