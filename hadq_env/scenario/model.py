@@ -151,9 +151,9 @@ class Scenario:
     ) -> Scenario:
         """Build a scenario from a text map, deriving target kinds and rewards that are not
         given (docs/scenarios.md). Other keywords set :class:`Scenario` fields."""
-        unknown = sorted(set(fields) - FIELD_NAMES)
+        unknown = sorted(set(fields) - _FIELD_NAMES)
         if unknown:
-            known = FIELD_NAMES | set(DERIVATION_KEYS)
+            known = _FIELD_NAMES | set(DERIVATION_KEYS)
             named = ", ".join(name + did_you_mean(name, known) for name in unknown)
             raise TypeError(f"Scenario.from_ascii() got unknown keyword(s): {named}")
         layout = map_lines(text)
@@ -192,9 +192,9 @@ class Scenario:
 
     def replace(self, **changes: Any) -> Scenario:
         """A copy with some fields changed; an unknown field is a ``TypeError`` naming it."""
-        unknown = sorted(set(changes) - FIELD_NAMES)
+        unknown = sorted(set(changes) - _FIELD_NAMES)
         if unknown:
-            named = ", ".join(name + did_you_mean(name, FIELD_NAMES) for name in unknown)
+            named = ", ".join(name + did_you_mean(name, _FIELD_NAMES) for name in unknown)
             raise TypeError(f"Scenario has no field(s): {named}")
         return dataclasses.replace(self, **changes)
 
@@ -288,4 +288,4 @@ class Scenario:
         return "\n".join("".join(row) for row in grid)
 
 
-FIELD_NAMES = frozenset(f.name for f in dataclasses.fields(Scenario))
+_FIELD_NAMES = frozenset(f.name for f in dataclasses.fields(Scenario))
