@@ -2,10 +2,10 @@
 
 ```python
 from hadq_env import rescue_v0
-from hadq_env.record import record_episode, random_policy
+from hadq_env.record import random_joint_policy, record_episode
 
 env = rescue_v0.parallel_env("experiment2", render_mode="rgb_array")
-record_episode(env, random_policy(env, seed=0), "episode.gif", seed=0)
+record_episode(env, random_joint_policy(env, seed=0), "episode.gif", seed=0)
 ```
 
 Any policy works: a callable that takes the ``observations`` and ``infos`` of the agents in
@@ -33,7 +33,15 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["Policy", "Recording", "episode_frames", "random_policy", "record_episode", "write_video"]
+__all__ = [
+    "Policy",
+    "Recording",
+    "episode_frames",
+    "random_joint_policy",
+    "random_policy",
+    "record_episode",
+    "write_video",
+]
 
 Policy = Callable[[Mapping[str, Any], Mapping[str, Any]], Mapping[str, Any]]
 """``policy(observations, infos) -> actions``: one action for every agent in ``env.agents``."""
@@ -52,15 +60,19 @@ class Recording:
     returns: dict[str, float]
 
 
-def random_policy(env: Any, seed: int | None = None) -> Policy:
-    """Uniformly random actions for every live agent (``Discrete`` action spaces), drawn from
-    one generator seeded with ``seed``."""
+def random_joint_policy(env: Any, seed: int | None = None) -> Policy:
+    """The joint action of every live agent per call, each uniformly random (``Discrete``
+    action spaces), drawn from one generator seeded with ``seed``."""
     rng = np.random.default_rng(seed)
 
     def policy(observations: Mapping[str, Any], infos: Mapping[str, Any]) -> dict[str, Any]:
         return {a: int(rng.integers(env.action_space(a).n)) for a in env.agents}
 
     return policy
+
+
+random_policy = random_joint_policy
+"""The former name of :func:`random_joint_policy`, kept for existing scripts."""
 
 
 def episode_frames(
@@ -198,7 +210,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     except DependencyNotInstalled as err:
         raise SystemExit(f"{parser.prog}: {err}") from None
     rec = record_episode(
-        env, random_policy(env, args.seed), args.out, fps=args.fps, seed=args.seed, max_steps=args.max_steps
+        env,
+        random_joint_policy(env, args.seed),
+        args.out,
+        fps=args.fps,
+        seed=args.seed,
+        max_steps=args.max_steps,
     )
     returns = ", ".join(f"{a} {r:+g}" for a, r in rec.returns.items())
     print(f"wrote {rec.path}: {rec.steps} steps at {rec.fps:g} fps, returns {returns}")
