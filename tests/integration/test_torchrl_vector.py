@@ -59,6 +59,18 @@ def test_check_env_specs_and_layout(obs_mode):
     assert td["H", "action_mask"][0].tolist() == [[False, True, False, True], [True, False, False, True]]
 
 
+@pytest.mark.parametrize(("obs_mode", "shape"), [("flat", (3, 2, 8 * 3 * 3)), ("grid", (3, 2, 8, 3, 3))])
+def test_view_radius_and_render_mode_reach_the_vector_env(obs_mode, shape):
+    env = torchrl_vector_env(small(), 3, obs_mode=obs_mode, view_radius=1, render_mode="rgb_array")
+    assert env.observation_spec["H", "observation"].shape == shape  # the 3 x 3 window, not 3 x 5
+    assert env.reset()["H", "observation"].shape == shape
+    assert env.venv.view_radius == 1
+    assert env.venv.render_mode == "rgb_array"
+    frames = env.venv.render()
+    assert len(frames) == 3
+    assert frames[0].ndim == 3
+
+
 def test_paper_map_passes_check_env_specs():
     from torchrl.envs.utils import check_env_specs
 
