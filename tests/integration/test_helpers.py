@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -92,3 +96,13 @@ def test_episode_returns_needs_an_episode(corridor):
     env = rescue_v0.parallel_env(corridor)
     with pytest.raises(ValueError, match="episodes must be at least 1, got 0"):
         episode_returns(env, random_policy(env), episodes=0)
+
+
+def test_importing_the_package_imports_no_marl_library():
+    """Each library is imported by the helper that needs it, after its checks (a fresh
+    interpreter, since other tests may have imported the libraries already)."""
+    libraries = ("torch", "torchrl", "tensordict", "ray", "stable_baselines3", "supersuit", "benchmarl")
+    code = f"import sys, hadq_env.integrations; print([m for m in {libraries!r} if m in sys.modules])"
+    root = Path(__file__).resolve().parents[2]
+    out = subprocess.run([sys.executable, "-c", code], cwd=root, capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
