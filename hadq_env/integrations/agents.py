@@ -3,9 +3,12 @@ a constant agent list gets one. Library-free: every integration module builds on
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from pettingzoo import ParallelEnv
+
+if TYPE_CHECKING:
+    from hadq_env.vector import RescueVectorEnv
 
 
 def agent_type(agent_id: str) -> str:
@@ -16,7 +19,7 @@ def agent_type(agent_id: str) -> str:
     return kind
 
 
-def agent_groups(env: ParallelEnv) -> dict[str, list[str]]:
+def agent_groups(env: ParallelEnv | RescueVectorEnv) -> dict[str, list[str]]:
     """Agents grouped by type, in ``possible_agents`` order: ``{"H": ["H_0"], "M": ["M_0"]}``.
     This is TorchRL's ``group_map`` with one group per agent type."""
     groups: dict[str, list[str]] = {}

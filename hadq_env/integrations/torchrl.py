@@ -15,7 +15,7 @@ from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 from torchrl.envs.libs.pettingzoo import PettingZooWrapper
 
-from hadq_env.integrations.agents import agent_groups, agent_type
+from hadq_env.integrations.agents import agent_groups
 from hadq_env.vector import RescueVectorEnv
 
 DONE_KEYS = ("done", "terminated", "truncated")
@@ -52,9 +52,7 @@ class RescueTorchRLVectorEnv(EnvBase):
         self.num_envs = e = venv.num_envs
         self.obs_mode = venv.obs_mode
         self._next_seed = seed
-        self.group_map: dict[str, list[str]] = {}
-        for agent in venv.possible_agents:
-            self.group_map.setdefault(agent_type(agent), []).append(agent)
+        self.group_map = agent_groups(venv)
         index = {a: i for i, a in enumerate(venv.possible_agents)}
         self._rows = {g: np.array([index[a] for a in agents]) for g, agents in self.group_map.items()}
         n = venv.n_agents
