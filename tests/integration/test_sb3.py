@@ -91,10 +91,10 @@ def test_docs_command_runs(doc_command, tmp_path):
 
 
 def test_deep_rl_benchmark_counts_env_steps_and_checks_the_ratio(tmp_path, monkeypatch, capsys):
-    """``benchmarks.bench_deep_rl``: SB3's agent-steps become env-steps (2 agents on the
+    """``speed.bench_deep_rl``: SB3's agent-steps become env-steps (2 agents on the
     paper's map); ``--check`` fails when the batched side is missing or under 20x. The
     batched side is replaced here, to test the table and the check alone."""
-    from benchmarks import bench_deep_rl
+    from speed import bench_deep_rl
 
     sb3 = bench_deep_rl._sb3_ppo_steps_per_s(1024, seed=0)
     assert sb3["agent_steps"] == 1024  # 4 copies x 2 agents x 128 steps: one rollout

@@ -1,4 +1,4 @@
-"""``python -m benchmarks.bench_env --check``: the exit status from the target ratios, fed
+"""``python -m speed.bench_env --check``: the exit status from the target ratios, fed
 fixed figures (nothing is timed)."""
 
 from __future__ import annotations
@@ -7,7 +7,7 @@ from typing import Any
 
 import pytest
 
-from benchmarks import bench_env
+from speed import bench_env
 
 
 def medians(**cases: float) -> dict[str, dict[str, Any]]:

@@ -2,8 +2,8 @@
 
 One command measures every case::
 
-    python -m benchmarks.bench_baselines               # table + benchmarks/results/bench_baselines.json
-    python -m benchmarks.bench_baselines --reps 3 --cases exp2-seeds3,exp2-seeds20
+    python -m speed.bench_baselines                    # table + speed/results/bench_baselines.json
+    python -m speed.bench_baselines --reps 3 --cases exp2-seeds3,exp2-seeds20
 
 Each measurement is one fresh ``python -m baselines...`` process writing to an empty
 temporary ``--out`` (nothing reused), timed from start to exit, so it includes start-up,
@@ -76,7 +76,7 @@ def main(argv: list[str] | None = None) -> int:
         "--backends", default=",".join(BACKENDS), help="comma-separated: default, scalar, vector, ray"
     )
     parser.add_argument("--jobs", type=int, default=None, help="--jobs of every call (default: theirs)")
-    parser.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results" / "bench_baselines.json")
+    parser.add_argument("--out", type=Path, default=ROOT / "speed" / "results" / "bench_baselines.json")
     args = parser.parse_args(argv)
     cases = [c for c in args.cases.split(",") if c]
     unknown = [c for c in cases if c not in CASES]

@@ -1,7 +1,7 @@
 """Deep-RL training speed on the paper's map: SB3 PPO through SuperSuit against batched PPO.
 
-    python -m benchmarks.bench_deep_rl                  # table and ratio
-    python -m benchmarks.bench_deep_rl --check          # exit 1 unless batched >= 20x SB3
+    python -m speed.bench_deep_rl                       # table and ratio
+    python -m speed.bench_deep_rl --check               # exit 1 unless batched >= 20x SB3
 
 Both learners train on scenario ``experiment2`` with ``flat`` observations, one after the
 other in this process, each on one torch thread (as every run of ``baselines.benchmark``:

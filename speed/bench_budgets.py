@@ -2,8 +2,8 @@
 ``python -m baselines.benchmark`` trained briefly here, its costs extrapolated to the
 default budgets, 5 seeds and ``--jobs 2``.
 
-    python -m benchmarks.bench_benchmark_budgets                 # table + benchmarks/results/...json
-    python -m benchmarks.bench_benchmark_budgets --steps 16384 --tasks corridor,experiment2
+    python -m speed.bench_budgets  # table + speed/results/...json
+    python -m speed.bench_budgets --steps 16384 --tasks corridor,experiment2
 
 Each (task, algorithm) trains once for ``--steps`` env-steps (seed 0) with its default
 configuration, in this process. Two costs are measured in CPU seconds of this process
@@ -62,7 +62,7 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=8192, help="training env-steps per (task, algo)")
     parser.add_argument("--tasks", default=",".join(TASKS))
     parser.add_argument("--algos", default=",".join(ALGOS))
-    default_out = ROOT / "benchmarks" / "results" / "bench_benchmark_budgets.json"
+    default_out = ROOT / "speed" / "results" / "bench_budgets.json"
     parser.add_argument("--out", type=Path, default=default_out)
     args = parser.parse_args()
     rows = []

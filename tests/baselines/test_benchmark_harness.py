@@ -1,5 +1,5 @@
 """The benchmark's registry, command line, evaluation and run store, without torch (the deep
-learners train in tests/integration/test_benchmark.py, in their own CI stage)."""
+learners train in tests/integration/test_benchmark_training.py, in their own CI stage)."""
 
 from __future__ import annotations
 

@@ -1,12 +1,12 @@
-"""Benchmark hadq-env against its peers and two reference grids.
+"""Measure the speed of hadq-env against its peers and two reference grids.
 
 One command runs everything::
 
-    python -m benchmarks.bench_env                 # table + benchmarks/results/bench.json
-    python -m benchmarks.bench_env --skip-reproduce --skip-scaling --reps 3
-    python -m benchmarks.bench_env --skip-reproduce --skip-scaling --reps 3 \
+    python -m speed.bench_env                      # table + speed/results/bench.json
+    python -m speed.bench_env --skip-reproduce --skip-scaling --reps 3
+    python -m speed.bench_env --skip-reproduce --skip-scaling --reps 3 \
         --cases agents_parallel_2 agents_parallel_64 agents_vector_2x4096 agents_vector_64x128
-    python -m benchmarks.bench_env --check         # exit status 1 if a target ratio is missed
+    python -m speed.bench_env --check              # exit status 1 if a target ratio is missed
 
 Every measurement runs in a fresh Python process (``--worker CASE``), repetitions are
 interleaved (rep 1 of every case, then rep 2, ...) so that a change in machine load
@@ -222,11 +222,11 @@ def run_case(case: str, seconds: float, seed: int = 0) -> float:
     if case == "lbforaging":
         return _time_lbforaging(seconds, seed)
     if case == "plain_python":
-        from benchmarks.ref_python import PlainGrid
+        from speed.ref_python import PlainGrid
 
         return _time_dict_env(PlainGrid(), seconds, seed)
     if case.startswith("numpy_ref_"):
-        from benchmarks.ref_numpy import NumpyGrid
+        from speed.ref_numpy import NumpyGrid
 
         e = int(case.removeprefix("numpy_ref_"))
         return _time_batch(NumpyGrid(e), e, 2, 4, seconds, seed)
@@ -390,7 +390,7 @@ def scaling_cases() -> list[str]:
 
 def _measure(case: str, seconds: float, seed: int) -> float | None:
     """One measurement in a fresh process; None if the case cannot run here."""
-    cmd = [sys.executable, "-m", "benchmarks.bench_env", "--worker", case, "--seconds", str(seconds)]
+    cmd = [sys.executable, "-m", "speed.bench_env", "--worker", case, "--seconds", str(seconds)]
     cmd += ["--seed", str(seed)]
     proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, check=False)
     if proc.returncode != 0:
@@ -463,7 +463,7 @@ def main(argv: list[str] | None = None) -> int:
         metavar="CASE",
         help=f"cases to run (default: all of {', '.join(CASES)})",
     )
-    parser.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results" / "bench.json")
+    parser.add_argument("--out", type=Path, default=ROOT / "speed" / "results" / "bench.json")
     parser.add_argument("--skip-reproduce", action="store_true", help="do not time baselines.reproduce")
     parser.add_argument("--skip-scaling", action="store_true", help="do not measure grid/agent scaling")
     parser.add_argument("--reproduce-timeout", type=float, default=1800.0)

@@ -1,1 +1,0 @@
-"""Speed benchmarks of hadq-env against its peers and two reference grids."""

@@ -1,0 +1,1 @@
+"""Speed measurements of hadq-env against its peers and two reference grids."""
