@@ -37,22 +37,22 @@ def measure(task_name: str, algo_name: str, steps: int) -> dict[str, Any]:
     task, algo = TASKS[task_name], ALGOS[algo_name]
     budget = steps if algo.trains else 0
     cpu0, wall0 = time.process_time(), time.perf_counter()
-    outcome = algo.train(task, 0, budget)
+    result = algo.train(task, 0, budget)
     cpu, wall = time.process_time() - cpu0, time.perf_counter() - wall0
-    n_evals = len({e["env_steps"] for e in outcome.evals})
-    share = outcome.train_seconds / wall if wall > 0 else 0.0
+    n_evals = len({e["env_steps"] for e in result.evals})
+    share = result.train_seconds / wall if wall > 0 else 0.0
     train_cpu = cpu * share
     eval_cpu = (cpu - train_cpu) / n_evals
     default_budget = task.budget if algo.trains else 0
     default_evals = len(range(0, default_budget, task.eval_every)) + 1 if algo.trains else 1
-    per_step = train_cpu / outcome.train_env_steps if outcome.train_env_steps else 0.0
+    per_step = train_cpu / result.train_env_steps if result.train_env_steps else 0.0
     return {
         "task": task_name,
         "algo": algo_name,
-        "steps": outcome.train_env_steps,
+        "steps": result.train_env_steps,
         "train_cpu_s_per_1k_steps": 1000 * per_step,
         "eval_cpu_s": eval_cpu,
-        "train_env_steps_per_s_wall": outcome.train_env_steps_per_s,
+        "train_env_steps_per_s_wall": result.train_env_steps_per_s,
         "default_run_cpu_s": default_budget * per_step + default_evals * eval_cpu,
     }
 

@@ -42,9 +42,8 @@ REQUIRED_RATIO = 20.0
 def _sb3_ppo_steps_per_s(agent_steps: int, seed: int) -> dict[str, Any]:
     """SB3 PPO's training speed: env-steps per second of ``model.learn()``."""
     import torch
-    from stable_baselines3 import PPO
 
-    from baselines.deep_rl.sb3_ppo import Config
+    from baselines.deep_rl.sb3_ppo import Config, new_model
     from hadq_env import rescue_v0
     from hadq_env.integrations import sb3_vec_env
 
@@ -53,18 +52,7 @@ def _sb3_ppo_steps_per_s(agent_steps: int, seed: int) -> dict[str, Any]:
     env = rescue_v0.parallel_env(SCENARIO, obs_mode=OBS_MODE)
     n_agents = len(env.possible_agents)
     venv = sb3_vec_env(env, n_copies=config.n_copies)
-    model = PPO(
-        "MlpPolicy",
-        venv,
-        n_steps=config.n_steps,
-        batch_size=config.batch_size,
-        n_epochs=config.n_epochs,
-        learning_rate=config.learning_rate,
-        gamma=config.gamma,
-        ent_coef=config.ent_coef,
-        seed=seed,
-        verbose=0,
-    )
+    model = new_model(config, venv)
     start, cpu_start = time.perf_counter(), time.process_time()
     model.learn(total_timesteps=config.timesteps)
     seconds, cpu_seconds = time.perf_counter() - start, time.process_time() - cpu_start
@@ -90,11 +78,11 @@ def _batched_ppo_steps_per_s(env_steps: int, seed: int) -> dict[str, Any] | None
         if err.name in ("baselines.benchmark", "baselines.deep_rl.ippo"):
             return None
         raise
-    outcome = ippo.train(tasks[SCENARIO], seed, env_steps)
-    speed = outcome.train_env_steps_per_s
+    result = ippo.train(tasks[SCENARIO], seed, env_steps)
+    speed = result.train_env_steps_per_s
     return {
-        "env_steps": outcome.train_env_steps,
-        "seconds": outcome.train_seconds,
+        "env_steps": result.train_env_steps,
+        "seconds": result.train_seconds,
         "env_steps_per_s": speed,
     }
 

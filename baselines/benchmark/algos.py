@@ -1,5 +1,5 @@
 """The benchmark's algorithms by name. Each learner is a module with a function
-``train(task, seed, budget, config=None, on_steps=None) -> Outcome`` and, for the deep ones,
+``train(task, seed, budget, config=None, on_steps=None) -> LearnerResult`` and, for the deep ones,
 a ``Config`` dataclass of its hyper-parameters; the modules are imported only when a run
 needs them, so the registry (and the command line) work without torch."""
 
@@ -12,7 +12,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from baselines.benchmark.evaluation import Outcome
+from baselines.benchmark.evaluation import LearnerResult
 from baselines.benchmark.tasks import Task
 
 __all__ = ["ALGOS", "Algo"]
@@ -37,8 +37,8 @@ class Algo:
     def applies(self, task: Task) -> bool:
         return task.tabular or not self.tabular
 
-    def _train_fn(self) -> Callable[..., Outcome]:
-        fn: Callable[..., Outcome] = getattr(importlib.import_module(self.module), self.function)
+    def _train_fn(self) -> Callable[..., LearnerResult]:
+        fn: Callable[..., LearnerResult] = getattr(importlib.import_module(self.module), self.function)
         return fn
 
     def config(self) -> dict[str, Any]:
@@ -82,7 +82,7 @@ class Algo:
         budget: int,
         on_steps: Callable[[int], None] | None = None,
         config: Mapping[str, str] | None = None,
-    ) -> Outcome:
+    ) -> LearnerResult:
         return self._train_fn()(task, seed, budget, self.make_config(config or {}), on_steps)
 
 

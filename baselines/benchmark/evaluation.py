@@ -18,7 +18,7 @@ returns one record per episode (``layout``: the layout it played, -1 for a fixed
 A policy draws any randomness from the generator that :func:`evaluate` hands it, made from
 the evaluation's seed: the same policy plays the same episodes every time it is evaluated.
 
-:class:`Training` is the loop's bookkeeping every learner shares: it counts training
+:class:`RunTracker` is the loop's bookkeeping every learner shares: it counts training
 env-steps, reports them to a progress callback, evaluates the policy as trained
 (``"sampled"``: actions drawn from its distribution) and its ``"greedy"`` version (the most
 probable action) on the same seeded episodes before training, every ``eval_every``
@@ -43,10 +43,10 @@ __all__ = [
     "DISCOUNT",
     "EVAL_SEED_OFFSET",
     "POLICY_KINDS",
-    "Outcome",
+    "LearnerResult",
     "Policies",
     "Policy",
-    "Training",
+    "RunTracker",
     "evaluate",
     "present_targets",
     "random_policy",
@@ -179,7 +179,7 @@ def random_policy(obs: np.ndarray, infos: dict[str, np.ndarray], rng: np.random.
 
 
 @dataclass
-class Outcome:
+class LearnerResult:
     """What a learner hands back: its evaluations and how fast it trained."""
 
     train_env_steps: int
@@ -196,7 +196,7 @@ class Outcome:
         return self.train_env_steps / self.train_seconds
 
 
-class Training:
+class RunTracker:
     """The bookkeeping of one training run (module docstring). Call :meth:`start` once with
     the policies, :meth:`advance` after every batch of env-steps, :meth:`maybe_evaluate`
     between updates and :meth:`finish` at the end."""
@@ -246,11 +246,13 @@ class Training:
         if self.steps >= self._next_eval and not self.done:
             self._evaluate(policies)
 
-    def finish(self, policies: Policies, weights: dict[str, Any] | None = None, **extra: Any) -> Outcome:
+    def finish(
+        self, policies: Policies, weights: dict[str, Any] | None = None, **extra: Any
+    ) -> LearnerResult:
         if self._since is not None:
             self._seconds += time.perf_counter() - self._since
             self._since = None
         if self._last_eval != self.steps:
             self._evaluate(policies)
             self._since = None
-        return Outcome(self.steps, self._seconds, self._evals, dict(extra), weights)
+        return LearnerResult(self.steps, self._seconds, self._evals, dict(extra), weights)

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from baselines.benchmark.evaluation import EVAL_SEED_OFFSET, Outcome, TaskLike, Training
+from baselines.benchmark.evaluation import EVAL_SEED_OFFSET, LearnerResult, RunTracker, TaskLike
 from baselines.benchmark.planner import leave_plan, plan
 from hadq_env import rescue_v0
 from hadq_env.core import State, World
@@ -102,22 +102,22 @@ def _train(
     task: TaskLike,
     seed: int,
     on_steps: Callable[[int], None] | None,
-) -> Outcome:
-    training = Training(task, seed, 0, on_steps)
+) -> LearnerResult:
+    tracker = RunTracker(task, seed, 0, on_steps)
     policies = {"sampled": factory(task, seed + EVAL_SEED_OFFSET)}
-    training.start(policies)
-    return training.finish(policies, config={})
+    tracker.start(policies)
+    return tracker.finish(policies, config={})
 
 
 def train_leave(
     task: TaskLike, seed: int, budget: int, config: Any = None, on_steps: Callable[[int], None] | None = None
-) -> Outcome:
+) -> LearnerResult:
     """No training: one evaluation of ``leave`` (every agent walks out)."""
     return _train(leave_policy, task, seed, on_steps)
 
 
 def train_planner(
     task: TaskLike, seed: int, budget: int, config: Any = None, on_steps: Callable[[int], None] | None = None
-) -> Outcome:
+) -> LearnerResult:
     """No training: one evaluation of ``planner`` (the heuristic upper reference)."""
     return _train(planner_policy, task, seed, on_steps)

@@ -114,7 +114,7 @@ def run_job(job: Job, progress: Any = None) -> dict[str, Any]:
     if progress is not None:
         on_steps = progress.put
     t0 = time.perf_counter()
-    outcome = algo.train(task, job.seed, job.budget, on_steps, dict(job.config))
+    result = algo.train(task, job.seed, job.budget, on_steps, dict(job.config))
     wall = time.perf_counter() - t0
     return {
         "record_version": RECORD_VERSION,
@@ -123,16 +123,16 @@ def run_job(job: Job, progress: Any = None) -> dict[str, Any]:
         "algo": job.algo,
         "seed": job.seed,
         "budget": job.budget,
-        "config": outcome.extra.get("config", {}),
-        "train_env_steps": outcome.train_env_steps,
-        "train_seconds": outcome.train_seconds,
-        "train_env_steps_per_s": outcome.train_env_steps_per_s,
+        "config": result.extra.get("config", {}),
+        "train_env_steps": result.train_env_steps,
+        "train_seconds": result.train_seconds,
+        "train_env_steps_per_s": result.train_env_steps_per_s,
         "wall_time_s": wall,
         "versions": versions(),
         "git_commit": git_commit(),
         "machine": machine(),
-        "evals": outcome.evals,
-        "weights": _serialise(outcome.weights),
+        "evals": result.evals,
+        "weights": _serialise(result.weights),
     }
 
 

@@ -18,19 +18,19 @@ from typing import Any
 
 import numpy as np
 
-from baselines.benchmark.evaluation import Outcome, Policies, TaskLike, Training, random_policy
+from baselines.benchmark.evaluation import LearnerResult, Policies, RunTracker, TaskLike, random_policy
 
 __all__ = ["train_random", "train_tabular_q"]
 
 
 def train_random(
     task: TaskLike, seed: int, budget: int, config: Any = None, on_steps: Callable[[int], None] | None = None
-) -> Outcome:
+) -> LearnerResult:
     """No training: one evaluation of random legal actions."""
-    training = Training(task, seed, 0, on_steps)
+    tracker = RunTracker(task, seed, 0, on_steps)
     policies = {"sampled": random_policy}
-    training.start(policies)
-    return training.finish(policies, config={})
+    tracker.start(policies)
+    return tracker.finish(policies, config={})
 
 
 def _table_policies(tables: np.ndarray, cols: int, epsilon: float) -> Policies:
@@ -56,23 +56,23 @@ def _table_policies(tables: np.ndarray, cols: int, epsilon: float) -> Policies:
 
 def train_tabular_q(
     task: Any, seed: int, budget: int, config: Any = None, on_steps: Callable[[int], None] | None = None
-) -> Outcome:
+) -> LearnerResult:
     # The paper's learner, imported by its public module name (not copied).
     from baselines.tabular.runs import QConfig
     from baselines.tabular.vector_qlearning import train_batch
 
     qconfig = config or QConfig()
     scn = task.train_scenario()
-    training = Training(task, seed, budget, on_steps)
+    tracker = RunTracker(task, seed, budget, on_steps)
     probe = task.make_env(1, seed=seed)
     zeros = np.zeros((probe.n_agents, probe.n_cells, probe.n_actions))
     cols = probe.world.cols
     probe.close()
-    training.start(_table_policies(zeros, cols, qconfig.epsilon))
+    tracker.start(_table_policies(zeros, cols, qconfig.epsilon))
     # Every episode takes at least one step: ``budget`` episodes outlast the budget.
     result = train_batch([scn], qconfig, [seed], episodes=budget, max_env_steps=budget)
-    training.advance(budget)
+    tracker.advance(budget)
     tables = np.stack(result.q_tables[0])
     policies = _table_policies(tables, cols, qconfig.epsilon)
     episodes = len(result.totals[0])
-    return training.finish(policies, config={**qconfig.to_dict(), "episodes_completed": episodes})
+    return tracker.finish(policies, config={**qconfig.to_dict(), "episodes_completed": episodes})

@@ -22,7 +22,7 @@ from dataclasses import asdict, dataclass
 
 import torch
 
-from baselines.benchmark.evaluation import Outcome, TaskLike, Training
+from baselines.benchmark.evaluation import LearnerResult, RunTracker, TaskLike
 from baselines.deep_rl import mappo
 from baselines.deep_rl.onpolicy import (
     Collector,
@@ -55,7 +55,7 @@ def train(
     budget: int,
     config: Config | None = None,
     on_steps: Callable[[int], None] | None = None,
-) -> Outcome:
+) -> LearnerResult:
     config = config or Config()
     seed_everything(seed)
     env = task.make_env(config.num_envs, seed=seed)
@@ -68,8 +68,8 @@ def train(
     critic_opt = Optimiser(critic.parameters(), config)
 
     policies = eval_policies(actor)
-    training = Training(task, seed, budget, on_steps)
-    training.start(policies)
+    tracker = RunTracker(task, seed, budget, on_steps)
+    tracker.start(policies)
     batch = config.num_envs * config.num_steps
     n_updates = -(-budget // batch)
     for update in range(n_updates):
@@ -77,7 +77,7 @@ def train(
         for opt in [*actor_opts, critic_opt]:
             opt.set_lr(lr)
         ro = collector.collect(config.num_steps, sampler(actor))
-        training.advance(batch)
+        tracker.advance(batch)
         team_live, advantages, returns = team_advantages(ro, critic, config.gamma, config.gae_lambda)
         assert ro.state is not None
 
@@ -120,7 +120,7 @@ def train(
         # The critic.
         for mb in minibatches(n_pairs, config):
             critic_opt.step(0.5 * (critic(b_state[mb]).squeeze(-1) - b_ret[mb]).pow(2).mean())
-        training.maybe_evaluate(policies)
+        tracker.maybe_evaluate(policies)
     env.close()
     weights = {name: net.state_dict() for name, net in nets.items()}
-    return training.finish(policies, weights, config=asdict(config))
+    return tracker.finish(policies, weights, config=asdict(config))

@@ -18,7 +18,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from baselines.benchmark.evaluation import Outcome, TaskLike, Training
+from baselines.benchmark.evaluation import LearnerResult, RunTracker, TaskLike
 from baselines.deep_rl.onpolicy import (
     Collector,
     TypeNets,
@@ -62,7 +62,7 @@ def train(
     budget: int,
     config: Config | None = None,
     on_steps: Callable[[int], None] | None = None,
-) -> Outcome:
+) -> LearnerResult:
     config = config or Config()
     seed_everything(seed)
     env = task.make_env(config.num_envs, seed=seed)
@@ -73,15 +73,15 @@ def train(
     optimiser = Optimiser([*actor.parameters(), *critic.parameters()], config)
 
     policies = eval_policies(actor)
-    training = Training(task, seed, budget, on_steps)
-    training.start(policies)
+    tracker = RunTracker(task, seed, budget, on_steps)
+    tracker.start(policies)
     batch = config.num_envs * config.num_steps
     n_updates = -(-budget // batch)
     for update in range(n_updates):
         lr, ent_coef = schedule(config, update, n_updates)
         optimiser.set_lr(lr)
         ro = collector.collect(config.num_steps, sampler(actor))
-        training.advance(batch)
+        tracker.advance(batch)
         team_live, advantages, returns = team_advantages(ro, critic, config.gamma, config.gae_lambda)
         assert ro.state is not None
 
@@ -105,7 +105,7 @@ def train(
             entropy = (dist.entropy() * live).sum() / live.sum()
             v_loss = 0.5 * (critic(b_state[mb]).squeeze(-1) - b_ret[mb]).pow(2).mean()
             optimiser.step(pg_loss - ent_coef * entropy + config.vf_coef * v_loss)
-        training.maybe_evaluate(policies)
+        tracker.maybe_evaluate(policies)
     env.close()
     weights = {name: net.state_dict() for name, net in nets.items()}
-    return training.finish(policies, weights, config=asdict(config))
+    return tracker.finish(policies, weights, config=asdict(config))

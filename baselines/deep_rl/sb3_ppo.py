@@ -70,14 +70,11 @@ def parse_args(argv: list[str] | None = None) -> Config:
     return parse_dataclass(Config, argv, description=__doc__.splitlines()[0])
 
 
-def train(config: Config) -> Any:
-    """Train PPO on the SuperSuit vector env and return the SB3 model."""
-    import torch
+def new_model(config: Config, venv: Any) -> Any:
+    """An untrained SB3 PPO with the configuration's hyperparameters, on ``venv``."""
     from stable_baselines3 import PPO
 
-    torch.set_num_threads(config.threads)
-    venv = sb3_vec_env(make_env(config), n_copies=config.n_copies)
-    model = PPO(
+    return PPO(
         "MlpPolicy",
         venv,
         n_steps=config.n_steps,
@@ -89,6 +86,15 @@ def train(config: Config) -> Any:
         seed=config.seed,
         verbose=0,
     )
+
+
+def train(config: Config) -> Any:
+    """Train PPO on the SuperSuit vector env and return the SB3 model."""
+    import torch
+
+    torch.set_num_threads(config.threads)
+    venv = sb3_vec_env(make_env(config), n_copies=config.n_copies)
+    model = new_model(config, venv)
     model.learn(total_timesteps=config.timesteps)
     venv.close()
     return model

@@ -52,14 +52,14 @@ from baselines.tabular.stats import Interval
 from baselines.tabular.store import load_run
 from hadq_env.scenario import Scenario
 
-__all__ = ["DEFAULT_SEEDS", "PAPER_READING", "READINGS", "Reading", "Training", "main", "verdicts"]
+__all__ = ["DEFAULT_SEEDS", "PAPER_READING", "READINGS", "Reading", "TrainingSetup", "main", "verdicts"]
 
 # 8 trained combinations x (10 + 10 + 70) runs; 10 seeds keep the default call within minutes.
 DEFAULT_SEEDS = 10
 
 
 @dataclass(frozen=True)
-class Training:
+class TrainingSetup:
     """What the learners are trained on: the three readings that change the runs."""
 
     obs_mode: str  # "position" or "position_targets"
@@ -73,15 +73,15 @@ class Training:
 
 @dataclass(frozen=True)
 class Reading:
-    """One reading of the paper: a training and how its totals are measured."""
+    """One reading of the paper: a training setup and how its totals are measured."""
 
-    training: Training
+    setup: TrainingSetup
     exit_rewards: bool  # totals include each agent's exit reward
     per_agent: bool  # totals divided by the number of agents (else summed over them)
 
     @property
     def name(self) -> str:
-        t = self.training
+        t = self.setup
         return (
             f"{t.obs_mode}, partial {t.partial_reward}, shaping {'on' if t.shaping else 'off'}, "
             f"{'with' if self.exit_rewards else 'without'} exit, "
@@ -89,14 +89,14 @@ class Reading:
         )
 
 
-PAPER_READING = Reading(Training("position", 4, True), exit_rewards=True, per_agent=False)
+PAPER_READING = Reading(TrainingSetup("position", 4, True), exit_rewards=True, per_agent=False)
 READINGS: tuple[Reading, ...] = tuple(
-    Reading(Training(obs, partial, shaping), exit_rewards, per_agent)
+    Reading(TrainingSetup(obs, partial, shaping), exit_rewards, per_agent)
     for obs, partial, shaping, exit_rewards, per_agent in itertools.product(
         ("position", "position_targets"), (4, 5), (True, False), (True, False), (False, True)
     )
 )
-TRAININGS: tuple[Training, ...] = tuple(dict.fromkeys(r.training for r in READINGS))
+SETUPS: tuple[TrainingSetup, ...] = tuple(dict.fromkeys(r.setup for r in READINGS))
 CLAIMS = ("a", "b", "c")
 
 
@@ -116,18 +116,18 @@ def with_partial(scenario: Scenario, value: float) -> Scenario:
     return scenario if rewards.find == scenario.rewards.find else scenario.replace(rewards=rewards)
 
 
-def trained_scenario(scenario: Scenario, training: Training) -> Scenario:
-    changed = with_partial(scenario, training.partial_reward)
-    shaping = 1.0 if training.shaping else 0.0
+def trained_scenario(scenario: Scenario, setup: TrainingSetup) -> Scenario:
+    changed = with_partial(scenario, setup.partial_reward)
+    shaping = 1.0 if setup.shaping else 0.0
     return changed if changed.shaping == shaping else changed.replace(shaping=shaping)
 
 
-def build_specs(training: Training, seeds: Sequence[int], episodes: int) -> list[RunSpec]:
-    """The paper's three experiments under one training; experiment 1 has no partial help, so
+def build_specs(setup: TrainingSetup, seeds: Sequence[int], episodes: int) -> list[RunSpec]:
+    """The paper's three experiments under one training setup; experiment 1 has no partial help, so
     its runs are the same for both partial rewards (the store keeps them once)."""
-    config = QConfig(obs_mode=training.obs_mode)
+    config = QConfig(obs_mode=setup.obs_mode)
     return [
-        RunSpec(e, key, trained_scenario(scn, training).to_toml(), seed, config, episodes)
+        RunSpec(e, key, trained_scenario(scn, setup).to_toml(), seed, config, episodes)
         for e in EXPERIMENTS
         for seed in seeds
         for key, scn in experiment_scenarios(e, seed, TARGET_COUNTS)
@@ -192,12 +192,12 @@ def verdicts(results: Results, reading: Reading) -> dict[str, tuple[Interval, Cl
     return {"a": claim_a(c1, c2, k_early), "b": claim_b(c1, c2, k_late), "c": (ivs[peak], c)}
 
 
-def gather_training(
-    out: Path, training: Training, seeds: Sequence[int], episodes: int, learner: str
+def gather_setup(
+    out: Path, setup: TrainingSetup, seeds: Sequence[int], episodes: int, learner: str
 ) -> Results:
-    """Every run of one training, or an empty dict while any is missing."""
+    """Every run of one training setup, or an empty dict while any is missing."""
     results: Results = {}
-    for spec in build_specs(training, seeds, episodes):
+    for spec in build_specs(setup, seeds, episodes):
         result = load_run(out, spec, learner)
         if result is None:
             return {}
@@ -261,13 +261,13 @@ def _flag(value: bool, yes: str, no: str) -> str:
     return yes if value else no
 
 
-def verdict_rows(results: dict[Training, Results]) -> list[Verdict]:
+def verdict_rows(results: dict[TrainingSetup, Results]) -> list[Verdict]:
     rows = []
     for reading in READINGS:
-        if reading.training not in results:
+        if reading.setup not in results:
             continue
-        for claim, (iv, c) in verdicts(results[reading.training], reading).items():
-            t = reading.training
+        for claim, (iv, c) in verdicts(results[reading.setup], reading).items():
+            t = reading.setup
             rows.append(
                 Verdict(
                     reading=reading.name,
@@ -333,11 +333,11 @@ def section_changes(rows: Sequence[Verdict], readings: Sequence[Reading]) -> lis
         )
     lines += ["", "One reading changed at a time from the paper reading:", ""]
     singles = {
-        "state position_targets": Reading(Training("position_targets", 4, True), True, False),
-        "partial reward 5": Reading(Training("position", 5, True), True, False),
-        "shaping off": Reading(Training("position", 4, False), True, False),
-        "without exit rewards": Reading(Training("position", 4, True), False, False),
-        "per agent": Reading(Training("position", 4, True), True, True),
+        "state position_targets": Reading(TrainingSetup("position_targets", 4, True), True, False),
+        "partial reward 5": Reading(TrainingSetup("position", 5, True), True, False),
+        "shaping off": Reading(TrainingSetup("position", 4, False), True, False),
+        "without exit rewards": Reading(TrainingSetup("position", 4, True), False, False),
+        "per agent": Reading(TrainingSetup("position", 4, True), True, True),
     }
     for label, reading in singles.items():
         mine = {r.claim: r.verdict for r in rows if r.reading == reading.name}
@@ -349,21 +349,21 @@ def section_changes(rows: Sequence[Verdict], readings: Sequence[Reading]) -> lis
     return lines
 
 
-def write_scenarios(folder: Path, trainings: Sequence[Training]) -> list[Path]:
+def write_scenarios(folder: Path, setups: Sequence[TrainingSetup]) -> list[Path]:
     written = []
-    for training in trainings:
+    for setup in setups:
         for experiment in ("experiment1", "experiment2"):
             ((_, scn),) = experiment_scenarios(experiment, 0, TARGET_COUNTS)
-            path = folder / training.name / f"{experiment}.toml"
+            path = folder / setup.name / f"{experiment}.toml"
             path.parent.mkdir(parents=True, exist_ok=True)
-            path.write_text(trained_scenario(scn, training).to_toml())
+            path.write_text(trained_scenario(scn, setup).to_toml())
             written.append(path)
     return written
 
 
 def write_outputs(
     out: Path,
-    results: dict[Training, Results],
+    results: dict[TrainingSetup, Results],
     *,
     seeds: Sequence[int],
     episodes: int,
@@ -374,7 +374,7 @@ def write_outputs(
     folder.mkdir(parents=True, exist_ok=True)
     report = folder / "report.md"
     lines = ["# Sensitivity of the paper's claims to its readings", ""]
-    readings = [r for r in READINGS if r.training in results]
+    readings = [r for r in READINGS if r.setup in results]
     if not readings:
         report.write_text("\n".join([*lines, "No finished trainings match these settings yet.", ""]))
         return [report]
@@ -382,13 +382,13 @@ def write_outputs(
     k_early, k_late = window_sizes(episodes)
     written = [write_rows_csv(folder / "verdicts.csv", rows)]
     written.append(plot_sensitivity(folder / "fig_sensitivity.png", rows, readings))
-    written += write_scenarios(folder / "scenarios", [t for t in TRAININGS if t in results])
+    written += write_scenarios(folder / "scenarios", [s for s in SETUPS if s in results])
     n_runs = len({s for res in results.values() for exp in res.values() for v in exp.values() for s, _ in v})
     lines += [
         f"Settings: {len(seeds)} seeds ({seed_text(list(seeds))}), {episodes} training episodes per run, "
         f"alpha {QConfig().alpha}, gamma {QConfig().gamma}, epsilon {QConfig().epsilon}; "
         f"{len(readings)} readings of {len(READINGS)} ({len(results)} trained combinations of "
-        f"{len(TRAININGS)}).",
+        f"{len(SETUPS)}).",
         "",
         "Each claim is tested exactly as in the reproduction report (K = episodes // 10 = "
         f"{k_early}; 95% t intervals over seeds, Welch's for differences): (a) Award1 - Award2 "
@@ -424,14 +424,14 @@ def main(argv: Sequence[str] | None = None, *, prog: str = "python -m baselines.
     out: Path = args.out
     backend = get_backend(args.backend)
     started = time.perf_counter()
-    specs = list({s: None for t in TRAININGS for s in build_specs(t, args.seeds, args.episodes)})
+    specs = list({s: None for t in SETUPS for s in build_specs(t, args.seeds, args.episodes)})
 
     def write(call: dict[str, Any]) -> list[Path]:
         results = {}
-        for training in TRAININGS:
-            found = gather_training(out, training, args.seeds, args.episodes, backend.learner)
+        for setup in SETUPS:
+            found = gather_setup(out, setup, args.seeds, args.episodes, backend.learner)
             if found:
-                results[training] = found
+                results[setup] = found
         unique: Results = {}  # experiment 1's runs serve both partial rewards: count them once
         for res in results.values():
             for experiment, configs in res.items():

@@ -7,7 +7,7 @@ scalar learner costs about 9 us per env step. So batching pays only for many run
 below :data:`VECTOR_MIN_RUNS` runs that can share one batched env, worker processes running
 the scalar learner are faster. ``auto`` groups the specs as the vector backend does, trains
 the large exact groups batched and everything else with the scalar learner, all in one pool
-of ``--jobs`` workers (the longest tasks first).
+of ``--jobs`` workers (the longest work items first).
 
 Its results are the scalar learner's, so it declares ``learner="scalar"``: runs saved by
 ``auto``, ``scalar`` and ``ray`` are the same runs and each reuses the others'.
@@ -38,17 +38,17 @@ __all__ = ["AUTO", "VECTOR_MIN_RUNS", "plan"]
 # about 28; the threshold leaves a margin.
 VECTOR_MIN_RUNS = 32
 
-Task = tuple[Callable[[list[RunSpec]], list[RunResult]], list[RunSpec]]
+WorkItem = tuple[Callable[[list[RunSpec]], list[RunResult]], list[RunSpec]]
 
 
-def _scalar_task(specs: list[RunSpec]) -> list[RunResult]:
+def _scalar_runs(specs: list[RunSpec]) -> list[RunResult]:
     return [run_spec(spec) for spec in specs]
 
 
 def plan(specs: Sequence[RunSpec], jobs: int) -> tuple[list[list[RunSpec]], list[RunSpec]]:
     """(batches for the batched learner, specs for the scalar learner). A compatible group of at
     least :data:`VECTOR_MIN_RUNS` runs with float32-exact rewards is batched, every other spec
-    runs alone. While there are fewer tasks than ``jobs``, the largest batch is halved (down to
+    runs alone. While there are fewer work items than ``jobs``, the largest batch is halved (down to
     ``MIN_SPLIT`` runs)."""
     batched: list[RunSpec] = []
     scalar: list[RunSpec] = []
@@ -59,15 +59,15 @@ def plan(specs: Sequence[RunSpec], jobs: int) -> tuple[list[list[RunSpec]], list
             scalar += group
     batches = _batches(batched, MAX_BATCH) if batched else []
     # Halving a batch costs a second lockstep overhead, so it pays only for a worker that would
-    # otherwise idle: on a loaded machine the total work, not the longest task, sets the time.
+    # otherwise idle: on a loaded machine the total work, not the longest work item, sets the time.
     while batches and len(batches) + len(scalar) < jobs and len(batches[0]) >= 2 * MIN_SPLIT:
         largest = batches.pop(0)
         batches = sorted([*batches, *halves(largest)], key=len, reverse=True)
     return batches, scalar
 
 
-def _run_task(task: Task) -> list[RunResult]:
-    fn, members = task
+def _run_item(item: WorkItem) -> list[RunResult]:
+    fn, members = item
     return fn(members)
 
 
@@ -76,8 +76,8 @@ def _run_auto(specs: Sequence[RunSpec], options: BackendOptions) -> Iterator[tup
         return
     batches, scalar = plan(specs, max(1, options.jobs))
     # Longest first: batches (each as long as a whole run), then single scalar runs.
-    tasks: list[Task] = [(run_batch, b) for b in batches] + [(_scalar_task, [s]) for s in scalar]
-    for (_, members), results in pool.imap_unordered(_run_task, tasks, options.jobs, options.progress):
+    items: list[WorkItem] = [(run_batch, b) for b in batches] + [(_scalar_runs, [s]) for s in scalar]
+    for (_, members), results in pool.imap_unordered(_run_item, items, options.jobs, options.progress):
         yield from zip(members, results, strict=True)
 
 

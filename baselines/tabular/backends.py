@@ -30,7 +30,7 @@ The interface, for whoever adds a backend (``--backend vector``, ``--backend ray
   ``add_arguments`` is called for every registered backend when a CLI builds its parser,
   so backend modules must import their heavy dependencies (ray, ...) inside ``run`` only.
 - ``options.progress(n)`` (when set) is to be called in the caller's process with the number
-  of training episodes just finished, as they finish: it moves the progress bar. Running tasks
+  of training episodes just finished, as they finish: it moves the progress bar. Running work items
   with :func:`baselines.tabular.pool.imap_unordered` and learners that call
   :func:`baselines.tabular.pool.report` does that; a backend that cannot see inside a run
   calls it with the run's episodes when the run is done (``ray``).

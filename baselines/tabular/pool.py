@@ -1,18 +1,18 @@
-"""The one process pool every tabular backend and study runs its tasks in.
+"""The one process pool every tabular backend and study runs its work items in.
 
-:func:`imap_unordered` yields ``(item, fn(item))`` as each task finishes, from ``jobs``
+:func:`imap_unordered` yields ``(item, fn(item))`` as each item finishes, from ``jobs``
 spawned worker processes (spawn, not fork: the caller may hold threads, e.g. tqdm's
 monitor), or in this process when one worker is enough. Two things come with it:
 
 - Progress: a learner calls :func:`report` with the training episodes it has just
   finished; in a worker the counts go to the parent through a queue (at most every
-  :data:`FLUSH_SECONDS`, and when a task ends), and the parent passes them to the
+  :data:`FLUSH_SECONDS`, and when an item ends), and the parent passes them to the
   ``on_progress`` callback between results, so a progress bar moves during a long batch.
 - Workers exit when their parent dies (a ``SIGKILL`` of the command, a crash): each worker
   watches its parent's sentinel (:func:`multiprocessing.parent_process`, a pipe on POSIX and
   a process handle on Windows, so the same code serves both) in a daemon thread and leaves
   with ``os._exit`` when it fires. Without it the idle workers stay alive: a worker's copy of
-  the task queue holds the queue's write end open, so it never reads an end of file.
+  the work queue holds the queue's write end open, so it never reads an end of file.
 """
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ R = TypeVar("R")
 FLUSH_SECONDS = 0.2
 """How often a worker sends its progress counts at most (a queue message costs tens of us)."""
 
-_POLL_SECONDS = 0.1  # how often the parent forwards progress while no task finishes
+_POLL_SECONDS = 0.1  # how often the parent forwards progress while no item finishes
 
 # In this process: where report() sends counts (the caller's callback, or the queue in a worker).
 _sink: Callable[[int], None] | None = None
@@ -83,8 +83,8 @@ def _exit_with_parent(sentinel: int) -> None:
     os._exit(1)
 
 
-def _task(fn: Callable[[T], R], item: T) -> R:
-    """Run one task in a worker, then send what its progress counts still hold."""
+def _run_one(fn: Callable[[T], R], item: T) -> R:
+    """Run one item in a worker, then send what its progress counts still hold."""
     try:
         return fn(item)
     finally:
@@ -97,9 +97,9 @@ def imap_unordered(
     jobs: int,
     on_progress: Callable[[int], None] | None = None,
 ) -> Iterator[tuple[T, R]]:
-    """``(item, fn(item))`` for every item, as each finishes; tasks start in the order given
+    """``(item, fn(item))`` for every item, as each finishes; items start in the order given
     (put the longest first). ``jobs == 1`` or a single item runs here, in order. ``fn`` must
-    be picklable (a module-level function). An interrupted call starts no queued task; the
+    be picklable (a module-level function). An interrupted call starts no queued item; the
     ones in progress are lost."""
     global _sink
     jobs = max(1, min(jobs, len(items)))
@@ -117,7 +117,7 @@ def imap_unordered(
         max_workers=jobs, mp_context=ctx, initializer=_init_worker, initargs=(progress_queue,)
     )
     try:
-        pending: dict[Future[R], T] = {pool.submit(_task, fn, item): item for item in items}
+        pending: dict[Future[R], T] = {pool.submit(_run_one, fn, item): item for item in items}
         while pending:
             done, _ = wait(pending, timeout=_POLL_SECONDS, return_when=FIRST_COMPLETED)
             _forward(progress_queue, on_progress)

@@ -8,7 +8,6 @@ import csv
 import json
 import os
 import re
-import runpy
 import signal
 import subprocess
 import sys
@@ -27,6 +26,7 @@ from baselines.tabular.stats import diff_ci, mean_ci, normal_quantile, t_quantil
 from baselines.tabular.vector_qlearning import VECTOR
 from hadq_env import Event, Scenario
 from hadq_env.core import World, reset, step
+from tests.baselines.helpers import run_command
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -275,7 +275,7 @@ def test_parse_seeds() -> None:
 
 
 def test_help_text_comes_from_the_dataclass_docstrings(capsys: pytest.CaptureFixture[str]) -> None:
-    _cli("experiment1", ["--help"])
+    run_command("experiment1", ["--help"])
     text = " ".join(capsys.readouterr().out.split())
     assert "--alpha ALPHA learning rate (paper: 0.01) (default: 0.01)" in text
     assert "--obs-mode OBS_MODE tabular state" in text
@@ -295,7 +295,7 @@ TABULAR_COMMANDS = (
 
 
 def _help(module: str, capsys: pytest.CaptureFixture[str]) -> str:
-    _cli(module, ["--help"])
+    run_command(module, ["--help"])
     return capsys.readouterr().out
 
 
@@ -381,7 +381,7 @@ def test_a_bad_count_is_a_usage_error_saying_at_least_1(
 ) -> None:
     """argparse's usage error (exit status 2) with the message, before anything is trained."""
     with pytest.raises(SystemExit) as stop:
-        _cli(command, [*args, "--out", str(tmp_path)])
+        run_command(command, [*args, "--out", str(tmp_path)])
     assert stop.value.code == 2
     assert message in capsys.readouterr().err
     assert list(tmp_path.iterdir()) == []
@@ -464,18 +464,6 @@ def test_progress_on_a_terminal_is_tqdm_and_no_progress_shows_nothing() -> None:
 TINY = ["--episodes", "20", "--seeds", "2", "--jobs", "1", "--no-progress"]
 
 
-def _cli(module: str, args: list[str]) -> None:
-    old = sys.argv
-    sys.argv = [f"baselines.{module}", *args]
-    try:
-        runpy.run_module(f"baselines.{module}", run_name="__main__", alter_sys=True)
-    except SystemExit as stop:
-        if stop.code not in (0, None):
-            raise
-    finally:
-        sys.argv = old
-
-
 def _run_files(out: Path) -> dict[str, int]:
     return {str(p.relative_to(out)): p.stat().st_mtime_ns for p in sorted((out / "runs").rglob("*.json"))}
 
@@ -499,7 +487,7 @@ def test_cli_writes_every_output_and_resumes(
     args = [*TINY, "--out", str(tmp_path)]
     if module in ("experiment3", "reproduce"):
         args += ["--targets", "2,6"]
-    _cli(module, args)
+    run_command(module, args)
     first = capsys.readouterr().out
     n_runs = {"experiment1": 2, "experiment2": 2, "experiment3": 4, "reproduce": 8}[module]
     assert f"trained {n_runs} runs, reused 0" in first
@@ -532,15 +520,15 @@ def test_cli_writes_every_output_and_resumes(
         assert [float(row[2]) for row in rows[1:]] == seed1["result"]["totals"]
 
     # A second call trains nothing and leaves every run file untouched.
-    _cli(module, args)
+    run_command(module, args)
     second = capsys.readouterr().out
     assert f"trained 0 runs, reused {n_runs}" in second
     assert _run_files(tmp_path) == runs
     # Other settings are other runs, never mistaken for these.
     if module == "experiment1":
-        _cli(module, [*args, "--alpha", "0.2"])
+        run_command(module, [*args, "--alpha", "0.2"])
         assert "trained 2 runs, reused 0" in capsys.readouterr().out
-        _cli(module, [*args, "--force"])
+        run_command(module, [*args, "--force"])
         assert "trained 2 runs, reused 0" in capsys.readouterr().out
         assert _run_files(tmp_path).keys() == {**runs, **_run_files(tmp_path)}.keys()
 
@@ -661,7 +649,7 @@ def test_progress_counts_every_episode_through_the_pool() -> None:
 def test_the_progress_bar_counts_training_episodes(
     capsys: pytest.CaptureFixture[str], tmp_path: Path
 ) -> None:
-    _cli("experiment1", ["--episodes", "20", "--seeds", "2", "--jobs", "1", "--out", str(tmp_path)])
+    run_command("experiment1", ["--episodes", "20", "--seeds", "2", "--jobs", "1", "--out", str(tmp_path)])
     err = capsys.readouterr().err
     assert "40/40" in err
     assert "episode" in err
@@ -775,7 +763,7 @@ def test_a_registered_backend_plugs_into_the_scripts(
     monkeypatch.setitem(backends.BACKENDS, "fake", "fake_backend_module:BACKEND")
 
     args = [*TINY, "--out", str(tmp_path)]
-    _cli("experiment2", [*args, "--backend", "fake", "--fake-level", "3"])
+    run_command("experiment2", [*args, "--backend", "fake", "--fake-level", "3"])
     assert "trained 2 runs, reused 0" in capsys.readouterr().out
     options = seen["options"]
     assert isinstance(options, backends.BackendOptions)
@@ -784,7 +772,7 @@ def test_a_registered_backend_plugs_into_the_scripts(
     saved = [json.loads((tmp_path / r).read_text()) for r in _run_files(tmp_path)]
     assert {d["spec"]["learner"] for d in saved} == {"fake-v1"}
     assert {d["meta"]["backend"] for d in saved} == {"fake"}
-    _cli("experiment2", [*args, "--backend", "scalar"])
+    run_command("experiment2", [*args, "--backend", "scalar"])
     assert "trained 2 runs, reused 0" in capsys.readouterr().out  # not the fake learner's runs
     # Same computation, other learner name: the numbers agree run for run.
     by_seed: dict[tuple[str, int], list[float]] = {}

@@ -13,7 +13,7 @@ import pytest
 
 from baselines.benchmark import ALGOS, TASKS, Task
 from baselines.benchmark.__main__ import jobs_of, make_parser
-from baselines.benchmark.evaluation import Training, evaluate, random_policy
+from baselines.benchmark.evaluation import RunTracker, evaluate, random_policy
 from baselines.benchmark.runner import Job, execute, load_run, missing, run_path
 from baselines.benchmark.simple import train_tabular_q
 from baselines.benchmark.tasks import resolve_task
@@ -145,34 +145,34 @@ def test_evaluate_ends_an_episode_that_ends_before_a_pending_join() -> None:
 
 def test_training_evaluates_on_its_schedule_and_times_training_only() -> None:
     task = _task()
-    training = Training(task, seed=0, budget=250)
+    tracker = RunTracker(task, seed=0, budget=250)
     policies = {"sampled": random_policy, "greedy": _scripted([RIGHT])}
-    training.start(policies)
-    while not training.done:
-        training.advance(64)
-        training.maybe_evaluate(policies)
-    outcome = training.finish(policies)
-    assert sorted({e["env_steps"] for e in outcome.evals}) == [0, 128, 256]
-    assert len(outcome.evals) == 2 * 3 * task.eval_episodes
+    tracker.start(policies)
+    while not tracker.done:
+        tracker.advance(64)
+        tracker.maybe_evaluate(policies)
+    result = tracker.finish(policies)
+    assert sorted({e["env_steps"] for e in result.evals}) == [0, 128, 256]
+    assert len(result.evals) == 2 * 3 * task.eval_episodes
     # Both policies play the same seeded episodes at every evaluation, sampled first.
-    first = outcome.evals[: 2 * task.eval_episodes]
+    first = result.evals[: 2 * task.eval_episodes]
     assert [e["policy"] for e in first] == ["sampled"] * 3 + ["greedy"] * 3
-    sampled = [e for e in outcome.evals if e["policy"] == "sampled"]
+    sampled = [e for e in result.evals if e["policy"] == "sampled"]
     assert sampled[:3] == [{**e, "env_steps": 0} for e in sampled[3:6]]  # same rng, same episodes
     with pytest.raises(ValueError, match="policies must be 'sampled'"):
-        training.start({"greedy": random_policy})
-    assert outcome.train_env_steps == 256
-    assert outcome.train_seconds >= 0.0
+        tracker.start({"greedy": random_policy})
+    assert result.train_env_steps == 256
+    assert result.train_seconds >= 0.0
 
 
 def test_tabular_q_trains_within_its_budget() -> None:
-    outcome = train_tabular_q(TASKS["corridor"], 0, 1000)
-    steps = sorted({e["env_steps"] for e in outcome.evals})
+    result = train_tabular_q(TASKS["corridor"], 0, 1000)
+    steps = sorted({e["env_steps"] for e in result.evals})
     assert steps == [0, 1000]
-    assert outcome.train_env_steps == 1000  # exactly the budget, as the deep learners count it
-    assert {e["policy"] for e in outcome.evals} == {"sampled", "greedy"}
+    assert result.train_env_steps == 1000  # exactly the budget, as the deep learners count it
+    assert {e["policy"] for e in result.evals} == {"sampled", "greedy"}
     # Episodes end early (both agents out), so more than budget // max_cycles of them fit.
-    assert outcome.extra["config"]["episodes_completed"] > 1000 // 50
+    assert result.extra["config"]["episodes_completed"] > 1000 // 50
 
 
 def test_command_line_names_are_checked(capsys: pytest.CaptureFixture[str]) -> None:

@@ -145,11 +145,11 @@ def test_a_policy_plays_its_evaluation_again_from_the_start() -> None:
 def test_train_functions_evaluate_once_with_the_evaluation_seed() -> None:
     task = TASKS["corridor"]
     for train in (train_leave, train_planner):
-        outcome = train(task, 0, 5000)
-        assert outcome.train_env_steps == 0
-        assert len(outcome.evals) == task.eval_episodes
-        assert {e["policy"] for e in outcome.evals} == {"sampled"}
-        assert {e["env_steps"] for e in outcome.evals} == {0}
+        result = train(task, 0, 5000)
+        assert result.train_env_steps == 0
+        assert len(result.evals) == task.eval_episodes
+        assert {e["policy"] for e in result.evals} == {"sampled"}
+        assert {e["env_steps"] for e in result.evals} == {0}
     assert all(e["success"] for e in train_planner(task, 0, 0).evals)
 
 

@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import csv
-import runpy
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -13,9 +11,9 @@ import pytest
 from baselines.paper.sensitivity import (
     PAPER_READING,
     READINGS,
-    TRAININGS,
+    SETUPS,
     Reading,
-    Training,
+    TrainingSetup,
     build_specs,
     measured_greedy,
     measured_totals,
@@ -23,14 +21,15 @@ from baselines.paper.sensitivity import (
 )
 from baselines.tabular.runs import RunResult, RunSpec
 from hadq_env import Event, scenarios
+from tests.baselines.helpers import run_command
 
 
 def test_readings_are_every_combination_with_the_paper_reading_first() -> None:
     assert len(READINGS) == 32
     assert len(set(READINGS)) == 32
     assert READINGS[0] == PAPER_READING
-    assert PAPER_READING.training == Training("position", 4, True)
-    assert len(TRAININGS) == 8
+    assert PAPER_READING.setup == TrainingSetup("position", 4, True)
+    assert len(SETUPS) == 8
 
 
 def test_partial_reward_and_shaping_change_only_what_they_name() -> None:
@@ -39,7 +38,7 @@ def test_partial_reward_and_shaping_change_only_what_they_name() -> None:
     assert five.rewards.find == {"H": {"h": 10.0, "m": 5.0, "x": 10.0}, "M": {"h": 5.0, "m": 10.0, "x": 10.0}}
     e1 = scenarios.experiment1()
     assert with_partial(e1, 5) is e1  # homogeneous: no partial help
-    specs = build_specs(Training("position", 5, False), [3], 7)
+    specs = build_specs(TrainingSetup("position", 5, False), [3], 7)
     assert [s.key for s in specs][:2] == ["homogeneous", "heterogeneous"]
     assert len(specs) == 9  # 1 + 1 + 7 target counts
     e3 = specs[5].scenario()
@@ -48,13 +47,11 @@ def test_partial_reward_and_shaping_change_only_what_they_name() -> None:
     assert e3.rewards.find["H"]["m"] == 5.0
     assert specs[0].scenario().to_toml() == scenarios.experiment1(shaping=0.0).to_toml()
     assert {s.config.obs_mode for s in specs} == {"position"}
-    assert build_specs(PAPER_READING.training, [0], 7)[0].scenario_toml == e1.to_toml()
+    assert build_specs(PAPER_READING.setup, [0], 7)[0].scenario_toml == e1.to_toml()
 
 
 def test_measurements_without_exit_rewards_and_per_agent() -> None:
-    spec = RunSpec(
-        "experiment2", "heterogeneous", scenarios.experiment2().to_toml(), 0, READINGS[0].training, 2
-    )  # type: ignore[arg-type]
+    spec = RunSpec("experiment2", "heterogeneous", scenarios.experiment2().to_toml(), 0, READINGS[0].setup, 2)  # type: ignore[arg-type]
     result = RunResult(
         totals=[150.0, 230.0],
         lengths=[200, 20],
@@ -66,23 +63,11 @@ def test_measurements_without_exit_rewards_and_per_agent() -> None:
         exits=[1, 2],
     )
     runs = [(spec, result)]
-    without = Reading(PAPER_READING.training, exit_rewards=False, per_agent=True)
+    without = Reading(PAPER_READING.setup, exit_rewards=False, per_agent=True)
     assert measured_totals(runs, PAPER_READING).tolist() == [[150.0, 230.0]]
     assert np.array_equal(measured_totals(runs, without), np.array([[25.0, 15.0]]))
     assert measured_greedy(spec, result, PAPER_READING) == 224.0
     assert measured_greedy(spec, result, without) == 62.0  # (224 - 100 for H_0's exit) / 2
-
-
-def _cli(module: str, args: list[str]) -> None:
-    old = sys.argv
-    sys.argv = [f"baselines.{module}", *args]
-    try:
-        runpy.run_module(f"baselines.{module}", run_name="__main__", alter_sys=True)
-    except SystemExit as stop:
-        if stop.code not in (0, None):
-            raise
-    finally:
-        sys.argv = old
 
 
 def test_all_runs_the_reproduction_then_the_study_which_reuses_its_runs_and_resumes(
@@ -90,10 +75,10 @@ def test_all_runs_the_reproduction_then_the_study_which_reuses_its_runs_and_resu
 ) -> None:
     tiny = ["--episodes", "10", "--seeds", "2", "--jobs", "1", "--no-progress", "--out", str(tmp_path)]
     with pytest.raises(SystemExit):
-        _cli("all", [*tiny, "--targets", "2"])  # not an option of every command: refused first
+        run_command("all", [*tiny, "--targets", "2"])  # not an option of every command: refused first
     assert "unrecognized arguments: --targets" in capsys.readouterr().err
     assert not (tmp_path / "runs").exists()
-    _cli("all", tiny)
+    run_command("all", tiny)
     printed = capsys.readouterr().out
     assert "python -m baselines.reproduce: trained 18 runs, reused 0" in printed
     # 8 trainings x (2 + 2 + 14) runs, experiment 1's shared by both partial rewards: 136;
@@ -127,5 +112,5 @@ def test_all_runs_the_reproduction_then_the_study_which_reuses_its_runs_and_resu
     assert "## Provenance" in text
     assert "runs: 136" in text
     # A second call trains nothing.
-    _cli("sensitivity", tiny)
+    run_command("sensitivity", tiny)
     assert "trained 0 runs, reused 136" in capsys.readouterr().out

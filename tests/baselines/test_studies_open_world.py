@@ -7,8 +7,6 @@ from __future__ import annotations
 import csv
 import json
 import re
-import runpy
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -18,6 +16,7 @@ from baselines.studies import dynamic, ordered, scale
 from baselines.studies.study import METRICS, Evaluation, evaluate
 from hadq_env import WorldEvent
 from hadq_env.scenario import Scenario, TargetKind
+from tests.baselines.helpers import run_command
 
 RIGHT, UP = 3, 0
 
@@ -98,18 +97,6 @@ def test_a_late_joiner_acts_on_the_table_of_its_type_and_counts_once_it_entered(
         evaluate(other, {"H_0": _tables(4, RIGHT)}, Evaluation("x", other.to_toml(), 1), "position")
 
 
-def _run(module: str, args: list[str]) -> None:
-    old = sys.argv
-    sys.argv = [f"baselines.{module}", *args]
-    try:
-        runpy.run_module(f"baselines.{module}", run_name="__main__", alter_sys=True)
-    except SystemExit as stop:
-        if stop.code not in (0, None):
-            raise
-    finally:
-        sys.argv = old
-
-
 def _run_files(folder: Path) -> dict[str, float]:
     return {p.relative_to(folder).as_posix(): p.stat().st_mtime_ns for p in (folder / "runs").rglob("*.json")}
 
@@ -119,7 +106,7 @@ def test_scale_command_writes_every_output_and_resumes(
 ) -> None:
     tiny = ["--seeds", "2", "--episodes", "3", "--eval-episodes", "2", "--jobs", "1", "--no-progress"]
     args = [*tiny, "--grid", "2x2,4x2", "--out", str(tmp_path)]
-    _run("scale", args)
+    run_command("scale", args)
     assert "4 runs, 0 already in" in capsys.readouterr().out
     folder = tmp_path / "scale"
     assert sorted(p.relative_to(folder).as_posix() for p in folder.iterdir()) == [
@@ -153,11 +140,11 @@ def test_scale_command_writes_every_output_and_resumes(
     assert set(saved["meta"]) >= {"versions", "git_commit", "backend"}
     # A second call trains nothing and leaves the run files untouched.
     before = _run_files(folder)
-    _run("scale", args)
+    run_command("scale", args)
     assert "trained 0 runs, reused 4" in capsys.readouterr().out
     assert _run_files(folder) == before
     # Other settings are other runs.
-    _run("scale", [*args[:3], "4", *args[4:]])
+    run_command("scale", [*args[:3], "4", *args[4:]])
     assert "4 runs, 0 already in" in capsys.readouterr().out
 
 
@@ -213,7 +200,7 @@ def test_ordered_command_writes_every_output_and_resumes(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     args = ["--seeds", "2", "--episodes", "2", "--jobs", "1", "--no-progress", "--out", str(tmp_path)]
-    _run("ordered", args)
+    run_command("ordered", args)
     assert "8 runs, 0 already in" in capsys.readouterr().out
     folder = tmp_path / "ordered"
     assert sorted(p.relative_to(folder).as_posix() for p in folder.rglob("*") if "runs" not in p.parts) == [
@@ -241,7 +228,7 @@ def test_ordered_command_writes_every_output_and_resumes(
     assert "- stretcher, position_targets: every `s` removed in " in report
     assert "## Provenance" in report
     before = _run_files(folder)
-    _run("ordered", args)
+    run_command("ordered", args)
     assert "trained 0 runs, reused 8" in capsys.readouterr().out
     assert _run_files(folder) == before
 

@@ -19,6 +19,7 @@ from pettingzoo.utils.conversions import parallel_to_aec_wrapper
 
 from hadq_env import Event, Scenario, TargetKind, WorldEvent, rescue_v0, scenarios
 from hadq_env.env import RescueParallelEnv
+from hadq_env.observations import OBS_MODES
 from tests.helpers import DOWN, RIGHT, UP, Runner
 
 with warnings.catch_warnings():  # pettingzoo.test imports a classic env through a deprecated path
@@ -47,8 +48,7 @@ pytestmark = [
     pytest.mark.filterwarnings("ignore:Observation space for each agent probably should be"),
 ]
 
-PRESETS = ("experiment1", "experiment2", "experiment3")
-OBS_MODES = ("flat", "grid", "position", "position_targets")
+PRESETS = tuple(scenarios.PRESETS)
 
 # Targets appear, debris falls, walls open, agents join and are recalled, all at random.
 DYNAMIC = Scenario.from_ascii(

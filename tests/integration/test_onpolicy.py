@@ -16,7 +16,7 @@ pytest.importorskip("torch")
 
 import torch
 
-from baselines.benchmark.evaluation import EVAL_SEED_OFFSET, Outcome, evaluate
+from baselines.benchmark.evaluation import EVAL_SEED_OFFSET, LearnerResult, evaluate
 from baselines.benchmark.tasks import TASKS
 from baselines.deep_rl.onpolicy import FactoredRows, TypeNets, factor_rows, load_policies, mlp
 from baselines.deep_rl.ppo import PPOConfig, schedule
@@ -139,7 +139,7 @@ ALGOS = ("ippo", "ippo_per_type", "mappo", "happo")
 TINY = {"num_envs": 4, "num_steps": 16}
 
 
-def _train(algo: str, budget: int = 128, **config: object) -> Outcome:
+def _train(algo: str, budget: int = 128, **config: object) -> LearnerResult:
     module = importlib.import_module(f"baselines.deep_rl.{algo}")
     return module.train(TASKS["corridor"], 0, budget, module.Config(**TINY, **config))
 
@@ -161,15 +161,15 @@ def test_the_schedule_fields_change_the_training(algo: str) -> None:
 
 @pytest.mark.parametrize("algo", ALGOS)
 def test_saved_weights_load_into_the_policies_as_trained(algo: str, tmp_path: Path) -> None:
-    outcome = _train(algo, budget=64)
-    torch.save(outcome.weights, tmp_path / "seed0.pt")
+    result = _train(algo, budget=64)
+    torch.save(result.weights, tmp_path / "seed0.pt")
     module = importlib.import_module(f"baselines.deep_rl.{algo}")
     policies = load_policies(module, TASKS["corridor"], tmp_path / "seed0.pt", module.Config(**TINY))
     for kind in ("sampled", "greedy"):
         final = [
             {k: v for k, v in e.items() if k not in ("env_steps", "policy")}
-            for e in outcome.evals
-            if e["env_steps"] == outcome.train_env_steps and e["policy"] == kind
+            for e in result.evals
+            if e["env_steps"] == result.train_env_steps and e["policy"] == kind
         ]
         assert final
         assert evaluate(TASKS["corridor"], policies[kind], seed=EVAL_SEED_OFFSET) == final

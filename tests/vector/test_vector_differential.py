@@ -24,11 +24,11 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from hadq_env import Event, Scenario, TargetKind, rescue_v0
+from hadq_env.observations import OBS_MODES
 from hadq_env.scenarios import MAPS_DIR
-from hadq_env.vector import RescueVectorEnv
+from hadq_env.vector import ROSTERS, RescueVectorEnv
 from tests.vector.strategies import capability_scenarios, dynamic_scenarios, scenario_batches, view_radii
 
-OBS_MODES = ("position", "position_targets", "flat", "grid")
 INFO_KEYS = ("position", "event", "action_mask", "active", "layout", "discovered")
 
 
@@ -155,7 +155,7 @@ def _compare(e: int, par: Any, obs_mode: str, vec_out: tuple[Any, ...], par_out:
         assert infos["discovered"][e, i] == 0, where
 
 
-@pytest.mark.parametrize("roster", ["dynamic", "fixed"])
+@pytest.mark.parametrize("roster", ROSTERS)
 @pytest.mark.parametrize("obs_mode", OBS_MODES)
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
 @given(
@@ -175,7 +175,7 @@ def test_static_world(
     run_differential(batch[0], obs_mode, roster, seed, action_seed, view_radius=view_radius)
 
 
-@pytest.mark.parametrize("roster", ["dynamic", "fixed"])
+@pytest.mark.parametrize("roster", ROSTERS)
 @pytest.mark.parametrize("obs_mode", ["position", "flat"])
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
 @given(
@@ -197,7 +197,7 @@ def test_crowded_world(
     run_differential(batch[0], obs_mode, roster, seed, action_seed, view_radius=view_radius)
 
 
-@pytest.mark.parametrize("roster", ["dynamic", "fixed"])
+@pytest.mark.parametrize("roster", ROSTERS)
 @pytest.mark.parametrize("obs_mode", OBS_MODES)
 @settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
 @given(
@@ -220,7 +220,7 @@ def test_dynamic_world(
     run_differential([scn] * n_envs, obs_mode, roster, seed, action_seed, view_radius=view_radius)
 
 
-@pytest.mark.parametrize("roster", ["dynamic", "fixed"])
+@pytest.mark.parametrize("roster", ROSTERS)
 @pytest.mark.parametrize("obs_mode", OBS_MODES)
 @settings(max_examples=30, deadline=None)
 @given(
@@ -268,7 +268,7 @@ def test_capability_batches_mixing_needs(
 @pytest.mark.parametrize(
     "name", ["aftershock.toml", "level_set.toml", "collapsed_building.toml", "stretcher.toml", "flood.toml"]
 )
-@pytest.mark.parametrize("roster", ["dynamic", "fixed"])
+@pytest.mark.parametrize("roster", ROSTERS)
 @pytest.mark.parametrize(("obs_mode", "view_radius"), [("position", None), ("grid", None), ("grid", 2)])
 def test_example_scenarios(name: str, roster: str, obs_mode: str, view_radius: int | None) -> None:
     scn = Scenario.from_toml(MAPS_DIR / name).replace(max_cycles=25)  # several autoresets
@@ -281,7 +281,7 @@ def test_example_scenarios(name: str, roster: str, obs_mode: str, view_radius: i
 @pytest.mark.parametrize(
     "name", ["aftershock.toml", "level_set.toml", "collapsed_building.toml", "stretcher.toml", "flood.toml"]
 )
-@pytest.mark.parametrize("roster", ["dynamic", "fixed"])
+@pytest.mark.parametrize("roster", ROSTERS)
 @pytest.mark.parametrize(
     ("render_mode", "render_legend"), [("rgb_array", False), ("ansi", False), ("rgb_array", True)]
 )
@@ -306,7 +306,7 @@ def test_example_scenarios_render(name: str, roster: str, render_mode: str, rend
 @settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
 @given(
     scn=st.one_of(dynamic_scenarios(), capability_scenarios()),
-    roster=st.sampled_from(["dynamic", "fixed"]),
+    roster=st.sampled_from(ROSTERS),
     seed=st.integers(0, 2**31),
     action_seed=st.integers(0, 2**32 - 1),
 )
