@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import inspect
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, ClassVar
@@ -50,17 +51,11 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
         render_legend: bool = False,
         **overrides: Any,
     ) -> None:
-        EzPickle.__init__(
-            self,
-            scenario=scenario,
-            obs_mode=obs_mode,
-            view_radius=view_radius,
-            render_mode=render_mode,
-            roster=roster,
-            mask_in_obs=mask_in_obs,
-            render_legend=render_legend,
-            **overrides,
-        )
+        # A pickle rebuilds the env from its arguments: the named ones are read off this
+        # signature (the one place they are written), then the scenario overrides.
+        named = locals()
+        keywords = [k for k in inspect.signature(RescueParallelEnv).parameters if k != "overrides"]
+        EzPickle.__init__(self, **{k: named[k] for k in keywords}, **overrides)
         if not isinstance(render_legend, (bool, np.bool_)):
             raise ValueError(f"render_legend must be True or False, got {render_legend!r}")
         if not isinstance(mask_in_obs, (bool, np.bool_)):

@@ -570,94 +570,53 @@ assert rescue_v0.parallel_env().metadata == {
 
 from __future__ import annotations
 
-from pathlib import Path
-from typing import Any
+import inspect
+from collections.abc import Callable
+from typing import Any, TypeVar
 
 from pettingzoo import AECEnv
 from pettingzoo.utils import wrappers
 from pettingzoo.utils.conversions import parallel_to_aec_wrapper
 
 from hadq_env.env import RescueParallelEnv
-from hadq_env.scenario import Scenario
 
 __all__ = ["env", "parallel_env", "raw_env"]
 
+_Factory = TypeVar("_Factory", bound=Callable[..., Any])
 
-def parallel_env(
-    scenario: str | Path | Scenario = "experiment2",
-    *,
-    obs_mode: str = "flat",
-    view_radius: int | None = None,
-    render_mode: str | None = None,
-    roster: str = "dynamic",
-    mask_in_obs: bool = False,
-    render_legend: bool = False,
-    **overrides: Any,
-) -> RescueParallelEnv:
+
+def _takes_the_env_arguments(returns: str) -> Callable[[_Factory], _Factory]:
+    """The keywords are written once, on ``RescueParallelEnv.__init__``: a factory passes
+    ``*args, **kwargs`` on and shows that signature, so that ``help()`` and
+    ``inspect.signature`` list every keyword with its default."""
+
+    def mark(factory: _Factory) -> _Factory:
+        signature = inspect.signature(RescueParallelEnv).replace(return_annotation=returns)
+        factory.__signature__ = signature  # type: ignore[attr-defined]
+        return factory
+
+    return mark
+
+
+@_takes_the_env_arguments("RescueParallelEnv")
+def parallel_env(*args: Any, **kwargs: Any) -> RescueParallelEnv:
     """The rescue grid as a ParallelEnv. ``scenario`` is a preset name, a shipped map's name
     (``"aftershock"``, see :func:`hadq_env.scenarios.shipped_maps`), a ``.toml`` path or a
     :class:`Scenario`; other keywords override scenario fields (``max_cycles=100``)."""
-    return RescueParallelEnv(
-        scenario,
-        obs_mode=obs_mode,
-        view_radius=view_radius,
-        render_mode=render_mode,
-        roster=roster,
-        mask_in_obs=mask_in_obs,
-        render_legend=render_legend,
-        **overrides,
-    )
+    return RescueParallelEnv(*args, **kwargs)
 
 
-def raw_env(
-    scenario: str | Path | Scenario = "experiment2",
-    *,
-    obs_mode: str = "flat",
-    view_radius: int | None = None,
-    render_mode: str | None = None,
-    roster: str = "dynamic",
-    mask_in_obs: bool = False,
-    render_legend: bool = False,
-    **overrides: Any,
-) -> AECEnv:
+@_takes_the_env_arguments("AECEnv")
+def raw_env(*args: Any, **kwargs: Any) -> AECEnv:
     """The AEC version with no wrappers: PettingZoo's ``parallel_to_aec`` conversion, here
     checking each turn's action in the ``step()`` that passes it."""
-    par = parallel_env(
-        scenario,
-        obs_mode=obs_mode,
-        view_radius=view_radius,
-        render_mode=render_mode,
-        roster=roster,
-        mask_in_obs=mask_in_obs,
-        render_legend=render_legend,
-        **overrides,
-    )
-    return _RescueAEC(par)
+    return _RescueAEC(parallel_env(*args, **kwargs))
 
 
-def env(
-    scenario: str | Path | Scenario = "experiment2",
-    *,
-    obs_mode: str = "flat",
-    view_radius: int | None = None,
-    render_mode: str | None = None,
-    roster: str = "dynamic",
-    mask_in_obs: bool = False,
-    render_legend: bool = False,
-    **overrides: Any,
-) -> AECEnv:
+@_takes_the_env_arguments("AECEnv")
+def env(*args: Any, **kwargs: Any) -> AECEnv:
     """The AEC version, wrapped as PettingZoo's own envs are (order enforcing)."""
-    aec = raw_env(
-        scenario,
-        obs_mode=obs_mode,
-        view_radius=view_radius,
-        render_mode=render_mode,
-        roster=roster,
-        mask_in_obs=mask_in_obs,
-        render_legend=render_legend,
-        **overrides,
-    )
-    return wrappers.OrderEnforcingWrapper(aec)
+    return wrappers.OrderEnforcingWrapper(raw_env(*args, **kwargs))
 
 
 class _RescueAEC(parallel_to_aec_wrapper):
