@@ -16,7 +16,7 @@ checkout with the ``[record]`` extra:
   on ``joint.toml`` from ``reset(seed=0)``, at 4 frames per second, holding the last frame
   for a second (``python docs/make_pictures.py planner`` draws only these two).
 - ``docs/figures/map_<name>.png``: every example file ``hadq_env/maps/<name>.toml`` at reset,
-  with the legend strip (``render_legend=True``), for the env card (``docs/rescue.md``).
+  with the legend strip (``render_legend=True``), for the env card (``hadq_env/rescue_v0.md``).
 - ``docs/figures/aftershock.png``: ``aftershock.toml`` (``roster="fixed"``) after 45 random
   steps from ``reset(seed=2)``, the actions drawn by ``numpy.random.default_rng(0)``, with
   the legend strip.

@@ -30,7 +30,7 @@ RENDER_MODES = ("human", "rgb_array", "ansi")
 
 
 class RescueParallelEnv(ParallelEnv, EzPickle):
-    """The heterogeneous rescue grid as a PettingZoo ParallelEnv (see ``docs/rescue.md``)."""
+    """The heterogeneous rescue grid as a PettingZoo ParallelEnv (see ``hadq_env/rescue_v0.md``)."""
 
     metadata: ClassVar[dict[str, Any]] = {
         "name": "rescue_v0",

@@ -1,4 +1,4 @@
-"""The public API (docs/rescue.md): PettingZoo's test battery over one table of
+"""The public API (hadq_env/rescue_v0.md): PettingZoo's test battery over one table of
 configurations, spaces, infos, the registry, keyword overrides, metadata, agent ids,
 determinism over many steps and resets, and pickling."""
 

@@ -1,4 +1,4 @@
-"""Conventions that client libraries rely on (docs/rescue.md): ignored actions for agents
+"""Conventions that client libraries rely on (hadq_env/rescue_v0.md): ignored actions for agents
 that are not live, ``env.np_random`` seeded from the reset seed, and ``mask_in_obs``."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Copies and pickles (docs/rescue.md): ``copy.deepcopy`` keeps the episode, so a copy made
+"""Copies and pickles (hadq_env/rescue_v0.md): ``copy.deepcopy`` keeps the episode, so a copy made
 in mid-episode steps as the original would and independently of it; pickling gives a fresh
 env from the constructor's arguments, as PettingZoo's environments do."""
 

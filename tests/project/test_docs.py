@@ -1,5 +1,5 @@
-"""The docs stay true: the env card (the module docstring of ``rescue_v0``, copied to
-docs/rescue.md) matches the code row by row, the TOML schema lists every key with its default,
+"""The docs stay true: the env card (hadq_env/rescue_v0.md, the module docstring of
+``rescue_v0``) matches the code row by row, the TOML schema lists every key with its default,
 the shipped example scenarios load and run, and every Python snippet in README.md and docs/
 executes."""
 
@@ -28,7 +28,7 @@ else:  # pragma: no cover - Python 3.10
 
 ROOT = Path(__file__).resolve().parents[2]
 README = ROOT / "README.md"
-RESCUE = ROOT / "docs" / "rescue.md"
+CARD_FILE = ROOT / "hadq_env" / "rescue_v0.md"
 SCENARIOS_DOC = ROOT / "docs" / "scenarios.md"
 NO_DEFAULT = ("required", "derived")
 CARD = rescue_v0.__doc__ or ""
@@ -78,16 +78,18 @@ def assert_same(documented: Any, actual: Any, where: str) -> None:
 # ---------------------------------------------------------------------- the env card
 
 
-def test_env_card_is_the_module_docstring_and_docs_rescue_md():
-    assert CARD.startswith("\n# Rescue\n")
+def test_env_card_is_the_module_docstring():
+    assert CARD.startswith("# Rescue\n")
+    assert CARD_FILE.read_text(encoding="utf-8") == CARD
     assert "| Import" in pydoc.render_doc(rescue_v0, renderer=pydoc.plaintext)
-    page = RESCUE.read_text(encoding="utf-8")
-    comment, body = page.split("-->\n\n", 1)
-    assert comment.startswith("<!--"), "docs/rescue.md: one comment, then the card"
-    assert body == CARD.strip() + "\n", (
-        "docs/rescue.md differs from the docstring of hadq_env/rescue_v0.py: edit the docstring, then "
-        "copy it below the page's comment (rescue_v0.__doc__.strip() plus a newline)"
-    )
+
+
+def test_env_card_links_resolve_from_its_folder():
+    """The card lives in hadq_env/: its links to the docs and the pictures go through ``../docs/``."""
+    targets = [t for t in re.findall(r"\]\(([^)#\s]+)(?:#[\w-]+)?\)", CARD) if "://" not in t]
+    assert targets
+    missing = [t for t in targets if not (CARD_FILE.parent / t).exists()]
+    assert not missing, f"hadq_env/rescue_v0.md links to missing files: {missing}"
 
 
 def header_rows() -> dict[str, list[str]]:
@@ -341,7 +343,7 @@ DOCS_INDEX = ROOT / "docs" / "README.md"
 RULES = ROOT / "docs" / "rules.md"
 
 
-@pytest.mark.parametrize("path", [README, DOCS_INDEX, RESCUE, SCENARIOS_DOC, RULES], ids=lambda p: p.name)
+@pytest.mark.parametrize("path", [README, DOCS_INDEX, CARD_FILE, SCENARIOS_DOC, RULES], ids=lambda p: p.name)
 def test_python_snippets_run(path, capsys, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)  # snippets that write files (a recorded GIF) write them here
     blocks = python_blocks(path)
@@ -351,7 +353,9 @@ def test_python_snippets_run(path, capsys, tmp_path, monkeypatch):
     capsys.readouterr()
 
 
-HOW_TO_PAGES = sorted(p for p in (ROOT / "docs").glob("*.md") if p.name not in ("benchmark.md", "README.md"))
+HOW_TO_PAGES = sorted(
+    [CARD_FILE, *(p for p in (ROOT / "docs").glob("*.md") if p.name not in ("benchmark.md", "README.md"))]
+)
 
 
 @pytest.mark.parametrize("path", HOW_TO_PAGES, ids=lambda p: p.name)
@@ -377,11 +381,12 @@ def test_how_to_snippets_run(name, capsys, tmp_path, monkeypatch):
 
 def test_docs_index_routes_to_every_page_and_the_readme_links_it():
     index = DOCS_INDEX.read_text(encoding="utf-8")
-    linked = set(re.findall(r"\]\(([\w.]+\.md)(?:#[\w-]+)?\)", index))
+    page_link = r"\]\(((?:\.\./hadq_env/)?[\w.]+\.md)"
+    linked = set(re.findall(page_link + r"(?:#[\w-]+)?\)", index))
     pages = {p.name for p in (ROOT / "docs").glob("*.md")} - {"README.md"}
-    assert linked == pages
+    assert linked == pages | {"../hadq_env/rescue_v0.md"}
     assert "(docs/README.md)" in README.read_text(encoding="utf-8")
-    for page, anchor in re.findall(r"\]\(([\w.]+\.md)#([\w-]+)\)", index):
+    for page, anchor in re.findall(page_link + r"#([\w-]+)\)", index):
         headings = re.findall(r"^#+ (.+)$", (ROOT / "docs" / page).read_text(encoding="utf-8"), re.M)
         slugs = {re.sub(r"[^\w\- ]", "", h).strip().lower().replace(" ", "-") for h in headings}
         assert anchor in slugs, f"docs/README.md: no section #{anchor} in {page}"
@@ -459,9 +464,8 @@ def test_env_card_pictures_every_example_map():
     import imageio.v3 as iio
 
     pictures = load_pictures_script()
-    shown = re.findall(
-        r"^- `(\w+\.toml)`.*?!\[[^]]+\]\(figures/(map_\w+\.png)\)", section(CARD, "Example maps"), re.S | re.M
-    )
+    picture = r"!\[[^]]+\]\(\.\./docs/figures/(map_\w+\.png)\)"
+    shown = re.findall(r"^- `(\w+\.toml)`.*?" + picture, section(CARD, "Example maps"), re.S | re.M)
     made = pictures.map_pictures()
     assert [(s.name, p.name) for s, p in made.items()] == shown
     assert sorted(s.name for s in made) == sorted(p.name for p in scenarios.MAPS_DIR.glob("*.toml"))
