@@ -332,11 +332,7 @@ def write_outputs(
         "report": out / "report.md",
     }
     runs = sorted(runs, key=lambda r: (r["task"]["name"], r["algo"], r["seed"]))
-    with paths["episodes"].open("w") as f:
-        for run in runs:
-            for e in run["evals"]:
-                head = {"task": run["task"]["name"], "algo": run["algo"], "seed": run["seed"]}
-                f.write(json.dumps({**head, **e}) + "\n")
+    _write_episodes(paths["episodes"], runs)
     rows = summarise(runs)
     goal = check_goal(rows)
     paths["summary"].write_text(json.dumps(rows, indent=1) + "\n")
@@ -351,10 +347,28 @@ def write_outputs(
     for task in tasks:
         paths[f"curve:{task}"] = out / "curves" / f"{task}.png"
         _curves(task, [r for r in runs if r["task"]["name"] == task], paths[f"curve:{task}"])
+    lines = [*_header_lines(runs, call), *_goal_lines(goal), *_overview_lines(rows, tasks)]
+    for task in tasks:
+        gif = watched[task].relative_to(out).as_posix() if task in watched else None
+        lines += _task_lines(task, [r for r in rows if r["task"] == task], gif)
+    paths["report"].write_text("\n".join(lines))
+    return paths
 
+
+def _write_episodes(path: Path, runs: Sequence[dict[str, Any]]) -> None:
+    """One JSON line per evaluated episode, headed by its run's task, algorithm and seed."""
+    with path.open("w") as f:
+        for run in runs:
+            for e in run["evals"]:
+                head = {"task": run["task"]["name"], "algo": run["algo"], "seed": run["seed"]}
+                f.write(json.dumps({**head, **e}) + "\n")
+
+
+def _header_lines(runs: Sequence[dict[str, Any]], call: dict[str, Any]) -> list[str]:
+    """The report's title, this call, where the runs come from, and how to read a cell."""
     commits = sorted({r["git_commit"] for r in runs})
     first = runs[0] if runs else {"versions": {}, "machine": {}}
-    lines = [
+    return [
         "# Benchmark report",
         "",
         f"Command: `{call.get('command', 'python -m baselines.benchmark')}`  ",
@@ -372,45 +386,46 @@ def write_outputs(
         "`vs random`: return / rescue / success intervals of the sampled policy against random's "
         "(above, below, ~ not distinguishable).",
         "",
-        *_goal_lines(goal),
-        *_overview_lines(rows, tasks),
     ]
-    for task in tasks:
-        lines += [f"## {task}", "", f"![learning curves](curves/{task}.png)", ""]
-        if task in watched:
-            lines += [
-                f"![the median run of the best deep learner]({watched[task].relative_to(out).as_posix()})",
-                "",
-            ]
-        lines += [
-            "| algo | seeds | env-steps | return | rescue rate | success rate | normalised rescue "
-            "| greedy: return | rescue | success | makespan | collisions (sampled / greedy) "
-            "| train env-steps/s | vs random |",
-            "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
-        ]
-        for row in sorted((r for r in rows if r["task"] == task), key=lambda r: r["algo"]):
-            speed = row["train_env_steps_per_s"]
-            s, g = row["sampled"], row["greedy"]
-            cells = [
-                row["algo"],
-                str(len(row["seeds"])),
-                str(row["train_env_steps"]),
-                _fmt(s["return"], 1),
-                _fmt(s["rescue_rate"], 2),
-                _fmt(s["success_rate"], 2),
-                _fmt(row["normalised_rescue"]["sampled"], 2),
-                "-" if g is None else _fmt(g["return"], 1),
-                "-" if g is None else _fmt(g["rescue_rate"], 2),
-                "-" if g is None else _fmt(g["success_rate"], 2),
-                _fmt(s["makespan"], 1),
-                " / ".join(
-                    "-" if cells is None or "collisions" not in cells else f"{cells['collisions']['iqm']:.1f}"
-                    for cells in (s, g)
-                ),
-                "-" if speed is None else f"{speed:.0f}",
-                " / ".join(row["vs_random"][m] for m in COMPARED),
-            ]
-            lines.append("| " + " | ".join(cells) + " |")
-        lines.append("")
-    paths["report"].write_text("\n".join(lines))
-    return paths
+
+
+def _task_lines(task: str, rows: Sequence[dict[str, Any]], gif: str | None) -> list[str]:
+    """A task's section: its learning curves, the watched run's GIF (when written) and a row per
+    algorithm."""
+    lines = [f"## {task}", "", f"![learning curves](curves/{task}.png)", ""]
+    if gif is not None:
+        lines += [f"![the median run of the best deep learner]({gif})", ""]
+    lines += [
+        "| algo | seeds | env-steps | return | rescue rate | success rate | normalised rescue "
+        "| greedy: return | rescue | success | makespan | collisions (sampled / greedy) "
+        "| train env-steps/s | vs random |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for row in sorted(rows, key=lambda r: r["algo"]):
+        lines.append("| " + " | ".join(_row_cells(row)) + " |")
+    return [*lines, ""]
+
+
+def _row_cells(row: dict[str, Any]) -> list[str]:
+    """An algorithm's cells in its task's table: the sampled policy, then the greedy one."""
+    speed = row["train_env_steps_per_s"]
+    s, g = row["sampled"], row["greedy"]
+    return [
+        row["algo"],
+        str(len(row["seeds"])),
+        str(row["train_env_steps"]),
+        _fmt(s["return"], 1),
+        _fmt(s["rescue_rate"], 2),
+        _fmt(s["success_rate"], 2),
+        _fmt(row["normalised_rescue"]["sampled"], 2),
+        "-" if g is None else _fmt(g["return"], 1),
+        "-" if g is None else _fmt(g["rescue_rate"], 2),
+        "-" if g is None else _fmt(g["success_rate"], 2),
+        _fmt(s["makespan"], 1),
+        " / ".join(
+            "-" if cells is None or "collisions" not in cells else f"{cells['collisions']['iqm']:.1f}"
+            for cells in (s, g)
+        ),
+        "-" if speed is None else f"{speed:.0f}",
+        " / ".join(row["vs_random"][m] for m in COMPARED),
+    ]

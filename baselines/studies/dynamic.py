@@ -29,15 +29,19 @@ from typing import Any
 from baselines.studies.study import (
     INTERVALS,
     METRICS,
+    NO_RUNS_YET,
     Evaluation,
     Found,
     StudySpec,
     interval,
     run_study,
+    settings_text,
     study_provenance,
+    write_report,
+    write_scenarios,
 )
 from baselines.tabular.command import make_parser, positive
-from baselines.tabular.outputs import fmt, seed_text, write_csv
+from baselines.tabular.outputs import fmt, write_csv
 from baselines.tabular.runs import QConfig
 from baselines.tabular.stats import mean_ci
 from hadq_env.scenario import Scenario, WorldEvent
@@ -152,53 +156,54 @@ def write_outputs(
     call: dict[str, Any],
 ) -> list[Path]:
     folder = out / "dynamic"
-    (folder / "scenarios").mkdir(parents=True, exist_ok=True)
-    written = []
-    for condition, n in trainings.items():
-        path = folder / "scenarios" / f"train_{key_of(condition)}.toml"
-        path.write_text(scenarios_of(n)["train"].to_toml())
-        written.append(path)
+    tomls = {f"train_{key_of(c)}": scenarios_of(n)["train"].to_toml() for c, n in trainings.items()}
     for name in ("held-out", "held-out + events"):
-        path = folder / "scenarios" / f"eval_{key_of(name.replace(' + ', '+'))}.toml"
-        path.write_text(scenarios_of(1)[name].to_toml())
-        written.append(path)
-    report = folder / "report.md"
+        tomls[f"eval_{key_of(name.replace(' + ', '+'))}"] = scenarios_of(1)[name].to_toml()
+    written = write_scenarios(folder, tomls)
     lines = ["# The open, dynamic world: one layout versus a level set, judged on unseen layouts", ""]
     conditions = [c for c in trainings if sum(1 for _, fc, _, _ in found if fc == c) == len(seeds)]
     if not conditions:
-        report.write_text("\n".join([*lines, "No finished runs match these settings yet.", ""]))
-        return [*written, report]
-    rows = []
-    for spec, condition, result, _ in found:
-        if condition not in conditions:
-            continue
-        for ev in EVALUATIONS:
-            rows.append(
-                {
-                    "training": condition,
-                    "num_layouts": trainings[condition],
-                    "seed": spec.seed,
-                    "evaluation": ev,
-                    **{m: result["evaluations"][ev][m] for m in METRICS},
-                    "train_env_steps_per_s": result["train_steps_per_s"],
-                }
-            )
-    csv_path = folder / "dynamic.csv"
-    write_csv(csv_path, COLUMNS, rows)
-    written.append(csv_path)
+        return [*written, write_report(folder, [*lines, NO_RUNS_YET, ""])]
+    rows = [
+        {
+            "training": condition,
+            "num_layouts": trainings[condition],
+            "seed": spec.seed,
+            "evaluation": ev,
+            **{m: result["evaluations"][ev][m] for m in METRICS},
+            "train_env_steps_per_s": result["train_steps_per_s"],
+        }
+        for spec, condition, result, _ in found
+        if condition in conditions
+        for ev in EVALUATIONS
+    ]
+    written.append(write_csv(folder / "dynamic.csv", COLUMNS, rows))
     written.append(plot_dynamic(folder / "fig_dynamic.png", rows, conditions))
     n_eval = found[0][0].evaluations[0].episodes
     lines += [
-        f"Settings: {len(seeds)} seeds ({seed_text(list(seeds))}), {episodes} training episodes per run, "
-        f"state `position`, alpha {QConfig().alpha}, gamma {QConfig().gamma}, epsilon {QConfig().epsilon}; "
-        f"map `level_set.toml` (H and M, 2 h, 2 m and 1 joint x victims and 15% random walls per layout). "
-        f"Each run is played greedily for {n_eval} episodes per evaluation: *seen* (its training "
-        f"layouts), *held-out* (layouts {HELD_OUT}.. never drawn in training), *held-out + events* "
-        "(the same layouts with debris (up to 4, rate 0.05 until step 60), 2 random h victims (rate "
-        "0.03), an m victim at step 30 and a second H joining at step 20, acting on H_0's table). "
+        settings_text(seeds, episodes, state=True)
+        + "map `level_set.toml` (H and M, 2 h, 2 m and 1 joint x victims and 15% random walls per "
+        f"layout). Each run is played greedily for {n_eval} episodes per evaluation: *seen* (its "
+        f"training layouts), *held-out* (layouts {HELD_OUT}.. never drawn in training), *held-out + "
+        "events* (the same layouts with debris (up to 4, rate 0.05 until step 60), 2 random h victims "
+        "(rate 0.03), an m victim at step 30 and a second H joining at step 20, acting on H_0's table). "
         + INTERVALS,
         "",
+        *_tables(rows, conditions),
+        "![dynamic](fig_dynamic.png)",
+        "",
+        *_findings(rows, conditions),
+        "",
+        *study_provenance(folder, [m for *_, m in found], [r for _, _, r, _ in found], call),
     ]
+    written.append(write_report(folder, lines))
+    return written
+
+
+def _tables(rows: Sequence[dict[str, Any]], conditions: Sequence[str]) -> list[str]:
+    """One table per metric: a row per training condition, a column per evaluation, and the
+    gap between the seen and the held-out layouts."""
+    lines = []
     for metric, digits in (("rescue_rate", 2), ("success", 2), ("reward_per_agent", 1), ("makespan", 1)):
         lines += [
             f"## {metric.replace('_', ' ').capitalize()}",
@@ -219,11 +224,7 @@ def write_outputs(
             cells = [fmt(interval(metric, by_ev[ev]), digits) for ev in EVALUATIONS]
             lines.append(f"| {c} | {' | '.join(cells)} | {fmt(gap, digits)} |")
         lines.append("")
-    lines += ["![dynamic](fig_dynamic.png)", "", *_findings(rows, conditions), ""]
-    lines += study_provenance(folder, [m for *_, m in found], [r for _, _, r, _ in found], call)
-    report.write_text("\n".join(lines))
-    written.append(report)
-    return written
+    return lines
 
 
 def _findings(rows: Sequence[dict[str, Any]], conditions: Sequence[str]) -> list[str]:

@@ -26,15 +26,19 @@ from typing import Any
 from baselines.studies.study import (
     INTERVALS,
     METRICS,
+    NO_RUNS_YET,
     Evaluation,
     Found,
     StudySpec,
     interval,
     run_study,
+    settings_text,
     study_provenance,
+    write_report,
+    write_scenarios,
 )
 from baselines.tabular.command import make_parser
-from baselines.tabular.outputs import fmt, seed_text, write_csv
+from baselines.tabular.outputs import fmt, write_csv
 from baselines.tabular.runs import QConfig
 from baselines.tabular.stats import wilson_ci
 from hadq_env.scenario import Scenario
@@ -123,13 +127,7 @@ def write_outputs(
     call: dict[str, Any],
 ) -> list[Path]:
     folder = out / "ordered"
-    (folder / "scenarios").mkdir(parents=True, exist_ok=True)
-    written = []
-    for name in MAPS:
-        path = folder / "scenarios" / f"{name}.toml"
-        path.write_text(map_scenario(name).to_toml())
-        written.append(path)
-    report = folder / "report.md"
+    written = write_scenarios(folder, {name: map_scenario(name).to_toml() for name in MAPS})
     lines = ["# Ordered and timed targets: do independent Q-learners learn the order?", ""]
     done = {
         (name, state)
@@ -138,8 +136,31 @@ def write_outputs(
         if sum(1 for s, _, _ in found if s.key == key_of(name, state)) == len(seeds)
     }
     if not done:
-        report.write_text("\n".join([*lines, "No finished runs match these settings yet.", ""]))
-        return [*written, report]
+        return [*written, write_report(folder, [*lines, NO_RUNS_YET, ""])]
+    columns, rows = _rows(found, done)
+    written.append(write_csv(folder / "ordered.csv", columns, rows))
+    written.append(plot_ordered(folder / "fig_ordered.png", rows))
+    lines += [
+        settings_text(seeds, episodes, state=False) + "one greedy episode per run on the map it learned "
+        "(fixed layout, deterministic policy); a *removed* column is the fraction of that kind's "
+        f"targets the greedy episode removed. {INTERVALS}",
+        "",
+        *_tables(rows, done),
+        "![ordered](fig_ordered.png)",
+        "",
+        *_findings(rows, done),
+        "",
+        *study_provenance(folder, [m for *_, m in found], [r for _, r, _ in found], call),
+    ]
+    written.append(write_report(folder, lines))
+    return written
+
+
+def _rows(
+    found: Sequence[tuple[StudySpec, dict[str, Any], dict[str, Any]]], done: set[tuple[str, str]]
+) -> tuple[tuple[str, ...], list[dict[str, Any]]]:
+    """The CSV's columns and one row per finished run: the greedy episode's metrics and the
+    fraction of each kind of the map it removed."""
     all_kinds = sorted({k for name in MAPS for k in _kinds(name)})
     columns = (*COLUMNS_HEAD, *(f"removed_{k}" for k in all_kinds))
     rows = []
@@ -153,17 +174,12 @@ def write_outputs(
         row["train_last_exits"] = result["train_last_exits"]
         row.update({f"removed_{k}": greedy.get(f"removed_{k}", "") for k in all_kinds if k in _kinds(name)})
         rows.append(row)
-    csv_path = folder / "ordered.csv"
-    write_csv(csv_path, columns, rows)
-    written.append(csv_path)
-    written.append(plot_ordered(folder / "fig_ordered.png", rows))
-    lines += [
-        f"Settings: {len(seeds)} seeds ({seed_text(list(seeds))}), {episodes} training episodes per run, "
-        f"alpha {QConfig().alpha}, gamma {QConfig().gamma}, epsilon {QConfig().epsilon}; one greedy "
-        "episode per run on the map it learned (fixed layout, deterministic policy); a *removed* "
-        f"column is the fraction of that kind's targets the greedy episode removed. {INTERVALS}",
-        "",
-    ]
+    return columns, rows
+
+
+def _tables(rows: Sequence[dict[str, Any]], done: set[tuple[str, str]]) -> list[str]:
+    """One table per map: a row per state, the fraction of each kind removed and the episode's metrics."""
+    lines = []
     for name in MAPS:
         kinds = _kinds(name)
         lines += [
@@ -185,7 +201,11 @@ def write_outputs(
             ]
             lines.append(f"| {state} | {' | '.join(cells)} |")
         lines.append("")
-    lines += ["![ordered](fig_ordered.png)", "", "## What the numbers say", ""]
+    return lines
+
+
+def _findings(rows: Sequence[dict[str, Any]], done: set[tuple[str, str]]) -> list[str]:
+    lines = ["## What the numbers say", ""]
     for name, state in sorted(done):
         mine = [r for r in rows if (r["map"], r["state"]) == (name, state)]
         for kind in ORDERED_KINDS[name]:
@@ -194,11 +214,7 @@ def write_outputs(
                 f"- {name}, {state}: every `{kind}` removed in {all_removed} of {len(mine)} seeds' greedy "
                 f"episodes (mean fraction {fmt(wilson_ci([float(r[f'removed_{kind}']) for r in mine]))})."
             )
-    lines.append("")
-    lines += study_provenance(folder, [m for *_, m in found], [r for _, r, _ in found], call)
-    report.write_text("\n".join(lines))
-    written.append(report)
-    return written
+    return lines
 
 
 def main(argv: Sequence[str] | None = None, *, prog: str = "python -m baselines.ordered") -> int:

@@ -31,15 +31,19 @@ from typing import Any
 from baselines.studies.study import (
     INTERVALS,
     METRICS,
+    NO_RUNS_YET,
     Evaluation,
     Found,
     StudySpec,
     interval,
     run_study,
+    settings_text,
     study_provenance,
+    write_report,
+    write_scenarios,
 )
 from baselines.tabular.command import make_parser, positive
-from baselines.tabular.outputs import fmt, seed_text, write_csv
+from baselines.tabular.outputs import fmt, write_csv
 from baselines.tabular.runs import QConfig
 from hadq_env.scenario import Scenario, TargetKind
 
@@ -195,32 +199,22 @@ def write_outputs(
     call: dict[str, Any],
 ) -> list[Path]:
     folder = out / "scale"
-    (folder / "scenarios").mkdir(parents=True, exist_ok=True)
-    written = []
-    for n, k in grid:
-        path = folder / "scenarios" / f"{key_of(n, k)}.toml"
-        path.write_text(scale_scenario(n, k).to_toml())
-        written.append(path)
-    report = folder / "report.md"
+    written = write_scenarios(folder, {key_of(n, k): scale_scenario(n, k).to_toml() for n, k in grid})
     lines = ["# Agent scale: N agents of K types, independent tabular Q-learners", ""]
     complete = [
         (n, k) for n, k in grid if sum(1 for _, fn, fk, _, _ in found if (fn, fk) == (n, k)) == len(seeds)
     ]
     if not complete:
-        report.write_text("\n".join([*lines, "No finished runs match these settings yet.", ""]))
-        return [*written, report]
+        return [*written, write_report(folder, [*lines, NO_RUNS_YET, ""])]
     scenarios = {(n, k): scale_scenario(n, k) for n, k in complete}
     rows = [_row(s, n, k, r, scenarios[(n, k)]) for s, n, k, r, _ in found if (n, k) in complete]
     rows.sort(key=lambda r: (r["K"], r["N"], r["seed"]))
-    csv_path = folder / "scale.csv"
-    write_csv(csv_path, COLUMNS, rows)
-    written.append(csv_path)
+    written.append(write_csv(folder / "scale.csv", COLUMNS, rows))
     written.append(plot_scale(folder / "fig_scale.png", rows))
     r = RECIPE
     lines += [
-        f"Settings: {len(seeds)} seeds ({seed_text(list(seeds))}), {episodes} training episodes per run, "
-        f"state `position`, alpha {QConfig().alpha}, gamma {QConfig().gamma}, epsilon {QConfig().epsilon}; "
-        f"greedy evaluation on {found[0][0].evaluations[0].episodes} layouts never drawn in training "
+        settings_text(seeds, episodes, state=True)
+        + f"greedy evaluation on {found[0][0].evaluations[0].episodes} layouts never drawn in training "
         f"(indices {FRESH_LAYOUTS}..). Each seed's value is the mean over its evaluation episodes. "
         f"{INTERVALS}",
         "",
@@ -230,6 +224,25 @@ def write_outputs(
         f"random obstacles {r.obstacle_density}; max_cycles = {r.steps_per_side} (rows + cols); every "
         "reset draws new obstacles and victims.",
         "",
+        *_table(rows, complete, scenarios),
+        "",
+        "![scale](fig_scale.png)",
+        "",
+        *_findings(rows),
+        "",
+        *study_provenance(folder, [m for *_, m in found], [x for _, _, _, x, _ in found], call),
+    ]
+    written.append(write_report(folder, lines))
+    return written
+
+
+def _table(
+    rows: Sequence[dict[str, Any]],
+    complete: Sequence[tuple[int, int]],
+    scenarios: dict[tuple[int, int], Scenario],
+) -> list[str]:
+    """The results table: a row per (N, K), its map and each metric over seeds."""
+    lines = [
         "## Results",
         "",
         "| N | K | map | targets | rescue rate | success | makespan | reward per agent "
@@ -248,11 +261,7 @@ def write_outputs(
             f"| {iv('rescue_rate')} | {iv('success')} | {iv('makespan', 1)} | {iv('reward_per_agent', 1)} "
             f"| {iv('collisions_per_agent_step', 3)} | {iv('train_env_steps_per_s', 0)} |"
         )
-    lines += ["", "![scale](fig_scale.png)", "", *_findings(rows), ""]
-    lines += study_provenance(folder, [m for *_, m in found], [x for _, _, _, x, _ in found], call)
-    report.write_text("\n".join(lines))
-    written.append(report)
-    return written
+    return lines
 
 
 def _findings(rows: Sequence[dict[str, Any]]) -> list[str]:

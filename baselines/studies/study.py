@@ -26,7 +26,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import time
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -36,7 +36,7 @@ import numpy as np
 from baselines.tabular import pool
 from baselines.tabular.backends import BackendOptions
 from baselines.tabular.command import Runs, run_command
-from baselines.tabular.outputs import section_provenance
+from baselines.tabular.outputs import section_provenance, seed_text
 from baselines.tabular.qlearning import train
 from baselines.tabular.runs import QConfig
 from baselines.tabular.stats import Interval, mean_ci, wilson_ci
@@ -47,6 +47,7 @@ from hadq_env.scenario import Scenario
 __all__ = [
     "INTERVALS",
     "METRICS",
+    "NO_RUNS_YET",
     "Evaluation",
     "StudySpec",
     "evaluate",
@@ -56,8 +57,11 @@ __all__ = [
     "run_study",
     "run_study_spec",
     "save_study_run",
+    "settings_text",
     "study_provenance",
     "study_runs",
+    "write_report",
+    "write_scenarios",
 ]
 
 FORMAT = 1
@@ -115,6 +119,19 @@ def _popcount(x: int) -> int:
     return bin(x).count("1")
 
 
+def _table_rows(tables: dict[str, np.ndarray], agents: Sequence[str], name: str) -> list[list[list[float]]]:
+    """Each agent's Q-table as nested lists (the fastest to index one state at a time): its own,
+    or for an agent the training never had the first trained table of its type."""
+    by_type: dict[str, np.ndarray] = {}
+    for agent, table in tables.items():
+        by_type.setdefault(agent.split("_")[0], table)
+    chosen = [tables.get(a, by_type.get(a.split("_")[0])) for a in agents]
+    missing = [a for a, t in zip(agents, chosen, strict=True) if t is None]
+    if missing:
+        raise ValueError(f"evaluate {name!r}: no trained table for the type of {missing}")
+    return [t.tolist() for t in chosen if t is not None]
+
+
 def evaluate(
     scenario: Scenario, tables: dict[str, np.ndarray], evaluation: Evaluation, obs_mode: str
 ) -> dict[str, float]:
@@ -131,14 +148,7 @@ def evaluate(
     env = rescue_v0.parallel_env(scenario=scenario, obs_mode=obs_mode, roster="fixed")
     raw = env.unwrapped
     agents = list(env.possible_agents)
-    by_type: dict[str, np.ndarray] = {}
-    for name, table in tables.items():
-        by_type.setdefault(name.split("_")[0], table)
-    chosen = [tables.get(a, by_type.get(a.split("_")[0])) for a in agents]
-    missing = [a for a, t in zip(agents, chosen, strict=True) if t is None]
-    if missing:
-        raise ValueError(f"evaluate {evaluation.name!r}: no trained table for the type of {missing}")
-    rows = [t.tolist() for t in chosen if t is not None]
+    rows = _table_rows(tables, agents, evaluation.name)
     sums = dict.fromkeys(METRICS, 0.0)
     by_kind: dict[str, list[int]] = {}  # kind -> [removed, present at some point], all episodes
     for j in range(evaluation.episodes):
@@ -326,4 +336,37 @@ def study_provenance(
             f"the scenarios (TOML): `{folder.name}/scenarios/`; every run's spec (scenario, evaluations, "
             f"hyper-parameters, seed), result, versions and commit: `{folder.name}/runs/**.json`"
         ],
+    )
+
+
+# ---------------------------------------------------------------- what every study's outputs share
+
+NO_RUNS_YET = "No finished runs match these settings yet."
+
+
+def write_scenarios(folder: Path, tomls: Mapping[str, str]) -> list[Path]:
+    """Each study scenario as ``folder/scenarios/<name>.toml``, the files its report points to."""
+    (folder / "scenarios").mkdir(parents=True, exist_ok=True)
+    written = []
+    for name, toml in tomls.items():
+        path = folder / "scenarios" / f"{name}.toml"
+        path.write_text(toml)
+        written.append(path)
+    return written
+
+
+def write_report(folder: Path, lines: Sequence[str]) -> Path:
+    report = folder / "report.md"
+    report.write_text("\n".join(lines))
+    return report
+
+
+def settings_text(seeds: Sequence[int], episodes: int, *, state: bool) -> str:
+    """The opening of a report's settings: seeds, training episodes and the learner's
+    hyper-parameters (``state`` names the ``position`` observation)."""
+    q = QConfig()
+    return (
+        f"Settings: {len(seeds)} seeds ({seed_text(list(seeds))}), {episodes} training episodes per run, "
+        + ("state `position`, " if state else "")
+        + f"alpha {q.alpha}, gamma {q.gamma}, epsilon {q.epsilon}; "
     )
