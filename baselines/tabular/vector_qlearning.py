@@ -92,14 +92,7 @@ def train_batch(
     not reported: a budget in env-steps, as the deep learners count it). ``on_episodes(n)`` is
     called whenever ``n`` of the runs' first ``episodes`` episodes have just ended (for
     progress bars)."""
-    if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
-        raise ValueError(f"train_batch: episodes must be a positive integer, got {episodes!r}")
-    if max_env_steps is not None and (
-        isinstance(max_env_steps, bool) or not isinstance(max_env_steps, int) or max_env_steps < 1
-    ):
-        raise ValueError(f"train_batch: max_env_steps must be a positive integer, got {max_env_steps!r}")
-    if len(scenarios) != len(seeds) or not seeds:
-        raise ValueError(f"train_batch: got {len(scenarios)} scenarios for {len(seeds)} seeds")
+    _check_budget(scenarios, seeds, episodes, max_env_steps)
     n_runs = len(seeds)
     env = RescueVectorEnv(list(scenarios), n_runs, obs_mode=config.obs_mode)
     n_agents, n_actions = env.n_agents, env.n_actions
@@ -122,16 +115,11 @@ def train_batch(
     # Live: in the scalar env's ``env.agents``, i.e. on the grid, as the env says: an agent not
     # yet joined neither draws nor learns (its row is an inactive one).
     live = env.active.T
-    learning = np.ones(n_runs, bool)  # fewer than ``episodes`` finished: a finished run's tables stay
-    finished = np.zeros(n_runs, np.int64)
-    total = np.zeros(n_runs, np.float64)
-    exited = np.zeros(n_runs, np.int64)
-    log: list[tuple[np.ndarray, np.ndarray, int, np.ndarray]] = []  # (runs, totals, step, exits)
-    n_learning = n_runs
+    log = _EpisodeLog(n_runs, episodes)
     t = 0  # lockstep steps so far
     # A numpy call costs about a microsecond whatever its size and the arrays are small, so
     # the step is written in few calls: no reductions over short axes, no Python loop over runs.
-    while n_learning:
+    while log.n_learning:
         u_explore, u_pick = uniforms.draw(live)
         rows = base_row + state
         values = q.take(rows, axis=0)  # (n_agents, n_runs, width)
@@ -145,48 +133,95 @@ def train_batch(
         # learned (agent done, run finished) the old value is written back unchanged.
         cells = rows * width_0d + actions
         old = q_flat[cells]
-        q_flat[cells] = np.where(live & learning, old + alpha * (target - old), old)
+        q_flat[cells] = np.where(live & log.learning, old + alpha * (target - old), old)
 
-        for i in range(n_agents):  # agents in order, as the scalar learner adds them
-            total += rewards[i]  # 0 for agents that are done
-            exited += terminated[i]
+        log.add(rewards, terminated)
         ended = env.episode_ended  # not "no agent live": one that never joined has no flag
         if np.count_nonzero(ended):
-            done = ended.nonzero()[0]
-            log.append((done, total[done], t, exited[done]))
+            counted = log.end(ended, t)
             if on_episodes is not None:
-                on_episodes(int(np.count_nonzero(ended & learning)))
-            finished += ended
-            np.less(finished, episodes, out=learning)
-            n_learning = int(np.count_nonzero(learning))
-            np.putmask(total, ended, 0.0)
-            np.putmask(exited, ended, 0)
+                on_episodes(counted)
         live = env.active.T  # after this step and the resets: a joiner acts from the next step
         state = next_state
         t += 1
         if t == max_env_steps:
             break
 
-    log.append((np.arange(0), np.zeros(0), 0, np.zeros(0, np.int64)))  # concatenate needs one entry
-    runs = np.concatenate([e[0] for e in log])
-    order = np.argsort(runs, kind="stable")  # each run's episodes in the order they ended
-    first = np.searchsorted(runs[order], np.arange(n_runs))
-    end_step = np.concatenate([np.full(len(e[0]), e[2]) for e in log])[order]
-    total_col, exit_col = (np.concatenate([e[k] for e in log])[order] for k in (1, 3))
-    totals = [total_col[f : f + episodes].tolist() for f in first]
-    exits = [exit_col[f : f + episodes].tolist() for f in first]
-    # Episode k of a run ends at step end[k] and the next one starts at end[k] + 1.
-    lengths = [np.diff(end_step[f : f + episodes], prepend=-1).tolist() for f in first]
-
-    tables = []
-    for r in range(n_runs):
-        # position_targets: the batch pads targets; a run's own states are the first ones.
-        world = env.worlds[int(env.env_scenario[r])]
-        keep = n_states if config.obs_mode == "position" else env.n_cells * 2**world.n_targets
-        tables.append([np.ascontiguousarray(q[start : start + keep, :n_actions]) for start in base_row[:, r]])
+    totals, lengths, exits = log.per_run()
+    tables = [_run_tables(env, q, base_row, r, n_states, config.obs_mode) for r in range(n_runs)]
     return BatchResult(
         totals=totals, lengths=lengths, exits=exits, q_tables=tables, agents=list(env.possible_agents)
     )
+
+
+def _check_budget(
+    scenarios: Sequence[Scenario], seeds: Sequence[int], episodes: int, max_env_steps: int | None
+) -> None:
+    if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
+        raise ValueError(f"train_batch: episodes must be a positive integer, got {episodes!r}")
+    if max_env_steps is not None and (
+        isinstance(max_env_steps, bool) or not isinstance(max_env_steps, int) or max_env_steps < 1
+    ):
+        raise ValueError(f"train_batch: max_env_steps must be a positive integer, got {max_env_steps!r}")
+    if len(scenarios) != len(seeds) or not seeds:
+        raise ValueError(f"train_batch: got {len(scenarios)} scenarios for {len(seeds)} seeds")
+
+
+def _run_tables(
+    env: RescueVectorEnv, q: np.ndarray, base_row: np.ndarray, r: int, n_states: int, obs_mode: str
+) -> list[np.ndarray]:
+    """Run ``r``'s Q-tables, one per agent, copied out of the batch's ``q``."""
+    # position_targets: the batch pads targets; a run's own states are the first ones.
+    world = env.worlds[int(env.env_scenario[r])]
+    keep = n_states if obs_mode == "position" else env.n_cells * 2**world.n_targets
+    return [np.ascontiguousarray(q[start : start + keep, : env.n_actions]) for start in base_row[:, r]]
+
+
+class _EpisodeLog:
+    """Each run's running episode (its reward total and exits) and the episodes ended so far,
+    and which runs still learn (fewer than ``episodes`` finished: a finished run's tables stay)."""
+
+    def __init__(self, n_runs: int, episodes: int) -> None:
+        self.episodes = episodes
+        self.learning = np.ones(n_runs, bool)
+        self.n_learning = n_runs
+        self._n_runs = n_runs
+        self._finished = np.zeros(n_runs, np.int64)
+        self._total = np.zeros(n_runs, np.float64)
+        self._exited = np.zeros(n_runs, np.int64)
+        self._ended: list[tuple[np.ndarray, np.ndarray, int, np.ndarray]] = []  # (runs, totals, step, exits)
+
+    def add(self, rewards: np.ndarray, terminated: np.ndarray) -> None:
+        for i in range(len(rewards)):  # agents in order, as the scalar learner adds them
+            self._total += rewards[i]  # 0 for agents that are done
+            self._exited += terminated[i]
+
+    def end(self, ended: np.ndarray, t: int) -> int:
+        """Log the episodes that ended in step ``t``; how many of them were learning episodes."""
+        done = ended.nonzero()[0]
+        self._ended.append((done, self._total[done], t, self._exited[done]))
+        counted = int(np.count_nonzero(ended & self.learning))
+        self._finished += ended
+        np.less(self._finished, self.episodes, out=self.learning)
+        self.n_learning = int(np.count_nonzero(self.learning))
+        np.putmask(self._total, ended, 0.0)
+        np.putmask(self._exited, ended, 0)
+        return counted
+
+    def per_run(self) -> tuple[list[list[float]], list[list[int]], list[list[int]]]:
+        """Each run's first ``episodes`` episodes: reward totals, lengths and exits."""
+        log = [*self._ended, (np.arange(0), np.zeros(0), 0, np.zeros(0, np.int64))]  # concatenate needs one
+        runs = np.concatenate([e[0] for e in log])
+        order = np.argsort(runs, kind="stable")  # each run's episodes in the order they ended
+        first = np.searchsorted(runs[order], np.arange(self._n_runs))
+        end_step = np.concatenate([np.full(len(e[0]), e[2]) for e in log])[order]
+        total_col, exit_col = (np.concatenate([e[k] for e in log])[order] for k in (1, 3))
+        n = self.episodes
+        totals = [total_col[f : f + n].tolist() for f in first]
+        exits = [exit_col[f : f + n].tolist() for f in first]
+        # Episode k of a run ends at step end[k] and the next one starts at end[k] + 1.
+        lengths = [np.diff(end_step[f : f + n], prepend=-1).tolist() for f in first]
+        return totals, lengths, exits
 
 
 class _Uniforms:
