@@ -449,7 +449,7 @@ def _machine() -> dict[str, Any]:
     }
 
 
-def main(argv: list[str] | None = None) -> int:
+def make_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
@@ -479,44 +479,19 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--worker", help=argparse.SUPPRESS)
     parser.add_argument("--seed", type=int, default=0, help=argparse.SUPPRESS)
-    args = parser.parse_args(argv)
+    return parser
 
+
+def main(argv: list[str] | None = None) -> int:
+    args = make_parser().parse_args(argv)
     if args.worker:
         rate = run_case(args.worker, args.seconds, args.seed)
         print(json.dumps({"case": args.worker, "steps_per_s": rate}))
         return 0
 
     machine = _machine()
-    samples: dict[str, list[float]] = {c: [] for c in args.cases}
-    skipped: set[str] = set()
-    for rep in range(args.reps):
-        print(f"rep {rep + 1}/{args.reps}", file=sys.stderr)
-        for case in args.cases:
-            if case in skipped:
-                continue
-            sample = _measure(case, args.seconds, seed=rep)
-            if sample is None:
-                skipped.add(case)
-            else:
-                samples[case].append(sample)
-
-    summary: dict[str, dict[str, Any]] = {
-        c: {"median": statistics.median(v), "min": min(v), "max": max(v), "samples": v}
-        for c, v in samples.items()
-        if v
-    }
-    for case, s in summary.items():
-        if case.startswith("agents_"):
-            s["agent_steps_median"] = s["median"] * agents_per_env_step(case)
-    print(f"\n{'case':<22} {'median':>10} {'min':>10} {'max':>10}   env-steps/s, {args.reps} reps")
-    for case, s in summary.items():
-        line = f"{case:<22} {_fmt(s['median']):>10} {_fmt(s['min']):>10} {_fmt(s['max']):>10}"
-        if "agent_steps_median" in s:
-            line += f"   {_fmt(s['agent_steps_median'])} agent-steps/s"
-        print(line)
-    for case in skipped:
-        print(f"{case:<22} {'skipped':>10}")
-
+    summary, skipped = measure_cases(args.cases, args.reps, args.seconds)
+    _print_cases(summary, skipped, args.reps)
     ratios = target_ratios(summary)
     print(f"\n{'ratio (medians)':<60} {'value':>8} {'target':>8}")
     for r in ratios:
@@ -530,34 +505,9 @@ def main(argv: list[str] | None = None) -> int:
         "ratios": ratios,
     }
     if not args.skip_scaling:
-        print("\nscaling of RescueVectorEnv (position obs, one measurement each)", file=sys.stderr)
-        scaling = {}
-        for case in scaling_cases():
-            value = _measure(case, args.seconds, seed=0)
-            if value is None:
-                continue
-            _, side, n, e = case.split("_")
-            us = int(e) / value * 1e6
-            scaling[case] = {
-                "grid": f"{side}x{side}",
-                "agents": int(n),
-                "num_envs": int(e),
-                "steps_per_s": value,
-                "us_per_call": us,
-            }
-            print(f"  grid {side}x{side}, {n} agents, {e} envs: {_fmt(value)} env-steps/s, {us:.0f} us/step")
-        result["scaling"] = scaling
+        result["scaling"] = measure_scaling(args.seconds)
     if not args.skip_reproduce:
-        print("\ntiming python -m baselines.reproduce (defaults) ...", file=sys.stderr)
-        timing = measure_reproduce(args.reproduce_timeout, args.reproduce_args.split())
-        timing["args"] = args.reproduce_args
-        result["reproduce"] = timing
-        if "error" in timing:
-            print(f"baselines.reproduce: failed: {timing['error']}")
-        else:
-            print(
-                f"baselines.reproduce: {timing['wall_s']:.1f} s wall, peak RSS {timing['peak_rss_mb']:.0f} MB"
-            )
+        result["reproduce"] = _time_reproduce(args.reproduce_timeout, args.reproduce_args)
     result["machine"]["load_average_after"] = list(os.getloadavg())
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=2) + "\n")
@@ -567,6 +517,76 @@ def main(argv: list[str] | None = None) -> int:
         missed = ", ".join(r["name"] for r in ratios if not r["met"])
         print(f"--check: target missed: {missed}", file=sys.stderr)
     return status
+
+
+def measure_cases(cases: list[str], reps: int, seconds: float) -> tuple[dict[str, dict[str, Any]], set[str]]:
+    """Every case ``reps`` times, interleaved (rep 1 of every case, then rep 2, ...): each
+    case's median, range and samples, and the cases that could not run (a missing peer)."""
+    samples: dict[str, list[float]] = {c: [] for c in cases}
+    skipped: set[str] = set()
+    for rep in range(reps):
+        print(f"rep {rep + 1}/{reps}", file=sys.stderr)
+        for case in cases:
+            if case in skipped:
+                continue
+            sample = _measure(case, seconds, seed=rep)
+            if sample is None:
+                skipped.add(case)
+            else:
+                samples[case].append(sample)
+    summary: dict[str, dict[str, Any]] = {
+        c: {"median": statistics.median(v), "min": min(v), "max": max(v), "samples": v}
+        for c, v in samples.items()
+        if v
+    }
+    for case, s in summary.items():
+        if case.startswith("agents_"):
+            s["agent_steps_median"] = s["median"] * agents_per_env_step(case)
+    return summary, skipped
+
+
+def _print_cases(summary: dict[str, dict[str, Any]], skipped: set[str], reps: int) -> None:
+    print(f"\n{'case':<22} {'median':>10} {'min':>10} {'max':>10}   env-steps/s, {reps} reps")
+    for case, s in summary.items():
+        line = f"{case:<22} {_fmt(s['median']):>10} {_fmt(s['min']):>10} {_fmt(s['max']):>10}"
+        if "agent_steps_median" in s:
+            line += f"   {_fmt(s['agent_steps_median'])} agent-steps/s"
+        print(line)
+    for case in skipped:
+        print(f"{case:<22} {'skipped':>10}")
+
+
+def measure_scaling(seconds: float) -> dict[str, dict[str, Any]]:
+    """One measurement of each :func:`scaling_cases` case: RescueVectorEnv over grid sizes,
+    agent counts and env counts."""
+    print("\nscaling of RescueVectorEnv (position obs, one measurement each)", file=sys.stderr)
+    scaling = {}
+    for case in scaling_cases():
+        value = _measure(case, seconds, seed=0)
+        if value is None:
+            continue
+        _, side, n, e = case.split("_")
+        us = int(e) / value * 1e6
+        scaling[case] = {
+            "grid": f"{side}x{side}",
+            "agents": int(n),
+            "num_envs": int(e),
+            "steps_per_s": value,
+            "us_per_call": us,
+        }
+        print(f"  grid {side}x{side}, {n} agents, {e} envs: {_fmt(value)} env-steps/s, {us:.0f} us/step")
+    return scaling
+
+
+def _time_reproduce(timeout: float, extra: str) -> dict[str, Any]:
+    print("\ntiming python -m baselines.reproduce (defaults) ...", file=sys.stderr)
+    timing = measure_reproduce(timeout, extra.split())
+    timing["args"] = extra
+    if "error" in timing:
+        print(f"baselines.reproduce: failed: {timing['error']}")
+    else:
+        print(f"baselines.reproduce: {timing['wall_s']:.1f} s wall, peak RSS {timing['peak_rss_mb']:.0f} MB")
+    return timing
 
 
 def target_ratios(summary: dict[str, dict[str, Any]]) -> list[dict[str, Any]]:
