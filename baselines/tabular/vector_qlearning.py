@@ -99,12 +99,8 @@ def train_batch(
     n_states = int(env.single_observation_space.n)  # type: ignore[attr-defined]
     ties = _TieBreak(n_actions)
     width = ties.width
-    # Arrays are agent-major, (n_agents, n_runs), like the env's. Row (i * n_runs + r) * n_states
-    # + s of q is agent i's Q-values in run r and state s, padded to ``width`` with -inf.
-    q = np.zeros((n_agents * n_runs * n_states, width), np.float64)
-    q[:, n_actions:] = -np.inf
+    q, base_row = _zero_tables(n_agents, n_runs, n_states, n_actions, width)
     q_flat = q.reshape(-1)
-    base_row = (np.arange(n_agents)[:, None] * n_runs + np.arange(n_runs)[None, :]) * n_states
     # Speed trick: constants as 0-d arrays, which numpy does not convert on every call.
     alpha, gamma, epsilon = (np.array(x, np.float64) for x in (config.alpha, config.gamma, config.epsilon))
     width_0d = np.array(width, np.int64)
@@ -152,6 +148,18 @@ def train_batch(
     return BatchResult(
         totals=totals, lengths=lengths, exits=exits, q_tables=tables, agents=list(env.possible_agents)
     )
+
+
+def _zero_tables(
+    n_agents: int, n_runs: int, n_states: int, n_actions: int, width: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Every run's Q-tables in one array, and each (agent, run)'s first row. Arrays are
+    agent-major, (n_agents, n_runs), like the env's: row (i * n_runs + r) * n_states + s is
+    agent i's Q-values in run r and state s, padded to ``width`` with -inf."""
+    q = np.zeros((n_agents * n_runs * n_states, width), np.float64)
+    q[:, n_actions:] = -np.inf
+    base_row = (np.arange(n_agents)[:, None] * n_runs + np.arange(n_runs)[None, :]) * n_states
+    return q, base_row
 
 
 def _check_budget(
