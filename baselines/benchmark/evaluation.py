@@ -49,7 +49,7 @@ __all__ = [
     "RunTracker",
     "evaluate",
     "present_targets",
-    "random_policy",
+    "random_legal_actions",
 ]
 
 EVAL_SEED_OFFSET = 1_000_003
@@ -172,7 +172,7 @@ def evaluate(
     ]
 
 
-def random_policy(obs: np.ndarray, infos: dict[str, np.ndarray], rng: np.random.Generator) -> np.ndarray:
+def random_legal_actions(obs: np.ndarray, infos: dict[str, np.ndarray], rng: np.random.Generator) -> np.ndarray:
     """Uniformly random legal actions (the action masks)."""
     mask = infos["action_mask"]
     return np.asarray((rng.random(mask.shape) * mask).argmax(axis=-1))

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from baselines.benchmark.evaluation import LearnerResult, Policies, RunTracker, TaskLike, random_policy
+from baselines.benchmark.evaluation import LearnerResult, Policies, RunTracker, TaskLike, random_legal_actions
 
 __all__ = ["train_random", "train_tabular_q"]
 
@@ -28,7 +28,7 @@ def train_random(
 ) -> LearnerResult:
     """No training: one evaluation of random legal actions."""
     tracker = RunTracker(task, seed, 0, on_steps)
-    policies = {"sampled": random_policy}
+    policies = {"sampled": random_legal_actions}
     tracker.start(policies)
     return tracker.finish(policies, config={})
 

@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any, ClassVar, Protocol
 
 from hadq_env import Scenario
-from hadq_env.integrations import Policy, episode_returns, random_policy, summarize
+from hadq_env.integrations import Policy, episode_returns, random_agent_policy, summarize
 
 __all__ = ["against_random", "library_versions", "write_results"]
 
@@ -37,9 +37,9 @@ def against_random(env: Any, learned: Policy, episodes: int, seed: int) -> dict[
     policies' on the same ``episodes`` seeded episodes: the ``evaluation`` of ``write_results``."""
     return {
         "learned": summarize(episode_returns(env, learned, episodes, seed)),
-        "random": summarize(episode_returns(env, random_policy(env, seed), episodes, seed)),
+        "random": summarize(episode_returns(env, random_agent_policy(env, seed), episodes, seed)),
         "random_legal": summarize(
-            episode_returns(env, random_policy(env, seed, legal_only=True), episodes, seed)
+            episode_returns(env, random_agent_policy(env, seed, legal_only=True), episodes, seed)
         ),
     }
 

@@ -13,7 +13,7 @@ import pytest
 
 from baselines.benchmark import ALGOS, TASKS, Task
 from baselines.benchmark.__main__ import jobs_of, make_parser
-from baselines.benchmark.evaluation import RunTracker, evaluate, random_policy
+from baselines.benchmark.evaluation import RunTracker, evaluate, random_legal_actions
 from baselines.benchmark.runner import Job, execute, load_run, missing, run_path
 from baselines.benchmark.simple import train_tabular_q
 from baselines.benchmark.tasks import resolve_task
@@ -85,7 +85,7 @@ def test_level_sets_are_evaluated_on_held_out_layouts() -> None:
     assert task.train_scenario().start_layout == 0
     assert task.eval_scenario().start_layout == 10_000
     assert not task.tabular
-    records = evaluate(task, random_policy, seed=5, episodes=4)
+    records = evaluate(task, random_legal_actions, seed=5, episodes=4)
     assert [r["episode"] for r in records] == [0, 1, 2, 3]
     assert all(10_000 <= r["layout"] < 10_200 for r in records)
     fixed = TASKS["corridor"]
@@ -146,7 +146,7 @@ def test_evaluate_ends_an_episode_that_ends_before_a_pending_join() -> None:
 def test_training_evaluates_on_its_schedule_and_times_training_only() -> None:
     task = _task()
     tracker = RunTracker(task, seed=0, budget=250)
-    policies = {"sampled": random_policy, "greedy": _scripted([RIGHT])}
+    policies = {"sampled": random_legal_actions, "greedy": _scripted([RIGHT])}
     tracker.start(policies)
     while not tracker.done:
         tracker.advance(64)
@@ -160,7 +160,7 @@ def test_training_evaluates_on_its_schedule_and_times_training_only() -> None:
     sampled = [e for e in result.evals if e["policy"] == "sampled"]
     assert sampled[:3] == [{**e, "env_steps": 0} for e in sampled[3:6]]  # same rng, same episodes
     with pytest.raises(ValueError, match="policies must be 'sampled'"):
-        tracker.start({"greedy": random_policy})
+        tracker.start({"greedy": random_legal_actions})
     assert result.train_env_steps == 256
     assert result.train_seconds >= 0.0
 

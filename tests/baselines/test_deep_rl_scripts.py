@@ -16,7 +16,7 @@ from baselines.deep_rl import training_report
 from baselines.deep_rl.training_report import against_random, write_results
 from hadq_env import Scenario, rescue_v0
 from hadq_env.core import RIGHT
-from hadq_env.integrations import episode_returns, random_policy, summarize
+from hadq_env.integrations import episode_returns, random_agent_policy, summarize
 
 SCRIPTS = ("sb3_ppo", "rllib_ppo", "torchrl_ippo")
 
@@ -118,5 +118,5 @@ def test_against_random_is_the_three_summaries_on_the_same_episodes() -> None:
     ev = against_random(env, right, 3, 5)
     assert list(ev) == ["learned", "random", "random_legal"]
     assert ev["learned"] == summarize([{"H_0": 98.0}] * 3)
-    assert ev["random"] == summarize(episode_returns(env, random_policy(env, 5), 3, 5))
-    assert ev["random_legal"] == summarize(episode_returns(env, random_policy(env, 5, legal_only=True), 3, 5))
+    assert ev["random"] == summarize(episode_returns(env, random_agent_policy(env, 5), 3, 5))
+    assert ev["random_legal"] == summarize(episode_returns(env, random_agent_policy(env, 5, legal_only=True), 3, 5))

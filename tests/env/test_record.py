@@ -14,7 +14,7 @@ from PIL import Image
 
 import hadq_env.record
 from hadq_env import Scenario, rescue_v0, scenarios
-from hadq_env.record import episode_frames, random_policy, record_episode, write_video
+from hadq_env.record import episode_frames, random_joint_policy, record_episode, write_video
 
 UP, DOWN, LEFT, RIGHT = 0, 1, 2, 3
 CORRIDOR = scenarios.MAPS_DIR / "corridor.toml"
@@ -100,10 +100,10 @@ def test_default_fps_and_max_steps(tmp_path):
     assert gif_durations(rec.path) == [100, 100, 100]
 
 
-def test_random_policy_is_seeded(tmp_path):
+def test_random_joint_policy_is_seeded(tmp_path):
     env = rescue_v0.parallel_env("experiment2", render_mode="rgb_array", max_cycles=12)
-    first = record_episode(env, random_policy(env, seed=3), tmp_path / "a.gif", seed=3)
-    second = record_episode(env, random_policy(env, seed=3), tmp_path / "b.gif", seed=3)
+    first = record_episode(env, random_joint_policy(env, seed=3), tmp_path / "a.gif", seed=3)
+    second = record_episode(env, random_joint_policy(env, seed=3), tmp_path / "b.gif", seed=3)
     assert first.returns == second.returns
     assert first.steps == 12
     assert (tmp_path / "a.gif").read_bytes() == (tmp_path / "b.gif").read_bytes()

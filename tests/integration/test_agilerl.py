@@ -18,7 +18,7 @@ import pytest
 
 from hadq_env import rescue_v0, scenarios
 from hadq_env.core import RIGHT, UP
-from hadq_env.integrations import episode_returns, random_policy, summarize
+from hadq_env.integrations import episode_returns, random_agent_policy, summarize
 
 pytestmark = pytest.mark.integration
 
@@ -131,8 +131,8 @@ def test_maddpg_learns_the_corridor_map():
 
     single = rescue_v0.parallel_env(CORRIDOR)
     learned = summarize(episode_returns(single, greedy, episodes=5))["mean_return"]
-    uniform = summarize(episode_returns(single, random_policy(single), episodes=5))["mean_return"]
-    legal = summarize(episode_returns(single, random_policy(single, legal_only=True), episodes=5))[
+    uniform = summarize(episode_returns(single, random_agent_policy(single), episodes=5))["mean_return"]
+    legal = summarize(episode_returns(single, random_agent_policy(single, legal_only=True), episodes=5))[
         "mean_return"
     ]
     print(f"agilerl corridor: learned {learned}, random {uniform}, random legal {legal}")

@@ -20,7 +20,7 @@ from hadq_env.integrations import (
     benchmarl_task,
     benchmarl_vector_task,
     episode_returns,
-    random_policy,
+    random_agent_policy,
     summarize,
 )
 
@@ -92,8 +92,8 @@ def test_mappo_trains_on_whole_episodes(tmp_path):
     assert not any(done[:-1])
     learned = sum(rollout["next", group, "reward"].sum().item() for group in ("H", "M"))
     single = rescue_v0.parallel_env(CORRIDOR)
-    uniform = summarize(episode_returns(single, random_policy(single), episodes=5))["mean_return"]
-    legal = summarize(episode_returns(single, random_policy(single, legal_only=True), episodes=5))[
+    uniform = summarize(episode_returns(single, random_agent_policy(single), episodes=5))["mean_return"]
+    legal = summarize(episode_returns(single, random_agent_policy(single, legal_only=True), episodes=5))[
         "mean_return"
     ]
     print(f"benchmarl corridor: learned {learned}, random {uniform}, random legal {legal}")
@@ -168,7 +168,7 @@ def test_mappo_trains_on_the_batched_env(tmp_path):
         for e in range(2)
     ]
     single = rescue_v0.parallel_env(CORRIDOR)
-    uniform = summarize(episode_returns(single, random_policy(single), episodes=5))["mean_return"]
+    uniform = summarize(episode_returns(single, random_agent_policy(single), episodes=5))["mean_return"]
     print(f"benchmarl batched corridor: learned {learned}, random {uniform}")
     assert learned[0] == learned[1]  # greedy play in a deterministic world
     assert learned[0] >= uniform + 500

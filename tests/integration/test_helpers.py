@@ -16,6 +16,7 @@ from hadq_env.integrations import (
     agent_type,
     episode_returns,
     policy_mapping_fn,
+    random_agent_policy,
     random_policy,
     summarize,
 )
@@ -76,8 +77,8 @@ def test_episode_returns_of_a_scripted_optimal_policy(corridor):
 
 def test_random_policies_are_seeded_and_legal_only_never_bumps(corridor):
     env = rescue_v0.parallel_env(corridor)
-    first = episode_returns(env, random_policy(env, 3), episodes=3)
-    assert episode_returns(env, random_policy(env, 3), episodes=3) == first
+    first = episode_returns(env, random_agent_policy(env, 3), episodes=3)
+    assert episode_returns(env, random_agent_policy(env, 3), episodes=3) == first
     bumps = []
 
     def legal_checked(agent, observation, info):
@@ -85,17 +86,24 @@ def test_random_policies_are_seeded_and_legal_only_never_bumps(corridor):
         bumps.append(not info["action_mask"][action])
         return action
 
-    legal = random_policy(env, 3, legal_only=True)
+    legal = random_agent_policy(env, 3, legal_only=True)
     episode_returns(env, legal_checked, episodes=3)
     assert bumps
     assert not any(bumps)
     assert np.mean([sum(r.values()) for r in first]) < -100  # uniform random bumps a lot
 
 
+def test_the_former_random_policy_names_still_import():
+    from hadq_env import record
+
+    assert random_policy is random_agent_policy
+    assert record.random_policy is record.random_joint_policy
+
+
 def test_episode_returns_needs_an_episode(corridor):
     env = rescue_v0.parallel_env(corridor)
     with pytest.raises(ValueError, match="episodes must be at least 1, got 0"):
-        episode_returns(env, random_policy(env), episodes=0)
+        episode_returns(env, random_agent_policy(env), episodes=0)
 
 
 def test_importing_the_package_imports_no_marl_library():

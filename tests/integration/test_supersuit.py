@@ -142,7 +142,7 @@ def test_sb3_ppo_trains_on_the_aftershock_map_with_the_fixed_roster():
     from stable_baselines3 import PPO
 
     from hadq_env import scenarios
-    from hadq_env.integrations import episode_returns, random_policy, summarize
+    from hadq_env.integrations import episode_returns, random_agent_policy, summarize
 
     torch.set_num_threads(1)
     aftershock = scenarios.MAPS_DIR / "aftershock.toml"
@@ -159,8 +159,8 @@ def test_sb3_ppo_trains_on_the_aftershock_map_with_the_fixed_roster():
         return int(model.predict(observation, deterministic=True)[0])
 
     learned = summarize(episode_returns(env, greedy, episodes=2))["mean_return"]
-    uniform = summarize(episode_returns(env, random_policy(env), episodes=2))["mean_return"]
-    legal = summarize(episode_returns(env, random_policy(env, legal_only=True), episodes=2))["mean_return"]
+    uniform = summarize(episode_returns(env, random_agent_policy(env), episodes=2))["mean_return"]
+    legal = summarize(episode_returns(env, random_agent_policy(env, legal_only=True), episodes=2))["mean_return"]
     print(f"sb3 aftershock (fixed roster): learned {learned}, random {uniform}, random legal {legal}")
 
 
