@@ -172,7 +172,9 @@ def evaluate(
     ]
 
 
-def random_legal_actions(obs: np.ndarray, infos: dict[str, np.ndarray], rng: np.random.Generator) -> np.ndarray:
+def random_legal_actions(
+    obs: np.ndarray, infos: dict[str, np.ndarray], rng: np.random.Generator
+) -> np.ndarray:
     """Uniformly random legal actions (the action masks)."""
     mask = infos["action_mask"]
     return np.asarray((rng.random(mask.shape) * mask).argmax(axis=-1))

@@ -119,4 +119,6 @@ def test_against_random_is_the_three_summaries_on_the_same_episodes() -> None:
     assert list(ev) == ["learned", "random", "random_legal"]
     assert ev["learned"] == summarize([{"H_0": 98.0}] * 3)
     assert ev["random"] == summarize(episode_returns(env, random_agent_policy(env, 5), 3, 5))
-    assert ev["random_legal"] == summarize(episode_returns(env, random_agent_policy(env, 5, legal_only=True), 3, 5))
+    assert ev["random_legal"] == summarize(
+        episode_returns(env, random_agent_policy(env, 5, legal_only=True), 3, 5)
+    )

@@ -160,7 +160,9 @@ def test_sb3_ppo_trains_on_the_aftershock_map_with_the_fixed_roster():
 
     learned = summarize(episode_returns(env, greedy, episodes=2))["mean_return"]
     uniform = summarize(episode_returns(env, random_agent_policy(env), episodes=2))["mean_return"]
-    legal = summarize(episode_returns(env, random_agent_policy(env, legal_only=True), episodes=2))["mean_return"]
+    legal = summarize(episode_returns(env, random_agent_policy(env, legal_only=True), episodes=2))[
+        "mean_return"
+    ]
     print(f"sb3 aftershock (fixed roster): learned {learned}, random {uniform}, random legal {legal}")
 
 
