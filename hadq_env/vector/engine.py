@@ -1,12 +1,14 @@
 """The batched engine: every environment of a batch stepped at once, phase by phase.
 
 :class:`Batch` holds the state of all environments as arrays and steps them with the
-phases of :func:`hadq_env.core.step`, under the same names (docs/rules.md): 1 intents and
-bumps (:meth:`Batch.intents`, rubble included), 2 collisions (:meth:`Batch.resolve_collisions`),
-3 moves, 4 targets (:meth:`Batch.visit_targets`), 5 the exit (:meth:`Batch.reach_exit`),
-6 payouts, then the step counter and expired windows (:meth:`Batch.expire_windows`), 7 world
-events (:mod:`hadq_env.vector.world_events`) and, with hidden targets, discovery
-(:meth:`Batch.discover`; the team sum after it), 8 the end of the step (:meth:`Batch.end_of_step`).
+phases of docs/rules.md "One step", under the core's names and in its order, each one
+method called from :meth:`Batch.step`: 1 :meth:`~Batch.intents` (with
+:meth:`~Batch.work_on_rubble`), 2 :meth:`~Batch.resolve_collisions`, 3 :meth:`~Batch.move`,
+4 :meth:`~Batch.visit_targets`, 5 :meth:`~Batch.reach_exit`, 6 :meth:`~Batch.payouts`,
+7 :meth:`~Batch.apply_world_events` (:mod:`hadq_env.vector.world_events`) and 8
+:meth:`~Batch.end_of_step` (the step counter, expired windows, discovery of hidden targets,
+the end of the episode). Phase 7's events are those due at the end of this step (its
+number, ``t + 1``); phase 8 then advances the counter to it.
 Agents move through the cells their own type passes (terrain, and obstacles for a type that
 passes "#"), and a kind's ``needs`` may count per type.
 No phase loops over environments: only the setup of the environments that reset (their
@@ -240,7 +242,7 @@ class Batch:
             rewards = np.zeros((tb.n_agents, self.num_envs))
             mask = np.zeros(self.num_envs, bool)
             mask[envs] = True
-            world_events.apply(self, mask, rewards, Event.NONE)
+            world_events.apply(self, mask, rewards, Event.NONE, self.t)
 
     def refresh_masks(self, env: np.ndarray, cell: np.ndarray) -> None:
         """After debris fell on, or an obstacle opened at, ``cell`` of ``env`` (pairs): the
@@ -274,89 +276,22 @@ class Batch:
     # ------------------------------------------------------------------ one step
 
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Advance every env one step with agent-major checked ``actions`` (N, E); the envs
-        whose episode ended in the previous step are reset instead (their actions ignored,
-        reward 0, no flag). Returns agent-major ``(rewards, terminated, truncated)``."""
-        tb = self.tables
+        """Advance every env one step with agent-major checked ``actions`` (N, E), phase by
+        phase as docs/rules.md "One step" says; the envs whose episode ended in the previous
+        step are reset instead (their actions ignored, reward 0, no flag). Returns
+        agent-major ``(rewards, terminated, truncated)``."""
         resetting = self.needs_reset
-        act = self.active
-        pos = self.pos
-        idx = pos * self._n_actions + actions
-
-        # Phase 1. Intents and bumps; moves into present rubble are bumps or work on it.
+        act = self.active  # who takes part: the agents on the grid at the start of the step
+        idx = self.pos * self._n_actions + actions  # each agent's entry in the move tables
         dest, bump, mover, stay, workers = self.intents(idx, act)
-
-        # Phase 2. Collisions to a fixed point; moves onto an open exit never conflict.
-        if tb.exit_requires_clear:
-            exit_open = ~np.logical_or.reduce(self.present, axis=1)
-            checked = mover & ~((dest == self._exit) & exit_open)
-        else:
-            checked = mover & (dest != self._exit)
-        moving, collided = self.resolve_collisions(pos, act, dest, mover, checked, bump)
-
-        # Phase 3. Unblocked agents move.
-        new_pos = np.where(moving, dest, pos)
-        events = moving.view(np.int8) * _MOVE  # the masks are disjoint
-        events += bump.view(np.int8) * _BUMP
-        if stay is not None:
-            events += stay.view(np.int8) * _STAY
-        if workers is not None:
-            events += workers.view(np.int8) * _STAY
-        if collided is not None:
-            np.putmask(events, collided, _COLLISION)
-        events += (~act).view(np.int8) * _INACTIVE
-
-        # Phase 4. Targets: agents that moved onto a present target, and rubble workers.
-        new_here = new_pos + self.env_cell
-        hit = self.cell_present[new_here] & moving
-        paid = extra = None
-        if any_true(hit) or workers is not None:
-            paid, extra = self.visit_targets(hit, workers, new_here, act, events)
-
-        # Phase 5. The exit.
-        on_exit = (new_pos == self._exit) & moving
-        if tb.exit_requires_clear:
-            on_exit &= ~np.logical_or.reduce(self.present, axis=1)
-        exits = any_true(on_exit)
-        if exits:
-            np.putmask(events, on_exit, _EXIT)
-
-        # Phase 6. Rewards by outcome, distance shaping, joint payouts, the team sum.
-        base = tb.event_reward[events]
-        if paid is not None:
-            base.reshape(-1)[paid[0]] = paid[1]
-        if tb.shaping:
-            base += tb.shaping_move[idx] * moving
-        rewards = base if extra is None else extra + base
-        if tb.team and not tb.hidden:
-            rewards = np.where(act, rewards.sum(axis=0), 0.0)
-
-        # The step counter, expired windows; the agents that exited leave.
-        t = self.t
-        t += 1
-        if tb.has_within:
-            self.expire_windows()
-        self.pos = new_pos
-        self.events = events
-        if exits:
-            self.active = act & ~on_exit
-            self.on_grid &= ~on_exit
-            self.exited |= on_exit
-
-        # Phase 7. World events, in the envs whose episode goes on.
-        recalled = None
-        took_part = act.copy() if tb.hidden and tb.team else act  # joins below change ``active`` in place
-        if tb.n_world_events:
-            going_on = ~(self.episode_over() | resetting)
-            if any_true(going_on):
-                recalled = world_events.apply(self, going_on, rewards, Event.JOIN)
-        if tb.hidden:  # discovery after the world events, its reward before the team sum
-            self.discover(~resetting, rewards)
-            if tb.team:
-                rewards = np.where(took_part, rewards.sum(axis=0), 0.0)
-
-        # Phase 8. The end of the step.
-        terminated, truncated = self.end_of_step(on_exit, recalled, resetting)
+        moving, collided = self.resolve_collisions(act, dest, mover, bump)
+        events = self.move(act, dest, moving, bump, stay, workers, collided)
+        paid, extra = self.visit_targets(moving, workers, act, events)
+        on_exit = self.reach_exit(act, moving, events)
+        rewards = self.payouts(idx, act, events, moving, paid, extra)
+        took_part = act.copy() if self.tables.hidden and self.tables.team else act  # joins change it
+        recalled = self.apply_world_events(rewards, resetting)
+        rewards, terminated, truncated = self.end_of_step(rewards, took_part, on_exit, recalled, resetting)
         if any_true(resetting):
             self.reset_envs(resetting, None)
         return rewards, terminated, truncated
@@ -391,46 +326,68 @@ class Batch:
         if tb.allow_stay:
             stay = (dest == self.pos) & act
             mover ^= stay  # as are stays, and a stay is no bump
-        workers = None
         if tb.has_rubble and any_true(self.cell_rubble):
-            into = mover & self.cell_rubble[np.maximum(dest, 0) + self.env_cell]
-            if any_true(into):
-                slot = self.cell_slot[np.maximum(dest, 0) + self.env_cell]
-                e = np.arange(self.num_envs)[None, :]
-                n_slots1 = tb.n_slots + 1
-                can = self.counts_at[((e * n_slots1 + slot) * tb.n_agents) + np.arange(tb.n_agents)[:, None]]
-                workers = into & can
-                bump = bump | (into & ~can)
-                mover = mover & ~into
-                dest = np.where(into, -1, dest)
-                self._work_slot = slot
-                if not any_true(workers):
-                    workers = None
-        return dest, bump, mover, stay, workers
+            return self.work_on_rubble(dest, bump, mover, stay)
+        return dest, bump, mover, stay, None
+
+    def work_on_rubble(
+        self, dest: np.ndarray, bump: np.ndarray, mover: np.ndarray, stay: np.ndarray | None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None, np.ndarray | None]:
+        """Part of phase 1: a move into present rubble is a bump for an agent whose visit
+        would not count, and work on it from where the agent stands for one whose would."""
+        tb = self.tables
+        into = mover & self.cell_rubble[np.maximum(dest, 0) + self.env_cell]
+        if not any_true(into):
+            return dest, bump, mover, stay, None
+        slot = self.cell_slot[np.maximum(dest, 0) + self.env_cell]
+        e = np.arange(self.num_envs)[None, :]
+        n_slots1 = tb.n_slots + 1
+        can = self.counts_at[((e * n_slots1 + slot) * tb.n_agents) + np.arange(tb.n_agents)[:, None]]
+        workers = into & can
+        bump = bump | (into & ~can)
+        mover = mover & ~into
+        dest = np.where(into, -1, dest)
+        self._work_slot = slot
+        return dest, bump, mover, stay, workers if any_true(workers) else None
 
     def resolve_collisions(
-        self,
-        pos: np.ndarray,
-        act: np.ndarray,
-        dest: np.ndarray,
-        mover: np.ndarray,
-        checked: np.ndarray,
-        bump: np.ndarray,
+        self, act: np.ndarray, dest: np.ndarray, mover: np.ndarray, bump: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray | None]:
         """Phase 2, ``(moving, collided)``: movers that stay unblocked after same-cell, swap
         and into-a-stationary-occupant conflicts are resolved to a fixed point, and every
         agent that collides (blocked, or run into while standing still without bumping).
+        Moves onto the exit, open at the start of the step, are not checked.
 
         No pair of agents is compared. Cells are keyed ``env * n_cells + cell`` and one
         table, filled by one scatter, says which agent of the env wants each cell this step
-        (entries are ``stamp + agent index``, so entries of earlier steps read as "nobody"
-        and the table is never cleared; agents that want no cell write a slot of their own).
-        Reading it back at the wanted cells finds the cells wanted twice; reading it at the
-        agents' own cells finds who wants to move into each agent. The blocked chains then
-        grow from a frontier over the few agents involved."""
-        n = self.tables.n_agents
-        if n == 1:
+        (:meth:`_claim_cells`). Reading it back at the wanted cells finds the cells wanted
+        twice; reading it at the agents' own cells finds who wants to move into each agent.
+        The blocked chains then grow from a frontier over the few agents involved
+        (:meth:`_block`)."""
+        if self.tables.n_agents == 1:
             return mover, None
+        if self.tables.exit_requires_clear:
+            exit_open = ~np.logical_or.reduce(self.present, axis=1)
+            checked = mover & ~((dest == self._exit) & exit_open)
+        else:
+            checked = mover & (dest != self._exit)
+        want, here, dup, wanter, first = self._claim_cells(act, dest, checked)
+        wanted = wanter >= first
+        has_dup = any_true(dup)
+        if not (has_dup or any_true(wanted)):
+            return mover, None
+        return self._block(mover, bump, want, here, dup if has_dup else None, wanter, wanted, first)
+
+    def _claim_cells(
+        self, act: np.ndarray, dest: np.ndarray, checked: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """One scatter into the collision table: ``(want, here, dup, wanter, first)``, each
+        agent's key of its wanted cell (agents that want none: a slot of their own) and of
+        its own cell, whether another agent claimed its wanted cell after it, the entry at
+        its own cell (who wants to move into it), and this step's first stamp. Entries are
+        ``stamp + agent index``, so entries of earlier steps read as "nobody" and the table
+        is never cleared."""
+        n = self.tables.n_agents
         table = self._wanter
         stamp = self._stamp + n
         if stamp > self._stamp_max:  # the entries would overflow: forget every earlier step
@@ -442,12 +399,23 @@ class Batch:
         want = np.where(checked, dest + self.env_cell, self._own_slot)
         table[want] = mine
         dup = table[want] != mine  # another agent wrote the same cell after it
-        here = np.where(act, pos + self.env_cell, self._nobody)
-        wanter = table[here]
-        wanted = wanter >= first
-        has_dup = any_true(dup)
-        if not (has_dup or any_true(wanted)):
-            return mover, None
+        here = np.where(act, self.pos + self.env_cell, self._nobody)
+        return want, here, dup, table[here], first
+
+    def _block(
+        self,
+        mover: np.ndarray,
+        bump: np.ndarray,
+        want: np.ndarray,
+        here: np.ndarray,
+        dup: np.ndarray | None,
+        wanter: np.ndarray,
+        wanted: np.ndarray,
+        first: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray | None]:
+        """:meth:`resolve_collisions` once some cell is wanted twice or some agent's cell is
+        wanted: same cells, swaps, then "blocked" from every agent that stands still outwards."""
+        table = self._wanter
         # Agents are numbered ``i * num_envs + env`` from here on.
         want, here = want.reshape(-1), here.reshape(-1)
         occupied = wanted.reshape(-1).nonzero()[0]  # agents whose cell another agent wants
@@ -456,7 +424,7 @@ class Batch:
         wanted_by.fill(-1)
         wanted_by[occupied] = w
         blocked = np.zeros(here.size, bool)
-        if has_dup:
+        if dup is not None:
             loser = dup.reshape(-1).nonzero()[0]
             blocked[loser] = True
             blocked[(table[want[loser]] - first) * self._n_envs + self.env_of[loser]] = True  # the one left
@@ -481,25 +449,50 @@ class Batch:
         blocked[occupied[still & ~bump.reshape(-1)[occupied]]] = True
         return moving.reshape(mover.shape), blocked.reshape(mover.shape)
 
-    def visit_targets(
+    def move(
         self,
-        hit: np.ndarray,
-        workers: np.ndarray | None,
-        here: np.ndarray,
         act: np.ndarray,
-        events: np.ndarray,
+        dest: np.ndarray,
+        moving: np.ndarray,
+        bump: np.ndarray,
+        stay: np.ndarray | None,
+        workers: np.ndarray | None,
+        collided: np.ndarray | None,
+    ) -> np.ndarray:
+        """Phase 3: unblocked agents move; returns the events so far (``events``, which the
+        later phases update in place)."""
+        self.pos = np.where(moving, dest, self.pos)
+        events = moving.view(np.int8) * _MOVE  # the masks are disjoint
+        events += bump.view(np.int8) * _BUMP
+        if stay is not None:
+            events += stay.view(np.int8) * _STAY
+        if workers is not None:
+            events += workers.view(np.int8) * _STAY
+        if collided is not None:
+            np.putmask(events, collided, _COLLISION)
+        events += (~act).view(np.int8) * _INACTIVE
+        self.events = events
+        return events
+
+    def visit_targets(
+        self, moving: np.ndarray, workers: np.ndarray | None, act: np.ndarray, events: np.ndarray
     ) -> tuple[tuple[np.ndarray, np.ndarray] | None, np.ndarray | None]:
         """Phase 4: counted visits, removals and partial help of the movers that reached a
-        present target (``hit``) and of the rubble workers, in ``possible_agents`` order per
-        target. Updates the targets and ``events``; returns the flat indices and find rewards
-        of paid visits, and the joint payouts (agent-major), if any.
+        present target and of the rubble workers, in ``possible_agents`` order per target.
+        Updates the targets and ``events``; returns the flat indices and find rewards of
+        paid visits, and the joint payouts (agent-major), if any.
 
         Only rubble is visited by several agents in one step (a cell takes one mover); its
         visits go in rounds, the ``r``-th visitor of every target in round ``r``."""
+        here = self.pos + self.env_cell
+        hit = self.cell_present[here] & moving
+        if workers is None:
+            if not any_true(hit):
+                return None, None
+            flat = hit.reshape(-1).nonzero()[0]
+            return self._visit_round(flat, self.cell_slot[here.reshape(-1)[flat]], act, events, first=True)
         flat = hit.reshape(-1).nonzero()[0]
         slot = self.cell_slot[here.reshape(-1)[flat]]
-        if workers is None:
-            return self._visit_round(flat, slot, act, events, first=True)
         w_flat = workers.reshape(-1).nonzero()[0]
         flat = np.concatenate([flat, w_flat])
         slot = np.concatenate([slot, self._work_slot.reshape(-1)[w_flat]])
@@ -527,44 +520,25 @@ class Batch:
         """Visits of the agents ``flat`` (``agent * num_envs + env``) to present slots
         ``slot``, at most one per target (``first``: the targets are known present)."""
         tb = self.tables
-        n, t1 = tb.n_agents, tb.n_slots + 1
         hi, he = self.agent_of[flat], self.env_of[flat]
-        et = he * t1 + slot
-        seen = et * n + hi  # into visitors, helpers, counts_at and find_at: (env, target, agent)
-        counts = self.counts_at[seen]
-        visitors = self.visitors.reshape(-1)
-        new_visit = counts & ~visitors[seen]
-        partial = ~counts
-        if not first:  # rubble removed by an earlier visitor leaves the others as they are
-            live = self.present.reshape(-1)[et]
-            new_visit &= live
-            partial &= live
-        vcount = self.vcount.reshape(-1)
-        if tb.has_order:
-            next_type = tb.order[self.target_kind.reshape(-1)[et], vcount[et]]
-            new_visit &= (next_type < 0) | (next_type == tb.agent_type[hi])
-        if tb.has_type_needs:  # a needs mapping: the visit counts while its type's count is not met
-            ty = tb.agent_type[hi]
-            same_type = tb.agent_type[None, :] == ty[:, None]  # (V, N)
-            of_type = (self.visitors.reshape(-1, n)[et] & same_type).sum(axis=1)
-            new_visit &= of_type < tb.type_need[self.target_kind.reshape(-1)[et], ty]
-        helpers = self.helpers.reshape(-1)
-        if tb.partial_once:
-            partial &= ~helpers[seen]
+        et = he * (tb.n_slots + 1) + slot
+        seen = et * tb.n_agents + hi  # into visitors, helpers, counts_at and find_at: (env, target, agent)
+        new_visit, partial = self._counted(hi, et, seen, first)
         if not (any_true(new_visit) or any_true(partial)):
             return None, None  # only repeated visits: nothing changes, nothing is paid
+        vcount = self.vcount.reshape(-1)
         if tb.has_within:
             kind = self.target_kind.reshape(-1)[et]
             opens = new_visit & (vcount[et] == 0) & (tb.within[kind] > 0)
             self.deadline.reshape(-1)[et[opens]] = self.t[he[opens]] + 1 + tb.within[kind[opens]]
-        visitors[seen[new_visit]] = True
+        self.visitors.reshape(-1)[seen[new_visit]] = True
         vcount[et[new_visit]] += 1  # distinct targets: each at most once
         needs = self.needs_at[et]
         cleared = new_visit & (vcount[et] >= needs)
         if any_true(cleared):
             self._remove(et[cleared], he[cleared])
         visit = new_visit & ~cleared
-        helpers[seen[partial]] = True
+        self.helpers.reshape(-1)[seen[partial]] = True
         flat_events = events.reshape(-1)
         before = flat_events[flat]  # a visit that does not count keeps its move, stay or collision
         flat_events[flat] = np.where(
@@ -573,17 +547,121 @@ class Batch:
         paid = cleared | partial
         if tb.visit_pays:
             paid |= visit
-        extra = None
         joint = cleared & (needs > 1)
-        if tb.joint_clear and any_true(joint):
-            je, jt, ji = he[joint], et[joint], hi[joint]
-            others = self.visitors.reshape(-1, n)[jt] & act[:, je].T
-            others[np.arange(len(je)), ji] = False
-            pay = np.where(others, self.find_at.reshape(-1, n)[jt], 0.0)
-            extra_t = np.zeros((self.num_envs, n), np.float64)
-            np.add.at(extra_t, je, pay)
-            extra = extra_t.T
+        extra = (
+            self._joint_payouts(he[joint], et[joint], hi[joint], act)
+            if tb.joint_clear and any_true(joint)
+            else None
+        )
         return (flat[paid], self.find_at[seen[paid]]), extra
+
+    def _counted(
+        self, hi: np.ndarray, et: np.ndarray, seen: np.ndarray, first: bool
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """``(new_visit, partial)`` of visits by agents ``hi`` to targets ``et``: a first
+        counted visit (its type counts, in the kind's order, while its type's count is not
+        met), or partial help (with ``partial_once``: the agent's first)."""
+        tb = self.tables
+        counts = self.counts_at[seen]
+        new_visit = counts & ~self.visitors.reshape(-1)[seen]
+        partial = ~counts
+        if not first:  # rubble removed by an earlier visitor leaves the others as they are
+            live = self.present.reshape(-1)[et]
+            new_visit &= live
+            partial &= live
+        if tb.has_order:
+            next_type = tb.order[self.target_kind.reshape(-1)[et], self.vcount.reshape(-1)[et]]
+            new_visit &= (next_type < 0) | (next_type == tb.agent_type[hi])
+        if tb.has_type_needs:  # a needs mapping: the visit counts while its type's count is not met
+            ty = tb.agent_type[hi]
+            same_type = tb.agent_type[None, :] == ty[:, None]  # (V, N)
+            of_type = (self.visitors.reshape(-1, tb.n_agents)[et] & same_type).sum(axis=1)
+            new_visit &= of_type < tb.type_need[self.target_kind.reshape(-1)[et], ty]
+        if tb.partial_once:
+            partial &= ~self.helpers.reshape(-1)[seen]
+        return new_visit, partial
+
+    def _joint_payouts(self, je: np.ndarray, jt: np.ndarray, ji: np.ndarray, act: np.ndarray) -> np.ndarray:
+        """(N, E): the ``clear`` joint payouts of joint targets ``jt`` removed by agents ``ji``
+        in envs ``je``: every other counted visitor still in the episode gets its find reward."""
+        n = self.tables.n_agents
+        others = self.visitors.reshape(-1, n)[jt] & act[:, je].T
+        others[np.arange(len(je)), ji] = False
+        pay = np.where(others, self.find_at.reshape(-1, n)[jt], 0.0)
+        extra = np.zeros((self.num_envs, n), np.float64)
+        np.add.at(extra, je, pay)
+        return extra.T
+
+    def reach_exit(self, act: np.ndarray, moving: np.ndarray, events: np.ndarray) -> np.ndarray:
+        """Phase 5: the movers on the exit, if it is open now (after this step's removals),
+        leave the grid (``EXIT``); returns them (agent-major mask)."""
+        on_exit = (self.pos == self._exit) & moving
+        if self.tables.exit_requires_clear:
+            on_exit &= ~np.logical_or.reduce(self.present, axis=1)
+        if any_true(on_exit):
+            np.putmask(events, on_exit, _EXIT)
+            self.active = act & ~on_exit
+            self.on_grid &= ~on_exit
+            self.exited |= on_exit
+        return on_exit
+
+    def payouts(
+        self,
+        idx: np.ndarray,
+        act: np.ndarray,
+        events: np.ndarray,
+        moving: np.ndarray,
+        paid: tuple[np.ndarray, np.ndarray] | None,
+        extra: np.ndarray | None,
+    ) -> np.ndarray:
+        """Phase 6: the base reward of each outcome (``paid``: the find rewards of paid
+        visits) with distance shaping, the joint payouts ``extra``, and the team sum over the
+        agents that took part (with hidden targets it comes after discovery, in phase 8)."""
+        tb = self.tables
+        base = tb.event_reward[events]
+        if paid is not None:
+            base.reshape(-1)[paid[0]] = paid[1]
+        if tb.shaping:
+            base += tb.shaping_move[idx] * moving
+        rewards = base if extra is None else extra + base
+        if tb.team and not tb.hidden:
+            rewards = np.where(act, rewards.sum(axis=0), 0.0)
+        return rewards
+
+    def apply_world_events(self, rewards: np.ndarray, resetting: np.ndarray) -> np.ndarray | None:
+        """Phase 7: the world events due at the end of this step (step ``t + 1``: the counter
+        advances in phase 8) in the envs whose episode goes on; returns the agents recalled."""
+        if not self.tables.n_world_events:
+            return None
+        t = self.t + 1
+        going_on = ~(self.episode_over(t) | resetting)
+        if not any_true(going_on):
+            return None
+        return world_events.apply(self, going_on, rewards, Event.JOIN, t)
+
+    def end_of_step(
+        self,
+        rewards: np.ndarray,
+        took_part: np.ndarray,
+        on_exit: np.ndarray,
+        recalled: np.ndarray | None,
+        resetting: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Phase 8, ``(rewards, terminated, truncated)``: the step counter advances, timed
+        targets whose window ended lose their progress, hidden targets are discovered (after
+        the world events, so a spawned target can be found in the step it appears; their
+        reward comes before the team sum, which with hidden targets is taken here, over the
+        agents that took part), and truncation and the end of the episode are decided."""
+        tb = self.tables
+        self.t += 1
+        if tb.has_within:
+            self.expire_windows()
+        if tb.hidden:
+            self.discover(~resetting, rewards)
+            if tb.team:
+                rewards = np.where(took_part, rewards.sum(axis=0), 0.0)
+        terminated, truncated = self._done(on_exit, recalled, resetting)
+        return rewards, terminated, truncated
 
     def discover(self, envs: np.ndarray, rewards: np.ndarray | None) -> None:
         """Hidden targets, in the envs of mask ``envs``: every present, undiscovered target
@@ -636,20 +714,22 @@ class Batch:
             self.vcount[late] = 0
             self.deadline[late] = 0
 
-    def episode_over(self) -> np.ndarray:
-        """(E,): after ``max_cycles`` steps; or no agent on the grid (fixed roster: and no
-        join can still happen; dynamic roster: pending joins are dropped)."""
-        over = self.t >= self._max_cycles
+    def episode_over(self, t: np.ndarray | None = None) -> np.ndarray:
+        """(E,): after ``max_cycles`` steps (``t``: the step counter, default ``self.t``); or
+        no agent on the grid (fixed roster: and no join can still happen; dynamic roster:
+        pending joins are dropped)."""
+        t = self.t if t is None else t
+        over = t >= self._max_cycles
         nobody = ~np.logical_or.reduce(self.active, axis=0)
         if self.fixed_roster and self.tables.n_world_events:
-            nobody &= ~world_events.join_pending(self)
+            nobody &= ~world_events.join_pending(self, t)
         return over | nobody
 
-    def end_of_step(
+    def _done(
         self, on_exit: np.ndarray, recalled: np.ndarray | None, resetting: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Phase 8: ``(terminated, truncated)``. Dynamic roster: an agent that exited is
-        terminated, a recalled one truncated, and at the end every agent still in the
+        """Phase 8's flags, ``(terminated, truncated)``. Dynamic roster: an agent that exited
+        is terminated, a recalled one truncated, and at the end every agent still in the
         episode is truncated. Fixed roster: nobody is done before the end; then every agent
         that exited is terminated and every other one truncated, in the same step."""
         over = self.episode_over() & ~resetting

@@ -17,13 +17,14 @@ __all__ = ["apply", "join_pending"]
 _SPAWN, _DEBRIS, _OPEN, _JOIN, _LEAVE = (EVENT_CODES[k] for k in ("spawn", "debris", "open", "join", "leave"))
 
 
-def apply(b: BatchState, envs: np.ndarray, rewards: np.ndarray, join_event: Event) -> np.ndarray | None:
-    """Apply the events due at the end of step ``b.t`` in the envs of mask ``envs``
+def apply(
+    b: BatchState, envs: np.ndarray, rewards: np.ndarray, join_event: Event, t: np.ndarray
+) -> np.ndarray | None:
+    """Apply the events due at the end of step ``t`` (per env) in the envs of mask ``envs``
     (``t = 0``: at reset); joiners get ``join_event`` and reward 0 in ``rewards``. Returns
     the agents recalled in this step (agent-major mask), or ``None``."""
     tb = b.tables
     ev = b.ev
-    t = b.t
     every = np.arange(b.num_envs)
     recalled: np.ndarray | None = None
     joined = np.zeros_like(b.active)  # joined in this step: a ``leave`` by type skips them
@@ -48,7 +49,7 @@ def apply(b: BatchState, envs: np.ndarray, rewards: np.ndarray, join_event: Even
             if code == _LEAVE:
                 recalled = _leave(b, k, sub, joined, recalled)
             else:
-                _place(b, k, code, sub, rewards, joined, join_event)
+                _place(b, k, code, sub, t, rewards, joined, join_event)
     return recalled
 
 
@@ -83,6 +84,7 @@ def _place(
     k: int,
     code: int,
     envs: np.ndarray,
+    t: np.ndarray,
     rewards: np.ndarray,
     joined: np.ndarray,
     join_event: Event,
@@ -123,7 +125,7 @@ def _place(
         has = count > 0
         re, mask, count = re[has], mask[has], count[has]
         assert b.uniforms is not None
-        u = b.uniforms[re, k, np.minimum(b.t[re], tb.max_cycles), 1]
+        u = b.uniforms[re, k, np.minimum(t[re], tb.max_cycles), 1]
         nth = (u * count).astype(np.int64)  # ``eligible[int(u * len(eligible))]``
         go_env.append(re)
         go_cell.append(np.argmax(np.cumsum(mask, axis=1) > nth[:, None], axis=1))
@@ -221,10 +223,10 @@ def spawn_reachable(b: BatchState, envs: np.ndarray, kind: np.ndarray, candidate
     return candidates & enough
 
 
-def join_pending(b: BatchState) -> np.ndarray:
-    """(E,): a ``join`` that can still apply at the end of this or a later step."""
+def join_pending(b: BatchState, t: np.ndarray) -> np.ndarray:
+    """(E,): a ``join`` that can still apply at the end of step ``t`` or a later one."""
     ev = b.ev
-    t = b.t[:, None]
+    t = t[:, None]
     left = (ev["kind"] == _JOIN) & (b.fired < ev["count"])
     at = ev["at"]
     by_at = (at != NEVER) & (t <= at) & (at <= b.tables.max_cycles - 1)
