@@ -84,48 +84,86 @@ def _eligible(
 ) -> np.ndarray:
     """:func:`debris_eligible` for the sources ``src`` (``(N, D)`` cells, -1: none) that walk
     the cells ``walk`` (``(D, cells)``, a copy this may change); ``ty``: their type (``None``:
-    every agent, untyped)."""
+    every agent, untyped). The local test clears most candidates, the exact test the rest."""
     tb = b.tables
-    rows, cols, n_cells, exit_cell = tb.rows, tb.cols, tb.n_cells, tb.exit_cell
     through_exit = tb.exit_requires_clear
     if not through_exit:
-        walk[:, exit_cell] = False
-    if not through_exit and (src == exit_cell).any():
-        # An agent standing on the exit (it joined there): the exit is walkable from it
-        # only, which the batched test does not model; such rare envs take the core's rule.
-        on_exit = (src == exit_cell).any(axis=0)
-        out = candidates.copy()
-        for d in on_exit.nonzero()[0].tolist():
-            out[d] = _core_eligible(b, int(envs[d]), candidates[d], ty)
-        rest = ~on_exit
-        if rest.any():
-            out[rest] = _eligible(b, envs[rest], candidates[rest], walk[rest], src[:, rest], ty)
-        return out
-
-    # The local test, for every candidate of every env at once.
-    padded = np.zeros((len(envs), rows + 2, cols + 2), bool)
-    padded[:, 1:-1, 1:-1] = walk.reshape(-1, rows, cols)
-    pattern = np.zeros((len(envs), rows, cols), np.int64)
-    for bit, (dr, dc) in enumerate(_RING):
-        pattern |= padded[:, 1 + dr : 1 + dr + rows, 1 + dc : 1 + dc + cols].astype(np.int64) << bit
-    unsafe = candidates & ~_LOCALLY_SAFE[pattern.reshape(len(envs), n_cells)]
-    if not through_exit:
-        near = np.zeros(n_cells, bool)
-        near[list(core._neighbours(rows, cols)[exit_cell])] = True
-        unsafe |= candidates & near
+        walk[:, tb.exit_cell] = False
+        if (src == tb.exit_cell).any():
+            return _with_source_on_exit(b, envs, candidates, walk, src, ty)
+    unsafe = _locally_unsafe(walk, candidates, tb.rows, tb.cols, tb.exit_cell, through_exit)
     pair_env, pair_cell = np.nonzero(unsafe)
     if not len(pair_env):
         return candidates
+    lost = _cut_off(b, envs, walk, src, pair_env, pair_cell)
+    out = candidates.copy()
+    out[pair_env[lost], pair_cell[lost]] = False
+    return out
 
-    # The exact test for the pairs left: pieces of the grid before, and without the cell.
+
+def _with_source_on_exit(
+    b: BatchState, envs: np.ndarray, candidates: np.ndarray, walk: np.ndarray, src: np.ndarray, ty: int | None
+) -> np.ndarray:
+    """:func:`_eligible` of a batch where some agent stands on the open exit (it joined
+    there): those rare envs take the core's rule (:func:`_core_eligible`), the others the
+    batched one. The batched test models what an agent reaches as its piece of the grid;
+    the core's :func:`hadq_env.core.cut_cells` gives an agent on the exit a search of its own
+    from the exit that never walks back into it, which is no question of pieces, so the
+    one rule for it is the core's."""
+    on_exit = (src == b.tables.exit_cell).any(axis=0)
+    out = candidates.copy()
+    for d in on_exit.nonzero()[0].tolist():
+        out[d] = _core_eligible(b, int(envs[d]), candidates[d], ty)
+    rest = ~on_exit
+    if rest.any():
+        out[rest] = _eligible(b, envs[rest], candidates[rest], walk[rest], src[:, rest], ty)
+    return out
+
+
+def _locally_unsafe(
+    walk: np.ndarray, candidates: np.ndarray, rows: int, cols: int, exit_cell: int, through_exit: bool
+) -> np.ndarray:
+    """``(D, cells)``: the candidates the local test cannot clear (their walkable ring does
+    not join their walkable sides; or, when paths end at the exit, next to it)."""
+    n_envs, n_cells = walk.shape
+    padded = np.zeros((n_envs, rows + 2, cols + 2), bool)
+    padded[:, 1:-1, 1:-1] = walk.reshape(-1, rows, cols)
+    pattern = np.zeros((n_envs, rows, cols), np.int64)
+    for bit, (dr, dc) in enumerate(_RING):
+        pattern |= padded[:, 1 + dr : 1 + dr + rows, 1 + dc : 1 + dc + cols].astype(np.int64) << bit
+    unsafe = candidates & ~_LOCALLY_SAFE[pattern.reshape(n_envs, n_cells)]
+    if not through_exit:
+        unsafe |= candidates & _near_exit(rows, cols, exit_cell)
+    return unsafe
+
+
+def _near_exit(rows: int, cols: int, exit_cell: int) -> np.ndarray:
+    """(cells,) bool: the cells next to the exit."""
+    near = np.zeros(rows * cols, bool)
+    near[list(core._neighbours(rows, cols)[exit_cell])] = True
+    return near
+
+
+def _cut_off(
+    b: BatchState,
+    envs: np.ndarray,
+    walk: np.ndarray,
+    src: np.ndarray,
+    pair_env: np.ndarray,
+    pair_cell: np.ndarray,
+) -> np.ndarray:
+    """The exact test, ``(P,)`` bool per (env, cell) pair: whether some source's piece of the
+    grid without the cell lacks a wanted cell (a present target, a pending joiner's entry
+    cell; the exit, or when paths end there a cell next to it) that its piece held before."""
+    tb = b.tables
+    rows, cols, n_cells, exit_cell = tb.rows, tb.cols, tb.n_cells, tb.exit_cell
+    through_exit = tb.exit_requires_clear
     wanted = b.cell_present.reshape(b.num_envs, n_cells)[envs].copy()
     pending = ~b.joined[:, envs]  # (N, D): joiners not yet on the grid
     ja, jd = np.nonzero(pending)
     wanted[jd, tb.starts[ja]] = True
-    if through_exit:
-        wanted[:, exit_cell] = True
-    else:
-        wanted[:, exit_cell] = False  # the exit is reached through the cells next to it
+    wanted[:, exit_cell] = through_exit  # else the exit is reached through the cells next to it
+    near = _near_exit(rows, cols, exit_cell)
     before = pieces(walk, rows, cols)
     cut_walk = walk[pair_env]
     cut_walk[np.arange(len(pair_env)), pair_cell] = False
@@ -133,10 +171,10 @@ def _eligible(
     lost = np.zeros(len(pair_env), bool)
     b_pairs = before[pair_env]  # (P, cells)
     w_pairs = wanted[pair_env]
+    p = np.arange(len(pair_env))
     for i in range(src.shape[0]):
         s = src[i, pair_env]  # (P,)
         has = s >= 0
-        p = np.arange(len(pair_env))
         s0 = np.maximum(s, 0)
         mine_before = b_pairs == b_pairs[p, s0][:, None]
         mine_after = after == after[p, s0][:, None]
@@ -146,9 +184,7 @@ def _eligible(
             exit_before = (mine_before & near).any(axis=1)
             exit_after = (mine_after & near).any(axis=1)
             lost |= has & exit_before & ~exit_after
-    out = candidates.copy()
-    out[pair_env[lost], pair_cell[lost]] = False
-    return out
+    return lost
 
 
 def pieces(walk: np.ndarray, rows: int, cols: int) -> np.ndarray:
