@@ -22,7 +22,6 @@ class BatchState(Protocol):
 
     tables: Tables
     num_envs: int
-    t: np.ndarray
     ev: dict[str, np.ndarray]
     fired: np.ndarray
     waiting: np.ndarray

@@ -66,7 +66,22 @@ class Batch:
             for name in ("kind", "at", "rate", "count", "until", "cell", "slot", "leave_agent", "leave_type")
         }
         self.inactive_action = core.STAY if tb.n_actions > core.STAY else 0
-        # State (allocated here, filled by ``reset_envs``).
+        self._allocate(n, e, t1)
+        self._setup_sensing()
+        # Moves per type: each agent's offset into the per-type tables.
+        self._agent_over = tb.type_over[tb.agent_type][:, None]  # (N, 1)
+        self._agent_block = (tb.agent_type * tb.n_cells)[:, None]  # (N, 1) into ``type_block`` flat
+        self._agent_next = (tb.agent_type * tb.n_cells * tb.n_actions)[:, None]  # into ``type_static_next``
+        self._type_block = tb.type_block.reshape(-1)
+        self._setup_layouts()
+        self._setup_collision_table()
+        self._n_actions = np.array(tb.n_actions, np.int64)
+        self._exit = np.array(tb.exit_cell, np.int64)
+        self._max_cycles = np.array(tb.max_cycles, np.int64)
+
+    def _allocate(self, n: int, e: int, t1: int) -> None:
+        """The state arrays (filled by ``reset_envs``) of ``n`` agents, ``e`` envs, ``t1`` slots."""
+        tb = self.tables
         self.pos = np.zeros((n, e), np.int64)
         self.active = np.zeros((n, e), bool)  # on the grid and in the episode
         self.on_grid = np.zeros((n, e), bool)
@@ -101,17 +116,22 @@ class Batch:
         # Hidden targets: the slots the team has discovered, and what each agent found in this step.
         self.discovered = np.zeros((e, t1), bool)
         self.found = np.zeros((n, e), np.int64)
+
+    def _setup_sensing(self) -> None:
+        """Hidden targets: each agent's sensing radius and, on small grids, a distance table."""
+        tb = self.tables
         self._agent_sense = tb.sense[tb.agent_type][:, None]  # (N, 1)
         self._chebyshev = None  # (cells * cells,) the Chebyshev distance of two cells, on small grids
         if tb.hidden and tb.n_cells <= 1024:
             r, c = np.divmod(np.arange(tb.n_cells), tb.cols)
             far = np.maximum(np.abs(r[:, None] - r[None, :]), np.abs(c[:, None] - c[None, :]))
             self._chebyshev = far.reshape(-1).astype(np.int64)
-        # Moves per type: each agent's offset into the per-type tables.
-        self._agent_over = tb.type_over[tb.agent_type][:, None]  # (N, 1)
-        self._agent_block = (tb.agent_type * tb.n_cells)[:, None]  # (N, 1) into ``type_block`` flat
-        self._agent_next = (tb.agent_type * tb.n_cells * tb.n_actions)[:, None]  # into ``type_static_next``
-        self._type_block = tb.type_block.reshape(-1)
+
+    def _setup_layouts(self) -> None:
+        """The layout bank, the rows of the fixed layouts and what a reset has to do; gives
+        every env its fixed layout."""
+        tb = self.tables
+        n, e, env_scn = tb.n_agents, self.num_envs, tb.env_scenario
         # Resets: which scenarios draw their episodes, the fixed layouts' rows.
         self._draws = tb.per_episode | (np.asarray([len(w.world_events) for w in tb.worlds]) > 0)
         self._bank = LayoutBank(tb)
@@ -129,18 +149,18 @@ class Batch:
         self._on_map = (np.arange(n) < tb.n_map_agents)[:, None]
         self._reset_events = np.where(self._on_map, Event.NONE, Event.INACTIVE).astype(np.int8)
         self._remake_lookups(np.arange(e))
-        # The collision table (see ``resolve_collisions``).
+
+    def _setup_collision_table(self) -> None:
+        """The table of wanted cells that :meth:`resolve_collisions` fills by one scatter."""
+        n, e, n_cells = self.tables.n_agents, self.num_envs, self.tables.n_cells
         index_type = np.int8 if n < 2**5 else np.int16 if n < 2**13 else np.int32
-        self._wanter = np.full(e * tb.n_cells + n * e + 1, -1, index_type)
+        self._wanter = np.full(e * n_cells + n * e + 1, -1, index_type)
         self._stamp_max = int(np.iinfo(index_type).max) - n
         self._stamp = -n
         self._n_envs = np.array(e, np.int64)
         self._agent_row = np.repeat(np.arange(n, dtype=index_type)[:, None], e, axis=1)
-        self._own_slot = e * tb.n_cells + np.arange(n * e, dtype=np.int64).reshape(n, e)
+        self._own_slot = e * n_cells + np.arange(n * e, dtype=np.int64).reshape(n, e)
         self._nobody = np.array(-1, np.int64)
-        self._n_actions = np.array(tb.n_actions, np.int64)
-        self._exit = np.array(tb.exit_cell, np.int64)
-        self._max_cycles = np.array(tb.max_cycles, np.int64)
 
     # ------------------------------------------------------------------ episodes
 

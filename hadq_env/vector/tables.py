@@ -134,57 +134,130 @@ def compile_tables(scenarios: list[Scenario], env_scenario: np.ndarray) -> Table
     _check_compatible(worlds)
     w = worlds[0]
     scn = w.scenario
-    n_slots = max(x.n_targets for x in worlds)
-    n_types, n_kinds = len(w.types), len(w.kinds)
-    rows, cols, n_actions = w.rows, w.cols, w.n_actions
-    n_cells = rows * cols
+    geo = np.array(
+        [core._next_cells(w.rows, w.cols, (False,) * w.n_cells, c, w.n_actions) for c in range(w.n_cells)]
+    )
+    kinds = _kind_tables(worlds)
+    ev = _event_tables(worlds)
+    per_episode = np.array([s.layout_mode == "per_episode" for s in scenarios], bool)
+    moves_walls = bool(np.isin(ev["ev_kind"], [EVENT_CODES["debris"], EVENT_CODES["open"]]).any())
+    distinct_walls = any(x.obstacle != w.obstacle for x in worlds[1:])
+    entry = np.zeros(w.n_cells, bool)
+    entry[list(w.starts)] = True
+    return Tables(
+        scenarios=tuple(scenarios),
+        worlds=tuple(worlds),
+        env_scenario=env_scenario,
+        rows=w.rows,
+        cols=w.cols,
+        n_cells=w.n_cells,
+        n_actions=w.n_actions,
+        n_agents=w.n_agents,
+        n_map_agents=w.n_map_agents,
+        n_types=len(w.types),
+        n_kinds=len(w.kinds),
+        n_slots=max(x.n_targets for x in worlds),
+        agent_type=np.asarray(w.agent_type, np.int64),
+        starts=np.asarray(w.starts, np.int64),
+        exit_cell=w.exit_cell,
+        entry=entry,
+        **_move_tables(w, geo),
+        **kinds,
+        **_rule_tables(scn),
+        n_world_events=max(len(x.world_events) for x in worlds),
+        **ev,
+        per_env_obstacles=bool(per_episode.any()) or moves_walls or distinct_walls,
+        has_rubble=bool(kinds["blocking"].any()),
+        has_order=bool((kinds["order"][:, 0] >= 0).any()),
+        has_within=bool(kinds["within"].any()),
+        per_episode=per_episode,
+        typed=scn.typed,
+        moves_by_type=bool(w.terrain) or w.typed,
+        **_type_tables(w, geo),
+        hidden=w.hidden,
+        sense=np.asarray(w.sense, np.int64),
+        discover_reward=float(scn.rewards.discover),
+        has_type_needs=bool((kinds["type_need"] <= w.n_agents).any()),
+    )
 
-    geo = np.array([core._next_cells(rows, cols, (False,) * n_cells, c, n_actions) for c in range(n_cells)])
-    static_next = np.asarray(w.next_cell, np.int64).reshape(-1)
+
+def _move_tables(w: World, geo: np.ndarray) -> dict[str, Any]:
+    """``geo_next``, ``static_next``, ``shaping_move`` and ``distance``, from the grid's
+    moves ``geo`` (``(cells, A)``, -1 off the grid) and the first world."""
     distance = np.asarray(w.distance, np.float64)
     d0, d1 = distance[:, None], distance[np.maximum(geo, 0)]
     sign = np.where(geo < 0, 0.0, (d1 < d0).astype(np.float64) - (d1 > d0))
-    if n_actions > STAY:
+    if w.n_actions > STAY:
         sign[:, STAY] = 0.0
+    return {
+        "geo_next": geo.reshape(-1).astype(np.int64),
+        "static_next": np.asarray(w.next_cell, np.int64).reshape(-1),
+        "shaping_move": (float(w.scenario.shaping) * sign).reshape(-1),
+        "distance": distance,
+    }
 
-    kinds = [(s, x) for s, x in enumerate(worlds)]
-    counts_for = np.zeros((n_types, len(kinds) * n_kinds + 1), bool)
-    find = np.zeros((n_types, len(kinds) * n_kinds + 1), np.float64)
-    needs = np.ones(len(kinds) * n_kinds + 1, np.int64)
-    within = np.zeros(len(kinds) * n_kinds + 1, np.int64)
-    blocking = np.zeros(len(kinds) * n_kinds + 1, bool)
+
+def _kind_tables(worlds: list[World]) -> dict[str, Any]:
+    """What each kind (batch numbering: ``scenario * n_kinds + kind``, the last "no target")
+    counts for, needs, pays, its order, window and whether it blocks; per type the needs of a
+    mapping and what a spawn needs to reach."""
+    w = worlds[0]
+    n_types, n_kinds = len(w.types), len(w.kinds)
+    size = len(worlds) * n_kinds + 1
     max_needs = max([1, *(n for x in worlds for n in x.needs)])
-    order = np.full((len(kinds) * n_kinds + 1, max_needs + 1), -1, np.int64)
-    type_need = np.full((len(kinds) * n_kinds + 1, n_types), w.n_agents + 1, np.int64)
-    spawn_need = np.zeros((len(kinds) * n_kinds + 1, n_types), np.int64)
-    spawn_by_type = np.zeros(len(kinds) * n_kinds + 1, bool)
-    for s, x in kinds:
+    t: dict[str, np.ndarray] = {
+        "counts_for": np.zeros((n_types, size), bool),
+        "needs": np.ones(size, np.int64),
+        "find": np.zeros((n_types, size), np.float64),
+        "order": np.full((size, max_needs + 1), -1, np.int64),
+        "within": np.zeros(size, np.int64),
+        "blocking": np.zeros(size, bool),
+        "type_need": np.full((size, n_types), w.n_agents + 1, np.int64),
+        "spawn_need": np.zeros((size, n_types), np.int64),
+        "spawn_by_type": np.zeros(size, bool),
+    }
+    for s, x in enumerate(worlds):
         base = s * n_kinds
+        t["counts_for"][:, base : base + n_kinds] = np.asarray(x.counts_for, bool).reshape(n_types, n_kinds)
+        t["find"][:, base : base + n_kinds] = np.asarray(x.find, np.float64).reshape(n_types, n_kinds)
         for k in range(n_kinds):
             if x.type_needs[k]:
-                type_need[base + k] = spawn_need[base + k] = x.type_needs[k]
-                spawn_by_type[base + k] = True
+                t["type_need"][base + k] = t["spawn_need"][base + k] = x.type_needs[k]
+                t["spawn_by_type"][base + k] = True
             elif x.order[k]:
-                spawn_need[base + k] = np.bincount(x.order[k], minlength=n_types)
-                spawn_by_type[base + k] = True
-        counts_for[:, base : base + n_kinds] = np.asarray(x.counts_for, bool).reshape(n_types, n_kinds)
-        find[:, base : base + n_kinds] = np.asarray(x.find, np.float64).reshape(n_types, n_kinds)
-        for k in range(n_kinds):
-            needs[base + k] = x.needs[k]
-            within[base + k] = x.within[k]
-            blocking[base + k] = x.blocking[k]
-            order[base + k, : len(x.order[k])] = x.order[k]
+                t["spawn_need"][base + k] = np.bincount(x.order[k], minlength=n_types)
+                t["spawn_by_type"][base + k] = True
+            t["needs"][base + k] = x.needs[k]
+            t["within"][base + k] = x.within[k]
+            t["blocking"][base + k] = x.blocking[k]
+            t["order"][base + k, : len(x.order[k])] = x.order[k]
+    return t
 
+
+def _rule_tables(scn: Scenario) -> dict[str, Any]:
+    """The base reward of each outcome and the scenario's rule switches."""
     rw = scn.rewards
     event_reward = np.full(len(Event), rw.step, np.float64)
     event_reward[[Event.NONE, Event.JOIN, Event.INACTIVE]] = 0.0
     event_reward[Event.BUMP] = rw.bump
     event_reward[Event.COLLISION] = rw.collision
     event_reward[Event.EXIT] = rw.exit
-    event_reward = 0.0 + event_reward  # -0.0 pays 0.0, as in the core
+    return {
+        "event_reward": 0.0 + event_reward,  # -0.0 pays 0.0, as in the core
+        "max_cycles": scn.max_cycles,
+        "allow_stay": scn.allow_stay,
+        "exit_requires_clear": scn.exit_requires_clear,
+        "partial_once": scn.partial_once,
+        "joint_clear": scn.joint_payout == "clear",
+        "visit_pays": scn.joint_payout == "visit",
+        "team": scn.reward_mode == "team",
+        "shaping": bool(scn.shaping),
+    }
 
-    n_world_events = max(len(x.world_events) for x in worlds)
-    shape = (len(worlds), n_world_events)
+
+def _event_tables(worlds: list[World]) -> dict[str, Any]:
+    """The world events, ``ev_*`` per (distinct scenario, event), padded to the most events."""
+    shape = (len(worlds), max(len(x.world_events) for x in worlds))
     ev: dict[str, np.ndarray] = {
         "kind": np.zeros(shape, np.int64),
         "at": np.full(shape, NEVER, np.int64),
@@ -210,17 +283,16 @@ def compile_tables(scenarios: list[Scenario], env_scenario: np.ndarray) -> Table
             ev["slot"][s, k] = spec.slots[0] if spec.slots else 0
             ev["leave_agent"][s, k] = spec.leave_agent
             ev["leave_type"][s, k] = spec.leave_type
+    return {f"ev_{name}": array for name, array in ev.items()}
 
-    per_episode = np.array([s.layout_mode == "per_episode" for s in scenarios], bool)
-    moves_walls = bool(np.isin(ev["kind"], [EVENT_CODES["debris"], EVENT_CODES["open"]]).any())
-    distinct_walls = any(x.obstacle != w.obstacle for x in worlds[1:])
-    entry = np.zeros(n_cells, bool)
-    entry[list(w.starts)] = True
-    has_order = bool((order[:, 0] >= 0).any())
 
+def _type_tables(w: World, geo: np.ndarray) -> dict[str, Any]:
+    """Terrain and what each agent type passes: the terrain codes, the types that pass "#",
+    the terrain each type does not pass, and each type's moves over the first world."""
+    n_cells = w.n_cells
     terrain = np.asarray(w.terrain or (0,) * n_cells, np.int64)
     type_over = np.array(["#" in p for p in w.type_passes], bool)
-    type_block = np.zeros((n_types, n_cells), bool)
+    type_block = np.zeros((len(w.types), n_cells), bool)
     for ty, passes in enumerate(w.type_passes):
         for k, ch in enumerate(w.terrain_chars):
             if ch not in passes:
@@ -228,72 +300,13 @@ def compile_tables(scenarios: list[Scenario], env_scenario: np.ndarray) -> Table
     blocked = (np.asarray(w.obstacle, bool)[None, :] & ~type_over[:, None]) | type_block  # (types, cells)
     inside = geo >= 0
     type_static_next = np.where(inside[None] & ~blocked[:, np.maximum(geo, 0)], geo[None], -1)
-    return Tables(
-        scenarios=tuple(scenarios),
-        worlds=tuple(worlds),
-        env_scenario=env_scenario,
-        rows=rows,
-        cols=cols,
-        n_cells=n_cells,
-        n_actions=n_actions,
-        n_agents=w.n_agents,
-        n_map_agents=w.n_map_agents,
-        n_types=n_types,
-        n_kinds=n_kinds,
-        n_slots=n_slots,
-        agent_type=np.asarray(w.agent_type, np.int64),
-        starts=np.asarray(w.starts, np.int64),
-        exit_cell=w.exit_cell,
-        entry=entry,
-        geo_next=geo.reshape(-1).astype(np.int64),
-        static_next=static_next,
-        shaping_move=(float(scn.shaping) * sign).reshape(-1),
-        distance=distance,
-        counts_for=counts_for,
-        needs=needs,
-        find=find,
-        order=order,
-        within=within,
-        blocking=blocking,
-        event_reward=event_reward,
-        max_cycles=scn.max_cycles,
-        allow_stay=scn.allow_stay,
-        exit_requires_clear=scn.exit_requires_clear,
-        partial_once=scn.partial_once,
-        joint_clear=scn.joint_payout == "clear",
-        visit_pays=scn.joint_payout == "visit",
-        team=scn.reward_mode == "team",
-        shaping=bool(scn.shaping),
-        n_world_events=n_world_events,
-        ev_kind=ev["kind"],
-        ev_at=ev["at"],
-        ev_rate=ev["rate"],
-        ev_count=ev["count"],
-        ev_until=ev["until"],
-        ev_cell=ev["cell"],
-        ev_slot=ev["slot"],
-        ev_leave_agent=ev["leave_agent"],
-        ev_leave_type=ev["leave_type"],
-        per_env_obstacles=bool(per_episode.any()) or moves_walls or distinct_walls,
-        has_rubble=bool(blocking.any()),
-        has_order=has_order,
-        has_within=bool(within.any()),
-        per_episode=per_episode,
-        typed=scn.typed,
-        moves_by_type=bool(w.terrain) or w.typed,
-        terrain=terrain,
-        n_terrain=len(w.terrain_chars),
-        type_over=type_over,
-        type_block=type_block,
-        type_static_next=type_static_next.reshape(-1).astype(np.int64),
-        hidden=w.hidden,
-        sense=np.asarray(w.sense, np.int64),
-        discover_reward=float(scn.rewards.discover),
-        type_need=type_need,
-        has_type_needs=bool((type_need <= w.n_agents).any()),
-        spawn_need=spawn_need,
-        spawn_by_type=spawn_by_type,
-    )
+    return {
+        "terrain": terrain,
+        "n_terrain": len(w.terrain_chars),
+        "type_over": type_over,
+        "type_block": type_block,
+        "type_static_next": type_static_next.reshape(-1).astype(np.int64),
+    }
 
 
 class LayoutBank:

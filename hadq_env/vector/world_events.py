@@ -91,52 +91,80 @@ def _place(
 ) -> None:
     """A ``spawn``, ``debris``, ``open`` or ``join`` due in ``envs``: on its fixed cell where
     that is eligible (elsewhere it waits), or on a random eligible cell (none: skipped)."""
-    tb = b.tables
-    n_cells = tb.n_cells
     cell = b.ev["cell"][envs, k]
     fixed = cell >= 0
     go_env: list[np.ndarray] = []
     go_cell: list[np.ndarray] = []
     if fixed.any():
         fe, fc = envs[fixed], cell[fixed]
-        if code == _OPEN:
-            eligible = np.ones(len(fe), bool)  # an ``open`` on a free cell applies and does nothing
-        else:
-            at = fe * n_cells + fc
-            agent_on = ((b.pos[:, fe] == fc[None, :]) & b.on_grid[:, fe]).any(axis=0)
-            eligible = ~b.obstacle[at] & ~agent_on & ~b.cell_present[at]
-            if code != _JOIN:
-                eligible &= (fc != tb.exit_cell) & ~tb.entry[fc]
+        eligible = _fixed_eligible(b, code, fe, fc)
         b.waiting[fe[~eligible], k] = True
         go_env.append(fe[eligible])
         go_cell.append(fc[eligible])
     if not fixed.all():
-        re = envs[~fixed]
-        if code == _OPEN:
-            mask = b.obstacle.reshape(b.num_envs, n_cells)[re]
-        else:
-            mask = spawn_eligible(b, re)
-            if code == _DEBRIS:
-                mask = debris_eligible(b, re, mask)
-            elif code == _SPAWN and tb.typed:
-                slot = b.ev["slot"][re, k] + b.fired[re, k]
-                mask = spawn_reachable(b, re, b.target_kind[re, slot], mask)
-        count = mask.sum(axis=1)
-        has = count > 0
-        re, mask, count = re[has], mask[has], count[has]
-        assert b.uniforms is not None
-        u = b.uniforms[re, k, np.minimum(t[re], tb.max_cycles), 1]
-        nth = (u * count).astype(np.int64)  # ``eligible[int(u * len(eligible))]``
+        re, rc = _random_cells(b, k, code, envs[~fixed], t)
         go_env.append(re)
-        go_cell.append(np.argmax(np.cumsum(mask, axis=1) > nth[:, None], axis=1))
+        go_cell.append(rc)
     env = np.concatenate(go_env)
-    if not len(env):
-        return
-    cell = np.concatenate(go_cell)
+    if len(env):
+        _put(b, k, code, env, np.concatenate(go_cell), rewards, joined, join_event)
+
+
+def _fixed_eligible(b: BatchState, code: int, envs: np.ndarray, cell: np.ndarray) -> np.ndarray:
+    """Whether each event's fixed ``cell`` in ``envs`` is eligible now (an ``open`` always is:
+    on a free cell it applies and does nothing)."""
+    tb = b.tables
+    if code == _OPEN:
+        return np.ones(len(envs), bool)
+    at = envs * tb.n_cells + cell
+    agent_on = ((b.pos[:, envs] == cell[None, :]) & b.on_grid[:, envs]).any(axis=0)
+    eligible = ~b.obstacle[at] & ~agent_on & ~b.cell_present[at]
+    if code != _JOIN:
+        eligible &= (cell != tb.exit_cell) & ~tb.entry[cell]
+    return eligible
+
+
+def _random_cells(
+    b: BatchState, k: int, code: int, envs: np.ndarray, t: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(envs, cells)``: of the envs ``envs`` of a random-cell event, those with an eligible
+    cell, and each one's ``eligible[int(u * len(eligible))]`` (cells in reading order)."""
+    tb = b.tables
+    if code == _OPEN:
+        mask = b.obstacle.reshape(b.num_envs, tb.n_cells)[envs]
+    else:
+        mask = spawn_eligible(b, envs)
+        if code == _DEBRIS:
+            mask = debris_eligible(b, envs, mask)
+        elif code == _SPAWN and tb.typed:
+            slot = b.ev["slot"][envs, k] + b.fired[envs, k]
+            mask = spawn_reachable(b, envs, b.target_kind[envs, slot], mask)
+    count = mask.sum(axis=1)
+    has = count > 0
+    envs, mask, count = envs[has], mask[has], count[has]
+    assert b.uniforms is not None
+    u = b.uniforms[envs, k, np.minimum(t[envs], tb.max_cycles), 1]
+    nth = (u * count).astype(np.int64)  # ``eligible[int(u * len(eligible))]``
+    return envs, np.argmax(np.cumsum(mask, axis=1) > nth[:, None], axis=1)
+
+
+def _put(
+    b: BatchState,
+    k: int,
+    code: int,
+    env: np.ndarray,
+    cell: np.ndarray,
+    rewards: np.ndarray,
+    joined: np.ndarray,
+    join_event: Event,
+) -> None:
+    """Event ``k`` applies on ``cell`` of ``env`` (pairs): the next target or agent of its
+    slots appears there, or the cell becomes an obstacle (debris) or free (open)."""
+    tb = b.tables
     b.waiting[env, k] = False
     slot = b.ev["slot"][env, k] + b.fired[env, k]
     b.fired[env, k] += 1
-    at = env * n_cells + cell
+    at = env * tb.n_cells + cell
     if code == _SPAWN:
         b.target_cell[env, slot] = cell
         b.cell_slot[at] = slot
