@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import numbers
+from dataclasses import dataclass
 from typing import Any, Literal, get_args
 
 import numpy as np
@@ -13,6 +14,7 @@ from hadq_env.core import State, World
 
 __all__ = [
     "OBS_MODES",
+    "Channels",
     "ObsMode",
     "ObservationEncoder",
     "check_view_radius",
@@ -40,29 +42,68 @@ def check_view_radius(mode: str, view_radius: Any) -> int | None:
     return view_radius
 
 
+@dataclass(frozen=True)
+class Channels:
+    """The one channel layout of the ``grid`` observation (:meth:`grid`) or of ``state()``
+    (:meth:`state`): the names in order and the index where each group starts (obstacles
+    are channel 0; ``None``: a group the layout has not). Every encoder reads its offsets here."""
+
+    names: tuple[str, ...]
+    obstacles: int
+    terrain: int  # one channel per terrain character
+    exit: int
+    agents: int  # one channel per agent type (the grid: the other agents)
+    targets: int  # one channel per target kind
+    own: int | None = None  # the grid: the agent itself (``self``)
+    visited: int | None = None  # the grid: the targets the agent visited
+    discovered: int | None = None  # ``state()`` with hidden targets: the discovered ones
+
+    @classmethod
+    def grid(cls, world: World) -> Channels:
+        """The ``grid`` observation's channels."""
+        return cls._of(
+            ("obstacles", ["obstacles"]),
+            ("terrain", [f"terrain:{ch}" for ch in world.terrain_chars]),
+            ("exit", ["exit"]),
+            ("own", ["self"]),
+            ("agents", [f"agents:{t}" for t in world.types]),
+            ("targets", [f"targets:{k}" for k in world.kinds]),
+            ("visited", ["visited"]),
+        )
+
+    @classmethod
+    def state(cls, world: World) -> Channels:
+        """The ``state()`` channels (``discovered`` with hidden targets only)."""
+        return cls._of(
+            ("obstacles", ["obstacles"]),
+            ("terrain", [f"terrain:{ch}" for ch in world.terrain_chars]),
+            ("exit", ["exit"]),
+            ("agents", [f"agents:{t}" for t in world.types]),
+            ("targets", [f"targets:{k}" for k in world.kinds]),
+            *([("discovered", ["discovered"])] if world.hidden else []),
+        )
+
+    @classmethod
+    def _of(cls, *groups: tuple[str, list[str]]) -> Channels:
+        names: list[str] = []
+        start: dict[str, int] = {}
+        for group, members in groups:
+            start[group] = len(names)
+            names.extend(members)
+        return cls(tuple(names), **start)
+
+    def __len__(self) -> int:
+        return len(self.names)
+
+
 def grid_channels(world: World) -> list[str]:
     """Names of the ``grid`` channels, in order."""
-    return [
-        "obstacles",
-        *(f"terrain:{ch}" for ch in world.terrain_chars),
-        "exit",
-        "self",
-        *(f"agents:{t}" for t in world.types),
-        *(f"targets:{k}" for k in world.kinds),
-        "visited",
-    ]
+    return list(Channels.grid(world).names)
 
 
 def state_channels(world: World) -> list[str]:
     """Names of the ``state()`` channels, in order (``discovered`` with hidden targets only)."""
-    return [
-        "obstacles",
-        *(f"terrain:{ch}" for ch in world.terrain_chars),
-        "exit",
-        *(f"agents:{t}" for t in world.types),
-        *(f"targets:{k}" for k in world.kinds),
-        *(["discovered"] if world.hidden else []),
-    ]
+    return list(Channels.state(world).names)
 
 
 class ObservationEncoder:
@@ -89,7 +130,7 @@ class ObservationEncoder:
         elif mode == "position_targets":
             self.space = spaces.Discrete(n_cells * 2**world.n_targets)
         else:
-            self._n_channels = len(grid_channels(world))
+            self._n_channels = len(Channels.grid(world))
             if view_radius is None:
                 shape: tuple[int, ...] = (self._n_channels, world.rows, world.cols)
             else:
@@ -113,9 +154,10 @@ class ObservationEncoder:
             self._padded_static = self._padded(self._static)
         # For ``_full_view``: offsets into the flat grid, and its cache of the targets.
         n_cells = world.n_cells
-        n_terrain = len(world.terrain_chars)
-        self._self_offset = (2 + n_terrain) * n_cells
-        self._agent_offset = [(3 + n_terrain + world.agent_type[i]) * n_cells for i in range(world.n_agents)]
+        self._channels = ch = Channels.grid(world)
+        assert ch.own is not None  # the grid has a ``self`` channel
+        self._self_offset = ch.own * n_cells
+        self._agent_offset = [(ch.agents + world.agent_type[i]) * n_cells for i in range(world.n_agents)]
         self._seen_present = -1  # never a bitmask: the first encode builds the target part
         self._seen_visitors: list[int] = []
         self._seen_helpers: list[int] = []
@@ -183,8 +225,9 @@ class ObservationEncoder:
     def _update_targets(self, state: State) -> None:
         w = self.world
         n_cells = w.n_cells
-        target_channel = 3 + len(w.terrain_chars) + len(w.types)
-        visited = (target_channel + len(w.kinds)) * n_cells
+        target_channel, visited_channel = self._channels.targets, self._channels.visited
+        assert visited_channel is not None  # the grid has a ``visited`` channel
+        visited = visited_channel * n_cells
         flat = self._static.ravel().copy()
         visited_offsets: list[list[int]] = [[] for _ in range(w.n_agents)]
         shown = state.present & state.discovered  # hidden targets: the discovered ones only
@@ -209,27 +252,25 @@ class ObservationEncoder:
         window of ``2r+1`` cells around this agent."""
         w = self.world
         cols = w.cols
-        n_types = len(w.types)
-        base = len(w.terrain_chars)  # channels before the exit
-        visited_channel = base + 3 + n_types + len(w.kinds)
+        ch = self._channels
         grid = self._padded_static.copy()
         off = r = self.view_radius or 0
         for i, cell in enumerate(state.pos):
             if state.on_grid[i] or i == agent:
                 row, col = divmod(cell, cols)
-                channel = base + 2 if i == agent else base + 3 + w.agent_type[i]
+                channel = ch.own if i == agent else ch.agents + w.agent_type[i]
                 grid[channel, row + off, col + off] = 1.0
         bit = 1 << agent
         shown = state.present & state.discovered
         for j, cell in enumerate(state.target_cell):
             if (state.present >> j) & 1 and w.blocking[w.target_kind[j]]:
                 row, col = divmod(cell, cols)
-                grid[0, row + off, col + off] = 1.0  # rubble is impassable while present
+                grid[ch.obstacles, row + off, col + off] = 1.0  # rubble is impassable while present
             if (shown >> j) & 1:
                 row, col = divmod(cell, cols)
-                grid[base + 3 + n_types + w.target_kind[j], row + off, col + off] = 1.0
+                grid[ch.targets + w.target_kind[j], row + off, col + off] = 1.0
                 if (state.visitors[j] | state.helpers[j]) & bit:
-                    grid[visited_channel, row + off, col + off] = 1.0
+                    grid[ch.visited, row + off, col + off] = 1.0
         row, col = divmod(state.pos[agent], cols)
         side = 2 * r + 1
         return np.ascontiguousarray(grid[:, row : row + side, col : col + side])
@@ -237,40 +278,41 @@ class ObservationEncoder:
 
 def static_grid(world: World, obstacle: Any = None) -> np.ndarray:
     """Obstacles (``obstacle``, default the layout's), the terrain and the exit, other channels empty."""
-    grid = np.zeros((len(grid_channels(world)), world.rows, world.cols), np.float32)
+    grid = np.zeros((len(Channels.grid(world)), world.rows, world.cols), np.float32)
     _fill_static(world, grid, world.obstacle if obstacle is None else obstacle)
     return grid
 
 
 def _fill_static(world: World, grid: np.ndarray, obstacle: Any) -> None:
-    """Channel 0 the obstacles, then one channel per terrain character, then the exit."""
-    grid[0] = np.asarray(obstacle, np.float32).reshape(world.rows, world.cols)
+    """The obstacles, the terrain and the exit channels (where the grid's and the state's
+    layouts agree)."""
+    ch = Channels.state(world)
+    grid[ch.obstacles] = np.asarray(obstacle, np.float32).reshape(world.rows, world.cols)
     if world.terrain:
         terrain = np.asarray(world.terrain).reshape(world.rows, world.cols)
         for k in range(len(world.terrain_chars)):
-            grid[1 + k] = terrain == k + 1
-    grid[1 + len(world.terrain_chars)].flat[world.exit_cell] = 1.0
+            grid[ch.terrain + k] = terrain == k + 1
+    grid[ch.exit].flat[world.exit_cell] = 1.0
 
 
 def state_space(world: World) -> spaces.Box:
-    return spaces.Box(0.0, 1.0, (len(state_channels(world)), world.rows, world.cols), np.float32)
+    return spaces.Box(0.0, 1.0, (len(Channels.state(world)), world.rows, world.cols), np.float32)
 
 
 def global_state(world: World, state: State) -> np.ndarray:
     """The global grid: obstacles, terrain, exit, one channel per agent type, one per target
     kind (every present target), and with hidden targets the discovered ones."""
-    n_types = len(world.types)
-    base = len(world.terrain_chars)
-    grid = np.zeros((len(state_channels(world)), world.rows, world.cols), np.float32)
+    ch = Channels.state(world)
+    grid = np.zeros((len(ch), world.rows, world.cols), np.float32)
     _fill_static(world, grid, state.obstacle)
     for i, cell in enumerate(state.pos):
         if state.on_grid[i]:
-            grid[base + 2 + world.agent_type[i]].flat[cell] = 1.0
+            grid[ch.agents + world.agent_type[i]].flat[cell] = 1.0
     for j, cell in enumerate(state.target_cell):
         if (state.present >> j) & 1:
-            grid[base + 2 + n_types + world.target_kind[j]].flat[cell] = 1.0
+            grid[ch.targets + world.target_kind[j]].flat[cell] = 1.0
             if world.blocking[world.target_kind[j]]:
-                grid[0].flat[cell] = 1.0  # rubble is impassable while present
-            if world.hidden and (state.discovered >> j) & 1:
-                grid[-1].flat[cell] = 1.0
+                grid[ch.obstacles].flat[cell] = 1.0  # rubble is impassable while present
+            if ch.discovered is not None and (state.discovered >> j) & 1:
+                grid[ch.discovered].flat[cell] = 1.0
     return grid

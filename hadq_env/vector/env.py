@@ -121,7 +121,7 @@ class RescueVectorEnv:
         self.action_space = spaces.MultiDiscrete(np.full((n_envs, n), tb.n_actions, np.int64), seed=seed)
         self.single_observation_space: spaces.Space[Any]
         self.observation_space: spaces.Space[Any]
-        self._n_channels = 4 + tb.n_terrain + tb.n_types + tb.n_kinds
+        self._n_channels = len(tb.grid_channels)
         if obs_mode in ("position", "position_targets"):
             size = tb.n_cells * (2**tb.n_slots if obs_mode == "position_targets" else 1)
             self.single_observation_space = spaces.Discrete(size)
@@ -137,8 +137,7 @@ class RescueVectorEnv:
             self.observation_space = spaces.Box(0.0, 1.0, (n_envs, n, *shape), np.float32)
         self.single_observation_space.seed(seed)
         self.observation_space.seed(seed)
-        n_state = 2 + tb.n_terrain + tb.n_types + tb.n_kinds + int(tb.hidden)  # hidden: "discovered"
-        self.state_space = spaces.Box(0.0, 1.0, (n_state, tb.rows, tb.cols), np.float32)
+        self.state_space = spaces.Box(0.0, 1.0, (len(tb.state_channels), tb.rows, tb.cols), np.float32)
 
         # Info rows of the common case (obstacles never change, no rubble): per cell,
         # [row, col] as one complex128 and the action mask as one int32 (4 actions) or int64.

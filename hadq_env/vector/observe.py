@@ -42,29 +42,29 @@ def grids(b: Batch, show: np.ndarray | None) -> np.ndarray:
     ``show``: the rows to draw (``None``: all of them)."""
     tb = b.tables
     e, n, cells = b.num_envs, tb.n_agents, tb.n_cells
-    z = tb.n_terrain  # terrain channels after the obstacles
-    c = 4 + z + tb.n_types + tb.n_kinds
+    ch = tb.grid_channels
+    c = len(ch)
     obs = np.zeros((e, n, c, cells), np.float32)
-    obs[:, :, 0, :] = _walls(b)[:, None, :]
-    for ch in range(z):
-        obs[:, :, 1 + ch, :] = tb.terrain == ch + 1
-    obs[:, :, 1 + z, tb.exit_cell] = 1.0
+    obs[:, :, ch.obstacles, :] = _walls(b)[:, None, :]
+    for z in range(tb.n_terrain):
+        obs[:, :, ch.terrain + z, :] = tb.terrain == z + 1
+    obs[:, :, ch.exit, tb.exit_cell] = 1.0
     pos = b.pos.T  # (E, N)
     eidx = np.arange(e)[:, None]
-    obs[eidx, np.arange(n)[None, :], 2 + z, pos] = 1.0
+    obs[eidx, np.arange(n)[None, :], ch.own, pos] = 1.0
     if n > 1:
         # Agent j as seen by agent i != j, while j is on the grid.
         see = b.on_grid.T[:, None, :] & ~np.eye(n, dtype=bool)[None, :, :]
         se, si, sj = np.nonzero(see)
-        obs[se, si, 3 + z + tb.agent_type[sj], pos[se, sj]] = 1.0
+        obs[se, si, ch.agents + tb.agent_type[sj], pos[se, sj]] = 1.0
     pe, pt = np.nonzero(_shown_targets(b))
     if len(pe):
         cell = b.target_cell[pe, pt]
         kind = b.target_kind[pe, pt] % tb.n_kinds
-        obs[pe, :, 3 + z + tb.n_types + kind, cell] = 1.0
+        obs[pe, :, ch.targets + kind, cell] = 1.0
         seen = b.visitors[pe, pt, :] | b.helpers[pe, pt, :]
         k, vi = np.nonzero(seen)
-        obs[pe[k], vi, c - 1, cell[k]] = 1.0
+        obs[pe[k], vi, ch.visited, cell[k]] = 1.0
     if show is not None:
         obs[~show.T] = 0.0
     return obs.reshape(e, n, c * cells)
@@ -84,41 +84,42 @@ class Egocentric:
         self.radius = r = radius
         self.side = 2 * r + 1
         z = tb.n_terrain
-        self.n_channels = 4 + z + tb.n_types + tb.n_kinds
+        self.channels = ch = tb.grid_channels
+        self.n_channels = len(ch)
         rows, cols = tb.rows, tb.cols
         self._walls = np.ones((b.num_envs, rows + 2 * r, cols + 2 * r), np.float32)  # off the grid: 1
         # Terrain never changes: every agent's window of it, per cell (rows, cols, z, side, side).
         terrain = np.zeros((z, rows + 2 * r, cols + 2 * r), np.float32)
         plain = np.asarray(tb.terrain).reshape(rows, cols)
-        for ch in range(z):
-            terrain[ch, r : r + rows, r : r + cols] = plain == ch + 1
+        for k in range(z):
+            terrain[k, r : r + rows, r : r + cols] = plain == k + 1
         windows = np.lib.stride_tricks.sliding_window_view(terrain, (self.side, self.side), axis=(1, 2))
         self._terrain = np.ascontiguousarray(np.moveaxis(windows, 0, 2)) if z else None
         self._exit = divmod(int(tb.exit_cell), cols)
         # Agent j as seen by agent i != j: the (i, j) pairs and j's channel.
         self._pi, self._pj = np.nonzero(~np.eye(tb.n_agents, dtype=bool))
-        self._pair_channel = 3 + z + tb.agent_type[self._pj]
+        self._pair_channel = ch.agents + tb.agent_type[self._pj]
 
     def __call__(self, b: Batch, show: np.ndarray | None) -> np.ndarray:
         """``(E, N, C, 2r+1, 2r+1)`` float32; ``show``: the rows to draw (``None``: all)."""
         tb = b.tables
         e, n, r, side, cols = b.num_envs, tb.n_agents, self.radius, self.side, tb.cols
-        z = tb.n_terrain
+        z, ch = tb.n_terrain, self.channels
         eidx = np.arange(e)[:, None]
         pr, pc = np.divmod(b.pos.T, cols)  # (E, N)
         obs = np.zeros((e, n, self.n_channels, side, side), np.float32)
         walls = self._walls
         walls[:, r : r + tb.rows, r : r + cols] = _walls(b).reshape(e, tb.rows, cols)
         wall_windows = np.lib.stride_tricks.sliding_window_view(walls, (side, side), axis=(1, 2))
-        obs[:, :, 0] = wall_windows[eidx, pr, pc]
+        obs[:, :, ch.obstacles] = wall_windows[eidx, pr, pc]
         if self._terrain is not None:
-            obs[:, :, 1 : 1 + z] = self._terrain[pr, pc]
+            obs[:, :, ch.terrain : ch.terrain + z] = self._terrain[pr, pc]
         # The exit, then the agent itself at the centre.
         er, ec = self._exit[0] - pr + r, self._exit[1] - pc + r
         inside = (er >= 0) & (er < side) & (ec >= 0) & (ec < side)
         ie, ii = np.nonzero(inside)
-        obs[ie, ii, 1 + z, er[ie, ii], ec[ie, ii]] = 1.0
-        obs[:, :, 2 + z, r, r] = 1.0
+        obs[ie, ii, ch.exit, er[ie, ii], ec[ie, ii]] = 1.0
+        obs[:, :, ch.own, r, r] = 1.0
         if n > 1:  # the others on the grid, by type
             pi, pj = self._pi, self._pj
             dr = pr[:, pj] - pr[:, pi] + r  # (E, pairs): j's row in i's window
@@ -133,11 +134,11 @@ class Egocentric:
             dc = tc[:, None] - pc[pe] + r
             inside = (dr >= 0) & (dr < side) & (dc >= 0) & (dc < side)
             k, i = np.nonzero(inside)
-            kind = 3 + z + tb.n_types + b.target_kind[pe, pt] % tb.n_kinds
+            kind = ch.targets + b.target_kind[pe, pt] % tb.n_kinds
             obs[pe[k], i, kind[k], dr[k, i], dc[k, i]] = 1.0
             seen = inside & (b.visitors[pe, pt, :] | b.helpers[pe, pt, :])
             k, i = np.nonzero(seen)
-            obs[pe[k], i, self.n_channels - 1, dr[k, i], dc[k, i]] = 1.0
+            obs[pe[k], i, ch.visited, dr[k, i], dc[k, i]] = 1.0
         if show is not None:
             obs[~show.T] = 0.0
         return obs
@@ -155,19 +156,19 @@ def state(b: Batch) -> np.ndarray:
     """``(E, C_s, rows, cols)`` float32: each env's ``state()``."""
     tb = b.tables
     e, cells = b.num_envs, tb.n_cells
-    z = tb.n_terrain
-    out = np.zeros((e, 2 + z + tb.n_types + tb.n_kinds + tb.hidden, cells), np.float32)
-    out[:, 0] = _walls(b)
-    for ch in range(z):
-        out[:, 1 + ch] = tb.terrain == ch + 1
-    out[:, 1 + z, tb.exit_cell] = 1.0
+    ch = tb.state_channels
+    out = np.zeros((e, len(ch), cells), np.float32)
+    out[:, ch.obstacles] = _walls(b)
+    for z in range(tb.n_terrain):
+        out[:, ch.terrain + z] = tb.terrain == z + 1
+    out[:, ch.exit, tb.exit_cell] = 1.0
     ai, ae = np.nonzero(b.on_grid)
-    out[ae, 2 + z + tb.agent_type[ai], b.pos[ai, ae]] = 1.0
+    out[ae, ch.agents + tb.agent_type[ai], b.pos[ai, ae]] = 1.0
     pe, pt = np.nonzero(b.present[:, :-1])
-    out[pe, 2 + z + tb.n_types + b.target_kind[pe, pt] % tb.n_kinds, b.target_cell[pe, pt]] = 1.0
-    if tb.hidden:  # the discovered channel: present targets the team has found
+    out[pe, ch.targets + b.target_kind[pe, pt] % tb.n_kinds, b.target_cell[pe, pt]] = 1.0
+    if ch.discovered is not None:  # present targets the team has found
         de, dt = np.nonzero(_shown_targets(b))
-        out[de, -1, b.target_cell[de, dt]] = 1.0
+        out[de, ch.discovered, b.target_cell[de, dt]] = 1.0
     return out.reshape(e, -1, tb.rows, tb.cols)
 
 

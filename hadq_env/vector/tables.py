@@ -16,6 +16,7 @@ import numpy as np
 
 from hadq_env import core
 from hadq_env.core import STAY, Event, World
+from hadq_env.observations import Channels
 from hadq_env.scenario import Scenario
 
 __all__ = ["EVENT_CODES", "LayoutBank", "Tables", "compile_tables"]
@@ -126,6 +127,9 @@ class Tables:
     has_type_needs: bool
     spawn_need: np.ndarray  # (kinds + 1, types): agents of each type a spawn needs to reach it
     spawn_by_type: np.ndarray  # (kinds + 1,) bool: ``spawn_need`` applies (a mapping or an order)
+    # Observations: the channel layouts of ``grid`` and ``state()``.
+    grid_channels: Channels
+    state_channels: Channels
 
 
 def compile_tables(scenarios: list[Scenario], env_scenario: np.ndarray) -> Tables:
@@ -178,6 +182,8 @@ def compile_tables(scenarios: list[Scenario], env_scenario: np.ndarray) -> Table
         sense=np.asarray(w.sense, np.int64),
         discover_reward=float(scn.rewards.discover),
         has_type_needs=bool((kinds["type_need"] <= w.n_agents).any()),
+        grid_channels=Channels.grid(w),
+        state_channels=Channels.state(w),
     )
 
 
