@@ -276,10 +276,9 @@ class Batch:
         keep = near >= 0
         env5, near = env5[keep], near[keep]
         dest = geo[near]  # (Q, A)
-        inside = dest >= 0
-        walled = self.obstacle[np.where(inside, dest, 0) + env5[:, None] * tb.n_cells]
+        walled = self.obstacle[np.maximum(dest, 0) + env5[:, None] * tb.n_cells]
         masks = np.zeros((len(near), 8), np.int8)
-        masks[:, :a] = inside & ~walled
+        masks[:, :a] = core.moves_mask(dest, walled)
         self.cell_mask[env5 * tb.n_cells + near] = masks.view(np.int64).reshape(-1)
 
     def _remake_lookups(self, envs: np.ndarray) -> None:

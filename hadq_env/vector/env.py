@@ -11,7 +11,7 @@ from gymnasium import spaces
 
 from hadq_env import core
 from hadq_env.core import World
-from hadq_env.env import ROSTERS
+from hadq_env.env import RENDER_MODES, ROSTERS
 from hadq_env.observations import MAX_MASKED_TARGETS, OBS_MODES, check_view_radius
 from hadq_env.scenario import Scenario
 from hadq_env.scenarios import resolve as resolve_scenario
@@ -22,8 +22,8 @@ from hadq_env.vector.tables import compile_tables
 
 __all__ = ["ROSTERS", "VECTOR_OBS_MODES", "VECTOR_RENDER_MODES", "RescueVectorEnv"]
 
-VECTOR_OBS_MODES = OBS_MODES  # every mode of the ParallelEnv
-VECTOR_RENDER_MODES = ("rgb_array", "ansi")  # the ParallelEnv's, but for a window of its own
+VECTOR_OBS_MODES = OBS_MODES  # the public name of the one tuple: every mode of the ParallelEnv
+VECTOR_RENDER_MODES = tuple(m for m in RENDER_MODES if m != "human")  # the ParallelEnv's but a window
 
 try:  # gymnasium >= 1.1 names the autoreset modes
     from gymnasium.vector import AutoresetMode
@@ -69,28 +69,7 @@ class RescueVectorEnv:
         render_legend: bool = False,
         **overrides: Any,
     ) -> None:
-        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
-            raise ValueError(f"RescueVectorEnv: num_envs must be a positive integer, got {num_envs!r}")
-        if obs_mode not in VECTOR_OBS_MODES:
-            raise ValueError(
-                f"RescueVectorEnv: obs_mode must be one of {', '.join(VECTOR_OBS_MODES)}; got {obs_mode!r}"
-            )
-        try:
-            radius = check_view_radius(obs_mode, view_radius)
-        except ValueError as err:
-            raise ValueError(f"RescueVectorEnv: {err}") from None
-        if roster not in ROSTERS:
-            raise ValueError(f"RescueVectorEnv: roster must be one of {', '.join(ROSTERS)}; got {roster!r}")
-        if render_mode is not None and render_mode not in VECTOR_RENDER_MODES:
-            why = ""
-            if render_mode == "human":
-                why = " (a vector env opens no window; 'rgb_array' gives its frames)"
-            raise ValueError(
-                f"RescueVectorEnv: render_mode must be None or one of {', '.join(VECTOR_RENDER_MODES)}; "
-                f"got {render_mode!r}{why}"
-            )
-        if not isinstance(render_legend, (bool, np.bool_)):
-            raise ValueError(f"RescueVectorEnv: render_legend must be True or False, got {render_legend!r}")
+        radius = _check_arguments(num_envs, obs_mode, view_radius, render_mode, roster, render_legend)
         self.num_envs = n_envs = int(num_envs)
         self.obs_mode = obs_mode
         self.view_radius = radius
@@ -103,7 +82,7 @@ class RescueVectorEnv:
         self.worlds = tb.worlds
         self.scenario, self.world = scns[0], tb.worlds[0]
         self.possible_agents: list[str] = list(self.scenario.agent_ids)
-        self.n_agents = n = tb.n_agents
+        self.n_agents = tb.n_agents
         self.n_actions = tb.n_actions
         self.n_cells = tb.n_cells
         self.n_targets_max = tb.n_slots
@@ -115,15 +94,25 @@ class RescueVectorEnv:
                 f"RescueVectorEnv: obs_mode 'position_targets' supports at most {MAX_MASKED_TARGETS} "
                 f"targets; scenario {scns[counts.index(tb.n_slots)].name!r} has {tb.n_slots}"
             )
+        self._make_spaces(seed)
+        self._make_info_tables()
+        self._batch = Batch(tb, roster == "fixed", seed)
+        self._egocentric = observe.Egocentric(self._batch, radius) if radius is not None else None
+        self._batch.reset_envs(np.ones(n_envs, bool), None)
+        self._pristine = True  # the episodes drawn at construction are the first reset's
+        self._started = False  # ``step`` before the first ``reset`` is an error, as in Gymnasium
+        self._ended = np.zeros(n_envs, bool)
 
-        # Spaces.
+    def _make_spaces(self, seed: int | None) -> None:
+        """The action, observation and state spaces (one env's and the batch's)."""
+        tb, n_envs, n, radius = self._tables, self.num_envs, self.n_agents, self.view_radius
         self.single_action_space = spaces.Discrete(tb.n_actions)
         self.action_space = spaces.MultiDiscrete(np.full((n_envs, n), tb.n_actions, np.int64), seed=seed)
         self.single_observation_space: spaces.Space[Any]
         self.observation_space: spaces.Space[Any]
         self._n_channels = len(tb.grid_channels)
-        if obs_mode in ("position", "position_targets"):
-            size = tb.n_cells * (2**tb.n_slots if obs_mode == "position_targets" else 1)
+        if self.obs_mode in ("position", "position_targets"):
+            size = tb.n_cells * (2**tb.n_slots if self.obs_mode == "position_targets" else 1)
             self.single_observation_space = spaces.Discrete(size)
             self.observation_space = spaces.MultiDiscrete(np.full((n_envs, n), size, np.int64))
         else:
@@ -131,7 +120,7 @@ class RescueVectorEnv:
             if radius is not None:
                 shape = (self._n_channels, 2 * radius + 1, 2 * radius + 1)
             self._grid_shape = shape
-            if obs_mode == "flat":
+            if self.obs_mode == "flat":
                 shape = (int(np.prod(shape)),)
             self.single_observation_space = spaces.Box(0.0, 1.0, shape, np.float32)
             self.observation_space = spaces.Box(0.0, 1.0, (n_envs, n, *shape), np.float32)
@@ -139,30 +128,26 @@ class RescueVectorEnv:
         self.observation_space.seed(seed)
         self.state_space = spaces.Box(0.0, 1.0, (len(tb.state_channels), tb.rows, tb.cols), np.float32)
 
-        # Info rows of the common case (obstacles never change, no rubble): per cell,
-        # [row, col] as one complex128 and the action mask as one int32 (4 actions) or int64.
+    def _make_info_tables(self) -> None:
+        """Info rows of the common case (obstacles never change, no rubble), packed for one
+        ``take`` per step: per cell, [row, col] as one complex128 and the action mask as one
+        int32 (4 actions) or int64 (8 int8); per (type, cell) over fixed obstacles the mask
+        of moves per type, and each agent's offset into it."""
+        tb = self._tables
         cell_rc = np.stack(np.divmod(np.arange(tb.n_cells, dtype=np.int64), tb.cols), axis=1)
         self._cell_rc = np.ascontiguousarray(cell_rc).view(np.complex128).reshape(-1)
-        self._env_cells = np.arange(n_envs, dtype=np.int64)[:, None] * tb.n_cells
-        w = tb.worlds[0]
-        mask = np.array([w.action_mask(c) for c in range(tb.n_cells)], np.int8)
+        self._env_cells = np.arange(self.num_envs, dtype=np.int64)[:, None] * tb.n_cells
+        mask = core.moves_mask(tb.static_next.reshape(tb.n_cells, tb.n_actions))
         padded = np.zeros((tb.n_cells, 8), np.int8)
         padded[:, : mask.shape[1]] = mask
         self._cell_mask = padded[:, :4].copy().view(np.int32).reshape(-1) if mask.shape[1] == 4 else None
         self._cell_mask8 = padded.view(np.int64).reshape(-1)
-        # Moves per type over fixed obstacles: per (type, cell) the mask, 8 int8 packed, and
-        # each agent's offset into it.
         type_mask = np.zeros((tb.n_types, tb.n_cells, 8), np.int8)
-        type_mask[:, :, : tb.n_actions] = tb.type_static_next.reshape(tb.n_types, tb.n_cells, -1) >= 0
+        type_mask[:, :, : tb.n_actions] = core.moves_mask(
+            tb.type_static_next.reshape(tb.n_types, tb.n_cells, -1)
+        )
         self._type_mask8 = type_mask.view(np.int64).reshape(-1)
         self._agent_cells = (tb.agent_type * tb.n_cells)[None, :]  # (1, N)
-
-        self._batch = Batch(tb, roster == "fixed", seed)
-        self._egocentric = observe.Egocentric(self._batch, radius) if radius is not None else None
-        self._batch.reset_envs(np.ones(n_envs, bool), None)
-        self._pristine = True  # the episodes drawn at construction are the first reset's
-        self._started = False  # ``step`` before the first ``reset`` is an error, as in Gymnasium
-        self._ended = np.zeros(n_envs, bool)
 
     # ------------------------------------------------------------------ API
 
@@ -426,6 +411,34 @@ class RescueVectorEnv:
             "layout": np.repeat(b.layout[:, None], n, axis=1),
             "discovered": _env_major(b.found) if self._tables.hidden else b.no_discoveries,
         }
+
+
+def _check_arguments(
+    num_envs: Any, obs_mode: str, view_radius: Any, render_mode: str | None, roster: str, render_legend: Any
+) -> int | None:
+    """The constructor's checks (a ValueError naming the argument); returns ``view_radius``
+    as an ``int`` (or ``None``: the whole grid)."""
+    if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+        raise ValueError(f"RescueVectorEnv: num_envs must be a positive integer, got {num_envs!r}")
+    if obs_mode not in OBS_MODES:
+        raise ValueError(f"RescueVectorEnv: obs_mode must be one of {', '.join(OBS_MODES)}; got {obs_mode!r}")
+    try:
+        radius = check_view_radius(obs_mode, view_radius)
+    except ValueError as err:
+        raise ValueError(f"RescueVectorEnv: {err}") from None
+    if roster not in ROSTERS:
+        raise ValueError(f"RescueVectorEnv: roster must be one of {', '.join(ROSTERS)}; got {roster!r}")
+    if render_mode is not None and render_mode not in VECTOR_RENDER_MODES:
+        why = ""
+        if render_mode == "human":
+            why = " (a vector env opens no window; 'rgb_array' gives its frames)"
+        raise ValueError(
+            f"RescueVectorEnv: render_mode must be None or one of {', '.join(VECTOR_RENDER_MODES)}; "
+            f"got {render_mode!r}{why}"
+        )
+    if not isinstance(render_legend, (bool, np.bool_)):
+        raise ValueError(f"RescueVectorEnv: render_legend must be True or False, got {render_legend!r}")
+    return radius
 
 
 def _is_integer(x: Any) -> bool:

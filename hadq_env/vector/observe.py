@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from hadq_env import core
 from hadq_env.core import Event
 
 if TYPE_CHECKING:
@@ -179,15 +180,13 @@ def action_masks(b: Batch, show: np.ndarray) -> np.ndarray:
     tb = b.tables
     a = tb.n_actions
     dest = tb.geo_next.reshape(tb.n_cells, a)[b.pos]  # (N, E, A)
-    inside = dest >= 0
-    at = np.where(inside, dest, 0)
+    at = np.maximum(dest, 0)
     here = at + b.env_cell[:, :, None]
     if tb.moves_by_type:  # the cells each agent's type passes
-        walled = b.obstacle[here] & ~tb.type_over[tb.agent_type][:, None, None]
-        walled |= tb.type_block.reshape(-1)[at + (tb.agent_type * tb.n_cells)[:, None, None]]
-        ok = inside & ~walled
+        blocked = b.obstacle[here] & ~tb.type_over[tb.agent_type][:, None, None]
+        blocked |= tb.type_block.reshape(-1)[at + (tb.agent_type * tb.n_cells)[:, None, None]]
     else:
-        ok = inside & ~b.obstacle[here]
+        blocked = b.obstacle[here]
     if tb.has_rubble:
         rubble = b.cell_rubble[here]
         if rubble.any():
@@ -195,8 +194,10 @@ def action_masks(b: Batch, show: np.ndarray) -> np.ndarray:
             e = np.arange(b.num_envs)[None, :, None]
             agent = np.arange(tb.n_agents)[:, None, None]
             can = b.counts_at[(e * (tb.n_slots + 1) + slot) * tb.n_agents + agent]
-            ok &= ~rubble | can
-    mask = ok.astype(np.int8)  # ``stay`` leads to the agent's own cell: 1 unless debris fell there
+            blocked |= rubble & ~can
+    mask = core.moves_mask(
+        dest, blocked
+    )  # ``stay`` leads to the agent's own cell: 1 unless debris fell there
     inactive = np.zeros(a, np.int8)
     inactive[b.inactive_action] = 1
     mask[~show] = inactive

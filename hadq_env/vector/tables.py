@@ -375,7 +375,9 @@ class LayoutBank:
         tb = self.tables
         self.obstacle[row] = world.obstacle
         masks = np.zeros((tb.n_cells, 8), np.int8)
-        masks[:, : tb.n_actions] = [world.action_mask(c) for c in range(tb.n_cells)]
+        masks[:, : tb.n_actions] = core.moves_mask(
+            np.asarray(world.next_cell).reshape(tb.n_cells, tb.n_actions)
+        )
         self.cell_mask[row] = masks.view(np.int64).reshape(-1)
         self.target_cell[row] = 0
         self.target_kind[row] = tb.counts_for.shape[1] - 1
