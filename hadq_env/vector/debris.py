@@ -21,6 +21,7 @@ from scipy import ndimage
 
 from hadq_env import core
 from hadq_env.vector.batch_state import BatchState
+from hadq_env.vector.tables import impassable
 
 __all__ = ["debris_eligible", "pieces"]
 
@@ -73,7 +74,7 @@ def debris_eligible(b: BatchState, envs: np.ndarray, candidates: np.ndarray) -> 
         mine = tb.agent_type == ty
         if tb.type_over[ty] or not (on_grid & mine[:, None]).any():
             continue
-        walk = ~(obstacle | tb.type_block[ty][None, :])
+        walk = ~impassable(obstacle, tb.type_over[ty], tb.type_block[ty][None, :])
         src = np.where(on_grid & mine[:, None], b.pos[:, envs], -1)
         out = out & _eligible(b, envs, candidates, walk, src, ty)
     return out

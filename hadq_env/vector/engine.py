@@ -30,7 +30,7 @@ from hadq_env import core
 from hadq_env.core import Event
 from hadq_env.vector import world_events
 from hadq_env.vector._util import any_true
-from hadq_env.vector.tables import LayoutBank, Tables
+from hadq_env.vector.tables import LayoutBank, Tables, impassable
 
 __all__ = ["Batch"]
 
@@ -292,6 +292,40 @@ class Batch:
         self.find_at.reshape(-1, t1, n)[envs] = find
         self.needs_at.reshape(-1, t1)[envs] = tb.needs[kind]
 
+    # ------------------------------------------------------------------ rules the phases share
+
+    def walled(self, dest: np.ndarray) -> np.ndarray:
+        """Whether each agent may not enter its cell ``dest`` (agent-major ``(N, E)`` or
+        ``(N, E, A)``; -1 off the grid, read as cell 0): an obstacle (debris included) unless
+        its type passes "#", or terrain its type does not pass
+        (:func:`~hadq_env.vector.tables.impassable`)."""
+        if dest.ndim == 2:
+            env_cell, over, block = self.env_cell, self._agent_over, self._agent_block
+        else:
+            env_cell, over, block = (
+                self.env_cell[:, :, None],
+                self._agent_over[:, :, None],
+                self._agent_block[:, :, None],
+            )
+        at = np.maximum(dest, _ZERO)
+        obstacle = self.obstacle[at + env_cell]
+        if not self.tables.moves_by_type:
+            return obstacle
+        return impassable(obstacle, over, self._type_block[at + block])
+
+    def visit_counts(self, slot: np.ndarray) -> np.ndarray:
+        """Whether each agent's visit to target slot ``slot`` of its env (agent-major ``(N, E)``
+        or ``(N, E, A)``) would count: a move into rubble it cannot clear is a bump."""
+        tb = self.tables
+        extra = (1,) * (slot.ndim - 2)
+        e = np.arange(self.num_envs).reshape(1, -1, *extra)
+        agent = np.arange(tb.n_agents).reshape(-1, 1, *extra)
+        return self.counts_at[((e * (tb.n_slots + 1) + slot) * tb.n_agents) + agent]
+
+    def exit_open(self) -> np.ndarray:
+        """(E,): with ``exit_requires_clear``, whether no target is present (else always open)."""
+        return ~np.logical_or.reduce(self.present, axis=1)
+
     # ------------------------------------------------------------------ one step
 
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -322,22 +356,12 @@ class Batch:
         cell (-1: a bump), ``workers`` the agents whose move into present rubble of a kind
         they clear is work on it from where they stand (``None``: nobody)."""
         tb = self.tables
-        if tb.moves_by_type:  # each agent's own type's table: terrain it passes, obstacles or not
-            if tb.per_env_obstacles:
-                dest = tb.geo_next[idx]
-                inside = dest >= _ZERO
-                at = np.where(inside, dest, _ZERO)
-                walled = self.obstacle[at + self.env_cell] & ~self._agent_over
-                walled |= self._type_block[at + self._agent_block]
-                dest = np.where(inside & ~walled, dest, -1)
-            else:
-                dest = tb.type_static_next[idx + self._agent_next]
-        elif tb.per_env_obstacles:
+        if tb.per_env_obstacles:  # obstacles differ or change: each env's own
             dest = tb.geo_next[idx]
-            inside = dest >= _ZERO
-            walled = self.obstacle[np.where(inside, dest, _ZERO) + self.env_cell]
-            dest = np.where(inside & ~walled, dest, -1)
-        else:
+            dest = np.where((dest >= _ZERO) & ~self.walled(dest), dest, -1)
+        elif tb.moves_by_type:  # fixed obstacles: the moves compiled per type (a fast path)
+            dest = tb.type_static_next[idx + self._agent_next]
+        else:  # fixed obstacles: the moves compiled once (a fast path)
             dest = tb.static_next[idx]
         bump = (dest < _ZERO) & act
         mover = act ^ bump  # bumps are active agents
@@ -354,14 +378,11 @@ class Batch:
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None, np.ndarray | None]:
         """Part of phase 1: a move into present rubble is a bump for an agent whose visit
         would not count, and work on it from where the agent stands for one whose would."""
-        tb = self.tables
         into = mover & self.cell_rubble[np.maximum(dest, 0) + self.env_cell]
         if not any_true(into):
             return dest, bump, mover, stay, None
         slot = self.cell_slot[np.maximum(dest, 0) + self.env_cell]
-        e = np.arange(self.num_envs)[None, :]
-        n_slots1 = tb.n_slots + 1
-        can = self.counts_at[((e * n_slots1 + slot) * tb.n_agents) + np.arange(tb.n_agents)[:, None]]
+        can = self.visit_counts(slot)
         workers = into & can
         bump = bump | (into & ~can)
         mover = mover & ~into
@@ -386,8 +407,7 @@ class Batch:
         if self.tables.n_agents == 1:
             return mover, None
         if self.tables.exit_requires_clear:
-            exit_open = ~np.logical_or.reduce(self.present, axis=1)
-            checked = mover & ~((dest == self._exit) & exit_open)
+            checked = mover & ~((dest == self._exit) & self.exit_open())
         else:
             checked = mover & (dest != self._exit)
         want, here, dup, wanter, first = self._claim_cells(act, dest, checked)
@@ -616,7 +636,7 @@ class Batch:
         leave the grid (``EXIT``); returns them (agent-major mask)."""
         on_exit = (self.pos == self._exit) & moving
         if self.tables.exit_requires_clear:
-            on_exit &= ~np.logical_or.reduce(self.present, axis=1)
+            on_exit &= self.exit_open()
         if any_true(on_exit):
             np.putmask(events, on_exit, _EXIT)
             self.active = act & ~on_exit

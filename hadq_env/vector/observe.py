@@ -180,21 +180,12 @@ def action_masks(b: Batch, show: np.ndarray) -> np.ndarray:
     tb = b.tables
     a = tb.n_actions
     dest = tb.geo_next.reshape(tb.n_cells, a)[b.pos]  # (N, E, A)
-    at = np.maximum(dest, 0)
-    here = at + b.env_cell[:, :, None]
-    if tb.moves_by_type:  # the cells each agent's type passes
-        blocked = b.obstacle[here] & ~tb.type_over[tb.agent_type][:, None, None]
-        blocked |= tb.type_block.reshape(-1)[at + (tb.agent_type * tb.n_cells)[:, None, None]]
-    else:
-        blocked = b.obstacle[here]
+    blocked = b.walled(dest)
     if tb.has_rubble:
+        here = np.maximum(dest, 0) + b.env_cell[:, :, None]
         rubble = b.cell_rubble[here]
         if rubble.any():
-            slot = b.cell_slot[here]
-            e = np.arange(b.num_envs)[None, :, None]
-            agent = np.arange(tb.n_agents)[:, None, None]
-            can = b.counts_at[(e * (tb.n_slots + 1) + slot) * tb.n_agents + agent]
-            blocked |= rubble & ~can
+            blocked |= rubble & ~b.visit_counts(b.cell_slot[here])
     mask = core.moves_mask(
         dest, blocked
     )  # ``stay`` leads to the agent's own cell: 1 unless debris fell there

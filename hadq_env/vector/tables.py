@@ -19,7 +19,7 @@ from hadq_env.core import STAY, Event, World
 from hadq_env.observations import Channels
 from hadq_env.scenario import Scenario
 
-__all__ = ["EVENT_CODES", "LayoutBank", "Tables", "compile_tables"]
+__all__ = ["EVENT_CODES", "LayoutBank", "Tables", "compile_tables", "impassable"]
 
 # World-event kinds as codes (``Tables.ev_kind``); 0 pads a scenario with fewer events.
 EVENT_CODES = {"spawn": 1, "debris": 2, "open": 3, "join": 4, "leave": 5}
@@ -303,7 +303,9 @@ def _type_tables(w: World, geo: np.ndarray) -> dict[str, Any]:
         for k, ch in enumerate(w.terrain_chars):
             if ch not in passes:
                 type_block[ty] |= terrain == k + 1
-    blocked = (np.asarray(w.obstacle, bool)[None, :] & ~type_over[:, None]) | type_block  # (types, cells)
+    blocked = impassable(
+        np.asarray(w.obstacle, bool)[None, :], type_over[:, None], type_block
+    )  # (types, cells)
     inside = geo >= 0
     type_static_next = np.where(inside[None] & ~blocked[:, np.maximum(geo, 0)], geo[None], -1)
     return {
@@ -313,6 +315,13 @@ def _type_tables(w: World, geo: np.ndarray) -> dict[str, Any]:
         "type_block": type_block,
         "type_static_next": type_static_next.reshape(-1).astype(np.int64),
     }
+
+
+def impassable(obstacle: np.ndarray, over: np.ndarray, block: np.ndarray) -> np.ndarray:
+    """The rule of what an agent may not enter (broadcast over agents or types): an obstacle
+    (debris included) unless its type passes "#" (``over``), or terrain its type does not
+    pass (``block``); present rubble is no wall here (a move into it is work or a bump)."""
+    return (obstacle & ~over) | block
 
 
 class LayoutBank:

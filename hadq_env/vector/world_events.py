@@ -10,7 +10,7 @@ from hadq_env import core
 from hadq_env.core import Event
 from hadq_env.vector.batch_state import BatchState
 from hadq_env.vector.debris import debris_eligible, pieces
-from hadq_env.vector.tables import EVENT_CODES, NEVER
+from hadq_env.vector.tables import EVENT_CODES, NEVER, impassable
 
 __all__ = ["apply", "join_pending"]
 
@@ -207,7 +207,7 @@ def passable(b: BatchState, envs: np.ndarray, ty: int) -> np.ndarray:
     counts as passable), as :func:`hadq_env.core.passable_cells`."""
     tb = b.tables
     obstacle = b.obstacle.reshape(b.num_envs, tb.n_cells)[envs]
-    blocked = tb.type_block[ty][None, :] if tb.type_over[ty] else obstacle | tb.type_block[ty][None, :]
+    blocked = impassable(obstacle, tb.type_over[ty], tb.type_block[ty][None, :])
     return np.broadcast_to(~blocked, obstacle.shape)
 
 

@@ -2,13 +2,17 @@
 
 Each fast path is a named function of :mod:`hadq_env.vector`, and each test here runs it
 beside the plain path on the same episodes: the reset that replays fixed layouts
-(``Batch._replay``) and the general reset; the vector env's packed mask tables and
+(``Batch._replay``) and the general reset; the moves and masks compiled once over fixed
+obstacles (``Tables.static_next``, ``type_static_next``) and those read per env
+(``Batch.walled``); the vector env's packed mask tables and
 :func:`hadq_env.vector.observe.action_masks`; discovery from the table of Chebyshev
 distances and from the cells' coordinates; ``_env_major``'s strided copies and numpy's
 transposing copy.
 """
 
 from __future__ import annotations
+
+import dataclasses
 
 import numpy as np
 from hypothesis import HealthCheck, assume, given, settings
@@ -28,6 +32,13 @@ STATE = (
     "helpers", "vcount", "deadline", "counts_at", "find_at", "needs_at", "discovered",
     "found", "cell_mask", "needs_reset",
 )  # fmt: skip
+
+
+def _plain(vec: RescueVectorEnv) -> RescueVectorEnv:
+    """``vec`` on the plain paths: every reset the general one, moves and masks per env."""
+    vec._batch._any_draws = True
+    vec._tables = vec._batch.tables = dataclasses.replace(vec._tables, per_env_obstacles=True)
+    return vec
 
 
 def _same_state(fast: RescueVectorEnv, plain: RescueVectorEnv) -> None:
@@ -62,8 +73,7 @@ def test_the_replay_reset_and_the_packed_masks_equal_the_plain_paths(
     scns, _ = batch
     scns = [s.replace(max_cycles=6) for s in scns]  # episodes end, so envs reset inside the run
     fast = RescueVectorEnv(scns, len(scns), obs_mode="grid")
-    plain = RescueVectorEnv(scns, len(scns), obs_mode="grid")
-    plain._batch._any_draws = True  # every reset takes the general path
+    plain = _plain(RescueVectorEnv(scns, len(scns), obs_mode="grid"))
     _run(fast, plain, 14, seed)
 
 
@@ -75,8 +85,7 @@ def test_fast_paths_with_capabilities(scn: Scenario, n_envs: int, seed: int) -> 
         fast = RescueVectorEnv(scn, n_envs, obs_mode="position")
     except ValueError:
         assume(False)  # no valid layout drawn
-    plain = RescueVectorEnv(scn, n_envs, obs_mode="position")
-    plain._batch._any_draws = True
+    plain = _plain(RescueVectorEnv(scn, n_envs, obs_mode="position"))
     plain._batch._chebyshev = None  # discovery from the cells' coordinates
     _run(fast, plain, 14, seed)
 
