@@ -12,7 +12,8 @@ The package, by subject:
 
 - :mod:`~hadq_env.vector.tables`: the tables compiled once from the worlds of a batch;
 - :mod:`~hadq_env.vector.engine`: the state of every environment and the step, phase by
-  phase under the core's names; :mod:`~hadq_env.vector.world_events` (phase 7) and
+  phase under the core's names (:mod:`~hadq_env.vector.collisions`: the table that finds
+  phase 2's conflicts); :mod:`~hadq_env.vector.world_events` (phase 7) and
   :mod:`~hadq_env.vector.debris` (where random debris may fall), which take the engine's
   state by the protocol of :mod:`~hadq_env.vector.batch_state` (so imports run one way);
 - :mod:`~hadq_env.vector.observe`: observations (the egocentric ``view_radius`` windows

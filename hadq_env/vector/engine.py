@@ -30,6 +30,7 @@ from hadq_env import core
 from hadq_env.core import Event
 from hadq_env.vector import world_events
 from hadq_env.vector._util import any_true
+from hadq_env.vector.collisions import CollisionTable
 from hadq_env.vector.tables import LayoutBank, Tables, impassable
 
 __all__ = ["Batch"]
@@ -74,7 +75,7 @@ class Batch:
         self._agent_next = (tb.agent_type * tb.n_cells * tb.n_actions)[:, None]  # into ``type_static_next``
         self._type_block = tb.type_block.reshape(-1)
         self._setup_layouts()
-        self._setup_collision_table()
+        self._collisions = CollisionTable(n, e, tb.n_cells)
         self._n_actions = np.array(tb.n_actions, np.int64)
         self._exit = np.array(tb.exit_cell, np.int64)
         self._max_cycles = np.array(tb.max_cycles, np.int64)
@@ -149,18 +150,6 @@ class Batch:
         self._on_map = (np.arange(n) < tb.n_map_agents)[:, None]
         self._reset_events = np.where(self._on_map, Event.NONE, Event.INACTIVE).astype(np.int8)
         self._remake_lookups(np.arange(e))
-
-    def _setup_collision_table(self) -> None:
-        """The table of wanted cells that :meth:`resolve_collisions` fills by one scatter."""
-        n, e, n_cells = self.tables.n_agents, self.num_envs, self.tables.n_cells
-        index_type = np.int8 if n < 2**5 else np.int16 if n < 2**13 else np.int32
-        self._wanter = np.full(e * n_cells + n * e + 1, -1, index_type)
-        self._stamp_max = int(np.iinfo(index_type).max) - n
-        self._stamp = -n
-        self._n_envs = np.array(e, np.int64)
-        self._agent_row = np.repeat(np.arange(n, dtype=index_type)[:, None], e, axis=1)
-        self._own_slot = e * n_cells + np.arange(n * e, dtype=np.int64).reshape(n, e)
-        self._nobody = np.array(-1, np.int64)
 
     # ------------------------------------------------------------------ episodes
 
@@ -398,95 +387,20 @@ class Batch:
         agent that collides (blocked, or run into while standing still without bumping).
         Moves onto the exit, open at the start of the step, are not checked.
 
-        No pair of agents is compared. Cells are keyed ``env * n_cells + cell`` and one
-        table, filled by one scatter, says which agent of the env wants each cell this step
-        (:meth:`_claim_cells`). Reading it back at the wanted cells finds the cells wanted
-        twice; reading it at the agents' own cells finds who wants to move into each agent.
-        The blocked chains then grow from a frontier over the few agents involved
-        (:meth:`_block`)."""
+        No pair of agents is compared: see :class:`~hadq_env.vector.collisions.CollisionTable`."""
         if self.tables.n_agents == 1:
             return mover, None
         if self.tables.exit_requires_clear:
             checked = mover & ~((dest == self._exit) & self.exit_open())
         else:
             checked = mover & (dest != self._exit)
-        want, here, dup, wanter, first = self._claim_cells(act, dest, checked)
+        table = self._collisions
+        want, here, dup, wanter, first = table.claim(act, self.pos, dest, checked)
         wanted = wanter >= first
         has_dup = any_true(dup)
         if not (has_dup or any_true(wanted)):
             return mover, None
-        return self._block(mover, bump, want, here, dup if has_dup else None, wanter, wanted, first)
-
-    def _claim_cells(
-        self, act: np.ndarray, dest: np.ndarray, checked: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """One scatter into the collision table: ``(want, here, dup, wanter, first)``, each
-        agent's key of its wanted cell (agents that want none: a slot of their own) and of
-        its own cell, whether another agent claimed its wanted cell after it, the entry at
-        its own cell (who wants to move into it), and this step's first stamp. Entries are
-        ``stamp + agent index``, so entries of earlier steps read as "nobody" and the table
-        is never cleared."""
-        n = self.tables.n_agents
-        table = self._wanter
-        stamp = self._stamp + n
-        if stamp > self._stamp_max:  # the entries would overflow: forget every earlier step
-            table.fill(-1)
-            stamp = 0
-        self._stamp = stamp
-        first = np.array(stamp, table.dtype)
-        mine = self._agent_row + first
-        want = np.where(checked, dest + self.env_cell, self._own_slot)
-        table[want] = mine
-        dup = table[want] != mine  # another agent wrote the same cell after it
-        here = np.where(act, self.pos + self.env_cell, self._nobody)
-        return want, here, dup, table[here], first
-
-    def _block(
-        self,
-        mover: np.ndarray,
-        bump: np.ndarray,
-        want: np.ndarray,
-        here: np.ndarray,
-        dup: np.ndarray | None,
-        wanter: np.ndarray,
-        wanted: np.ndarray,
-        first: np.ndarray,
-    ) -> tuple[np.ndarray, np.ndarray | None]:
-        """:meth:`resolve_collisions` once some cell is wanted twice or some agent's cell is
-        wanted: same cells, swaps, then "blocked" from every agent that stands still outwards."""
-        table = self._wanter
-        # Agents are numbered ``i * num_envs + env`` from here on.
-        want, here = want.reshape(-1), here.reshape(-1)
-        occupied = wanted.reshape(-1).nonzero()[0]  # agents whose cell another agent wants
-        w = (wanter.reshape(-1)[occupied] - first) * self._n_envs + self.env_of[occupied]
-        wanted_by = np.empty(here.size, np.int64)
-        wanted_by.fill(-1)
-        wanted_by[occupied] = w
-        blocked = np.zeros(here.size, bool)
-        if dup is not None:
-            loser = dup.reshape(-1).nonzero()[0]
-            blocked[loser] = True
-            blocked[(table[want[loser]] - first) * self._n_envs + self.env_of[loser]] = True  # the one left
-        # Swaps among checked movers (one leaving through the open exit does not count).
-        swap = want[occupied] == here[w]
-        blocked[occupied[swap]] = True
-        blocked[w[swap]] = True
-        moving = mover.reshape(-1) & ~blocked
-        # Moves into a cell whose occupant stays put, from the stationary agents outwards.
-        still = ~moving[occupied]
-        frontier = w[still]
-        while len(frontier):
-            frontier = frontier[moving[frontier]]
-            moving[frontier] = False
-            blocked[frontier] = True
-            frontier = wanted_by[frontier]
-            frontier = frontier[frontier >= 0]
-        if not any_true(blocked):
-            return moving.reshape(mover.shape), None
-        # An agent standing still (not bumping) that another wanted to move into is run
-        # into: every agent that wanted its cell is blocked by now.
-        blocked[occupied[still & ~bump.reshape(-1)[occupied]]] = True
-        return moving.reshape(mover.shape), blocked.reshape(mover.shape)
+        return table.block(mover, bump, want, here, dup if has_dup else None, wanter, wanted, first)
 
     def move(
         self,
