@@ -278,15 +278,14 @@ class ObservationEncoder:
 
 def static_grid(world: World, obstacle: Any = None) -> np.ndarray:
     """Obstacles (``obstacle``, default the layout's), the terrain and the exit, other channels empty."""
-    grid = np.zeros((len(Channels.grid(world)), world.rows, world.cols), np.float32)
-    _fill_static(world, grid, world.obstacle if obstacle is None else obstacle)
+    ch = Channels.grid(world)
+    grid = np.zeros((len(ch), world.rows, world.cols), np.float32)
+    _fill_static(world, grid, world.obstacle if obstacle is None else obstacle, ch)
     return grid
 
 
-def _fill_static(world: World, grid: np.ndarray, obstacle: Any) -> None:
-    """The obstacles, the terrain and the exit channels (where the grid's and the state's
-    layouts agree)."""
-    ch = Channels.state(world)
+def _fill_static(world: World, grid: np.ndarray, obstacle: Any, ch: Channels) -> None:
+    """The obstacles, the terrain and the exit channels of layout ``ch``."""
     grid[ch.obstacles] = np.asarray(obstacle, np.float32).reshape(world.rows, world.cols)
     if world.terrain:
         terrain = np.asarray(world.terrain).reshape(world.rows, world.cols)
@@ -304,7 +303,7 @@ def global_state(world: World, state: State) -> np.ndarray:
     kind (every present target), and with hidden targets the discovered ones."""
     ch = Channels.state(world)
     grid = np.zeros((len(ch), world.rows, world.cols), np.float32)
-    _fill_static(world, grid, state.obstacle)
+    _fill_static(world, grid, state.obstacle, ch)
     for i, cell in enumerate(state.pos):
         if state.on_grid[i]:
             grid[ch.agents + world.agent_type[i]].flat[cell] = 1.0
