@@ -109,8 +109,9 @@ def _with_source_on_exit(
     there): those rare envs take the core's rule (:func:`_core_eligible`), the others the
     batched one. The batched test models what an agent reaches as its piece of the grid;
     the core's :func:`hadq_env.core.cut_cells` gives an agent on the exit a search of its own
-    from the exit that never walks back into it, which is no question of pieces, so the
-    one rule for it is the core's."""
+    from the exit that never walks back into it, whose answer hangs on the search's tree
+    (it may refuse a cell whose loss leaves the agent another way out of the exit), so no
+    test of pieces gives it and the one rule for such an env is the core's."""
     on_exit = (src == b.tables.exit_cell).any(axis=0)
     out = candidates.copy()
     for d in on_exit.nonzero()[0].tolist():
