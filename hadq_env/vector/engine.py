@@ -1,12 +1,14 @@
 """The batched engine: every environment of a batch stepped at once, phase by phase.
 
 :class:`Batch` holds the state of all environments as arrays and steps them with the
-phases of :func:`hadq_env.core.step`, under the same names (docs/rules.md): 1 intents and
-bumps (:meth:`Batch.intents`, rubble included), 2 collisions (:meth:`Batch.resolve_collisions`),
-3 moves, 4 targets (:meth:`Batch.visit_targets`), 5 the exit (:meth:`Batch.reach_exit`),
-6 payouts, then the step counter and expired windows (:meth:`Batch.expire_windows`), 7 world
-events (:mod:`hadq_env.vector.world_events`) and, with hidden targets, discovery
-(:meth:`Batch.discover`; the team sum after it), 8 the end of the step (:meth:`Batch.end_of_step`).
+phases of docs/rules.md "One step", under the core's names and in its order, each one
+method called from :meth:`Batch.step`: 1 :meth:`~Batch.intents` (with
+:meth:`~Batch.work_on_rubble`), 2 :meth:`~Batch.resolve_collisions`, 3 :meth:`~Batch.move`,
+4 :meth:`~Batch.visit_targets`, 5 :meth:`~Batch.reach_exit`, 6 :meth:`~Batch.payouts`,
+7 :meth:`~Batch.apply_world_events` (:mod:`hadq_env.vector.world_events`) and 8
+:meth:`~Batch.end_of_step` (the step counter, expired windows, discovery of hidden targets,
+the end of the episode). Phase 7's events are those due at the end of this step (its
+number, ``t + 1``); phase 8 then advances the counter to it.
 Agents move through the cells their own type passes (terrain, and obstacles for a type that
 passes "#"), and a kind's ``needs`` may count per type.
 No phase loops over environments: only the setup of the environments that reset (their
@@ -28,7 +30,8 @@ from hadq_env import core
 from hadq_env.core import Event
 from hadq_env.vector import world_events
 from hadq_env.vector._util import any_true
-from hadq_env.vector.tables import LayoutBank, Tables
+from hadq_env.vector.collisions import CollisionTable
+from hadq_env.vector.tables import LayoutBank, Tables, impassable
 
 __all__ = ["Batch"]
 
@@ -64,7 +67,22 @@ class Batch:
             for name in ("kind", "at", "rate", "count", "until", "cell", "slot", "leave_agent", "leave_type")
         }
         self.inactive_action = core.STAY if tb.n_actions > core.STAY else 0
-        # State (allocated here, filled by ``reset_envs``).
+        self._allocate(n, e, t1)
+        self._setup_sensing()
+        # Moves per type: each agent's offset into the per-type tables.
+        self._agent_over = tb.type_over[tb.agent_type][:, None]  # (N, 1)
+        self._agent_block = (tb.agent_type * tb.n_cells)[:, None]  # (N, 1) into ``type_block`` flat
+        self._agent_next = (tb.agent_type * tb.n_cells * tb.n_actions)[:, None]  # into ``type_static_next``
+        self._type_block = tb.type_block.reshape(-1)
+        self._setup_layouts()
+        self._collisions = CollisionTable(n, e, tb.n_cells)
+        self._n_actions = np.array(tb.n_actions, np.int64)
+        self._exit = np.array(tb.exit_cell, np.int64)
+        self._max_cycles = np.array(tb.max_cycles, np.int64)
+
+    def _allocate(self, n: int, e: int, t1: int) -> None:
+        """The state arrays (filled by ``reset_envs``) of ``n`` agents, ``e`` envs, ``t1`` slots."""
+        tb = self.tables
         self.pos = np.zeros((n, e), np.int64)
         self.active = np.zeros((n, e), bool)  # on the grid and in the episode
         self.on_grid = np.zeros((n, e), bool)
@@ -99,17 +117,22 @@ class Batch:
         # Hidden targets: the slots the team has discovered, and what each agent found in this step.
         self.discovered = np.zeros((e, t1), bool)
         self.found = np.zeros((n, e), np.int64)
+
+    def _setup_sensing(self) -> None:
+        """Hidden targets: each agent's sensing radius and, on small grids, a distance table."""
+        tb = self.tables
         self._agent_sense = tb.sense[tb.agent_type][:, None]  # (N, 1)
         self._chebyshev = None  # (cells * cells,) the Chebyshev distance of two cells, on small grids
         if tb.hidden and tb.n_cells <= 1024:
             r, c = np.divmod(np.arange(tb.n_cells), tb.cols)
             far = np.maximum(np.abs(r[:, None] - r[None, :]), np.abs(c[:, None] - c[None, :]))
             self._chebyshev = far.reshape(-1).astype(np.int64)
-        # Moves per type: each agent's offset into the per-type tables.
-        self._agent_over = tb.type_over[tb.agent_type][:, None]  # (N, 1)
-        self._agent_block = (tb.agent_type * tb.n_cells)[:, None]  # (N, 1) into ``type_block`` flat
-        self._agent_next = (tb.agent_type * tb.n_cells * tb.n_actions)[:, None]  # into ``type_static_next``
-        self._type_block = tb.type_block.reshape(-1)
+
+    def _setup_layouts(self) -> None:
+        """The layout bank, the rows of the fixed layouts and what a reset has to do; gives
+        every env its fixed layout."""
+        tb = self.tables
+        n, e, env_scn = tb.n_agents, self.num_envs, tb.env_scenario
         # Resets: which scenarios draw their episodes, the fixed layouts' rows.
         self._draws = tb.per_episode | (np.asarray([len(w.world_events) for w in tb.worlds]) > 0)
         self._bank = LayoutBank(tb)
@@ -127,18 +150,6 @@ class Batch:
         self._on_map = (np.arange(n) < tb.n_map_agents)[:, None]
         self._reset_events = np.where(self._on_map, Event.NONE, Event.INACTIVE).astype(np.int8)
         self._remake_lookups(np.arange(e))
-        # The collision table (see ``resolve_collisions``).
-        index_type = np.int8 if n < 2**5 else np.int16 if n < 2**13 else np.int32
-        self._wanter = np.full(e * tb.n_cells + n * e + 1, -1, index_type)
-        self._stamp_max = int(np.iinfo(index_type).max) - n
-        self._stamp = -n
-        self._n_envs = np.array(e, np.int64)
-        self._agent_row = np.repeat(np.arange(n, dtype=index_type)[:, None], e, axis=1)
-        self._own_slot = e * tb.n_cells + np.arange(n * e, dtype=np.int64).reshape(n, e)
-        self._nobody = np.array(-1, np.int64)
-        self._n_actions = np.array(tb.n_actions, np.int64)
-        self._exit = np.array(tb.exit_cell, np.int64)
-        self._max_cycles = np.array(tb.max_cycles, np.int64)
 
     # ------------------------------------------------------------------ episodes
 
@@ -240,7 +251,7 @@ class Batch:
             rewards = np.zeros((tb.n_agents, self.num_envs))
             mask = np.zeros(self.num_envs, bool)
             mask[envs] = True
-            world_events.apply(self, mask, rewards, Event.NONE)
+            world_events.apply(self, mask, rewards, Event.NONE, self.t)
 
     def refresh_masks(self, env: np.ndarray, cell: np.ndarray) -> None:
         """After debris fell on, or an obstacle opened at, ``cell`` of ``env`` (pairs): the
@@ -254,10 +265,9 @@ class Batch:
         keep = near >= 0
         env5, near = env5[keep], near[keep]
         dest = geo[near]  # (Q, A)
-        inside = dest >= 0
-        walled = self.obstacle[np.where(inside, dest, 0) + env5[:, None] * tb.n_cells]
+        walled = self.obstacle[np.maximum(dest, 0) + env5[:, None] * tb.n_cells]
         masks = np.zeros((len(near), 8), np.int8)
-        masks[:, :a] = inside & ~walled
+        masks[:, :a] = core.moves_mask(dest, walled)
         self.cell_mask[env5 * tb.n_cells + near] = masks.view(np.int64).reshape(-1)
 
     def _remake_lookups(self, envs: np.ndarray) -> None:
@@ -271,92 +281,59 @@ class Batch:
         self.find_at.reshape(-1, t1, n)[envs] = find
         self.needs_at.reshape(-1, t1)[envs] = tb.needs[kind]
 
+    # ------------------------------------------------------------------ rules the phases share
+
+    def walled(self, dest: np.ndarray) -> np.ndarray:
+        """Whether each agent may not enter its cell ``dest`` (agent-major ``(N, E)`` or
+        ``(N, E, A)``; -1 off the grid, read as cell 0): an obstacle (debris included) unless
+        its type passes "#", or terrain its type does not pass
+        (:func:`~hadq_env.vector.tables.impassable`)."""
+        if dest.ndim == 2:
+            env_cell, over, block = self.env_cell, self._agent_over, self._agent_block
+        else:
+            env_cell, over, block = (
+                self.env_cell[:, :, None],
+                self._agent_over[:, :, None],
+                self._agent_block[:, :, None],
+            )
+        at = np.maximum(dest, _ZERO)
+        obstacle = self.obstacle[at + env_cell]
+        if not self.tables.moves_by_type:
+            return obstacle
+        return impassable(obstacle, over, self._type_block[at + block])
+
+    def visit_counts(self, slot: np.ndarray) -> np.ndarray:
+        """Whether each agent's visit to target slot ``slot`` of its env (agent-major ``(N, E)``
+        or ``(N, E, A)``) would count: a move into rubble it cannot clear is a bump."""
+        tb = self.tables
+        extra = (1,) * (slot.ndim - 2)
+        e = np.arange(self.num_envs).reshape(1, -1, *extra)
+        agent = np.arange(tb.n_agents).reshape(-1, 1, *extra)
+        return self.counts_at[((e * (tb.n_slots + 1) + slot) * tb.n_agents) + agent]
+
+    def exit_open(self) -> np.ndarray:
+        """(E,): with ``exit_requires_clear``, whether no target is present (else always open)."""
+        return ~np.logical_or.reduce(self.present, axis=1)
+
     # ------------------------------------------------------------------ one step
 
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Advance every env one step with agent-major checked ``actions`` (N, E); the envs
-        whose episode ended in the previous step are reset instead (their actions ignored,
-        reward 0, no flag). Returns agent-major ``(rewards, terminated, truncated)``."""
-        tb = self.tables
+        """Advance every env one step with agent-major checked ``actions`` (N, E), phase by
+        phase as docs/rules.md "One step" says; the envs whose episode ended in the previous
+        step are reset instead (their actions ignored, reward 0, no flag). Returns
+        agent-major ``(rewards, terminated, truncated)``."""
         resetting = self.needs_reset
-        act = self.active
-        pos = self.pos
-        idx = pos * self._n_actions + actions
-
-        # Phase 1. Intents and bumps; moves into present rubble are bumps or work on it.
+        act = self.active  # who takes part: the agents on the grid at the start of the step
+        idx = self.pos * self._n_actions + actions  # each agent's entry in the move tables
         dest, bump, mover, stay, workers = self.intents(idx, act)
-
-        # Phase 2. Collisions to a fixed point; moves onto an open exit never conflict.
-        if tb.exit_requires_clear:
-            exit_open = ~np.logical_or.reduce(self.present, axis=1)
-            checked = mover & ~((dest == self._exit) & exit_open)
-        else:
-            checked = mover & (dest != self._exit)
-        moving, collided = self.resolve_collisions(pos, act, dest, mover, checked, bump)
-
-        # Phase 3. Unblocked agents move.
-        new_pos = np.where(moving, dest, pos)
-        events = moving.view(np.int8) * _MOVE  # the masks are disjoint
-        events += bump.view(np.int8) * _BUMP
-        if stay is not None:
-            events += stay.view(np.int8) * _STAY
-        if workers is not None:
-            events += workers.view(np.int8) * _STAY
-        if collided is not None:
-            np.putmask(events, collided, _COLLISION)
-        events += (~act).view(np.int8) * _INACTIVE
-
-        # Phase 4. Targets: agents that moved onto a present target, and rubble workers.
-        new_here = new_pos + self.env_cell
-        hit = self.cell_present[new_here] & moving
-        paid = extra = None
-        if any_true(hit) or workers is not None:
-            paid, extra = self.visit_targets(hit, workers, new_here, act, events)
-
-        # Phase 5. The exit.
-        on_exit = (new_pos == self._exit) & moving
-        if tb.exit_requires_clear:
-            on_exit &= ~np.logical_or.reduce(self.present, axis=1)
-        exits = any_true(on_exit)
-        if exits:
-            np.putmask(events, on_exit, _EXIT)
-
-        # Phase 6. Rewards by outcome, distance shaping, joint payouts, the team sum.
-        base = tb.event_reward[events]
-        if paid is not None:
-            base.reshape(-1)[paid[0]] = paid[1]
-        if tb.shaping:
-            base += tb.shaping_move[idx] * moving
-        rewards = base if extra is None else extra + base
-        if tb.team and not tb.hidden:
-            rewards = np.where(act, rewards.sum(axis=0), 0.0)
-
-        # The step counter, expired windows; the agents that exited leave.
-        t = self.t
-        t += 1
-        if tb.has_within:
-            self.expire_windows()
-        self.pos = new_pos
-        self.events = events
-        if exits:
-            self.active = act & ~on_exit
-            self.on_grid &= ~on_exit
-            self.exited |= on_exit
-
-        # Phase 7. World events, in the envs whose episode goes on.
-        recalled = None
-        took_part = act.copy() if tb.hidden and tb.team else act  # joins below change ``active`` in place
-        if tb.n_world_events:
-            going_on = ~(self.episode_over() | resetting)
-            if any_true(going_on):
-                recalled = world_events.apply(self, going_on, rewards, Event.JOIN)
-        if tb.hidden:  # discovery after the world events, its reward before the team sum
-            self.discover(~resetting, rewards)
-            if tb.team:
-                rewards = np.where(took_part, rewards.sum(axis=0), 0.0)
-
-        # Phase 8. The end of the step.
-        terminated, truncated = self.end_of_step(on_exit, recalled, resetting)
+        moving, collided = self.resolve_collisions(act, dest, mover, bump)
+        events = self.move(act, dest, moving, bump, stay, workers, collided)
+        paid, extra = self.visit_targets(moving, workers, act, events)
+        on_exit = self.reach_exit(act, moving, events)
+        rewards = self.payouts(idx, act, events, moving, paid, extra)
+        took_part = act.copy() if self.tables.hidden and self.tables.team else act  # joins change it
+        recalled = self.apply_world_events(rewards, resetting)
+        rewards, terminated, truncated = self.end_of_step(rewards, took_part, on_exit, recalled, resetting)
         if any_true(resetting):
             self.reset_envs(resetting, None)
         return rewards, terminated, truncated
@@ -368,22 +345,12 @@ class Batch:
         cell (-1: a bump), ``workers`` the agents whose move into present rubble of a kind
         they clear is work on it from where they stand (``None``: nobody)."""
         tb = self.tables
-        if tb.moves_by_type:  # each agent's own type's table: terrain it passes, obstacles or not
-            if tb.per_env_obstacles:
-                dest = tb.geo_next[idx]
-                inside = dest >= _ZERO
-                at = np.where(inside, dest, _ZERO)
-                walled = self.obstacle[at + self.env_cell] & ~self._agent_over
-                walled |= self._type_block[at + self._agent_block]
-                dest = np.where(inside & ~walled, dest, -1)
-            else:
-                dest = tb.type_static_next[idx + self._agent_next]
-        elif tb.per_env_obstacles:
+        if tb.per_env_obstacles:  # obstacles differ or change: each env's own
             dest = tb.geo_next[idx]
-            inside = dest >= _ZERO
-            walled = self.obstacle[np.where(inside, dest, _ZERO) + self.env_cell]
-            dest = np.where(inside & ~walled, dest, -1)
-        else:
+            dest = np.where((dest >= _ZERO) & ~self.walled(dest), dest, -1)
+        elif tb.moves_by_type:  # fixed obstacles: the moves compiled per type (a fast path)
+            dest = tb.type_static_next[idx + self._agent_next]
+        else:  # fixed obstacles: the moves compiled once (a fast path)
             dest = tb.static_next[idx]
         bump = (dest < _ZERO) & act
         mover = act ^ bump  # bumps are active agents
@@ -391,115 +358,94 @@ class Batch:
         if tb.allow_stay:
             stay = (dest == self.pos) & act
             mover ^= stay  # as are stays, and a stay is no bump
-        workers = None
         if tb.has_rubble and any_true(self.cell_rubble):
-            into = mover & self.cell_rubble[np.maximum(dest, 0) + self.env_cell]
-            if any_true(into):
-                slot = self.cell_slot[np.maximum(dest, 0) + self.env_cell]
-                e = np.arange(self.num_envs)[None, :]
-                n_slots1 = tb.n_slots + 1
-                can = self.counts_at[((e * n_slots1 + slot) * tb.n_agents) + np.arange(tb.n_agents)[:, None]]
-                workers = into & can
-                bump = bump | (into & ~can)
-                mover = mover & ~into
-                dest = np.where(into, -1, dest)
-                self._work_slot = slot
-                if not any_true(workers):
-                    workers = None
-        return dest, bump, mover, stay, workers
+            return self.work_on_rubble(dest, bump, mover, stay)
+        return dest, bump, mover, stay, None
+
+    def work_on_rubble(
+        self, dest: np.ndarray, bump: np.ndarray, mover: np.ndarray, stay: np.ndarray | None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None, np.ndarray | None]:
+        """Part of phase 1: a move into present rubble is a bump for an agent whose visit
+        would not count, and work on it from where the agent stands for one whose would."""
+        into = mover & self.cell_rubble[np.maximum(dest, 0) + self.env_cell]
+        if not any_true(into):
+            return dest, bump, mover, stay, None
+        slot = self.cell_slot[np.maximum(dest, 0) + self.env_cell]
+        can = self.visit_counts(slot)
+        workers = into & can
+        bump = bump | (into & ~can)
+        mover = mover & ~into
+        dest = np.where(into, -1, dest)
+        self._work_slot = slot
+        return dest, bump, mover, stay, workers if any_true(workers) else None
 
     def resolve_collisions(
-        self,
-        pos: np.ndarray,
-        act: np.ndarray,
-        dest: np.ndarray,
-        mover: np.ndarray,
-        checked: np.ndarray,
-        bump: np.ndarray,
+        self, act: np.ndarray, dest: np.ndarray, mover: np.ndarray, bump: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray | None]:
         """Phase 2, ``(moving, collided)``: movers that stay unblocked after same-cell, swap
         and into-a-stationary-occupant conflicts are resolved to a fixed point, and every
         agent that collides (blocked, or run into while standing still without bumping).
+        Moves onto the exit, open at the start of the step, are not checked.
 
-        No pair of agents is compared. Cells are keyed ``env * n_cells + cell`` and one
-        table, filled by one scatter, says which agent of the env wants each cell this step
-        (entries are ``stamp + agent index``, so entries of earlier steps read as "nobody"
-        and the table is never cleared; agents that want no cell write a slot of their own).
-        Reading it back at the wanted cells finds the cells wanted twice; reading it at the
-        agents' own cells finds who wants to move into each agent. The blocked chains then
-        grow from a frontier over the few agents involved."""
-        n = self.tables.n_agents
-        if n == 1:
+        No pair of agents is compared: see :class:`~hadq_env.vector.collisions.CollisionTable`."""
+        if self.tables.n_agents == 1:
             return mover, None
-        table = self._wanter
-        stamp = self._stamp + n
-        if stamp > self._stamp_max:  # the entries would overflow: forget every earlier step
-            table.fill(-1)
-            stamp = 0
-        self._stamp = stamp
-        first = np.array(stamp, table.dtype)
-        mine = self._agent_row + first
-        want = np.where(checked, dest + self.env_cell, self._own_slot)
-        table[want] = mine
-        dup = table[want] != mine  # another agent wrote the same cell after it
-        here = np.where(act, pos + self.env_cell, self._nobody)
-        wanter = table[here]
+        if self.tables.exit_requires_clear:
+            checked = mover & ~((dest == self._exit) & self.exit_open())
+        else:
+            checked = mover & (dest != self._exit)
+        table = self._collisions
+        want, here, dup, wanter, first = table.claim(act, self.pos, dest, checked)
         wanted = wanter >= first
         has_dup = any_true(dup)
         if not (has_dup or any_true(wanted)):
             return mover, None
-        # Agents are numbered ``i * num_envs + env`` from here on.
-        want, here = want.reshape(-1), here.reshape(-1)
-        occupied = wanted.reshape(-1).nonzero()[0]  # agents whose cell another agent wants
-        w = (wanter.reshape(-1)[occupied] - first) * self._n_envs + self.env_of[occupied]
-        wanted_by = np.empty(here.size, np.int64)
-        wanted_by.fill(-1)
-        wanted_by[occupied] = w
-        blocked = np.zeros(here.size, bool)
-        if has_dup:
-            loser = dup.reshape(-1).nonzero()[0]
-            blocked[loser] = True
-            blocked[(table[want[loser]] - first) * self._n_envs + self.env_of[loser]] = True  # the one left
-        # Swaps among checked movers (one leaving through the open exit does not count).
-        swap = want[occupied] == here[w]
-        blocked[occupied[swap]] = True
-        blocked[w[swap]] = True
-        moving = mover.reshape(-1) & ~blocked
-        # Moves into a cell whose occupant stays put, from the stationary agents outwards.
-        still = ~moving[occupied]
-        frontier = w[still]
-        while len(frontier):
-            frontier = frontier[moving[frontier]]
-            moving[frontier] = False
-            blocked[frontier] = True
-            frontier = wanted_by[frontier]
-            frontier = frontier[frontier >= 0]
-        if not any_true(blocked):
-            return moving.reshape(mover.shape), None
-        # An agent standing still (not bumping) that another wanted to move into is run
-        # into: every agent that wanted its cell is blocked by now.
-        blocked[occupied[still & ~bump.reshape(-1)[occupied]]] = True
-        return moving.reshape(mover.shape), blocked.reshape(mover.shape)
+        return table.block(mover, bump, want, here, dup if has_dup else None, wanter, wanted, first)
+
+    def move(
+        self,
+        act: np.ndarray,
+        dest: np.ndarray,
+        moving: np.ndarray,
+        bump: np.ndarray,
+        stay: np.ndarray | None,
+        workers: np.ndarray | None,
+        collided: np.ndarray | None,
+    ) -> np.ndarray:
+        """Phase 3: unblocked agents move; returns the events so far (``events``, which the
+        later phases update in place)."""
+        self.pos = np.where(moving, dest, self.pos)
+        events = moving.view(np.int8) * _MOVE  # the masks are disjoint
+        events += bump.view(np.int8) * _BUMP
+        if stay is not None:
+            events += stay.view(np.int8) * _STAY
+        if workers is not None:
+            events += workers.view(np.int8) * _STAY
+        if collided is not None:
+            np.putmask(events, collided, _COLLISION)
+        events += (~act).view(np.int8) * _INACTIVE
+        self.events = events
+        return events
 
     def visit_targets(
-        self,
-        hit: np.ndarray,
-        workers: np.ndarray | None,
-        here: np.ndarray,
-        act: np.ndarray,
-        events: np.ndarray,
+        self, moving: np.ndarray, workers: np.ndarray | None, act: np.ndarray, events: np.ndarray
     ) -> tuple[tuple[np.ndarray, np.ndarray] | None, np.ndarray | None]:
         """Phase 4: counted visits, removals and partial help of the movers that reached a
-        present target (``hit``) and of the rubble workers, in ``possible_agents`` order per
-        target. Updates the targets and ``events``; returns the flat indices and find rewards
-        of paid visits, and the joint payouts (agent-major), if any.
+        present target and of the rubble workers, in ``possible_agents`` order per target.
+        Updates the targets and ``events``; returns the flat indices and find rewards of
+        paid visits, and the joint payouts (agent-major), if any.
 
         Only rubble is visited by several agents in one step (a cell takes one mover); its
         visits go in rounds, the ``r``-th visitor of every target in round ``r``."""
+        here = self.pos + self.env_cell
+        hit = self.cell_present[here] & moving
+        if workers is None:
+            if not any_true(hit):
+                return None, None
+            flat = hit.reshape(-1).nonzero()[0]
+            return self._visit_round(flat, self.cell_slot[here.reshape(-1)[flat]], act, events, first=True)
         flat = hit.reshape(-1).nonzero()[0]
         slot = self.cell_slot[here.reshape(-1)[flat]]
-        if workers is None:
-            return self._visit_round(flat, slot, act, events, first=True)
         w_flat = workers.reshape(-1).nonzero()[0]
         flat = np.concatenate([flat, w_flat])
         slot = np.concatenate([slot, self._work_slot.reshape(-1)[w_flat]])
@@ -527,44 +473,25 @@ class Batch:
         """Visits of the agents ``flat`` (``agent * num_envs + env``) to present slots
         ``slot``, at most one per target (``first``: the targets are known present)."""
         tb = self.tables
-        n, t1 = tb.n_agents, tb.n_slots + 1
         hi, he = self.agent_of[flat], self.env_of[flat]
-        et = he * t1 + slot
-        seen = et * n + hi  # into visitors, helpers, counts_at and find_at: (env, target, agent)
-        counts = self.counts_at[seen]
-        visitors = self.visitors.reshape(-1)
-        new_visit = counts & ~visitors[seen]
-        partial = ~counts
-        if not first:  # rubble removed by an earlier visitor leaves the others as they are
-            live = self.present.reshape(-1)[et]
-            new_visit &= live
-            partial &= live
-        vcount = self.vcount.reshape(-1)
-        if tb.has_order:
-            next_type = tb.order[self.target_kind.reshape(-1)[et], vcount[et]]
-            new_visit &= (next_type < 0) | (next_type == tb.agent_type[hi])
-        if tb.has_type_needs:  # a needs mapping: the visit counts while its type's count is not met
-            ty = tb.agent_type[hi]
-            same_type = tb.agent_type[None, :] == ty[:, None]  # (V, N)
-            of_type = (self.visitors.reshape(-1, n)[et] & same_type).sum(axis=1)
-            new_visit &= of_type < tb.type_need[self.target_kind.reshape(-1)[et], ty]
-        helpers = self.helpers.reshape(-1)
-        if tb.partial_once:
-            partial &= ~helpers[seen]
+        et = he * (tb.n_slots + 1) + slot
+        seen = et * tb.n_agents + hi  # into visitors, helpers, counts_at and find_at: (env, target, agent)
+        new_visit, partial = self._counted(hi, et, seen, first)
         if not (any_true(new_visit) or any_true(partial)):
             return None, None  # only repeated visits: nothing changes, nothing is paid
+        vcount = self.vcount.reshape(-1)
         if tb.has_within:
             kind = self.target_kind.reshape(-1)[et]
             opens = new_visit & (vcount[et] == 0) & (tb.within[kind] > 0)
             self.deadline.reshape(-1)[et[opens]] = self.t[he[opens]] + 1 + tb.within[kind[opens]]
-        visitors[seen[new_visit]] = True
+        self.visitors.reshape(-1)[seen[new_visit]] = True
         vcount[et[new_visit]] += 1  # distinct targets: each at most once
         needs = self.needs_at[et]
         cleared = new_visit & (vcount[et] >= needs)
         if any_true(cleared):
             self._remove(et[cleared], he[cleared])
         visit = new_visit & ~cleared
-        helpers[seen[partial]] = True
+        self.helpers.reshape(-1)[seen[partial]] = True
         flat_events = events.reshape(-1)
         before = flat_events[flat]  # a visit that does not count keeps its move, stay or collision
         flat_events[flat] = np.where(
@@ -573,17 +500,121 @@ class Batch:
         paid = cleared | partial
         if tb.visit_pays:
             paid |= visit
-        extra = None
         joint = cleared & (needs > 1)
-        if tb.joint_clear and any_true(joint):
-            je, jt, ji = he[joint], et[joint], hi[joint]
-            others = self.visitors.reshape(-1, n)[jt] & act[:, je].T
-            others[np.arange(len(je)), ji] = False
-            pay = np.where(others, self.find_at.reshape(-1, n)[jt], 0.0)
-            extra_t = np.zeros((self.num_envs, n), np.float64)
-            np.add.at(extra_t, je, pay)
-            extra = extra_t.T
+        extra = (
+            self._joint_payouts(he[joint], et[joint], hi[joint], act)
+            if tb.joint_clear and any_true(joint)
+            else None
+        )
         return (flat[paid], self.find_at[seen[paid]]), extra
+
+    def _counted(
+        self, hi: np.ndarray, et: np.ndarray, seen: np.ndarray, first: bool
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """``(new_visit, partial)`` of visits by agents ``hi`` to targets ``et``: a first
+        counted visit (its type counts, in the kind's order, while its type's count is not
+        met), or partial help (with ``partial_once``: the agent's first)."""
+        tb = self.tables
+        counts = self.counts_at[seen]
+        new_visit = counts & ~self.visitors.reshape(-1)[seen]
+        partial = ~counts
+        if not first:  # rubble removed by an earlier visitor leaves the others as they are
+            live = self.present.reshape(-1)[et]
+            new_visit &= live
+            partial &= live
+        if tb.has_order:
+            next_type = tb.order[self.target_kind.reshape(-1)[et], self.vcount.reshape(-1)[et]]
+            new_visit &= (next_type < 0) | (next_type == tb.agent_type[hi])
+        if tb.has_type_needs:  # a needs mapping: the visit counts while its type's count is not met
+            ty = tb.agent_type[hi]
+            same_type = tb.agent_type[None, :] == ty[:, None]  # (V, N)
+            of_type = (self.visitors.reshape(-1, tb.n_agents)[et] & same_type).sum(axis=1)
+            new_visit &= of_type < tb.type_need[self.target_kind.reshape(-1)[et], ty]
+        if tb.partial_once:
+            partial &= ~self.helpers.reshape(-1)[seen]
+        return new_visit, partial
+
+    def _joint_payouts(self, je: np.ndarray, jt: np.ndarray, ji: np.ndarray, act: np.ndarray) -> np.ndarray:
+        """(N, E): the ``clear`` joint payouts of joint targets ``jt`` removed by agents ``ji``
+        in envs ``je``: every other counted visitor still in the episode gets its find reward."""
+        n = self.tables.n_agents
+        others = self.visitors.reshape(-1, n)[jt] & act[:, je].T
+        others[np.arange(len(je)), ji] = False
+        pay = np.where(others, self.find_at.reshape(-1, n)[jt], 0.0)
+        extra = np.zeros((self.num_envs, n), np.float64)
+        np.add.at(extra, je, pay)
+        return extra.T
+
+    def reach_exit(self, act: np.ndarray, moving: np.ndarray, events: np.ndarray) -> np.ndarray:
+        """Phase 5: the movers on the exit, if it is open now (after this step's removals),
+        leave the grid (``EXIT``); returns them (agent-major mask)."""
+        on_exit = (self.pos == self._exit) & moving
+        if self.tables.exit_requires_clear:
+            on_exit &= self.exit_open()
+        if any_true(on_exit):
+            np.putmask(events, on_exit, _EXIT)
+            self.active = act & ~on_exit
+            self.on_grid &= ~on_exit
+            self.exited |= on_exit
+        return on_exit
+
+    def payouts(
+        self,
+        idx: np.ndarray,
+        act: np.ndarray,
+        events: np.ndarray,
+        moving: np.ndarray,
+        paid: tuple[np.ndarray, np.ndarray] | None,
+        extra: np.ndarray | None,
+    ) -> np.ndarray:
+        """Phase 6: the base reward of each outcome (``paid``: the find rewards of paid
+        visits) with distance shaping, the joint payouts ``extra``, and the team sum over the
+        agents that took part (with hidden targets it comes after discovery, in phase 8)."""
+        tb = self.tables
+        base = tb.event_reward[events]
+        if paid is not None:
+            base.reshape(-1)[paid[0]] = paid[1]
+        if tb.shaping:
+            base += tb.shaping_move[idx] * moving
+        rewards = base if extra is None else extra + base
+        if tb.team and not tb.hidden:
+            rewards = np.where(act, rewards.sum(axis=0), 0.0)
+        return rewards
+
+    def apply_world_events(self, rewards: np.ndarray, resetting: np.ndarray) -> np.ndarray | None:
+        """Phase 7: the world events due at the end of this step (step ``t + 1``: the counter
+        advances in phase 8) in the envs whose episode goes on; returns the agents recalled."""
+        if not self.tables.n_world_events:
+            return None
+        t = self.t + 1
+        going_on = ~(self.episode_over(t) | resetting)
+        if not any_true(going_on):
+            return None
+        return world_events.apply(self, going_on, rewards, Event.JOIN, t)
+
+    def end_of_step(
+        self,
+        rewards: np.ndarray,
+        took_part: np.ndarray,
+        on_exit: np.ndarray,
+        recalled: np.ndarray | None,
+        resetting: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Phase 8, ``(rewards, terminated, truncated)``: the step counter advances, timed
+        targets whose window ended lose their progress, hidden targets are discovered (after
+        the world events, so a spawned target can be found in the step it appears; their
+        reward comes before the team sum, which with hidden targets is taken here, over the
+        agents that took part), and truncation and the end of the episode are decided."""
+        tb = self.tables
+        self.t += 1
+        if tb.has_within:
+            self.expire_windows()
+        if tb.hidden:
+            self.discover(~resetting, rewards)
+            if tb.team:
+                rewards = np.where(took_part, rewards.sum(axis=0), 0.0)
+        terminated, truncated = self._done(on_exit, recalled, resetting)
+        return rewards, terminated, truncated
 
     def discover(self, envs: np.ndarray, rewards: np.ndarray | None) -> None:
         """Hidden targets, in the envs of mask ``envs``: every present, undiscovered target
@@ -636,20 +667,22 @@ class Batch:
             self.vcount[late] = 0
             self.deadline[late] = 0
 
-    def episode_over(self) -> np.ndarray:
-        """(E,): after ``max_cycles`` steps; or no agent on the grid (fixed roster: and no
-        join can still happen; dynamic roster: pending joins are dropped)."""
-        over = self.t >= self._max_cycles
+    def episode_over(self, t: np.ndarray | None = None) -> np.ndarray:
+        """(E,): after ``max_cycles`` steps (``t``: the step counter, default ``self.t``); or
+        no agent on the grid (fixed roster: and no join can still happen; dynamic roster:
+        pending joins are dropped)."""
+        t = self.t if t is None else t
+        over = t >= self._max_cycles
         nobody = ~np.logical_or.reduce(self.active, axis=0)
         if self.fixed_roster and self.tables.n_world_events:
-            nobody &= ~world_events.join_pending(self)
+            nobody &= ~world_events.join_pending(self, t)
         return over | nobody
 
-    def end_of_step(
+    def _done(
         self, on_exit: np.ndarray, recalled: np.ndarray | None, resetting: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Phase 8: ``(terminated, truncated)``. Dynamic roster: an agent that exited is
-        terminated, a recalled one truncated, and at the end every agent still in the
+        """Phase 8's flags, ``(terminated, truncated)``. Dynamic roster: an agent that exited
+        is terminated, a recalled one truncated, and at the end every agent still in the
         episode is truncated. Fixed roster: nobody is done before the end; then every agent
         that exited is terminated and every other one truncated, in the same step."""
         over = self.episode_over() & ~resetting
