@@ -17,13 +17,13 @@ a wanted cell, or the exit, that its piece held before.
 from __future__ import annotations
 
 import numpy as np
-from scipy import ndimage
 
 from hadq_env import core
+from hadq_env.graph import neighbours, pieces
 from hadq_env.vector.batch_state import BatchState
 from hadq_env.vector.tables import impassable
 
-__all__ = ["debris_eligible", "pieces"]
+__all__ = ["debris_eligible"]
 
 # The eight cells around a cell, clockwise from the one above, as (row, col) offsets.
 _RING = ((-1, 0), (-1, 1), (0, 1), (1, 1), (1, 0), (1, -1), (0, -1), (-1, -1))
@@ -142,7 +142,7 @@ def _locally_unsafe(
 def _near_exit(rows: int, cols: int, exit_cell: int) -> np.ndarray:
     """(cells,) bool: the cells next to the exit."""
     near = np.zeros(rows * cols, bool)
-    near[list(core._neighbours(rows, cols)[exit_cell])] = True
+    near[list(neighbours(rows, cols)[exit_cell])] = True
     return near
 
 
@@ -187,20 +187,6 @@ def _cut_off(
             exit_after = (mine_after & near).any(axis=1)
             lost |= has & exit_before & ~exit_after
     return lost
-
-
-def pieces(walk: np.ndarray, rows: int, cols: int) -> np.ndarray:
-    """``(K, cells)`` labels of the pieces of ``K`` grids (walkable masks ``(K, cells)``),
-    all labelled at once by ``scipy.ndimage.label`` (4-connected within each grid); cells
-    that are not walkable get their own negative label, so that they share no piece."""
-    k, n_cells = walk.shape
-    label, _ = ndimage.label(walk.reshape(k, rows, cols), structure=_IN_ONE_GRID)
-    return np.where(walk, label.reshape(k, n_cells), -1 - np.arange(n_cells, dtype=np.int64)[None, :])
-
-
-# 4-neighbours within one grid of a (grid, row, col) stack, never across grids.
-_IN_ONE_GRID = np.zeros((3, 3, 3), bool)
-_IN_ONE_GRID[1] = [[False, True, False], [True, True, True], [False, True, False]]
 
 
 def _core_eligible(b: BatchState, e: int, candidates: np.ndarray, ty: int | None) -> np.ndarray:

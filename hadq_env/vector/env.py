@@ -10,6 +10,7 @@ import numpy as np
 from gymnasium import spaces
 
 from hadq_env import core
+from hadq_env._checks import is_int
 from hadq_env.core import World
 from hadq_env.env import RENDER_MODES, ROSTERS
 from hadq_env.observations import MAX_MASKED_TARGETS, OBS_MODES, check_view_radius
@@ -163,13 +164,13 @@ class RescueVectorEnv:
         seeds: list[int | None] | None = None
         if isinstance(seed, Sequence):
             seeds = list(seed)
-            if len(seeds) != self.num_envs or not all(s is None or _is_integer(s) for s in seeds):
+            if len(seeds) != self.num_envs or not all(s is None or is_int(s) for s in seeds):
                 raise ValueError(
                     f"RescueVectorEnv.reset: seed must be an integer, None or a list of {self.num_envs} "
                     f"integers (or None), one per env; got {seed!r}"
                 )
         elif seed is not None:
-            if not _is_integer(seed):
+            if not is_int(seed):
                 raise ValueError(f"RescueVectorEnv.reset: seed must be an integer, got {seed!r}")
             self.action_space.seed(seed)
             self.observation_space.seed(seed)
@@ -439,11 +440,6 @@ def _check_arguments(
     if not isinstance(render_legend, (bool, np.bool_)):
         raise ValueError(f"RescueVectorEnv: render_legend must be True or False, got {render_legend!r}")
     return radius
-
-
-def _is_integer(x: Any) -> bool:
-    """A Python or numpy integer, not a ``bool`` (a seed)."""
-    return isinstance(x, (int, np.integer)) and not isinstance(x, bool)
 
 
 def _env_major(a: np.ndarray, dtype: Any = None) -> np.ndarray:

@@ -6,10 +6,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from hadq_env import core
 from hadq_env.core import Event
+from hadq_env.graph import neighbours, pieces
 from hadq_env.vector.batch_state import BatchState
-from hadq_env.vector.debris import debris_eligible, pieces
+from hadq_env.vector.debris import debris_eligible
 from hadq_env.vector.tables import EVENT_CODES, NEVER, impassable
 
 __all__ = ["apply", "join_pending"]
@@ -241,7 +241,7 @@ def spawn_reachable(b: BatchState, envs: np.ndarray, kind: np.ndarray, candidate
             on_exit = cell == exit_cell
             if not tb.exit_requires_clear and on_exit.any():  # it walks out of the exit
                 near = np.zeros((len(envs), n_cells), bool)
-                for c in core._neighbours(tb.rows, tb.cols)[exit_cell]:
+                for c in neighbours(tb.rows, tb.cols)[exit_cell]:
                     near |= (label == label[:, c][:, None]) & walk[:, c][:, None]
                 mine = np.where(on_exit[:, None], near, mine)
             reach += mine & src[a][:, None]
