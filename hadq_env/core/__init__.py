@@ -3,7 +3,7 @@
 Pure Python (plus NumPy for the event stream) with no PettingZoo, Gymnasium or pygame: a
 :class:`World` (:mod:`~hadq_env.core.world`) holds the static tables compiled from one layout
 of a :class:`~hadq_env.scenario.Scenario`, a :class:`State` (:mod:`~hadq_env.core.state`)
-everything that changes during an episode, and :func:`step` (:mod:`~hadq_env.core.step`)
+everything that changes during an episode, and :func:`step` (:mod:`~hadq_env.core.phases`)
 advances every agent at once as the phases of docs/rules.md in order, phase 7 being the
 world events (:mod:`~hadq_env.core.world_events`). Every front (ParallelEnv, AEC, the
 batched env's reference, the renderer, the baselines) reads the world through this package.
@@ -11,18 +11,14 @@ batched env's reference, the renderer, the baselines) reads the world through th
 
 from __future__ import annotations
 
-# The public names (``__all__``), and beside them what the package offers by name: the phases
-# of a step, the other move constants, the helpers the batched env and the baselines import.
-from hadq_env.core.state import State, action_mask, draw_episode, world_event_stream, world_event_uniforms
-from hadq_env.core.step import (  # noqa: F401
+from hadq_env.core.phases import (  # noqa: F401
     blocked_movers,
     discover,
     end_of_step,
     expire_windows,
-    finish_step,
     intents,
+    move,
     payouts,
-    quiet_end,
     reach_exit,
     reset,
     resolve_collisions,
@@ -30,6 +26,10 @@ from hadq_env.core.step import (  # noqa: F401
     visit_targets,
     work_on_rubble,
 )
+
+# The public names (``__all__``), and beside them what the package offers by name: the phases
+# of a step, the other move constants, the helpers the batched env and the baselines import.
+from hadq_env.core.state import State, action_mask, draw_episode, world_event_stream, world_event_uniforms
 from hadq_env.core.world import (  # noqa: F401
     DOWN,
     LEFT,

@@ -35,7 +35,9 @@ class State:
     over: bool = False  # the episode has ended
     target_cell: list[int] = field(default_factory=list)  # per slot (NO_CELL: not spawned)
     target_at: list[int] = field(default_factory=list)  # per cell: the slot on it or NO_CELL
-    rule_cells: set[int] = field(default_factory=set)  # the cells of present targets, and the exit
+    rule_cells: set[int] = field(default_factory=set)
+    """A step cache: the cells of the present targets, and the exit (a step whose movers reach
+    none and that works on no rubble skips phases 4-5, see :func:`~hadq_env.core.phases.move`)."""
     rubble: dict[int, int] = field(default_factory=dict)  # cell -> slot of a present blocking target
     deadline: dict[int, int] = field(default_factory=dict)  # slot -> last step of its open window
     obstacle: Any = ()  # per cell (the world's tuple until changed, then a list)

@@ -94,9 +94,6 @@ class World:
     world_events: tuple[WorldEventSpec, ...] = ()  # the scenario's ``events``, compiled
     layout_index: int = -1  # the layout played (-1: the scenario's fixed layout)
     entry_cells: frozenset[int] = field(default=frozenset())  # map starts and joiners' entry cells
-    quiet: bool = False
-    """No world events and no timed kinds: a step that reaches no rule cell only counts the
-    step, discovers and sums the team's rewards (:func:`quiet_end`)."""
     terrain: tuple[int, ...] = ()  # per cell: 0 plain, else 1 + index into ``terrain_chars`` (empty: none)
     terrain_chars: tuple[str, ...] = ()  # the scenario's terrain characters, sorted
     typed: bool = False
@@ -146,7 +143,6 @@ class World:
             world_events=tuple(specs),
             layout_index=layout_index,
             entry_cells=frozenset(starts),
-            quiet=not specs and not any(scenario.target_kinds[k].within for k in scenario.kinds),
             type_agents=tuple(
                 sum(1 << i for i, ty in enumerate(agent_type) if ty == t) for t in range(len(p.types))
             ),

@@ -12,9 +12,12 @@ from hadq_env.core.state import State
 from hadq_env.core.world import NO_CELL, Event, World, WorldEventSpec, _blocked, _cell_outcomes, _next_cells
 
 
-def apply_world_events(world: World, state: State, rewards: list[float], join_event: Event) -> list[int]:
-    """Phase 7, the world events due at the end of step ``state.t`` (``t = 0``: at reset),
-    in the order of ``scenario.events``. Returns the agents recalled in this step.
+def apply_world_events(
+    world: World, state: State, events: list[Event], rewards: list[float], t: int, join_event: Event
+) -> list[int]:
+    """Phase 7, the world events due at the end of step ``t`` (``t = 0``: at reset), in the
+    order of ``scenario.events``; a joiner's event becomes ``join_event`` and a recalled
+    agent's ``LEAVE`` in ``events``. Returns the agents recalled in this step.
 
     Contract (the batched env mirrors it): event ``k`` with ``at`` is due at step ``at``;
     with ``rate`` at every step ``t >= 1`` (up to ``until``) with ``u[k][t][0] < rate``,
@@ -23,7 +26,6 @@ def apply_world_events(world: World, state: State, rewards: list[float], join_ev
     eligible (a waiting event draws nothing). A due event on a random cell takes
     ``eligible[int(u[k][t][1] * len(eligible))]``, ``eligible`` in reading order; with no
     eligible cell it is skipped and does not count."""
-    t = state.t
     recalled: list[int] = []
     joined: list[int] = []
     for k, ev in enumerate(world.world_events):
@@ -44,7 +46,7 @@ def apply_world_events(world: World, state: State, rewards: list[float], join_ev
                 state.active[i] = False
                 state.on_grid[i] = False
                 state.left[i] = True
-                state.events[i] = Event.LEAVE
+                events[i] = Event.LEAVE
                 recalled.append(i)
             state.fired[k] += 1
             continue
@@ -78,7 +80,7 @@ def apply_world_events(world: World, state: State, rewards: list[float], join_ev
         else:  # join
             state.pos[slot] = cell
             state.active[slot] = state.on_grid[slot] = state.joined[slot] = True
-            state.events[slot] = join_event
+            events[slot] = join_event
             rewards[slot] = 0.0
             joined.append(slot)
     return recalled

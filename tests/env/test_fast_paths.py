@@ -1,52 +1,98 @@
-"""The core's fast path for quiet worlds (``World.quiet``: no world events, no timed kinds)
-changes no outcome: the same episodes stepped through the general path give the same
-results and states, team rewards, rubble and hidden targets included."""
+"""What the core skips for speed changes no outcome. ``core.step`` has one path; a step skips
+phase 2 when no conflict is possible (``intents`` says ``crowded``) and phases 4-5 when no
+mover reached a cell of the step cache ``State.rule_cells`` and nobody works on rubble
+(``move`` returns no ``before``). Forcing both phases on every step gives the same rewards,
+flags, events and states, and the cache equals its definition after every step."""
 
 from __future__ import annotations
 
-import dataclasses
 import random
 from pathlib import Path
+from typing import Any
 
+import numpy as np
 import pytest
 
-from hadq_env import core
+from hadq_env import Scenario, core
+from hadq_env.core import phases
 from hadq_env.scenarios import MAPS_DIR, resolve
+from tests.helpers import random_map
+
+CASES = [
+    ("experiment1", {}),
+    ("experiment2", {}),
+    ("experiment2", {"max_cycles": 7}),
+    ("experiment2", {"exit_requires_clear": True}),
+    ("experiment3", {}),
+    ("experiment2", {"reward_mode": "team"}),
+    (MAPS_DIR / "collapsed_building.toml", {}),
+    (MAPS_DIR / "flood.toml", {}),
+    (MAPS_DIR / "flood.toml", {"reward_mode": "individual", "max_cycles": 9}),
+    (MAPS_DIR / "aftershock.toml", {}),
+    (MAPS_DIR / "aftershock.toml", {"reward_mode": "team"}),
+    (MAPS_DIR / "stretcher.toml", {}),
+]
+FIELDS = ("t", "pos", "active", "on_grid", "events", "present", "visitors", "helpers", "over")
+FIELDS += ("exited", "left", "joined", "target_cell", "rubble", "deadline", "discovered", "found", "fired")
 
 
-@pytest.mark.parametrize(
-    ("name", "overrides"),
-    [
-        ("experiment1", {}),
-        ("experiment2", {}),
-        ("experiment2", {"max_cycles": 7}),
-        ("experiment2", {"exit_requires_clear": True}),
-        ("experiment3", {}),
-        ("experiment2", {"reward_mode": "team"}),
-        (MAPS_DIR / "collapsed_building.toml", {}),
-        (MAPS_DIR / "flood.toml", {}),
-        (MAPS_DIR / "flood.toml", {"reward_mode": "individual", "max_cycles": 9}),
-    ],
-)
-def test_quiet_fast_path_matches_the_general_path(name: str | Path, overrides: dict[str, object]) -> None:
-    world = core.World.from_scenario(resolve(name, overrides))
-    assert world.quiet
-    general = dataclasses.replace(world, quiet=False)
-    rng = random.Random(0)
-    fast, slow = core.reset(world), core.reset(general)
-    for _ in range(3000):
-        if fast.over:
-            assert slow.over
-            fast, slow = core.reset(world), core.reset(general)
+def rule_cells(world: core.World, state: core.State) -> set[int]:
+    """The definition of ``State.rule_cells``: the cells of the present targets, and the exit."""
+    present = {state.target_cell[j] for j in range(world.n_targets) if (state.present >> j) & 1}
+    return present | {world.exit_cell}
+
+
+def forced(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Make every step run phase 2 and phases 4-5, whatever the skips would say."""
+    intents, move = phases.intents, phases.move
+
+    def always_crowded(*args: Any) -> Any:
+        return (*intents(*args)[:-1], True)
+
+    def always_before(state: core.State, *args: Any) -> list[int]:
+        before = state.pos.copy()
+        move(state, *args)
+        return before
+
+    monkeypatch.setattr(phases, "intents", always_crowded)
+    monkeypatch.setattr(phases, "move", always_before)
+
+
+def play(world: core.World, seed: int, steps: int, fixed_roster: bool = False) -> list[Any]:
+    """Random episodes of ``world``: after each step its result and the state's fields."""
+    rng = random.Random(seed)
+    entropy = 0
+    state = core.reset(world, entropy, fixed_roster=fixed_roster)
+    record: list[Any] = []
+    for _ in range(steps):
+        if state.over:
+            entropy += 1
+            state = core.reset(world, entropy, fixed_roster=fixed_roster)
         actions = [rng.randrange(world.n_actions) for _ in range(world.n_agents)]
-        assert core.step(world, fast, actions) == core.step(general, slow, actions)
-        fields = ("t", "pos", "active", "on_grid", "events", "present", "visitors", "helpers", "over")
-        for f in (*fields, "discovered", "found", "rubble"):
-            assert getattr(fast, f) == getattr(slow, f), f
+        result = core.step(world, state, actions)
+        assert state.rule_cells == rule_cells(world, state)
+        record.append((result, *(getattr(state, f) for f in FIELDS), list(state.obstacle)))
+    return record
 
 
-def test_worlds_with_world_events_or_timed_kinds_are_not_quiet() -> None:
-    assert core.World.from_scenario(resolve("experiment2", {"reward_mode": "team"})).quiet
-    assert core.World.from_scenario(resolve(MAPS_DIR / "flood.toml", {})).quiet
-    assert not core.World.from_scenario(resolve(MAPS_DIR / "aftershock.toml", {})).quiet
-    assert not core.World.from_scenario(resolve(MAPS_DIR / "stretcher.toml", {})).quiet
+@pytest.mark.parametrize(("name", "overrides"), CASES)
+@pytest.mark.parametrize("fixed_roster", [False, True])
+def test_skipped_phases_change_nothing(
+    name: str | Path, overrides: dict[str, object], fixed_roster: bool, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    world = core.World.from_scenario(resolve(name, overrides))
+    usual = play(world, 0, 1500, fixed_roster)
+    with monkeypatch.context() as m:
+        forced(m)
+        assert play(world, 0, 1500, fixed_roster) == usual
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_skipped_phases_change_nothing_on_random_maps(seed: int, monkeypatch: pytest.MonkeyPatch) -> None:
+    rng = np.random.default_rng(seed)
+    options = {"reward_mode": ["individual", "team"][seed % 2], "exit_requires_clear": seed % 3 == 0}
+    world = core.World.from_scenario(Scenario.from_ascii(random_map(rng), max_cycles=20, **options))
+    usual = play(world, seed, 300)
+    with monkeypatch.context() as m:
+        forced(m)
+        assert play(world, seed, 300) == usual

@@ -48,7 +48,7 @@ def reset(world: World, entropy: int = 0, *, fixed_roster: bool = False) -> Stat
     )
     if world.world_events:
         rewards = [0.0] * n
-        apply_world_events(world, state, rewards, join_event=Event.NONE)
+        apply_world_events(world, state, state.events, rewards, 0, Event.NONE)
     if world.hidden:
         discover(world, state, None)  # reset pays nothing
     return state
@@ -61,44 +61,41 @@ def _fixed_rubble(world: World) -> dict[int, int]:
 
 
 def step(world: World, state: State, actions: list[int]) -> tuple[list[float], list[bool], list[bool]]:
-    """Advance every active agent at once, in place. ``actions[i]`` is agent ``i``'s action
+    """Advance every active agent at once, in place: the phases of docs/rules.md "One step",
+    in order, each one function, then one end of step. ``actions[i]`` is agent ``i``'s action
     (ignored for inactive agents). Returns per-agent ``(rewards, terminated, truncated)``;
     the outcome of each agent is left in ``state.events``.
 
-    The phases, in order: 1 intents (bumps, stays, work on rubble), 2 collisions, 3 moves,
-    4 targets and 5 exit (only when a mover reached a rule cell or worked on rubble), then
-    6 payouts, 7 world events and 8 the end of the step. The common step of a quiet world
-    (nobody reached a rule cell) ends in :func:`quiet_end`, the one fast path."""
-    exit_open = state.present == 0 or not world.scenario.exit_requires_clear  # at the start of the step
-    events, rewards, dest, movers, crowded = intents(world, state, actions, exit_open)
-    # Speed trick: rubble is rare, so ``intents`` does not look for it; this pass does.
-    workers = work_on_rubble(world, state, events, rewards, dest, movers) if state.rubble else _NO_WORKERS
-    if crowded and (movers or workers):
+    Phases 4 and 5 have work only when a mover reached a rule cell or an agent works on
+    rubble (:func:`move` says which), phase 7 only in a world with world events that goes on."""
+    exit_open = _exit_open(world, state)  # at the start of the step
+    events, rewards, dest, movers, workers, crowded = intents(world, state, actions, exit_open)
+    if crowded:
         movers = resolve_collisions(world, state, actions, events, rewards, dest, movers, exit_open)
-    pos = state.pos
-    # Speed trick: most steps reach no rule cell and work on no rubble (no ``before``, no phases 4-5).
-    rule_step = bool(workers) or not state.rule_cells.isdisjoint(dest)
-    before = pos.copy() if rule_step else pos
-    for i in movers:  # phase 3: unblocked agents move
-        pos[i] = dest[i]
-    if not rule_step:
-        if world.quiet:
-            return quiet_end(world, state, events, rewards, movers)
-        return finish_step(world, state, events, rewards, None, ())
-    bonus = visit_targets(world, state, events, rewards, movers, workers, before)
-    exiting = reach_exit(world, state, events, rewards, movers, before)
-    return finish_step(world, state, events, rewards, bonus, exiting)
+    before = move(state, dest, movers, workers)
+    bonus: list[float] | None = None
+    exiting: Sequence[int] = ()
+    if before is not None:
+        bonus = visit_targets(world, state, events, rewards, movers, workers, before)
+        exiting = reach_exit(world, state, events, rewards, movers, before)
+    rewards, took_part = payouts(world, events, rewards, bonus)
+    recalled: Sequence[int] = ()
+    t = state.t + 1  # this step's number: its world events are due at its end
+    if world.world_events and not _episode_over(world, state, t):
+        recalled = apply_world_events(world, state, events, rewards, t, Event.JOIN)
+    return end_of_step(world, state, events, rewards, took_part, exiting, recalled)
 
 
 def intents(
     world: World, state: State, actions: list[int], exit_open: bool
-) -> tuple[list[Event], list[float], list[int], list[int], bool]:
+) -> tuple[list[Event], list[float], list[int], list[int], Sequence[tuple[int, int]], bool]:
     """Phase 1. Each active agent's event, wanted cell and reward as if nothing else
     interfered (one lookup in the outcome tables, per type when typed); an agent whose wanted
-    cell is not its own is a mover. Returns ``(events, rewards, dest, movers, crowded)``:
-    ``dest`` the wanted cells (``NO_CELL`` for none), ``crowded`` False when no conflict is
-    possible (the wanted cells but the open exit are distinct and hold no agent), so that
-    the common step skips phase 2."""
+    cell is not its own is a mover; then the work on present rubble (:func:`work_on_rubble`).
+    Returns ``(events, rewards, dest, movers, workers, crowded)``: ``dest`` the wanted cells
+    (``NO_CELL`` for none), ``workers`` the (agent, rubble slot) of the agents working on
+    rubble, ``crowded`` False when no conflict is possible (no mover, or the wanted cells but
+    the open exit are distinct and hold no agent), so that the common step skips phase 2."""
     pos, active = state.pos, state.active
     n = len(pos)
     events = [_INACTIVE] * n
@@ -121,128 +118,10 @@ def intents(
                 if cell != free_cell:
                     crowded = crowded or cell in wanted
                     wanted.add(cell)
-    return events, rewards, dest, movers, crowded or not wanted.isdisjoint(pos)
-
-
-def quiet_end(
-    world: World, state: State, events: list[Event], rewards: list[float], movers: list[int]
-) -> tuple[list[float], list[bool], list[bool]]:
-    """Phases 6-8 of the common step of a quiet world (no world events, no timed kinds;
-    nobody reached a rule cell): the step counter, discovery (only a mover can sense a
-    target nobody sensed before), the team sum, the end of the step."""
-    state.t += 1
-    state.events = events
-    n = len(rewards)
-    if world.hidden:
-        key, version, cells = state.hidden_cells
-        if key != state.present & ~state.discovered or version != state.version:
-            cells = _hidden_cells(state)
-        sensed, agent_type, pos = world.sensed, world.agent_type, state.pos
-        if cells and any(sensed[agent_type[i]][pos[i]] & cells for i in movers):
-            discover(world, state, rewards)
-        elif any(state.found):
-            state.found = [0] * n
-    if world.team:  # ``_team_sum`` written out for the common step
-        rewards = [sum(rewards)] * n if _INACTIVE not in events else _team_sum(rewards, events)
-    if state.t < world.scenario.max_cycles and True in state.active:
-        return rewards, [False] * n, [False] * n  # speed trick: ``end_of_step``'s first check inlined
-    return end_of_step(world, state, rewards, (), ())
-
-
-def finish_step(
-    world: World,
-    state: State,
-    events: list[Event],
-    rewards: list[float],
-    bonus: list[float] | None,
-    exiting: Sequence[int],
-) -> tuple[list[float], list[bool], list[bool]]:
-    """Phases 6-8 after the moves, targets and exit: payouts, the step counter, expired
-    windows, world events, the end of the step."""
-    if world.hidden:
-        return _finish_hidden_step(world, state, events, rewards, bonus, exiting)
-    if bonus is not None or world.scenario.reward_mode == "team":
-        rewards = payouts(world, events, rewards, bonus)
-    state.t += 1
-    if state.deadline:
-        expire_windows(state)
-    state.events = events
-    recalled: Sequence[int] = ()
-    if world.world_events and not _episode_over(world, state):
-        recalled = apply_world_events(world, state, rewards, join_event=Event.JOIN)
-    return end_of_step(world, state, rewards, exiting, recalled)
-
-
-def _finish_hidden_step(
-    world: World,
-    state: State,
-    events: list[Event],
-    rewards: list[float],
-    bonus: list[float] | None,
-    exiting: Sequence[int],
-) -> tuple[list[float], list[bool], list[bool]]:
-    """:func:`finish_step` with hidden targets: discovery comes after the world events (a
-    spawned target can be found in the step it appears), and its reward before the team sum."""
-    team = world.team
-    took_part = events.copy() if team else []  # the events before joins and recalls change them
-    if bonus is not None:
-        rewards = [bonus[i] + rewards[i] for i in range(len(rewards))]
-    state.t += 1
-    if state.deadline:
-        expire_windows(state)
-    state.events = events
-    recalled: Sequence[int] = ()
-    if world.world_events and not _episode_over(world, state):
-        recalled = apply_world_events(world, state, rewards, join_event=Event.JOIN)
-    if state.present & ~state.discovered:
-        discover(world, state, rewards)
-    elif any(state.found):  # nothing left to discover: nobody discovered anything
-        state.found = [0] * len(rewards)
-    if team:
-        rewards = _team_sum(rewards, took_part)
-    return end_of_step(world, state, rewards, exiting, recalled)
-
-
-def discover(world: World, state: State, rewards: list[float] | None) -> None:
-    """Hidden targets: every present, undiscovered target within the sensing radius of an agent
-    on the grid is discovered (for the whole team, for good). ``state.found[i]`` counts the
-    targets agent ``i`` sees in this step; each adds ``rewards.discover`` to its reward
-    (``rewards`` None: at reset, nothing is paid; a joiner is paid 0 in its join step)."""
-    n = len(state.pos)
-    found = [0] * n
-    hidden = state.present & ~state.discovered
-    if hidden:
-        target_cell = state.target_cell
-        cells = _hidden_cells(state)
-        sensed, agent_type, pos, on_grid = world.sensed, world.agent_type, state.pos, state.on_grid
-        for i in range(n):
-            if on_grid[i] and sensed[agent_type[i]][pos[i]] & cells:
-                seen = sensed[agent_type[i]][pos[i]] & cells
-                for j in range(len(target_cell)):
-                    if (hidden >> j) & 1 and (seen >> target_cell[j]) & 1:
-                        found[i] += 1
-                        state.discovered |= 1 << j
-        if rewards is not None and state.discovered & hidden:
-            state.version += 1  # what observations show changed (a reset rebuilds them anyway)
-        pay = world.scenario.rewards.discover
-        if rewards is not None and pay:
-            for i, count in enumerate(found):
-                if count and state.events[i] != Event.JOIN:
-                    rewards[i] += count * pay
-    state.found = found
-
-
-def _hidden_cells(state: State) -> int:
-    """The cells of the present, undiscovered targets as a bitmask (cached in the state)."""
-    hidden = state.present & ~state.discovered
-    key, version, cells = state.hidden_cells
-    if key != hidden or version != state.version:
-        cells = 0
-        for j, cell in enumerate(state.target_cell):
-            if (hidden >> j) & 1:
-                cells |= 1 << cell
-        state.hidden_cells = (hidden, state.version, cells)
-    return cells
+    crowded = crowded or not wanted.isdisjoint(pos)
+    # Rubble is rare, so the loop above does not look for it; this pass does.
+    workers = work_on_rubble(world, state, events, rewards, dest, movers) if state.rubble else _NO_WORKERS
+    return events, rewards, dest, movers, workers, crowded and bool(movers)
 
 
 _NO_WORKERS: tuple[tuple[int, int], ...] = ()  # the workers of a step without rubble
@@ -251,7 +130,7 @@ _NO_WORKERS: tuple[tuple[int, int], ...] = ()  # the workers of a step without r
 def work_on_rubble(
     world: World, state: State, events: list[Event], rewards: list[float], dest: list[int], movers: list[int]
 ) -> list[tuple[int, int]]:
-    """Phase 1, with present rubble. A move into present rubble is a bump for a type that
+    """Part of phase 1, with present rubble. A move into present rubble is a bump for a type that
     cannot clear its kind, and work on it from where the agent stands for one that can
     (``STAY`` until the target phase counts its visit). Such agents leave ``movers`` (in
     place) and their ``dest`` is ``NO_CELL``; returns the (agent, rubble slot) of the workers."""
@@ -342,6 +221,19 @@ def blocked_movers(
     return sorted(set(stuck))
 
 
+def move(
+    state: State, dest: list[int], movers: list[int], workers: Sequence[tuple[int, int]]
+) -> list[int] | None:
+    """Phase 3. Unblocked agents move. Returns where every agent stood before the move when
+    phases 4-5 have work (a mover reached a cell of ``state.rule_cells``, a present target or
+    the exit, or an agent works on rubble); None for most steps, which only move, stay or bump."""
+    pos = state.pos
+    before = pos.copy() if workers or not state.rule_cells.isdisjoint(dest) else None
+    for i in movers:
+        pos[i] = dest[i]
+    return before
+
+
 def visit_targets(
     world: World,
     state: State,
@@ -429,21 +321,9 @@ def _remove_target(state: State, j: int) -> None:
     state.present &= ~(1 << j)
     state.deadline.pop(j, None)
     cell = state.target_cell[j]
-    state.rule_cells.discard(
-        cell
-    )  # speed trick: later visits to its cell skip phases 4-5 (one target per cell)
+    state.rule_cells.discard(cell)  # one target per cell
     if state.rubble.get(cell) == j:
         del state.rubble[cell]
-
-
-def expire_windows(state: State) -> None:
-    """After phase 6: a timed target not removed by the last step of its window loses its
-    progress (its counted visitors are forgotten; partial help stays paid) and waits for a
-    new first visit."""
-    for j, last in list(state.deadline.items()):
-        if state.t >= last:
-            del state.deadline[j]
-            state.visitors[j] = 0
 
 
 def reach_exit(
@@ -472,39 +352,51 @@ def reach_exit(
 
 def payouts(
     world: World, events: list[Event], rewards: list[float], bonus: list[float] | None
-) -> list[float]:
-    """Phase 6. Joint payouts on top of the base rewards, then the team sum over the agents
-    that took part in this step (an ``INACTIVE`` agent gets 0)."""
-    n = len(rewards)
+) -> tuple[list[float], list[Event]]:
+    """Phase 6. The base rewards (one row of the reward table per outcome, shaping included)
+    are set by phases 1-5; the ``clear`` joint payouts come on top. Returns the rewards and
+    who takes part in a team sum: the agents whose event is not ``INACTIVE`` now, before the
+    world events change the events of joiners and recalled agents. :func:`end_of_step` takes
+    the sum last, after discovery, whose rewards it holds."""
     if bonus is not None:
-        rewards = [bonus[i] + rewards[i] for i in range(n)]
-    if world.scenario.reward_mode == "team":
-        rewards = _team_sum(rewards, events)
-    return rewards
-
-
-def _team_sum(rewards: list[float], events: list[Event]) -> list[float]:
-    """Every agent that took part in the step (its event at the start of the payouts is not
-    ``INACTIVE``) gets the sum of their rewards; the others 0."""
-    total = sum(rewards)  # an agent that took no part has 0.0 here, which changes no sum
-    if _INACTIVE not in events:
-        return [total] * len(rewards)
-    return [0.0 if e == _INACTIVE else total for e in events]
+        rewards = [bonus[i] + rewards[i] for i in range(len(rewards))]
+    return rewards, events.copy() if world.team and world.world_events else events
 
 
 def end_of_step(
-    world: World, state: State, rewards: list[float], exiting: Sequence[int], recalled: Sequence[int]
+    world: World,
+    state: State,
+    events: list[Event],
+    rewards: list[float],
+    took_part: list[Event],
+    exiting: Sequence[int],
+    recalled: Sequence[int],
 ) -> tuple[list[float], list[bool], list[bool]]:
-    """Phase 8, truncation and the end of the episode. Dynamic roster: an agent that exited
-    is terminated, a recalled one truncated, and at the end every agent still in the episode
-    is truncated. Fixed roster: nobody is done before the end; then every agent that exited
-    is terminated and every other one truncated, in the same step."""
+    """Phase 8. The step counter advances, timed targets whose window ended lose their
+    progress, the step's events are kept, hidden targets are discovered (after the world
+    events: a spawned target can be found in the step it appears), the team sum is taken
+    (over ``took_part``, discovery rewards included), then truncation and the end of the
+    episode. Dynamic roster: an agent that exited is terminated, a recalled one truncated,
+    and at the end every agent still in the episode is truncated. Fixed roster: nobody is
+    done before the end; then every agent that exited is terminated and every other one
+    truncated, in the same step."""
+    state.t += 1
+    if state.deadline:
+        expire_windows(state)
+    state.events = events
     n = len(state.pos)
+    if world.hidden:
+        if state.present & ~state.discovered:
+            discover(world, state, rewards)
+        elif any(state.found):  # nothing left to discover: nobody discovered anything
+            state.found = [0] * n
+    if world.team:
+        rewards = _team_sum(rewards, took_part)
     terminated = [False] * n
     truncated = [False] * n
     if not (exiting or recalled) and state.t < world.scenario.max_cycles and True in state.active:
         return rewards, terminated, truncated  # speed trick: the common step, nobody is done
-    state.over = _episode_over(world, state)
+    state.over = _episode_over(world, state, state.t)
     if state.fixed_roster:
         if state.over:
             terminated = state.exited.copy()
@@ -523,19 +415,80 @@ def end_of_step(
     return rewards, terminated, truncated
 
 
-def _episode_over(world: World, state: State) -> bool:
-    """After ``max_cycles`` steps; or when no agent is on the grid (fixed roster: and no
+def expire_windows(state: State) -> None:
+    """Part of phase 8: a timed target not removed by the last step of its window loses its
+    progress (its counted visitors are forgotten; partial help stays paid) and waits for a
+    new first visit."""
+    for j, last in list(state.deadline.items()):
+        if state.t >= last:
+            del state.deadline[j]
+            state.visitors[j] = 0
+
+
+def discover(world: World, state: State, rewards: list[float] | None) -> None:
+    """Hidden targets: every present, undiscovered target within the sensing radius of an agent
+    on the grid is discovered (for the whole team, for good). ``state.found[i]`` counts the
+    targets agent ``i`` sees in this step; each adds ``rewards.discover`` to its reward
+    (``rewards`` None: at reset, nothing is paid; a joiner is paid 0 in its join step)."""
+    n = len(state.pos)
+    found = [0] * n
+    hidden = state.present & ~state.discovered
+    if hidden:
+        target_cell = state.target_cell
+        cells = _hidden_cells(state)
+        sensed, agent_type, pos, on_grid = world.sensed, world.agent_type, state.pos, state.on_grid
+        for i in range(n):
+            if on_grid[i] and sensed[agent_type[i]][pos[i]] & cells:
+                seen = sensed[agent_type[i]][pos[i]] & cells
+                for j in range(len(target_cell)):
+                    if (hidden >> j) & 1 and (seen >> target_cell[j]) & 1:
+                        found[i] += 1
+                        state.discovered |= 1 << j
+        if rewards is not None and state.discovered & hidden:
+            state.version += 1  # what observations show changed (a reset rebuilds them anyway)
+        pay = world.scenario.rewards.discover
+        if rewards is not None and pay:
+            for i, count in enumerate(found):
+                if count and state.events[i] != Event.JOIN:
+                    rewards[i] += count * pay
+    state.found = found
+
+
+def _hidden_cells(state: State) -> int:
+    """The cells of the present, undiscovered targets as a bitmask (cached in the state)."""
+    hidden = state.present & ~state.discovered
+    key, version, cells = state.hidden_cells
+    if key != hidden or version != state.version:
+        cells = 0
+        for j, cell in enumerate(state.target_cell):
+            if (hidden >> j) & 1:
+                cells |= 1 << cell
+        state.hidden_cells = (hidden, state.version, cells)
+    return cells
+
+
+def _team_sum(rewards: list[float], events: list[Event]) -> list[float]:
+    """Every agent that took part in the step (its event at the start of the payouts is not
+    ``INACTIVE``) gets the sum of their rewards; the others 0."""
+    total = sum(rewards)  # an agent that took no part has 0.0 here, which changes no sum
+    if _INACTIVE not in events:
+        return [total] * len(rewards)
+    return [0.0 if e == _INACTIVE else total for e in events]
+
+
+def _episode_over(world: World, state: State, t: int) -> bool:
+    """After step ``t``: after ``max_cycles`` steps; or when no agent is on the grid (fixed roster: and no
     join can still happen; dynamic roster: pending joins are dropped)."""
-    if state.t >= world.scenario.max_cycles:
+    if t >= world.scenario.max_cycles:
         return True
     if True in state.active:
         return False
-    return not state.fixed_roster or not _join_pending(world, state)
+    return not state.fixed_roster or not _join_pending(world, state, t)
 
 
-def _join_pending(world: World, state: State) -> bool:
-    """A ``join`` that can still apply at the end of this or a later step."""
-    t, last = state.t, world.scenario.max_cycles - 1
+def _join_pending(world: World, state: State, t: int) -> bool:
+    """A ``join`` that can still apply at the end of step ``t`` or a later one."""
+    last = world.scenario.max_cycles - 1
     for k, ev in enumerate(world.world_events):
         if ev.kind != "join" or state.fired[k] >= ev.count:
             continue
