@@ -136,7 +136,8 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
         per type of a world whose types pass different cells), built once per world and kept
         with the last layouts played; :meth:`_follow_walls` then follows the episode's debris
         and openings."""
-        self._walls_seen = 0
+        self._seen_next_cell = world.next_cell  # the move table the masks below show
+        self._own_tables = False  # the lists below are the world's, kept for its next episodes
         kept = self._world_tables.get(world)
         if kept is None:
             mask_info = [self._mask(dests) for dests in world.next_cell]
@@ -172,30 +173,26 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
         return mask
 
     def _follow_walls(self, state: State) -> None:
-        """The masks and info templates of the cells around each obstacle that fell or opened
-        since the last call (the world's own tables stay as they are: these are copies)."""
-        changed = state.wall_cells[self._walls_seen :]
-        self._walls_seen = len(state.wall_cells)
-        world = self.world
-        if self._walls_seen == len(changed):  # the first change of the episode: copy the tables
+        """The masks and info templates of the cells whose moves changed since the last call
+        (debris fell or an obstacle opened: the core made new rows for them). The world's own
+        tables stay as they are: the first change of an episode copies them."""
+        seen, self._seen_next_cell = self._seen_next_cell, state.next_cell
+        if not self._own_tables:
+            self._own_tables = True
             self._mask_info = list(self._mask_info)
             self._cell_info = list(self._cell_info)
             self._type_masks = [list(t) for t in self._type_masks]
             if self._agent_masks:
-                self._agent_masks = [self._type_masks[t] for t in world.agent_type]
-        cols, rows = world.cols, world.rows
-        for centre in changed:
-            r, c = divmod(centre, cols)
-            for nr, nc in ((r, c), (r - 1, c), (r + 1, c), (r, c - 1), (r, c + 1)):
-                if 0 <= nr < rows and 0 <= nc < cols:
-                    cell = nr * cols + nc
-                    mask = self._mask_info[cell] = self._mask(state.next_cell[cell])
-                    for ty, table in enumerate(state.type_next_cell):
-                        self._type_masks[ty][cell] = self._mask(table[cell])
-                    info = dict(self._cell_info[cell])
-                    if "action_mask" in info:
-                        info["action_mask"] = mask
-                    self._cell_info[cell] = info
+                self._agent_masks = [self._type_masks[t] for t in self.world.agent_type]
+        for cell, row in enumerate(state.next_cell):
+            if row is not seen[cell]:
+                mask = self._mask_info[cell] = self._mask(row)
+                for ty, table in enumerate(state.type_next_cell):
+                    self._type_masks[ty][cell] = self._mask(table[cell])
+                info = dict(self._cell_info[cell])
+                if "action_mask" in info:
+                    info["action_mask"] = mask
+                self._cell_info[cell] = info
 
     # ------------------------------------------------------------------ PettingZoo API
 
@@ -247,7 +244,7 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
         self._state = core.reset(world, entropy, fixed_roster=self.roster == "fixed")
         new = self._state  # tables of its move table (debris may fall or a wall open at reset)
         self._tables_of(world)  # the same layout: forget the last episode's debris and openings
-        if new.walls:
+        if new.next_cell is not self._seen_next_cell:
             self._follow_walls(new)
         self._started = True
         state = self._state
@@ -301,7 +298,7 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
 
         reported = live
         if self._has_events:
-            if state.walls != self._walls_seen:  # debris fell or an obstacle opened
+            if state.next_cell is not self._seen_next_cell:  # debris fell or an obstacle opened
                 self._follow_walls(state)
             if self.roster == "dynamic" and Event.JOIN in state.events:
                 reported = live + [a for a in self.possible_agents if state.events[index[a]] == Event.JOIN]

@@ -104,8 +104,7 @@ class ObservationEncoder:
     def set_world(self, world: World) -> None:
         """Encode states of ``world`` (another layout of the same scenario: same spaces)."""
         self.world = world
-        self._obstacles: Any = world.obstacle
-        self._obstacles_version = 0
+        self._obstacles = world.obstacle  # the obstacles the static channels show
         if self.mode in ("position", "position_targets"):
             return
         self._static = static_grid(world, world.obstacle)
@@ -119,7 +118,8 @@ class ObservationEncoder:
         self._seen_present = -1  # never a bitmask: the first encode builds the target part
         self._seen_visitors: list[int] = []
         self._seen_helpers: list[int] = []
-        self._seen_version = -1
+        self._seen_discovered = 0
+        self._seen_target_cell: list[int] = []
         self._with_targets = np.zeros(0, np.float32)
         self._visited_offsets: list[list[int]] = []
 
@@ -131,12 +131,10 @@ class ObservationEncoder:
         return padded
 
     def _track_obstacles(self, state: State) -> None:
-        """Rebuild the static channels when debris fell or an obstacle opened (the state
-        copies the world's obstacles at the first change and changes its copy in place after,
-        so its ``version`` says when)."""
-        if state.obstacle is not self._obstacles or state.version != self._obstacles_version:
+        """Rebuild the static channels when debris fell or an obstacle opened (the state's
+        obstacles are then a new tuple)."""
+        if state.obstacle is not self._obstacles:
             self._obstacles = state.obstacle
-            self._obstacles_version = state.version
             self._static = static_grid(self.world, state.obstacle)
             if self.view_radius is not None:
                 self._padded_static = self._padded(self._static)
@@ -147,8 +145,7 @@ class ObservationEncoder:
             return np.int64(state.pos[agent])
         if self.mode == "position_targets":  # the bits of the targets the team has discovered
             return np.int64(state.pos[agent] + self.world.n_cells * (state.present & state.discovered))
-        if state.version:
-            self._track_obstacles(state)
+        self._track_obstacles(state)
         if self.view_radius is None:
             flat = self._full_view(state, agent)
             return flat if self.mode == "flat" else flat.reshape(self._shape)
@@ -158,13 +155,14 @@ class ObservationEncoder:
     def _full_view(self, state: State, agent: int) -> np.ndarray:
         """The whole-grid view, flat (channel-major): a copy of the static channels with the
         present targets, then one write per agent and per target this agent visited. The
-        target part is rebuilt only when ``present``, ``visitors``, ``helpers`` or the world's
-        cells change."""
+        target part is rebuilt only when what it shows changed since the last call: ``present``,
+        ``visitors``, ``helpers``, ``discovered``, the targets' cells or the obstacles."""
         if (
             state.present != self._seen_present
             or state.visitors != self._seen_visitors
             or state.helpers != self._seen_helpers
-            or state.version != self._seen_version
+            or state.discovered != self._seen_discovered
+            or state.target_cell != self._seen_target_cell
         ):
             self._update_targets(state)
         flat = self._with_targets.copy()
@@ -202,7 +200,8 @@ class ObservationEncoder:
         self._seen_present = state.present
         self._seen_visitors = state.visitors.copy()
         self._seen_helpers = state.helpers.copy()
-        self._seen_version = state.version
+        self._seen_discovered = state.discovered
+        self._seen_target_cell = state.target_cell.copy()
 
     def _grid(self, state: State, agent: int) -> np.ndarray:
         """The egocentric view: the padded whole grid with agents and targets, then the

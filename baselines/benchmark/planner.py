@@ -113,7 +113,7 @@ _CACHE_SIZE = 64
 
 def _maps(world: World, state: State, exit_open: bool, rubble_passable: bool = False) -> _Maps:
     rubble = () if rubble_passable else tuple(sorted(state.rubble))
-    key = (id(world), tuple(state.wall_cells), rubble, exit_open, rubble_passable)
+    key = (id(world), state.obstacle, rubble, exit_open, rubble_passable)
     kept = _CACHE.get(key)
     if kept is None or kept[0] is not world:
         if len(_CACHE) >= _CACHE_SIZE:

@@ -444,8 +444,6 @@ def discover(world: World, state: State, rewards: list[float] | None) -> None:
                     if (hidden >> j) & 1 and (seen >> target_cell[j]) & 1:
                         found[i] += 1
                         state.discovered |= 1 << j
-        if rewards is not None and state.discovered & hidden:
-            state.version += 1  # what observations show changed (a reset rebuilds them anyway)
         pay = world.scenario.rewards.discover
         if rewards is not None and pay:
             for i, count in enumerate(found):
@@ -455,15 +453,12 @@ def discover(world: World, state: State, rewards: list[float] | None) -> None:
 
 
 def _hidden_cells(state: State) -> int:
-    """The cells of the present, undiscovered targets as a bitmask (cached in the state)."""
+    """The cells of the present, undiscovered targets as a bitmask."""
     hidden = state.present & ~state.discovered
-    key, version, cells = state.hidden_cells
-    if key != hidden or version != state.version:
-        cells = 0
-        for j, cell in enumerate(state.target_cell):
-            if (hidden >> j) & 1:
-                cells |= 1 << cell
-        state.hidden_cells = (hidden, state.version, cells)
+    cells = 0
+    for j, cell in enumerate(state.target_cell):
+        if (hidden >> j) & 1:
+            cells |= 1 << cell
     return cells
 
 

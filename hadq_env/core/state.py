@@ -4,11 +4,10 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 
-from hadq_env.core.world import NO_CELL, Event, World
+from hadq_env.core.world import NO_CELL, Event, Outcome, World
 from hadq_env.scenario import Scenario
 
 
@@ -16,9 +15,11 @@ from hadq_env.scenario import Scenario
 class State:
     """Everything that changes during an episode. ``present`` and the per-target ``visitors``
     / ``helpers`` are bitmasks (bit ``j`` = target slot ``j``; bit ``i`` = agent ``i``).
-    ``obstacle``, ``next_cell`` and ``outcome`` start as the world's tables and are copied
-    on the first ``debris`` or ``open``; ``version`` counts changes of obstacles, target
-    cells and (in a step) discovered targets, so observation caches know when to rebuild."""
+    ``obstacle`` and the move tables (``next_cell``, ``outcome``, per type when typed) start
+    as the world's tuples; a ``debris`` or ``open`` replaces them with new tuples, so a user
+    that kept the ones it saw knows by identity that they changed, and by the identity of
+    their rows which cells did. The state holds the rules' state only: what observations or
+    masks cache lives with their user."""
 
     t: int
     pos: list[int]
@@ -40,40 +41,27 @@ class State:
     none and that works on no rubble skips phases 4-5, see :func:`~hadq_env.core.phases.move`)."""
     rubble: dict[int, int] = field(default_factory=dict)  # cell -> slot of a present blocking target
     deadline: dict[int, int] = field(default_factory=dict)  # slot -> last step of its open window
-    obstacle: Any = ()  # per cell (the world's tuple until changed, then a list)
-    next_cell: Any = ()
-    outcome: Any = ()
-    type_next_cell: Any = ()  # per type, when typed (the world's until changed, then a list of tables)
-    type_outcome: Any = ()
+    obstacle: tuple[bool, ...] = ()  # per cell
+    next_cell: tuple[tuple[int, ...], ...] = ()  # per cell, per action (the world's table until changed)
+    outcome: tuple[tuple[Outcome, ...], ...] = ()
+    type_next_cell: tuple[tuple[tuple[int, ...], ...], ...] = ()  # per type, when typed
+    type_outcome: tuple[tuple[tuple[Outcome, ...], ...], ...] = ()
     discovered: int = -1  # bitmask of discovered slots (every bit, -1, without hidden targets)
     found: list[int] = field(default_factory=list)  # per agent: targets it discovered in this step
-    hidden_cells: tuple[int, int, int] = (0, -1, 0)  # (hidden slots, version, their cells): a cache
-    version: int = 0
-    walls: int = 0  # counts changes of obstacles only (``version`` also counts spawns)
-    wall_cells: list[int] = field(default_factory=list)  # the cells that changed, in order
     fired: list[int] = field(default_factory=list)  # per event: times it applied
     waiting: list[bool] = field(default_factory=list)  # per event: fired on a cell not yet eligible
     uniforms: list[list[list[float]]] = field(default_factory=list)  # [event][t][0: fire, 1: cell]
 
     def copy(self) -> State:
+        """An independent copy (the obstacles and move tables are tuples, so they are shared)."""
         new = State(**{f: getattr(self, f) for f in self.__dataclass_fields__})
         for name in ("pos", "active", "on_grid", "visitors", "helpers", "events", "exited", "left"):
             setattr(new, name, getattr(self, name).copy())
-        for name in ("joined", "target_cell", "target_at", "fired", "waiting", "wall_cells"):
+        for name in ("joined", "target_cell", "target_at", "fired", "waiting", "found"):
             setattr(new, name, getattr(self, name).copy())
         new.rule_cells = set(self.rule_cells)
         new.rubble = dict(self.rubble)
         new.deadline = dict(self.deadline)
-        if isinstance(self.obstacle, list):
-            new.obstacle, new.next_cell, new.outcome = (
-                self.obstacle.copy(),
-                self.next_cell.copy(),
-                self.outcome.copy(),
-            )
-        if isinstance(self.type_next_cell, list):
-            new.type_next_cell = [table.copy() for table in self.type_next_cell]
-            new.type_outcome = [table.copy() for table in self.type_outcome]
-        new.found = self.found.copy()
         return new
 
 

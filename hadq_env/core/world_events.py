@@ -72,7 +72,6 @@ def apply_world_events(
             if world.blocking[world.target_kind[slot]]:
                 state.rubble[cell] = slot
             state.rule_cells.add(cell)
-            state.version += 1
         elif ev.kind == "debris":
             _set_obstacle(world, state, cell, True)
         elif ev.kind == "open":
@@ -368,28 +367,21 @@ def _target_on(state: State, cell: int) -> bool:
 
 
 def _set_obstacle(world: World, state: State, cell: int, value: bool) -> None:
-    """Make ``cell`` an obstacle (debris) or free (open), updating the move tables of it and
-    its neighbours (the state's copies, made on the first change)."""
+    """Make ``cell`` an obstacle (debris) or free (open): new tuples for the state's obstacles
+    and move tables, in which the rows of it and its neighbours are new (the others, and the
+    world's tables, stay as they are)."""
     if bool(state.obstacle[cell]) == value:
         return
-    if not isinstance(state.obstacle, list):
-        state.obstacle, state.next_cell, state.outcome = (
-            list(state.obstacle),
-            list(state.next_cell),
-            list(state.outcome),
-        )
-    state.obstacle[cell] = value
+    obstacle = list(state.obstacle)
+    obstacle[cell] = value
+    state.obstacle = tuple(obstacle)
     rows, cols = world.rows, world.cols
     r, c = divmod(cell, cols)
     rewards, shaping = world.scenario.rewards, world.scenario.shaping
-    tables = [(state.obstacle, state.next_cell, state.outcome)]  # terrain never changes, so plain cells
-    if world.typed:
-        if not isinstance(state.type_next_cell, list):
-            state.type_next_cell = [list(t) for t in state.type_next_cell]
-            state.type_outcome = [list(t) for t in state.type_outcome]
-        for ty, passes in enumerate(world.type_passes):
-            blocked = _blocked(state.obstacle, (), (), passes)  # a debris or open cell is plain
-            tables.append((blocked, state.type_next_cell[ty], state.type_outcome[ty]))
+    tables = [(state.obstacle, list(state.next_cell), list(state.outcome))]  # terrain never changes
+    for ty, passes in enumerate(world.type_passes if world.typed else ()):
+        blocked = _blocked(state.obstacle, (), (), passes)  # a debris or open cell is plain
+        tables.append((blocked, list(state.type_next_cell[ty]), list(state.type_outcome[ty])))
     for blocked, next_cell, outcome in tables:
         for nr, nc in ((r, c), (r - 1, c), (r + 1, c), (r, c - 1), (r, c + 1)):
             if 0 <= nr < rows and 0 <= nc < cols:
@@ -402,6 +394,7 @@ def _set_obstacle(world: World, state: State, cell: int, value: bool) -> None:
                 outcome[near] = _cell_outcomes(
                     next_cell[near], near, world.distance, rewards.step, rewards.bump, shaping
                 )
-    state.version += 1
-    state.walls += 1
-    state.wall_cells.append(cell)
+    state.next_cell, state.outcome = tuple(tables[0][1]), tuple(tables[0][2])
+    if world.typed:
+        state.type_next_cell = tuple(tuple(next_cell) for _, next_cell, _ in tables[1:])
+        state.type_outcome = tuple(tuple(outcome) for _, _, outcome in tables[1:])
