@@ -107,8 +107,8 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
         self._inactive_mask = _frozen(np.array([int(a == only) for a in range(w.n_actions)], np.int8))
         self._zero_obs = np.zeros(self._encoder.space.shape or (), self._encoder.space.dtype)
         self._started = False
-        self._rubble_masks: dict[tuple[int, ...], np.ndarray] = {}
-        self._masks: dict[tuple[int, ...], np.ndarray] = {}  # each distinct action mask, frozen
+        self._rubble_masks: dict[tuple[Any, ...], np.ndarray] = {}  # (moves, rubble bumps) -> mask
+        self._masks: dict[bytes, np.ndarray] = {}  # each distinct action mask, frozen
         self._world_tables: dict[World, _Tables] = {}  # per world: masks, info templates, masks per type
         self._type_masks: list[list[np.ndarray]] = []
         self._agent_masks: list[list[np.ndarray]] = []
@@ -140,8 +140,8 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
         self._own_tables = False  # the lists below are the world's, kept for its next episodes
         kept = self._world_tables.get(world)
         if kept is None:
-            mask_info = [self._mask(dests) for dests in world.next_cell]
-            type_masks = [[self._mask(dests) for dests in table] for table in world.type_next_cell]
+            mask_info = self._masks_of(world.next_cell)
+            type_masks = [self._masks_of(table) for table in world.type_next_cell]
             cell_info = [
                 {
                     "position": self._position_info[c],
@@ -164,13 +164,17 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
         typed = world.typed and not self.mask_in_obs
         self._agent_masks = [self._type_masks[t] for t in world.agent_type] if typed else []
 
-    def _mask(self, dests: Sequence[int]) -> np.ndarray:
-        """The frozen action mask of a cell whose moves lead to ``dests`` (one array per mask)."""
-        key = tuple(int(d != core.NO_CELL) for d in dests)
-        mask = self._masks.get(key)
-        if mask is None:
-            mask = self._masks[key] = _frozen(np.array(key, np.int8))
-        return mask
+    def _masks_of(self, table: Sequence[Sequence[int]]) -> list[np.ndarray]:
+        """The frozen action masks (:func:`core.moves_mask`) of the rows of a move table."""
+        return [self._frozen_mask(mask) for mask in core.moves_mask(table)]
+
+    def _frozen_mask(self, mask: np.ndarray) -> np.ndarray:
+        """``mask`` as the one frozen array kept for its values (the env returns those)."""
+        key = mask.tobytes()
+        frozen = self._masks.get(key)
+        if frozen is None:
+            frozen = self._masks[key] = _frozen(mask.copy())
+        return frozen
 
     def _follow_walls(self, state: State) -> None:
         """The masks and info templates of the cells whose moves changed since the last call
@@ -186,9 +190,9 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
                 self._agent_masks = [self._type_masks[t] for t in self.world.agent_type]
         for cell, row in enumerate(state.next_cell):
             if row is not seen[cell]:
-                mask = self._mask_info[cell] = self._mask(row)
+                mask = self._mask_info[cell] = self._frozen_mask(core.moves_mask(row))
                 for ty, table in enumerate(state.type_next_cell):
-                    self._type_masks[ty][cell] = self._mask(table[cell])
+                    self._type_masks[ty][cell] = self._frozen_mask(core.moves_mask(table[cell]))
                 info = dict(self._cell_info[cell])
                 if "action_mask" in info:
                     info["action_mask"] = mask
@@ -424,10 +428,11 @@ class RescueParallelEnv(ParallelEnv, EzPickle):
             if self.world.typed:
                 return self._type_masks[self.world.agent_type[i]][state.pos[i]]
             return self._mask_info[state.pos[i]]
-        mask = core.action_mask(self.world, state, i)
-        cached = self._rubble_masks.get(mask)
+        dests = core.agent_moves(self.world, state, i)
+        bumps = core.rubble_bumps(self.world, state, i, dests)
+        cached = self._rubble_masks.get((dests, bumps))
         if cached is None:
-            cached = self._rubble_masks[mask] = _frozen(np.array(mask, np.int8))
+            cached = self._rubble_masks[dests, bumps] = self._frozen_mask(core.moves_mask(dests, bumps))
         return cached
 
     def _inactive(self, i: int) -> tuple[Any, dict[str, Any]]:

@@ -29,7 +29,15 @@ from hadq_env.core.phases import (  # noqa: F401
 
 # The public names (``__all__``), and beside them what the package offers by name: the phases
 # of a step, the other move constants, the helpers the batched env and the baselines import.
-from hadq_env.core.state import State, action_mask, draw_episode, world_event_stream, world_event_uniforms
+from hadq_env.core.state import (  # noqa: F401
+    State,
+    action_mask,
+    agent_moves,
+    draw_episode,
+    rubble_bumps,
+    world_event_stream,
+    world_event_uniforms,
+)
 from hadq_env.core.world import (  # noqa: F401
     DOWN,
     LEFT,

@@ -3,11 +3,12 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from hadq_env.core.world import NO_CELL, Event, Outcome, World
+from hadq_env.core.world import Event, Outcome, World, moves_mask
 from hadq_env.scenario import Scenario
 
 
@@ -100,15 +101,27 @@ def draw_episode(scenario: Scenario, rng: np.random.Generator, layout: int | Non
 
 
 def action_mask(world: World, state: State, i: int) -> tuple[int, ...]:
-    """Agent ``i``'s action mask: 1 for each action that is not a bump from its cell (``stay``
-    always 1), a move into present rubble its type cannot clear being a bump."""
-    ty = world.agent_type[i]
-    dests = (state.type_next_cell[ty] if world.typed else state.next_cell)[state.pos[i]]
+    """Agent ``i``'s action mask (:func:`~hadq_env.core.world.moves_mask` of its cell's row,
+    per type when typed, and :func:`rubble_bumps`): 1 for each action that is not a bump
+    (``stay`` always 1)."""
+    dests = agent_moves(world, state, i)
+    return tuple(moves_mask(dests, rubble_bumps(world, state, i, dests)).tolist())
+
+
+def agent_moves(world: World, state: State, i: int) -> tuple[int, ...]:
+    """The row of the state's move table (its type's, when typed) for agent ``i``'s cell."""
+    table = state.type_next_cell[world.agent_type[i]] if world.typed else state.next_cell
+    return table[state.pos[i]]
+
+
+def rubble_bumps(world: World, state: State, i: int, dests: Sequence[int]) -> tuple[bool, ...] | None:
+    """Per destination in ``dests``, whether it is present rubble that agent ``i``'s type
+    cannot clear (a move into it is a bump); None without present rubble."""
     rubble = state.rubble
-    return tuple(
-        int(d != NO_CELL and (d not in rubble or world.counts_for[ty][world.target_kind[rubble[d]]]))
-        for d in dests
-    )
+    if not rubble:
+        return None
+    ty = world.agent_type[i]
+    return tuple(d in rubble and not world.counts_for[ty][world.target_kind[rubble[d]]] for d in dests)
 
 
 def _exit_open(world: World, state: State) -> bool:

@@ -166,10 +166,10 @@ class World:
         return self.rows * self.cols
 
     def action_mask(self, cell: int, type_index: int | None = None) -> tuple[int, ...]:
-        """1 for each action that is not a bump from ``cell`` (``stay`` is always 1), for an
-        agent of ``type_index`` when types pass different cells."""
+        """:func:`moves_mask` of ``cell``'s row of the move table (of ``type_index``'s, when
+        types pass different cells), as a tuple: 1 for each action that is not a bump."""
         table = self.next_cell if type_index is None or not self.typed else self.type_next_cell[type_index]
-        return tuple(int(dest != NO_CELL) for dest in table[cell])
+        return tuple(moves_mask(table[cell]).tolist())
 
 
 def _compile_moves(scenario: Scenario, p: Layout) -> dict[str, Any]:
