@@ -126,11 +126,6 @@ def spawn_eligible(world: World, state: State) -> list[int]:
     return [c for c in range(world.n_cells) if not state.obstacle[c] and c not in occupied]
 
 
-def join_eligible(world: World, state: State, cell: int) -> bool:
-    """A joiner may enter ``cell`` if it is free, with no agent on the grid and no present target."""
-    return _cell_eligible(world, state, "join", cell)
-
-
 def open_eligible(world: World, state: State) -> list[int]:
     """Cells a random ``open`` may free, in reading order: every current obstacle."""
     return [c for c in range(world.n_cells) if state.obstacle[c]]
