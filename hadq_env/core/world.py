@@ -289,12 +289,17 @@ def _compile_sensing(scenario: Scenario, p: Layout) -> dict[str, Any]:
 
 
 WORLD_CACHE = 256  # layouts kept built per scenario (a level set of 200 fits)
+_WORLDS = "_core_worlds"
+"""The key, in a scenario's instance dict, of the worlds :func:`world_at` built from it. They are
+kept with the scenario, as a cached property is, rather than in a table of the core keyed by
+scenario: every world refers to its scenario, so such a table (a ``WeakKeyDictionary`` too)
+would keep each scenario alive for good; kept with it, they go when it goes."""
 
 
 def world_at(scenario: Scenario, index: int) -> World:
     """The world of layout ``index`` of ``scenario`` (``-1``: its fixed layout), built once
     and shared by every env of the process (the last :data:`WORLD_CACHE` layouts are kept)."""
-    cache = scenario._worlds
+    cache: dict[int, World] = vars(scenario).setdefault(_WORLDS, {})
     world = cache.get(index)
     if world is None:
         if len(cache) >= WORLD_CACHE:

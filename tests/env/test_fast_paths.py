@@ -1,12 +1,15 @@
-"""What the core skips for speed changes no outcome. ``core.step`` has one path; a step skips
-phase 2 when no conflict is possible (``intents`` says ``crowded``) and phases 4-5 when no
-mover reached a cell of the step cache ``State.rule_cells`` and nobody works on rubble
+"""What the core skips or keeps for speed changes no outcome. ``core.step`` has one path; a
+step skips phase 2 when no conflict is possible (``intents`` says ``crowded``) and phases 4-5
+when no mover reached a cell of the step cache ``State.rule_cells`` and nobody works on rubble
 (``move`` returns no ``before``). Forcing both phases on every step gives the same rewards,
-flags, events and states, and the cache equals its definition after every step."""
+flags, events and states, and the cache equals its definition after every step. The worlds
+``core.world_at`` builds are kept per scenario and go with it."""
 
 from __future__ import annotations
 
+import gc
 import random
+import weakref
 from pathlib import Path
 from typing import Any
 
@@ -96,3 +99,19 @@ def test_skipped_phases_change_nothing_on_random_maps(seed: int, monkeypatch: py
     with monkeypatch.context() as m:
         forced(m)
         assert play(world, seed, 300) == usual
+
+
+def test_world_at_keeps_each_scenarios_worlds_and_lets_them_go_with_it() -> None:
+    scn = resolve("experiment2", {"layout_mode": "per_episode", "num_layouts": 3})
+    world = core.world_at(scn, 1)
+    assert core.world_at(scn, 1) is world
+    assert world.scenario is scn
+    assert world.layout_index == 1
+    assert core.world_at(scn.replace(max_cycles=7), 1) is not world  # another scenario, its own worlds
+    for index in range(core.WORLD_CACHE + 1):
+        core.world_at(scn, index)
+    assert len(vars(scn)["_core_worlds"]) == core.WORLD_CACHE
+    alive = weakref.ref(scn)
+    del scn, world
+    gc.collect()
+    assert alive() is None
