@@ -29,16 +29,7 @@ def apply_world_events(
     recalled: list[int] = []
     joined: list[int] = []
     for k, ev in enumerate(world.world_events):
-        if state.fired[k] >= ev.count:
-            continue
-        if state.waiting[k]:
-            due = True
-        elif ev.at is not None:
-            due = ev.at == t
-        else:
-            assert ev.rate is not None
-            due = t >= 1 and (ev.until is None or t <= ev.until) and state.uniforms[k][t][0] < ev.rate
-        if not due:
+        if state.fired[k] >= ev.count or not _due(state, k, ev, t):
             continue
         if ev.kind == "leave":
             i = _leaving_agent(world, state, ev, joined)
@@ -50,18 +41,9 @@ def apply_world_events(
                 recalled.append(i)
             state.fired[k] += 1
             continue
-        if ev.cell != NO_CELL:
-            if not _cell_eligible(world, state, ev.kind, ev.cell):
-                state.waiting[k] = True
-                continue
-            cell = ev.cell
-        else:
-            eligible = _eligible(world, state, ev.kind)
-            if ev.kind == "spawn" and world.scenario.typed:
-                eligible = spawn_reachable(world, state, ev.target_kind, eligible)
-            if not eligible:
-                continue
-            cell = eligible[int(state.uniforms[k][t][1] * len(eligible))]
+        cell = _event_cell(world, state, k, ev, t)
+        if cell == NO_CELL:
+            continue
         state.waiting[k] = False
         slot = ev.slots[state.fired[k]] if ev.slots else -1
         state.fired[k] += 1
@@ -83,6 +65,32 @@ def apply_world_events(
             rewards[slot] = 0.0
             joined.append(slot)
     return recalled
+
+
+def _due(state: State, k: int, ev: WorldEventSpec, t: int) -> bool:
+    """Whether event ``k`` (which may still apply) is due at the end of step ``t``."""
+    if state.waiting[k]:
+        return True
+    if ev.at is not None:
+        return ev.at == t
+    assert ev.rate is not None
+    return t >= 1 and (ev.until is None or t <= ev.until) and state.uniforms[k][t][0] < ev.rate
+
+
+def _event_cell(world: World, state: State, k: int, ev: WorldEventSpec, t: int) -> int:
+    """The cell due event ``k`` applies to, or ``NO_CELL``: its fixed cell while not eligible
+    (it waits), or no eligible random cell (it is skipped)."""
+    if ev.cell != NO_CELL:
+        if not _cell_eligible(world, state, ev.kind, ev.cell):
+            state.waiting[k] = True
+            return NO_CELL
+        return ev.cell
+    eligible = _eligible(world, state, ev.kind)
+    if ev.kind == "spawn" and world.scenario.typed:
+        eligible = spawn_reachable(world, state, ev.target_kind, eligible)
+    if not eligible:
+        return NO_CELL
+    return eligible[int(state.uniforms[k][t][1] * len(eligible))]
 
 
 def _leaving_agent(world: World, state: State, ev: WorldEventSpec, joined: list[int]) -> int:
