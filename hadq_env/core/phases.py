@@ -386,10 +386,7 @@ def end_of_step(
     state.events = events
     n = len(state.pos)
     if world.hidden:
-        if state.present & ~state.discovered:
-            discover(world, state, rewards)
-        elif any(state.found):  # nothing left to discover: nobody discovered anything
-            state.found = [0] * n
+        discover(world, state, rewards)
     if world.team:
         rewards = _team_sum(rewards, took_part)
     terminated = [False] * n
@@ -431,34 +428,37 @@ def discover(world: World, state: State, rewards: list[float] | None) -> None:
     targets agent ``i`` sees in this step; each adds ``rewards.discover`` to its reward
     (``rewards`` None: at reset, nothing is paid; a joiner is paid 0 in its join step)."""
     n = len(state.pos)
-    found = [0] * n
     hidden = state.present & ~state.discovered
-    if hidden:
-        target_cell = state.target_cell
-        cells = _hidden_cells(state)
-        sensed, agent_type, pos, on_grid = world.sensed, world.agent_type, state.pos, state.on_grid
-        for i in range(n):
-            if on_grid[i] and sensed[agent_type[i]][pos[i]] & cells:
-                seen = sensed[agent_type[i]][pos[i]] & cells
-                for j in range(len(target_cell)):
-                    if (hidden >> j) & 1 and (seen >> target_cell[j]) & 1:
-                        found[i] += 1
-                        state.discovered |= 1 << j
-        pay = world.scenario.rewards.discover
-        if rewards is not None and pay:
-            for i, count in enumerate(found):
-                if count and state.events[i] != Event.JOIN:
-                    rewards[i] += count * pay
+    cells = _hidden_cells(state.target_cell, hidden)
+    sensed, agent_type, pos, on_grid = world.sensed, world.agent_type, state.pos, state.on_grid
+    seeing = [i for i in range(n) if on_grid[i] and sensed[agent_type[i]][pos[i]] & cells] if cells else []
+    if not seeing:  # nobody discovers anything (most steps)
+        if any(state.found):
+            state.found = [0] * n
+        return
+    found = [0] * n
+    target_cell = state.target_cell
+    for i in seeing:
+        seen = sensed[agent_type[i]][pos[i]] & cells
+        for j in range(len(target_cell)):
+            if (hidden >> j) & 1 and (seen >> target_cell[j]) & 1:
+                found[i] += 1
+                state.discovered |= 1 << j
+    pay = world.scenario.rewards.discover
+    if rewards is not None and pay:
+        for i, count in enumerate(found):
+            if count and state.events[i] != Event.JOIN:
+                rewards[i] += count * pay
     state.found = found
 
 
-def _hidden_cells(state: State) -> int:
-    """The cells of the present, undiscovered targets as a bitmask."""
-    hidden = state.present & ~state.discovered
+def _hidden_cells(target_cell: list[int], hidden: int) -> int:
+    """The cells of the target slots in the bitmask ``hidden``, as a bitmask."""
     cells = 0
-    for j, cell in enumerate(state.target_cell):
-        if (hidden >> j) & 1:
-            cells |= 1 << cell
+    while hidden:
+        low = hidden & -hidden
+        cells |= 1 << target_cell[low.bit_length() - 1]
+        hidden ^= low
     return cells
 
 
