@@ -68,7 +68,7 @@ def step(world: World, state: State, actions: list[int]) -> tuple[list[float], l
 
     Phases 4 and 5 have work only when a mover reached a rule cell or an agent works on
     rubble (:func:`move` says which), phase 7 only in a world with world events that goes on."""
-    exit_open = _exit_open(world, state)  # at the start of the step
+    exit_open = state.present == 0 or not world.scenario.exit_requires_clear  # at the start of the step
     events, rewards, dest, movers, workers, crowded = intents(world, state, actions, exit_open)
     if crowded:
         movers = resolve_collisions(world, state, actions, events, rewards, dest, movers, exit_open)
@@ -78,12 +78,12 @@ def step(world: World, state: State, actions: list[int]) -> tuple[list[float], l
     if before is not None:
         bonus = visit_targets(world, state, events, rewards, movers, workers, before)
         exiting = reach_exit(world, state, events, rewards, movers, before)
-    rewards, took_part = payouts(world, events, rewards, bonus)
+    rewards = payouts(events, rewards, bonus)
     recalled: Sequence[int] = ()
     t = state.t + 1  # this step's number: its world events are due at its end
     if world.world_events and not _episode_over(world, state, t):
         recalled = apply_world_events(world, state, events, rewards, t, Event.JOIN)
-    return end_of_step(world, state, events, rewards, took_part, exiting, recalled)
+    return end_of_step(world, state, events, rewards, movers, exiting, recalled)
 
 
 def intents(
@@ -350,17 +350,13 @@ def reach_exit(
     return exiting
 
 
-def payouts(
-    world: World, events: list[Event], rewards: list[float], bonus: list[float] | None
-) -> tuple[list[float], list[Event]]:
+def payouts(events: list[Event], rewards: list[float], bonus: list[float] | None) -> list[float]:
     """Phase 6. The base rewards (one row of the reward table per outcome, shaping included)
-    are set by phases 1-5; the ``clear`` joint payouts come on top. Returns the rewards and
-    who takes part in a team sum: the agents whose event is not ``INACTIVE`` now, before the
-    world events change the events of joiners and recalled agents. :func:`end_of_step` takes
-    the sum last, after discovery, whose rewards it holds."""
-    if bonus is not None:
-        rewards = [bonus[i] + rewards[i] for i in range(len(rewards))]
-    return rewards, events.copy() if world.team and world.world_events else events
+    are set by phases 1-5; the ``clear`` joint payouts come on top. The team sum is taken by
+    :func:`end_of_step`, last, so that it holds the discovery rewards."""
+    if bonus is None:
+        return rewards
+    return [bonus[i] + rewards[i] for i in range(len(rewards))]
 
 
 def end_of_step(
@@ -368,14 +364,14 @@ def end_of_step(
     state: State,
     events: list[Event],
     rewards: list[float],
-    took_part: list[Event],
+    movers: list[int],
     exiting: Sequence[int],
     recalled: Sequence[int],
 ) -> tuple[list[float], list[bool], list[bool]]:
     """Phase 8. The step counter advances, timed targets whose window ended lose their
     progress, the step's events are kept, hidden targets are discovered (after the world
     events: a spawned target can be found in the step it appears), the team sum is taken
-    (over ``took_part``, discovery rewards included), then truncation and the end of the
+    (discovery rewards included), then truncation and the end of the
     episode. Dynamic roster: an agent that exited is terminated, a recalled one truncated,
     and at the end every agent still in the episode is truncated. Fixed roster: nobody is
     done before the end; then every agent that exited is terminated and every other one
@@ -386,9 +382,11 @@ def end_of_step(
     state.events = events
     n = len(state.pos)
     if world.hidden:
-        discover(world, state, rewards)
+        # Without world events no target appears and nobody joins, so an agent that stood
+        # still sees what it saw at the end of the last step: only a mover can discover.
+        discover(world, state, rewards, None if world.world_events else movers)
     if world.team:
-        rewards = _team_sum(rewards, took_part)
+        rewards = _team_sum(rewards, events)
     terminated = [False] * n
     truncated = [False] * n
     if not (exiting or recalled) and state.t < world.scenario.max_cycles and True in state.active:
@@ -422,16 +420,20 @@ def expire_windows(state: State) -> None:
             state.visitors[j] = 0
 
 
-def discover(world: World, state: State, rewards: list[float] | None) -> None:
+def discover(
+    world: World, state: State, rewards: list[float] | None, seers: Sequence[int] | None = None
+) -> None:
     """Hidden targets: every present, undiscovered target within the sensing radius of an agent
     on the grid is discovered (for the whole team, for good). ``state.found[i]`` counts the
     targets agent ``i`` sees in this step; each adds ``rewards.discover`` to its reward
-    (``rewards`` None: at reset, nothing is paid; a joiner is paid 0 in its join step)."""
+    (``rewards`` None: at reset, nothing is paid; a joiner is paid 0 in its join step).
+    ``seers``: the only agents that can see an undiscovered target (None: any)."""
     n = len(state.pos)
     hidden = state.present & ~state.discovered
     cells = _hidden_cells(state.target_cell, hidden)
     sensed, agent_type, pos, on_grid = world.sensed, world.agent_type, state.pos, state.on_grid
-    seeing = [i for i in range(n) if on_grid[i] and sensed[agent_type[i]][pos[i]] & cells] if cells else []
+    candidates = range(n) if seers is None else seers
+    seeing = [i for i in candidates if on_grid[i] and sensed[agent_type[i]][pos[i]] & cells] if cells else []
     if not seeing:  # nobody discovers anything (most steps)
         if any(state.found):
             state.found = [0] * n
@@ -463,12 +465,16 @@ def _hidden_cells(target_cell: list[int], hidden: int) -> int:
 
 
 def _team_sum(rewards: list[float], events: list[Event]) -> list[float]:
-    """Every agent that took part in the step (its event at the start of the payouts is not
-    ``INACTIVE``) gets the sum of their rewards; the others 0."""
+    """Every agent that took part in the step (on the grid at its start: its event is neither
+    ``INACTIVE`` nor, for a joiner of this step, ``JOIN``; a recalled agent's ``LEAVE`` took
+    part) gets the sum of their rewards; the others 0."""
     total = sum(rewards)  # an agent that took no part has 0.0 here, which changes no sum
-    if _INACTIVE not in events:
+    if _INACTIVE not in events and _JOIN not in events:
         return [total] * len(rewards)
-    return [0.0 if e == _INACTIVE else total for e in events]
+    return [0.0 if e is _INACTIVE or e is _JOIN else total for e in events]
+
+
+_JOIN = Event.JOIN
 
 
 def _episode_over(world: World, state: State, t: int) -> bool:

@@ -46,8 +46,9 @@ def rule_cells(world: core.World, state: core.State) -> set[int]:
 
 
 def forced(monkeypatch: pytest.MonkeyPatch) -> None:
-    """Make every step run phase 2 and phases 4-5, whatever the skips would say."""
-    intents, move = phases.intents, phases.move
+    """Make every step run phase 2 and phases 4-5, and let every agent discover, whatever the
+    skips would say."""
+    intents, move, discover = phases.intents, phases.move, phases.discover
 
     def always_crowded(*args: Any) -> Any:
         return (*intents(*args)[:-1], True)
@@ -57,8 +58,12 @@ def forced(monkeypatch: pytest.MonkeyPatch) -> None:
         move(state, *args)
         return before
 
+    def anyone_discovers(world: core.World, state: core.State, rewards: Any, seers: Any = None) -> None:
+        discover(world, state, rewards)
+
     monkeypatch.setattr(phases, "intents", always_crowded)
     monkeypatch.setattr(phases, "move", always_before)
+    monkeypatch.setattr(phases, "discover", anyone_discovers)
 
 
 def play(world: core.World, seed: int, steps: int, fixed_roster: bool = False) -> list[Any]:
