@@ -56,7 +56,6 @@ from hadq_env.core.world import (  # noqa: F401
     world_at,
 )
 from hadq_env.core.world_events import (  # noqa: F401
-    _neighbours,
     apply_world_events,
     cut_cells,
     debris_eligible,

@@ -3,11 +3,10 @@ the rules of which cells each may use."""
 
 from __future__ import annotations
 
-import functools
-from collections import deque
 from collections.abc import Sequence
 from typing import Any
 
+from hadq_env import graph
 from hadq_env.core.state import State
 from hadq_env.core.world import NO_CELL, Event, World, WorldEventSpec, _blocked, _cell_outcomes, _next_cells
 
@@ -196,13 +195,14 @@ def spawn_reachable(world: World, state: State, kind: int, cells: list[int]) -> 
     elif spec_order:
         need = {ty: spec_order.count(ty) for ty in spec_order}
     by_type: dict[int, list[bool]] = {}
+    stop = NO_CELL if world.scenario.exit_requires_clear else world.exit_cell  # the open exit: not passed
     reach: list[tuple[int, set[int]]] = []
     for i in range(len(state.pos)):
         ty = world.agent_type[i]
         if state.on_grid[i] and world.counts_for[ty][kind]:
             if ty not in by_type:
                 by_type[ty] = passable_cells(world, state, ty)
-            reach.append((ty, _walk(world, by_type[ty], state.pos[i], NO_CELL)))
+            reach.append((ty, graph.walk(by_type[ty], world.rows, world.cols, state.pos[i], stop)))
     result = []
     for c in cells:
         if need:
@@ -214,150 +214,14 @@ def spawn_reachable(world: World, state: State, kind: int, cells: list[int]) -> 
     return result
 
 
-def _walk(world: World, passable: list[bool], src: int, blocked: int) -> set[int]:
-    """The cells reachable from ``src`` through ``passable`` cells but ``blocked``; paths do not
-    pass the open exit (with ``exit_requires_clear`` they may)."""
-    rows, cols = world.rows, world.cols
-    through_exit = world.scenario.exit_requires_clear
-    seen = {src}
-    queue = deque([src])
-    while queue:
-        cell = queue.popleft()
-        if cell == world.exit_cell and not through_exit and cell != src:
-            continue
-        r, c = divmod(cell, cols)
-        for nr, nc in ((r - 1, c), (r + 1, c), (r, c - 1), (r, c + 1)):
-            nxt = nr * cols + nc
-            if 0 <= nr < rows and 0 <= nc < cols and nxt not in seen and passable[nxt] and nxt != blocked:
-                seen.add(nxt)
-                queue.append(nxt)
-    return seen
-
-
 def cut_cells(world: World, obstacle: Any, sources: Sequence[int], wanted: set[int]) -> set[int]:
-    """The free cells whose loss cuts some source off from a ``wanted`` cell or the exit that
-    it reaches now. Agents leave at the open exit, so paths do not pass it (with
-    ``exit_requires_clear`` they may): the exit counts as reached from any cell next to it.
-
-    One iterative depth-first search per piece of the grid that holds a source (Tarjan's
-    articulation points), O(cells) in all: without a cell ``c`` of the search tree, each
-    subtree of a child ``v`` with ``low[v] >= disc[c]`` is a piece of its own and the rest of
-    the piece stays together. ``c`` is a cut cell if one of the pieces left holds a source
-    but not every wanted cell of the piece, or no cell next to the exit while it had one.
-    A source standing on the exit (a joiner that entered there) walks out of it but never
-    back through it: its search is its own."""
-    rows, cols, exit_cell = world.rows, world.cols, world.exit_cell
+    """The free cells of ``world`` whose loss cuts some source off from a ``wanted`` cell or
+    the exit that it reaches now (:func:`hadq_env.graph.cut_cells`, with paths through the
+    exit as the world's ``exit_requires_clear`` allows)."""
     through_exit = world.scenario.exit_requires_clear
-    n_cells = rows * cols
-    neighbours = _neighbours(rows, cols)
-    walkable = [not obstacle[c] for c in range(n_cells)]
-    if not through_exit:
-        walkable[exit_cell] = False
-    is_source = [0] * n_cells
-    on_exit = []
-    for cell in sources:
-        if walkable[cell]:
-            is_source[cell] = 1
-        else:
-            on_exit.append(cell)
-    is_wanted = [0] * n_cells
-    for cell in wanted:
-        is_wanted[cell] = 1
-    near_exit = [0] * n_cells  # reaching such a cell reaches the exit
-    if through_exit:
-        is_wanted[exit_cell] = 1
-    else:
-        for cell in neighbours[exit_cell]:
-            near_exit[cell] = 1
-    cut: set[int] = set()
-    disc = [-1] * n_cells
-    for root in sources:
-        if walkable[root] and disc[root] < 0:
-            cut |= _cuts_of_piece(root, walkable, neighbours, disc, is_source, is_wanted, near_exit)
-    for root in on_exit:  # it has reached the exit; its search walks out, never back in
-        alone = [0] * n_cells
-        alone[root] = 1
-        searched = [-1] * n_cells
-        cut |= _cuts_of_piece(root, walkable, neighbours, searched, alone, is_wanted, [0] * n_cells, root)
-    return cut
-
-
-def _cuts_of_piece(
-    root: int,
-    walkable: list[bool],
-    neighbours: tuple[tuple[int, ...], ...],
-    disc: list[int],
-    is_source: list[int],
-    is_wanted: list[int],
-    near_exit: list[int],
-    outside: int = -1,
-) -> set[int]:
-    """The cut cells (:func:`cut_cells`) of the piece of the grid that holds ``root``, by one
-    iterative depth-first search that marks its cells in ``disc`` (shared by the pieces of
-    one call, so a piece is searched once). ``outside`` (a source on the exit: ``root``
-    itself) is a cell the search starts from but never walks back into."""
-    n_cells = len(walkable)
-    low = [0] * n_cells
-    n_src, n_want, n_near = is_source.copy(), is_wanted.copy(), near_exit.copy()  # per subtree
-    cut_off: dict[int, list[int]] = {}  # cell -> the children whose subtrees it cuts off
-    order = 0
-    piece = [root]
-    disc[root] = low[root] = order
-    order += 1
-    stack = [(root, -1, iter(neighbours[root]))]
-    while stack:
-        cell, parent, todo = stack[-1]
-        child = next(todo, -1)
-        if child >= 0:
-            if not walkable[child] or child == outside:
-                continue
-            if disc[child] < 0:
-                disc[child] = low[child] = order
-                order += 1
-                piece.append(child)
-                stack.append((child, cell, iter(neighbours[child])))
-            elif child != parent and disc[child] < low[cell]:
-                low[cell] = disc[child]
-            continue
-        stack.pop()
-        if parent >= 0:
-            if low[cell] < low[parent]:
-                low[parent] = low[cell]
-            if low[cell] >= disc[parent]:
-                cut_off.setdefault(parent, []).append(cell)
-            n_src[parent] += n_src[cell]
-            n_want[parent] += n_want[cell]
-            n_near[parent] += n_near[cell]
-    total_want, total_near, total_src = n_want[root], n_near[root], n_src[root]
-    cut: set[int] = set()
-    for c in piece:
-        children = cut_off.get(c)
-        if children is None:  # the piece stays whole without ``c``: only ``c`` itself is lost
-            if total_src - is_source[c] and (is_wanted[c] or (total_near and total_near == near_exit[c])):
-                cut.add(c)
-            continue
-        pieces = [(n_src[v], n_want[v], n_near[v]) for v in children]
-        pieces.append(
-            (
-                total_src - is_source[c] - sum(p[0] for p in pieces),
-                total_want - is_wanted[c] - sum(p[1] for p in pieces),
-                total_near - near_exit[c] - sum(p[2] for p in pieces),
-            )
-        )
-        if any(src and (want < total_want or (total_near and not near)) for src, want, near in pieces):
-            cut.add(c)
-    return cut
-
-
-@functools.cache
-def _neighbours(rows: int, cols: int) -> tuple[tuple[int, ...], ...]:
-    """Per cell, its cells up, down, left and right inside the grid."""
-    out = []
-    for cell in range(rows * cols):
-        r, c = divmod(cell, cols)
-        near = ((r - 1, c), (r + 1, c), (r, c - 1), (r, c + 1))
-        out.append(tuple(nr * cols + nc for nr, nc in near if 0 <= nr < rows and 0 <= nc < cols))
-    return tuple(out)
+    return graph.cut_cells(
+        obstacle, world.rows, world.cols, world.exit_cell, sources, wanted, through_exit=through_exit
+    )
 
 
 def _agent_on(state: State, cell: int) -> bool:

@@ -223,11 +223,6 @@ class Scenario:
         """Pickle the fields only: derived data (parsed layouts, built worlds) is rebuilt on use."""
         return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
 
-    @cached_property
-    def _worlds(self) -> dict[int, Any]:
-        """The worlds built from this scenario's layouts, kept by ``hadq_env.core.world_at``."""
-        return {}
-
     def layout_at(self, index: int) -> Layout:
         """Layout ``index`` of a ``"per_episode"`` scenario: a pure function of the scenario
         and ``index``, drawn (random obstacles, then random targets) with
