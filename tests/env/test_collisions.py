@@ -21,7 +21,7 @@ from hadq_env import Event, Scenario, rescue_v0
 from hadq_env.vector import RescueVectorEnv
 from tests.helpers import DOWN, LEFT, RIGHT, STAY, UP
 
-Outcome = dict[str, tuple[tuple[int, int], float, Event]]
+Expected = dict[str, tuple[tuple[int, int], float, Event]]
 
 
 @dataclass(frozen=True)
@@ -31,18 +31,18 @@ class Case:
 
     text: str
     plan: tuple[dict[str, int], ...]
-    expected: Outcome
+    expected: Expected
     fields: dict[str, Any] = field(default_factory=dict)
 
 
 COLLIDE = ((0, 0), -10.0, Event.COLLISION)
 
 
-def _blocked(*cells: tuple[str, tuple[int, int]]) -> Outcome:
+def _blocked(*cells: tuple[str, tuple[int, int]]) -> Expected:
     return {agent: (cell, -10.0, Event.COLLISION) for agent, cell in cells}
 
 
-def _moved(*cells: tuple[str, tuple[int, int]]) -> Outcome:
+def _moved(*cells: tuple[str, tuple[int, int]]) -> Expected:
     return {agent: (cell, -1.0, Event.MOVE) for agent, cell in cells}
 
 
@@ -215,7 +215,7 @@ def _outcome(pos: Any, reward: Any, event: Any) -> tuple[tuple[int, int], float,
     return (int(pos[0]), int(pos[1])), float(reward), Event(int(event))
 
 
-def run_parallel(case: Case) -> Outcome:
+def run_parallel(case: Case) -> Expected:
     env = rescue_v0.parallel_env(_scenario(case), obs_mode="position")
     env.reset(seed=0)
     out: tuple[Any, ...] = ()
@@ -225,7 +225,7 @@ def run_parallel(case: Case) -> Outcome:
     return {a: _outcome(infos[a]["position"], rewards[a], infos[a]["event"]) for a in case.expected}
 
 
-def run_aec(case: Case) -> Outcome:
+def run_aec(case: Case) -> Expected:
     """The AEC env: each agent acts in turn, the step is taken after the last of a cycle."""
     env = rescue_v0.env(scenario=_scenario(case), obs_mode="position")
     env.reset(seed=0)
@@ -239,7 +239,7 @@ def run_aec(case: Case) -> Outcome:
     }
 
 
-def run_vector(case: Case) -> Outcome:
+def run_vector(case: Case) -> Expected:
     """Three environments of one batch: the case in the first and the last, and in the middle
     every agent's first action reversed, so that one env's collisions never leak."""
     reverse = {UP: DOWN, DOWN: UP, LEFT: RIGHT, RIGHT: LEFT, STAY: STAY}
@@ -267,7 +267,7 @@ def run_vector(case: Case) -> Outcome:
     return first
 
 
-FRONTS: dict[str, Callable[[Case], Outcome]] = {
+FRONTS: dict[str, Callable[[Case], Expected]] = {
     "parallel": run_parallel,
     "aec": run_aec,
     "vector": run_vector,

@@ -14,6 +14,7 @@ import pytest
 from gymnasium.error import DependencyNotInstalled
 
 from hadq_env import Rewards, Scenario, TargetKind, WorldEvent, integrations, rescue_v0, scenarios
+from hadq_env.env import ROSTERS
 from hadq_env.scenario import IdleAgentTypeWarning, idle_agent_types
 
 # ---------------------------------------------------------------------- maps
@@ -548,7 +549,7 @@ def test_aec_ignores_the_actions_of_inactive_and_done_agents_as_the_parallel_env
         aec.step(9)
 
 
-@pytest.mark.parametrize("roster", ["dynamic", "fixed"])
+@pytest.mark.parametrize("roster", ROSTERS)
 def test_aec_action_for_a_done_agent_says_to_pass_none(roster: str) -> None:
     """PettingZoo's conversion asserts a done agent's action is None (a bare AssertionError,
     after dropping its pending action); here a ValueError says what to pass, and the env is

@@ -20,10 +20,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from hadq_env import Event, Scenario, core, rescue_v0
+from hadq_env.core import MOVES, STAY
 from tests.helpers import random_map
 
-MOVES = ((-1, 0), (1, 0), (0, -1), (0, 1), (0, 0))
-STAY = 4
 MOVED = (Event.MOVE, Event.CLEAR, Event.PARTIAL, Event.VISIT, Event.EXIT)
 
 OPTIONS = st.fixed_dictionaries(

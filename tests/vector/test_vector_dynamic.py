@@ -15,6 +15,7 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from hadq_env import Event, Scenario, rescue_v0
+from hadq_env.env import ROSTERS
 from hadq_env.scenarios import MAPS_DIR
 from hadq_env.vector import RescueVectorEnv
 from tests.vector.strategies import capability_scenarios, scenario_batches
@@ -190,7 +191,7 @@ def test_a_joiner_discovers_in_its_join_step_unpaid() -> None:
         target_kinds={"h": {"clear_by": ("H",)}, "m": {"clear_by": ("M",)}},
         events=({"kind": "join", "at": 1, "agent_type": "H", "cell": [1, 0]},),
     )
-    for roster in ("dynamic", "fixed"):
+    for roster in ROSTERS:
         vec = RescueVectorEnv(scn, 1, obs_mode="position_targets", roster=roster, seed=0)
         assert vec.possible_agents == ["H_0", "M_0", "H_1"]
         vec.reset()
