@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from baselines.benchmark.algos import ALGOS
-from baselines.benchmark.evaluation import EVAL_SEED_OFFSET, evaluate, random_policy
+from baselines.benchmark.evaluation import EVAL_SEED_OFFSET, evaluate, random_legal_actions
 from baselines.benchmark.planner import leave_actions, planner_actions
 from baselines.benchmark.reference import (
     MirrorDiverged,
@@ -184,7 +184,7 @@ def test_the_ladder_needs_more_than_walking_out(name: str) -> None:
     rescue = {
         label: _mean(evaluate(task, policy, seed=SEED), "rescue_rate")
         for label, policy in (
-            ("random", random_policy),
+            ("random", random_legal_actions),
             ("leave", leave_policy(task, SEED)),
             ("planner", planner_policy(task, SEED)),
         )
