@@ -9,37 +9,27 @@ carry no loss (:mod:`baselines.deep_rl.onpolicy`).
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
 import torch
 from torch import nn
 
-from baselines.benchmark.evaluation import LearnerResult, RunTracker, TaskLike
-from baselines.deep_rl.onpolicy import (
-    Collector,
-    FactoredRows,
-    agent_advantages,
-    eval_policies,
-    factor_rows,
-    masked_logits,
-    mlp,
-    sampler,
-    seed_everything,
+from baselines.deep_rl.onpolicy import FactoredRows, Rollout, agent_advantages, agent_rows, masked_logits, mlp
+from baselines.deep_rl.ppo import (
+    Nets,
+    OneLossConfig,
+    Optimiser,
+    PPOLearner,
+    clipped_loss,
+    minibatches,
+    normalise,
 )
-from baselines.deep_rl.ppo import Optimiser, PPOConfig, clipped_loss, minibatches, normalise, schedule
 
-__all__ = ["Config", "build", "train"]
+__all__ = ["Config", "build", "train", "update"]
 
-
-@dataclass
-class Config(PPOConfig):
-    """:class:`~baselines.deep_rl.ppo.PPOConfig`, and actor and critic share one loss."""
-
-    vf_coef: float = 0.5
-    """value loss weight"""
+Config = OneLossConfig
+"""PPO's hyper-parameters, and actor and critic share one loss (``vf_coef``)."""
 
 
 class TypeInput(nn.Sequential):
@@ -62,7 +52,7 @@ class TypeInput(nn.Sequential):
         return self.layers(self.inputs(obs))
 
 
-def build(env: Any, config: Config) -> dict[str, nn.Module]:
+def build(env: Any, config: Config) -> Nets:
     """One actor and one critic for every agent (:class:`TypeInput`)."""
     n_obs = int(np.prod(env.single_observation_space.shape))
     n_types = len(env.world.types)
@@ -73,54 +63,21 @@ def build(env: Any, config: Config) -> dict[str, nn.Module]:
     }
 
 
-def train(
-    task: TaskLike,
-    seed: int,
-    budget: int,
-    config: Config | None = None,
-    on_steps: Callable[[int], None] | None = None,
-) -> LearnerResult:
-    config = config or Config()
-    seed_everything(seed)
-    env = task.make_env(config.num_envs, seed=seed)
-    collector = Collector(env, seed, reward_scale=config.reward_scale)
-    nets = build(env, config)
+def update(ro: Rollout, nets: Nets, optimisers: list[Optimiser], config: Config, ent_coef: float) -> None:
+    """PPO on each live row with the agent's own advantage, actor and critic in one loss."""
     actor, critic = nets["actor"], nets["critic"]
     assert isinstance(actor, TypeInput)
     assert isinstance(critic, TypeInput)
-    optimiser = Optimiser([*actor.parameters(), *critic.parameters()], config)
+    (optimiser,) = optimisers
+    advantages, returns = agent_advantages(ro, critic, config.gamma, config.gae_lambda)
+    rows = agent_rows(ro, actor.inputs(ro.obs), advantages, returns)
+    for mb in minibatches(len(rows), config):
+        obs = rows.obs[mb]
+        dist = torch.distributions.Categorical(logits=masked_logits(actor.layers(obs), rows.mask[mb]))
+        ratio = (dist.log_prob(rows.actions[mb]) - rows.logp[mb]).exp()
+        pg_loss = clipped_loss(ratio, normalise(rows.adv[mb]), config.clip_coef)
+        v_loss = 0.5 * (critic.layers(obs).squeeze(-1) - rows.ret[mb]).pow(2)
+        optimiser.step(pg_loss.mean() - ent_coef * dist.entropy().mean() + config.vf_coef * v_loss.mean())
 
-    policies = eval_policies(actor)
-    tracker = RunTracker(task, seed, budget, on_steps)
-    tracker.start(policies)
-    batch = config.num_envs * config.num_steps
-    n_updates = -(-budget // batch)
-    for update in range(n_updates):
-        lr, ent_coef = schedule(config, update, n_updates)
-        optimiser.set_lr(lr)
-        ro = collector.collect(config.num_steps, sampler(actor))
-        tracker.advance(batch)
 
-        advantages, returns = agent_advantages(ro, critic, config.gamma, config.gae_lambda)
-
-        # Flatten to rows, keep the live ones.
-        live = ro.live.reshape(-1)
-        inputs = actor.inputs(ro.obs)
-        b_obs = factor_rows(inputs.reshape(-1, inputs.shape[-1])[live])
-        b_mask = ro.mask.reshape(-1, env.n_actions)[live]
-        b_actions = ro.actions.reshape(-1)[live]
-        b_logp = ro.logp.reshape(-1)[live]
-        b_adv = advantages.reshape(-1)[live]
-        b_ret = returns.reshape(-1)[live]
-
-        for mb in minibatches(len(b_obs), config):
-            obs = b_obs[mb]
-            dist = torch.distributions.Categorical(logits=masked_logits(actor.layers(obs), b_mask[mb]))
-            ratio = (dist.log_prob(b_actions[mb]) - b_logp[mb]).exp()
-            pg_loss = clipped_loss(ratio, normalise(b_adv[mb]), config.clip_coef)
-            v_loss = 0.5 * (critic.layers(obs).squeeze(-1) - b_ret[mb]).pow(2)
-            optimiser.step(pg_loss.mean() - ent_coef * dist.entropy().mean() + config.vf_coef * v_loss.mean())
-        tracker.maybe_evaluate(policies)
-    env.close()
-    weights = {name: net.state_dict() for name, net in nets.items()}
-    return tracker.finish(policies, weights, config=asdict(config))
+train = PPOLearner(Config, build, update)

@@ -10,40 +10,29 @@ off the grid or of an environment being reset carry no loss
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
 import torch
-from torch import nn
 
-from baselines.benchmark.evaluation import LearnerResult, RunTracker, TaskLike
-from baselines.deep_rl.onpolicy import (
-    Collector,
-    TypeNets,
-    agent_advantages,
-    eval_policies,
-    factor_rows,
-    masked_logits,
-    mlp,
-    sampler,
-    seed_everything,
+from baselines.deep_rl.onpolicy import Rollout, TypeNets, agent_advantages, agent_rows, masked_logits, mlp
+from baselines.deep_rl.ppo import (
+    Nets,
+    OneLossConfig,
+    Optimiser,
+    PPOLearner,
+    clipped_loss,
+    minibatches,
+    normalise,
 )
-from baselines.deep_rl.ppo import Optimiser, PPOConfig, clipped_loss, minibatches, normalise, schedule
 
-__all__ = ["Config", "build", "train"]
+__all__ = ["Config", "build", "train", "update"]
 
-
-@dataclass
-class Config(PPOConfig):
-    """:class:`~baselines.deep_rl.ppo.PPOConfig`, and actors and critics share one loss."""
-
-    vf_coef: float = 0.5
-    """value loss weight"""
+Config = OneLossConfig
+"""PPO's hyper-parameters, and actors and critics share one loss (``vf_coef``)."""
 
 
-def build(env: Any, config: Config) -> dict[str, nn.Module]:
+def build(env: Any, config: Config) -> Nets:
     """An actor and a critic per agent type (:class:`~baselines.deep_rl.onpolicy.TypeNets`)."""
     n_obs = int(np.prod(env.single_observation_space.shape))
     return {
@@ -54,66 +43,32 @@ def build(env: Any, config: Config) -> dict[str, nn.Module]:
     }
 
 
-def train(
-    task: TaskLike,
-    seed: int,
-    budget: int,
-    config: Config | None = None,
-    on_steps: Callable[[int], None] | None = None,
-) -> LearnerResult:
-    config = config or Config()
-    seed_everything(seed)
-    env = task.make_env(config.num_envs, seed=seed)
-    collector = Collector(env, seed, reward_scale=config.reward_scale)
-    agent_type = torch.as_tensor(env.world.agent_type)
-    nets = build(env, config)
+def update(ro: Rollout, nets: Nets, optimisers: list[Optimiser], config: Config, ent_coef: float) -> None:
+    """PPO on each live row with the agent's own advantage, through its type's actor and critic;
+    a minibatch's loss is the mean over its rows of every type."""
     actor, critic = nets["actor"], nets["critic"]
     assert isinstance(actor, TypeNets)
     assert isinstance(critic, TypeNets)
-    optimiser = Optimiser([*actor.parameters(), *critic.parameters()], config)
+    (optimiser,) = optimisers
+    advantages, returns = agent_advantages(ro, critic, config.gamma, config.gae_lambda)
+    rows = agent_rows(ro, ro.obs, advantages, returns)
+    row_type = actor.agent_type.expand(*ro.live.shape).reshape(-1)[ro.live.reshape(-1)]
+    for mb in minibatches(len(rows), config):
+        adv = normalise(rows.adv[mb])
+        loss = torch.zeros(())
+        for t, (a_net, c_net) in enumerate(zip(actor.nets, critic.nets, strict=True)):
+            sel = row_type[mb] == t
+            if not sel.any():
+                continue
+            mine = mb[sel]
+            obs = rows.obs[mine]
+            dist = torch.distributions.Categorical(logits=masked_logits(a_net(obs), rows.mask[mine]))
+            ratio = (dist.log_prob(rows.actions[mine]) - rows.logp[mine]).exp()
+            pg_loss = clipped_loss(ratio, adv[sel], config.clip_coef)
+            v_loss = 0.5 * (c_net(obs).squeeze(-1) - rows.ret[mine]).pow(2)
+            # Sums over this type's rows; divided by all rows below: the mean over rows.
+            loss = loss + (pg_loss.sum() - ent_coef * dist.entropy().sum() + config.vf_coef * v_loss.sum())
+        optimiser.step(loss / len(mb))
 
-    policies = eval_policies(actor)
-    tracker = RunTracker(task, seed, budget, on_steps)
-    tracker.start(policies)
-    batch = config.num_envs * config.num_steps
-    n_updates = -(-budget // batch)
-    for update in range(n_updates):
-        lr, ent_coef = schedule(config, update, n_updates)
-        optimiser.set_lr(lr)
-        ro = collector.collect(config.num_steps, sampler(actor))
-        tracker.advance(batch)
 
-        advantages, returns = agent_advantages(ro, critic, config.gamma, config.gae_lambda)
-
-        # Flatten to rows with their agent's type, keep the live ones.
-        live = ro.live.reshape(-1)
-        b_type = agent_type.expand(*ro.live.shape).reshape(-1)[live]
-        b_obs = factor_rows(ro.obs.reshape(-1, ro.obs.shape[-1])[live])
-        b_mask = ro.mask.reshape(-1, env.n_actions)[live]
-        b_actions = ro.actions.reshape(-1)[live]
-        b_logp = ro.logp.reshape(-1)[live]
-        b_adv = advantages.reshape(-1)[live]
-        b_ret = returns.reshape(-1)[live]
-
-        for mb in minibatches(len(b_obs), config):
-            adv = normalise(b_adv[mb])
-            loss = torch.zeros(())
-            for t, (a_net, c_net) in enumerate(zip(actor.nets, critic.nets, strict=True)):
-                sel = b_type[mb] == t
-                if not sel.any():
-                    continue
-                rows = mb[sel]
-                obs = b_obs[rows]
-                dist = torch.distributions.Categorical(logits=masked_logits(a_net(obs), b_mask[rows]))
-                ratio = (dist.log_prob(b_actions[rows]) - b_logp[rows]).exp()
-                pg_loss = clipped_loss(ratio, adv[sel], config.clip_coef)
-                v_loss = 0.5 * (c_net(obs).squeeze(-1) - b_ret[rows]).pow(2)
-                # Sums over this type's rows; divided by all rows below: the mean over rows.
-                loss = loss + (
-                    pg_loss.sum() - ent_coef * dist.entropy().sum() + config.vf_coef * v_loss.sum()
-                )
-            optimiser.step(loss / len(mb))
-        tracker.maybe_evaluate(policies)
-    env.close()
-    weights = {name: net.state_dict() for name, net in nets.items()}
-    return tracker.finish(policies, weights, config=asdict(config))
+train = PPOLearner(Config, build, update)

@@ -37,12 +37,15 @@ from torch import nn
 from baselines.benchmark.evaluation import Policies, TaskLike
 
 __all__ = [
+    "AgentRows",
     "Collector",
     "FactoredLinear",
     "FactoredRows",
     "Rollout",
+    "TeamPairs",
     "TypeNets",
     "agent_advantages",
+    "agent_rows",
     "eval_policies",
     "factor_rows",
     "gae",
@@ -55,6 +58,7 @@ __all__ = [
     "seed_everything",
     "state_size",
     "team_advantages",
+    "team_pairs",
 ]
 
 
@@ -135,6 +139,7 @@ class TypeNets(nn.Module):
     def __init__(self, agent_type: Sequence[int], make: Callable[[], nn.Module]) -> None:
         super().__init__()
         types = torch.as_tensor(list(agent_type))
+        self.agent_type = types  # (N,): each agent's type
         self.n_types = int(types.max()) + 1
         self.nets = nn.ModuleList(make() for _ in range(self.n_types))
         self.agents = [torch.nonzero(types == t).flatten() for t in range(self.n_types)]
@@ -354,6 +359,67 @@ def team_advantages(
         next_value = critic(ro.next_state).squeeze(-1) * ro.next_live.any(dim=-1)
     advantages, returns = gae(ro.rewards.sum(dim=-1), values, team_live, ro.env_done, next_value, gamma, lam)
     return team_live, advantages, returns
+
+
+@dataclass(frozen=True)
+class AgentRows:
+    """What the update reads of a rollout: its live ``(step, env, agent)`` rows (the IPPO
+    learners), each with its observation features, mask, action, old log-probability,
+    advantage and return; ``len`` counts the rows."""
+
+    obs: FactoredRows  # (R, D)
+    mask: torch.Tensor  # (R, A) bool
+    actions: torch.Tensor  # (R,)
+    logp: torch.Tensor  # (R,)
+    adv: torch.Tensor  # (R,)
+    ret: torch.Tensor  # (R,)
+
+    def __len__(self) -> int:
+        return len(self.actions)
+
+
+def agent_rows(ro: Rollout, obs: torch.Tensor, advantages: torch.Tensor, returns: torch.Tensor) -> AgentRows:
+    """The live rows of ``ro`` with their features ``obs`` (T, E, N, D) (the rollout's own or
+    the network's inputs built from them) and :func:`agent_advantages`' ``(advantages, returns)``."""
+    live = ro.live.reshape(-1)
+    return AgentRows(
+        obs=factor_rows(obs.reshape(-1, obs.shape[-1])[live]),
+        mask=ro.mask.reshape(-1, ro.mask.shape[-1])[live],
+        actions=ro.actions.reshape(-1)[live],
+        logp=ro.logp.reshape(-1)[live],
+        adv=advantages.reshape(-1)[live],
+        ret=returns.reshape(-1)[live],
+    )
+
+
+@dataclass(frozen=True)
+class TeamPairs(AgentRows):
+    """What the update of the team learners (MAPPO, HAPPO) reads of a rollout: its ``(step,
+    env)`` pairs in which some agent acts, each with every agent's features, mask, action and
+    old log-probability (``(P, N, ...)``), which of them are ``live`` (1.0) and the pair's
+    global ``state``, team advantage and return."""
+
+    live: torch.Tensor  # (P, N) float
+    state: FactoredRows  # (P, S)
+
+
+def team_pairs(
+    ro: Rollout, team_live: torch.Tensor, advantages: torch.Tensor, returns: torch.Tensor
+) -> TeamPairs:
+    """The pairs of ``ro`` in which some agent is live, from :func:`team_advantages`."""
+    assert ro.state is not None
+    pairs = team_live.reshape(-1)
+    n_agents = ro.obs.shape[2]
+    return TeamPairs(
+        obs=factor_rows(ro.obs.reshape(-1, n_agents, ro.obs.shape[-1])[pairs]),
+        mask=ro.mask.reshape(-1, n_agents, ro.mask.shape[-1])[pairs],
+        actions=ro.actions.reshape(-1, n_agents)[pairs],
+        logp=ro.logp.reshape(-1, n_agents)[pairs],
+        live=ro.live.reshape(-1, n_agents)[pairs].float(),
+        state=factor_rows(ro.state.reshape(-1, ro.state.shape[-1])[pairs]),
+        adv=advantages.reshape(-1)[pairs],
+        ret=returns.reshape(-1)[pairs],
+    )
 
 
 def eval_policies(logits_fn: Callable[[torch.Tensor], torch.Tensor]) -> Policies:

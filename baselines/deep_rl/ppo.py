@@ -1,27 +1,45 @@
-"""The PPO update the four on-policy learners share: their hyper-parameters
-(:class:`PPOConfig`, which each learner's ``Config`` specialises), the step size and entropy
-schedules (:func:`schedule`), the epochs of minibatches (:func:`minibatches`), the clipped
-surrogate (:func:`clipped_loss`) and the optimiser's step (:class:`Optimiser`).
+"""The PPO run the four on-policy learners share: their hyper-parameters (:class:`PPOConfig`,
+which each learner's ``Config`` is or specialises), the run itself (:class:`PPOLearner`:
+rollouts on the batched env, an update after each, the evaluations, the saved weights), the
+step size and entropy schedules (:func:`schedule`), the epochs of minibatches
+(:func:`minibatches`), the clipped surrogate (:func:`clipped_loss`) and the optimiser's step
+(:class:`Optimiser`).
 
-What differs between the learners is what a row is and a minibatch's loss. A learner's
-update reads::
+What differs between the learners is their networks (``build``), what a row is and a
+minibatch's loss: the ``update`` that :class:`PPOLearner` calls after each rollout. It reads::
 
     for mb in minibatches(n_rows, config):
         loss = ...  # of the rows ``mb``, from normalise() and clipped_loss()
         optimiser.step(loss)
 
-after ``optimiser.set_lr(lr)`` with ``lr, ent_coef = schedule(config, update, n_updates)``.
+with the optimisers it made and set to this update's step size and ``ent_coef``
+(:func:`schedule`).
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Iterator
-from dataclasses import dataclass
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import asdict, dataclass
+from typing import Any, Generic, TypeVar
 
 import torch
 from torch import nn, optim
 
-__all__ = ["Optimiser", "PPOConfig", "clipped_loss", "minibatches", "normalise", "schedule"]
+from baselines.benchmark.evaluation import LearnerResult, RunTracker, TaskLike
+from baselines.deep_rl.onpolicy import Collector, Rollout, eval_policies, sampler, seed_everything
+
+__all__ = [
+    "OneLossConfig",
+    "Optimiser",
+    "PPOConfig",
+    "PPOLearner",
+    "clipped_loss",
+    "live_mean",
+    "minibatches",
+    "normalise",
+    "one_optimiser",
+    "schedule",
+]
 
 
 @dataclass
@@ -58,6 +76,14 @@ class PPOConfig:
     """rewards are multiplied by this before learning (returns of tens of points)"""
 
 
+@dataclass
+class OneLossConfig(PPOConfig):
+    """:class:`PPOConfig`, and the actors and critic learn from one loss (one optimiser)."""
+
+    vf_coef: float = 0.5
+    """value loss weight"""
+
+
 def schedule(config: PPOConfig, update: int, n_updates: int) -> tuple[float, float]:
     """The step size and entropy coefficient of update ``update`` (from 0) of ``n_updates``:
     both move linearly with the fraction ``update / n_updates`` of the run done before it, so
@@ -80,6 +106,11 @@ def clipped_loss(ratio: torch.Tensor, adv: torch.Tensor, clip_coef: float) -> to
     """PPO's clipped surrogate, negated (a loss), per row: the worse of the ratio's and the
     clipped ratio's objective."""
     return torch.max(-adv * ratio, -adv * ratio.clamp(1 - clip_coef, 1 + clip_coef))
+
+
+def live_mean(x: torch.Tensor, live: torch.Tensor) -> torch.Tensor:
+    """The mean of ``x`` over the rows where ``live`` (0.0 or 1.0, of ``x``'s shape) is 1."""
+    return (x * live).sum() / live.sum()
 
 
 def minibatches(n_rows: int, config: PPOConfig) -> Iterator[torch.Tensor]:
@@ -110,3 +141,70 @@ class Optimiser:
         loss.backward()
         nn.utils.clip_grad_norm_(self.params, self.max_grad_norm)
         self.adam.step()
+
+
+Nets = dict[str, nn.Module]
+"""A learner's networks by name: ``"actor"`` (observations to logits) and ``"critic"``."""
+ConfigT = TypeVar("ConfigT", bound=PPOConfig)
+
+
+def one_optimiser(nets: Nets, config: PPOConfig) -> list[Optimiser]:
+    """One :class:`Optimiser` on the actor's and the critic's parameters (one loss)."""
+    return [Optimiser([*nets["actor"].parameters(), *nets["critic"].parameters()], config)]
+
+
+Update = Callable[[Rollout, Nets, list[Optimiser], ConfigT, float], None]
+"""``update(rollout, nets, optimisers, config, ent_coef)``: a learner's update after a rollout."""
+
+
+@dataclass(frozen=True)
+class PPOLearner(Generic[ConfigT]):
+    """An on-policy learner, called as its ``train(task, seed, budget, config=None,
+    on_steps=None)``: ``config.num_envs`` environments of ``task`` stepped in rollouts of
+    ``config.num_steps`` by the actor's sampled policy (the global state too ``with_state``)
+    until ``budget`` env-steps, each rollout followed by ``update``; evaluated as the
+    benchmark's :class:`RunTracker` asks, with the nets' final weights and ``config`` in the
+    result. What makes a learner is its fields."""
+
+    config: type[ConfigT]
+    """its hyper-parameters, and the default ones"""
+    build: Callable[[Any, ConfigT], Nets]
+    """its networks for an env"""
+    update: Update[ConfigT]
+    optimisers: Callable[[Nets, ConfigT], list[Optimiser]] = one_optimiser
+    """its optimisers for the networks, each set to the schedule's step size"""
+    with_state: bool = False
+    """whether the rollouts hold the global state (a centralised critic)"""
+
+    def __call__(
+        self,
+        task: TaskLike,
+        seed: int,
+        budget: int,
+        config: ConfigT | None = None,
+        on_steps: Callable[[int], None] | None = None,
+    ) -> LearnerResult:
+        config = config or self.config()
+        seed_everything(seed)
+        env = task.make_env(config.num_envs, seed=seed)
+        collector = Collector(env, seed, with_state=self.with_state, reward_scale=config.reward_scale)
+        nets = self.build(env, config)
+        actor = nets["actor"]
+        opts = self.optimisers(nets, config)
+
+        policies = eval_policies(actor)
+        tracker = RunTracker(task, seed, budget, on_steps)
+        tracker.start(policies)
+        batch = config.num_envs * config.num_steps
+        n_updates = -(-budget // batch)
+        for i in range(n_updates):
+            lr, ent_coef = schedule(config, i, n_updates)
+            for opt in opts:
+                opt.set_lr(lr)
+            ro = collector.collect(config.num_steps, sampler(actor))
+            tracker.advance(batch)
+            self.update(ro, nets, opts, config, ent_coef)
+            tracker.maybe_evaluate(policies)
+        env.close()
+        weights = {name: net.state_dict() for name, net in nets.items()}
+        return tracker.finish(policies, weights, config=asdict(config))
