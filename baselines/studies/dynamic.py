@@ -21,7 +21,6 @@ evaluation), ``fig_dynamic.png``, ``scenarios/`` and ``runs/``.
 
 from __future__ import annotations
 
-import time
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -29,19 +28,20 @@ from typing import Any
 from baselines.studies.study import (
     INTERVALS,
     METRICS,
-    NO_RUNS_YET,
     Evaluation,
     Found,
+    Outputs,
     StudySpec,
+    add_eval_episodes,
     interval,
+    panels,
     run_study,
+    save_figure,
     settings_text,
-    study_provenance,
-    write_report,
-    write_scenarios,
+    study_parser,
+    write_study,
 )
-from baselines.tabular.command import make_parser, positive
-from baselines.tabular.outputs import fmt, write_csv
+from baselines.tabular.outputs import fmt
 from baselines.tabular.runs import QConfig
 from baselines.tabular.stats import mean_ci
 from hadq_env.scenario import Scenario, WorldEvent
@@ -116,15 +116,10 @@ COLUMNS = ("training", "num_layouts", "seed", "evaluation", *METRICS, "train_env
 
 
 def plot_dynamic(path: Path, rows: Sequence[dict[str, Any]], conditions: Sequence[str]) -> Path:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     from baselines.paper.plots import interval_bars
 
     shown = ("rescue_rate", "success", "reward_per_agent")
-    fig, axes = plt.subplots(1, len(shown), figsize=(4.2 * len(shown), 3.2), dpi=100)
+    fig, axes = panels(len(shown), 4.2, 3.2)
     width = 0.8 / len(EVALUATIONS)
     for ax, metric in zip(axes, shown, strict=True):
         for j, ev in enumerate(EVALUATIONS):
@@ -139,31 +134,35 @@ def plot_dynamic(path: Path, rows: Sequence[dict[str, Any]], conditions: Sequenc
         ax.set_title(metric.replace("_", " "), fontsize=9)
         ax.grid(axis="y", alpha=0.3)
     axes[0].legend(fontsize=7)
-    fig.suptitle("Open, dynamic world: greedy policy, mean and 95% interval over seeds", fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, "Open, dynamic world: greedy policy, mean and 95% interval over seeds")
 
 
 def write_outputs(
     out: Path,
-    found: Sequence[tuple[StudySpec, str, dict[str, Any], dict[str, Any]]],
+    found: Found,
     *,
     trainings: dict[str, int],
     seeds: Sequence[int],
     episodes: int,
     call: dict[str, Any],
 ) -> list[Path]:
-    folder = out / "dynamic"
     tomls = {f"train_{key_of(c)}": scenarios_of(n)["train"].to_toml() for c, n in trainings.items()}
     for name in ("held-out", "held-out + events"):
         tomls[f"eval_{key_of(name.replace(' + ', '+'))}"] = scenarios_of(1)[name].to_toml()
-    written = write_scenarios(folder, tomls)
-    lines = ["# The open, dynamic world: one layout versus a level set, judged on unseen layouts", ""]
-    conditions = [c for c in trainings if sum(1 for _, fc, _, _ in found if fc == c) == len(seeds)]
+    title = "# The open, dynamic world: one layout versus a level set, judged on unseen layouts"
+    return write_study(
+        out / "dynamic", tomls, title, _outputs(found, trainings, seeds, episodes), found, call
+    )
+
+
+def _outputs(found: Found, trainings: dict[str, int], seeds: Sequence[int], episodes: int) -> Outputs | None:
+    """The CSV rows (a run and evaluation each), the figure and the report of the conditions
+    with every seed's run; None if there is none."""
+    condition_of = {key_of(c): c for c in trainings}
+    runs = [(spec, condition_of[spec.key], result) for spec, result, _ in found]
+    conditions = [c for c in trainings if sum(1 for _, fc, _ in runs if fc == c) == len(seeds)]
     if not conditions:
-        return [*written, write_report(folder, [*lines, NO_RUNS_YET, ""])]
+        return None
     rows = [
         {
             "training": condition,
@@ -173,14 +172,12 @@ def write_outputs(
             **{m: result["evaluations"][ev][m] for m in METRICS},
             "train_env_steps_per_s": result["train_steps_per_s"],
         }
-        for spec, condition, result, _ in found
+        for spec, condition, result in runs
         if condition in conditions
         for ev in EVALUATIONS
     ]
-    written.append(write_csv(folder / "dynamic.csv", COLUMNS, rows))
-    written.append(plot_dynamic(folder / "fig_dynamic.png", rows, conditions))
     n_eval = found[0][0].evaluations[0].episodes
-    lines += [
+    body = [
         settings_text(seeds, episodes, state=True)
         + "map `level_set.toml` (H and M, 2 h, 2 m and 1 joint x victims and 15% random walls per "
         f"layout). Each run is played greedily for {n_eval} episodes per evaluation: *seen* (its "
@@ -193,11 +190,8 @@ def write_outputs(
         "![dynamic](fig_dynamic.png)",
         "",
         *_findings(rows, conditions),
-        "",
-        *study_provenance(folder, [m for *_, m in found], [r for _, _, r, _ in found], call),
     ]
-    written.append(write_report(folder, lines))
-    return written
+    return Outputs(COLUMNS, rows, lambda path: plot_dynamic(path, rows, conditions), body)
 
 
 def _tables(rows: Sequence[dict[str, Any]], conditions: Sequence[str]) -> list[str]:
@@ -254,21 +248,14 @@ def _findings(rows: Sequence[dict[str, Any]], conditions: Sequence[str]) -> list
 
 
 def main(argv: Sequence[str] | None = None, *, prog: str = "python -m baselines.dynamic") -> int:
-    parser = make_parser(
-        prog, __doc__ or "", seeds=DEFAULT_SEEDS, episodes=DEFAULT_EPISODES, with_qconfig=False
+    parser = study_parser(prog, __doc__ or "", seeds=DEFAULT_SEEDS, episodes=DEFAULT_EPISODES)
+    add_eval_episodes(parser, EVAL_EPISODES, "greedy episodes per evaluation")
+    return run_study(
+        parser,
+        argv,
+        folder="dynamic",
+        specs=lambda args: build_specs(args.seeds, args.episodes, args.eval_episodes),
+        write=lambda args, found, call: write_outputs(
+            args.out, found, trainings=TRAININGS, seeds=args.seeds, episodes=args.episodes, call=call
+        ),
     )
-    parser.add_argument(
-        "--eval-episodes", type=positive, default=EVAL_EPISODES, help="greedy episodes per evaluation"
-    )
-    args = parser.parse_args(argv)
-    started = time.perf_counter()
-    specs = build_specs(args.seeds, args.episodes, args.eval_episodes)
-    by_key = {key_of(c): c for c in TRAININGS}
-
-    def write(found: Found, call: dict[str, Any]) -> list[Path]:
-        runs = [(spec, by_key[spec.key], result, meta) for spec, result, meta in found]
-        return write_outputs(
-            args.out, runs, trainings=TRAININGS, seeds=args.seeds, episodes=args.episodes, call=call
-        )
-
-    return run_study(specs, args, argv, prog, started=started, folder="dynamic", write=write)

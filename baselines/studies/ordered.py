@@ -18,7 +18,6 @@ Outputs in ``--out/ordered/``: ``report.md``, ``ordered.csv`` (one row per run),
 
 from __future__ import annotations
 
-import time
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -26,19 +25,19 @@ from typing import Any
 from baselines.studies.study import (
     INTERVALS,
     METRICS,
-    NO_RUNS_YET,
     Evaluation,
     Found,
+    Outputs,
     StudySpec,
     interval,
+    panels,
     run_study,
+    save_figure,
     settings_text,
-    study_provenance,
-    write_report,
-    write_scenarios,
+    study_parser,
+    write_study,
 )
-from baselines.tabular.command import make_parser
-from baselines.tabular.outputs import fmt, write_csv
+from baselines.tabular.outputs import fmt
 from baselines.tabular.runs import QConfig
 from baselines.tabular.stats import wilson_ci
 from hadq_env.scenario import Scenario
@@ -85,14 +84,9 @@ COLUMNS_HEAD = ("map", "state", "seed", *METRICS, "train_last_exits")
 
 
 def plot_ordered(path: Path, rows: Sequence[dict[str, Any]]) -> Path:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     from baselines.paper.plots import interval_bars
 
-    fig, axes = plt.subplots(1, len(MAPS), figsize=(5.0 * len(MAPS), 3.2), dpi=100)
+    fig, axes = panels(len(MAPS), 5.0, 3.2)
     for ax, name in zip(axes, MAPS, strict=True):
         kinds = [*_kinds(name), "rescue_rate"]
         width = 0.8 / len(STATES)
@@ -109,26 +103,21 @@ def plot_ordered(path: Path, rows: Sequence[dict[str, Any]]) -> Path:
         ax.set_title(name, fontsize=9)
         ax.grid(axis="y", alpha=0.3)
     axes[0].legend(fontsize=7)
-    fig.suptitle(
-        "Ordered and timed targets: greedy policy, fraction removed, 95% interval over seeds", fontsize=10
-    )
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    title = "Ordered and timed targets: greedy policy, fraction removed, 95% interval over seeds"
+    return save_figure(fig, path, title)
 
 
 def write_outputs(
-    out: Path,
-    found: Sequence[tuple[StudySpec, dict[str, Any], dict[str, Any]]],
-    *,
-    seeds: Sequence[int],
-    episodes: int,
-    call: dict[str, Any],
+    out: Path, found: Found, *, seeds: Sequence[int], episodes: int, call: dict[str, Any]
 ) -> list[Path]:
-    folder = out / "ordered"
-    written = write_scenarios(folder, {name: map_scenario(name).to_toml() for name in MAPS})
-    lines = ["# Ordered and timed targets: do independent Q-learners learn the order?", ""]
+    tomls = {name: map_scenario(name).to_toml() for name in MAPS}
+    title = "# Ordered and timed targets: do independent Q-learners learn the order?"
+    return write_study(out / "ordered", tomls, title, _outputs(found, seeds, episodes), found, call)
+
+
+def _outputs(found: Found, seeds: Sequence[int], episodes: int) -> Outputs | None:
+    """The CSV rows (a run each), the figure and the report of the (map, state) pairs with
+    every seed's run; None if there is none."""
     done = {
         (name, state)
         for name in MAPS
@@ -136,11 +125,9 @@ def write_outputs(
         if sum(1 for s, _, _ in found if s.key == key_of(name, state)) == len(seeds)
     }
     if not done:
-        return [*written, write_report(folder, [*lines, NO_RUNS_YET, ""])]
+        return None
     columns, rows = _rows(found, done)
-    written.append(write_csv(folder / "ordered.csv", columns, rows))
-    written.append(plot_ordered(folder / "fig_ordered.png", rows))
-    lines += [
+    body = [
         settings_text(seeds, episodes, state=False) + "one greedy episode per run on the map it learned "
         "(fixed layout, deterministic policy); a *removed* column is the fraction of that kind's "
         f"targets the greedy episode removed. {INTERVALS}",
@@ -149,16 +136,11 @@ def write_outputs(
         "![ordered](fig_ordered.png)",
         "",
         *_findings(rows, done),
-        "",
-        *study_provenance(folder, [m for *_, m in found], [r for _, r, _ in found], call),
     ]
-    written.append(write_report(folder, lines))
-    return written
+    return Outputs(columns, rows, lambda path: plot_ordered(path, rows), body)
 
 
-def _rows(
-    found: Sequence[tuple[StudySpec, dict[str, Any], dict[str, Any]]], done: set[tuple[str, str]]
-) -> tuple[tuple[str, ...], list[dict[str, Any]]]:
+def _rows(found: Found, done: set[tuple[str, str]]) -> tuple[tuple[str, ...], list[dict[str, Any]]]:
     """The CSV's columns and one row per finished run: the greedy episode's metrics and the
     fraction of each kind of the map it removed."""
     all_kinds = sorted({k for name in MAPS for k in _kinds(name)})
@@ -218,14 +200,12 @@ def _findings(rows: Sequence[dict[str, Any]], done: set[tuple[str, str]]) -> lis
 
 
 def main(argv: Sequence[str] | None = None, *, prog: str = "python -m baselines.ordered") -> int:
-    parser = make_parser(
-        prog, __doc__ or "", seeds=DEFAULT_SEEDS, episodes=DEFAULT_EPISODES, with_qconfig=False
+    return run_study(
+        study_parser(prog, __doc__ or "", seeds=DEFAULT_SEEDS, episodes=DEFAULT_EPISODES),
+        argv,
+        folder="ordered",
+        specs=lambda args: build_specs(args.seeds, args.episodes),
+        write=lambda args, found, call: write_outputs(
+            args.out, found, seeds=args.seeds, episodes=args.episodes, call=call
+        ),
     )
-    args = parser.parse_args(argv)
-    started = time.perf_counter()
-    specs = build_specs(args.seeds, args.episodes)
-
-    def write(found: Found, call: dict[str, Any]) -> list[Path]:
-        return write_outputs(args.out, found, seeds=args.seeds, episodes=args.episodes, call=call)
-
-    return run_study(specs, args, argv, prog, started=started, folder="ordered", write=write)

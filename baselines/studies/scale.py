@@ -22,7 +22,6 @@ from __future__ import annotations
 import argparse
 import itertools
 import math
-import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -31,19 +30,20 @@ from typing import Any
 from baselines.studies.study import (
     INTERVALS,
     METRICS,
-    NO_RUNS_YET,
     Evaluation,
     Found,
+    Outputs,
     StudySpec,
+    add_eval_episodes,
     interval,
+    panels,
     run_study,
+    save_figure,
     settings_text,
-    study_provenance,
-    write_report,
-    write_scenarios,
+    study_parser,
+    write_study,
 )
-from baselines.tabular.command import make_parser, positive
-from baselines.tabular.outputs import fmt, write_csv
+from baselines.tabular.outputs import fmt
 from baselines.tabular.runs import QConfig
 from hadq_env.scenario import Scenario, TargetKind
 
@@ -151,11 +151,6 @@ def _row(spec: StudySpec, n: int, k: int, result: dict[str, Any], scenario: Scen
 
 
 def plot_scale(path: Path, rows: Sequence[dict[str, Any]]) -> Path:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     shown = (
         "rescue_rate",
         "success",
@@ -163,7 +158,7 @@ def plot_scale(path: Path, rows: Sequence[dict[str, Any]]) -> Path:
         "collisions_per_agent_step",
         "train_env_steps_per_s",
     )
-    fig, axes = plt.subplots(1, len(shown), figsize=(3.2 * len(shown), 3.0), dpi=100)
+    fig, axes = panels(len(shown), 3.2, 3.0)
     for ax, metric in zip(axes, shown, strict=True):
         for k in sorted({r["K"] for r in rows}):
             ns = sorted({r["N"] for r in rows if r["K"] == k})
@@ -182,37 +177,42 @@ def plot_scale(path: Path, rows: Sequence[dict[str, Any]]) -> Path:
         ax.set_title(metric.replace("_", " "), fontsize=9)
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
-    fig.suptitle("Agent scale: greedy policy on fresh layouts, mean and 95% interval over seeds", fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return save_figure(
+        fig, path, "Agent scale: greedy policy on fresh layouts, mean and 95% interval over seeds"
+    )
 
 
 def write_outputs(
     out: Path,
-    found: Sequence[tuple[StudySpec, int, int, dict[str, Any], dict[str, Any]]],
+    found: Found,
     *,
     grid: Sequence[tuple[int, int]],
     seeds: Sequence[int],
     episodes: int,
     call: dict[str, Any],
 ) -> list[Path]:
-    folder = out / "scale"
-    written = write_scenarios(folder, {key_of(n, k): scale_scenario(n, k).to_toml() for n, k in grid})
-    lines = ["# Agent scale: N agents of K types, independent tabular Q-learners", ""]
+    tomls = {key_of(n, k): scale_scenario(n, k).to_toml() for n, k in grid}
+    title = "# Agent scale: N agents of K types, independent tabular Q-learners"
+    return write_study(out / "scale", tomls, title, _outputs(found, grid, seeds, episodes), found, call)
+
+
+def _outputs(
+    found: Found, grid: Sequence[tuple[int, int]], seeds: Sequence[int], episodes: int
+) -> Outputs | None:
+    """The CSV rows (a run each), the figure and the report of the (N, K) with every seed's
+    run; None if there is none."""
+    nk = {key_of(n, k): (n, k) for n, k in grid}
+    runs = [(spec, *nk[spec.key], result) for spec, result, _ in found]
     complete = [
-        (n, k) for n, k in grid if sum(1 for _, fn, fk, _, _ in found if (fn, fk) == (n, k)) == len(seeds)
+        (n, k) for n, k in grid if sum(1 for _, fn, fk, _ in runs if (fn, fk) == (n, k)) == len(seeds)
     ]
     if not complete:
-        return [*written, write_report(folder, [*lines, NO_RUNS_YET, ""])]
+        return None
     scenarios = {(n, k): scale_scenario(n, k) for n, k in complete}
-    rows = [_row(s, n, k, r, scenarios[(n, k)]) for s, n, k, r, _ in found if (n, k) in complete]
+    rows = [_row(s, n, k, r, scenarios[(n, k)]) for s, n, k, r in runs if (n, k) in complete]
     rows.sort(key=lambda r: (r["K"], r["N"], r["seed"]))
-    written.append(write_csv(folder / "scale.csv", COLUMNS, rows))
-    written.append(plot_scale(folder / "fig_scale.png", rows))
     r = RECIPE
-    lines += [
+    body = [
         settings_text(seeds, episodes, state=True)
         + f"greedy evaluation on {found[0][0].evaluations[0].episodes} layouts never drawn in training "
         f"(indices {FRESH_LAYOUTS}..). Each seed's value is the mean over its evaluation episodes. "
@@ -229,11 +229,8 @@ def write_outputs(
         "![scale](fig_scale.png)",
         "",
         *_findings(rows),
-        "",
-        *study_provenance(folder, [m for *_, m in found], [x for _, _, _, x, _ in found], call),
     ]
-    written.append(write_report(folder, lines))
-    return written
+    return Outputs(COLUMNS, rows, lambda path: plot_scale(path, rows), body)
 
 
 def _table(
@@ -291,28 +288,26 @@ def _findings(rows: Sequence[dict[str, Any]]) -> list[str]:
 
 
 def main(argv: Sequence[str] | None = None, *, prog: str = "python -m baselines.scale") -> int:
-    parser = make_parser(
-        prog, __doc__ or "", seeds=DEFAULT_SEEDS, episodes=DEFAULT_EPISODES, with_qconfig=False
-    )
+    parser = study_parser(prog, __doc__ or "", seeds=DEFAULT_SEEDS, episodes=DEFAULT_EPISODES)
     parser.add_argument(
         "--grid",
         default=",".join(f"{n}x{k}" for n, k in GRID),
         help="(N agents)x(K types) pairs, comma-separated",
     )
-    parser.add_argument(
-        "--eval-episodes", type=positive, default=EVAL_EPISODES, help="greedy episodes per run"
+    add_eval_episodes(parser, EVAL_EPISODES, "greedy episodes per run")
+
+    def grid(args: argparse.Namespace) -> list[tuple[int, int]]:
+        return _parse_grid(parser, args.grid)
+
+    return run_study(
+        parser,
+        argv,
+        folder="scale",
+        specs=lambda args: build_specs(grid(args), args.seeds, args.episodes, args.eval_episodes),
+        write=lambda args, found, call: write_outputs(
+            args.out, found, grid=grid(args), seeds=args.seeds, episodes=args.episodes, call=call
+        ),
     )
-    args = parser.parse_args(argv)
-    grid = _parse_grid(parser, args.grid)
-    started = time.perf_counter()
-    specs = build_specs(grid, args.seeds, args.episodes, args.eval_episodes)
-    nk = {key_of(n, k): (n, k) for n, k in grid}
-
-    def write(found: Found, call: dict[str, Any]) -> list[Path]:
-        runs = [(spec, *nk[spec.key], result, meta) for spec, result, meta in found]
-        return write_outputs(args.out, runs, grid=grid, seeds=args.seeds, episodes=args.episodes, call=call)
-
-    return run_study(specs, args, argv, prog, started=started, folder="scale", write=write)
 
 
 def _parse_grid(parser: argparse.ArgumentParser, text: str) -> list[tuple[int, int]]:

@@ -35,8 +35,8 @@ import numpy as np
 
 from baselines.tabular import pool
 from baselines.tabular.backends import BackendOptions
-from baselines.tabular.command import Runs, run_command
-from baselines.tabular.outputs import section_provenance, seed_text
+from baselines.tabular.command import Runs, make_parser, positive, run_command
+from baselines.tabular.outputs import section_provenance, seed_text, write_csv
 from baselines.tabular.qlearning import train
 from baselines.tabular.runs import QConfig
 from baselines.tabular.stats import Interval, mean_ci, wilson_ci
@@ -49,19 +49,26 @@ __all__ = [
     "METRICS",
     "NO_RUNS_YET",
     "Evaluation",
+    "Found",
+    "Outputs",
     "StudySpec",
+    "add_eval_episodes",
     "evaluate",
     "interval",
     "is_rate",
     "load_study_run",
+    "panels",
     "run_study",
     "run_study_spec",
+    "save_figure",
     "save_study_run",
     "settings_text",
+    "study_parser",
     "study_provenance",
     "study_runs",
     "write_report",
     "write_scenarios",
+    "write_study",
 ]
 
 FORMAT = 1
@@ -273,27 +280,40 @@ def study_runs(backend: str, prog: str) -> Runs[StudySpec, dict[str, Any]]:
 Found = list[tuple["StudySpec", dict[str, Any], dict[str, Any]]]  # (spec, result, meta) in --out
 
 
+def study_parser(prog: str, doc: str, *, seeds: int, episodes: int) -> argparse.ArgumentParser:
+    """A study command's options: the paper's commands' own, without the learner's
+    hyper-parameters (a study fixes them)."""
+    return make_parser(prog, doc, seeds=seeds, episodes=episodes, with_qconfig=False)
+
+
+def add_eval_episodes(parser: argparse.ArgumentParser, default: int, help: str) -> None:
+    parser.add_argument("--eval-episodes", type=positive, default=default, help=help)
+
+
 def run_study(
-    specs: Sequence[StudySpec],
-    args: argparse.Namespace,
+    parser: argparse.ArgumentParser,
     argv: Sequence[str] | None,
-    prog: str,
     *,
-    started: float,
     folder: str,
-    write: Callable[[Found, dict[str, Any]], list[Path]],
+    specs: Callable[[argparse.Namespace], Sequence[StudySpec]],
+    write: Callable[[argparse.Namespace, Found, dict[str, Any]], list[Path]],
 ) -> int:
-    """A study command's body (:func:`~baselines.tabular.command.run_command`): train what
-    ``--out`` lacks, then ``write(found, call)`` the outputs from every finished run of
-    ``specs``."""
+    """A study command's body (:func:`~baselines.tabular.command.run_command`): parse ``argv``,
+    train the ``specs(args)`` that ``--out`` lacks, then ``write(args, found, call)`` the
+    outputs (in ``--out/<folder>/``) from every finished run of them."""
+    args = parser.parse_args(argv)
+    started = time.perf_counter()
+    chosen = specs(args)
 
     def write_found(call: dict[str, Any]) -> list[Path]:
-        found = [(spec, *loaded) for spec in specs if (loaded := load_study_run(args.out, spec)) is not None]
-        return write(found, call)
+        found = [(spec, *loaded) for spec in chosen if (loaded := load_study_run(args.out, spec)) is not None]
+        return write(args, found, call)
 
     report = args.out / folder / "report.md"
-    runs = study_runs(args.backend, prog)
-    return run_command(specs, runs, args, argv, prog, started=started, write=write_found, report=report)
+    runs = study_runs(args.backend, parser.prog)
+    return run_command(
+        chosen, runs, args, argv, parser.prog, started=started, write=write_found, report=report
+    )
 
 
 # ---------------------------------------------------------------- reporting helpers
@@ -359,6 +379,62 @@ def write_report(folder: Path, lines: Sequence[str]) -> Path:
     report = folder / "report.md"
     report.write_text("\n".join(lines))
     return report
+
+
+@dataclass(frozen=True)
+class Outputs:
+    """What a study writes from its finished runs, beside its scenarios: ``rows`` in
+    ``<study>.csv`` under ``columns``, the figure ``plot(path)`` as ``fig_<study>.png`` and the
+    report's ``body`` (between its title and its provenance)."""
+
+    columns: Sequence[str]
+    rows: Sequence[dict[str, Any]]
+    plot: Callable[[Path], Path]
+    body: Sequence[str]
+
+
+def write_study(
+    folder: Path,
+    tomls: Mapping[str, str],
+    title: str,
+    outputs: Outputs | None,
+    found: Found,
+    call: dict[str, Any],
+) -> list[Path]:
+    """A study's files in ``folder``: its scenarios, and ``outputs`` with a report titled
+    ``title`` that ends with the provenance of the runs ``found`` and this ``call``; with no
+    ``outputs`` (no condition has all its runs yet), a report that says so."""
+    written = write_scenarios(folder, tomls)
+    lines = [title, ""]
+    if outputs is None:
+        return [*written, write_report(folder, [*lines, NO_RUNS_YET, ""])]
+    written.append(write_csv(folder / f"{folder.name}.csv", outputs.columns, outputs.rows))
+    written.append(outputs.plot(folder / f"fig_{folder.name}.png"))
+    provenance = study_provenance(folder, [m for _, _, m in found], [r for _, r, _ in found], call)
+    written.append(write_report(folder, [*lines, *outputs.body, "", *provenance]))
+    return written
+
+
+def panels(n: int, width: float, height: float) -> tuple[Any, Any]:
+    """A study's figure: ``(fig, axes)``, a row of ``n`` axes of ``width`` x ``height`` inches
+    (matplotlib without a display, imported only when a study plots)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt.subplots(1, n, figsize=(width * n, height), dpi=100)
+
+
+def save_figure(fig: Any, path: Path, title: str) -> Path:
+    """Title ``fig``, save it as ``path`` and close it."""
+    import matplotlib.pyplot as plt
+
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return path
 
 
 def settings_text(seeds: Sequence[int], episodes: int, *, state: bool) -> str:
