@@ -9,6 +9,6 @@ the functions that need them, so every module here imports without them.
 
 The benchmark's own PyTorch learners (``python -m baselines.benchmark``, docs/benchmark.md)
 are here too, one file each: :mod:`.ippo`, :mod:`.ippo_per_type`, :mod:`.mappo` and
-:mod:`.happo`, with what they share in :mod:`.onpolicy`. They import torch at the top; the
-benchmark's registry imports them only when a run needs them.
+:mod:`.happo`, with what they share in :mod:`.onpolicy` and :mod:`.ppo`. They import torch
+at the top; the benchmark's registry imports them only when a run needs them.
 """

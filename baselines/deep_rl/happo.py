@@ -20,7 +20,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from baselines.deep_rl import mappo
+from baselines.deep_rl import mappo, ppo
 from baselines.deep_rl.onpolicy import (
     Rollout,
     TeamPairs,
@@ -29,20 +29,10 @@ from baselines.deep_rl.onpolicy import (
     team_advantages,
     team_pairs,
 )
-from baselines.deep_rl.ppo import (
-    Nets,
-    Optimiser,
-    PPOConfig,
-    PPOLearner,
-    clipped_loss,
-    live_mean,
-    minibatches,
-    normalise,
-)
 
 __all__ = ["Config", "build", "train", "update"]
 
-Config = PPOConfig
+Config = ppo.PPOConfig
 """PPO's hyper-parameters; ``update_epochs`` passes are made for each type's actor and for the
 critic, each with its own optimiser (so no value loss weight)."""
 
@@ -50,17 +40,19 @@ build = mappo.build
 """MAPPO's networks: an actor per agent type and one critic on the global state."""
 
 
-def type_optimisers(nets: Nets, config: Config) -> list[Optimiser]:
+def type_optimisers(nets: ppo.Nets, config: Config) -> list[ppo.Optimiser]:
     """An optimiser for each type's actor, then one for the critic."""
     actor = nets["actor"]
     assert isinstance(actor, TypeNets)
     return [
-        *(Optimiser(net.parameters(), config) for net in actor.nets),
-        Optimiser(nets["critic"].parameters(), config),
+        *(ppo.Optimiser(net.parameters(), config) for net in actor.nets),
+        ppo.Optimiser(nets["critic"].parameters(), config),
     ]
 
 
-def update(ro: Rollout, nets: Nets, optimisers: list[Optimiser], config: Config, ent_coef: float) -> None:
+def update(
+    ro: Rollout, nets: ppo.Nets, optimisers: list[ppo.Optimiser], config: Config, ent_coef: float
+) -> None:
     """The actors one type after another in a random order, each on the team advantage times
     the correction factor of the types before it; then the critic."""
     actor, critic = nets["actor"], nets["critic"]
@@ -68,7 +60,7 @@ def update(ro: Rollout, nets: Nets, optimisers: list[Optimiser], config: Config,
     *actor_opts, critic_opt = optimisers
     team_live, advantages, returns = team_advantages(ro, critic, config.gamma, config.gae_lambda)
     pairs = team_pairs(ro, team_live, advantages, returns)
-    adv = normalise(pairs.adv)  # once, as HARL does
+    adv = ppo.normalise(pairs.adv)  # once, as HARL does
 
     factor = torch.ones(len(pairs))
     for t in torch.randperm(actor.n_types).tolist():
@@ -76,13 +68,13 @@ def update(ro: Rollout, nets: Nets, optimisers: list[Optimiser], config: Config,
         if len(idx):
             factor = update_type(actor.nets[t], actor_opts[t], pairs, idx, adv, factor, config, ent_coef)
 
-    for mb in minibatches(len(pairs), config):
+    for mb in ppo.minibatches(len(pairs), config):
         critic_opt.step(0.5 * (critic(pairs.state[mb]).squeeze(-1) - pairs.ret[mb]).pow(2).mean())
 
 
 def update_type(
     net: nn.Module,
-    opt: Optimiser,
+    opt: ppo.Optimiser,
     pairs: TeamPairs,
     idx: torch.Tensor,
     adv: torch.Tensor,
@@ -95,18 +87,18 @@ def update_type(
     new-to-old policy ratio over its agents, for the types after it."""
     obs, mask, actions = pairs.obs[:, idx], pairs.mask[:, idx], pairs.actions[:, idx]
     old, live_t = pairs.logp[:, idx], pairs.live[:, idx]
-    for mb in minibatches(len(pairs), config):
+    for mb in ppo.minibatches(len(pairs), config):
         live = live_t[mb]
         if not live.any():
             continue
         dist = torch.distributions.Categorical(logits=masked_logits(net(obs[mb]), mask[mb]))
         ratio = (dist.log_prob(actions[mb]) - old[mb]).exp()
-        surrogate = factor[mb, None] * clipped_loss(ratio, adv[mb, None], config.clip_coef)
-        opt.step(live_mean(surrogate, live) - ent_coef * live_mean(dist.entropy(), live))
+        surrogate = factor[mb, None] * ppo.clipped_loss(ratio, adv[mb, None], config.clip_coef)
+        opt.step(ppo.live_mean(surrogate, live) - ent_coef * ppo.live_mean(dist.entropy(), live))
     with torch.no_grad():
         dist = torch.distributions.Categorical(logits=masked_logits(net(obs), mask))
         log_ratio = ((dist.log_prob(actions) - old) * live_t).sum(dim=-1)
         return factor * log_ratio.exp()
 
 
-train = PPOLearner(Config, build, update, type_optimisers, with_state=True)
+train = ppo.PPOLearner(Config, build, update, type_optimisers, with_state=True)

@@ -15,20 +15,12 @@ import numpy as np
 import torch
 from torch import nn
 
+from baselines.deep_rl import ppo
 from baselines.deep_rl.onpolicy import FactoredRows, Rollout, agent_advantages, agent_rows, masked_logits, mlp
-from baselines.deep_rl.ppo import (
-    Nets,
-    OneLossConfig,
-    Optimiser,
-    PPOLearner,
-    clipped_loss,
-    minibatches,
-    normalise,
-)
 
 __all__ = ["Config", "build", "train", "update"]
 
-Config = OneLossConfig
+Config = ppo.OneLossConfig
 """PPO's hyper-parameters, and actor and critic share one loss (``vf_coef``)."""
 
 
@@ -52,7 +44,7 @@ class TypeInput(nn.Sequential):
         return self.layers(self.inputs(obs))
 
 
-def build(env: Any, config: Config) -> Nets:
+def build(env: Any, config: Config) -> ppo.Nets:
     """One actor and one critic for every agent (:class:`TypeInput`)."""
     n_obs = int(np.prod(env.single_observation_space.shape))
     n_types = len(env.world.types)
@@ -63,7 +55,9 @@ def build(env: Any, config: Config) -> Nets:
     }
 
 
-def update(ro: Rollout, nets: Nets, optimisers: list[Optimiser], config: Config, ent_coef: float) -> None:
+def update(
+    ro: Rollout, nets: ppo.Nets, optimisers: list[ppo.Optimiser], config: Config, ent_coef: float
+) -> None:
     """PPO on each live row with the agent's own advantage, actor and critic in one loss."""
     actor, critic = nets["actor"], nets["critic"]
     assert isinstance(actor, TypeInput)
@@ -71,13 +65,13 @@ def update(ro: Rollout, nets: Nets, optimisers: list[Optimiser], config: Config,
     (optimiser,) = optimisers
     advantages, returns = agent_advantages(ro, critic, config.gamma, config.gae_lambda)
     rows = agent_rows(ro, actor.inputs(ro.obs), advantages, returns)
-    for mb in minibatches(len(rows), config):
+    for mb in ppo.minibatches(len(rows), config):
         obs = rows.obs[mb]
         dist = torch.distributions.Categorical(logits=masked_logits(actor.layers(obs), rows.mask[mb]))
         ratio = (dist.log_prob(rows.actions[mb]) - rows.logp[mb]).exp()
-        pg_loss = clipped_loss(ratio, normalise(rows.adv[mb]), config.clip_coef)
+        pg_loss = ppo.clipped_loss(ratio, ppo.normalise(rows.adv[mb]), config.clip_coef)
         v_loss = 0.5 * (critic.layers(obs).squeeze(-1) - rows.ret[mb]).pow(2)
         optimiser.step(pg_loss.mean() - ent_coef * dist.entropy().mean() + config.vf_coef * v_loss.mean())
 
 
-train = PPOLearner(Config, build, update)
+train = ppo.PPOLearner(Config, build, update)

@@ -15,24 +15,16 @@ from typing import Any
 import numpy as np
 import torch
 
+from baselines.deep_rl import ppo
 from baselines.deep_rl.onpolicy import Rollout, TypeNets, agent_advantages, agent_rows, masked_logits, mlp
-from baselines.deep_rl.ppo import (
-    Nets,
-    OneLossConfig,
-    Optimiser,
-    PPOLearner,
-    clipped_loss,
-    minibatches,
-    normalise,
-)
 
 __all__ = ["Config", "build", "train", "update"]
 
-Config = OneLossConfig
+Config = ppo.OneLossConfig
 """PPO's hyper-parameters, and actors and critics share one loss (``vf_coef``)."""
 
 
-def build(env: Any, config: Config) -> Nets:
+def build(env: Any, config: Config) -> ppo.Nets:
     """An actor and a critic per agent type (:class:`~baselines.deep_rl.onpolicy.TypeNets`)."""
     n_obs = int(np.prod(env.single_observation_space.shape))
     return {
@@ -43,7 +35,9 @@ def build(env: Any, config: Config) -> Nets:
     }
 
 
-def update(ro: Rollout, nets: Nets, optimisers: list[Optimiser], config: Config, ent_coef: float) -> None:
+def update(
+    ro: Rollout, nets: ppo.Nets, optimisers: list[ppo.Optimiser], config: Config, ent_coef: float
+) -> None:
     """PPO on each live row with the agent's own advantage, through its type's actor and critic;
     a minibatch's loss is the mean over its rows of every type."""
     actor, critic = nets["actor"], nets["critic"]
@@ -53,8 +47,8 @@ def update(ro: Rollout, nets: Nets, optimisers: list[Optimiser], config: Config,
     advantages, returns = agent_advantages(ro, critic, config.gamma, config.gae_lambda)
     rows = agent_rows(ro, ro.obs, advantages, returns)
     row_type = actor.agent_type.expand(*ro.live.shape).reshape(-1)[ro.live.reshape(-1)]
-    for mb in minibatches(len(rows), config):
-        adv = normalise(rows.adv[mb])
+    for mb in ppo.minibatches(len(rows), config):
+        adv = ppo.normalise(rows.adv[mb])
         loss = torch.zeros(())
         for t, (a_net, c_net) in enumerate(zip(actor.nets, critic.nets, strict=True)):
             sel = row_type[mb] == t
@@ -64,11 +58,11 @@ def update(ro: Rollout, nets: Nets, optimisers: list[Optimiser], config: Config,
             obs = rows.obs[mine]
             dist = torch.distributions.Categorical(logits=masked_logits(a_net(obs), rows.mask[mine]))
             ratio = (dist.log_prob(rows.actions[mine]) - rows.logp[mine]).exp()
-            pg_loss = clipped_loss(ratio, adv[sel], config.clip_coef)
+            pg_loss = ppo.clipped_loss(ratio, adv[sel], config.clip_coef)
             v_loss = 0.5 * (c_net(obs).squeeze(-1) - rows.ret[mine]).pow(2)
             # Sums over this type's rows; divided by all rows below: the mean over rows.
             loss = loss + (pg_loss.sum() - ent_coef * dist.entropy().sum() + config.vf_coef * v_loss.sum())
         optimiser.step(loss / len(mb))
 
 
-train = PPOLearner(Config, build, update)
+train = ppo.PPOLearner(Config, build, update)

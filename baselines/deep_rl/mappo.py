@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from baselines.deep_rl import ppo
 from baselines.deep_rl.onpolicy import (
     Rollout,
     TypeNets,
@@ -24,25 +25,14 @@ from baselines.deep_rl.onpolicy import (
     team_advantages,
     team_pairs,
 )
-from baselines.deep_rl.ppo import (
-    Nets,
-    OneLossConfig,
-    Optimiser,
-    PPOConfig,
-    PPOLearner,
-    clipped_loss,
-    live_mean,
-    minibatches,
-    normalise,
-)
 
 __all__ = ["Config", "build", "train", "update"]
 
-Config = OneLossConfig
+Config = ppo.OneLossConfig
 """PPO's hyper-parameters, and the actors and the critic share one loss (``vf_coef``)."""
 
 
-def build(env: Any, config: PPOConfig) -> Nets:
+def build(env: Any, config: ppo.PPOConfig) -> ppo.Nets:
     """An actor per agent type (:class:`~baselines.deep_rl.onpolicy.TypeNets`) and one critic
     on the global state (:func:`~baselines.deep_rl.onpolicy.global_state`)."""
     n_obs = int(np.prod(env.single_observation_space.shape))
@@ -54,22 +44,24 @@ def build(env: Any, config: PPOConfig) -> Nets:
     }
 
 
-def update(ro: Rollout, nets: Nets, optimisers: list[Optimiser], config: Config, ent_coef: float) -> None:
+def update(
+    ro: Rollout, nets: ppo.Nets, optimisers: list[ppo.Optimiser], config: Config, ent_coef: float
+) -> None:
     """PPO on the (step, env) pairs with the team's advantage for each live agent, the actors and
     the critic in one loss."""
     actor, critic = nets["actor"], nets["critic"]
     (optimiser,) = optimisers
     team_live, advantages, returns = team_advantages(ro, critic, config.gamma, config.gae_lambda)
     pairs = team_pairs(ro, team_live, advantages, returns)
-    for mb in minibatches(len(pairs), config):
-        adv = normalise(pairs.adv[mb])[:, None]  # the step's advantage, for each of its agents
+    for mb in ppo.minibatches(len(pairs), config):
+        adv = ppo.normalise(pairs.adv[mb])[:, None]  # the step's advantage, for each of its agents
         live = pairs.live[mb]
         dist = torch.distributions.Categorical(logits=masked_logits(actor(pairs.obs[mb]), pairs.mask[mb]))
         ratio = (dist.log_prob(pairs.actions[mb]) - pairs.logp[mb]).exp()
-        pg_loss = live_mean(clipped_loss(ratio, adv, config.clip_coef), live)
-        entropy = live_mean(dist.entropy(), live)
+        pg_loss = ppo.live_mean(ppo.clipped_loss(ratio, adv, config.clip_coef), live)
+        entropy = ppo.live_mean(dist.entropy(), live)
         v_loss = 0.5 * (critic(pairs.state[mb]).squeeze(-1) - pairs.ret[mb]).pow(2).mean()
         optimiser.step(pg_loss - ent_coef * entropy + config.vf_coef * v_loss)
 
 
-train = PPOLearner(Config, build, update, with_state=True)
+train = ppo.PPOLearner(Config, build, update, with_state=True)

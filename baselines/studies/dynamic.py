@@ -25,22 +25,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from baselines.studies.study import (
-    INTERVALS,
-    METRICS,
-    Evaluation,
-    Found,
-    Outputs,
-    StudySpec,
-    add_eval_episodes,
-    interval,
-    panels,
-    run_study,
-    save_figure,
-    settings_text,
-    study_parser,
-    write_study,
-)
+from baselines.studies import study
 from baselines.tabular.outputs import fmt
 from baselines.tabular.runs import QConfig
 from baselines.tabular.stats import mean_ci
@@ -86,14 +71,16 @@ def build_specs(
     episodes: int,
     eval_episodes: int = EVAL_EPISODES,
     trainings: dict[str, int] = TRAININGS,
-) -> list[StudySpec]:
+) -> list[study.StudySpec]:
     specs = []
     for condition, n in trainings.items():
         scn = scenarios_of(n)
         evaluations = (
-            Evaluation("seen", scn["seen"].to_toml(), eval_episodes, seed=0, first_layout=None),
-            Evaluation("held-out", scn["held-out"].to_toml(), eval_episodes, seed=0, first_layout=HELD_OUT),
-            Evaluation(
+            study.Evaluation("seen", scn["seen"].to_toml(), eval_episodes, seed=0, first_layout=None),
+            study.Evaluation(
+                "held-out", scn["held-out"].to_toml(), eval_episodes, seed=0, first_layout=HELD_OUT
+            ),
+            study.Evaluation(
                 "held-out + events",
                 scn["held-out + events"].to_toml(),
                 eval_episodes,
@@ -102,7 +89,7 @@ def build_specs(
             ),
         )
         specs += [
-            StudySpec(
+            study.StudySpec(
                 "dynamic", key_of(condition), scn["train"].to_toml(), s, QConfig(), episodes, evaluations
             )
             for s in seeds
@@ -112,19 +99,21 @@ def build_specs(
 
 # ---------------------------------------------------------------- outputs
 
-COLUMNS = ("training", "num_layouts", "seed", "evaluation", *METRICS, "train_env_steps_per_s")
+COLUMNS = ("training", "num_layouts", "seed", "evaluation", *study.METRICS, "train_env_steps_per_s")
 
 
 def plot_dynamic(path: Path, rows: Sequence[dict[str, Any]], conditions: Sequence[str]) -> Path:
     from baselines.paper.plots import interval_bars
 
     shown = ("rescue_rate", "success", "reward_per_agent")
-    fig, axes = panels(len(shown), 4.2, 3.2)
+    fig, axes = study.panels(len(shown), 4.2, 3.2)
     width = 0.8 / len(EVALUATIONS)
     for ax, metric in zip(axes, shown, strict=True):
         for j, ev in enumerate(EVALUATIONS):
             ivs = [
-                interval(metric, [r[metric] for r in rows if r["training"] == c and r["evaluation"] == ev])
+                study.interval(
+                    metric, [r[metric] for r in rows if r["training"] == c and r["evaluation"] == ev]
+                )
                 for c in conditions
             ]
             xs = [i + (j - 1) * width for i in range(len(conditions))]
@@ -134,12 +123,14 @@ def plot_dynamic(path: Path, rows: Sequence[dict[str, Any]], conditions: Sequenc
         ax.set_title(metric.replace("_", " "), fontsize=9)
         ax.grid(axis="y", alpha=0.3)
     axes[0].legend(fontsize=7)
-    return save_figure(fig, path, "Open, dynamic world: greedy policy, mean and 95% interval over seeds")
+    return study.save_figure(
+        fig, path, "Open, dynamic world: greedy policy, mean and 95% interval over seeds"
+    )
 
 
 def write_outputs(
     out: Path,
-    found: Found,
+    found: study.Found,
     *,
     trainings: dict[str, int],
     seeds: Sequence[int],
@@ -150,12 +141,14 @@ def write_outputs(
     for name in ("held-out", "held-out + events"):
         tomls[f"eval_{key_of(name.replace(' + ', '+'))}"] = scenarios_of(1)[name].to_toml()
     title = "# The open, dynamic world: one layout versus a level set, judged on unseen layouts"
-    return write_study(
+    return study.write_study(
         out / "dynamic", tomls, title, _outputs(found, trainings, seeds, episodes), found, call
     )
 
 
-def _outputs(found: Found, trainings: dict[str, int], seeds: Sequence[int], episodes: int) -> Outputs | None:
+def _outputs(
+    found: study.Found, trainings: dict[str, int], seeds: Sequence[int], episodes: int
+) -> study.Outputs | None:
     """The CSV rows (a run and evaluation each), the figure and the report of the conditions
     with every seed's run; None if there is none."""
     condition_of = {key_of(c): c for c in trainings}
@@ -169,7 +162,7 @@ def _outputs(found: Found, trainings: dict[str, int], seeds: Sequence[int], epis
             "num_layouts": trainings[condition],
             "seed": spec.seed,
             "evaluation": ev,
-            **{m: result["evaluations"][ev][m] for m in METRICS},
+            **{m: result["evaluations"][ev][m] for m in study.METRICS},
             "train_env_steps_per_s": result["train_steps_per_s"],
         }
         for spec, condition, result in runs
@@ -178,20 +171,20 @@ def _outputs(found: Found, trainings: dict[str, int], seeds: Sequence[int], epis
     ]
     n_eval = found[0][0].evaluations[0].episodes
     body = [
-        settings_text(seeds, episodes, state=True)
+        study.settings_text(seeds, episodes, state=True)
         + "map `level_set.toml` (H and M, 2 h, 2 m and 1 joint x victims and 15% random walls per "
         f"layout). Each run is played greedily for {n_eval} episodes per evaluation: *seen* (its "
         f"training layouts), *held-out* (layouts {HELD_OUT}.. never drawn in training), *held-out + "
         "events* (the same layouts with debris (up to 4, rate 0.05 until step 60), 2 random h victims "
         "(rate 0.03), an m victim at step 30 and a second H joining at step 20, acting on H_0's table). "
-        + INTERVALS,
+        + study.INTERVALS,
         "",
         *_tables(rows, conditions),
         "![dynamic](fig_dynamic.png)",
         "",
         *_findings(rows, conditions),
     ]
-    return Outputs(COLUMNS, rows, lambda path: plot_dynamic(path, rows, conditions), body)
+    return study.Outputs(COLUMNS, rows, lambda path: plot_dynamic(path, rows, conditions), body)
 
 
 def _tables(rows: Sequence[dict[str, Any]], conditions: Sequence[str]) -> list[str]:
@@ -215,7 +208,7 @@ def _tables(rows: Sequence[dict[str, Any]], conditions: Sequence[str]) -> list[s
                 for ev in EVALUATIONS
             }
             gap = mean_ci([a - b for a, b in zip(by_ev["seen"], by_ev["held-out"], strict=True)])
-            cells = [fmt(interval(metric, by_ev[ev]), digits) for ev in EVALUATIONS]
+            cells = [fmt(study.interval(metric, by_ev[ev]), digits) for ev in EVALUATIONS]
             lines.append(f"| {c} | {' | '.join(cells)} | {fmt(gap, digits)} |")
         lines.append("")
     return lines
@@ -248,9 +241,9 @@ def _findings(rows: Sequence[dict[str, Any]], conditions: Sequence[str]) -> list
 
 
 def main(argv: Sequence[str] | None = None, *, prog: str = "python -m baselines.dynamic") -> int:
-    parser = study_parser(prog, __doc__ or "", seeds=DEFAULT_SEEDS, episodes=DEFAULT_EPISODES)
-    add_eval_episodes(parser, EVAL_EPISODES, "greedy episodes per evaluation")
-    return run_study(
+    parser = study.study_parser(prog, __doc__ or "", seeds=DEFAULT_SEEDS, episodes=DEFAULT_EPISODES)
+    study.add_eval_episodes(parser, EVAL_EPISODES, "greedy episodes per evaluation")
+    return study.run_study(
         parser,
         argv,
         folder="dynamic",

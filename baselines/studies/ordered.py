@@ -22,21 +22,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from baselines.studies.study import (
-    INTERVALS,
-    METRICS,
-    Evaluation,
-    Found,
-    Outputs,
-    StudySpec,
-    interval,
-    panels,
-    run_study,
-    save_figure,
-    settings_text,
-    study_parser,
-    write_study,
-)
+from baselines.studies import study
 from baselines.tabular.outputs import fmt
 from baselines.tabular.runs import QConfig
 from baselines.tabular.stats import wilson_ci
@@ -62,15 +48,15 @@ def key_of(name: str, state: str) -> str:
     return f"{name}-{state}"
 
 
-def build_specs(seeds: Sequence[int], episodes: int) -> list[StudySpec]:
+def build_specs(seeds: Sequence[int], episodes: int) -> list[study.StudySpec]:
     specs = []
     for name in MAPS:
         toml = map_scenario(name).to_toml()
-        evaluations = (Evaluation("greedy", toml, 1),)
+        evaluations = (study.Evaluation("greedy", toml, 1),)
         for state in STATES:
             config = QConfig(obs_mode=state)
             specs += [
-                StudySpec("ordered", key_of(name, state), toml, s, config, episodes, evaluations)
+                study.StudySpec("ordered", key_of(name, state), toml, s, config, episodes, evaluations)
                 for s in seeds
             ]
     return specs
@@ -80,13 +66,13 @@ def _kinds(name: str) -> list[str]:
     return sorted(map_scenario(name).target_kinds)
 
 
-COLUMNS_HEAD = ("map", "state", "seed", *METRICS, "train_last_exits")
+COLUMNS_HEAD = ("map", "state", "seed", *study.METRICS, "train_last_exits")
 
 
 def plot_ordered(path: Path, rows: Sequence[dict[str, Any]]) -> Path:
     from baselines.paper.plots import interval_bars
 
-    fig, axes = panels(len(MAPS), 5.0, 3.2)
+    fig, axes = study.panels(len(MAPS), 5.0, 3.2)
     for ax, name in zip(axes, MAPS, strict=True):
         kinds = [*_kinds(name), "rescue_rate"]
         width = 0.8 / len(STATES)
@@ -104,18 +90,18 @@ def plot_ordered(path: Path, rows: Sequence[dict[str, Any]]) -> Path:
         ax.grid(axis="y", alpha=0.3)
     axes[0].legend(fontsize=7)
     title = "Ordered and timed targets: greedy policy, fraction removed, 95% interval over seeds"
-    return save_figure(fig, path, title)
+    return study.save_figure(fig, path, title)
 
 
 def write_outputs(
-    out: Path, found: Found, *, seeds: Sequence[int], episodes: int, call: dict[str, Any]
+    out: Path, found: study.Found, *, seeds: Sequence[int], episodes: int, call: dict[str, Any]
 ) -> list[Path]:
     tomls = {name: map_scenario(name).to_toml() for name in MAPS}
     title = "# Ordered and timed targets: do independent Q-learners learn the order?"
-    return write_study(out / "ordered", tomls, title, _outputs(found, seeds, episodes), found, call)
+    return study.write_study(out / "ordered", tomls, title, _outputs(found, seeds, episodes), found, call)
 
 
-def _outputs(found: Found, seeds: Sequence[int], episodes: int) -> Outputs | None:
+def _outputs(found: study.Found, seeds: Sequence[int], episodes: int) -> study.Outputs | None:
     """The CSV rows (a run each), the figure and the report of the (map, state) pairs with
     every seed's run; None if there is none."""
     done = {
@@ -128,19 +114,20 @@ def _outputs(found: Found, seeds: Sequence[int], episodes: int) -> Outputs | Non
         return None
     columns, rows = _rows(found, done)
     body = [
-        settings_text(seeds, episodes, state=False) + "one greedy episode per run on the map it learned "
+        study.settings_text(seeds, episodes, state=False)
+        + "one greedy episode per run on the map it learned "
         "(fixed layout, deterministic policy); a *removed* column is the fraction of that kind's "
-        f"targets the greedy episode removed. {INTERVALS}",
+        f"targets the greedy episode removed. {study.INTERVALS}",
         "",
         *_tables(rows, done),
         "![ordered](fig_ordered.png)",
         "",
         *_findings(rows, done),
     ]
-    return Outputs(columns, rows, lambda path: plot_ordered(path, rows), body)
+    return study.Outputs(columns, rows, lambda path: plot_ordered(path, rows), body)
 
 
-def _rows(found: Found, done: set[tuple[str, str]]) -> tuple[tuple[str, ...], list[dict[str, Any]]]:
+def _rows(found: study.Found, done: set[tuple[str, str]]) -> tuple[tuple[str, ...], list[dict[str, Any]]]:
     """The CSV's columns and one row per finished run: the greedy episode's metrics and the
     fraction of each kind of the map it removed."""
     all_kinds = sorted({k for name in MAPS for k in _kinds(name)})
@@ -152,7 +139,7 @@ def _rows(found: Found, done: set[tuple[str, str]]) -> tuple[tuple[str, ...], li
             continue
         greedy = result["evaluations"]["greedy"]
         row: dict[str, Any] = {"map": name, "state": state, "seed": spec.seed}
-        row.update({m: greedy[m] for m in METRICS})
+        row.update({m: greedy[m] for m in study.METRICS})
         row["train_last_exits"] = result["train_last_exits"]
         row.update({f"removed_{k}": greedy.get(f"removed_{k}", "") for k in all_kinds if k in _kinds(name)})
         rows.append(row)
@@ -178,7 +165,7 @@ def _tables(rows: Sequence[dict[str, Any]], done: set[tuple[str, str]]) -> list[
             mine = [r for r in rows if (r["map"], r["state"]) == (name, state)]
             cells = [fmt(wilson_ci([float(r[f"removed_{k}"]) for r in mine])) for k in kinds]
             cells += [
-                fmt(interval(m, [r[m] for r in mine]), d)
+                fmt(study.interval(m, [r[m] for r in mine]), d)
                 for m, d in (("rescue_rate", 2), ("success", 2), ("makespan", 1))
             ]
             lines.append(f"| {state} | {' | '.join(cells)} |")
@@ -200,8 +187,8 @@ def _findings(rows: Sequence[dict[str, Any]], done: set[tuple[str, str]]) -> lis
 
 
 def main(argv: Sequence[str] | None = None, *, prog: str = "python -m baselines.ordered") -> int:
-    return run_study(
-        study_parser(prog, __doc__ or "", seeds=DEFAULT_SEEDS, episodes=DEFAULT_EPISODES),
+    return study.run_study(
+        study.study_parser(prog, __doc__ or "", seeds=DEFAULT_SEEDS, episodes=DEFAULT_EPISODES),
         argv,
         folder="ordered",
         specs=lambda args: build_specs(args.seeds, args.episodes),

@@ -27,22 +27,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from baselines.studies.study import (
-    INTERVALS,
-    METRICS,
-    Evaluation,
-    Found,
-    Outputs,
-    StudySpec,
-    add_eval_episodes,
-    interval,
-    panels,
-    run_study,
-    save_figure,
-    settings_text,
-    study_parser,
-    write_study,
-)
+from baselines.studies import study
 from baselines.tabular.outputs import fmt
 from baselines.tabular.runs import QConfig
 from hadq_env.scenario import Scenario, TargetKind
@@ -121,28 +106,30 @@ def key_of(n_agents: int, n_types: int) -> str:
 
 def build_specs(
     grid: Sequence[tuple[int, int]], seeds: Sequence[int], episodes: int, eval_episodes: int = EVAL_EPISODES
-) -> list[StudySpec]:
+) -> list[study.StudySpec]:
     specs = []
     for n, k in grid:
         toml = scale_scenario(n, k).to_toml()
-        fresh = Evaluation("fresh", toml, eval_episodes, seed=0, first_layout=FRESH_LAYOUTS)
-        specs += [StudySpec("scale", key_of(n, k), toml, s, QConfig(), episodes, (fresh,)) for s in seeds]
+        fresh = study.Evaluation("fresh", toml, eval_episodes, seed=0, first_layout=FRESH_LAYOUTS)
+        specs += [
+            study.StudySpec("scale", key_of(n, k), toml, s, QConfig(), episodes, (fresh,)) for s in seeds
+        ]
     return specs
 
 
 # ---------------------------------------------------------------- outputs
 
-COLUMNS = ("N", "K", "seed", *METRICS, "train_env_steps_per_s", "train_last_total", "targets", "cells")
+COLUMNS = ("N", "K", "seed", *study.METRICS, "train_env_steps_per_s", "train_last_total", "targets", "cells")
 
 
-def _row(spec: StudySpec, n: int, k: int, result: dict[str, Any], scenario: Scenario) -> dict[str, Any]:
+def _row(spec: study.StudySpec, n: int, k: int, result: dict[str, Any], scenario: Scenario) -> dict[str, Any]:
     fresh = result["evaluations"]["fresh"]
     rows = len(scenario.layout)
     return {
         "N": n,
         "K": k,
         "seed": spec.seed,
-        **{m: fresh[m] for m in METRICS},
+        **{m: fresh[m] for m in study.METRICS},
         "train_env_steps_per_s": result["train_steps_per_s"],
         "train_last_total": result["train_last_total"],
         "targets": sum(scenario.random_targets.values()),
@@ -158,11 +145,13 @@ def plot_scale(path: Path, rows: Sequence[dict[str, Any]]) -> Path:
         "collisions_per_agent_step",
         "train_env_steps_per_s",
     )
-    fig, axes = panels(len(shown), 3.2, 3.0)
+    fig, axes = study.panels(len(shown), 3.2, 3.0)
     for ax, metric in zip(axes, shown, strict=True):
         for k in sorted({r["K"] for r in rows}):
             ns = sorted({r["N"] for r in rows if r["K"] == k})
-            ivs = [interval(metric, [r[metric] for r in rows if r["N"] == n and r["K"] == k]) for n in ns]
+            ivs = [
+                study.interval(metric, [r[metric] for r in rows if r["N"] == n and r["K"] == k]) for n in ns
+            ]
             means = [iv.mean for iv in ivs]
             ax.errorbar(
                 ns,
@@ -177,14 +166,14 @@ def plot_scale(path: Path, rows: Sequence[dict[str, Any]]) -> Path:
         ax.set_title(metric.replace("_", " "), fontsize=9)
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
-    return save_figure(
+    return study.save_figure(
         fig, path, "Agent scale: greedy policy on fresh layouts, mean and 95% interval over seeds"
     )
 
 
 def write_outputs(
     out: Path,
-    found: Found,
+    found: study.Found,
     *,
     grid: Sequence[tuple[int, int]],
     seeds: Sequence[int],
@@ -193,12 +182,12 @@ def write_outputs(
 ) -> list[Path]:
     tomls = {key_of(n, k): scale_scenario(n, k).to_toml() for n, k in grid}
     title = "# Agent scale: N agents of K types, independent tabular Q-learners"
-    return write_study(out / "scale", tomls, title, _outputs(found, grid, seeds, episodes), found, call)
+    return study.write_study(out / "scale", tomls, title, _outputs(found, grid, seeds, episodes), found, call)
 
 
 def _outputs(
-    found: Found, grid: Sequence[tuple[int, int]], seeds: Sequence[int], episodes: int
-) -> Outputs | None:
+    found: study.Found, grid: Sequence[tuple[int, int]], seeds: Sequence[int], episodes: int
+) -> study.Outputs | None:
     """The CSV rows (a run each), the figure and the report of the (N, K) with every seed's
     run; None if there is none."""
     nk = {key_of(n, k): (n, k) for n, k in grid}
@@ -213,10 +202,10 @@ def _outputs(
     rows.sort(key=lambda r: (r["K"], r["N"], r["seed"]))
     r = RECIPE
     body = [
-        settings_text(seeds, episodes, state=True)
+        study.settings_text(seeds, episodes, state=True)
         + f"greedy evaluation on {found[0][0].evaluations[0].episodes} layouts never drawn in training "
         f"(indices {FRESH_LAYOUTS}..). Each seed's value is the mean over its evaluation episodes. "
-        f"{INTERVALS}",
+        f"{study.INTERVALS}",
         "",
         f"Map recipe: rows = ceil(sqrt({r.cells_per_agent} N)), cols = rows + 2; agents in the first "
         f"columns, types dealt round robin; exit bottom-right; {r.targets_per_agent} own-kind victim per "
@@ -230,7 +219,7 @@ def _outputs(
         "",
         *_findings(rows),
     ]
-    return Outputs(COLUMNS, rows, lambda path: plot_scale(path, rows), body)
+    return study.Outputs(COLUMNS, rows, lambda path: plot_scale(path, rows), body)
 
 
 def _table(
@@ -251,7 +240,7 @@ def _table(
         scn = scenarios[(n, k)]
 
         def iv(metric: str, digits: int = 2, mine: list[dict[str, Any]] = mine) -> str:
-            return fmt(interval(metric, [x[metric] for x in mine]), digits)
+            return fmt(study.interval(metric, [x[metric] for x in mine]), digits)
 
         lines.append(
             f"| {n} | {k} | {len(scn.layout)} x {len(scn.layout[0])} | {mine[0]['targets']} "
@@ -271,7 +260,7 @@ def _findings(rows: Sequence[dict[str, Any]]) -> list[str]:
         first, last = ns[0], ns[-1]
 
         def at(n: int, metric: str, k: int = k) -> Any:
-            return interval(metric, [r[metric] for r in rows if r["N"] == n and r["K"] == k])
+            return study.interval(metric, [r[metric] for r in rows if r["N"] == n and r["K"] == k])
 
         a, b = at(first, "rescue_rate"), at(last, "rescue_rate")
         trend = "falls" if b.hi < a.lo else "rises" if b.lo > a.hi else "does not change beyond the intervals"
@@ -288,18 +277,18 @@ def _findings(rows: Sequence[dict[str, Any]]) -> list[str]:
 
 
 def main(argv: Sequence[str] | None = None, *, prog: str = "python -m baselines.scale") -> int:
-    parser = study_parser(prog, __doc__ or "", seeds=DEFAULT_SEEDS, episodes=DEFAULT_EPISODES)
+    parser = study.study_parser(prog, __doc__ or "", seeds=DEFAULT_SEEDS, episodes=DEFAULT_EPISODES)
     parser.add_argument(
         "--grid",
         default=",".join(f"{n}x{k}" for n, k in GRID),
         help="(N agents)x(K types) pairs, comma-separated",
     )
-    add_eval_episodes(parser, EVAL_EPISODES, "greedy episodes per run")
+    study.add_eval_episodes(parser, EVAL_EPISODES, "greedy episodes per run")
 
     def grid(args: argparse.Namespace) -> list[tuple[int, int]]:
         return _parse_grid(parser, args.grid)
 
-    return run_study(
+    return study.run_study(
         parser,
         argv,
         folder="scale",

@@ -139,6 +139,37 @@ def _table_rows(tables: dict[str, np.ndarray], agents: Sequence[str], name: str)
     return [t.tolist() for t in chosen if t is not None]
 
 
+def _play_greedy(
+    env: Any, agents: Sequence[str], rows: list[list[list[float]]], obs: dict[str, Any]
+) -> tuple[int, float, int, int, int]:
+    """Play the episode ``env`` was reset into (first observations ``obs``) greedily:
+    ``(appeared, total, collisions, agent_steps, steps)``, the targets present at some point
+    (bits), the reward of the agents on the grid, their collisions and steps, the joint steps."""
+    raw = env.unwrapped
+    appeared = raw.core_state.present
+    total = 0.0
+    collisions = 0
+    agent_steps = 0
+    steps = 0
+    while env.agents:
+        actions = {}
+        for i, a in enumerate(agents):
+            row = rows[i][int(obs[a])]
+            actions[a] = row.index(max(row))
+        obs, rewards, _, _, infos = env.step(actions)
+        steps += 1
+        appeared |= raw.core_state.present
+        for a in agents:
+            event = infos[a]["event"]
+            if event == Event.INACTIVE:
+                continue
+            total += float(rewards[a])
+            if event != Event.JOIN:
+                agent_steps += 1
+            collisions += event == Event.COLLISION
+    return appeared, total, collisions, agent_steps, steps
+
+
 def evaluate(
     scenario: Scenario, tables: dict[str, np.ndarray], evaluation: Evaluation, obs_mode: str
 ) -> dict[str, float]:
@@ -161,29 +192,8 @@ def evaluate(
     for j in range(evaluation.episodes):
         options = None if evaluation.first_layout is None else {"layout": evaluation.first_layout + j}
         obs, _ = env.reset(seed=evaluation.seed + j, options=options)
+        appeared, total, collisions, agent_steps, steps = _play_greedy(env, agents, rows, obs)
         state = raw.core_state
-        appeared = state.present
-        total = 0.0
-        collisions = 0
-        agent_steps = 0
-        steps = 0
-        while env.agents:
-            actions = {}
-            for i, a in enumerate(agents):
-                row = rows[i][int(obs[a])]
-                actions[a] = row.index(max(row))
-            obs, rewards, _, _, infos = env.step(actions)
-            steps += 1
-            state = raw.core_state
-            appeared |= state.present
-            for a in agents:
-                event = infos[a]["event"]
-                if event == Event.INACTIVE:
-                    continue
-                total += float(rewards[a])
-                if event != Event.JOIN:
-                    agent_steps += 1
-                collisions += event == Event.COLLISION
         entered = [i for i, joined in enumerate(state.joined) if joined]
         removed = _popcount(appeared & ~state.present)
         world = raw.world
