@@ -45,6 +45,7 @@ EVENTS: tuple[WorldEvent, ...] = (
     WorldEvent("join", agent_type="H", at=20),
 )
 """The world events of ``held-out + events``."""
+FIGURE = "fig_dynamic.png"
 DEFAULT_SEEDS = 10
 DEFAULT_EPISODES = 3000
 EVAL_EPISODES = 100
@@ -180,11 +181,11 @@ def _outputs(
         + study.INTERVALS,
         "",
         *_tables(rows, conditions),
-        "![dynamic](fig_dynamic.png)",
+        f"![dynamic]({FIGURE})",
         "",
         *_findings(rows, conditions),
     ]
-    return study.Outputs(COLUMNS, rows, lambda path: plot_dynamic(path, rows, conditions), body)
+    return study.Outputs(COLUMNS, rows, FIGURE, lambda path: plot_dynamic(path, rows, conditions), body)
 
 
 def _tables(rows: Sequence[dict[str, Any]], conditions: Sequence[str]) -> list[str]:

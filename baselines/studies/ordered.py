@@ -36,6 +36,7 @@ STATES = ("position", "position_targets")
 ORDERED_KINDS: dict[str, tuple[str, ...]] = {"collapsed_building": ("r", "h"), "stretcher": ("s",)}
 """per map: the kinds whose removal needs the order (rubble first, then the victims behind
 it) or the window (both carriers within 3 steps)"""
+FIGURE = "fig_ordered.png"
 DEFAULT_SEEDS = 5
 DEFAULT_EPISODES = 2000
 
@@ -120,11 +121,11 @@ def _outputs(found: study.Found, seeds: Sequence[int], episodes: int) -> study.O
         f"targets the greedy episode removed. {study.INTERVALS}",
         "",
         *_tables(rows, done),
-        "![ordered](fig_ordered.png)",
+        f"![ordered]({FIGURE})",
         "",
         *_findings(rows, done),
     ]
-    return study.Outputs(columns, rows, lambda path: plot_ordered(path, rows), body)
+    return study.Outputs(columns, rows, FIGURE, lambda path: plot_ordered(path, rows), body)
 
 
 def _rows(found: study.Found, done: set[tuple[str, str]]) -> tuple[tuple[str, ...], list[dict[str, Any]]]:

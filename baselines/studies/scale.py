@@ -58,6 +58,7 @@ class Recipe:
 RECIPE = Recipe()
 GRID: tuple[tuple[int, int], ...] = ((2, 2), (4, 2), (4, 4), (8, 2), (8, 4), (16, 2), (16, 4))
 """(N agents, K types) studied by default."""
+FIGURE = "fig_scale.png"
 DEFAULT_SEEDS = 5
 DEFAULT_EPISODES = 1000
 EVAL_EPISODES = 50
@@ -215,11 +216,11 @@ def _outputs(
         "",
         *_table(rows, complete, scenarios),
         "",
-        "![scale](fig_scale.png)",
+        f"![scale]({FIGURE})",
         "",
         *_findings(rows),
     ]
-    return study.Outputs(COLUMNS, rows, lambda path: plot_scale(path, rows), body)
+    return study.Outputs(COLUMNS, rows, FIGURE, lambda path: plot_scale(path, rows), body)
 
 
 def _table(

@@ -394,11 +394,12 @@ def write_report(folder: Path, lines: Sequence[str]) -> Path:
 @dataclass(frozen=True)
 class Outputs:
     """What a study writes from its finished runs, beside its scenarios: ``rows`` in
-    ``<study>.csv`` under ``columns``, the figure ``plot(path)`` as ``fig_<study>.png`` and the
-    report's ``body`` (between its title and its provenance)."""
+    ``<study>.csv`` under ``columns``, the figure ``plot(path)`` as ``figure`` (a file name) and
+    the report's ``body`` (between its title and its provenance)."""
 
     columns: Sequence[str]
     rows: Sequence[dict[str, Any]]
+    figure: str
     plot: Callable[[Path], Path]
     body: Sequence[str]
 
@@ -419,7 +420,7 @@ def write_study(
     if outputs is None:
         return [*written, write_report(folder, [*lines, NO_RUNS_YET, ""])]
     written.append(write_csv(folder / f"{folder.name}.csv", outputs.columns, outputs.rows))
-    written.append(outputs.plot(folder / f"fig_{folder.name}.png"))
+    written.append(outputs.plot(folder / outputs.figure))
     provenance = study_provenance(folder, [m for _, _, m in found], [r for _, r, _ in found], call)
     written.append(write_report(folder, [*lines, *outputs.body, "", *provenance]))
     return written
