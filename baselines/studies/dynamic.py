@@ -21,27 +21,12 @@ evaluation), ``fig_dynamic.png``, ``scenarios/`` and ``runs/``.
 
 from __future__ import annotations
 
-import time
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from baselines.studies.study import (
-    INTERVALS,
-    METRICS,
-    NO_RUNS_YET,
-    Evaluation,
-    Found,
-    StudySpec,
-    interval,
-    run_study,
-    settings_text,
-    study_provenance,
-    write_report,
-    write_scenarios,
-)
-from baselines.tabular.command import make_parser, positive
-from baselines.tabular.outputs import fmt, write_csv
+from baselines.studies import study
+from baselines.tabular.outputs import fmt
 from baselines.tabular.runs import QConfig
 from baselines.tabular.stats import mean_ci
 from hadq_env.scenario import Scenario, WorldEvent
@@ -60,6 +45,7 @@ EVENTS: tuple[WorldEvent, ...] = (
     WorldEvent("join", agent_type="H", at=20),
 )
 """The world events of ``held-out + events``."""
+FIGURE = "fig_dynamic.png"
 DEFAULT_SEEDS = 10
 DEFAULT_EPISODES = 3000
 EVAL_EPISODES = 100
@@ -86,14 +72,16 @@ def build_specs(
     episodes: int,
     eval_episodes: int = EVAL_EPISODES,
     trainings: dict[str, int] = TRAININGS,
-) -> list[StudySpec]:
+) -> list[study.StudySpec]:
     specs = []
     for condition, n in trainings.items():
         scn = scenarios_of(n)
         evaluations = (
-            Evaluation("seen", scn["seen"].to_toml(), eval_episodes, seed=0, first_layout=None),
-            Evaluation("held-out", scn["held-out"].to_toml(), eval_episodes, seed=0, first_layout=HELD_OUT),
-            Evaluation(
+            study.Evaluation("seen", scn["seen"].to_toml(), eval_episodes, seed=0, first_layout=None),
+            study.Evaluation(
+                "held-out", scn["held-out"].to_toml(), eval_episodes, seed=0, first_layout=HELD_OUT
+            ),
+            study.Evaluation(
                 "held-out + events",
                 scn["held-out + events"].to_toml(),
                 eval_episodes,
@@ -102,7 +90,7 @@ def build_specs(
             ),
         )
         specs += [
-            StudySpec(
+            study.StudySpec(
                 "dynamic", key_of(condition), scn["train"].to_toml(), s, QConfig(), episodes, evaluations
             )
             for s in seeds
@@ -112,24 +100,21 @@ def build_specs(
 
 # ---------------------------------------------------------------- outputs
 
-COLUMNS = ("training", "num_layouts", "seed", "evaluation", *METRICS, "train_env_steps_per_s")
+COLUMNS = ("training", "num_layouts", "seed", "evaluation", *study.METRICS, "train_env_steps_per_s")
 
 
 def plot_dynamic(path: Path, rows: Sequence[dict[str, Any]], conditions: Sequence[str]) -> Path:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     from baselines.paper.plots import interval_bars
 
     shown = ("rescue_rate", "success", "reward_per_agent")
-    fig, axes = plt.subplots(1, len(shown), figsize=(4.2 * len(shown), 3.2), dpi=100)
+    fig, axes = study.panels(len(shown), 4.2, 3.2)
     width = 0.8 / len(EVALUATIONS)
     for ax, metric in zip(axes, shown, strict=True):
         for j, ev in enumerate(EVALUATIONS):
             ivs = [
-                interval(metric, [r[metric] for r in rows if r["training"] == c and r["evaluation"] == ev])
+                study.interval(
+                    metric, [r[metric] for r in rows if r["training"] == c and r["evaluation"] == ev]
+                )
                 for c in conditions
             ]
             xs = [i + (j - 1) * width for i in range(len(conditions))]
@@ -139,65 +124,68 @@ def plot_dynamic(path: Path, rows: Sequence[dict[str, Any]], conditions: Sequenc
         ax.set_title(metric.replace("_", " "), fontsize=9)
         ax.grid(axis="y", alpha=0.3)
     axes[0].legend(fontsize=7)
-    fig.suptitle("Open, dynamic world: greedy policy, mean and 95% interval over seeds", fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return study.save_figure(
+        fig, path, "Open, dynamic world: greedy policy, mean and 95% interval over seeds"
+    )
 
 
 def write_outputs(
     out: Path,
-    found: Sequence[tuple[StudySpec, str, dict[str, Any], dict[str, Any]]],
+    found: study.Found,
     *,
     trainings: dict[str, int],
     seeds: Sequence[int],
     episodes: int,
     call: dict[str, Any],
 ) -> list[Path]:
-    folder = out / "dynamic"
     tomls = {f"train_{key_of(c)}": scenarios_of(n)["train"].to_toml() for c, n in trainings.items()}
     for name in ("held-out", "held-out + events"):
         tomls[f"eval_{key_of(name.replace(' + ', '+'))}"] = scenarios_of(1)[name].to_toml()
-    written = write_scenarios(folder, tomls)
-    lines = ["# The open, dynamic world: one layout versus a level set, judged on unseen layouts", ""]
-    conditions = [c for c in trainings if sum(1 for _, fc, _, _ in found if fc == c) == len(seeds)]
+    title = "# The open, dynamic world: one layout versus a level set, judged on unseen layouts"
+    return study.write_study(
+        out / "dynamic", tomls, title, _outputs(found, trainings, seeds, episodes), found, call
+    )
+
+
+def _outputs(
+    found: study.Found, trainings: dict[str, int], seeds: Sequence[int], episodes: int
+) -> study.Outputs | None:
+    """The CSV rows (a run and evaluation each), the figure and the report of the conditions
+    with every seed's run; None if there is none."""
+    condition_of = {key_of(c): c for c in trainings}
+    runs = [(spec, condition_of[spec.key], result) for spec, result, _ in found]
+    conditions = [c for c in trainings if sum(1 for _, fc, _ in runs if fc == c) == len(seeds)]
     if not conditions:
-        return [*written, write_report(folder, [*lines, NO_RUNS_YET, ""])]
+        return None
     rows = [
         {
             "training": condition,
             "num_layouts": trainings[condition],
             "seed": spec.seed,
             "evaluation": ev,
-            **{m: result["evaluations"][ev][m] for m in METRICS},
+            **{m: result["evaluations"][ev][m] for m in study.METRICS},
             "train_env_steps_per_s": result["train_steps_per_s"],
         }
-        for spec, condition, result, _ in found
+        for spec, condition, result in runs
         if condition in conditions
         for ev in EVALUATIONS
     ]
-    written.append(write_csv(folder / "dynamic.csv", COLUMNS, rows))
-    written.append(plot_dynamic(folder / "fig_dynamic.png", rows, conditions))
     n_eval = found[0][0].evaluations[0].episodes
-    lines += [
-        settings_text(seeds, episodes, state=True)
+    body = [
+        study.settings_text(seeds, episodes, state=True)
         + "map `level_set.toml` (H and M, 2 h, 2 m and 1 joint x victims and 15% random walls per "
         f"layout). Each run is played greedily for {n_eval} episodes per evaluation: *seen* (its "
         f"training layouts), *held-out* (layouts {HELD_OUT}.. never drawn in training), *held-out + "
         "events* (the same layouts with debris (up to 4, rate 0.05 until step 60), 2 random h victims "
         "(rate 0.03), an m victim at step 30 and a second H joining at step 20, acting on H_0's table). "
-        + INTERVALS,
+        + study.INTERVALS,
         "",
         *_tables(rows, conditions),
-        "![dynamic](fig_dynamic.png)",
+        f"![dynamic]({FIGURE})",
         "",
         *_findings(rows, conditions),
-        "",
-        *study_provenance(folder, [m for *_, m in found], [r for _, _, r, _ in found], call),
     ]
-    written.append(write_report(folder, lines))
-    return written
+    return study.Outputs(COLUMNS, rows, FIGURE, lambda path: plot_dynamic(path, rows, conditions), body)
 
 
 def _tables(rows: Sequence[dict[str, Any]], conditions: Sequence[str]) -> list[str]:
@@ -221,7 +209,7 @@ def _tables(rows: Sequence[dict[str, Any]], conditions: Sequence[str]) -> list[s
                 for ev in EVALUATIONS
             }
             gap = mean_ci([a - b for a, b in zip(by_ev["seen"], by_ev["held-out"], strict=True)])
-            cells = [fmt(interval(metric, by_ev[ev]), digits) for ev in EVALUATIONS]
+            cells = [fmt(study.interval(metric, by_ev[ev]), digits) for ev in EVALUATIONS]
             lines.append(f"| {c} | {' | '.join(cells)} | {fmt(gap, digits)} |")
         lines.append("")
     return lines
@@ -254,21 +242,14 @@ def _findings(rows: Sequence[dict[str, Any]], conditions: Sequence[str]) -> list
 
 
 def main(argv: Sequence[str] | None = None, *, prog: str = "python -m baselines.dynamic") -> int:
-    parser = make_parser(
-        prog, __doc__ or "", seeds=DEFAULT_SEEDS, episodes=DEFAULT_EPISODES, with_qconfig=False
+    parser = study.study_parser(prog, __doc__ or "", seeds=DEFAULT_SEEDS, episodes=DEFAULT_EPISODES)
+    study.add_eval_episodes(parser, EVAL_EPISODES, "greedy episodes per evaluation")
+    return study.run_study(
+        parser,
+        argv,
+        folder="dynamic",
+        specs=lambda args: build_specs(args.seeds, args.episodes, args.eval_episodes),
+        write=lambda args, found, call: write_outputs(
+            args.out, found, trainings=TRAININGS, seeds=args.seeds, episodes=args.episodes, call=call
+        ),
     )
-    parser.add_argument(
-        "--eval-episodes", type=positive, default=EVAL_EPISODES, help="greedy episodes per evaluation"
-    )
-    args = parser.parse_args(argv)
-    started = time.perf_counter()
-    specs = build_specs(args.seeds, args.episodes, args.eval_episodes)
-    by_key = {key_of(c): c for c in TRAININGS}
-
-    def write(found: Found, call: dict[str, Any]) -> list[Path]:
-        runs = [(spec, by_key[spec.key], result, meta) for spec, result, meta in found]
-        return write_outputs(
-            args.out, runs, trainings=TRAININGS, seeds=args.seeds, episodes=args.episodes, call=call
-        )
-
-    return run_study(specs, args, argv, prog, started=started, folder="dynamic", write=write)

@@ -22,28 +22,13 @@ from __future__ import annotations
 import argparse
 import itertools
 import math
-import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from baselines.studies.study import (
-    INTERVALS,
-    METRICS,
-    NO_RUNS_YET,
-    Evaluation,
-    Found,
-    StudySpec,
-    interval,
-    run_study,
-    settings_text,
-    study_provenance,
-    write_report,
-    write_scenarios,
-)
-from baselines.tabular.command import make_parser, positive
-from baselines.tabular.outputs import fmt, write_csv
+from baselines.studies import study
+from baselines.tabular.outputs import fmt
 from baselines.tabular.runs import QConfig
 from hadq_env.scenario import Scenario, TargetKind
 
@@ -73,6 +58,7 @@ class Recipe:
 RECIPE = Recipe()
 GRID: tuple[tuple[int, int], ...] = ((2, 2), (4, 2), (4, 4), (8, 2), (8, 4), (16, 2), (16, 4))
 """(N agents, K types) studied by default."""
+FIGURE = "fig_scale.png"
 DEFAULT_SEEDS = 5
 DEFAULT_EPISODES = 1000
 EVAL_EPISODES = 50
@@ -121,28 +107,30 @@ def key_of(n_agents: int, n_types: int) -> str:
 
 def build_specs(
     grid: Sequence[tuple[int, int]], seeds: Sequence[int], episodes: int, eval_episodes: int = EVAL_EPISODES
-) -> list[StudySpec]:
+) -> list[study.StudySpec]:
     specs = []
     for n, k in grid:
         toml = scale_scenario(n, k).to_toml()
-        fresh = Evaluation("fresh", toml, eval_episodes, seed=0, first_layout=FRESH_LAYOUTS)
-        specs += [StudySpec("scale", key_of(n, k), toml, s, QConfig(), episodes, (fresh,)) for s in seeds]
+        fresh = study.Evaluation("fresh", toml, eval_episodes, seed=0, first_layout=FRESH_LAYOUTS)
+        specs += [
+            study.StudySpec("scale", key_of(n, k), toml, s, QConfig(), episodes, (fresh,)) for s in seeds
+        ]
     return specs
 
 
 # ---------------------------------------------------------------- outputs
 
-COLUMNS = ("N", "K", "seed", *METRICS, "train_env_steps_per_s", "train_last_total", "targets", "cells")
+COLUMNS = ("N", "K", "seed", *study.METRICS, "train_env_steps_per_s", "train_last_total", "targets", "cells")
 
 
-def _row(spec: StudySpec, n: int, k: int, result: dict[str, Any], scenario: Scenario) -> dict[str, Any]:
+def _row(spec: study.StudySpec, n: int, k: int, result: dict[str, Any], scenario: Scenario) -> dict[str, Any]:
     fresh = result["evaluations"]["fresh"]
     rows = len(scenario.layout)
     return {
         "N": n,
         "K": k,
         "seed": spec.seed,
-        **{m: fresh[m] for m in METRICS},
+        **{m: fresh[m] for m in study.METRICS},
         "train_env_steps_per_s": result["train_steps_per_s"],
         "train_last_total": result["train_last_total"],
         "targets": sum(scenario.random_targets.values()),
@@ -151,11 +139,6 @@ def _row(spec: StudySpec, n: int, k: int, result: dict[str, Any], scenario: Scen
 
 
 def plot_scale(path: Path, rows: Sequence[dict[str, Any]]) -> Path:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     shown = (
         "rescue_rate",
         "success",
@@ -163,11 +146,13 @@ def plot_scale(path: Path, rows: Sequence[dict[str, Any]]) -> Path:
         "collisions_per_agent_step",
         "train_env_steps_per_s",
     )
-    fig, axes = plt.subplots(1, len(shown), figsize=(3.2 * len(shown), 3.0), dpi=100)
+    fig, axes = study.panels(len(shown), 3.2, 3.0)
     for ax, metric in zip(axes, shown, strict=True):
         for k in sorted({r["K"] for r in rows}):
             ns = sorted({r["N"] for r in rows if r["K"] == k})
-            ivs = [interval(metric, [r[metric] for r in rows if r["N"] == n and r["K"] == k]) for n in ns]
+            ivs = [
+                study.interval(metric, [r[metric] for r in rows if r["N"] == n and r["K"] == k]) for n in ns
+            ]
             means = [iv.mean for iv in ivs]
             ax.errorbar(
                 ns,
@@ -182,41 +167,46 @@ def plot_scale(path: Path, rows: Sequence[dict[str, Any]]) -> Path:
         ax.set_title(metric.replace("_", " "), fontsize=9)
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
-    fig.suptitle("Agent scale: greedy policy on fresh layouts, mean and 95% interval over seeds", fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return study.save_figure(
+        fig, path, "Agent scale: greedy policy on fresh layouts, mean and 95% interval over seeds"
+    )
 
 
 def write_outputs(
     out: Path,
-    found: Sequence[tuple[StudySpec, int, int, dict[str, Any], dict[str, Any]]],
+    found: study.Found,
     *,
     grid: Sequence[tuple[int, int]],
     seeds: Sequence[int],
     episodes: int,
     call: dict[str, Any],
 ) -> list[Path]:
-    folder = out / "scale"
-    written = write_scenarios(folder, {key_of(n, k): scale_scenario(n, k).to_toml() for n, k in grid})
-    lines = ["# Agent scale: N agents of K types, independent tabular Q-learners", ""]
+    tomls = {key_of(n, k): scale_scenario(n, k).to_toml() for n, k in grid}
+    title = "# Agent scale: N agents of K types, independent tabular Q-learners"
+    return study.write_study(out / "scale", tomls, title, _outputs(found, grid, seeds, episodes), found, call)
+
+
+def _outputs(
+    found: study.Found, grid: Sequence[tuple[int, int]], seeds: Sequence[int], episodes: int
+) -> study.Outputs | None:
+    """The CSV rows (a run each), the figure and the report of the (N, K) with every seed's
+    run; None if there is none."""
+    nk = {key_of(n, k): (n, k) for n, k in grid}
+    runs = [(spec, *nk[spec.key], result) for spec, result, _ in found]
     complete = [
-        (n, k) for n, k in grid if sum(1 for _, fn, fk, _, _ in found if (fn, fk) == (n, k)) == len(seeds)
+        (n, k) for n, k in grid if sum(1 for _, fn, fk, _ in runs if (fn, fk) == (n, k)) == len(seeds)
     ]
     if not complete:
-        return [*written, write_report(folder, [*lines, NO_RUNS_YET, ""])]
+        return None
     scenarios = {(n, k): scale_scenario(n, k) for n, k in complete}
-    rows = [_row(s, n, k, r, scenarios[(n, k)]) for s, n, k, r, _ in found if (n, k) in complete]
+    rows = [_row(s, n, k, r, scenarios[(n, k)]) for s, n, k, r in runs if (n, k) in complete]
     rows.sort(key=lambda r: (r["K"], r["N"], r["seed"]))
-    written.append(write_csv(folder / "scale.csv", COLUMNS, rows))
-    written.append(plot_scale(folder / "fig_scale.png", rows))
     r = RECIPE
-    lines += [
-        settings_text(seeds, episodes, state=True)
+    body = [
+        study.settings_text(seeds, episodes, state=True)
         + f"greedy evaluation on {found[0][0].evaluations[0].episodes} layouts never drawn in training "
         f"(indices {FRESH_LAYOUTS}..). Each seed's value is the mean over its evaluation episodes. "
-        f"{INTERVALS}",
+        f"{study.INTERVALS}",
         "",
         f"Map recipe: rows = ceil(sqrt({r.cells_per_agent} N)), cols = rows + 2; agents in the first "
         f"columns, types dealt round robin; exit bottom-right; {r.targets_per_agent} own-kind victim per "
@@ -226,14 +216,11 @@ def write_outputs(
         "",
         *_table(rows, complete, scenarios),
         "",
-        "![scale](fig_scale.png)",
+        f"![scale]({FIGURE})",
         "",
         *_findings(rows),
-        "",
-        *study_provenance(folder, [m for *_, m in found], [x for _, _, _, x, _ in found], call),
     ]
-    written.append(write_report(folder, lines))
-    return written
+    return study.Outputs(COLUMNS, rows, FIGURE, lambda path: plot_scale(path, rows), body)
 
 
 def _table(
@@ -254,7 +241,7 @@ def _table(
         scn = scenarios[(n, k)]
 
         def iv(metric: str, digits: int = 2, mine: list[dict[str, Any]] = mine) -> str:
-            return fmt(interval(metric, [x[metric] for x in mine]), digits)
+            return fmt(study.interval(metric, [x[metric] for x in mine]), digits)
 
         lines.append(
             f"| {n} | {k} | {len(scn.layout)} x {len(scn.layout[0])} | {mine[0]['targets']} "
@@ -274,7 +261,7 @@ def _findings(rows: Sequence[dict[str, Any]]) -> list[str]:
         first, last = ns[0], ns[-1]
 
         def at(n: int, metric: str, k: int = k) -> Any:
-            return interval(metric, [r[metric] for r in rows if r["N"] == n and r["K"] == k])
+            return study.interval(metric, [r[metric] for r in rows if r["N"] == n and r["K"] == k])
 
         a, b = at(first, "rescue_rate"), at(last, "rescue_rate")
         trend = "falls" if b.hi < a.lo else "rises" if b.lo > a.hi else "does not change beyond the intervals"
@@ -291,28 +278,26 @@ def _findings(rows: Sequence[dict[str, Any]]) -> list[str]:
 
 
 def main(argv: Sequence[str] | None = None, *, prog: str = "python -m baselines.scale") -> int:
-    parser = make_parser(
-        prog, __doc__ or "", seeds=DEFAULT_SEEDS, episodes=DEFAULT_EPISODES, with_qconfig=False
-    )
+    parser = study.study_parser(prog, __doc__ or "", seeds=DEFAULT_SEEDS, episodes=DEFAULT_EPISODES)
     parser.add_argument(
         "--grid",
         default=",".join(f"{n}x{k}" for n, k in GRID),
         help="(N agents)x(K types) pairs, comma-separated",
     )
-    parser.add_argument(
-        "--eval-episodes", type=positive, default=EVAL_EPISODES, help="greedy episodes per run"
+    study.add_eval_episodes(parser, EVAL_EPISODES, "greedy episodes per run")
+
+    def grid(args: argparse.Namespace) -> list[tuple[int, int]]:
+        return _parse_grid(parser, args.grid)
+
+    return study.run_study(
+        parser,
+        argv,
+        folder="scale",
+        specs=lambda args: build_specs(grid(args), args.seeds, args.episodes, args.eval_episodes),
+        write=lambda args, found, call: write_outputs(
+            args.out, found, grid=grid(args), seeds=args.seeds, episodes=args.episodes, call=call
+        ),
     )
-    args = parser.parse_args(argv)
-    grid = _parse_grid(parser, args.grid)
-    started = time.perf_counter()
-    specs = build_specs(grid, args.seeds, args.episodes, args.eval_episodes)
-    nk = {key_of(n, k): (n, k) for n, k in grid}
-
-    def write(found: Found, call: dict[str, Any]) -> list[Path]:
-        runs = [(spec, *nk[spec.key], result, meta) for spec, result, meta in found]
-        return write_outputs(args.out, runs, grid=grid, seeds=args.seeds, episodes=args.episodes, call=call)
-
-    return run_study(specs, args, argv, prog, started=started, folder="scale", write=write)
 
 
 def _parse_grid(parser: argparse.ArgumentParser, text: str) -> list[tuple[int, int]]:

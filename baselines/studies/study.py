@@ -35,8 +35,8 @@ import numpy as np
 
 from baselines.tabular import pool
 from baselines.tabular.backends import BackendOptions
-from baselines.tabular.command import Runs, run_command
-from baselines.tabular.outputs import section_provenance, seed_text
+from baselines.tabular.command import Runs, make_parser, positive, run_command
+from baselines.tabular.outputs import section_provenance, seed_text, write_csv
 from baselines.tabular.qlearning import train
 from baselines.tabular.runs import QConfig
 from baselines.tabular.stats import Interval, mean_ci, wilson_ci
@@ -49,19 +49,26 @@ __all__ = [
     "METRICS",
     "NO_RUNS_YET",
     "Evaluation",
+    "Found",
+    "Outputs",
     "StudySpec",
+    "add_eval_episodes",
     "evaluate",
     "interval",
     "is_rate",
     "load_study_run",
+    "panels",
     "run_study",
     "run_study_spec",
+    "save_figure",
     "save_study_run",
     "settings_text",
+    "study_parser",
     "study_provenance",
     "study_runs",
     "write_report",
     "write_scenarios",
+    "write_study",
 ]
 
 FORMAT = 1
@@ -132,6 +139,37 @@ def _table_rows(tables: dict[str, np.ndarray], agents: Sequence[str], name: str)
     return [t.tolist() for t in chosen if t is not None]
 
 
+def _play_greedy(
+    env: Any, agents: Sequence[str], rows: list[list[list[float]]], obs: dict[str, Any]
+) -> tuple[int, float, int, int, int]:
+    """Play the episode ``env`` was reset into (first observations ``obs``) greedily:
+    ``(appeared, total, collisions, agent_steps, steps)``, the targets present at some point
+    (bits), the reward of the agents on the grid, their collisions and steps, the joint steps."""
+    raw = env.unwrapped
+    appeared = raw.core_state.present
+    total = 0.0
+    collisions = 0
+    agent_steps = 0
+    steps = 0
+    while env.agents:
+        actions = {}
+        for i, a in enumerate(agents):
+            row = rows[i][int(obs[a])]
+            actions[a] = row.index(max(row))
+        obs, rewards, _, _, infos = env.step(actions)
+        steps += 1
+        appeared |= raw.core_state.present
+        for a in agents:
+            event = infos[a]["event"]
+            if event == Event.INACTIVE:
+                continue
+            total += float(rewards[a])
+            if event != Event.JOIN:
+                agent_steps += 1
+            collisions += event == Event.COLLISION
+    return appeared, total, collisions, agent_steps, steps
+
+
 def evaluate(
     scenario: Scenario, tables: dict[str, np.ndarray], evaluation: Evaluation, obs_mode: str
 ) -> dict[str, float]:
@@ -154,29 +192,8 @@ def evaluate(
     for j in range(evaluation.episodes):
         options = None if evaluation.first_layout is None else {"layout": evaluation.first_layout + j}
         obs, _ = env.reset(seed=evaluation.seed + j, options=options)
+        appeared, total, collisions, agent_steps, steps = _play_greedy(env, agents, rows, obs)
         state = raw.core_state
-        appeared = state.present
-        total = 0.0
-        collisions = 0
-        agent_steps = 0
-        steps = 0
-        while env.agents:
-            actions = {}
-            for i, a in enumerate(agents):
-                row = rows[i][int(obs[a])]
-                actions[a] = row.index(max(row))
-            obs, rewards, _, _, infos = env.step(actions)
-            steps += 1
-            state = raw.core_state
-            appeared |= state.present
-            for a in agents:
-                event = infos[a]["event"]
-                if event == Event.INACTIVE:
-                    continue
-                total += float(rewards[a])
-                if event != Event.JOIN:
-                    agent_steps += 1
-                collisions += event == Event.COLLISION
         entered = [i for i, joined in enumerate(state.joined) if joined]
         removed = _popcount(appeared & ~state.present)
         world = raw.world
@@ -273,27 +290,40 @@ def study_runs(backend: str, prog: str) -> Runs[StudySpec, dict[str, Any]]:
 Found = list[tuple["StudySpec", dict[str, Any], dict[str, Any]]]  # (spec, result, meta) in --out
 
 
+def study_parser(prog: str, doc: str, *, seeds: int, episodes: int) -> argparse.ArgumentParser:
+    """A study command's options: the paper's commands' own, without the learner's
+    hyper-parameters (a study fixes them)."""
+    return make_parser(prog, doc, seeds=seeds, episodes=episodes, with_qconfig=False)
+
+
+def add_eval_episodes(parser: argparse.ArgumentParser, default: int, help: str) -> None:
+    parser.add_argument("--eval-episodes", type=positive, default=default, help=help)
+
+
 def run_study(
-    specs: Sequence[StudySpec],
-    args: argparse.Namespace,
+    parser: argparse.ArgumentParser,
     argv: Sequence[str] | None,
-    prog: str,
     *,
-    started: float,
     folder: str,
-    write: Callable[[Found, dict[str, Any]], list[Path]],
+    specs: Callable[[argparse.Namespace], Sequence[StudySpec]],
+    write: Callable[[argparse.Namespace, Found, dict[str, Any]], list[Path]],
 ) -> int:
-    """A study command's body (:func:`~baselines.tabular.command.run_command`): train what
-    ``--out`` lacks, then ``write(found, call)`` the outputs from every finished run of
-    ``specs``."""
+    """A study command's body (:func:`~baselines.tabular.command.run_command`): parse ``argv``,
+    train the ``specs(args)`` that ``--out`` lacks, then ``write(args, found, call)`` the
+    outputs (in ``--out/<folder>/``) from every finished run of them."""
+    args = parser.parse_args(argv)
+    started = time.perf_counter()
+    chosen = specs(args)
 
     def write_found(call: dict[str, Any]) -> list[Path]:
-        found = [(spec, *loaded) for spec in specs if (loaded := load_study_run(args.out, spec)) is not None]
-        return write(found, call)
+        found = [(spec, *loaded) for spec in chosen if (loaded := load_study_run(args.out, spec)) is not None]
+        return write(args, found, call)
 
     report = args.out / folder / "report.md"
-    runs = study_runs(args.backend, prog)
-    return run_command(specs, runs, args, argv, prog, started=started, write=write_found, report=report)
+    runs = study_runs(args.backend, parser.prog)
+    return run_command(
+        chosen, runs, args, argv, parser.prog, started=started, write=write_found, report=report
+    )
 
 
 # ---------------------------------------------------------------- reporting helpers
@@ -359,6 +389,63 @@ def write_report(folder: Path, lines: Sequence[str]) -> Path:
     report = folder / "report.md"
     report.write_text("\n".join(lines))
     return report
+
+
+@dataclass(frozen=True)
+class Outputs:
+    """What a study writes from its finished runs, beside its scenarios: ``rows`` in
+    ``<study>.csv`` under ``columns``, the figure ``plot(path)`` as ``figure`` (a file name) and
+    the report's ``body`` (between its title and its provenance)."""
+
+    columns: Sequence[str]
+    rows: Sequence[dict[str, Any]]
+    figure: str
+    plot: Callable[[Path], Path]
+    body: Sequence[str]
+
+
+def write_study(
+    folder: Path,
+    tomls: Mapping[str, str],
+    title: str,
+    outputs: Outputs | None,
+    found: Found,
+    call: dict[str, Any],
+) -> list[Path]:
+    """A study's files in ``folder``: its scenarios, and ``outputs`` with a report titled
+    ``title`` that ends with the provenance of the runs ``found`` and this ``call``; with no
+    ``outputs`` (no condition has all its runs yet), a report that says so."""
+    written = write_scenarios(folder, tomls)
+    lines = [title, ""]
+    if outputs is None:
+        return [*written, write_report(folder, [*lines, NO_RUNS_YET, ""])]
+    written.append(write_csv(folder / f"{folder.name}.csv", outputs.columns, outputs.rows))
+    written.append(outputs.plot(folder / outputs.figure))
+    provenance = study_provenance(folder, [m for _, _, m in found], [r for _, r, _ in found], call)
+    written.append(write_report(folder, [*lines, *outputs.body, "", *provenance]))
+    return written
+
+
+def panels(n: int, width: float, height: float) -> tuple[Any, Any]:
+    """A study's figure: ``(fig, axes)``, a row of ``n`` axes of ``width`` x ``height`` inches
+    (matplotlib without a display, imported only when a study plots)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt.subplots(1, n, figsize=(width * n, height), dpi=100)
+
+
+def save_figure(fig: Any, path: Path, title: str) -> Path:
+    """Title ``fig``, save it as ``path`` and close it."""
+    import matplotlib.pyplot as plt
+
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return path
 
 
 def settings_text(seeds: Sequence[int], episodes: int, *, state: bool) -> str:
